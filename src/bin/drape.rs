@@ -1,0 +1,124 @@
+//! The `drape` command.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use drape::cli::{Backend, Cli, Command, RenderArgs, SurfaceArgs};
+use drape::cpu::{render, RenderScene, Tracer};
+use drape::scene::LoadedScene;
+use drape::{Error, Result};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse(); // bad usage: clap prints it and exits 2
+    let outcome = std::panic::catch_unwind(|| run(cli));
+    match outcome {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_usage() { 2 } else { 1 })
+        }
+        Err(_) => {
+            eprintln!("error: internal error (a bug in drape; please report it with the input that caused it)");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(args) => cmd_render(args),
+    }
+}
+
+/// The scene a surface-taking command works on: the given file, an empty scene for a
+/// bare `--dem/--mesh`, or the embedded default.
+fn load_scene(args: &SurfaceArgs) -> Result<LoadedScene> {
+    match (&args.scene, &args.dem, &args.mesh) {
+        (Some(p), _, _) => LoadedScene::load(p),
+        (None, Some(p), _) | (None, None, Some(p)) => Ok(LoadedScene::empty(
+            &p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "surface".into()),
+        )),
+        (None, None, None) => Ok(LoadedScene::embedded_default()),
+    }
+}
+
+fn spinner(msg: &'static str) -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    pb.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"));
+    pb.set_message(msg);
+    pb.enable_steady_tick(Duration::from_millis(120));
+    pb
+}
+
+fn cmd_render(args: RenderArgs) -> Result<()> {
+    let started = Instant::now();
+    let scene = load_scene(&args.surface)?;
+    let backend = match args.backend {
+        Backend::Gpu => {
+            return Err(Error::input(
+                "--backend gpu",
+                "this build has no GPU renderer yet; use --backend cpu (or auto)",
+            ))
+        }
+        Backend::Auto => {
+            eprintln!("backend: cpu (this build has no GPU renderer; the CPU ray caster is the reference)");
+            "cpu"
+        }
+        Backend::Cpu => "cpu",
+    };
+    let pb = spinner("preparing surface and layers");
+    let prepared = drape::pipeline::prepare(&scene, &args.overrides());
+    pb.finish_and_clear();
+    let mut prepared = prepared?;
+    if args.surface.verbose {
+        for n in &prepared.notes {
+            eprintln!("{n}");
+        }
+    }
+    let t = Instant::now();
+    let pb = spinner("building BVH");
+    let tracer = Tracer::new(&prepared.surface.mesh);
+    pb.finish_and_clear();
+    prepared.timings.push(("bvh", t.elapsed()));
+
+    let cam = prepared.camera;
+    let pb = ProgressBar::new(cam.height as u64);
+    pb.set_style(
+        ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
+            .expect("valid template"),
+    );
+    let t = Instant::now();
+    let image = render(
+        &RenderScene {
+            surface: &prepared.surface,
+            tracer: &tracer,
+            stack: &prepared.stack,
+            shading: &prepared.shading,
+            camera: &cam,
+        },
+        prepared.options,
+        Some(&pb),
+    );
+    pb.finish_and_clear();
+    prepared.timings.push(("render", t.elapsed()));
+    let t = Instant::now();
+    drape::output::write_image(&image, prepared.options.aov, &prepared.output)?;
+    prepared.timings.push(("write", t.elapsed()));
+    if args.timings {
+        for (stage, d) in &prepared.timings {
+            eprintln!("time {stage:>7}: {:8.3} s", d.as_secs_f64());
+        }
+        eprintln!("time   total: {:8.3} s", started.elapsed().as_secs_f64());
+    }
+    println!(
+        "wrote {} ({} x {}, {backend}, {:.2} s)",
+        prepared.output.display(),
+        cam.width,
+        cam.height,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,180 @@
+//! Command-line interface definitions (clap), shared by every subcommand that takes a
+//! surface: `[SCENE.toml | --dem FILE | --mesh FILE]` and the same overrides.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::cpu::Aov;
+use crate::perturb::Derivative;
+use crate::pipeline::Overrides;
+
+const MAIN_EXAMPLES: &str = "\
+Examples:
+  drape render                              render the embedded default scene to out/default.png
+  drape render scenes/fig2_23_gradient.toml render a scene file
+  drape render --dem N36W085.hgt -o n36.png  drape slope and northness on any DEM
+  drape render --dem dem.tif --no-layers    plain two-light shaded relief";
+
+const RENDER_EXAMPLES: &str = "\
+Examples:
+  drape render
+  drape render scenes/bathymetry.toml -o out/bathy.exr
+  drape render --dem dem.tif --size 2048x0 --supersample 2
+  drape render --dem dem.tif --aov normal -o normals.exr
+  drape render scenes/default.toml --derivative sobel --verbose --timings";
+
+/// drape: several spatial variables on one terrain at once, as data-driven bumps.
+#[derive(Debug, Parser)]
+#[command(name = "drape", version, about, after_help = MAIN_EXAMPLES, arg_required_else_help = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render a scene (or a DEM with default layers) to PNG or EXR.
+    #[command(after_help = RENDER_EXAMPLES)]
+    Render(RenderArgs),
+}
+
+/// Which renderer to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The GPU when one is available, else the CPU.
+    Auto,
+    /// The CPU ray caster (the reference).
+    Cpu,
+    /// The GPU renderer.
+    Gpu,
+}
+
+/// `--aov` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AovArg {
+    /// Phong radiance.
+    Shading,
+    /// World-space shading normal (EXR: raw xyz; PNG: 0.5 * n + 0.5).
+    Normal,
+}
+
+/// `--derivative` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DerivativeArg {
+    /// Closed form (the reference).
+    Analytic,
+    /// Central differences of the sampled array.
+    Central,
+    /// Sobel operator on the sampled array.
+    Sobel,
+}
+
+/// The surface choice and overrides every surface-taking command shares.
+#[derive(Debug, Args, Clone, Default)]
+pub struct SurfaceArgs {
+    /// Scene file (TOML). Without it and without --dem/--mesh: the embedded default scene.
+    #[arg(value_name = "SCENE.toml")]
+    pub scene: Option<PathBuf>,
+    /// DEM to drape on (GeoTIFF, .asc, .hgt, grayscale .png); default layers unless a scene gives some.
+    #[arg(long, value_name = "FILE", conflicts_with = "mesh")]
+    pub dem: Option<PathBuf>,
+    /// Mesh to drape on (OBJ, glTF).
+    #[arg(long, value_name = "FILE")]
+    pub mesh: Option<PathBuf>,
+    /// No data layers: the bare surface, a plain two-light shaded relief.
+    #[arg(long)]
+    pub no_layers: bool,
+    /// Vertical exaggeration.
+    #[arg(long, value_name = "X")]
+    pub exaggeration: Option<f64>,
+    /// Cell size in metres (rasters without a georeference, e.g. PNG).
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
+    /// PNG heightmaps: metres per grey level.
+    #[arg(long, value_name = "S")]
+    pub elevation_scale: Option<f64>,
+    /// Derivative of the Gaussian sampling arrays.
+    #[arg(long, value_enum)]
+    pub derivative: Option<DerivativeArg>,
+    /// Print what was built (grid sizes, spots, data ranges).
+    #[arg(short, long)]
+    pub verbose: bool,
+}
+
+/// `drape render` arguments.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Output image (.png sRGB 8-bit, .exr linear float).
+    #[arg(short, long, value_name = "OUT.png|OUT.exr")]
+    pub output: Option<PathBuf>,
+    /// Renderer.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Image size, e.g. 1024x768; a height of 0 follows the framed aspect.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// What each pixel holds.
+    #[arg(long, value_enum)]
+    pub aov: Option<AovArg>,
+    /// N x N samples per pixel.
+    #[arg(long, value_name = "N")]
+    pub supersample: Option<u32>,
+    /// Print the time of each stage.
+    #[arg(long)]
+    pub timings: bool,
+}
+
+/// Parses `WxH` (e.g. `1024x768`, `2048x0`).
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WxH like 1024x768, got {s:?}"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width in {s:?}"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height in {s:?}"))?;
+    if w == 0 {
+        return Err("width must be at least 1".into());
+    }
+    Ok((w, h))
+}
+
+impl SurfaceArgs {
+    /// The overrides these arguments ask for.
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            dem: self.dem.clone(),
+            mesh: self.mesh.clone(),
+            no_layers: self.no_layers,
+            exaggeration: self.exaggeration,
+            cell_size: self.cell_size,
+            elevation_scale: self.elevation_scale,
+            derivative: self.derivative.map(|d| match d {
+                DerivativeArg::Analytic => Derivative::Analytic,
+                DerivativeArg::Central => Derivative::Central,
+                DerivativeArg::Sobel => Derivative::Sobel,
+            }),
+            ..Overrides::default()
+        }
+    }
+}
+
+impl RenderArgs {
+    /// All overrides of a render.
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            output: self.output.clone(),
+            size: self.size,
+            aov: self.aov.map(|a| match a {
+                AovArg::Shading => Aov::Shading,
+                AovArg::Normal => Aov::Normal,
+            }),
+            supersample: self.supersample,
+            ..self.surface.overrides()
+        }
+    }
+}

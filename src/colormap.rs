@@ -1,0 +1,130 @@
+//! Colour maps for data-driven diffuse colour: a 256-entry linear-RGB table per map,
+//! so the CPU and the GPU interpolate the same table.
+
+use glam::Vec3;
+
+/// Entries per colour table.
+pub const LUT_SIZE: usize = 256;
+
+/// The colour maps drape knows by name.
+pub const NAMES: &[&str] = &[
+    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues", "red_blue",
+];
+
+/// sRGB-encoded 8-bit component to linear.
+#[inline]
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Linear component to sRGB encoding (both 0..1).
+#[inline]
+pub fn linear_to_srgb(c: f32) -> f32 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.003_130_8 {
+        c * 12.92
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// A colour table, linear RGB.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColorMap {
+    /// Name it was made from.
+    pub name: String,
+    /// `LUT_SIZE` linear-RGB entries from t = 0 to t = 1.
+    pub lut: Vec<Vec3>,
+}
+
+fn terrain(t: f64) -> [f64; 3] {
+    // hypsometric tint: green lowlands, yellow, brown, white peaks (sRGB)
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [0.20, 0.45, 0.20]),
+        (0.3, [0.55, 0.70, 0.35]),
+        (0.55, [0.85, 0.80, 0.50]),
+        (0.8, [0.60, 0.45, 0.30]),
+        (1.0, [0.97, 0.97, 0.97]),
+    ];
+    for w in STOPS.windows(2) {
+        let ((t0, a), (t1, b)) = (w[0], w[1]);
+        if t <= t1 {
+            let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+            return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])];
+        }
+    }
+    STOPS[4].1
+}
+
+impl ColorMap {
+    /// The named map, or `None` for an unknown name (see [`NAMES`]).
+    pub fn named(name: &str) -> Option<ColorMap> {
+        let gradient = match name {
+            "viridis" => Some(colorous::VIRIDIS),
+            "magma" => Some(colorous::MAGMA),
+            "inferno" => Some(colorous::INFERNO),
+            "plasma" => Some(colorous::PLASMA),
+            "cividis" => Some(colorous::CIVIDIS),
+            "turbo" => Some(colorous::TURBO),
+            "greys" => Some(colorous::GREYS),
+            "blues" => Some(colorous::BLUES),
+            "red_blue" => Some(colorous::RED_BLUE),
+            "terrain" => None,
+            _ => return None,
+        };
+        let lut = (0..LUT_SIZE)
+            .map(|k| {
+                let t = k as f64 / (LUT_SIZE - 1) as f64;
+                let srgb = match gradient {
+                    Some(g) => {
+                        let c = g.eval_continuous(t);
+                        [c.r as f64 / 255.0, c.g as f64 / 255.0, c.b as f64 / 255.0]
+                    }
+                    None => terrain(t),
+                };
+                Vec3::new(
+                    srgb_to_linear(srgb[0] as f32),
+                    srgb_to_linear(srgb[1] as f32),
+                    srgb_to_linear(srgb[2] as f32),
+                )
+            })
+            .collect();
+        Some(ColorMap {
+            name: name.to_string(),
+            lut,
+        })
+    }
+
+    /// Linear colour at `t` in 0..1 (clamped), interpolating the table.
+    #[inline]
+    pub fn eval(&self, t: f32) -> Vec3 {
+        let x = t.clamp(0.0, 1.0) * (LUT_SIZE - 1) as f32;
+        let i = (x.floor() as usize).min(LUT_SIZE - 2);
+        let f = x - i as f32;
+        self.lut[i].lerp(self.lut[i + 1], f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_round_trip_and_names() {
+        for k in 0..=255 {
+            let c = k as f32 / 255.0;
+            assert!((linear_to_srgb(srgb_to_linear(c)) - c).abs() < 1e-5);
+        }
+        for n in NAMES {
+            let m = ColorMap::named(n).unwrap();
+            assert_eq!(m.lut.len(), LUT_SIZE);
+        }
+        assert!(ColorMap::named("nope").is_none());
+        let g = ColorMap::named("greys").unwrap();
+        assert!(g.eval(0.0).x > g.eval(1.0).x, "greys runs white to black");
+    }
+}

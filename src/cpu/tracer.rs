@@ -1,0 +1,194 @@
+//! Closest-hit ray casting against a mesh through an obvhs BVH2.
+
+use std::time::Duration;
+
+use glam::{Vec3, Vec3A};
+use obvhs::aabb::Aabb;
+use obvhs::bvh2::builder::build_bvh2;
+use obvhs::bvh2::Bvh2;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
+use obvhs::{Boundable, BvhBuildParams};
+
+use crate::surface::Mesh;
+
+/// A ray's closest hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Index into the mesh's triangles.
+    pub triangle: usize,
+    /// Barycentric weights of the triangle's three vertices.
+    pub bary: Vec3,
+    /// Distance along the (unit) ray, metres.
+    pub t: f32,
+}
+
+/// A BVH over a mesh's triangles.
+pub struct Tracer {
+    bvh: Bvh2,
+    /// Triangles in BVH order.
+    tris: Vec<RtTriangle>,
+    /// Mesh triangle index of each BVH-ordered triangle.
+    original: Vec<u32>,
+}
+
+impl Tracer {
+    /// Builds the BVH (obvhs' fast preset). An empty mesh gives a tracer that never hits.
+    pub fn new(mesh: &Mesh) -> Tracer {
+        let tris: Vec<Triangle> = mesh
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
+                Triangle { v0: a, v1: b, v2: c }
+            })
+            .collect();
+        if tris.is_empty() {
+            return Tracer {
+                bvh: Bvh2::default(),
+                tris: Vec::new(),
+                original: Vec::new(),
+            };
+        }
+        let padded: Vec<PaddedTriangle> = tris.iter().map(|t| PaddedTriangle(*t)).collect();
+        let bvh = build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default());
+        let rt = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
+        let original = bvh.primitive_indices.clone();
+        Tracer { bvh, tris: rt, original }
+    }
+
+    /// The closest hit of the ray from `origin` along unit `dir`, if any.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
+        let mut hit = RayHit::none();
+        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| intersect(&self.tris[id], r).0) {
+            return None;
+        }
+        let id = hit.primitive_id as usize;
+        let (_, b1, b2) = intersect(&self.tris[id], &ray);
+        let bary = Vec3::new(1.0 - b1 - b2, b1, b2).clamp(Vec3::ZERO, Vec3::ONE);
+        Some(Hit {
+            triangle: self.original[id] as usize,
+            bary: bary / bary.element_sum(),
+            t: hit.t,
+        })
+    }
+}
+
+/// A triangle whose bounding box is padded a little. A ray with a zero direction
+/// component that starts exactly on a box face (a top-down orthographic view of a flat
+/// DEM row) makes obvhs' slab test compute 0 * (1/eps) = 0 and miss the box; the padding
+/// puts such rays strictly inside.
+struct PaddedTriangle(Triangle);
+
+impl Boundable for PaddedTriangle {
+    fn aabb(&self) -> Aabb {
+        let b = self.0.aabb();
+        let scale = b.max.abs().max(b.min.abs()).max_element();
+        let pad = 1e-5 * (b.max - b.min).max_element() + 1e-6 * scale + f32::MIN_POSITIVE;
+        Aabb::new(b.min - Vec3A::splat(pad), b.max + Vec3A::splat(pad))
+    }
+}
+
+/// Barycentric slack that closes cracks along shared edges.
+const EDGE_EPS: f32 = 1e-6;
+
+/// Möller-Trumbore on obvhs' triangle layout, accepting hits within [`EDGE_EPS`] of an
+/// edge. obvhs' own test rejects `-0.0` barycentrics, so a ray exactly on a shared edge
+/// (common with orthographic views aligned to a DEM grid) can miss both triangles.
+/// Returns (t or infinity, b1, b2) with b1, b2 the weights of vertices 1 and 2.
+#[inline(always)]
+fn intersect(tri: &RtTriangle, ray: &Ray) -> (f32, f32, f32) {
+    let c = tri.v0 - ray.origin;
+    let r = ray.direction.cross(c);
+    let det = tri.ng.dot(ray.direction);
+    if det == 0.0 {
+        return (f32::INFINITY, 0.0, 0.0);
+    }
+    let inv = 1.0 / det;
+    let b1 = r.dot(tri.e2) * inv;
+    let b2 = r.dot(tri.e1) * inv;
+    if b1 >= -EDGE_EPS && b2 >= -EDGE_EPS && b1 + b2 <= 1.0 + EDGE_EPS {
+        let t = tri.ng.dot(c) * inv;
+        if t >= ray.tmin && t <= ray.tmax {
+            return (t, b1, b2);
+        }
+    }
+    (f32::INFINITY, b1, b2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Vec2, Vec4};
+
+    #[test]
+    fn barycentrics_reconstruct_the_hit_point() {
+        let mesh = Mesh {
+            positions: vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0), Vec3::new(2.0, 0.0, 0.0)],
+            normals: vec![Vec3::Y; 3],
+            uvs: vec![Vec2::ZERO; 3],
+            tangents: vec![Vec4::X; 3],
+            triangles: vec![[0, 1, 2]],
+        };
+        let tracer = Tracer::new(&mesh);
+        let origin = Vec3::new(0.5, 3.0, 1.0);
+        let hit = tracer.intersect(origin, Vec3::NEG_Y).expect("hits");
+        assert!((hit.t - 3.0).abs() < 1e-5);
+        let p = mesh.positions[0] * hit.bary.x + mesh.positions[1] * hit.bary.y + mesh.positions[2] * hit.bary.z;
+        assert!((p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5, "{p} from {}", hit.bary);
+        assert!(tracer.intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y).is_none());
+    }
+
+    #[test]
+    fn axis_aligned_rays_on_box_faces_hit_flat_triangles() {
+        // a flat grid seen straight down with rays exactly on a row of vertices
+        let mut mesh = Mesh::default();
+        for j in 0..3 {
+            for i in 0..3 {
+                mesh.positions.push(Vec3::new(i as f32 - 1.0, -1.0, j as f32 - 1.0));
+                mesh.normals.push(Vec3::Y);
+                mesh.uvs.push(Vec2::ZERO);
+                mesh.tangents.push(Vec4::X);
+            }
+        }
+        for j in 0..2u32 {
+            for i in 0..2u32 {
+                let a = j * 3 + i;
+                mesh.triangles.push([a, a + 3, a + 1]);
+                mesh.triangles.push([a + 1, a + 3, a + 4]);
+            }
+        }
+        let tracer = Tracer::new(&mesh);
+        for k in 0..=20 {
+            let x = -1.0 + k as f32 / 10.0;
+            assert!(tracer.intersect(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y).is_some(), "missed at x = {x}");
+            assert!(tracer.intersect(Vec3::new(0.0, 5.0, x), Vec3::NEG_Y).is_some(), "missed at z = {x}");
+        }
+    }
+
+    #[test]
+    fn rays_on_shared_edges_hit() {
+        // two triangles sharing the diagonal (0,0)-(1,1); rays exactly on it and on the
+        // outer edges must hit
+        let mesh = Mesh {
+            positions: vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0)],
+            normals: vec![Vec3::Y; 4],
+            uvs: vec![Vec2::ZERO; 4],
+            tangents: vec![Vec4::X; 4],
+            triangles: vec![[0, 2, 1], [1, 2, 3]],
+        };
+        let tracer = Tracer::new(&mesh);
+        for k in 0..=16 {
+            let f = k as f32 / 16.0;
+            for p in [Vec3::new(f, 1.0, f), Vec3::new(f, 1.0, 1.0 - f), Vec3::new(f, 1.0, 0.5)] {
+                assert!(tracer.intersect(p, Vec3::NEG_Y).is_some(), "missed at {p}");
+            }
+        }
+    }
+}

@@ -1,0 +1,365 @@
+//! Data fields F_k: values to show, sampled on a layer's texel grid, then mapped to the
+//! modulation range (DESIGN.md §4). Sources are rasters, fields derived from the DEM,
+//! and synthetic test fields.
+
+use glam::Vec2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::grid::Grid;
+use crate::raster::GeoRef;
+use crate::surface::{Source, Surface};
+
+/// A scalar field over a surface's UV domain.
+#[derive(Clone, Debug)]
+pub enum Field {
+    /// Terrain elevation, metres (before exaggeration).
+    Elevation,
+    /// Terrain slope, degrees from horizontal.
+    Slope,
+    /// Terrain aspect: compass direction the slope faces, degrees clockwise from north.
+    Aspect,
+    /// cos(aspect): +1 facing north, -1 facing south, 0 on flats.
+    Northness,
+    /// sin(aspect): +1 facing east, -1 facing west, 0 on flats.
+    Eastness,
+    /// A raster, resampled bilinearly by georeference when both it and the surface have
+    /// one in the same kind of CRS, else by UV.
+    Raster {
+        /// The cells (row 0 north), NaN for nodata.
+        grid: Grid<f32>,
+        /// Its georeference, if any.
+        georef: Option<GeoRef>,
+    },
+    /// Linear gradient from -1 to +1 across the domain along `angle` (degrees, 0 = +u /
+    /// east, 90 = up the image / north): the seed's Figure 2.23.
+    Gradient {
+        /// Direction of increase, degrees.
+        angle: f64,
+    },
+    /// Distance from `center` (UV), in world units, divided by the distance to the
+    /// farthest corner: 0 at the centre, 1 at that corner.
+    Radial {
+        /// Centre in UV.
+        center: Vec2,
+    },
+    /// `low` where the gradient along `angle` is below `at` (-1..1), `high` elsewhere:
+    /// a sharp boundary.
+    Step {
+        /// Direction across the step, degrees.
+        angle: f64,
+        /// Position of the step on the -1..1 gradient.
+        at: f64,
+        /// Value before the step.
+        low: f64,
+        /// Value after the step.
+        high: f64,
+    },
+    /// The same value everywhere.
+    Constant(f64),
+}
+
+impl Field {
+    /// True for synthetic fields, whose values are already in modulation units.
+    pub fn is_synthetic(&self) -> bool {
+        matches!(self, Field::Gradient { .. } | Field::Radial { .. } | Field::Step { .. } | Field::Constant(_))
+    }
+
+    /// True for fields derived from a DEM (they need a heightfield surface).
+    pub fn needs_heightfield(&self) -> bool {
+        matches!(self, Field::Elevation | Field::Slope | Field::Aspect | Field::Northness | Field::Eastness)
+    }
+
+    /// The field's value at `uv` on `surface` (NaN where it has none).
+    pub fn sample(&self, surface: &Surface, uv: Vec2) -> f32 {
+        let hf = match &surface.source {
+            Source::HeightField(hf) => Some(hf),
+            Source::Mesh => None,
+        };
+        let grad = || hf.and_then(|h| h.gradient_at_uv(uv));
+        let aspect = |g: Vec2| -> Option<f32> {
+            // g = (dz/dX east, dz/dZ south). Downslope is -g: its east component is -g.x
+            // and its north component is +g.y. Compass angle = atan2(east, north).
+            (g.length_squared() > 0.0).then(|| (-g.x).atan2(g.y))
+        };
+        match self {
+            Field::Elevation => hf.map_or(f32::NAN, |h| h.elevation_at_uv(uv)),
+            Field::Slope => grad().map_or(f32::NAN, |g| g.length().atan().to_degrees()),
+            Field::Aspect => grad().map_or(f32::NAN, |g| {
+                aspect(g).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))
+            }),
+            Field::Northness => grad().map_or(f32::NAN, |g| aspect(g).map_or(0.0, f32::cos)),
+            Field::Eastness => grad().map_or(f32::NAN, |g| aspect(g).map_or(0.0, f32::sin)),
+            Field::Raster { grid, georef } => {
+                let target = match (hf.and_then(|h| h.georef), georef) {
+                    (Some(s), Some(r)) if s.geographic == r.geographic => {
+                        let (w, h) = hf.map(|h| (h.width, h.height)).unwrap();
+                        let (x, y) = s.uv_to_crs(uv.x as f64, uv.y as f64, w, h);
+                        let (u, v) = r.crs_to_uv(x, y, grid.width, grid.height);
+                        Vec2::new(u as f32, v as f32)
+                    }
+                    _ => uv,
+                };
+                if !(0.0..=1.0).contains(&target.x) || !(0.0..=1.0).contains(&target.y) {
+                    f32::NAN
+                } else {
+                    grid.sample_valid(target)
+                }
+            }
+            Field::Gradient { angle } => along(*angle, uv, surface.uv_extent) as f32,
+            Field::Radial { center } => {
+                let e = surface.uv_extent;
+                let d = |p: Vec2| ((p - *center) * e).length();
+                let far = [Vec2::ZERO, Vec2::X, Vec2::Y, Vec2::ONE]
+                    .into_iter()
+                    .map(d)
+                    .fold(0.0f32, f32::max);
+                if far > 0.0 {
+                    d(uv) / far
+                } else {
+                    0.0
+                }
+            }
+            Field::Step { angle, at, low, high } => {
+                if along(*angle, uv, surface.uv_extent) < *at {
+                    *low as f32
+                } else {
+                    *high as f32
+                }
+            }
+            Field::Constant(v) => *v as f32,
+        }
+    }
+}
+
+/// Position along direction `angle` (degrees; 0 = +u, 90 = up the image), scaled so the
+/// domain spans exactly -1..1, measured in world units so the gradient is straight on
+/// the surface.
+fn along(angle: f64, uv: Vec2, extent: Vec2) -> f64 {
+    let (s, c) = angle.to_radians().sin_cos();
+    let e = extent.as_dvec2();
+    let p = (uv.as_dvec2() - 0.5) * e;
+    let half = 0.5 * (c.abs() * e.x + s.abs() * e.y);
+    if half == 0.0 {
+        0.0
+    } else {
+        (p.x * c - p.y * s) / half
+    }
+}
+
+/// How raw data values choose their `lo` and `hi`.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MapMode {
+    /// F = the raw value (synthetic fields' default).
+    Identity,
+    /// lo, hi = the data's minimum and maximum.
+    MinMax,
+    /// lo, hi = the data's `lo`-th and `hi`-th percentiles (default 2 and 98).
+    Percentile,
+    /// lo, hi given in data units.
+    Fixed,
+}
+
+/// The modulation range the data is mapped onto.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Range {
+    /// lo -> 0 (flat), hi -> 1 (full bumps).
+    #[default]
+    Unsigned,
+    /// lo -> -1 (full dimples), hi -> +1 (full bumps).
+    Signed,
+    /// value / max(|lo|, |hi|): zero stays flat, negatives dimple (e.g. bathymetry).
+    Zero,
+}
+
+/// A layer's data-to-modulation mapping.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mapping {
+    /// How lo and hi are found (default: identity for synthetic fields, percentile else).
+    pub mode: Option<MapMode>,
+    /// Lower bound: data units (fixed) or percent (percentile).
+    pub lo: Option<f64>,
+    /// Upper bound: data units (fixed) or percent (percentile).
+    pub hi: Option<f64>,
+    /// Target range.
+    #[serde(default)]
+    pub range: Range,
+    /// Clamp the result to the target range (default true).
+    #[serde(default = "yes")]
+    pub clamp: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for Mapping {
+    fn default() -> Self {
+        Mapping {
+            mode: None,
+            lo: None,
+            hi: None,
+            range: Range::Unsigned,
+            clamp: true,
+        }
+    }
+}
+
+/// What a mapping found in the data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapStats {
+    /// Data value mapped to the bottom of the range.
+    pub lo: f64,
+    /// Data value mapped to the top of the range.
+    pub hi: f64,
+    /// Fraction of texels with a value.
+    pub valid_fraction: f64,
+}
+
+/// The `q`-th percentile (0..100) of `values` (finite, non-empty), nearest rank.
+pub fn percentile(values: &mut [f32], q: f64) -> f32 {
+    let k = ((q / 100.0) * (values.len() - 1) as f64).round() as usize;
+    let k = k.min(values.len() - 1);
+    *values.select_nth_unstable_by(k, f32::total_cmp).1
+}
+
+impl Mapping {
+    /// The lo and hi this mapping uses for `raw` (NaN = no value).
+    pub fn bounds(&self, raw: &[f32], synthetic: bool) -> Result<MapStats, String> {
+        let mut valid: Vec<f32> = raw.iter().copied().filter(|v| v.is_finite()).collect();
+        let valid_fraction = valid.len() as f64 / raw.len().max(1) as f64;
+        let mode = self.mode.unwrap_or(if synthetic { MapMode::Identity } else { MapMode::Percentile });
+        let (lo, hi) = match mode {
+            MapMode::Identity => (-1.0, 1.0),
+            MapMode::Fixed => match (self.lo, self.hi) {
+                (Some(lo), Some(hi)) => (lo, hi),
+                _ => return Err("map mode \"fixed\" needs both lo and hi (data units)".into()),
+            },
+            MapMode::MinMax | MapMode::Percentile if valid.is_empty() => (0.0, 0.0),
+            MapMode::MinMax => {
+                let lo = valid.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+                let hi = valid.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
+                (lo, hi)
+            }
+            MapMode::Percentile => {
+                let plo = self.lo.unwrap_or(2.0);
+                let phi = self.hi.unwrap_or(98.0);
+                if !(0.0..=100.0).contains(&plo) || !(0.0..=100.0).contains(&phi) || plo >= phi {
+                    return Err(format!("percentiles must satisfy 0 <= lo < hi <= 100 (got {plo}, {phi})"));
+                }
+                (percentile(&mut valid, plo) as f64, percentile(&mut valid, phi) as f64)
+            }
+        };
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Err(format!("map bounds must be finite (got {lo}, {hi})"));
+        }
+        Ok(MapStats { lo, hi, valid_fraction })
+    }
+
+    /// Maps one raw value with bounds `s`; NaN (no data) maps to 0 (flat).
+    #[inline]
+    pub fn apply(&self, v: f32, s: &MapStats, synthetic: bool) -> f32 {
+        if !v.is_finite() {
+            return 0.0;
+        }
+        let mode = self.mode.unwrap_or(if synthetic { MapMode::Identity } else { MapMode::Percentile });
+        if mode == MapMode::Identity {
+            return v;
+        }
+        let v = v as f64;
+        let out = match self.range {
+            Range::Zero => {
+                let m = s.lo.abs().max(s.hi.abs());
+                if m > 0.0 {
+                    v / m
+                } else {
+                    0.0
+                }
+            }
+            r => {
+                let t = if s.hi > s.lo { (v - s.lo) / (s.hi - s.lo) } else { 0.5 };
+                let t = if self.clamp { t.clamp(0.0, 1.0) } else { t };
+                if r == Range::Signed {
+                    2.0 * t - 1.0
+                } else {
+                    t
+                }
+            }
+        };
+        let out = if self.clamp {
+            match self.range {
+                Range::Unsigned => out.clamp(0.0, 1.0),
+                _ => out.clamp(-1.0, 1.0),
+            }
+        } else {
+            out
+        };
+        out as f32
+    }
+}
+
+/// Samples `field` at every texel centre of a `width x height` grid.
+pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize) -> Grid<f32> {
+    let mut data = vec![0.0f32; width * height];
+    data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+        for (i, out) in row.iter_mut().enumerate() {
+            let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
+            *out = field.sample(surface, uv);
+        }
+    });
+    Grid { width, height, data }
+}
+
+/// Maps a raw grid to modulation F with `mapping`; returns F and the bounds used.
+pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool) -> Result<(Grid<f32>, MapStats), String> {
+    let stats = mapping.bounds(&raw.data, synthetic)?;
+    let data = raw.data.par_iter().map(|&v| mapping.apply(v, &stats, synthetic)).collect();
+    Ok((
+        Grid {
+            width: raw.width,
+            height: raw.height,
+            data,
+        },
+        stats,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_map_as_documented() {
+        let s = MapStats { lo: -10.0, hi: 30.0, valid_fraction: 1.0 };
+        let m = |range| Mapping { mode: Some(MapMode::Fixed), lo: Some(-10.0), hi: Some(30.0), range, clamp: true };
+        assert_eq!(m(Range::Unsigned).apply(-10.0, &s, false), 0.0);
+        assert_eq!(m(Range::Unsigned).apply(30.0, &s, false), 1.0);
+        assert_eq!(m(Range::Signed).apply(-10.0, &s, false), -1.0);
+        assert_eq!(m(Range::Signed).apply(10.0, &s, false), 0.0);
+        assert!((m(Range::Zero).apply(-10.0, &s, false) + 1.0 / 3.0).abs() < 1e-6);
+        assert_eq!(m(Range::Zero).apply(0.0, &s, false), 0.0);
+        assert_eq!(m(Range::Unsigned).apply(f32::NAN, &s, false), 0.0);
+        assert_eq!(m(Range::Unsigned).apply(99.0, &s, false), 1.0);
+    }
+
+    #[test]
+    fn percentiles_ignore_nan() {
+        let mut raw: Vec<f32> = (0..=100).map(|v| v as f32).collect();
+        raw.push(f32::NAN);
+        let m = Mapping::default();
+        let s = m.bounds(&raw, false).unwrap();
+        assert_eq!((s.lo, s.hi), (2.0, 98.0));
+        assert!(s.valid_fraction < 1.0);
+    }
+
+    #[test]
+    fn gradient_spans_minus_one_to_one() {
+        let e = Vec2::new(4.0, 2.0);
+        assert!((along(0.0, Vec2::new(0.0, 0.5), e) + 1.0).abs() < 1e-9);
+        assert!((along(0.0, Vec2::new(1.0, 0.5), e) - 1.0).abs() < 1e-9);
+        assert!((along(90.0, Vec2::new(0.5, 0.0), e) - 1.0).abs() < 1e-9, "90 degrees rises up the image");
+    }
+}

@@ -1,0 +1,173 @@
+//! Regular grids over the UV square, sampled bilinearly at texel centres.
+//!
+//! Texel (i, j) of a `width x height` grid has its centre at
+//! `uv = ((i + 0.5) / width, (j + 0.5) / height)` (DESIGN.md §2); row 0 is v = 0, the
+//! top of the image. Sampling clamps to the edge texels.
+
+use glam::Vec2;
+
+/// A row-major grid of values covering UV [0,1]².
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid<T> {
+    /// Texels per row.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// `width * height` texels, row 0 first.
+    pub data: Vec<T>,
+}
+
+/// Bilinear weights and the four texel indices around a UV position.
+#[derive(Clone, Copy, Debug)]
+pub struct Footprint {
+    /// Indices of texels (i0,j0), (i1,j0), (i0,j1), (i1,j1) into `data`.
+    pub index: [usize; 4],
+    /// Matching bilinear weights, summing to 1.
+    pub weight: [f32; 4],
+}
+
+impl<T: Copy> Grid<T> {
+    /// A grid filled with `value`.
+    pub fn filled(width: usize, height: usize, value: T) -> Self {
+        Grid {
+            width,
+            height,
+            data: vec![value; width * height],
+        }
+    }
+
+    /// A grid whose texel (i, j) is `f(i, j)`.
+    pub fn from_fn(width: usize, height: usize, mut f: impl FnMut(usize, usize) -> T) -> Self {
+        let mut data = Vec::with_capacity(width * height);
+        for j in 0..height {
+            for i in 0..width {
+                data.push(f(i, j));
+            }
+        }
+        Grid {
+            width,
+            height,
+            data,
+        }
+    }
+
+    /// Texel (i, j).
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> T {
+        self.data[j * self.width + i]
+    }
+
+    /// UV of texel (i, j)'s centre.
+    #[inline]
+    pub fn texel_uv(&self, i: usize, j: usize) -> Vec2 {
+        Vec2::new(
+            (i as f32 + 0.5) / self.width as f32,
+            (j as f32 + 0.5) / self.height as f32,
+        )
+    }
+
+    /// The four texels and bilinear weights that reconstruct the value at `uv`
+    /// (clamp-to-edge addressing).
+    #[inline]
+    pub fn footprint(&self, uv: Vec2) -> Footprint {
+        footprint(self.width, self.height, uv)
+    }
+}
+
+/// Bilinear footprint of `uv` on a `width x height` texel-centred grid (clamp to edge).
+#[inline]
+pub fn footprint(width: usize, height: usize, uv: Vec2) -> Footprint {
+    let x = (uv.x * width as f32 - 0.5).clamp(0.0, (width - 1) as f32);
+    let y = (uv.y * height as f32 - 0.5).clamp(0.0, (height - 1) as f32);
+    let i0 = x.floor() as usize;
+    let j0 = y.floor() as usize;
+    let i1 = (i0 + 1).min(width - 1);
+    let j1 = (j0 + 1).min(height - 1);
+    let fx = x - i0 as f32;
+    let fy = y - j0 as f32;
+    Footprint {
+        index: [
+            j0 * width + i0,
+            j0 * width + i1,
+            j1 * width + i0,
+            j1 * width + i1,
+        ],
+        weight: [
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        ],
+    }
+}
+
+impl Grid<f32> {
+    /// Bilinear sample at `uv`.
+    #[inline]
+    pub fn sample(&self, uv: Vec2) -> f32 {
+        let fp = self.footprint(uv);
+        (0..4).map(|k| self.data[fp.index[k]] * fp.weight[k]).sum()
+    }
+
+    /// Bilinear sample at `uv` that ignores NaN texels (their weight is redistributed);
+    /// NaN only where all four texels are NaN.
+    pub fn sample_valid(&self, uv: Vec2) -> f32 {
+        let fp = self.footprint(uv);
+        let (mut sum, mut wsum) = (0.0, 0.0);
+        for k in 0..4 {
+            let v = self.data[fp.index[k]];
+            if v.is_finite() {
+                sum += v * fp.weight[k];
+                wsum += fp.weight[k];
+            }
+        }
+        if wsum > 0.0 {
+            sum / wsum
+        } else {
+            f32::NAN
+        }
+    }
+}
+
+impl Grid<[f32; 2]> {
+    /// Bilinear sample of both components at `uv`.
+    #[inline]
+    pub fn sample2(&self, uv: Vec2) -> Vec2 {
+        let fp = self.footprint(uv);
+        let mut out = Vec2::ZERO;
+        for k in 0..4 {
+            let v = self.data[fp.index[k]];
+            out += Vec2::new(v[0], v[1]) * fp.weight[k];
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texel_centres_reproduce_texels() {
+        let g = Grid::from_fn(5, 3, |i, j| (i * 10 + j) as f32);
+        for j in 0..3 {
+            for i in 0..5 {
+                assert_eq!(g.sample(g.texel_uv(i, j)), g.at(i, j));
+            }
+        }
+        // halfway between two texel centres
+        let mid = (g.texel_uv(1, 1) + g.texel_uv(2, 1)) * 0.5;
+        assert!((g.sample(mid) - 16.0).abs() < 1e-5);
+        // clamped outside
+        assert_eq!(g.sample(Vec2::new(-1.0, -1.0)), 0.0);
+    }
+
+    #[test]
+    fn nan_texels_are_skipped() {
+        let mut g = Grid::filled(2, 2, 1.0f32);
+        g.data[0] = f32::NAN;
+        assert_eq!(g.sample_valid(Vec2::splat(0.5)), 1.0);
+        let g = Grid::filled(2, 2, f32::NAN);
+        assert!(g.sample_valid(Vec2::splat(0.5)).is_nan());
+    }
+}

@@ -1,0 +1,90 @@
+//! Writing images: PNG (sRGB 8-bit, straight alpha) and OpenEXR (linear float RGBA,
+//! premultiplied), always through a temporary file renamed into place, so a failed run
+//! never leaves a partial output.
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec4;
+
+use crate::colormap::linear_to_srgb;
+use crate::cpu::{Aov, Image};
+use crate::error::{Error, Result};
+
+/// Image container chosen from the output file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImageKind {
+    /// `.png`
+    Png,
+    /// `.exr`
+    Exr,
+}
+
+/// The output kind for `path`, or a usage error for an unknown extension.
+pub fn kind_for(path: &Path) -> Result<ImageKind> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("png") => Ok(ImageKind::Png),
+        Some("exr") => Ok(ImageKind::Exr),
+        _ => Err(Error::Usage(format!(
+            "{}: output must end in .png or .exr",
+            path.display()
+        ))),
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then rename.
+/// Creates the folder if needed.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// PNG bytes-per-pixel values for one pixel: shading is sRGB-encoded from straight
+/// colour; normals are encoded linearly as `0.5 * n + 0.5`.
+fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
+    let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    if p.w <= 0.0 {
+        return [0, 0, 0, 0];
+    }
+    match aov {
+        Aov::Shading => {
+            let c = p.truncate() / p.w;
+            [q(linear_to_srgb(c.x)), q(linear_to_srgb(c.y)), q(linear_to_srgb(c.z)), q(p.w)]
+        }
+        Aov::Normal => {
+            let n = p.truncate() * 0.5 + 0.5;
+            [q(n.x), q(n.y), q(n.z), q(p.w)]
+        }
+    }
+}
+
+/// Writes `image` to `path` (.png or .exr) atomically.
+pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
+    let kind = kind_for(path)?;
+    write_atomic(path, |tmp| {
+        let res = match kind {
+            ImageKind::Png => {
+                let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| png_pixel(*p, aov)).collect();
+                image::RgbaImage::from_raw(image.width, image.height, bytes)
+                    .expect("pixel count matches")
+                    .save_with_format(tmp, image::ImageFormat::Png)
+            }
+            ImageKind::Exr => {
+                let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
+                image::Rgba32FImage::from_raw(image.width, image.height, floats)
+                    .expect("pixel count matches")
+                    .save_with_format(tmp, image::ImageFormat::OpenExr)
+            }
+        };
+        res.map_err(|e| Error::input(path, format!("cannot write image: {e}")))
+    })
+}

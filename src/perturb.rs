@@ -1,0 +1,205 @@
+//! Normal-perturbation maps and their data modulation (seed eq. 2.4, DESIGN.md §4).
+//!
+//! A layer's perturbation map holds, per texel, the x and y of the unit normal of its
+//! spot height field in tangent axes (x along +u, y up the image): `(dx, dy)`. A layer's
+//! data map holds its modulation F. The shading normal in tangent space is
+//! `N_ts = normalize(sum_k g_k F_k dx_k, sum_k g_k F_k dy_k, 1)`, with gain g_k.
+
+use glam::{DVec2, Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::grid::Grid;
+use crate::spots::SpotArray;
+
+/// How the height field's derivatives are obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Derivative {
+    /// Closed-form derivative of the Gaussians at each texel centre (the reference).
+    #[default]
+    Analytic,
+    /// Central differences of the sampled array (the seed's way).
+    Central,
+    /// 3x3 Sobel operator on the sampled array.
+    Sobel,
+}
+
+/// The perturbation `(dx, dy)` for a height gradient given in surface coordinates
+/// (y down the image): the x, y of `normalize(-dh/dx_t, -dh/dy_t, 1)` in tangent axes.
+#[inline]
+pub fn perturbation_from_gradient(grad_surface: DVec2) -> [f32; 2] {
+    // tangent y points up the image: dh/dy_t = -dh/dy_surface
+    let gx = grad_surface.x;
+    let gy_t = -grad_surface.y;
+    let inv = 1.0 / (gx * gx + gy_t * gy_t + 1.0).sqrt();
+    [(-gx * inv) as f32, (-gy_t * inv) as f32]
+}
+
+/// The perturbation map of `spots` on a `width x height` texel grid over UV [0,1]².
+pub fn perturbation_map(spots: &SpotArray, width: usize, height: usize, method: Derivative) -> Grid<[f32; 2]> {
+    let ext = spots.extent;
+    let step = DVec2::new(ext.x / width as f64, ext.y / height as f64);
+    let centre = |i: isize, j: isize| DVec2::new((i as f64 + 0.5) * step.x, (j as f64 + 0.5) * step.y);
+    let mut data = vec![[0.0f32; 2]; width * height];
+    match method {
+        Derivative::Analytic => {
+            data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+                for (i, out) in row.iter_mut().enumerate() {
+                    *out = perturbation_from_gradient(spots.gradient(centre(i as isize, j as isize)));
+                }
+            });
+        }
+        Derivative::Central | Derivative::Sobel => {
+            // Heights on the grid plus a one-texel apron, so every texel has neighbours.
+            let aw = width + 2;
+            let mut h = vec![0.0f64; aw * (height + 2)];
+            h.par_chunks_mut(aw).enumerate().for_each(|(jj, row)| {
+                for (ii, out) in row.iter_mut().enumerate() {
+                    *out = spots.height(centre(ii as isize - 1, jj as isize - 1));
+                }
+            });
+            let hv = |i: usize, j: usize| h[j * aw + i]; // apron coordinates
+            data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+                for (i, out) in row.iter_mut().enumerate() {
+                    let (x, y) = (i + 1, j + 1);
+                    let g = if method == Derivative::Central {
+                        DVec2::new(
+                            (hv(x + 1, y) - hv(x - 1, y)) / (2.0 * step.x),
+                            (hv(x, y + 1) - hv(x, y - 1)) / (2.0 * step.y),
+                        )
+                    } else {
+                        let gx = (hv(x + 1, y - 1) + 2.0 * hv(x + 1, y) + hv(x + 1, y + 1))
+                            - (hv(x - 1, y - 1) + 2.0 * hv(x - 1, y) + hv(x - 1, y + 1));
+                        let gy = (hv(x - 1, y + 1) + 2.0 * hv(x, y + 1) + hv(x + 1, y + 1))
+                            - (hv(x - 1, y - 1) + 2.0 * hv(x, y - 1) + hv(x + 1, y - 1));
+                        DVec2::new(gx / (8.0 * step.x), gy / (8.0 * step.y))
+                    };
+                    *out = perturbation_from_gradient(g);
+                }
+            });
+        }
+    }
+    Grid {
+        width,
+        height,
+        data,
+    }
+}
+
+/// Seed eq. 2.4 for one sample: the tangent-space normal from each layer's modulation
+/// `g_k * F_k` and perturbation `(dx_k, dy_k)`.
+#[inline]
+pub fn modulated_normal(terms: impl IntoIterator<Item = (f32, Vec2)>) -> Vec3 {
+    let mut s = Vec2::ZERO;
+    for (f, d) in terms {
+        s += f * d;
+    }
+    Vec3::new(s.x, s.y, 1.0).normalize()
+}
+
+/// One data layer ready to compose: its perturbation map, its modulation map F and gain.
+#[derive(Clone, Debug)]
+pub struct LayerMaps {
+    /// Layer name (for reports and errors).
+    pub name: String,
+    /// Spot sigma, world units.
+    pub sigma: f64,
+    /// Gain g_k multiplying F (sign flips bumps and dimples).
+    pub gain: f32,
+    /// Perturbation map (dx, dy).
+    pub perturbation: Grid<[f32; 2]>,
+    /// Modulation F, same grid as `perturbation`; 0 where the data has no value.
+    pub modulation: Grid<f32>,
+}
+
+impl LayerMaps {
+    /// `(g * F(uv), d(uv))`, each bilinearly filtered from its own map.
+    #[inline]
+    pub fn sample(&self, uv: Vec2) -> (f32, Vec2) {
+        let fp = self.perturbation.footprint(uv);
+        let mut f = 0.0;
+        let mut d = Vec2::ZERO;
+        for k in 0..4 {
+            let w = fp.weight[k];
+            let p = self.perturbation.data[fp.index[k]];
+            d += Vec2::new(p[0], p[1]) * w;
+            f += self.modulation.data[fp.index[k]] * w;
+        }
+        (self.gain * f, d)
+    }
+}
+
+/// All layers of a scene, kept in a canonical order (descending sigma) so the sum, and
+/// therefore the image, does not depend on the order the layers were listed in.
+#[derive(Clone, Debug, Default)]
+pub struct LayerStack {
+    layers: Vec<LayerMaps>,
+}
+
+impl LayerStack {
+    /// A stack from layers in any order. Fails if two layers share a sigma.
+    pub fn new(mut layers: Vec<LayerMaps>) -> Result<LayerStack, String> {
+        layers.sort_by(|a, b| b.sigma.total_cmp(&a.sigma).then_with(|| a.name.cmp(&b.name)));
+        for w in layers.windows(2) {
+            if w[0].sigma == w[1].sigma {
+                return Err(format!(
+                    "layers {:?} and {:?} share sigma {}: each layer needs its own sigma so its spots can be told apart",
+                    w[0].name, w[1].name, w[0].sigma
+                ));
+            }
+        }
+        Ok(LayerStack { layers })
+    }
+
+    /// The layers, largest sigma first.
+    pub fn layers(&self) -> &[LayerMaps] {
+        &self.layers
+    }
+
+    /// True when there is nothing to compose (a bare surface).
+    pub fn is_empty(&self) -> bool {
+        self.layers.is_empty()
+    }
+
+    /// The composed tangent-space normal at `uv` (unit; +z when there are no layers).
+    #[inline]
+    pub fn tangent_normal(&self, uv: Vec2) -> Vec3 {
+        modulated_normal(self.layers.iter().map(|l| l.sample(uv)))
+    }
+
+    /// The composed map baked on a `width x height` grid (unit tangent-space normals).
+    pub fn bake(&self, width: usize, height: usize) -> Grid<Vec3> {
+        let mut g = Grid::filled(width, height, Vec3::Z);
+        g.data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+            for (i, out) in row.iter_mut().enumerate() {
+                let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
+                *out = self.tangent_normal(uv);
+            }
+        });
+        g
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_gradient_gives_no_perturbation() {
+        assert_eq!(perturbation_from_gradient(DVec2::ZERO), [0.0, 0.0]);
+        // rising to +x (east): the normal tips to -x
+        let p = perturbation_from_gradient(DVec2::new(1.0, 0.0));
+        assert!(p[0] < 0.0 && p[1] == 0.0);
+        // rising toward +v (down the image) means falling toward tangent +y: normal tips to +y
+        let p = perturbation_from_gradient(DVec2::new(0.0, 1.0));
+        assert!(p[1] > 0.0);
+    }
+
+    #[test]
+    fn modulated_normal_is_unit_and_flat_for_zero_data() {
+        let n = modulated_normal([(0.0, Vec2::new(0.3, -0.2))]);
+        assert_eq!(n, Vec3::Z);
+        let n = modulated_normal([(2.0, Vec2::new(0.3, -0.2)), (-1.0, Vec2::new(0.1, 0.1))]);
+        assert!((n.length() - 1.0).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,229 @@
+//! Elevation and data rasters: loading from GeoTIFF, ESRI ASCII grid, SRTM `.hgt` and
+//! grayscale PNG into one in-memory form.
+//!
+//! Every reader returns a [`Raster`]: `f32` cells, row 0 at the north (top) edge,
+//! nodata and non-finite cells as NaN, plus the georeference when the file has one.
+
+mod asc;
+mod geotiff;
+mod hgt;
+mod png;
+mod tiff_chunks;
+pub mod tiff_writer;
+
+pub use geotiff::decode_with_chunk_reader;
+pub use hgt::parse_tile_name;
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// Largest raster accepted, in cells (about 2.4 GiB of `f32`): a header claiming more is
+/// refused before anything is allocated.
+pub const MAX_RASTER_CELLS: usize = 600_000_000;
+
+/// Mean Earth radius (IUGG), metres: converts geographic cell sizes to metres.
+pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
+
+/// Where a raster lies: cell-edge extent (PixelIsArea) in its CRS units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GeoRef {
+    /// X (easting or longitude) of the west edge of column 0.
+    pub west: f64,
+    /// Y (northing or latitude) of the north edge of row 0.
+    pub north: f64,
+    /// Cell width in CRS units (> 0).
+    pub dx: f64,
+    /// Cell height in CRS units (> 0; rows go south).
+    pub dy: f64,
+    /// True when the CRS units are degrees of longitude/latitude.
+    pub geographic: bool,
+}
+
+impl GeoRef {
+    /// Cell size in metres (dx east-west, dy north-south) for a raster of `height` rows;
+    /// geographic cells are converted at the raster's centre latitude.
+    pub fn cell_size_m(&self, height: usize) -> (f64, f64) {
+        if self.geographic {
+            let lat_c = self.north - self.dy * height as f64 / 2.0;
+            let m_per_deg = EARTH_RADIUS_M * std::f64::consts::PI / 180.0;
+            (
+                self.dx * m_per_deg * lat_c.to_radians().cos(),
+                self.dy * m_per_deg,
+            )
+        } else {
+            (self.dx, self.dy)
+        }
+    }
+
+    /// CRS coordinates of the point at fractional UV `(u, v)` of a raster of this georef.
+    pub fn uv_to_crs(&self, u: f64, v: f64, width: usize, height: usize) -> (f64, f64) {
+        (
+            self.west + u * self.dx * width as f64,
+            self.north - v * self.dy * height as f64,
+        )
+    }
+
+    /// Fractional UV of CRS point `(x, y)` on a raster of this georef.
+    pub fn crs_to_uv(&self, x: f64, y: f64, width: usize, height: usize) -> (f64, f64) {
+        (
+            (x - self.west) / (self.dx * width as f64),
+            (self.north - y) / (self.dy * height as f64),
+        )
+    }
+}
+
+/// A single-band raster in memory.
+#[derive(Clone, Debug)]
+pub struct Raster {
+    /// Columns.
+    pub width: usize,
+    /// Rows (row 0 is north / top).
+    pub height: usize,
+    /// Cell values in file units (metres for DEMs), NaN for nodata.
+    pub values: Vec<f32>,
+    /// Georeference, when the file carries one.
+    pub georef: Option<GeoRef>,
+}
+
+impl Raster {
+    /// Value of cell (col i, row j).
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> f32 {
+        self.values[j * self.width + i]
+    }
+
+    /// Number of finite (valid) cells.
+    pub fn valid_count(&self) -> usize {
+        self.values.iter().filter(|v| v.is_finite()).count()
+    }
+
+    /// Minimum and maximum of the valid cells, if any.
+    pub fn valid_range(&self) -> Option<(f32, f32)> {
+        let mut it = self.values.iter().copied().filter(|v| v.is_finite());
+        let first = it.next()?;
+        Some(it.fold((first, first), |(lo, hi), v| (lo.min(v), hi.max(v))))
+    }
+}
+
+/// Options for reading rasters that do not carry everything themselves.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Extra nodata value to treat as a hole (in file units), on top of the file's own.
+    pub nodata: Option<f64>,
+    /// Metres per grey level for PNG elevation (default 1).
+    pub elevation_scale: Option<f64>,
+    /// Metres added after scaling PNG grey levels (default 0).
+    pub elevation_offset: Option<f64>,
+}
+
+/// The raster formats drape reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// TIFF / GeoTIFF.
+    GeoTiff,
+    /// ESRI ASCII grid (`.asc`).
+    EsriAscii,
+    /// SRTM `.hgt` tile.
+    Hgt,
+    /// 8/16-bit grayscale PNG.
+    Png,
+}
+
+/// Picks the format from the file's first bytes, falling back to the extension.
+pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
+    if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") || head.starts_with(b"II+\0") || head.starts_with(b"MM\0+") {
+        return Ok(Format::GeoTiff);
+    }
+    if head.starts_with(b"\x89PNG\r\n\x1a\n") {
+        return Ok(Format::Png);
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "hgt" => Ok(Format::Hgt),
+        "asc" | "grd" => Ok(Format::EsriAscii),
+        "tif" | "tiff" | "gtiff" => Err(Error::input(path, "not a TIFF file (bad magic bytes)")),
+        "png" => Err(Error::input(path, "not a PNG file (bad magic bytes)")),
+        _ => {
+            let text = String::from_utf8_lossy(&head[..head.len().min(64)]).to_ascii_lowercase();
+            if text.trim_start().starts_with("ncols") || text.trim_start().starts_with("nrows") {
+                Ok(Format::EsriAscii)
+            } else {
+                Err(Error::input(
+                    path,
+                    "unknown raster format (expected GeoTIFF .tif, ESRI ASCII .asc, SRTM .hgt or grayscale .png)",
+                ))
+            }
+        }
+    }
+}
+
+/// Reads a raster from `path`, choosing the reader from its contents and extension.
+/// Nodata and non-finite cells become NaN; a raster with no valid cell is refused.
+pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    read_raster_bytes(path, &bytes, opts)
+}
+
+/// Like [`read_raster`] for a file already in memory (`path` names it in errors and
+/// supplies the extension and, for `.hgt`, the tile position).
+pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
+    if bytes.is_empty() {
+        return Err(Error::input(path, "file is empty"));
+    }
+    let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
+    let mut raster = match format {
+        Format::GeoTiff => geotiff::read(path, bytes)?,
+        Format::EsriAscii => asc::read(path, bytes)?,
+        Format::Hgt => hgt::read(path, bytes)?,
+        Format::Png => png::read(path, bytes, opts)?,
+    };
+    if let Some(nd) = opts.nodata {
+        mask_nodata(&mut raster.values, nd);
+    }
+    for v in raster.values.iter_mut() {
+        if !v.is_finite() {
+            *v = f32::NAN;
+        }
+    }
+    if raster.valid_count() == 0 {
+        return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
+    }
+    Ok(raster)
+}
+
+/// Sets cells equal to `nodata` (compared in `f32`, as stored) to NaN.
+pub fn mask_nodata(values: &mut [f32], nodata: f64) {
+    let nd = nodata as f32;
+    for v in values.iter_mut() {
+        // Huge float sentinels (-3.4e38) may be written with a rounding difference.
+        let near_huge = nodata.abs() > 1e30 && ((*v as f64) - nodata).abs() <= 1e-6 * nodata.abs();
+        if *v == nd || near_huge {
+            *v = f32::NAN;
+        }
+    }
+}
+
+/// Checks a header's claimed size before anything is allocated.
+pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::input(path, format!("raster has zero size ({width} x {height})")));
+    }
+    if width < 2 || height < 2 {
+        return Err(Error::input(
+            path,
+            format!("raster is {width} x {height}; at least 2 x 2 cells are needed"),
+        ));
+    }
+    match width.checked_mul(height) {
+        Some(n) if n <= MAX_RASTER_CELLS => Ok(()),
+        _ => Err(Error::input(
+            path,
+            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
+        )),
+    }
+}

@@ -1,0 +1,250 @@
+//! A minimal single-band GeoTIFF writer (classic little-endian TIFF): strips or tiles,
+//! uncompressed, LZW or Deflate, optional horizontal predictor, georeference and GDAL
+//! nodata tags. Used by the tests and benchmark tools to make rasters with known values;
+//! the product itself reads GeoTIFFs, it does not write them.
+
+use std::io::Write;
+
+/// Sample type of the written raster.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TiffSample {
+    /// Signed 16-bit integer.
+    I16,
+    /// Unsigned 16-bit integer.
+    U16,
+    /// Signed 32-bit integer.
+    I32,
+    /// 32-bit IEEE float.
+    F32,
+}
+
+/// Compression of the written chunks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TiffCompression {
+    /// Stored as is (tag 1).
+    None,
+    /// LZW (tag 5), MSB-first with the TIFF early code-size switch.
+    Lzw,
+    /// Deflate / zlib (tag 8).
+    Deflate,
+}
+
+/// What to write.
+#[derive(Clone, Debug)]
+pub struct TiffSpec {
+    /// Sample type.
+    pub sample: TiffSample,
+    /// Compression.
+    pub compression: TiffCompression,
+    /// `Some(n)`: n x n tiles; `None`: strips.
+    pub tile: Option<usize>,
+    /// Rows per strip when writing strips.
+    pub rows_per_strip: usize,
+    /// Horizontal differencing predictor (2) for integer samples.
+    pub predictor: bool,
+    /// `(west, north, dx, dy, geographic)`: cell-edge georeference.
+    pub georef: Option<(f64, f64, f64, f64, bool)>,
+    /// GDAL_NODATA tag text.
+    pub nodata: Option<String>,
+}
+
+impl Default for TiffSpec {
+    fn default() -> Self {
+        TiffSpec {
+            sample: TiffSample::F32,
+            compression: TiffCompression::None,
+            tile: None,
+            rows_per_strip: 16,
+            predictor: false,
+            georef: None,
+            nodata: None,
+        }
+    }
+}
+
+struct Entry {
+    tag: u16,
+    kind: u16,
+    count: u32,
+    data: Vec<u8>,
+}
+
+fn shorts(tag: u16, v: &[u16]) -> Entry {
+    Entry {
+        tag,
+        kind: 3,
+        count: v.len() as u32,
+        data: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    }
+}
+fn longs(tag: u16, v: &[u32]) -> Entry {
+    Entry {
+        tag,
+        kind: 4,
+        count: v.len() as u32,
+        data: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    }
+}
+fn doubles(tag: u16, v: &[f64]) -> Entry {
+    Entry {
+        tag,
+        kind: 12,
+        count: v.len() as u32,
+        data: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    }
+}
+fn ascii(tag: u16, s: &str) -> Entry {
+    let mut data = s.as_bytes().to_vec();
+    data.push(0);
+    Entry {
+        tag,
+        kind: 2,
+        count: data.len() as u32,
+        data,
+    }
+}
+
+/// Encodes `values` (`width * height`, row 0 north) as a TIFF file in memory.
+pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> Vec<u8> {
+    assert_eq!(values.len(), width * height);
+    let bps = match spec.sample {
+        TiffSample::I16 | TiffSample::U16 => 2,
+        TiffSample::I32 | TiffSample::F32 => 4,
+    };
+    let (cw, ch) = match spec.tile {
+        Some(t) => (t, t),
+        None => (width, spec.rows_per_strip.min(height).max(1)),
+    };
+    let across = width.div_ceil(cw);
+    let down = height.div_ceil(ch);
+    let mut chunks = Vec::new();
+    for cy in 0..down {
+        for cx in 0..across {
+            let rows = if spec.tile.is_some() { ch } else { ch.min(height - cy * ch) };
+            let mut raw = Vec::with_capacity(rows * cw * bps);
+            for r in 0..rows {
+                let mut prev: i64 = 0;
+                for c in 0..cw {
+                    let (x, y) = (cx * cw + c, cy * ch + r);
+                    let v = if x < width && y < height { values[y * width + x] } else { 0.0 };
+                    let predict = spec.predictor && spec.sample != TiffSample::F32;
+                    match spec.sample {
+                        TiffSample::I16 | TiffSample::U16 => {
+                            let q = if spec.sample == TiffSample::I16 { v as i16 as u16 } else { v as u16 };
+                            let out = if predict { q.wrapping_sub(prev as u16) } else { q };
+                            prev = q as i64;
+                            raw.extend_from_slice(&out.to_le_bytes());
+                        }
+                        TiffSample::I32 => {
+                            let q = v as i32 as u32;
+                            let out = if predict { q.wrapping_sub(prev as u32) } else { q };
+                            prev = q as i64;
+                            raw.extend_from_slice(&out.to_le_bytes());
+                        }
+                        TiffSample::F32 => raw.extend_from_slice(&(v as f32).to_le_bytes()),
+                    }
+                }
+            }
+            let data = match spec.compression {
+                TiffCompression::None => raw,
+                TiffCompression::Lzw => weezl::encode::Encoder::with_tiff_size_switch(weezl::BitOrder::Msb, 8)
+                    .encode(&raw)
+                    .expect("LZW encoding of an in-memory buffer"),
+                TiffCompression::Deflate => {
+                    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+                    e.write_all(&raw).expect("in-memory write");
+                    e.finish().expect("in-memory write")
+                }
+            };
+            chunks.push(data);
+        }
+    }
+
+    // Layout: header, chunk data, then the IFD and its out-of-line values.
+    let mut file = b"II*\0\0\0\0\0".to_vec();
+    let mut offsets = Vec::new();
+    for c in &chunks {
+        offsets.push(file.len() as u32);
+        file.extend_from_slice(c);
+        if file.len() % 2 == 1 {
+            file.push(0);
+        }
+    }
+    let counts: Vec<u32> = chunks.iter().map(|c| c.len() as u32).collect();
+    let (fmt, bits) = match spec.sample {
+        TiffSample::I16 => (2, 16),
+        TiffSample::U16 => (1, 16),
+        TiffSample::I32 => (2, 32),
+        TiffSample::F32 => (3, 32),
+    };
+    let compression = match spec.compression {
+        TiffCompression::None => 1,
+        TiffCompression::Lzw => 5,
+        TiffCompression::Deflate => 8,
+    };
+    let mut e = vec![
+        longs(256, &[width as u32]),
+        longs(257, &[height as u32]),
+        shorts(258, &[bits]),
+        shorts(259, &[compression]),
+        shorts(262, &[1]),
+        shorts(277, &[1]),
+        shorts(284, &[1]),
+        shorts(339, &[fmt]),
+    ];
+    if spec.predictor && spec.sample != TiffSample::F32 {
+        e.push(shorts(317, &[2]));
+    }
+    match spec.tile {
+        Some(t) => {
+            e.push(longs(322, &[t as u32]));
+            e.push(longs(323, &[t as u32]));
+            e.push(longs(324, &offsets));
+            e.push(longs(325, &counts));
+        }
+        None => {
+            e.push(longs(273, &offsets));
+            e.push(longs(278, &[ch as u32]));
+            e.push(longs(279, &counts));
+        }
+    }
+    if let Some((west, north, dx, dy, geographic)) = spec.georef {
+        e.push(doubles(33550, &[dx, dy, 0.0]));
+        e.push(doubles(33922, &[0.0, 0.0, 0.0, west, north, 0.0]));
+        let model = if geographic { 2 } else { 1 };
+        e.push(shorts(34735, &[1, 1, 0, 2, 1024, 0, 1, model, 1025, 0, 1, 1]));
+    }
+    if let Some(nd) = &spec.nodata {
+        e.push(ascii(42113, nd));
+    }
+    e.sort_by_key(|x| x.tag);
+
+    let ifd_offset = file.len() as u32;
+    file[4..8].copy_from_slice(&ifd_offset.to_le_bytes());
+    let ifd_len = 2 + e.len() * 12 + 4;
+    let mut extra_offset = ifd_offset as usize + ifd_len;
+    let mut ifd = (e.len() as u16).to_le_bytes().to_vec();
+    let mut extra = Vec::new();
+    for entry in &e {
+        ifd.extend_from_slice(&entry.tag.to_le_bytes());
+        ifd.extend_from_slice(&entry.kind.to_le_bytes());
+        ifd.extend_from_slice(&entry.count.to_le_bytes());
+        if entry.data.len() <= 4 {
+            let mut v = entry.data.clone();
+            v.resize(4, 0);
+            ifd.extend_from_slice(&v);
+        } else {
+            ifd.extend_from_slice(&(extra_offset as u32).to_le_bytes());
+            extra.extend_from_slice(&entry.data);
+            extra_offset += entry.data.len();
+            if extra.len() % 2 == 1 {
+                extra.push(0);
+                extra_offset += 1;
+            }
+        }
+    }
+    ifd.extend_from_slice(&0u32.to_le_bytes());
+    file.extend_from_slice(&ifd);
+    file.extend_from_slice(&extra);
+    file
+}

@@ -1,0 +1,521 @@
+//! The TOML scene file: surface, layers, perturbation, material, lights, camera, output.
+//! Every key, its unit and its default is listed in the README. Unknown keys are errors;
+//! errors name the file, the line and the key.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::data::Mapping;
+use crate::error::{Error, Result};
+use crate::perturb::Derivative;
+
+/// The scene compiled into the binary: the Jacksboro fault DEM with two derived layers.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../scenes/default.toml");
+/// The DEM the default scene uses, embedded so `drape render` works from any folder.
+pub const DEFAULT_SCENE_DEM: &[u8] = include_bytes!("../scenes/data/jacksboro.tif");
+/// The path the default scene gives for its DEM.
+pub const DEFAULT_SCENE_DEM_PATH: &str = "data/jacksboro.tif";
+
+/// `[surface]`: what to drape on.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceSpec {
+    /// DEM raster (GeoTIFF, .asc, .hgt, grayscale .png), relative to the scene file.
+    pub dem: Option<PathBuf>,
+    /// Mesh file (OBJ, glTF), relative to the scene file.
+    pub mesh: Option<PathBuf>,
+    /// Vertical exaggeration (default 1).
+    pub exaggeration: Option<f64>,
+    /// Cell size in metres, one number or [dx, dy]; required meaning for rasters without a
+    /// georeference (PNG; default 1), overrides the file's otherwise.
+    pub cell_size: Option<CellSize>,
+    /// PNG heightmaps: metres per grey level (default 1).
+    pub elevation_scale: Option<f64>,
+    /// PNG heightmaps: metres added after scaling (default 0).
+    pub elevation_offset: Option<f64>,
+    /// Extra nodata value (file units) on top of the file's own.
+    pub nodata: Option<f64>,
+    /// Most vertices along the mesh's longer side (default: the image's longer side times
+    /// the supersampling, at least 256). Shading normals keep the DEM's full resolution.
+    pub mesh_resolution: Option<usize>,
+}
+
+/// A cell size: one number (square) or `[dx, dy]`, metres.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum CellSize {
+    /// Square cells.
+    Square(f64),
+    /// `[dx, dy]`.
+    Rect([f64; 2]),
+}
+
+impl CellSize {
+    /// (dx, dy), metres.
+    pub fn pair(self) -> (f64, f64) {
+        match self {
+            CellSize::Square(s) => (s, s),
+            CellSize::Rect([x, y]) => (x, y),
+        }
+    }
+}
+
+/// Where a layer's (or the colour's) data comes from.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceKind {
+    /// DEM elevation, metres.
+    Elevation,
+    /// DEM slope, degrees.
+    Slope,
+    /// DEM aspect, degrees clockwise from north.
+    Aspect,
+    /// cos(aspect).
+    Northness,
+    /// sin(aspect).
+    Eastness,
+    /// A raster file (`path`).
+    Raster,
+    /// Linear -1..1 gradient along `angle`.
+    Gradient,
+    /// Distance from `center`, 0..1.
+    Radial,
+    /// `low` / `high` either side of `at` along `angle`.
+    Step,
+    /// `value` everywhere.
+    Constant,
+}
+
+/// `[[layers]]`: one data layer.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerSpec {
+    /// Name used in reports and by `material.color.layer` (default `layer<N>`).
+    pub name: Option<String>,
+    /// Data source.
+    pub source: SourceKind,
+    /// Raster file for `source = "raster"`, relative to the scene file.
+    pub path: Option<PathBuf>,
+    /// Gradient/step direction, degrees (0 = +u/east, 90 = up the image/north).
+    #[serde(default)]
+    pub angle: f64,
+    /// Radial centre in UV (default [0.5, 0.5]).
+    pub center: Option<[f32; 2]>,
+    /// Step position on the -1..1 gradient (default 0).
+    #[serde(default)]
+    pub at: f64,
+    /// Step value before `at` (default 0).
+    #[serde(default)]
+    pub low: f64,
+    /// Step value after `at` (default 1).
+    pub high: Option<f64>,
+    /// Constant value (default 1).
+    pub value: Option<f64>,
+    /// Spot standard deviation, world units (metres on terrain). Required; unique per layer.
+    pub sigma: f64,
+    /// Spot grid spacing, world units (default 4 sigma).
+    pub spacing: Option<f64>,
+    /// Jitter, fraction of the spacing (default 0.5).
+    pub jitter: Option<f64>,
+    /// Spot height in sigmas (default 2).
+    pub relief: Option<f64>,
+    /// Placement seed (default 1).
+    pub seed: Option<u64>,
+    /// Gain on the modulation, may be negative (default 1).
+    pub gain: Option<f32>,
+    /// Truncation radius in sigmas (default 4).
+    pub truncate: Option<f64>,
+    /// Data-to-modulation mapping.
+    #[serde(default)]
+    pub map: Mapping,
+}
+
+/// `[perturbation]`: how the maps are made.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerturbationSpec {
+    /// `analytic` (default), `central` or `sobel`.
+    pub derivative: Derivative,
+    /// Texels per sigma of each layer's maps (default 6).
+    pub texels_per_sigma: f64,
+    /// Largest map side, texels (default 4096).
+    pub max_texels: usize,
+}
+
+impl Default for PerturbationSpec {
+    fn default() -> Self {
+        PerturbationSpec {
+            derivative: Derivative::Analytic,
+            texels_per_sigma: 6.0,
+            max_texels: 4096,
+        }
+    }
+}
+
+/// `[material.color]`: diffuse colour Od from data through a colour map.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColorSpec {
+    /// Use this layer's data (and its mapping bounds).
+    pub layer: Option<String>,
+    /// Or a source of its own (same kinds as layers).
+    pub source: Option<SourceKind>,
+    /// Raster file for `source = "raster"`.
+    pub path: Option<PathBuf>,
+    /// Mapping to 0..1 for the colour map (default percentile 2..98).
+    #[serde(default)]
+    pub map: Mapping,
+    /// Colour map name (default `viridis`).
+    pub colormap: Option<String>,
+}
+
+/// `[material]`: Phong parameters (seed Table 2.2).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Ambient coefficient ka (default 0.15).
+    pub ka: Option<f32>,
+    /// Diffuse coefficient kd (default 0.7).
+    pub kd: Option<f32>,
+    /// Specular coefficient ks (default 0.3).
+    pub ks: Option<f32>,
+    /// Specular exponent n (default 50).
+    pub n: Option<f32>,
+    /// Diffuse colour Od, linear RGB (default [0.7, 0.7, 0.7]).
+    pub od: Option<[f32; 3]>,
+    /// Specular colour Os, linear RGB (default [1, 1, 1]).
+    pub os: Option<[f32; 3]>,
+    /// Data-driven Od.
+    pub color: Option<ColorSpec>,
+}
+
+/// One `[[lights.directional]]` light at infinity.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightSpec {
+    /// Direction toward the light in view space (x right, y up, z toward the viewer).
+    pub direction: [f32; 3],
+    /// Intensity Ip, linear RGB (default [0.55, 0.55, 0.55]).
+    pub intensity: Option<[f32; 3]>,
+}
+
+/// `[lights]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightsSpec {
+    /// Ambient intensity Ia, linear RGB (default [1, 1, 1]).
+    pub ambient: Option<[f32; 3]>,
+    /// Directional lights (default: above the viewer and to its right).
+    pub directional: Option<Vec<LightSpec>>,
+}
+
+/// Camera projection kinds.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ProjectionKind {
+    /// Parallel projection (default).
+    #[default]
+    Orthographic,
+    /// Pinhole perspective.
+    Perspective,
+}
+
+/// `[camera]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// `orthographic` (default) or `perspective`.
+    #[serde(default)]
+    pub projection: ProjectionKind,
+    /// Compass direction of the camera from the target, degrees clockwise from north
+    /// (default 180: from the south).
+    pub azimuth: Option<f32>,
+    /// Camera elevation above the horizon, degrees (default 90 orthographic: plan view;
+    /// 35 perspective).
+    pub elevation: Option<f32>,
+    /// Vertical field of view, degrees (perspective; default 35).
+    pub fov: Option<f32>,
+    /// Fraction of the view left around the framed surface (default 0.02).
+    pub margin: Option<f32>,
+    /// Explicit eye position, metres (with `target`; overrides azimuth/elevation).
+    pub eye: Option<[f32; 3]>,
+    /// Explicit look-at point, metres.
+    pub target: Option<[f32; 3]>,
+    /// Up hint (default +Y, or north when looking straight down).
+    pub up: Option<[f32; 3]>,
+    /// World height of an orthographic view, metres (default: framed).
+    pub view_height: Option<f32>,
+}
+
+/// What the renderer writes per pixel.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AovKind {
+    /// Phong radiance (default).
+    #[default]
+    Shading,
+    /// World-space shading normal.
+    Normal,
+}
+
+/// `[output]`.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Output image, relative to the current folder (default `out/<scene name>.png`).
+    pub path: Option<PathBuf>,
+    /// `[width, height]` pixels; 0 for height derives it from the framed aspect
+    /// (default width 1024).
+    pub size: Option<[u32; 2]>,
+    /// Sub-pixel samples per axis (default 1).
+    pub supersample: Option<u32>,
+    /// `shading` (default) or `normal`.
+    #[serde(default)]
+    pub aov: AovKind,
+}
+
+/// A whole scene file.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// The surface.
+    #[serde(default)]
+    pub surface: SurfaceSpec,
+    /// Data layers (none: a bare two-light shaded surface).
+    #[serde(default)]
+    pub layers: Vec<LayerSpec>,
+    /// Perturbation-map options.
+    #[serde(default)]
+    pub perturbation: PerturbationSpec,
+    /// Phong material.
+    #[serde(default)]
+    pub material: MaterialSpec,
+    /// Lights.
+    #[serde(default)]
+    pub lights: LightsSpec,
+    /// Camera.
+    #[serde(default)]
+    pub camera: CameraSpec,
+    /// Output.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// Where a scene's relative paths point.
+#[derive(Clone, Debug)]
+pub enum Assets {
+    /// Relative to this folder (the scene file's).
+    Dir(PathBuf),
+    /// The embedded default scene: its DEM is compiled in.
+    Embedded,
+}
+
+/// A key path element, for locating keys in the source text.
+#[derive(Clone, Debug)]
+pub enum KeyPart {
+    /// A table key.
+    Name(String),
+    /// An array index.
+    Index(usize),
+}
+
+/// A parsed scene with its source, for error messages that point at lines.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The scene.
+    pub spec: SceneSpec,
+    /// Scene file path as given (`<embedded default scene>` for the built-in one).
+    pub path: PathBuf,
+    /// Short name, used for the default output file name.
+    pub name: String,
+    /// How relative paths resolve.
+    pub assets: Assets,
+    text: String,
+}
+
+/// Formats a key path like `layers[1].sigma`.
+pub fn key_string(parts: &[KeyPart]) -> String {
+    let mut s = String::new();
+    for p in parts {
+        match p {
+            KeyPart::Name(n) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(n);
+            }
+            KeyPart::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+fn line_of_offset(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+impl LoadedScene {
+    /// Parses scene TOML `text` read from `path`.
+    pub fn parse(text: String, path: PathBuf, assets: Assets) -> Result<LoadedScene> {
+        let de = toml::Deserializer::parse(&text).map_err(|e| Error::Scene {
+            path: path.clone(),
+            line: e.span().map(|s| line_of_offset(&text, s.start)),
+            key: None,
+            message: e.message().to_string(),
+        })?;
+        let spec: SceneSpec = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            let inner = e.into_inner();
+            Error::Scene {
+                path: path.clone(),
+                line: inner.span().map(|s| line_of_offset(&text, s.start)),
+                key: (key != ".").then_some(key),
+                message: inner.message().to_string(),
+            }
+        })?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into());
+        Ok(LoadedScene {
+            spec,
+            path,
+            name,
+            assets,
+            text,
+        })
+    }
+
+    /// Reads and parses a scene file.
+    pub fn load(path: &Path) -> Result<LoadedScene> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let text = String::from_utf8(bytes).map_err(|_| Error::input(path, "scene file is not UTF-8 text"))?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        LoadedScene::parse(text, path.to_path_buf(), Assets::Dir(dir))
+    }
+
+    /// The embedded default scene.
+    pub fn embedded_default() -> LoadedScene {
+        let mut s = LoadedScene::parse(
+            DEFAULT_SCENE_TOML.to_string(),
+            PathBuf::from("<embedded default scene>"),
+            Assets::Embedded,
+        )
+        .expect("the embedded default scene parses");
+        s.name = "default".into();
+        s
+    }
+
+    /// A scene with no file (for `--dem FILE` without a scene).
+    pub fn empty(name: &str) -> LoadedScene {
+        LoadedScene {
+            spec: SceneSpec::default(),
+            path: PathBuf::from("<command line>"),
+            name: name.to_string(),
+            assets: Assets::Dir(PathBuf::from(".")),
+            text: String::new(),
+        }
+    }
+
+    /// Resolves a path written in the scene (relative to the scene's folder).
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        match &self.assets {
+            Assets::Dir(d) if p.is_relative() => d.join(p),
+            _ => p.to_path_buf(),
+        }
+    }
+
+    /// Line (1-based) of a key in the scene text, when it can be found.
+    pub fn line_of(&self, parts: &[KeyPart]) -> Option<usize> {
+        let doc = toml_edit::Document::parse(self.text.as_str()).ok()?;
+        locate_in(doc.as_table(), parts).map(|s| line_of_offset(&self.text, s.start))
+    }
+
+    /// A scene error at the key `parts`.
+    pub fn error_at(&self, parts: &[KeyPart], message: impl Into<String>) -> Error {
+        Error::Scene {
+            path: self.path.clone(),
+            line: self.line_of(parts),
+            key: Some(key_string(parts)),
+            message: message.into(),
+        }
+    }
+}
+
+/// Byte span of the deepest part of `parts` found under `table`.
+fn locate_in(table: &dyn toml_edit::TableLike, parts: &[KeyPart]) -> Option<std::ops::Range<usize>> {
+    use toml_edit::{Item, Value};
+    let (first, rest) = parts.split_first()?;
+    let KeyPart::Name(n) = first else { return None };
+    let (key, item) = table.get_key_value(n)?;
+    let deeper = match rest.first() {
+        None => None,
+        Some(KeyPart::Index(i)) => match item {
+            Item::ArrayOfTables(a) => a.get(*i).and_then(|t| locate_in(t, &rest[1..]).or(t.span())),
+            Item::Value(Value::Array(a)) => a.get(*i).and_then(|v| match v {
+                Value::InlineTable(t) => locate_in(t, &rest[1..]).or(v.span()),
+                _ => v.span(),
+            }),
+            _ => None,
+        },
+        Some(KeyPart::Name(_)) => item.as_table_like().and_then(|t| locate_in(t, rest)),
+    };
+    deeper.or(key.span())
+}
+
+/// Shorthand for a key path from names and indices.
+#[macro_export]
+macro_rules! key {
+    ($($p:expr),* $(,)?) => { [$($crate::scene::KeyPart::from($p)),*] };
+}
+
+impl From<&str> for KeyPart {
+    fn from(s: &str) -> Self {
+        KeyPart::Name(s.to_string())
+    }
+}
+
+impl From<usize> for KeyPart {
+    fn from(i: usize) -> Self {
+        KeyPart::Index(i)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(t: &str) -> Result<LoadedScene> {
+        LoadedScene::parse(t.to_string(), PathBuf::from("s.toml"), Assets::Dir(PathBuf::from(".")))
+    }
+
+    #[test]
+    fn default_scene_parses() {
+        let s = LoadedScene::embedded_default();
+        assert!(s.spec.layers.len() >= 2);
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_key() {
+        let e = parse("[surface]\ndem = \"a.tif\"\n\n[[layers]]\nsource = \"slope\"\nsigma = 3\nsigmaa = 4\n").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.starts_with("s.toml:7:"), "{msg}");
+        assert!(msg.contains("sigmaa"), "{msg}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_key() {
+        let e = parse("[camera]\nfov = \"wide\"\n").unwrap_err().to_string();
+        assert!(e.contains("s.toml:2"), "{e}");
+        assert!(e.contains("camera.fov"), "{e}");
+    }
+
+    #[test]
+    fn keys_are_located() {
+        let s = parse("[surface]\ndem = \"a.tif\"\n\n[[layers]]\nsource = \"slope\"\nsigma = 3\n\n[[layers]]\nsource = \"aspect\"\nsigma = 3\n").unwrap();
+        assert_eq!(s.line_of(&key!["layers", 1usize, "sigma"]), Some(10));
+        assert_eq!(s.line_of(&key!["surface", "dem"]), Some(2));
+        assert_eq!(s.line_of(&key!["layers", 0usize]), Some(4));
+    }
+}

@@ -1,0 +1,214 @@
+//! Gaussian sampling arrays G_k: jittered grids of Gaussian spots over a surface's UV
+//! domain, measured in world units so that spots are round on the surface (DESIGN.md §4).
+//!
+//! Coordinates here are *surface coordinates* `s = (u * L_u, v * L_v)` in world units
+//! (metres on terrain), x along +u and y along +v (down the image).
+
+use glam::{DVec2, Vec2};
+
+/// Largest number of spots one layer may have (a guard against a sigma far too small
+/// for the surface).
+pub const MAX_SPOTS: usize = 16_000_000;
+
+/// Parameters of one layer's sampling array.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotParams {
+    /// Standard deviation of each spot, world units.
+    pub sigma: f64,
+    /// Spacing of the jittered grid, world units (default 4 sigma).
+    pub spacing: f64,
+    /// Jitter as a fraction of the spacing: each centre moves within ±jitter*spacing/2.
+    pub jitter: f64,
+    /// Height of a spot in sigmas: amplitude A = relief * sigma (default 2).
+    pub relief: f64,
+    /// Seed of the placement: the same seed gives the same spots.
+    pub seed: u64,
+    /// Spots are evaluated out to `truncate * sigma` (default 4).
+    pub truncate: f64,
+}
+
+impl SpotParams {
+    /// Defaults for a given sigma: spacing 4 sigma, jitter 0.5, relief 2, truncation 4
+    /// sigma. (DESIGN.md §4 suggested 3 sigma and 0.8, which lets centres come within
+    /// 0.6 sigma so spots merge into blobs, and relief 1, whose bumps barely show under
+    /// two 45-degree lights; see the README.)
+    pub fn with_sigma(sigma: f64) -> Self {
+        SpotParams {
+            sigma,
+            spacing: 4.0 * sigma,
+            jitter: 0.5,
+            relief: 2.0,
+            seed: 1,
+            truncate: 4.0,
+        }
+    }
+
+    /// Spot amplitude A = relief * sigma, world units.
+    pub fn amplitude(&self) -> f64 {
+        self.relief * self.sigma
+    }
+}
+
+/// splitmix64: a tiny, fixed, well-known mixer. Placement must never change with a
+/// crate upgrade (the same scene gives the same image), so it is kept here.
+fn splitmix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// Uniform in [0, 1) from 53 bits of a hash.
+fn unit(h: u64) -> f64 {
+    (h >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// One layer's spots over a domain of `extent` world units.
+#[derive(Clone, Debug)]
+pub struct SpotArray {
+    /// The parameters the array was made with.
+    pub params: SpotParams,
+    /// Domain size (L_u, L_v), world units.
+    pub extent: DVec2,
+    /// Grid cells across and down.
+    pub cells: (usize, usize),
+    /// Surface coordinates of cell (0,0)'s corner (the grid is centred on the domain).
+    pub origin: DVec2,
+    /// Spot centres, one per cell, row-major, surface coordinates.
+    pub centres: Vec<DVec2>,
+}
+
+impl SpotArray {
+    /// Places one jittered spot per grid cell over `[0, L_u] x [0, L_v]`.
+    pub fn new(params: SpotParams, extent: Vec2) -> Result<SpotArray, String> {
+        let p = params;
+        if !(p.sigma.is_finite() && p.sigma > 0.0) {
+            return Err(format!("sigma must be positive, got {}", p.sigma));
+        }
+        if !(p.spacing.is_finite() && p.spacing > 0.0) {
+            return Err(format!("spacing must be positive, got {}", p.spacing));
+        }
+        if !(0.0..=1.0).contains(&p.jitter) {
+            return Err(format!("jitter must be within 0..1, got {}", p.jitter));
+        }
+        if !(p.truncate.is_finite() && p.truncate >= 1.0) {
+            return Err(format!("truncate must be at least 1 sigma, got {}", p.truncate));
+        }
+        let extent = extent.as_dvec2();
+        let nx = (extent.x / p.spacing).ceil().max(1.0);
+        let ny = (extent.y / p.spacing).ceil().max(1.0);
+        if nx * ny > MAX_SPOTS as f64 {
+            return Err(format!(
+                "sigma {} with spacing {} gives {:.0} spots over a {:.6} x {:.6} surface (limit {MAX_SPOTS}); use a larger sigma",
+                p.sigma, p.spacing, nx * ny, extent.x, extent.y
+            ));
+        }
+        let (nx, ny) = (nx as usize, ny as usize);
+        let origin = (extent - DVec2::new(nx as f64, ny as f64) * p.spacing) * 0.5;
+        let mut centres = Vec::with_capacity(nx * ny);
+        let base = splitmix64(p.seed ^ 0xD1B5_4A32_D192_ED03);
+        for cy in 0..ny {
+            for cx in 0..nx {
+                let h = splitmix64(base ^ splitmix64(((cy as u64) << 32) | cx as u64));
+                let jx = (unit(h) - 0.5) * p.jitter;
+                let jy = (unit(splitmix64(h)) - 0.5) * p.jitter;
+                centres.push(origin + (DVec2::new(cx as f64 + 0.5 + jx, cy as f64 + 0.5 + jy)) * p.spacing);
+            }
+        }
+        Ok(SpotArray {
+            params,
+            extent,
+            cells: (nx, ny),
+            origin,
+            centres,
+        })
+    }
+
+    /// Calls `f(offset)` with `p - c` for every spot centre c within the truncation radius.
+    #[inline]
+    fn for_each_near(&self, p: DVec2, mut f: impl FnMut(DVec2)) {
+        let prm = &self.params;
+        let r = prm.truncate * prm.sigma;
+        let reach = r + prm.spacing; // a centre lies within its cell ± half a spacing
+        let lo = ((p - self.origin - DVec2::splat(reach)) / prm.spacing).floor();
+        let hi = ((p - self.origin + DVec2::splat(reach)) / prm.spacing).floor();
+        let (nx, ny) = (self.cells.0 as i64, self.cells.1 as i64);
+        let x0 = (lo.x as i64).clamp(0, nx - 1);
+        let x1 = (hi.x as i64).clamp(0, nx - 1);
+        let y0 = (lo.y as i64).clamp(0, ny - 1);
+        let y1 = (hi.y as i64).clamp(0, ny - 1);
+        if lo.x as i64 > nx - 1 || hi.x < 0.0 || lo.y as i64 > ny - 1 || hi.y < 0.0 {
+            return;
+        }
+        let r2 = r * r;
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let d = p - self.centres[(cy * nx + cx) as usize];
+                if d.length_squared() <= r2 {
+                    f(d);
+                }
+            }
+        }
+    }
+
+    /// Height h = A * G(p) at surface point `p`, world units.
+    pub fn height(&self, p: DVec2) -> f64 {
+        let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
+        let mut g = 0.0;
+        self.for_each_near(p, |d| g += (-d.length_squared() * inv).exp());
+        self.params.amplitude() * g
+    }
+
+    /// Analytic gradient of the height, (dh/dx, dh/dy) in surface coordinates
+    /// (y down the image), dimensionless.
+    pub fn gradient(&self, p: DVec2) -> DVec2 {
+        let s2 = self.params.sigma * self.params.sigma;
+        let inv = 1.0 / (2.0 * s2);
+        let mut grad = DVec2::ZERO;
+        self.for_each_near(p, |d| grad -= d / s2 * (-d.length_squared() * inv).exp());
+        grad * self.params.amplitude()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_seed_same_spots_and_jitter_bounded() {
+        let p = SpotParams::with_sigma(2.0);
+        let a = SpotArray::new(p, Vec2::new(100.0, 60.0)).unwrap();
+        let b = SpotArray::new(p, Vec2::new(100.0, 60.0)).unwrap();
+        assert_eq!(a.centres, b.centres);
+        let c = SpotArray::new(SpotParams { seed: 2, ..p }, Vec2::new(100.0, 60.0)).unwrap();
+        assert_ne!(a.centres, c.centres);
+        for (k, c) in a.centres.iter().enumerate() {
+            let cell = DVec2::new((k % a.cells.0) as f64 + 0.5, (k / a.cells.0) as f64 + 0.5);
+            let nominal = a.origin + cell * p.spacing;
+            let off = (*c - nominal).abs();
+            assert!(off.max_element() <= p.jitter * p.spacing / 2.0 + 1e-9);
+        }
+    }
+
+    #[test]
+    fn gradient_matches_finite_difference_of_height() {
+        let p = SpotParams::with_sigma(1.5);
+        let a = SpotArray::new(p, Vec2::new(20.0, 20.0)).unwrap();
+        for &q in &[DVec2::new(3.3, 4.1), DVec2::new(10.0, 10.0), DVec2::new(17.2, 1.9)] {
+            let h = 1e-5;
+            let fd = DVec2::new(
+                (a.height(q + DVec2::X * h) - a.height(q - DVec2::X * h)) / (2.0 * h),
+                (a.height(q + DVec2::Y * h) - a.height(q - DVec2::Y * h)) / (2.0 * h),
+            );
+            assert!((fd - a.gradient(q)).length() < 1e-6, "{fd} vs {}", a.gradient(q));
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_refused() {
+        let e = Vec2::new(10.0, 10.0);
+        assert!(SpotArray::new(SpotParams::with_sigma(0.0), e).is_err());
+        assert!(SpotArray::new(SpotParams { jitter: 1.5, ..SpotParams::with_sigma(1.0) }, e).is_err());
+        assert!(SpotArray::new(SpotParams::with_sigma(1e-6), Vec2::splat(1e3)).is_err());
+    }
+}

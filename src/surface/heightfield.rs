@@ -1,0 +1,281 @@
+//! DEM rasters as terrain: metres, east +X, north -Z, elevation +Y (DESIGN.md §2).
+
+use glam::{Vec2, Vec3, Vec4};
+
+use super::Mesh;
+use crate::grid::footprint;
+use crate::raster::{GeoRef, Raster};
+
+/// A DEM on a regular grid of cell centres. Holes (nodata) are NaN.
+#[derive(Clone, Debug)]
+pub struct HeightField {
+    /// Columns.
+    pub width: usize,
+    /// Rows (row 0 north).
+    pub height: usize,
+    /// True elevations, metres (before exaggeration), NaN in holes.
+    pub elevation: Vec<f32>,
+    /// Cell size east-west, metres.
+    pub dx: f32,
+    /// Cell size north-south, metres.
+    pub dy: f32,
+    /// Vertical exaggeration applied to geometry and shading normals (not to derived data).
+    pub exaggeration: f32,
+    /// The raster's georeference, if any.
+    pub georef: Option<GeoRef>,
+}
+
+/// Vertex stride that keeps the longer side of the vertex grid at or under `max_side`.
+pub fn stride_for(width: usize, height: usize, max_side: usize) -> usize {
+    let long = width.max(height).saturating_sub(1).max(1);
+    long.div_ceil(max_side.saturating_sub(1).max(1)).max(1)
+}
+
+impl HeightField {
+    /// A heightfield from a raster with cell size `(dx, dy)` in metres.
+    pub fn from_raster(r: Raster, dx: f64, dy: f64, exaggeration: f64) -> HeightField {
+        HeightField {
+            width: r.width,
+            height: r.height,
+            elevation: r.values,
+            dx: dx as f32,
+            dy: dy as f32,
+            exaggeration: exaggeration as f32,
+            georef: r.georef,
+        }
+    }
+
+    /// World size of the raster's cell-edge extent (metres east-west, north-south): the
+    /// world length per unit of u and v.
+    pub fn extent(&self) -> Vec2 {
+        Vec2::new(self.width as f32 * self.dx, self.height as f32 * self.dy)
+    }
+
+    /// World bounds (min, max) of the valid cell centres, metres.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for &z in self.elevation.iter().filter(|z| z.is_finite()) {
+            lo = lo.min(z);
+            hi = hi.max(z);
+        }
+        let a = self.position(0, 0);
+        let b = self.position(self.width - 1, self.height - 1);
+        let e = self.exaggeration;
+        (Vec3::new(a.x, lo * e, a.z), Vec3::new(b.x, hi * e, b.z))
+    }
+
+    /// Elevation of cell (i, j), metres (NaN in holes).
+    #[inline]
+    pub fn z(&self, i: usize, j: usize) -> f32 {
+        self.elevation[j * self.width + i]
+    }
+
+    /// World position of cell (i, j)'s centre, with the grid centred on the origin.
+    #[inline]
+    pub fn position(&self, i: usize, j: usize) -> Vec3 {
+        Vec3::new(
+            (i as f32 + 0.5) * self.dx - 0.5 * self.width as f32 * self.dx,
+            self.z(i, j) * self.exaggeration,
+            (j as f32 + 0.5) * self.dy - 0.5 * self.height as f32 * self.dy,
+        )
+    }
+
+    /// True-elevation gradient at cell (i, j): (dz/dX east, dz/dZ south), by central
+    /// differences, one-sided next to holes and edges, zero along an axis with no valid
+    /// neighbour. `None` in a hole.
+    pub fn gradient(&self, i: usize, j: usize) -> Option<Vec2> {
+        let z0 = self.z(i, j);
+        if !z0.is_finite() {
+            return None;
+        }
+        let diff = |lo: Option<f32>, hi: Option<f32>, step: f32| -> f32 {
+            match (lo.filter(|v| v.is_finite()), hi.filter(|v| v.is_finite())) {
+                (Some(a), Some(b)) => (b - a) / (2.0 * step),
+                (Some(a), None) => (z0 - a) / step,
+                (None, Some(b)) => (b - z0) / step,
+                (None, None) => 0.0,
+            }
+        };
+        let left = (i > 0).then(|| self.z(i - 1, j));
+        let right = (i + 1 < self.width).then(|| self.z(i + 1, j));
+        let up = (j > 0).then(|| self.z(i, j - 1));
+        let down = (j + 1 < self.height).then(|| self.z(i, j + 1));
+        Some(Vec2::new(diff(left, right, self.dx), diff(up, down, self.dy)))
+    }
+
+    /// Unit geometric normal at cell (i, j) (exaggeration applied); `None` in a hole.
+    pub fn normal(&self, i: usize, j: usize) -> Option<Vec3> {
+        self.gradient(i, j).map(|g| self.normal_from_gradient(g))
+    }
+
+    #[inline]
+    fn normal_from_gradient(&self, g: Vec2) -> Vec3 {
+        let e = self.exaggeration;
+        Vec3::new(-e * g.x, 1.0, -e * g.y).normalize()
+    }
+
+    /// Bilinear gradient at UV `uv` from the valid cells around it.
+    pub fn gradient_at_uv(&self, uv: Vec2) -> Option<Vec2> {
+        let fp = footprint(self.width, self.height, uv);
+        let mut sum = Vec2::ZERO;
+        let mut wsum = 0.0;
+        for k in 0..4 {
+            let idx = fp.index[k];
+            if let Some(g) = self.gradient(idx % self.width, idx / self.width) {
+                sum += g * fp.weight[k];
+                wsum += fp.weight[k];
+            }
+        }
+        (wsum > 0.0).then(|| sum / wsum)
+    }
+
+    /// Unit shading normal at `uv`, from the full-resolution grid (bilinear gradients).
+    #[inline]
+    pub fn normal_at_uv(&self, uv: Vec2) -> Option<Vec3> {
+        self.gradient_at_uv(uv).map(|g| self.normal_from_gradient(g))
+    }
+
+    /// Bilinear true elevation at `uv` from valid cells (NaN where all four are holes).
+    pub fn elevation_at_uv(&self, uv: Vec2) -> f32 {
+        let fp = footprint(self.width, self.height, uv);
+        let (mut s, mut w) = (0.0, 0.0);
+        for k in 0..4 {
+            let v = self.elevation[fp.index[k]];
+            if v.is_finite() {
+                s += v * fp.weight[k];
+                w += fp.weight[k];
+            }
+        }
+        if w > 0.0 {
+            s / w
+        } else {
+            f32::NAN
+        }
+    }
+
+    /// The terrain mesh with one vertex per `stride` cells (plus the last row and column):
+    /// vertices at cell centres, UV per DESIGN.md §2, normals from the full grid, analytic
+    /// tangents. Triangles touching a hole are dropped (a quad with three valid corners
+    /// keeps one triangle).
+    pub fn to_mesh(&self, stride: usize) -> Mesh {
+        let stride = stride.max(1);
+        let axis = |n: usize| -> Vec<usize> {
+            let mut v: Vec<usize> = (0..n).step_by(stride).collect();
+            if *v.last().unwrap() != n - 1 {
+                v.push(n - 1);
+            }
+            v
+        };
+        let xs = axis(self.width);
+        let ys = axis(self.height);
+        let mut mesh = Mesh::default();
+        let mut index = vec![u32::MAX; xs.len() * ys.len()];
+        for (jj, &j) in ys.iter().enumerate() {
+            for (ii, &i) in xs.iter().enumerate() {
+                if let Some(n) = self.normal(i, j) {
+                    index[jj * xs.len() + ii] = mesh.positions.len() as u32;
+                    mesh.positions.push(self.position(i, j));
+                    mesh.normals.push(n);
+                    mesh.uvs.push(Vec2::new(
+                        (i as f32 + 0.5) / self.width as f32,
+                        (j as f32 + 0.5) / self.height as f32,
+                    ));
+                    let t = super::Frame::for_heightfield_normal(n).t;
+                    mesh.tangents.push(Vec4::new(t.x, t.y, t.z, 1.0));
+                }
+            }
+        }
+        let nx = xs.len();
+        for jj in 0..ys.len() - 1 {
+            for ii in 0..nx - 1 {
+                let a = index[jj * nx + ii];
+                let b = index[jj * nx + ii + 1];
+                let c = index[(jj + 1) * nx + ii];
+                let d = index[(jj + 1) * nx + ii + 1];
+                let valid = |v: u32| v != u32::MAX;
+                match (valid(a), valid(b), valid(c), valid(d)) {
+                    (true, true, true, true) => {
+                        mesh.triangles.push([a, c, b]);
+                        mesh.triangles.push([b, c, d]);
+                    }
+                    (false, true, true, true) => mesh.triangles.push([b, c, d]),
+                    (true, false, true, true) => mesh.triangles.push([a, c, d]),
+                    (true, true, false, true) => mesh.triangles.push([a, d, b]),
+                    (true, true, true, false) => mesh.triangles.push([a, c, b]),
+                    _ => {}
+                }
+            }
+        }
+        mesh
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane(w: usize, h: usize, f: impl Fn(usize, usize) -> f32) -> HeightField {
+        let mut e = Vec::new();
+        for j in 0..h {
+            for i in 0..w {
+                e.push(f(i, j));
+            }
+        }
+        HeightField {
+            width: w,
+            height: h,
+            elevation: e,
+            dx: 2.0,
+            dy: 3.0,
+            exaggeration: 1.0,
+            georef: None,
+        }
+    }
+
+    #[test]
+    fn flat_grid_faces_up_with_north_bitangent() {
+        let hf = plane(4, 3, |_, _| 5.0);
+        let mesh = hf.to_mesh(1);
+        assert_eq!(mesh.positions.len(), 12);
+        assert_eq!(mesh.triangles.len(), 2 * 3 * 2);
+        for t in &mesh.triangles {
+            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            let n = (b - a).cross(c - a).normalize();
+            assert!((n - Vec3::Y).length() < 1e-6, "winding gives {n}");
+        }
+        let f = super::super::Frame::for_heightfield_normal(Vec3::Y);
+        assert_eq!(f.t, Vec3::X);
+        assert_eq!(f.b, Vec3::NEG_Z); // north, up the image
+        // row 0 is north (smallest z), column 0 west
+        assert!(mesh.positions[0].z < mesh.positions[4].z);
+        assert!(mesh.positions[0].x < mesh.positions[1].x);
+        assert_eq!(mesh.uvs[0], Vec2::new(0.125, 1.0 / 6.0));
+    }
+
+    #[test]
+    fn slope_normal_tilts_away_from_uphill() {
+        // rises 1 m per 2 m cell to the east: dz/dX = 0.5
+        let hf = plane(5, 5, |i, _| i as f32);
+        let g = hf.gradient(2, 2).unwrap();
+        assert!((g - Vec2::new(0.5, 0.0)).length() < 1e-6);
+        let n = hf.normal(2, 2).unwrap();
+        assert!(n.x < 0.0 && n.y > 0.0);
+        let f = super::super::Frame::for_heightfield_normal(n);
+        assert!(f.t.dot(n).abs() < 1e-6 && f.b.dot(n).abs() < 1e-6);
+        assert!(f.t.y > 0.0, "T climbs with the terrain");
+    }
+
+    #[test]
+    fn holes_drop_triangles_and_strides_keep_edges() {
+        let hf = plane(6, 6, |i, j| if i == 2 && j == 2 { f32::NAN } else { 1.0 });
+        let full = hf.to_mesh(1);
+        assert_eq!(full.positions.len(), 35);
+        // the 4 quads around the hole keep one triangle each instead of two
+        assert_eq!(full.triangles.len(), 2 * 25 - 4);
+        let coarse = hf.to_mesh(2);
+        // columns 0, 2, 4, 5 and rows likewise
+        assert_eq!(coarse.positions.len(), 16 - 1);
+        assert_eq!(stride_for(8000, 8000, 1024), 8);
+        assert_eq!(stride_for(403, 344, 1024), 1);
+    }
+}
