@@ -1,0 +1,195 @@
+//! Every DEM format read back from a file written here with known values.
+
+use std::path::{Path, PathBuf};
+
+use drape::raster::tiff_writer::{encode, TiffCompression, TiffSample, TiffSpec};
+use drape::raster::{decode_with_chunk_reader, read_raster, GeoRef, ReadOptions, EARTH_RADIUS_M};
+
+fn values(w: usize, h: usize) -> Vec<f64> {
+    (0..w * h).map(|k| ((k * 37) % 1000) as f64 - 300.0).collect()
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+fn check_values(path: &Path, w: usize, h: usize, expect: &[f64], nodata: Option<f64>) {
+    let r = read_raster(path, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((r.width, r.height), (w, h), "{}", path.display());
+    for (k, (&got, &want)) in r.values.iter().zip(expect).enumerate() {
+        if Some(want) == nodata {
+            assert!(got.is_nan(), "{}: cell {k} should be nodata, got {got}", path.display());
+        } else {
+            assert_eq!(got as f64, want, "{}: cell {k}", path.display());
+        }
+    }
+}
+
+#[test]
+fn geotiff_sample_types_layouts_and_compressions() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (45, 37);
+    let v = values(w, h);
+    let mut n = 0;
+    for sample in [TiffSample::I16, TiffSample::U16, TiffSample::I32, TiffSample::F32] {
+        let vals: Vec<f64> = if sample == TiffSample::U16 { v.iter().map(|x| x + 300.0).collect() } else { v.clone() };
+        for tile in [None, Some(16)] {
+            for compression in [TiffCompression::None, TiffCompression::Lzw, TiffCompression::Deflate] {
+                for predictor in [false, true] {
+                    let spec = TiffSpec { sample, compression, tile, rows_per_strip: 7, predictor, ..TiffSpec::default() };
+                    let bytes = encode(w, h, &vals, &spec);
+                    let name = format!("t{n}.tif");
+                    n += 1;
+                    let path = write(dir.path(), &name, &bytes);
+                    check_values(&path, w, h, &vals, None);
+                    // drape's own chunk decoder (the fallback) agrees with the tiff crate
+                    let manual = decode_with_chunk_reader(&path, &bytes).unwrap();
+                    let direct = read_raster(&path, &ReadOptions::default()).unwrap().values;
+                    assert_eq!(manual, direct, "{sample:?} {tile:?} {compression:?} predictor {predictor}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn tiled_lzw_16px_with_nodata_and_georeference() {
+    // DESIGN.md §11: tiff 0.11.3 fails on some LZW files with small tiles; drape must read them.
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (70, 53);
+    let mut v = values(w, h);
+    for (k, x) in v.iter_mut().enumerate() {
+        if k % 7 == 0 || (k / w) > 40 {
+            *x = -32768.0;
+        }
+    }
+    let spec = TiffSpec {
+        sample: TiffSample::I16,
+        compression: TiffCompression::Lzw,
+        tile: Some(16),
+        predictor: true,
+        georef: Some((-84.5, 36.75, 1.0 / 1200.0, 1.0 / 1200.0, true)),
+        nodata: Some("-32768".into()),
+        ..TiffSpec::default()
+    };
+    let path = write(dir.path(), "lzw16.tif", &encode(w, h, &v, &spec));
+    check_values(&path, w, h, &v, Some(-32768.0));
+    let r = read_raster(&path, &ReadOptions::default()).unwrap();
+    let g = r.georef.expect("georeferenced");
+    assert!(g.geographic);
+    assert!((g.west + 84.5).abs() < 1e-12 && (g.north - 36.75).abs() < 1e-12);
+    // 3 arc-second cells at the centre latitude, in metres
+    let (dx, dy) = g.cell_size_m(h);
+    let lat = (36.75 - 0.5 * h as f64 / 1200.0_f64).to_radians();
+    let m = EARTH_RADIUS_M * std::f64::consts::PI / 180.0 / 1200.0;
+    assert!((dx - m * lat.cos()).abs() < 1e-6 && (dy - m).abs() < 1e-6, "{dx} {dy}");
+}
+
+#[test]
+fn float_nodata_sentinel_and_projected_georef() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (8, 6);
+    let mut v = values(w, h);
+    v[3] = -3.4028230607370965e38;
+    v[10] = f64::NAN;
+    let spec = TiffSpec {
+        sample: TiffSample::F32,
+        georef: Some((500000.0, 4100000.0, 30.0, 30.0, false)),
+        nodata: Some("-3.4028229999999999e+038".into()),
+        ..TiffSpec::default()
+    };
+    let path = write(dir.path(), "f.tif", &encode(w, h, &v, &spec));
+    let r = read_raster(&path, &ReadOptions::default()).unwrap();
+    assert!(r.values[3].is_nan() && r.values[10].is_nan());
+    assert_eq!(r.values[0] as f64, v[0]);
+    assert_eq!(r.georef.unwrap().cell_size_m(h), (30.0, 30.0));
+}
+
+#[test]
+fn esri_ascii_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "ncols 4\nnrows 3\nxllcenter 1000\nyllcenter 2000\ncellsize 10\nNODATA_value -9999\n\
+                1 2 3 4\n5 -9999 7 8\n9 10 11 12.5\n";
+    let path = write(dir.path(), "g.asc", text.as_bytes());
+    let r = read_raster(&path, &ReadOptions::default()).unwrap();
+    assert_eq!((r.width, r.height), (4, 3));
+    assert_eq!(r.values[0], 1.0);
+    assert!(r.values[5].is_nan());
+    assert_eq!(r.values[11], 12.5);
+    let g = r.georef.unwrap();
+    assert_eq!(g, GeoRef { west: 995.0, north: 2025.0, dx: 10.0, dy: 10.0, geographic: false });
+}
+
+#[test]
+fn srtm_hgt_tile() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 31; // a small square tile; real ones are 1201 or 3601
+    let mut bytes = Vec::new();
+    for k in 0..n * n {
+        let v: i16 = if k == 5 { -32768 } else { (k as i16) - 100 };
+        bytes.extend_from_slice(&v.to_be_bytes());
+    }
+    let path = write(dir.path(), "S12W077.hgt", &bytes);
+    let r = read_raster(&path, &ReadOptions::default()).unwrap();
+    assert_eq!((r.width, r.height), (n, n));
+    assert_eq!(r.values[0], -100.0);
+    assert!(r.values[5].is_nan());
+    assert_eq!(r.values[n * n - 1], (n * n - 1) as f32 - 100.0);
+    let g = r.georef.unwrap();
+    let cell = 1.0 / (n - 1) as f64;
+    assert!((g.west - (-77.0 - cell / 2.0)).abs() < 1e-12);
+    assert!((g.north - (-11.0 + cell / 2.0)).abs() < 1e-12);
+    assert!(g.geographic);
+    // a renamed tile cannot be placed
+    let bad = write(dir.path(), "tile.hgt", &bytes);
+    assert!(read_raster(&bad, &ReadOptions::default()).unwrap_err().to_string().contains("N36W085"));
+}
+
+#[test]
+fn grayscale_png_8_and_16_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let g8 = image::GrayImage::from_fn(5, 4, |x, y| image::Luma([(x * 10 + y) as u8]));
+    let p8 = dir.path().join("h8.png");
+    g8.save(&p8).unwrap();
+    let opts = ReadOptions { elevation_scale: Some(2.0), elevation_offset: Some(-5.0), ..ReadOptions::default() };
+    let r = read_raster(&p8, &opts).unwrap();
+    assert_eq!((r.width, r.height), (5, 4));
+    assert_eq!(r.values[0], -5.0);
+    assert_eq!(r.values[5 + 3], -5.0 + 2.0 * 31.0); // x = 3, y = 1
+    let g16 = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(3, 3, |x, y| image::Luma([(x * 20000 + y) as u16]));
+    let p16 = dir.path().join("h16.png");
+    g16.save(&p16).unwrap();
+    let r = read_raster(&p16, &ReadOptions::default()).unwrap();
+    assert_eq!(r.values[2], 40000.0);
+    // colour PNGs are not heightmaps
+    let rgb = image::RgbImage::new(3, 3);
+    let prgb = dir.path().join("c.png");
+    rgb.save(&prgb).unwrap();
+    let e = read_raster(&prgb, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("not grayscale"), "{e}");
+}
+
+#[test]
+fn broken_rasters_are_refused_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = encode(20, 20, &values(20, 20), &TiffSpec { compression: TiffCompression::Deflate, ..TiffSpec::default() });
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("trunc.tif", good[..good.len() / 3].to_vec(), ""),
+        ("magic.tif", b"PK\x03\x04 not a tiff at all".to_vec(), "bad magic"),
+        ("empty.tif", Vec::new(), "empty"),
+        ("trunc.asc", b"ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3".to_vec(), "truncated"),
+        ("bad.asc", b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 x 4".to_vec(), "not a number"),
+        ("N10E010.hgt", vec![0u8; 1201 * 1201 * 2 - 2], "square"),
+        ("allnodata.asc", b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nnodata_value 0\n0 0 0 0".to_vec(), "no valid cell"),
+        ("huge.asc", b"ncols 100000\nnrows 100000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1".to_vec(), "limit"),
+        ("fake.png", b"\x89PNG\r\n\x1a\nbroken".to_vec(), "PNG"),
+    ];
+    for (name, bytes, needle) in cases {
+        let p = write(dir.path(), name, &bytes);
+        let e = read_raster(&p, &ReadOptions::default()).expect_err(name).to_string();
+        assert!(e.contains(name), "error names the file: {e}");
+        assert!(e.contains(needle), "{name}: {e}");
+    }
+}
