@@ -50,7 +50,14 @@ pub struct CameraRay {
 
 impl Camera {
     /// A camera at `eye` looking at `target` with `up_hint` roughly up.
-    pub fn look_at(eye: Vec3, target: Vec3, up_hint: Vec3, projection: Projection, width: u32, height: u32) -> Camera {
+    pub fn look_at(
+        eye: Vec3,
+        target: Vec3,
+        up_hint: Vec3,
+        projection: Projection,
+        width: u32,
+        height: u32,
+    ) -> Camera {
         let forward = (target - eye).normalize();
         let mut right = forward.cross(up_hint);
         if right.length_squared() < 1e-12 {
@@ -79,7 +86,10 @@ impl Camera {
     #[inline]
     pub fn ray(&self, p: Vec2) -> CameraRay {
         let aspect = self.width as f32 / self.height as f32;
-        let ndc = Vec2::new(2.0 * p.x / self.width as f32 - 1.0, 1.0 - 2.0 * p.y / self.height as f32);
+        let ndc = Vec2::new(
+            2.0 * p.x / self.width as f32 - 1.0,
+            1.0 - 2.0 * p.y / self.height as f32,
+        );
         match self.projection {
             Projection::Orthographic { height } => {
                 let half = Vec2::new(0.5 * height * aspect, 0.5 * height);
@@ -134,7 +144,12 @@ pub struct Framing {
 /// Frames the box `bounds = (lo, hi)` as `framing` says, for a `width x height` image.
 /// Looking straight down puts the far side (north, from azimuth 180) at the top.
 pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u32) -> Camera {
-    let Framing { azimuth, elevation, perspective, margin } = *framing;
+    let Framing {
+        azimuth,
+        elevation,
+        perspective,
+        margin,
+    } = *framing;
     let ortho = perspective.is_none();
     let fov_y = perspective.unwrap_or(35.0);
     let (lo, hi) = bounds;
@@ -149,14 +164,23 @@ pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u
     };
     let aspect = width as f32 / height as f32;
     let corners: Vec<Vec3> = (0..8)
-        .map(|k| Vec3::new(
-            if k & 1 == 0 { lo.x } else { hi.x },
-            if k & 2 == 0 { lo.y } else { hi.y },
-            if k & 4 == 0 { lo.z } else { hi.z },
-        ))
+        .map(|k| {
+            Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            )
+        })
         .collect();
     if ortho {
-        let probe = Camera::look_at(centre + dir * (3.0 * radius), centre, up_hint, Projection::Orthographic { height: 1.0 }, width, height);
+        let probe = Camera::look_at(
+            centre + dir * (3.0 * radius),
+            centre,
+            up_hint,
+            Projection::Orthographic { height: 1.0 },
+            width,
+            height,
+        );
         let (mut hx, mut hy) = (0.0f32, 0.0f32);
         for c in &corners {
             let d = *c - centre;
@@ -164,10 +188,20 @@ pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u
             hy = hy.max(d.dot(probe.up).abs());
         }
         let view_h = (2.0 * hy).max(2.0 * hx / aspect).max(1e-6) * (1.0 + 2.0 * margin);
-        Camera { projection: Projection::Orthographic { height: view_h }, ..probe }
+        Camera {
+            projection: Projection::Orthographic { height: view_h },
+            ..probe
+        }
     } else {
         // Smallest distance at which every corner of the box lies inside the frustum.
-        let probe = Camera::look_at(centre + dir * radius, centre, up_hint, Projection::Perspective { fov_y }, width, height);
+        let probe = Camera::look_at(
+            centre + dir * radius,
+            centre,
+            up_hint,
+            Projection::Perspective { fov_y },
+            width,
+            height,
+        );
         let shrink = 1.0 / (1.0 + 2.0 * margin);
         let tan_v = (0.5 * fov_y.to_radians()).tan() * shrink;
         let tan_h = (0.5 * fov_y.to_radians()).tan() * aspect * shrink;
@@ -180,14 +214,26 @@ pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u
                 .max(q.dot(probe.up).abs() / tan_v - depth);
         }
         let dist = dist.max(radius * 0.01);
-        Camera::look_at(centre + dir * dist, centre, up_hint, Projection::Perspective { fov_y }, width, height)
+        Camera::look_at(
+            centre + dir * dist,
+            centre,
+            up_hint,
+            Projection::Perspective { fov_y },
+            width,
+            height,
+        )
     }
 }
 
 /// Image aspect (width / height) of the box `bounds` seen from (`azimuth`, `elevation`)
 /// through an orthographic camera: the size a framed view wants.
 pub fn framed_aspect(bounds: (Vec3, Vec3), azimuth: f32, elevation: f32) -> f32 {
-    let framing = Framing { azimuth, elevation, perspective: None, margin: 0.0 };
+    let framing = Framing {
+        azimuth,
+        elevation,
+        perspective: None,
+        margin: 0.0,
+    };
     let cam = auto_frame(bounds, &framing, 1000, 1000);
     let (lo, hi) = bounds;
     let centre = (lo + hi) * 0.5;
@@ -215,10 +261,19 @@ mod tests {
     #[test]
     fn top_down_view_has_north_up_and_east_right() {
         let b = (Vec3::new(-10.0, 0.0, -5.0), Vec3::new(10.0, 1.0, 5.0));
-        let framing = Framing { azimuth: 180.0, elevation: 90.0, perspective: None, margin: 0.0 };
+        let framing = Framing {
+            azimuth: 180.0,
+            elevation: 90.0,
+            perspective: None,
+            margin: 0.0,
+        };
         let cam = auto_frame(b, &framing, 200, 100);
         assert!((cam.forward - Vec3::NEG_Y).length() < 1e-5);
-        assert!((cam.up - Vec3::NEG_Z).length() < 1e-5, "north up, got {}", cam.up);
+        assert!(
+            (cam.up - Vec3::NEG_Z).length() < 1e-5,
+            "north up, got {}",
+            cam.up
+        );
         assert!((cam.right - Vec3::X).length() < 1e-5);
         // the 20 x 10 box fills a 2:1 image exactly
         match cam.projection {
@@ -233,10 +288,28 @@ mod tests {
 
     #[test]
     fn pixel_centres_map_inside_the_view() {
-        let cam = Camera::look_at(Vec3::new(0.0, 10.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, Projection::Orthographic { height: 2.0 }, 2, 2);
+        let cam = Camera::look_at(
+            Vec3::new(0.0, 10.0, 0.0),
+            Vec3::ZERO,
+            Vec3::NEG_Z,
+            Projection::Orthographic { height: 2.0 },
+            2,
+            2,
+        );
         let r = cam.ray(Vec2::new(0.5, 0.5));
-        assert!((r.origin - Vec3::new(-0.5, 10.0, -0.5)).length() < 1e-5, "{}", r.origin);
-        let p = Camera::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, Projection::Perspective { fov_y: 90.0 }, 100, 100);
+        assert!(
+            (r.origin - Vec3::new(-0.5, 10.0, -0.5)).length() < 1e-5,
+            "{}",
+            r.origin
+        );
+        let p = Camera::look_at(
+            Vec3::new(0.0, 0.0, 5.0),
+            Vec3::ZERO,
+            Vec3::Y,
+            Projection::Perspective { fov_y: 90.0 },
+            100,
+            100,
+        );
         let r = p.ray(Vec2::new(50.0, 0.0));
         assert!((r.dir - Vec3::new(0.0, 1.0, -1.0).normalize()).length() < 1e-5);
     }

@@ -8,7 +8,8 @@ pub const LUT_SIZE: usize = 256;
 
 /// The colour maps drape knows by name.
 pub const NAMES: &[&str] = &[
-    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues", "red_blue",
+    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues",
+    "red_blue",
 ];
 
 /// sRGB-encoded 8-bit component to linear.
@@ -54,7 +55,11 @@ fn terrain(t: f64) -> [f64; 3] {
         let ((t0, a), (t1, b)) = (w[0], w[1]);
         if t <= t1 {
             let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
-            return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])];
+            return [
+                a[0] + f * (b[0] - a[0]),
+                a[1] + f * (b[1] - a[1]),
+                a[2] + f * (b[2] - a[2]),
+            ];
         }
     }
     STOPS[4].1

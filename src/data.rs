@@ -62,12 +62,18 @@ pub enum Field {
 impl Field {
     /// True for synthetic fields, whose values are already in modulation units.
     pub fn is_synthetic(&self) -> bool {
-        matches!(self, Field::Gradient { .. } | Field::Radial { .. } | Field::Step { .. } | Field::Constant(_))
+        matches!(
+            self,
+            Field::Gradient { .. } | Field::Radial { .. } | Field::Step { .. } | Field::Constant(_)
+        )
     }
 
     /// True for fields derived from a DEM (they need a heightfield surface).
     pub fn needs_heightfield(&self) -> bool {
-        matches!(self, Field::Elevation | Field::Slope | Field::Aspect | Field::Northness | Field::Eastness)
+        matches!(
+            self,
+            Field::Elevation | Field::Slope | Field::Aspect | Field::Northness | Field::Eastness
+        )
     }
 
     /// The field's value at `uv` on `surface` (NaN where it has none).
@@ -120,7 +126,12 @@ impl Field {
                     0.0
                 }
             }
-            Field::Step { angle, at, low, high } => {
+            Field::Step {
+                angle,
+                at,
+                low,
+                high,
+            } => {
                 if along(*angle, uv, surface.uv_extent) < *at {
                     *low as f32
                 } else {
@@ -231,7 +242,11 @@ impl Mapping {
     pub fn bounds(&self, raw: &[f32], synthetic: bool) -> Result<MapStats, String> {
         let mut valid: Vec<f32> = raw.iter().copied().filter(|v| v.is_finite()).collect();
         let valid_fraction = valid.len() as f64 / raw.len().max(1) as f64;
-        let mode = self.mode.unwrap_or(if synthetic { MapMode::Identity } else { MapMode::Percentile });
+        let mode = self.mode.unwrap_or(if synthetic {
+            MapMode::Identity
+        } else {
+            MapMode::Percentile
+        });
         let (lo, hi) = match mode {
             MapMode::Identity => (-1.0, 1.0),
             MapMode::Fixed => match (self.lo, self.hi) {
@@ -248,15 +263,24 @@ impl Mapping {
                 let plo = self.lo.unwrap_or(2.0);
                 let phi = self.hi.unwrap_or(98.0);
                 if !(0.0..=100.0).contains(&plo) || !(0.0..=100.0).contains(&phi) || plo >= phi {
-                    return Err(format!("percentiles must satisfy 0 <= lo < hi <= 100 (got {plo}, {phi})"));
+                    return Err(format!(
+                        "percentiles must satisfy 0 <= lo < hi <= 100 (got {plo}, {phi})"
+                    ));
                 }
-                (percentile(&mut valid, plo) as f64, percentile(&mut valid, phi) as f64)
+                (
+                    percentile(&mut valid, plo) as f64,
+                    percentile(&mut valid, phi) as f64,
+                )
             }
         };
         if !(lo.is_finite() && hi.is_finite()) {
             return Err(format!("map bounds must be finite (got {lo}, {hi})"));
         }
-        Ok(MapStats { lo, hi, valid_fraction })
+        Ok(MapStats {
+            lo,
+            hi,
+            valid_fraction,
+        })
     }
 
     /// Maps one raw value with bounds `s`; NaN (no data) maps to 0 (flat).
@@ -265,7 +289,11 @@ impl Mapping {
         if !v.is_finite() {
             return 0.0;
         }
-        let mode = self.mode.unwrap_or(if synthetic { MapMode::Identity } else { MapMode::Percentile });
+        let mode = self.mode.unwrap_or(if synthetic {
+            MapMode::Identity
+        } else {
+            MapMode::Percentile
+        });
         if mode == MapMode::Identity {
             return v;
         }
@@ -280,7 +308,11 @@ impl Mapping {
                 }
             }
             r => {
-                let t = if s.hi > s.lo { (v - s.lo) / (s.hi - s.lo) } else { 0.5 };
+                let t = if s.hi > s.lo {
+                    (v - s.lo) / (s.hi - s.lo)
+                } else {
+                    0.5
+                };
                 let t = if self.clamp { t.clamp(0.0, 1.0) } else { t };
                 if r == Range::Signed {
                     2.0 * t - 1.0
@@ -306,17 +338,32 @@ pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize
     let mut data = vec![0.0f32; width * height];
     data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
         for (i, out) in row.iter_mut().enumerate() {
-            let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
+            let uv = Vec2::new(
+                (i as f32 + 0.5) / width as f32,
+                (j as f32 + 0.5) / height as f32,
+            );
             *out = field.sample(surface, uv);
         }
     });
-    Grid { width, height, data }
+    Grid {
+        width,
+        height,
+        data,
+    }
 }
 
 /// Maps a raw grid to modulation F with `mapping`; returns F and the bounds used.
-pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool) -> Result<(Grid<f32>, MapStats), String> {
+pub fn modulation_grid(
+    raw: &Grid<f32>,
+    mapping: &Mapping,
+    synthetic: bool,
+) -> Result<(Grid<f32>, MapStats), String> {
     let stats = mapping.bounds(&raw.data, synthetic)?;
-    let data = raw.data.par_iter().map(|&v| mapping.apply(v, &stats, synthetic)).collect();
+    let data = raw
+        .data
+        .par_iter()
+        .map(|&v| mapping.apply(v, &stats, synthetic))
+        .collect();
     Ok((
         Grid {
             width: raw.width,
@@ -333,8 +380,18 @@ mod tests {
 
     #[test]
     fn ranges_map_as_documented() {
-        let s = MapStats { lo: -10.0, hi: 30.0, valid_fraction: 1.0 };
-        let m = |range| Mapping { mode: Some(MapMode::Fixed), lo: Some(-10.0), hi: Some(30.0), range, clamp: true };
+        let s = MapStats {
+            lo: -10.0,
+            hi: 30.0,
+            valid_fraction: 1.0,
+        };
+        let m = |range| Mapping {
+            mode: Some(MapMode::Fixed),
+            lo: Some(-10.0),
+            hi: Some(30.0),
+            range,
+            clamp: true,
+        };
         assert_eq!(m(Range::Unsigned).apply(-10.0, &s, false), 0.0);
         assert_eq!(m(Range::Unsigned).apply(30.0, &s, false), 1.0);
         assert_eq!(m(Range::Signed).apply(-10.0, &s, false), -1.0);
@@ -360,6 +417,9 @@ mod tests {
         let e = Vec2::new(4.0, 2.0);
         assert!((along(0.0, Vec2::new(0.0, 0.5), e) + 1.0).abs() < 1e-9);
         assert!((along(0.0, Vec2::new(1.0, 0.5), e) - 1.0).abs() < 1e-9);
-        assert!((along(90.0, Vec2::new(0.5, 0.0), e) - 1.0).abs() < 1e-9, "90 degrees rises up the image");
+        assert!(
+            (along(90.0, Vec2::new(0.5, 0.0), e) - 1.0).abs() < 1e-9,
+            "90 degrees rises up the image"
+        );
     }
 }

@@ -21,7 +21,12 @@ pub enum ImageKind {
 
 /// The output kind for `path`, or a usage error for an unknown extension.
 pub fn kind_for(path: &Path) -> Result<ImageKind> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .as_deref()
+    {
         Some("png") => Ok(ImageKind::Png),
         Some("exr") => Ok(ImageKind::Exr),
         _ => Err(Error::Usage(format!(
@@ -39,9 +44,13 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    let result =
+        write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -58,7 +67,12 @@ fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
     match aov {
         Aov::Shading => {
             let c = p.truncate() / p.w;
-            [q(linear_to_srgb(c.x)), q(linear_to_srgb(c.y)), q(linear_to_srgb(c.z)), q(p.w)]
+            [
+                q(linear_to_srgb(c.x)),
+                q(linear_to_srgb(c.y)),
+                q(linear_to_srgb(c.z)),
+                q(p.w),
+            ]
         }
         Aov::Normal => {
             let n = p.truncate() * 0.5 + 0.5;
@@ -73,10 +87,23 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
     write_atomic(path, |tmp| {
         let res = match kind {
             ImageKind::Png => {
-                let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| png_pixel(*p, aov)).collect();
-                image::RgbaImage::from_raw(image.width, image.height, bytes)
-                    .expect("pixel count matches")
-                    .save_with_format(tmp, image::ImageFormat::Png)
+                use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+                use image::ImageEncoder;
+                let bytes: Vec<u8> = image
+                    .pixels
+                    .iter()
+                    .flat_map(|p| png_pixel(*p, aov))
+                    .collect();
+                let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
+                let mut w = std::io::BufWriter::new(file);
+                PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
+                    .write_image(
+                        &bytes,
+                        image.width,
+                        image.height,
+                        image::ExtendedColorType::Rgba8,
+                    )
+                    .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
             }
             ImageKind::Exr => {
                 let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();

@@ -24,6 +24,11 @@ use crate::shade::{Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT
 use crate::spots::{SpotArray, SpotParams};
 use crate::surface::{HeightField, Surface};
 
+/// Default cap on the mesh's vertices along its longer side (about 8 million triangles,
+/// 2 GiB with the BVH): shading normals and perturbation maps keep full resolution, so
+/// a coarser mesh only moves silhouettes by a fraction of a cell.
+pub const DEFAULT_MESH_CAP: usize = 2048;
+
 /// Largest image side accepted, pixels.
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 
@@ -78,7 +83,11 @@ pub struct Prepared {
 type DemSource = (PathBuf, Option<&'static [u8]>);
 
 fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
-    if let Some(m) = ov.mesh.as_ref().or(if ov.dem.is_none() { scene.spec.surface.mesh.as_ref() } else { None }) {
+    if let Some(m) = ov.mesh.as_ref().or(if ov.dem.is_none() {
+        scene.spec.surface.mesh.as_ref()
+    } else {
+        None
+    }) {
         return Err(Error::input(
             m,
             "mesh surfaces are not supported by this build yet: it renders DEM heightfields (--dem); OBJ/glTF import comes with the mesh work (issue 3)",
@@ -89,7 +98,9 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
     }
     match &scene.spec.surface.dem {
         Some(d) => match scene.assets {
-            Assets::Embedded if d == Path::new(DEFAULT_SCENE_DEM_PATH) => Ok(Some((d.clone(), Some(DEFAULT_SCENE_DEM)))),
+            Assets::Embedded if d == Path::new(DEFAULT_SCENE_DEM_PATH) => {
+                Ok(Some((d.clone(), Some(DEFAULT_SCENE_DEM))))
+            }
             _ => Ok(Some((scene.resolve(d), None))),
         },
         None => Ok(None),
@@ -100,7 +111,10 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
 pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightField> {
     let surf = &scene.spec.surface;
     let (path, embedded) = scene_dem(scene, ov)?.ok_or_else(|| {
-        scene.error_at(&key!["surface"], "the scene names no surface: set surface.dem (or pass --dem FILE)")
+        scene.error_at(
+            &key!["surface"],
+            "the scene names no surface: set surface.dem (or pass --dem FILE)",
+        )
     })?;
     let opts = ReadOptions {
         nodata: surf.nodata,
@@ -111,17 +125,27 @@ pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightFie
         Some(bytes) => read_raster_bytes(&path, bytes, &opts)?,
         None => read_raster(&path, &opts)?,
     };
-    let (dx, dy) = match (ov.cell_size.map(|c| (c, c)), surf.cell_size.map(|c| c.pair()), raster.georef) {
+    let (dx, dy) = match (
+        ov.cell_size.map(|c| (c, c)),
+        surf.cell_size.map(|c| c.pair()),
+        raster.georef,
+    ) {
         (Some(c), _, _) | (None, Some(c), _) => c,
         (None, None, Some(g)) => g.cell_size_m(raster.height),
         (None, None, None) => (1.0, 1.0),
     };
     if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
-        return Err(scene.error_at(&key!["surface", "cell_size"], format!("cell size must be positive, got {dx} x {dy}")));
+        return Err(scene.error_at(
+            &key!["surface", "cell_size"],
+            format!("cell size must be positive, got {dx} x {dy}"),
+        ));
     }
     let exaggeration = ov.exaggeration.or(surf.exaggeration).unwrap_or(1.0);
     if !exaggeration.is_finite() || exaggeration < 0.0 {
-        return Err(scene.error_at(&key!["surface", "exaggeration"], format!("must be a finite number >= 0, got {exaggeration}")));
+        return Err(scene.error_at(
+            &key!["surface", "exaggeration"],
+            format!("must be a finite number >= 0, got {exaggeration}"),
+        ));
     }
     Ok(HeightField::from_raster(raster, dx, dy, exaggeration))
 }
@@ -155,7 +179,13 @@ pub fn default_layers(extent: Vec2) -> Vec<LayerSpec> {
             "northness",
             SourceKind::Northness,
             short / 185.0,
-            Mapping { mode: Some(MapMode::Fixed), lo: Some(-1.0), hi: Some(1.0), range: Range::Signed, clamp: true },
+            Mapping {
+                mode: Some(MapMode::Fixed),
+                lo: Some(-1.0),
+                hi: Some(1.0),
+                range: Range::Signed,
+                clamp: true,
+            },
         ),
     ]
 }
@@ -180,13 +210,21 @@ fn build_field(
             let p = path.ok_or_else(|| scene.error_at(&k, "source = \"raster\" needs a path"))?;
             let r = read_raster(&scene.resolve(p), &ReadOptions::default())?;
             Field::Raster {
-                grid: Grid { width: r.width, height: r.height, data: r.values },
+                grid: Grid {
+                    width: r.width,
+                    height: r.height,
+                    data: r.values,
+                },
                 georef: r.georef,
             }
         }
-        SourceKind::Gradient => Field::Gradient { angle: spec.map_or(0.0, |s| s.angle) },
+        SourceKind::Gradient => Field::Gradient {
+            angle: spec.map_or(0.0, |s| s.angle),
+        },
         SourceKind::Radial => Field::Radial {
-            center: spec.and_then(|s| s.center).map_or(Vec2::splat(0.5), Vec2::from),
+            center: spec
+                .and_then(|s| s.center)
+                .map_or(Vec2::splat(0.5), Vec2::from),
         },
         SourceKind::Step => Field::Step {
             angle: spec.map_or(0.0, |s| s.angle),
@@ -199,8 +237,15 @@ fn build_field(
 }
 
 /// Texel grid size for a layer of `sigma` on a surface of `extent`.
-pub fn layer_grid_size(extent: Vec2, sigma: f64, texels_per_sigma: f64, max_texels: usize) -> (usize, usize) {
-    let side = |len: f32| ((len as f64 * texels_per_sigma / sigma).ceil() as usize).clamp(4, max_texels.max(4));
+pub fn layer_grid_size(
+    extent: Vec2,
+    sigma: f64,
+    texels_per_sigma: f64,
+    max_texels: usize,
+) -> (usize, usize) {
+    let side = |len: f32| {
+        ((len as f64 * texels_per_sigma / sigma).ceil() as usize).clamp(4, max_texels.max(4))
+    };
     (side(extent.x), side(extent.y))
 }
 
@@ -214,7 +259,10 @@ pub fn build_layers(
 ) -> Result<LayerStack> {
     let pert = &scene.spec.perturbation;
     if !(pert.texels_per_sigma.is_finite() && pert.texels_per_sigma >= 1.0) {
-        return Err(scene.error_at(&key!["perturbation", "texels_per_sigma"], "must be at least 1"));
+        return Err(scene.error_at(
+            &key!["perturbation", "texels_per_sigma"],
+            "must be at least 1",
+        ));
     }
     for (i, a) in specs.iter().enumerate() {
         for (j, b) in specs.iter().enumerate().take(i) {
@@ -241,12 +289,24 @@ pub fn build_layers(
             seed: s.seed.unwrap_or(d.seed),
             truncate: s.truncate.unwrap_or(d.truncate),
         };
-        let spots = SpotArray::new(params, surface.uv_extent).map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
-        let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
-        let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
+        let spots = SpotArray::new(params, surface.uv_extent)
+            .map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
+        let (w, h) = layer_grid_size(
+            surface.uv_extent,
+            s.sigma,
+            pert.texels_per_sigma,
+            pert.max_texels,
+        );
+        let field = build_field(
+            scene,
+            &key!["layers", i],
+            s.source,
+            s.path.as_ref(),
+            Some(s),
+        )?;
         let raw = sample_grid(&field, surface, w, h);
-        let (modulation, stats) =
-            modulation_grid(&raw, &s.map, field.is_synthetic()).map_err(|m| scene.error_at(&key!["layers", i, "map"], m))?;
+        let (modulation, stats) = modulation_grid(&raw, &s.map, field.is_synthetic())
+            .map_err(|m| scene.error_at(&key!["layers", i, "map"], m))?;
         let perturbation = perturbation_map(&spots, w, h, derivative);
         notes.push(format!(
             "layer {name:?}: {:?}, sigma {} ({} spots), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
@@ -274,7 +334,12 @@ fn vec3(a: Option<[f32; 3]>, default: Vec3) -> Vec3 {
 }
 
 /// Material, lights and data-driven colour from the scene.
-pub fn build_shading(scene: &LoadedScene, specs: &[LayerSpec], surface: &Surface, hf_size: (usize, usize)) -> Result<Shading> {
+pub fn build_shading(
+    scene: &LoadedScene,
+    specs: &[LayerSpec],
+    surface: &Surface,
+    hf_size: (usize, usize),
+) -> Result<Shading> {
     let m = &scene.spec.material;
     let d = Material::default();
     let material = Material {
@@ -296,17 +361,29 @@ pub fn build_shading(scene: &LoadedScene, specs: &[LayerSpec], surface: &Surface
             .map(|(i, s)| {
                 let dir = Vec3::from(s.direction);
                 if !dir.is_finite() || dir.length_squared() == 0.0 {
-                    return Err(scene.error_at(&key!["lights", "directional", i, "direction"], "must be a non-zero vector"));
+                    return Err(scene.error_at(
+                        &key!["lights", "directional", i, "direction"],
+                        "must be a non-zero vector",
+                    ));
                 }
-                Ok(Light { dir: dir.normalize(), intensity: vec3(s.intensity, Vec3::splat(DEFAULT_LIGHT_INTENSITY)) })
+                Ok(Light {
+                    dir: dir.normalize(),
+                    intensity: vec3(s.intensity, Vec3::splat(DEFAULT_LIGHT_INTENSITY)),
+                })
             })
             .collect::<Result<Vec<_>>>()?,
         None => DEFAULT_LIGHTS_VIEW
             .iter()
-            .map(|d| Light { dir: Vec3::from(*d).normalize(), intensity: Vec3::splat(DEFAULT_LIGHT_INTENSITY) })
+            .map(|d| Light {
+                dir: Vec3::from(*d).normalize(),
+                intensity: Vec3::splat(DEFAULT_LIGHT_INTENSITY),
+            })
             .collect(),
     };
-    let lighting_view = Lighting { ambient: vec3(l.ambient, Vec3::ONE), lights };
+    let lighting_view = Lighting {
+        ambient: vec3(l.ambient, Vec3::ONE),
+        lights,
+    };
 
     let color = match &m.color {
         None => None,
@@ -315,7 +392,10 @@ pub fn build_shading(scene: &LoadedScene, specs: &[LayerSpec], surface: &Surface
             let map = ColorMap::named(&name).ok_or_else(|| {
                 scene.error_at(
                     &key!["material", "color", "colormap"],
-                    format!("unknown colour map {name:?}; known: {}", crate::colormap::NAMES.join(", ")),
+                    format!(
+                        "unknown colour map {name:?}; known: {}",
+                        crate::colormap::NAMES.join(", ")
+                    ),
                 )
             })?;
             let (field, mapping, (w, h)) = match (&c.layer, c.source) {
@@ -323,33 +403,84 @@ pub fn build_shading(scene: &LoadedScene, specs: &[LayerSpec], surface: &Surface
                     let (i, s) = specs
                         .iter()
                         .enumerate()
-                        .find(|(i, s)| s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer)
-                        .ok_or_else(|| scene.error_at(&key!["material", "color", "layer"], format!("no layer is named {layer:?}")))?;
-                    let f = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
+                        .find(|(i, s)| {
+                            s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer
+                        })
+                        .ok_or_else(|| {
+                            scene.error_at(
+                                &key!["material", "color", "layer"],
+                                format!("no layer is named {layer:?}"),
+                            )
+                        })?;
+                    let f = build_field(
+                        scene,
+                        &key!["layers", i],
+                        s.source,
+                        s.path.as_ref(),
+                        Some(s),
+                    )?;
                     (f, s.map, hf_size)
                 }
                 (None, Some(src)) => {
-                    let f = build_field(scene, &key!["material", "color"], src, c.path.as_ref(), None)?;
+                    let f = build_field(
+                        scene,
+                        &key!["material", "color"],
+                        src,
+                        c.path.as_ref(),
+                        None,
+                    )?;
                     (f, c.map, hf_size)
                 }
                 _ => {
-                    return Err(scene.error_at(&key!["material", "color"], "give exactly one of layer = \"name\" or source = \"...\""));
+                    return Err(scene.error_at(
+                        &key!["material", "color"],
+                        "give exactly one of layer = \"name\" or source = \"...\"",
+                    ));
                 }
             };
             let raw = sample_grid(&field, surface, w, h);
             let synthetic = field.is_synthetic();
-            let stats = mapping.bounds(&raw.data, synthetic).map_err(|e| scene.error_at(&key!["material", "color", "map"], e))?;
-            let identity = mapping.mode.unwrap_or(if synthetic { MapMode::Identity } else { MapMode::Percentile }) == MapMode::Identity;
-            let to_unit = |f: f32| if mapping.range == Range::Unsigned && !identity { f } else { 0.5 * (f + 1.0) };
+            let stats = mapping
+                .bounds(&raw.data, synthetic)
+                .map_err(|e| scene.error_at(&key!["material", "color", "map"], e))?;
+            let identity = mapping.mode.unwrap_or(if synthetic {
+                MapMode::Identity
+            } else {
+                MapMode::Percentile
+            }) == MapMode::Identity;
+            let to_unit = |f: f32| {
+                if mapping.range == Range::Unsigned && !identity {
+                    f
+                } else {
+                    0.5 * (f + 1.0)
+                }
+            };
             let t = raw
                 .data
                 .iter()
-                .map(|&v| if v.is_finite() { to_unit(mapping.apply(v, &stats, synthetic)) } else { f32::NAN })
+                .map(|&v| {
+                    if v.is_finite() {
+                        to_unit(mapping.apply(v, &stats, synthetic))
+                    } else {
+                        f32::NAN
+                    }
+                })
                 .collect();
-            Some(ColorField { t: Grid { width: w, height: h, data: t }, map })
+            Some(ColorField {
+                t: Grid {
+                    width: w,
+                    height: h,
+                    data: t,
+                },
+                map,
+            })
         }
     };
-    Ok(Shading { material, lighting_view, color })
+    Ok(Shading {
+        material,
+        lighting_view,
+        color,
+    })
 }
 
 /// Builds the camera for the scene over `bounds`.
@@ -360,21 +491,39 @@ pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3)) -
     let elevation = c.elevation.unwrap_or(if perspective { 35.0 } else { 90.0 });
     let fov = c.fov.unwrap_or(35.0);
     if !(fov > 0.0 && fov < 179.0) {
-        return Err(scene.error_at(&key!["camera", "fov"], format!("field of view must be within 0..179 degrees, got {fov}")));
+        return Err(scene.error_at(
+            &key!["camera", "fov"],
+            format!("field of view must be within 0..179 degrees, got {fov}"),
+        ));
     }
     let margin = c.margin.unwrap_or(0.02);
-    let (w, h) = ov.size.or(scene.spec.output.size.map(|[w, h]| (w, h))).unwrap_or((1024, 0));
+    let (w, h) = ov
+        .size
+        .or(scene.spec.output.size.map(|[w, h]| (w, h)))
+        .unwrap_or((1024, 0));
     let explicit = c.eye.zip(c.target);
     let h = if h == 0 {
-        let aspect = if explicit.is_some() || perspective { 4.0 / 3.0 } else { framed_aspect(bounds, azimuth, elevation) };
+        let aspect = if explicit.is_some() || perspective {
+            4.0 / 3.0
+        } else {
+            framed_aspect(bounds, azimuth, elevation)
+        };
         ((w as f32 / aspect.clamp(0.05, 20.0)).round() as u32).max(1)
     } else {
         h
     };
     if w == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
-        return Err(scene.error_at(&key!["output", "size"], format!("image size {w} x {h} must be within 1..{MAX_IMAGE_SIDE} per side")));
+        return Err(scene.error_at(
+            &key!["output", "size"],
+            format!("image size {w} x {h} must be within 1..{MAX_IMAGE_SIDE} per side"),
+        ));
     }
-    let framing = Framing { azimuth, elevation, perspective: perspective.then_some(fov), margin };
+    let framing = Framing {
+        azimuth,
+        elevation,
+        perspective: perspective.then_some(fov),
+        margin,
+    };
     let mut cam = match explicit {
         Some((eye, target)) => {
             let up = vec3(c.up, Vec3::Y);
@@ -383,7 +532,9 @@ pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3)) -
             } else {
                 let framed = auto_frame(bounds, &framing, w, h);
                 match framed.projection {
-                    Projection::Orthographic { height } => Projection::Orthographic { height: c.view_height.unwrap_or(height) },
+                    Projection::Orthographic { height } => Projection::Orthographic {
+                        height: c.view_height.unwrap_or(height),
+                    },
                     p => p,
                 }
             };
@@ -413,24 +564,36 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         hf.height,
         hf.dx,
         hf.dy,
-        100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64 / hf.elevation.len() as f64,
+        100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64
+            / hf.elevation.len() as f64,
         hf.exaggeration
     ));
 
     let bounds = hf.bounds();
     let camera = build_camera(scene, ov, bounds)?;
-    let supersample = ov.supersample.or(scene.spec.output.supersample).unwrap_or(1);
+    let supersample = ov
+        .supersample
+        .or(scene.spec.output.supersample)
+        .unwrap_or(1);
     if !(1..=16).contains(&supersample) {
-        return Err(scene.error_at(&key!["output", "supersample"], format!("must be within 1..16, got {supersample}")));
+        return Err(scene.error_at(
+            &key!["output", "supersample"],
+            format!("must be within 1..16, got {supersample}"),
+        ));
     }
     let max_side = scene
         .spec
         .surface
         .mesh_resolution
-        .unwrap_or((camera.width.max(camera.height) * supersample).max(256) as usize)
+        .unwrap_or(
+            ((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP),
+        )
         .max(2);
     let t1 = Instant::now();
-    let hf_size = (hf.width.min(scene.spec.perturbation.max_texels), hf.height.min(scene.spec.perturbation.max_texels));
+    let hf_size = (
+        hf.width.min(scene.spec.perturbation.max_texels),
+        hf.height.min(scene.spec.perturbation.max_texels),
+    );
     let surface = Surface::from_heightfield(hf, max_side);
     if surface.mesh.triangles.is_empty() {
         return Err(Error::input(
@@ -439,7 +602,11 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         ));
     }
     timings.push(("mesh", t1.elapsed()));
-    notes.push(format!("mesh: {} vertices, {} triangles", surface.mesh.positions.len(), surface.mesh.triangles.len()));
+    notes.push(format!(
+        "mesh: {} vertices, {} triangles",
+        surface.mesh.positions.len(),
+        surface.mesh.triangles.len()
+    ));
 
     let t2 = Instant::now();
     let specs: Vec<LayerSpec> = if ov.no_layers {
@@ -458,10 +625,18 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         AovKind::Shading => Aov::Shading,
         AovKind::Normal => Aov::Normal,
     });
-    let output = ov.output.clone().or(scene.spec.output.path.clone()).unwrap_or_else(|| {
-        let suffix = if aov == Aov::Normal { "_normal.exr" } else { ".png" };
-        PathBuf::from("out").join(format!("{}{suffix}", scene.name))
-    });
+    let output = ov
+        .output
+        .clone()
+        .or(scene.spec.output.path.clone())
+        .unwrap_or_else(|| {
+            let suffix = if aov == Aov::Normal {
+                "_normal.exr"
+            } else {
+                ".png"
+            };
+            PathBuf::from("out").join(format!("{}{suffix}", scene.name))
+        });
     crate::output::kind_for(&output)?;
     Ok(Prepared {
         surface,

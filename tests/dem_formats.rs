@@ -6,7 +6,9 @@ use drape::raster::tiff_writer::{encode, TiffCompression, TiffSample, TiffSpec};
 use drape::raster::{decode_with_chunk_reader, read_raster, GeoRef, ReadOptions, EARTH_RADIUS_M};
 
 fn values(w: usize, h: usize) -> Vec<f64> {
-    (0..w * h).map(|k| ((k * 37) % 1000) as f64 - 300.0).collect()
+    (0..w * h)
+        .map(|k| ((k * 37) % 1000) as f64 - 300.0)
+        .collect()
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
@@ -20,7 +22,11 @@ fn check_values(path: &Path, w: usize, h: usize, expect: &[f64], nodata: Option<
     assert_eq!((r.width, r.height), (w, h), "{}", path.display());
     for (k, (&got, &want)) in r.values.iter().zip(expect).enumerate() {
         if Some(want) == nodata {
-            assert!(got.is_nan(), "{}: cell {k} should be nodata, got {got}", path.display());
+            assert!(
+                got.is_nan(),
+                "{}: cell {k} should be nodata, got {got}",
+                path.display()
+            );
         } else {
             assert_eq!(got as f64, want, "{}: cell {k}", path.display());
         }
@@ -33,12 +39,32 @@ fn geotiff_sample_types_layouts_and_compressions() {
     let (w, h) = (45, 37);
     let v = values(w, h);
     let mut n = 0;
-    for sample in [TiffSample::I16, TiffSample::U16, TiffSample::I32, TiffSample::F32] {
-        let vals: Vec<f64> = if sample == TiffSample::U16 { v.iter().map(|x| x + 300.0).collect() } else { v.clone() };
+    for sample in [
+        TiffSample::I16,
+        TiffSample::U16,
+        TiffSample::I32,
+        TiffSample::F32,
+    ] {
+        let vals: Vec<f64> = if sample == TiffSample::U16 {
+            v.iter().map(|x| x + 300.0).collect()
+        } else {
+            v.clone()
+        };
         for tile in [None, Some(16)] {
-            for compression in [TiffCompression::None, TiffCompression::Lzw, TiffCompression::Deflate] {
+            for compression in [
+                TiffCompression::None,
+                TiffCompression::Lzw,
+                TiffCompression::Deflate,
+            ] {
                 for predictor in [false, true] {
-                    let spec = TiffSpec { sample, compression, tile, rows_per_strip: 7, predictor, ..TiffSpec::default() };
+                    let spec = TiffSpec {
+                        sample,
+                        compression,
+                        tile,
+                        rows_per_strip: 7,
+                        predictor,
+                        ..TiffSpec::default()
+                    };
                     let bytes = encode(w, h, &vals, &spec);
                     let name = format!("t{n}.tif");
                     n += 1;
@@ -47,7 +73,10 @@ fn geotiff_sample_types_layouts_and_compressions() {
                     // drape's own chunk decoder (the fallback) agrees with the tiff crate
                     let manual = decode_with_chunk_reader(&path, &bytes).unwrap();
                     let direct = read_raster(&path, &ReadOptions::default()).unwrap().values;
-                    assert_eq!(manual, direct, "{sample:?} {tile:?} {compression:?} predictor {predictor}");
+                    assert_eq!(
+                        manual, direct,
+                        "{sample:?} {tile:?} {compression:?} predictor {predictor}"
+                    );
                 }
             }
         }
@@ -84,7 +113,10 @@ fn tiled_lzw_16px_with_nodata_and_georeference() {
     let (dx, dy) = g.cell_size_m(h);
     let lat = (36.75 - 0.5 * h as f64 / 1200.0_f64).to_radians();
     let m = EARTH_RADIUS_M * std::f64::consts::PI / 180.0 / 1200.0;
-    assert!((dx - m * lat.cos()).abs() < 1e-6 && (dy - m).abs() < 1e-6, "{dx} {dy}");
+    assert!(
+        (dx - m * lat.cos()).abs() < 1e-6 && (dy - m).abs() < 1e-6,
+        "{dx} {dy}"
+    );
 }
 
 #[test]
@@ -110,7 +142,8 @@ fn float_nodata_sentinel_and_projected_georef() {
 #[test]
 fn esri_ascii_grid() {
     let dir = tempfile::tempdir().unwrap();
-    let text = "ncols 4\nnrows 3\nxllcenter 1000\nyllcenter 2000\ncellsize 10\nNODATA_value -9999\n\
+    let text =
+        "ncols 4\nnrows 3\nxllcenter 1000\nyllcenter 2000\ncellsize 10\nNODATA_value -9999\n\
                 1 2 3 4\n5 -9999 7 8\n9 10 11 12.5\n";
     let path = write(dir.path(), "g.asc", text.as_bytes());
     let r = read_raster(&path, &ReadOptions::default()).unwrap();
@@ -119,7 +152,16 @@ fn esri_ascii_grid() {
     assert!(r.values[5].is_nan());
     assert_eq!(r.values[11], 12.5);
     let g = r.georef.unwrap();
-    assert_eq!(g, GeoRef { west: 995.0, north: 2025.0, dx: 10.0, dy: 10.0, geographic: false });
+    assert_eq!(
+        g,
+        GeoRef {
+            west: 995.0,
+            north: 2025.0,
+            dx: 10.0,
+            dy: 10.0,
+            geographic: false
+        }
+    );
 }
 
 #[test]
@@ -144,7 +186,10 @@ fn srtm_hgt_tile() {
     assert!(g.geographic);
     // a renamed tile cannot be placed
     let bad = write(dir.path(), "tile.hgt", &bytes);
-    assert!(read_raster(&bad, &ReadOptions::default()).unwrap_err().to_string().contains("N36W085"));
+    assert!(read_raster(&bad, &ReadOptions::default())
+        .unwrap_err()
+        .to_string()
+        .contains("N36W085"));
 }
 
 #[test]
@@ -153,12 +198,18 @@ fn grayscale_png_8_and_16_bit() {
     let g8 = image::GrayImage::from_fn(5, 4, |x, y| image::Luma([(x * 10 + y) as u8]));
     let p8 = dir.path().join("h8.png");
     g8.save(&p8).unwrap();
-    let opts = ReadOptions { elevation_scale: Some(2.0), elevation_offset: Some(-5.0), ..ReadOptions::default() };
+    let opts = ReadOptions {
+        elevation_scale: Some(2.0),
+        elevation_offset: Some(-5.0),
+        ..ReadOptions::default()
+    };
     let r = read_raster(&p8, &opts).unwrap();
     assert_eq!((r.width, r.height), (5, 4));
     assert_eq!(r.values[0], -5.0);
     assert_eq!(r.values[5 + 3], -5.0 + 2.0 * 31.0); // x = 3, y = 1
-    let g16 = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(3, 3, |x, y| image::Luma([(x * 20000 + y) as u16]));
+    let g16 = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(3, 3, |x, y| {
+        image::Luma([(x * 20000 + y) as u16])
+    });
     let p16 = dir.path().join("h16.png");
     g16.save(&p16).unwrap();
     let r = read_raster(&p16, &ReadOptions::default()).unwrap();
@@ -167,29 +218,185 @@ fn grayscale_png_8_and_16_bit() {
     let rgb = image::RgbImage::new(3, 3);
     let prgb = dir.path().join("c.png");
     rgb.save(&prgb).unwrap();
-    let e = read_raster(&prgb, &ReadOptions::default()).unwrap_err().to_string();
+    let e = read_raster(&prgb, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not grayscale"), "{e}");
 }
 
 #[test]
 fn broken_rasters_are_refused_with_the_file_named() {
     let dir = tempfile::tempdir().unwrap();
-    let good = encode(20, 20, &values(20, 20), &TiffSpec { compression: TiffCompression::Deflate, ..TiffSpec::default() });
+    let good = encode(
+        20,
+        20,
+        &values(20, 20),
+        &TiffSpec {
+            compression: TiffCompression::Deflate,
+            ..TiffSpec::default()
+        },
+    );
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("trunc.tif", good[..good.len() / 3].to_vec(), ""),
-        ("magic.tif", b"PK\x03\x04 not a tiff at all".to_vec(), "bad magic"),
+        (
+            "magic.tif",
+            b"PK\x03\x04 not a tiff at all".to_vec(),
+            "bad magic",
+        ),
         ("empty.tif", Vec::new(), "empty"),
-        ("trunc.asc", b"ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3".to_vec(), "truncated"),
-        ("bad.asc", b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 x 4".to_vec(), "not a number"),
+        (
+            "trunc.asc",
+            b"ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3".to_vec(),
+            "truncated",
+        ),
+        (
+            "bad.asc",
+            b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 x 4".to_vec(),
+            "not a number",
+        ),
         ("N10E010.hgt", vec![0u8; 1201 * 1201 * 2 - 2], "square"),
-        ("allnodata.asc", b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nnodata_value 0\n0 0 0 0".to_vec(), "no valid cell"),
-        ("huge.asc", b"ncols 100000\nnrows 100000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1".to_vec(), "limit"),
+        (
+            "allnodata.asc",
+            b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nnodata_value 0\n0 0 0 0"
+                .to_vec(),
+            "no valid cell",
+        ),
+        (
+            "huge.asc",
+            b"ncols 100000\nnrows 100000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1".to_vec(),
+            "limit",
+        ),
         ("fake.png", b"\x89PNG\r\n\x1a\nbroken".to_vec(), "PNG"),
     ];
     for (name, bytes, needle) in cases {
         let p = write(dir.path(), name, &bytes);
-        let e = read_raster(&p, &ReadOptions::default()).expect_err(name).to_string();
+        let e = read_raster(&p, &ReadOptions::default())
+            .expect_err(name)
+            .to_string();
         assert!(e.contains(name), "error names the file: {e}");
         assert!(e.contains(needle), "{name}: {e}");
+    }
+}
+
+#[test]
+fn gdal_written_geotiffs() {
+    // Written by GDAL 3.6 itself (tools/make_gdal_fixtures.py): 16 px LZW tiles with
+    // predictor 2 and half nodata, float predictor 3 (Deflate tiles and LZW strips),
+    // PixelIsPoint, ZSTD. The .f32 beside each holds GDAL's own reading of the cells.
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let mut n = 0;
+    for e in std::fs::read_dir(&data).unwrap().flatten() {
+        let p = e.path();
+        if p.extension().is_none_or(|x| x != "tif") {
+            continue;
+        }
+        n += 1;
+        let raw = std::fs::read(p.with_extension("f32")).unwrap();
+        let expect: Vec<f32> = raw
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let r = read_raster(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.width * r.height, expect.len());
+        let mut holes = 0;
+        for (k, (a, b)) in r.values.iter().zip(&expect).enumerate() {
+            if b.is_nan() {
+                assert!(
+                    a.is_nan(),
+                    "{}: cell {k} should be nodata, got {a}",
+                    p.display()
+                );
+                holes += 1;
+            } else {
+                assert_eq!(a, b, "{}: cell {k}", p.display());
+            }
+        }
+        let name = p.file_name().unwrap().to_string_lossy();
+        if name.contains("i16") || name.contains("f32") {
+            assert!(holes > 1000, "{name}: half nodata, found {holes}");
+        }
+        let g = r.georef.unwrap();
+        assert!(g.geographic, "{name}");
+        let (west, north) = if r.width == 403 {
+            (-84.41375, 36.732_916_666_666_67)
+        } else {
+            (-84.31375, 36.649_583_333_333_33)
+        };
+        assert!((g.west - west).abs() < 1e-9, "{name}: west {}", g.west);
+        assert!((g.north - north).abs() < 1e-9, "{name}: north {}", g.north);
+        assert!((g.dx - 1.0 / 1200.0).abs() < 1e-12);
+    }
+    assert_eq!(n, 5);
+}
+
+#[test]
+fn the_tiff_crate_lzw_bug_is_worked_around() {
+    // tiff 0.11.3 rejects this valid GDAL file; drape decodes its chunks itself.
+    let p =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/gdal_i16_tiled16_lzw_pred2.tif");
+    let mut dec =
+        tiff::decoder::Decoder::new(std::io::Cursor::new(std::fs::read(&p).unwrap())).unwrap();
+    match dec.read_image() {
+        Err(e) => eprintln!("tiff crate still fails on the 16 px LZW tiles: {e}"),
+        Ok(_) => eprintln!("note: the tiff crate now reads the 16 px LZW tiles itself"),
+    }
+    let r = read_raster(&p, &ReadOptions::default()).unwrap();
+    assert_eq!((r.width, r.height), (403, 344));
+    assert_eq!(r.values[0], 483.0, "north-west corner of the Jacksboro DEM");
+}
+
+/// Deterministic xorshift for the mutation test.
+fn next(state: &mut u64) -> u64 {
+    *state ^= *state << 13;
+    *state ^= *state >> 7;
+    *state ^= *state << 17;
+    *state
+}
+
+#[test]
+fn mutated_and_truncated_files_never_panic() {
+    use drape::raster::read_raster_bytes;
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let tiled = encode(
+        40,
+        30,
+        &values(40, 30),
+        &TiffSpec {
+            compression: TiffCompression::Lzw,
+            tile: Some(16),
+            predictor: true,
+            sample: TiffSample::I16,
+            ..TiffSpec::default()
+        },
+    );
+    let inputs: Vec<(&str, Vec<u8>)> = vec![
+        ("m.tif", tiled),
+        ("m2.tif", std::fs::read(data.join("tests/data/gdal_f32_tiled32_deflate_pred3.tif")).unwrap()),
+        ("m.asc", b"ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -1\n1 2 3\n4 -1 6\n".to_vec()),
+        ("m.png", std::fs::read(data.join("scenes/data/flat.png")).unwrap()),
+        ("N01E001.hgt", vec![1u8; 2 * 9]),
+    ];
+    let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+    for (name, bytes) in &inputs {
+        let path = Path::new(name);
+        for len in (0..bytes.len()).step_by((bytes.len() / 97).max(1)) {
+            let r = std::panic::catch_unwind(|| {
+                read_raster_bytes(path, &bytes[..len], &ReadOptions::default())
+            });
+            assert!(r.is_ok(), "{name} truncated to {len} bytes panicked");
+        }
+        for _ in 0..400 {
+            let mut b = bytes.clone();
+            for _ in 0..1 + next(&mut rng) % 4 {
+                let at = (next(&mut rng) % b.len() as u64) as usize;
+                b[at] = next(&mut rng) as u8;
+            }
+            let r =
+                std::panic::catch_unwind(|| read_raster_bytes(path, &b, &ReadOptions::default()));
+            assert!(r.is_ok(), "{name} with mutated bytes panicked");
+            if let Ok(Ok(raster)) = r {
+                assert!(raster.values.iter().all(|v| v.is_nan() || v.is_finite()));
+            }
+        }
     }
 }

@@ -39,7 +39,9 @@ fn load_scene(args: &SurfaceArgs) -> Result<LoadedScene> {
     match (&args.scene, &args.dem, &args.mesh) {
         (Some(p), _, _) => LoadedScene::load(p),
         (None, Some(p), _) | (None, None, Some(p)) => Ok(LoadedScene::empty(
-            &p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "surface".into()),
+            &p.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "surface".into()),
         )),
         (None, None, None) => Ok(LoadedScene::embedded_default()),
     }
@@ -47,7 +49,9 @@ fn load_scene(args: &SurfaceArgs) -> Result<LoadedScene> {
 
 fn spinner(msg: &'static str) -> ProgressBar {
     let pb = ProgressBar::new_spinner();
-    pb.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"));
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
+    );
     pb.set_message(msg);
     pb.enable_steady_tick(Duration::from_millis(120));
     pb

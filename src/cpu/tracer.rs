@@ -36,26 +36,41 @@ pub struct Tracer {
 impl Tracer {
     /// Builds the BVH (obvhs' fast preset). An empty mesh gives a tracer that never hits.
     pub fn new(mesh: &Mesh) -> Tracer {
-        let tris: Vec<Triangle> = mesh
+        let padded: Vec<PaddedTriangle> = mesh
             .triangles
             .iter()
             .map(|t| {
                 let [a, b, c] = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
-                Triangle { v0: a, v1: b, v2: c }
+                PaddedTriangle(Triangle {
+                    v0: a,
+                    v1: b,
+                    v2: c,
+                })
             })
             .collect();
-        if tris.is_empty() {
+        if padded.is_empty() {
             return Tracer {
                 bvh: Bvh2::default(),
                 tris: Vec::new(),
                 original: Vec::new(),
             };
         }
-        let padded: Vec<PaddedTriangle> = tris.iter().map(|t| PaddedTriangle(*t)).collect();
-        let bvh = build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default());
-        let rt = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
+        let bvh = build_bvh2(
+            &padded,
+            BvhBuildParams::fast_build(),
+            &mut Duration::default(),
+        );
+        let rt = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&padded[i as usize].0))
+            .collect();
         let original = bvh.primitive_indices.clone();
-        Tracer { bvh, tris: rt, original }
+        Tracer {
+            bvh,
+            tris: rt,
+            original,
+        }
     }
 
     /// The closest hit of the ray from `origin` along unit `dir`, if any.
@@ -66,7 +81,10 @@ impl Tracer {
         }
         let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
         let mut hit = RayHit::none();
-        if !self.bvh.ray_traverse(ray, &mut hit, |r, id| intersect(&self.tris[id], r).0) {
+        if !self
+            .bvh
+            .ray_traverse(ray, &mut hit, |r, id| intersect(&self.tris[id], r).0)
+        {
             return None;
         }
         let id = hit.primitive_id as usize;
@@ -130,7 +148,11 @@ mod tests {
     #[test]
     fn barycentrics_reconstruct_the_hit_point() {
         let mesh = Mesh {
-            positions: vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 4.0), Vec3::new(2.0, 0.0, 0.0)],
+            positions: vec![
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, 4.0),
+                Vec3::new(2.0, 0.0, 0.0),
+            ],
             normals: vec![Vec3::Y; 3],
             uvs: vec![Vec2::ZERO; 3],
             tangents: vec![Vec4::X; 3],
@@ -140,9 +162,17 @@ mod tests {
         let origin = Vec3::new(0.5, 3.0, 1.0);
         let hit = tracer.intersect(origin, Vec3::NEG_Y).expect("hits");
         assert!((hit.t - 3.0).abs() < 1e-5);
-        let p = mesh.positions[0] * hit.bary.x + mesh.positions[1] * hit.bary.y + mesh.positions[2] * hit.bary.z;
-        assert!((p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5, "{p} from {}", hit.bary);
-        assert!(tracer.intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y).is_none());
+        let p = mesh.positions[0] * hit.bary.x
+            + mesh.positions[1] * hit.bary.y
+            + mesh.positions[2] * hit.bary.z;
+        assert!(
+            (p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5,
+            "{p} from {}",
+            hit.bary
+        );
+        assert!(tracer
+            .intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y)
+            .is_none());
     }
 
     #[test]
@@ -151,7 +181,8 @@ mod tests {
         let mut mesh = Mesh::default();
         for j in 0..3 {
             for i in 0..3 {
-                mesh.positions.push(Vec3::new(i as f32 - 1.0, -1.0, j as f32 - 1.0));
+                mesh.positions
+                    .push(Vec3::new(i as f32 - 1.0, -1.0, j as f32 - 1.0));
                 mesh.normals.push(Vec3::Y);
                 mesh.uvs.push(Vec2::ZERO);
                 mesh.tangents.push(Vec4::X);
@@ -167,8 +198,18 @@ mod tests {
         let tracer = Tracer::new(&mesh);
         for k in 0..=20 {
             let x = -1.0 + k as f32 / 10.0;
-            assert!(tracer.intersect(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y).is_some(), "missed at x = {x}");
-            assert!(tracer.intersect(Vec3::new(0.0, 5.0, x), Vec3::NEG_Y).is_some(), "missed at z = {x}");
+            assert!(
+                tracer
+                    .intersect(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y)
+                    .is_some(),
+                "missed at x = {x}"
+            );
+            assert!(
+                tracer
+                    .intersect(Vec3::new(0.0, 5.0, x), Vec3::NEG_Y)
+                    .is_some(),
+                "missed at z = {x}"
+            );
         }
     }
 
@@ -177,7 +218,12 @@ mod tests {
         // two triangles sharing the diagonal (0,0)-(1,1); rays exactly on it and on the
         // outer edges must hit
         let mesh = Mesh {
-            positions: vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0)],
+            positions: vec![
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(1.0, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+            ],
             normals: vec![Vec3::Y; 4],
             uvs: vec![Vec2::ZERO; 4],
             tangents: vec![Vec4::X; 4],
@@ -186,7 +232,11 @@ mod tests {
         let tracer = Tracer::new(&mesh);
         for k in 0..=16 {
             let f = k as f32 / 16.0;
-            for p in [Vec3::new(f, 1.0, f), Vec3::new(f, 1.0, 1.0 - f), Vec3::new(f, 1.0, 0.5)] {
+            for p in [
+                Vec3::new(f, 1.0, f),
+                Vec3::new(f, 1.0, 1.0 - f),
+                Vec3::new(f, 1.0, 0.5),
+            ] {
                 assert!(tracer.intersect(p, Vec3::NEG_Y).is_some(), "missed at {p}");
             }
         }

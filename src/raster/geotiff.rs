@@ -57,7 +57,10 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
 
     let mut values = match dec.read_image() {
         Ok(result) => decoding_to_f32(result).ok_or_else(|| {
-            Error::input(path, "unsupported TIFF sample type (need 8-64 bit integer or float)")
+            Error::input(
+                path,
+                "unsupported TIFF sample type (need 8-64 bit integer or float)",
+            )
         })?,
         Err(first) => {
             // The tiff crate rejects some valid files (small LZW tiles); decode the chunks
@@ -183,13 +186,18 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
 
     let scale = dec.find_tag(Tag::ModelPixelScaleTag).map_err(tiff_err)?;
     let tie = dec.find_tag(Tag::ModelTiepointTag).map_err(tiff_err)?;
-    let transform = dec.find_tag(Tag::ModelTransformationTag).map_err(tiff_err)?;
+    let transform = dec
+        .find_tag(Tag::ModelTransformationTag)
+        .map_err(tiff_err)?;
     let (mut west, mut north, dx, dy) = match (scale, tie, transform) {
         (Some(s), Some(t), _) => {
             let s = s.into_f64_vec().map_err(tiff_err)?;
             let t = t.into_f64_vec().map_err(tiff_err)?;
             if s.len() < 2 || t.len() < 6 {
-                return Err(Error::input(path, "ModelPixelScale/ModelTiepoint tags are too short"));
+                return Err(Error::input(
+                    path,
+                    "ModelPixelScale/ModelTiepoint tags are too short",
+                ));
             }
             (t[3] - t[0] * s[0], t[4] + t[1] * s[1], s[0], s[1])
         }
@@ -208,7 +216,13 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
         }
         _ => return Ok(None),
     };
-    if !(dx.is_finite() && dy.is_finite() && dx > 0.0 && dy > 0.0 && west.is_finite() && north.is_finite()) {
+    if !(dx.is_finite()
+        && dy.is_finite()
+        && dx > 0.0
+        && dy > 0.0
+        && west.is_finite()
+        && north.is_finite())
+    {
         return Err(Error::input(
             path,
             format!("GeoTIFF cell size must be positive and finite (got {dx} x {dy})"),

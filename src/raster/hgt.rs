@@ -34,7 +34,10 @@ pub fn parse_tile_name(name: &str) -> Option<(f64, f64)> {
 /// Reads an SRTM tile.
 pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     if !bytes.len().is_multiple_of(2) {
-        return Err(Error::input(path, format!("{} bytes: not a whole number of int16 samples", bytes.len())));
+        return Err(Error::input(
+            path,
+            format!("{} bytes: not a whole number of int16 samples", bytes.len()),
+        ));
     }
     let samples = bytes.len() / 2;
     let n = (samples as f64).sqrt().round() as usize;
@@ -50,7 +53,10 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     check_size(path, n, n)?;
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
     let (lat, lon) = parse_tile_name(stem).ok_or_else(|| {
-        Error::input(path, "SRTM tile name must give its position, like N36W085.hgt")
+        Error::input(
+            path,
+            "SRTM tile name must give its position, like N36W085.hgt",
+        )
     })?;
     let cell = 1.0 / (n - 1) as f64;
     let values = bytes

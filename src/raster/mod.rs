@@ -132,7 +132,11 @@ pub enum Format {
 
 /// Picks the format from the file's first bytes, falling back to the extension.
 pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
-    if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") || head.starts_with(b"II+\0") || head.starts_with(b"MM\0+") {
+    if head.starts_with(b"II*\0")
+        || head.starts_with(b"MM\0*")
+        || head.starts_with(b"II+\0")
+        || head.starts_with(b"MM\0+")
+    {
         return Ok(Format::GeoTiff);
     }
     if head.starts_with(b"\x89PNG\r\n\x1a\n") {
@@ -191,7 +195,10 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
         }
     }
     if raster.valid_count() == 0 {
-        return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
+        return Err(Error::input(
+            path,
+            "raster has no valid cell (all nodata or NaN)",
+        ));
     }
     Ok(raster)
 }
@@ -211,7 +218,10 @@ pub fn mask_nodata(values: &mut [f32], nodata: f64) {
 /// Checks a header's claimed size before anything is allocated.
 pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
     if width == 0 || height == 0 {
-        return Err(Error::input(path, format!("raster has zero size ({width} x {height})")));
+        return Err(Error::input(
+            path,
+            format!("raster has zero size ({width} x {height})"),
+        ));
     }
     if width < 2 || height < 2 {
         return Err(Error::input(
@@ -223,7 +233,9 @@ pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()>
         Some(n) if n <= MAX_RASTER_CELLS => Ok(()),
         _ => Err(Error::input(
             path,
-            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
+            format!(
+                "raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"
+            ),
         )),
     }
 }

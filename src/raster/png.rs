@@ -7,7 +7,8 @@ use crate::error::{Error, Result};
 
 /// Reads a grayscale PNG; colour PNGs are refused (their channels are not elevations).
 pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
-    let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    let reader =
+        image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| Error::input(path, format!("invalid PNG: {e}")))?;
@@ -19,12 +20,23 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
     let grey: Vec<f64> = match img {
         image::DynamicImage::ImageLuma8(g) => g.into_raw().into_iter().map(f64::from).collect(),
         image::DynamicImage::ImageLuma16(g) => g.into_raw().into_iter().map(f64::from).collect(),
-        image::DynamicImage::ImageLumaA8(g) => mask_alpha(g.into_raw().chunks_exact(2).map(|p| (p[0] as f64, p[1] == 0))),
-        image::DynamicImage::ImageLumaA16(g) => mask_alpha(g.into_raw().chunks_exact(2).map(|p| (p[0] as f64, p[1] == 0))),
+        image::DynamicImage::ImageLumaA8(g) => mask_alpha(
+            g.into_raw()
+                .chunks_exact(2)
+                .map(|p| (p[0] as f64, p[1] == 0)),
+        ),
+        image::DynamicImage::ImageLumaA16(g) => mask_alpha(
+            g.into_raw()
+                .chunks_exact(2)
+                .map(|p| (p[0] as f64, p[1] == 0)),
+        ),
         other => {
             return Err(Error::input(
                 path,
-                format!("PNG is {:?}, not grayscale: convert the heightmap to 8- or 16-bit gray", other.color()),
+                format!(
+                    "PNG is {:?}, not grayscale: convert the heightmap to 8- or 16-bit gray",
+                    other.color()
+                ),
             ))
         }
     };
@@ -33,7 +45,13 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         height: h as usize,
         values: grey
             .into_iter()
-            .map(|g| if g.is_nan() { f32::NAN } else { (offset + scale * g) as f32 })
+            .map(|g| {
+                if g.is_nan() {
+                    f32::NAN
+                } else {
+                    (offset + scale * g) as f32
+                }
+            })
             .collect(),
         georef: None,
     })
@@ -41,5 +59,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
 
 /// Grey levels with fully transparent pixels as NaN (holes).
 fn mask_alpha(it: impl Iterator<Item = (f64, bool)>) -> Vec<f64> {
-    it.map(|(g, transparent)| if transparent { f64::NAN } else { g }).collect()
+    it.map(|(g, transparent)| if transparent { f64::NAN } else { g })
+        .collect()
 }

@@ -6,6 +6,9 @@
 
 use std::io::Read;
 
+/// Largest decoded chunk accepted, bytes (a full-width strip of a big DEM fits).
+pub const MAX_CHUNK_BYTES: usize = 1 << 30;
+
 /// How the sample bits are to be read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SampleKind {
@@ -61,8 +64,22 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
     if l.chunk_width == 0 || l.chunk_height == 0 {
         return Err("zero chunk size".into());
     }
-    let spp = if l.planar == 2 { 1 } else { l.samples_per_pixel.max(1) };
+    let spp = if l.planar == 2 {
+        1
+    } else {
+        l.samples_per_pixel.max(1)
+    };
     let bps = l.bits / 8;
+    // A hostile header must not make us allocate more than a chunk can sensibly hold.
+    let chunk_bytes =
+        (l.chunk_width as u128) * (l.chunk_height as u128) * (spp as u128) * (bps as u128);
+    if l.chunk_width > 1 << 20 || l.chunk_height > 1 << 20 || chunk_bytes > MAX_CHUNK_BYTES as u128
+    {
+        return Err(format!(
+            "chunk of {} x {} samples is larger than the {MAX_CHUNK_BYTES}-byte limit",
+            l.chunk_width, l.chunk_height
+        ));
+    }
     let across = l.width.div_ceil(l.chunk_width);
     let down = l.height.div_ceil(l.chunk_height);
     let needed = across * down;
@@ -79,9 +96,10 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
             let idx = cy * across + cx;
             let start = l.offsets[idx] as usize;
             let len = l.byte_counts[idx] as usize;
-            let end = start.checked_add(len).filter(|&e| e <= bytes.len()).ok_or_else(|| {
-                format!("chunk {idx} lies past the end of the file (truncated?)")
-            })?;
+            let end = start
+                .checked_add(len)
+                .filter(|&e| e <= bytes.len())
+                .ok_or_else(|| format!("chunk {idx} lies past the end of the file (truncated?)"))?;
             let rows_here = if tiled {
                 l.chunk_height
             } else {
@@ -201,7 +219,11 @@ fn undo_predictor(
     match l.predictor {
         1 => Ok(()),
         2 => {
-            let mask = if bps >= 8 { u64::MAX } else { (1u64 << (bps * 8)) - 1 };
+            let mask = if bps >= 8 {
+                u64::MAX
+            } else {
+                (1u64 << (bps * 8)) - 1
+            };
             for r in 0..rows {
                 let row = &mut raw[r * row_samples * bps..(r + 1) * row_samples * bps];
                 for s in spp..row_samples {

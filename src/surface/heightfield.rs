@@ -100,7 +100,10 @@ impl HeightField {
         let right = (i + 1 < self.width).then(|| self.z(i + 1, j));
         let up = (j > 0).then(|| self.z(i, j - 1));
         let down = (j + 1 < self.height).then(|| self.z(i, j + 1));
-        Some(Vec2::new(diff(left, right, self.dx), diff(up, down, self.dy)))
+        Some(Vec2::new(
+            diff(left, right, self.dx),
+            diff(up, down, self.dy),
+        ))
     }
 
     /// Unit geometric normal at cell (i, j) (exaggeration applied); `None` in a hole.
@@ -132,7 +135,8 @@ impl HeightField {
     /// Unit shading normal at `uv`, from the full-resolution grid (bilinear gradients).
     #[inline]
     pub fn normal_at_uv(&self, uv: Vec2) -> Option<Vec3> {
-        self.gradient_at_uv(uv).map(|g| self.normal_from_gradient(g))
+        self.gradient_at_uv(uv)
+            .map(|g| self.normal_from_gradient(g))
     }
 
     /// Bilinear true elevation at `uv` from valid cells (NaN where all four are holes).
@@ -246,7 +250,7 @@ mod tests {
         let f = super::super::Frame::for_heightfield_normal(Vec3::Y);
         assert_eq!(f.t, Vec3::X);
         assert_eq!(f.b, Vec3::NEG_Z); // north, up the image
-        // row 0 is north (smallest z), column 0 west
+                                      // row 0 is north (smallest z), column 0 west
         assert!(mesh.positions[0].z < mesh.positions[4].z);
         assert!(mesh.positions[0].x < mesh.positions[1].x);
         assert_eq!(mesh.uvs[0], Vec2::new(0.125, 1.0 / 6.0));

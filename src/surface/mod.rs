@@ -60,7 +60,11 @@ impl Frame {
     #[inline]
     pub fn for_heightfield_normal(n: Vec3) -> Frame {
         let t = Vec3::new(n.y, -n.x, 0.0).normalize_or(Vec3::X);
-        Frame { t, b: n.cross(t), n }
+        Frame {
+            t,
+            b: n.cross(t),
+            n,
+        }
     }
 }
 
@@ -117,7 +121,8 @@ impl Surface {
                 let t4 = m.tangents[a] * bary.x + m.tangents[b] * bary.y + m.tangents[c] * bary.z;
                 let w = if m.tangents[a].w < 0.0 { -1.0 } else { 1.0 };
                 let t = t4.truncate();
-                let t = (t - n_interp * n_interp.dot(t)).normalize_or(n_interp.any_orthonormal_vector());
+                let t = (t - n_interp * n_interp.dot(t))
+                    .normalize_or(n_interp.any_orthonormal_vector());
                 (
                     Frame {
                         t,

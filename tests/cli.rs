@@ -1,0 +1,267 @@
+//! The `drape` command as a user runs it: the default scene, every scene in scenes/,
+//! help with examples, and bad input (exit 1, file named, nothing written) or bad usage
+//! (exit 2).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn drape(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("runs drape")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Files in `dir` and below (to check nothing, not even a temporary, was left).
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(files(&p));
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn default_scene_renders_from_any_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = drape(dir.path(), &["render", "--size", "256x0"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("out/default.png"),
+        "says where it wrote: {stdout}"
+    );
+    let img = image::open(dir.path().join("out/default.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(img.width(), 256);
+    assert!(
+        stderr(&o).contains("backend: cpu"),
+        "says which backend: {}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn every_scene_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut n = 0;
+    for e in std::fs::read_dir(repo().join("scenes")).unwrap().flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let out = dir
+                .path()
+                .join(format!("{}.png", p.file_stem().unwrap().to_string_lossy()));
+            let o = drape(
+                dir.path(),
+                &[
+                    "render",
+                    p.to_str().unwrap(),
+                    "--size",
+                    "160x0",
+                    "-o",
+                    out.to_str().unwrap(),
+                ],
+            );
+            assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+            assert!(out.exists());
+            n += 1;
+        }
+    }
+    assert!(
+        n >= 4,
+        "scenes/ holds the default, Figure 2.23, two-layer and bathymetry scenes"
+    );
+}
+
+#[test]
+fn dem_flag_renders_with_default_layers_and_bare() {
+    let dir = tempfile::tempdir().unwrap();
+    let dem = repo().join("scenes/data/volcano.asc");
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "--dem",
+            dem.to_str().unwrap(),
+            "--size",
+            "128x0",
+            "-v",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("layer \"slope\"") && stderr(&o).contains("layer \"northness\""),
+        "{}",
+        stderr(&o)
+    );
+    assert!(dir.path().join("out/volcano.png").exists());
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "--dem",
+            dem.to_str().unwrap(),
+            "--size",
+            "128x0",
+            "--no-layers",
+            "-o",
+            "bare.png",
+            "-v",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !stderr(&o).contains("layer \""),
+        "no layers: {}",
+        stderr(&o)
+    );
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "--dem",
+            dem.to_str().unwrap(),
+            "--size",
+            "64x0",
+            "--aov",
+            "normal",
+            "-o",
+            "n.exr",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let n = image::open(dir.path().join("n.exr")).unwrap().to_rgba32f();
+    let px = n.get_pixel(32, n.height() / 2);
+    let len = (px[0] * px[0] + px[1] * px[1] + px[2] * px[2]).sqrt();
+    assert!(
+        (len - 1.0).abs() < 1e-4 && px[1] > 0.5 && px[3] == 1.0,
+        "unit, mostly up: {px:?}"
+    );
+}
+
+#[test]
+fn help_shows_working_examples() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [vec!["--help"], vec!["render", "--help"]] {
+        let o = drape(dir.path(), &args);
+        assert!(o.status.success());
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("Examples:") && text.contains("drape render"),
+            "{text}"
+        );
+    }
+}
+
+fn assert_input_error(dir: &Path, args: &[&str], needle: &str) {
+    let before = files(dir);
+    let o = drape(dir, args);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("error: ") && e.contains(needle),
+        "{args:?}: expected {needle:?} in {e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(files(dir), before, "{args:?} wrote something");
+}
+
+#[test]
+fn bad_input_exits_1_naming_the_file_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let tif = std::fs::read(repo().join("scenes/data/jacksboro.tif")).unwrap();
+    std::fs::write(d.join("trunc.tif"), &tif[..tif.len() / 2]).unwrap();
+    std::fs::write(d.join("magic.tif"), b"GIF89a this is no tiff").unwrap();
+    std::fs::write(
+        d.join("unknown.toml"),
+        "[surface]\ndem = \"x.tif\"\n\n[camera]\nzoom = 3\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("twins.toml"),
+        "[surface]\ndem = \"trunc.tif\"\n[[layers]]\nsource = \"slope\"\nsigma = 5\n[[layers]]\nsource = \"aspect\"\nsigma = 5\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("flat.png"), image_bytes()).unwrap();
+    std::fs::write(
+        d.join("twins2.toml"),
+        "[surface]\ndem = \"flat.png\"\n[[layers]]\nsource = \"gradient\"\nsigma = 5\n[[layers]]\nsource = \"radial\"\nsigma = 5\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("badtoml.toml"), "[surface\ndem = 1\n").unwrap();
+    std::fs::write(d.join("nodem.toml"), "[surface]\ndem = \"missing.tif\"\n").unwrap();
+    assert_input_error(
+        d,
+        &["render", "--dem", "nope.tif", "-o", "o.png"],
+        "nope.tif",
+    );
+    assert_input_error(
+        d,
+        &["render", "--dem", "trunc.tif", "-o", "o.png"],
+        "trunc.tif",
+    );
+    assert_input_error(
+        d,
+        &["render", "--dem", "magic.tif", "-o", "o.png"],
+        "magic.tif: not a TIFF",
+    );
+    assert_input_error(
+        d,
+        &["render", "unknown.toml", "-o", "o.png"],
+        "unknown.toml:5: camera.zoom: unknown field `zoom`",
+    );
+    assert_input_error(
+        d,
+        &["render", "twins2.toml", "-o", "o.png"],
+        "twins2.toml:8: layers[1].sigma",
+    );
+    assert_input_error(
+        d,
+        &["render", "badtoml.toml", "-o", "o.png"],
+        "badtoml.toml:1",
+    );
+    assert_input_error(d, &["render", "nodem.toml", "-o", "o.png"], "missing.tif");
+    assert_input_error(d, &["render", "absent.toml"], "absent.toml");
+}
+
+fn image_bytes() -> Vec<u8> {
+    let mut v = Vec::new();
+    image::GrayImage::from_pixel(20, 20, image::Luma([3]))
+        .write_to(&mut std::io::Cursor::new(&mut v), image::ImageFormat::Png)
+        .unwrap();
+    v
+}
+
+#[test]
+fn bad_usage_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        vec!["frobnicate"],
+        vec!["render", "--size", "big"],
+        vec!["render", "--backend", "quantum"],
+        vec!["render", "--dem", "a.tif", "--mesh", "b.obj"],
+        vec!["render", "-o", "picture.jpg"],
+    ] {
+        let o = drape(dir.path(), &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+    assert!(files(dir.path()).is_empty());
+}
