@@ -282,7 +282,8 @@ fn broken_rasters_are_refused_with_the_file_named() {
 fn gdal_written_geotiffs() {
     // Written by GDAL 3.6 itself (tools/make_gdal_fixtures.py): 16 px LZW tiles with
     // predictor 2 and half nodata, float predictor 3 (Deflate tiles and LZW strips),
-    // PixelIsPoint, ZSTD. The .f32 beside each holds GDAL's own reading of the cells.
+    // PixelIsPoint, ZSTD, two bands (pixel- and band-interleaved: the first band is
+    // read). The .f32 beside each holds GDAL's own reading of the cells.
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
     let mut n = 0;
     for e in std::fs::read_dir(&data).unwrap().flatten() {
@@ -326,7 +327,7 @@ fn gdal_written_geotiffs() {
         assert!((g.north - north).abs() < 1e-9, "{name}: north {}", g.north);
         assert!((g.dx - 1.0 / 1200.0).abs() < 1e-12);
     }
-    assert_eq!(n, 5);
+    assert_eq!(n, 7);
 }
 
 #[test]

@@ -63,6 +63,17 @@ def main(src, dst):
     u16 = (win.astype(np.int32) + 1000).astype(np.uint16)
     write(dst, 'gdal_u16_point_deflate', u16, gdal.GDT_UInt16, None,
           ['COMPRESS=DEFLATE'], gt, srs, point=True)
+    for interleave in ('PIXEL', 'BAND'):
+        drv = gdal.GetDriverByName('GTiff')
+        name = f'gdal_two_bands_{interleave.lower()}'
+        two = drv.Create(str(dst / f'{name}.tif'), w, h, 2, gdal.GDT_Int16,
+                         options=[f'INTERLEAVE={interleave}', 'COMPRESS=DEFLATE'])
+        two.SetGeoTransform(gt)
+        two.SetProjection(srs)
+        two.GetRasterBand(1).WriteArray(win)
+        two.GetRasterBand(2).WriteArray(np.full_like(win, 255))
+        two = None
+        win.astype('<f4').tofile(dst / f'{name}.f32')
     i32 = win.astype(np.int32) * 1000
     write(dst, 'gdal_i32_zstd', i32, gdal.GDT_Int32, None, ['COMPRESS=ZSTD', 'TILED=YES'], gt, srs)
 

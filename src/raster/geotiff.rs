@@ -30,15 +30,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     check_size(path, width, height)?;
 
     let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
-    if layout.samples_per_pixel != 1 {
-        return Err(Error::input(
-            path,
-            format!(
-                "TIFF has {} samples per pixel; drape reads single-band elevation or data rasters",
-                layout.samples_per_pixel
-            ),
-        ));
-    }
+    let spp = layout.samples_per_pixel.max(1);
     let georef = read_georef(&mut dec, path)?;
     let nodata = match dec.find_tag(Tag::GdalNodata).map_err(tiff_err)? {
         Some(v) => {
@@ -55,25 +47,33 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
         None => None,
     };
 
-    let mut values = match dec.read_image() {
-        Ok(result) => decoding_to_f32(result).ok_or_else(|| {
-            Error::input(
-                path,
-                "unsupported TIFF sample type (need 8-64 bit integer or float)",
-            )
-        })?,
-        Err(first) => {
-            // The tiff crate rejects some valid files (small LZW tiles); decode the chunks
-            // ourselves before giving up.
-            match tiff_chunks::decode(bytes, &layout) {
-                Ok(v) => v,
-                Err(msg) => {
-                    return Err(Error::input(
+    // Several bands: the first is the elevation (or data) band. Separate planes are read
+    // by drape's chunk decoder, which stops after the first plane.
+    let mut values = if spp > 1 && layout.planar == 2 {
+        tiff_chunks::decode(bytes, &layout).map_err(|m| Error::input(path, m))?
+    } else {
+        match dec.read_image() {
+            Ok(result) => {
+                let all = decoding_to_f32(result).ok_or_else(|| {
+                    Error::input(
                         path,
-                        format!("cannot decode TIFF image data: {first} ({msg})"),
-                    ))
+                        "unsupported TIFF sample type (need 8-64 bit integer or float)",
+                    )
+                })?;
+                if spp > 1 {
+                    all.into_iter().step_by(spp).collect()
+                } else {
+                    all
                 }
             }
+            // The tiff crate rejects some valid files (small LZW tiles); decode the chunks
+            // ourselves before giving up.
+            Err(first) => tiff_chunks::decode(bytes, &layout).map_err(|msg| {
+                Error::input(
+                    path,
+                    format!("cannot decode TIFF image data: {first} ({msg})"),
+                )
+            })?,
         }
     };
     if values.len() != width * height {
