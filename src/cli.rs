@@ -8,13 +8,15 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use crate::cpu::Aov;
 use crate::perturb::Derivative;
 use crate::pipeline::Overrides;
+use crate::tangent::FrameMethod;
 
 const MAIN_EXAMPLES: &str = "\
 Examples:
   drape render                              render the embedded default scene to out/default.png
   drape render scenes/fig2_23_gradient.toml render a scene file
   drape render --dem N36W085.hgt -o n36.png  drape slope and northness on any DEM
-  drape render --dem dem.tif --no-layers    plain two-light shaded relief";
+  drape render --dem dem.tif --no-layers    plain two-light shaded relief
+  drape render --mesh bunny.obj -v          drape slope and northness on a mesh";
 
 const RENDER_EXAMPLES: &str = "\
 Examples:
@@ -72,6 +74,17 @@ pub enum DerivativeArg {
     Sobel,
 }
 
+/// `--frames` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FramesArg {
+    /// MikkTSpace per vertex.
+    Mikktspace,
+    /// Mitsuba 3's per-triangle frame.
+    Mitsuba,
+    /// Closed form (DEMs, generated shapes).
+    Analytic,
+}
+
 /// The surface choice and overrides every surface-taking command shares.
 #[derive(Debug, Args, Clone, Default)]
 pub struct SurfaceArgs {
@@ -99,6 +112,10 @@ pub struct SurfaceArgs {
     /// Derivative of the Gaussian sampling arrays.
     #[arg(long, value_enum)]
     pub derivative: Option<DerivativeArg>,
+    /// Tangent frames: mikktspace (meshes' default), mitsuba (Mitsuba 3's per-triangle
+    /// frame), analytic (DEMs' and generated shapes' default).
+    #[arg(long, value_enum)]
+    pub frames: Option<FramesArg>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -163,6 +180,11 @@ impl SurfaceArgs {
                 DerivativeArg::Analytic => Derivative::Analytic,
                 DerivativeArg::Central => Derivative::Central,
                 DerivativeArg::Sobel => Derivative::Sobel,
+            }),
+            frames: self.frames.map(|f| match f {
+                FramesArg::Mikktspace => FrameMethod::Mikktspace,
+                FramesArg::Mitsuba => FrameMethod::Mitsuba,
+                FramesArg::Analytic => FrameMethod::Analytic,
             }),
             ..Overrides::default()
         }

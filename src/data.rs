@@ -2,7 +2,7 @@
 //! modulation range (DESIGN.md §4). Sources are rasters, fields derived from the DEM,
 //! and synthetic test fields.
 
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -76,26 +76,44 @@ impl Field {
         )
     }
 
-    /// The field's value at `uv` on `surface` (NaN where it has none).
+    /// The field's value at `uv` on `surface` (NaN where it has none). On meshes the
+    /// terrain variables are read from the geometry: elevation is world Y, slope the angle
+    /// of the normal from +Y, aspect the compass direction its horizontal part points to.
     pub fn sample(&self, surface: &Surface, uv: Vec2) -> f32 {
         let hf = match &surface.source {
             Source::HeightField(hf) => Some(hf),
-            Source::Mesh => None,
+            Source::Mesh(_) => None,
         };
-        let grad = || hf.and_then(|h| h.gradient_at_uv(uv));
-        let aspect = |g: Vec2| -> Option<f32> {
-            // g = (dz/dX east, dz/dZ south). Downslope is -g: its east component is -g.x
-            // and its north component is +g.y. Compass angle = atan2(east, north).
-            (g.length_squared() > 0.0).then(|| (-g.x).atan2(g.y))
+        // Elevation and the unexaggerated unit normal at uv.
+        let geometry = || -> Option<(f32, Vec3)> {
+            match &surface.source {
+                Source::HeightField(h) => {
+                    let g = h.gradient_at_uv(uv)?;
+                    Some((
+                        h.elevation_at_uv(uv),
+                        Vec3::new(-g.x, 1.0, -g.y).normalize(),
+                    ))
+                }
+                Source::Mesh(bake) => bake.at(uv).map(|(p, n)| (p.y, n)),
+            }
         };
+        // Compass direction the surface faces: east = n.x, north = -n.z.
+        let aspect =
+            |n: Vec3| -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
         match self {
-            Field::Elevation => hf.map_or(f32::NAN, |h| h.elevation_at_uv(uv)),
-            Field::Slope => grad().map_or(f32::NAN, |g| g.length().atan().to_degrees()),
-            Field::Aspect => grad().map_or(f32::NAN, |g| {
-                aspect(g).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))
+            Field::Elevation => geometry().map_or(f32::NAN, |g| g.0),
+            Field::Slope => {
+                geometry().map_or(f32::NAN, |(_, n)| n.y.clamp(-1.0, 1.0).acos().to_degrees())
+            }
+            Field::Aspect => geometry().map_or(f32::NAN, |(_, n)| {
+                aspect(n).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))
             }),
-            Field::Northness => grad().map_or(f32::NAN, |g| aspect(g).map_or(0.0, f32::cos)),
-            Field::Eastness => grad().map_or(f32::NAN, |g| aspect(g).map_or(0.0, f32::sin)),
+            Field::Northness => {
+                geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::cos))
+            }
+            Field::Eastness => {
+                geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::sin))
+            }
             Field::Raster { grid, georef } => {
                 let target = match (hf.and_then(|h| h.georef), georef) {
                     (Some(s), Some(r)) if s.geographic == r.geographic => {

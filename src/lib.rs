@@ -21,5 +21,6 @@ pub mod scene;
 pub mod shade;
 pub mod spots;
 pub mod surface;
+pub mod tangent;
 
 pub use error::{Error, Result};

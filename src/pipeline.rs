@@ -17,12 +17,16 @@ use crate::key;
 use crate::perturb::{perturbation_map, Derivative, LayerMaps, LayerStack};
 use crate::raster::{read_raster, read_raster_bytes, ReadOptions};
 use crate::scene::{
-    AovKind, Assets, LayerSpec, LoadedScene, ProjectionKind, SourceKind, DEFAULT_SCENE_DEM,
-    DEFAULT_SCENE_DEM_PATH,
+    AovKind, Assets, LayerSpec, LoadedScene, ProjectionKind, ShapeKind, SourceKind,
+    DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH,
 };
 use crate::shade::{Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 use crate::spots::{SpotArray, SpotParams};
+use crate::surface::mesh_io::read_mesh;
+use crate::surface::procedural::{tessellate, Sphere, Torus};
+use crate::surface::{normals, uv, Mesh};
 use crate::surface::{HeightField, Surface};
+use crate::tangent::{self, FrameMethod, TangentReport};
 
 /// Default cap on the mesh's vertices along its longer side (about 8 million triangles,
 /// 2 GiB with the BVH): shading normals and perturbation maps keep full resolution, so
@@ -57,6 +61,8 @@ pub struct Overrides {
     pub cell_size: Option<f64>,
     /// PNG heightmaps: metres per grey level.
     pub elevation_scale: Option<f64>,
+    /// Tangent frames.
+    pub frames: Option<FrameMethod>,
 }
 
 /// A scene ready to render, with notes for `--verbose` and stage timings.
@@ -82,17 +88,45 @@ pub struct Prepared {
 /// A DEM to read: its path, and its bytes when it is embedded in the binary.
 type DemSource = (PathBuf, Option<&'static [u8]>);
 
-fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
-    if let Some(m) = ov.mesh.as_ref().or(if ov.dem.is_none() {
-        scene.spec.surface.mesh.as_ref()
-    } else {
-        None
-    }) {
-        return Err(Error::input(
-            m,
-            "mesh surfaces are not supported by this build yet: it renders DEM heightfields (--dem); OBJ/glTF import comes with the mesh work (issue 3)",
-        ));
+/// What a scene drapes on.
+pub enum SurfaceChoice {
+    /// A DEM (path, embedded bytes).
+    Dem(DemSource),
+    /// A mesh file.
+    MeshFile(PathBuf),
+    /// A generated shape.
+    Shape(ShapeKind),
+}
+
+fn surface_choice(scene: &LoadedScene, ov: &Overrides) -> Result<SurfaceChoice> {
+    if let Some(m) = &ov.mesh {
+        return Ok(SurfaceChoice::MeshFile(m.clone()));
     }
+    if ov.dem.is_none() {
+        let s = &scene.spec.surface;
+        let given = [s.dem.is_some(), s.mesh.is_some(), s.shape.is_some()]
+            .iter()
+            .filter(|&&b| b)
+            .count();
+        if given > 1 {
+            return Err(scene.error_at(&key!["surface"], "give only one of dem, mesh or shape"));
+        }
+        if let Some(m) = &s.mesh {
+            return Ok(SurfaceChoice::MeshFile(scene.resolve(m)));
+        }
+        if let Some(k) = s.shape {
+            return Ok(SurfaceChoice::Shape(k));
+        }
+    }
+    scene_dem(scene, ov)?.map(SurfaceChoice::Dem).ok_or_else(|| {
+        scene.error_at(
+            &key!["surface"],
+            "the scene names no surface: set surface.dem, surface.mesh or surface.shape (or pass --dem/--mesh FILE)",
+        )
+    })
+}
+
+fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
     if let Some(d) = &ov.dem {
         return Ok(Some((d.clone(), None)));
     }
@@ -109,21 +143,30 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
 
 /// Loads the scene's (or the override's) DEM as a heightfield.
 pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightField> {
-    let surf = &scene.spec.surface;
     let (path, embedded) = scene_dem(scene, ov)?.ok_or_else(|| {
         scene.error_at(
             &key!["surface"],
             "the scene names no surface: set surface.dem (or pass --dem FILE)",
         )
     })?;
+    load_dem(scene, ov, &path, embedded)
+}
+
+fn load_dem(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    path: &Path,
+    embedded: Option<&'static [u8]>,
+) -> Result<HeightField> {
+    let surf = &scene.spec.surface;
     let opts = ReadOptions {
         nodata: surf.nodata,
         elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
         elevation_offset: surf.elevation_offset,
     };
     let raster = match embedded {
-        Some(bytes) => read_raster_bytes(&path, bytes, &opts)?,
-        None => read_raster(&path, &opts)?,
+        Some(bytes) => read_raster_bytes(path, bytes, &opts)?,
+        None => read_raster(path, &opts)?,
     };
     let (dx, dy) = match (
         ov.cell_size.map(|c| (c, c)),
@@ -148,6 +191,113 @@ pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightFie
         ));
     }
     Ok(HeightField::from_raster(raster, dx, dy, exaggeration))
+}
+
+/// Loads a mesh file or generates a shape, completes normals, UVs and tangent frames,
+/// and returns the surface with notes on what was done.
+pub fn load_mesh_surface(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    choice: &SurfaceChoiceRef,
+) -> Result<(Surface, Vec<String>)> {
+    let s = &scene.spec.surface;
+    let mut notes = Vec::new();
+    let frames = ov.frames.or(s.frames);
+    let (mesh, frames, report) = match choice {
+        SurfaceChoiceRef::Shape(kind) => {
+            let [nu, nv] = s.segments.unwrap_or([192, 96]);
+            if !(3..=8192).contains(&nu) || !(2..=8192).contains(&nv) {
+                return Err(scene.error_at(
+                    &key!["surface", "segments"],
+                    "segments must be within 3..8192 around and 2..8192 along",
+                ));
+            }
+            let r = s.radius.unwrap_or(1.0);
+            let minor = s.minor_radius.unwrap_or(0.35);
+            if !(r > 0.0 && r.is_finite() && minor > 0.0 && minor.is_finite()) {
+                return Err(scene.error_at(&key!["surface", "radius"], "radii must be positive"));
+            }
+            let mut mesh = match kind {
+                ShapeKind::Sphere => tessellate(&Sphere { radius: r }, nu, nv),
+                ShapeKind::Torus => tessellate(&Torus { major: r, minor }, nu, nv),
+            };
+            notes.push(format!("surface: generated {kind:?}, {nu} x {nv} quads"));
+            let frames = frames.unwrap_or(FrameMethod::Analytic);
+            let n = mesh.positions.len();
+            let report = match frames {
+                FrameMethod::Mikktspace => tangent::mikktspace(&mut mesh),
+                _ => TangentReport {
+                    vertices_in: n,
+                    vertices_out: n,
+                    fallbacks: 0,
+                },
+            };
+            (mesh, frames, report)
+        }
+        SurfaceChoiceRef::MeshFile(path) => {
+            let frames = frames.unwrap_or(FrameMethod::Mikktspace);
+            if frames == FrameMethod::Analytic {
+                return Err(scene.error_at(&key!["surface", "frames"], "analytic frames exist only for DEMs and generated shapes; use mikktspace or mitsuba"));
+            }
+            let mut raw = read_mesh(path)?;
+            let crease = s.crease_angle.unwrap_or(60.0);
+            match raw.normals {
+                None => {
+                    let split = normals::generate(&mut raw, crease);
+                    notes.push(format!("normals: generated, angle-weighted, crease {crease} degrees ({split} vertices split)"));
+                }
+                Some(_) => {
+                    let fixed = normals::repair(&mut raw);
+                    notes.push(format!(
+                        "normals: from the file ({fixed} unusable ones rebuilt)"
+                    ));
+                }
+            }
+            if raw.uvs.is_none() {
+                let proj = s.projection.unwrap_or_default();
+                let split = uv::project(&mut raw, proj);
+                notes.push(format!(
+                    "uvs: none in the file, {proj:?} projection ({split} vertices split at seams)"
+                ));
+            } else {
+                notes.push("uvs: from the file".into());
+            }
+            let n = raw.positions.len();
+            let mut mesh = Mesh {
+                positions: raw.positions,
+                normals: raw.normals.unwrap_or_default(),
+                uvs: raw.uvs.unwrap_or_default(),
+                tangents: vec![glam::Vec4::new(1.0, 0.0, 0.0, 1.0); n],
+                triangles: raw.triangles,
+            };
+            let report = tangent::mikktspace(&mut mesh);
+            (mesh, frames, report)
+        }
+    };
+    if let Some(v) = tangent::first_bad_frame(&mesh, 1e-5) {
+        return Err(Error::Usage(format!(
+            "internal: vertex {v} has an unusable tangent frame"
+        )));
+    }
+    let surface = Surface::from_mesh(mesh, frames, report);
+    notes.push(format!(
+        "frames: {:?}; {} vertices ({} after splitting at tangent seams), {} fallbacks to a frame from the normal (degenerate UVs); {:.4} x {:.4} world units per unit of u, v",
+        surface.frames,
+        surface.report.vertices_in,
+        surface.report.vertices_out,
+        surface.report.fallbacks,
+        surface.uv_extent.x,
+        surface.uv_extent.y
+    ));
+    Ok((surface, notes))
+}
+
+/// A borrowed [`SurfaceChoice`] for mesh surfaces.
+pub enum SurfaceChoiceRef<'a> {
+    /// A mesh file.
+    MeshFile(&'a Path),
+    /// A generated shape.
+    Shape(ShapeKind),
 }
 
 /// The layers `drape render --dem FILE` uses without a scene: slope in large spots and
@@ -484,11 +634,27 @@ pub fn build_shading(
 }
 
 /// Builds the camera for the scene over `bounds`.
-pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3)) -> Result<Camera> {
+pub fn build_camera(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    bounds: (Vec3, Vec3),
+    mesh: bool,
+) -> Result<Camera> {
     let c = &scene.spec.camera;
-    let perspective = c.projection == ProjectionKind::Perspective;
-    let azimuth = c.azimuth.unwrap_or(180.0);
-    let elevation = c.elevation.unwrap_or(if perspective { 35.0 } else { 90.0 });
+    let default = if mesh {
+        ProjectionKind::Perspective
+    } else {
+        ProjectionKind::Orthographic
+    };
+    let perspective = c.projection.unwrap_or(default) == ProjectionKind::Perspective;
+    let azimuth = c.azimuth.unwrap_or(if mesh { 160.0 } else { 180.0 });
+    let elevation = c.elevation.unwrap_or(if mesh {
+        20.0
+    } else if perspective {
+        35.0
+    } else {
+        90.0
+    });
     let fov = c.fov.unwrap_or(35.0);
     if !(fov > 0.0 && fov < 179.0) {
         return Err(scene.error_at(
@@ -556,21 +722,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let mut timings = Vec::new();
     let mut notes = Vec::new();
     let t0 = Instant::now();
-    let hf = load_heightfield(scene, ov)?;
-    timings.push(("load", t0.elapsed()));
-    notes.push(format!(
-        "surface: {} x {} cells of {:.2} x {:.2} m ({:.1}% valid), exaggeration {}",
-        hf.width,
-        hf.height,
-        hf.dx,
-        hf.dy,
-        100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64
-            / hf.elevation.len() as f64,
-        hf.exaggeration
-    ));
-
-    let bounds = hf.bounds();
-    let camera = build_camera(scene, ov, bounds)?;
+    let choice = surface_choice(scene, ov)?;
     let supersample = ov
         .supersample
         .or(scene.spec.output.supersample)
@@ -581,27 +733,68 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
             format!("must be within 1..16, got {supersample}"),
         ));
     }
-    let max_side = scene
-        .spec
-        .surface
-        .mesh_resolution
-        .unwrap_or(
-            ((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP),
-        )
-        .max(2);
-    let t1 = Instant::now();
-    let hf_size = (
-        hf.width.min(scene.spec.perturbation.max_texels),
-        hf.height.min(scene.spec.perturbation.max_texels),
-    );
-    let surface = Surface::from_heightfield(hf, max_side);
-    if surface.mesh.triangles.is_empty() {
-        return Err(Error::input(
-            scene_dem(scene, ov)?.map(|d| d.0).unwrap_or_default(),
-            "the DEM has no 2 x 2 block of valid cells to make a triangle from",
-        ));
-    }
-    timings.push(("mesh", t1.elapsed()));
+    let (surface, camera, hf_size) = match &choice {
+        SurfaceChoice::Dem((path, embedded)) => {
+            let hf = load_dem(scene, ov, path, *embedded)?;
+            timings.push(("load", t0.elapsed()));
+            notes.push(format!(
+                "surface: {} x {} cells of {:.2} x {:.2} m ({:.1}% valid), exaggeration {}",
+                hf.width,
+                hf.height,
+                hf.dx,
+                hf.dy,
+                100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64
+                    / hf.elevation.len() as f64,
+                hf.exaggeration
+            ));
+            let camera = build_camera(scene, ov, hf.bounds(), false)?;
+            let max_side = scene
+                .spec
+                .surface
+                .mesh_resolution
+                .unwrap_or(
+                    ((camera.width.max(camera.height) * supersample) as usize)
+                        .clamp(256, DEFAULT_MESH_CAP),
+                )
+                .max(2);
+            let t1 = Instant::now();
+            let max_t = scene.spec.perturbation.max_texels;
+            let hf_size = (hf.width.min(max_t), hf.height.min(max_t));
+            let mut surface = Surface::from_heightfield(hf, max_side);
+            if surface.mesh.triangles.is_empty() {
+                return Err(Error::input(
+                    path,
+                    "the DEM has no 2 x 2 block of valid cells to make a triangle from",
+                ));
+            }
+            match ov.frames.or(scene.spec.surface.frames) {
+                Some(FrameMethod::Mitsuba) => surface.use_mitsuba_frames(),
+                Some(FrameMethod::Mikktspace) => {
+                    return Err(scene.error_at(
+                        &key!["surface", "frames"],
+                        "DEMs use analytic (default) or mitsuba frames",
+                    ))
+                }
+                _ => {}
+            }
+            timings.push(("mesh", t1.elapsed()));
+            (surface, camera, hf_size)
+        }
+        SurfaceChoice::MeshFile(path) => {
+            let (surface, n) = load_mesh_surface(scene, ov, &SurfaceChoiceRef::MeshFile(path))?;
+            notes.extend(n);
+            timings.push(("load", t0.elapsed()));
+            let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;
+            (surface, camera, (1024, 1024))
+        }
+        SurfaceChoice::Shape(kind) => {
+            let (surface, n) = load_mesh_surface(scene, ov, &SurfaceChoiceRef::Shape(*kind))?;
+            notes.extend(n);
+            timings.push(("load", t0.elapsed()));
+            let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;
+            (surface, camera, (1024, 1024))
+        }
+    };
     notes.push(format!(
         "mesh: {} vertices, {} triangles",
         surface.mesh.positions.len(),
@@ -611,7 +804,10 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let t2 = Instant::now();
     let specs: Vec<LayerSpec> = if ov.no_layers {
         Vec::new()
-    } else if ov.dem.is_some() && scene.spec.layers.is_empty() && scene.spec.surface.dem.is_none() {
+    } else if (ov.dem.is_some() || ov.mesh.is_some())
+        && scene.spec.layers.is_empty()
+        && scene.path == Path::new("<command line>")
+    {
         default_layers(surface.uv_extent)
     } else {
         scene.spec.layers.clone()

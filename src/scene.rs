@@ -36,9 +36,36 @@ pub struct SurfaceSpec {
     pub elevation_offset: Option<f64>,
     /// Extra nodata value (file units) on top of the file's own.
     pub nodata: Option<f64>,
+    /// A generated shape instead of a file: `sphere` or `torus`.
+    pub shape: Option<ShapeKind>,
+    /// Sphere radius or torus major radius, metres (default 1).
+    pub radius: Option<f32>,
+    /// Torus tube radius, metres (default 0.35).
+    pub minor_radius: Option<f32>,
+    /// Generated shapes: quads around and along (default [192, 96]).
+    pub segments: Option<[usize; 2]>,
+    /// Meshes without UVs: `box` (default), `planar_x`, `planar_y`, `planar_z`,
+    /// `spherical`, `cylindrical`.
+    pub projection: Option<crate::surface::uv::Projection>,
+    /// Meshes without normals: faces meeting at more than this angle stay sharp, degrees
+    /// (default 60).
+    pub crease_angle: Option<f32>,
+    /// Tangent frames: `mikktspace` (default for mesh files), `mitsuba`, `analytic`
+    /// (default for DEMs and generated shapes).
+    pub frames: Option<crate::tangent::FrameMethod>,
     /// Most vertices along the mesh's longer side (default: the image's longer side times
     /// the supersampling, within 256..2048). Shading normals keep the DEM's full resolution.
     pub mesh_resolution: Option<usize>,
+}
+
+/// Generated shapes.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    /// A UV sphere.
+    Sphere,
+    /// A torus about the Y axis.
+    Torus,
 }
 
 /// A cell size: one number (square) or `[dx, dy]`, metres.
@@ -225,9 +252,8 @@ pub enum ProjectionKind {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
-    /// `orthographic` (default) or `perspective`.
-    #[serde(default)]
-    pub projection: ProjectionKind,
+    /// `orthographic` (default for DEMs) or `perspective` (default for meshes).
+    pub projection: Option<ProjectionKind>,
     /// Compass direction of the camera from the target, degrees clockwise from north
     /// (default 180: from the south).
     pub azimuth: Option<f32>,

@@ -1,11 +1,21 @@
 //! Surfaces to drape data on: a triangle mesh with normals, UVs and tangent frames, and
 //! for terrain the heightfield it came from (which supplies full-resolution normals).
 
+pub mod bake;
 pub mod heightfield;
+pub mod mesh_io;
+pub mod normals;
+pub mod procedural;
+pub mod uv;
 
 use glam::{Vec2, Vec3, Vec4};
 
+pub use bake::UvBake;
 pub use heightfield::HeightField;
+
+use crate::tangent::{
+    mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport,
+};
 
 /// A triangle mesh in world space (metres, +Y up).
 #[derive(Clone, Debug, Default)]
@@ -73,8 +83,9 @@ impl Frame {
 pub enum Source {
     /// A DEM raster: shading normals come from the full-resolution grid.
     HeightField(HeightField),
-    /// A mesh file: shading frames are interpolated from the vertices.
-    Mesh,
+    /// A mesh (file or generated): shading frames come from the vertices; the bake maps UV
+    /// texels back to surface points for data derived from the geometry.
+    Mesh(UvBake),
 }
 
 /// A surface ready to render: its (possibly decimated) mesh, its source, and the world
@@ -87,6 +98,35 @@ pub struct Surface {
     pub source: Source,
     /// World length (metres) spanned by u in [0,1] and by v in [0,1].
     pub uv_extent: Vec2,
+    /// Which tangent frames shading uses.
+    pub frames: FrameMethod,
+    /// Per-triangle dp/du, for [`FrameMethod::Mitsuba`] (empty otherwise).
+    pub dpdu: Vec<Vec3>,
+    /// What building the frames did.
+    pub report: TangentReport,
+}
+
+/// World length per unit of u and of v, measured from a mesh: the area-weighted mean of
+/// |dp/du| and |dp/dv| over its triangles with usable UVs (1, 1 if none).
+pub fn measure_uv_extent(mesh: &Mesh) -> Vec2 {
+    let (mut su, mut sv, mut area) = (0.0f64, 0.0f64, 0.0f64);
+    for t in &mesh.triangles {
+        let p = t.map(|i| mesh.positions[i as usize]);
+        let uv = t.map(|i| mesh.uvs[i as usize]);
+        let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length() as f64;
+        if let Some((du, dv)) = triangle_derivatives(p, uv) {
+            if a > 0.0 {
+                su += a * du.length() as f64;
+                sv += a * dv.length() as f64;
+                area += a;
+            }
+        }
+    }
+    if area > 0.0 {
+        Vec2::new((su / area) as f32, (sv / area) as f32)
+    } else {
+        Vec2::ONE
+    }
 }
 
 impl Surface {
@@ -96,11 +136,54 @@ impl Surface {
         let stride = heightfield::stride_for(hf.width, hf.height, max_side);
         let mesh = hf.to_mesh(stride);
         let uv_extent = hf.extent();
+        let n = mesh.positions.len();
         Surface {
             mesh,
             source: Source::HeightField(hf),
             uv_extent,
+            frames: FrameMethod::Analytic,
+            dpdu: Vec::new(),
+            report: TangentReport {
+                vertices_in: n,
+                vertices_out: n,
+                fallbacks: 0,
+            },
         }
+    }
+
+    /// Builds a surface from a complete mesh (normals, UVs and tangents filled in) shaded
+    /// with `frames`. `report` says how its tangents were made.
+    pub fn from_mesh(mesh: Mesh, frames: FrameMethod, report: TangentReport) -> Surface {
+        let uv_extent = measure_uv_extent(&mesh);
+        let (dpdu, report) = if frames == FrameMethod::Mitsuba {
+            let (d, r) = mitsuba_dpdu(&mesh);
+            (
+                d,
+                TangentReport {
+                    fallbacks: report.fallbacks + r.fallbacks,
+                    ..report
+                },
+            )
+        } else {
+            (Vec::new(), report)
+        };
+        let bake = UvBake::new(&mesh);
+        Surface {
+            mesh,
+            source: Source::Mesh(bake),
+            uv_extent,
+            frames,
+            dpdu,
+            report,
+        }
+    }
+
+    /// Uses Mitsuba's per-triangle frames on this surface (terrain included).
+    pub fn use_mitsuba_frames(&mut self) {
+        let (d, r) = mitsuba_dpdu(&self.mesh);
+        self.dpdu = d;
+        self.report.fallbacks += r.fallbacks;
+        self.frames = FrameMethod::Mitsuba;
     }
 
     /// The shading frame and UV at barycentric position `bary` (weights of the triangle's
@@ -112,12 +195,20 @@ impl Surface {
         let uv = m.uvs[a] * bary.x + m.uvs[b] * bary.y + m.uvs[c] * bary.z;
         let n_interp = (m.normals[a] * bary.x + m.normals[b] * bary.y + m.normals[c] * bary.z)
             .normalize_or(Vec3::Y);
+        if self.frames == FrameMethod::Mitsuba {
+            let n = match &self.source {
+                Source::HeightField(hf) => hf.normal_at_uv(uv).unwrap_or(n_interp),
+                Source::Mesh(_) => n_interp,
+            };
+            let (t, b) = mitsuba_frame(n, self.dpdu[tri]);
+            return (Frame { t, b, n }, uv);
+        }
         match &self.source {
             Source::HeightField(hf) => {
                 let n = hf.normal_at_uv(uv).unwrap_or(n_interp);
                 (Frame::for_heightfield_normal(n), uv)
             }
-            Source::Mesh => {
+            Source::Mesh(_) => {
                 let t4 = m.tangents[a] * bary.x + m.tangents[b] * bary.y + m.tangents[c] * bary.z;
                 let w = if m.tangents[a].w < 0.0 { -1.0 } else { 1.0 };
                 let t = t4.truncate();

@@ -1,0 +1,71 @@
+//! A map from UV texels back to surface points: each mesh triangle rasterised into a texel
+//! grid over UV [0,1]², storing position and normal. Data derived from a mesh's geometry
+//! (height, slope, aspect) is sampled through it.
+
+use glam::{Vec2, Vec3};
+
+use super::Mesh;
+use crate::grid::Grid;
+
+/// Surface position and unit normal per UV texel (NaN where no triangle covers it).
+#[derive(Clone, Debug)]
+pub struct UvBake {
+    /// `[px, py, pz, nx, ny, nz]` per texel.
+    pub texels: Grid<[f32; 6]>,
+}
+
+impl UvBake {
+    /// Rasterises `mesh` at a resolution that follows its triangle count (256..2048 texels
+    /// a side). Where UVs overlap, the last triangle wins.
+    pub fn new(mesh: &Mesh) -> UvBake {
+        let side = ((mesh.triangles.len() as f64).sqrt() * 4.0).clamp(256.0, 2048.0) as usize;
+        Self::with_size(mesh, side, side)
+    }
+
+    /// Rasterises `mesh` on a `w x h` grid.
+    pub fn with_size(mesh: &Mesh, w: usize, h: usize) -> UvBake {
+        let mut g = Grid::filled(w, h, [f32::NAN; 6]);
+        let size = Vec2::new(w as f32, h as f32);
+        for t in &mesh.triangles {
+            let [a, b, c] = t.map(|i| i as usize);
+            let q = [mesh.uvs[a] * size, mesh.uvs[b] * size, mesh.uvs[c] * size];
+            let det = (q[1] - q[0]).perp_dot(q[2] - q[0]);
+            if det.abs() < 1e-12 || !det.is_finite() {
+                continue;
+            }
+            let lo = q[0].min(q[1]).min(q[2]);
+            let hi = q[0].max(q[1]).max(q[2]);
+            let x0 = (lo.x - 0.5).ceil().max(0.0) as isize;
+            let x1 = ((hi.x - 0.5).floor() as isize).min(w as isize - 1);
+            let y0 = (lo.y - 0.5).ceil().max(0.0) as isize;
+            let y1 = ((hi.y - 0.5).floor() as isize).min(h as isize - 1);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                    let l1 = (p - q[0]).perp_dot(q[2] - q[0]) / det;
+                    let l2 = (q[1] - q[0]).perp_dot(p - q[0]) / det;
+                    let l0 = 1.0 - l1 - l2;
+                    if l0 < -1e-6 || l1 < -1e-6 || l2 < -1e-6 {
+                        continue;
+                    }
+                    let pos =
+                        mesh.positions[a] * l0 + mesh.positions[b] * l1 + mesh.positions[c] * l2;
+                    let n = (mesh.normals[a] * l0 + mesh.normals[b] * l1 + mesh.normals[c] * l2)
+                        .normalize_or(Vec3::Y);
+                    g.data[y as usize * w + x as usize] = [pos.x, pos.y, pos.z, n.x, n.y, n.z];
+                }
+            }
+        }
+        UvBake { texels: g }
+    }
+
+    /// Position and unit normal at `uv` (nearest covered texel), if a triangle covers it.
+    pub fn at(&self, uv: Vec2) -> Option<(Vec3, Vec3)> {
+        let g = &self.texels;
+        let x = ((uv.x * g.width as f32) as isize).clamp(0, g.width as isize - 1) as usize;
+        let y = ((uv.y * g.height as f32) as isize).clamp(0, g.height as isize - 1) as usize;
+        let v = g.at(x, y);
+        v[0].is_finite()
+            .then(|| (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
+    }
+}

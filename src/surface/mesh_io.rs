@@ -1,0 +1,374 @@
+//! Mesh files: Wavefront OBJ (through tobj) and glTF 2.0 `.gltf`/`.glb` (through the gltf
+//! crate), read into one [`RawMesh`]: positions, optional normals and UVs, triangles.
+
+use std::path::{Component, Path};
+
+use glam::{Mat3, Mat4, Vec2, Vec3};
+
+use crate::error::{Error, Result};
+
+/// Largest mesh accepted, in triangles.
+pub const MAX_TRIANGLES: usize = 50_000_000;
+
+/// A mesh as read from a file, before normals, UVs and tangents are completed.
+#[derive(Clone, Debug, Default)]
+pub struct RawMesh {
+    /// Positions, metres (node transforms applied).
+    pub positions: Vec<Vec3>,
+    /// Per-vertex normals, when the file has them for every vertex.
+    pub normals: Option<Vec<Vec3>>,
+    /// Per-vertex UVs (glTF convention, v down the image), when the file has them.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Triangles (indices into the vertex arrays).
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl RawMesh {
+    /// Checks indices and values; names `path` in the error.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let n = self.positions.len();
+        if self.triangles.is_empty() {
+            return Err(Error::input(path, "the mesh has no triangles"));
+        }
+        if self.triangles.len() > MAX_TRIANGLES {
+            return Err(Error::input(
+                path,
+                format!(
+                    "{} triangles is more than the limit of {MAX_TRIANGLES}",
+                    self.triangles.len()
+                ),
+            ));
+        }
+        if let Some((k, t)) = self
+            .triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&i| i as usize >= n))
+        {
+            return Err(Error::input(
+                path,
+                format!(
+                    "triangle {k} uses vertex {} but the mesh has {n} vertices",
+                    t.iter().max().unwrap()
+                ),
+            ));
+        }
+        if let Some(k) = self.positions.iter().position(|p| !p.is_finite()) {
+            return Err(Error::input(
+                path,
+                format!("vertex {k} has a non-finite position {}", self.positions[k]),
+            ));
+        }
+        for (what, len) in [
+            ("normals", self.normals.as_ref().map(Vec::len)),
+            ("texture coordinates", self.uvs.as_ref().map(Vec::len)),
+        ] {
+            if let Some(l) = len {
+                if l != n {
+                    return Err(Error::input(path, format!("{l} {what} for {n} vertices")));
+                }
+            }
+        }
+        if let Some(uvs) = &self.uvs {
+            if let Some(k) = uvs.iter().position(|u| !u.is_finite()) {
+                return Err(Error::input(
+                    path,
+                    format!("vertex {k} has non-finite texture coordinates"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads an OBJ or glTF mesh, chosen by extension (`.obj`, `.gltf`, `.glb`) or magic.
+pub fn read_mesh(path: &Path) -> Result<RawMesh> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.is_empty() {
+        return Err(Error::input(path, "file is empty"));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let mesh = if bytes.starts_with(b"glTF") || ext == "glb" || ext == "gltf" {
+        read_gltf(path, &bytes)?
+    } else if ext == "obj" {
+        read_obj(path, &bytes)?
+    } else {
+        return Err(Error::input(
+            path,
+            "unknown mesh format (expected .obj, .gltf or .glb)",
+        ));
+    };
+    mesh.validate(path)?;
+    Ok(mesh)
+}
+
+/// OBJ through tobj: every object and group, faces triangulated, one index per vertex.
+/// Normals and UVs are kept only when every vertex has them.
+fn read_obj(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let mut reader = std::io::BufReader::new(bytes);
+    // Materials are not used: never open .mtl files.
+    let (models, _) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
+    let mut mesh = RawMesh::default();
+    let mut normals = Vec::new();
+    let mut uvs = Vec::new();
+    let (mut all_normals, mut all_uvs) = (true, true);
+    for m in &models {
+        let msh = &m.mesh;
+        let base = mesh.positions.len() as u32;
+        let nv = msh.positions.len() / 3;
+        mesh.positions.extend(
+            msh.positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        if msh.normals.len() == nv * 3 {
+            normals.extend(
+                msh.normals
+                    .chunks_exact(3)
+                    .map(|n| Vec3::new(n[0], n[1], n[2])),
+            );
+        } else {
+            all_normals = false;
+        }
+        if msh.texcoords.len() == nv * 2 {
+            // OBJ's v grows up the image; glTF's (drape's) grows down.
+            uvs.extend(
+                msh.texcoords
+                    .chunks_exact(2)
+                    .map(|t| Vec2::new(t[0], 1.0 - t[1])),
+            );
+        } else {
+            all_uvs = false;
+        }
+        if !msh.indices.len().is_multiple_of(3) {
+            return Err(Error::input(
+                path,
+                format!("object {:?}: faces did not triangulate", m.name),
+            ));
+        }
+        for t in msh.indices.chunks_exact(3) {
+            mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
+        }
+    }
+    if mesh.positions.is_empty() {
+        return Err(Error::input(path, "OBJ has no vertices"));
+    }
+    mesh.normals = all_normals.then_some(normals);
+    mesh.uvs = all_uvs.then_some(uvs);
+    Ok(mesh)
+}
+
+/// True for a relative URI that stays inside the glTF's folder.
+fn safe_relative_uri(uri: &str) -> bool {
+    if uri.contains("://") || uri.starts_with('/') || uri.starts_with('\\') || uri.contains(':') {
+        return false;
+    }
+    let decoded = urlencoding::decode(uri)
+        .map(|c| c.into_owned())
+        .unwrap_or_else(|_| uri.to_string());
+    Path::new(&decoded)
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+}
+
+/// Reads float vectors of `N` components from an accessor of any component type allowed
+/// by glTF and KHR_mesh_quantization (normalized integers are mapped to -1..1 / 0..1).
+fn read_floats<const N: usize>(
+    accessor: gltf::Accessor,
+    buffers: &[gltf::buffer::Data],
+) -> Option<Vec<[f32; N]>>
+where
+    [f32; N]: gltf::accessor::Item,
+    [i8; N]: gltf::accessor::Item,
+    [u8; N]: gltf::accessor::Item,
+    [i16; N]: gltf::accessor::Item,
+    [u16; N]: gltf::accessor::Item,
+{
+    use gltf::accessor::{DataType, Iter};
+    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
+    let norm = accessor.normalized();
+    macro_rules! ints {
+        ($t:ty, $scale:expr, $min:expr) => {
+            Iter::<[$t; N]>::new(accessor.clone(), get)?
+                .map(|v| {
+                    v.map(|x| {
+                        if norm {
+                            (x as f32 / $scale).max($min)
+                        } else {
+                            x as f32
+                        }
+                    })
+                })
+                .collect()
+        };
+    }
+    Some(match accessor.data_type() {
+        DataType::F32 => Iter::<[f32; N]>::new(accessor.clone(), get)?.collect(),
+        DataType::I8 => ints!(i8, 127.0, -1.0),
+        DataType::U8 => ints!(u8, 255.0, 0.0),
+        DataType::I16 => ints!(i16, 32767.0, -1.0),
+        DataType::U16 => ints!(u16, 65535.0, 0.0),
+        DataType::U32 => return None,
+    })
+}
+
+/// glTF 2.0 (`.gltf` with external or data-URI buffers, or `.glb`): every mesh primitive
+/// of the default scene (else of every node), node transforms applied.
+fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
+    let bad = |m: String| Error::input(path, m);
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes)
+        .map_err(|e| bad(format!("invalid glTF: {e}")))?;
+    let blob = gltf.blob.clone();
+    let mut root = gltf.document.into_json();
+    // Extensions drape reads itself are removed from the required list before the crate
+    // validates the document; anything else required that drape cannot honour is refused.
+    let mut quantized = false;
+    let mut unsupported = Vec::new();
+    root.extensions_required.retain(|e| match e.as_str() {
+        "KHR_mesh_quantization" => {
+            quantized = true;
+            false
+        }
+        "KHR_draco_mesh_compression" | "EXT_meshopt_compression" => {
+            unsupported.push(e.clone());
+            true
+        }
+        _ => true,
+    });
+    if let Some(e) = unsupported.first() {
+        return Err(bad(format!(
+            "uses {e} (compressed geometry), which drape cannot decode; re-export it uncompressed (e.g. gltf-transform copy --no-draco, or Blender without Draco)"
+        )));
+    }
+    let _ = quantized;
+    let doc = gltf::Document::from_json(root).map_err(|e| bad(format!("invalid glTF: {e}")))?;
+    for b in doc.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = b.source() {
+            if !uri.starts_with("data:") && !safe_relative_uri(uri) {
+                return Err(bad(format!(
+                    "buffer {} has URI {uri:?}, which leaves the file's folder or is absolute; drape only reads buffers beside the file",
+                    b.index()
+                )));
+            }
+        }
+    }
+    let base = path.parent().unwrap_or(Path::new("."));
+    let buffers = gltf::import_buffers(&doc, Some(base), blob)
+        .map_err(|e| bad(format!("cannot load glTF buffers: {e}")))?;
+
+    let mut out = RawMesh::default();
+    let (mut normals, mut uvs) = (Vec::new(), Vec::new());
+    let (mut all_normals, mut all_uvs) = (true, true);
+    let roots: Vec<gltf::Node> = match doc.default_scene().or_else(|| doc.scenes().next()) {
+        Some(scene) => scene.nodes().collect(),
+        None => doc
+            .nodes()
+            .filter(|n| {
+                !doc.nodes()
+                    .any(|p| p.children().any(|c| c.index() == n.index()))
+            })
+            .collect(),
+    };
+    let mut stack: Vec<(gltf::Node, Mat4)> =
+        roots.into_iter().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut visited = 0usize;
+    while let Some((node, m)) = stack.pop() {
+        visited += 1;
+        if visited > 1_000_000 {
+            return Err(bad("node hierarchy is too deep or cyclic".into()));
+        }
+        let parent = m;
+        let m = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        for child in node.children() {
+            stack.push((child, m));
+        }
+        let Some(mesh) = node.mesh() else { continue };
+        let nmat = Mat3::from_mat4(m).inverse().transpose();
+        let flip = m.determinant() < 0.0;
+        for (pi, prim) in mesh.primitives().enumerate() {
+            let what = |s: &str| bad(format!("mesh {} primitive {pi}: {s}", mesh.index()));
+            if prim.mode() != gltf::mesh::Mode::Triangles {
+                continue; // points, lines and strips are not surfaces drape drapes on
+            }
+            let pos_acc = prim
+                .get(&gltf::Semantic::Positions)
+                .ok_or_else(|| what("has no POSITION"))?;
+            let pos = read_floats::<3>(pos_acc, &buffers)
+                .ok_or_else(|| what("POSITION cannot be read"))?;
+            let base = out.positions.len() as u32;
+            let count = pos.len() as u32;
+            out.positions
+                .extend(pos.iter().map(|p| m.transform_point3(Vec3::from(*p))));
+            match prim
+                .get(&gltf::Semantic::Normals)
+                .and_then(|a| read_floats::<3>(a, &buffers))
+            {
+                Some(n) if n.len() == pos.len() => normals.extend(
+                    n.iter()
+                        .map(|v| (nmat * Vec3::from(*v)).normalize_or_zero()),
+                ),
+                _ => all_normals = false,
+            }
+            match prim
+                .get(&gltf::Semantic::TexCoords(0))
+                .and_then(|a| read_floats::<2>(a, &buffers))
+            {
+                Some(t) if t.len() == pos.len() => uvs.extend(t.iter().map(|v| Vec2::from(*v))),
+                _ => all_uvs = false,
+            }
+            let indices: Vec<u32> = match prim.indices() {
+                Some(acc) => {
+                    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
+                    let it = match acc.data_type() {
+                        gltf::accessor::DataType::U8 => {
+                            gltf::accessor::Iter::<u8>::new(acc.clone(), get)
+                                .map(|i| i.map(u32::from).collect())
+                        }
+                        gltf::accessor::DataType::U16 => {
+                            gltf::accessor::Iter::<u16>::new(acc.clone(), get)
+                                .map(|i| i.map(u32::from).collect())
+                        }
+                        gltf::accessor::DataType::U32 => {
+                            gltf::accessor::Iter::<u32>::new(acc.clone(), get).map(|i| i.collect())
+                        }
+                        _ => None,
+                    };
+                    it.ok_or_else(|| what("indices cannot be read"))?
+                }
+                None => (0..count).collect(),
+            };
+            if !indices.len().is_multiple_of(3) {
+                return Err(what("index count is not a multiple of 3"));
+            }
+            for t in indices.chunks_exact(3) {
+                if t.iter().any(|&i| i >= count) {
+                    return Err(what(&format!(
+                        "index {} out of range for {count} vertices",
+                        t.iter().max().unwrap()
+                    )));
+                }
+                let tri = [base + t[0], base + t[1], base + t[2]];
+                out.triangles
+                    .push(if flip { [tri[0], tri[2], tri[1]] } else { tri });
+            }
+        }
+    }
+    if out.triangles.is_empty() {
+        return Err(bad("the default scene has no triangle mesh".into()));
+    }
+    out.normals = all_normals.then_some(normals);
+    out.uvs = all_uvs.then_some(uvs);
+    Ok(out)
+}
