@@ -4,6 +4,7 @@
 use std::path::{Component, Path};
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
+use gltf::mesh::Mode;
 
 use crate::error::{Error, Result};
 
@@ -299,8 +300,12 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         let flip = m.determinant() < 0.0;
         for (pi, prim) in mesh.primitives().enumerate() {
             let what = |s: &str| bad(format!("mesh {} primitive {pi}: {s}", mesh.index()));
-            if prim.mode() != gltf::mesh::Mode::Triangles {
-                continue; // points, lines and strips are not surfaces drape drapes on
+            let mode = prim.mode();
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
+                continue; // points and lines are not surfaces to drape on
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
@@ -348,6 +353,22 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                     it.ok_or_else(|| what("indices cannot be read"))?
                 }
                 None => (0..count).collect(),
+            };
+            let indices = match mode {
+                Mode::TriangleStrip => (0..indices.len().saturating_sub(2))
+                    .flat_map(|i| {
+                        let t = [indices[i], indices[i + 1], indices[i + 2]];
+                        if i % 2 == 0 {
+                            t
+                        } else {
+                            [t[1], t[0], t[2]]
+                        }
+                    })
+                    .collect(),
+                Mode::TriangleFan => (1..indices.len().saturating_sub(1))
+                    .flat_map(|i| [indices[0], indices[i], indices[i + 1]])
+                    .collect(),
+                _ => indices,
             };
             if !indices.len().is_multiple_of(3) {
                 return Err(what("index count is not a multiple of 3"));
