@@ -159,7 +159,8 @@ fn esri_ascii_grid() {
             north: 2025.0,
             dx: 10.0,
             dy: 10.0,
-            geographic: false
+            geographic: false,
+            ground_scale: 1.0,
         }
     );
 }
@@ -288,7 +289,10 @@ fn gdal_written_geotiffs() {
     let mut n = 0;
     for e in std::fs::read_dir(&data).unwrap().flatten() {
         let p = e.path();
-        if p.extension().is_none_or(|x| x != "tif") {
+        let gdal_fixture = p
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("gdal_"));
+        if p.extension().is_none_or(|x| x != "tif") || !gdal_fixture {
             continue;
         }
         n += 1;
@@ -400,4 +404,24 @@ fn mutated_and_truncated_files_never_panic() {
             }
         }
     }
+}
+
+#[test]
+fn web_mercator_cells_are_scaled_to_ground_metres() {
+    // The Jacksboro DEM warped by GDAL to EPSG:3857 (600 "metre" cells): on the ground it
+    // must still span about 29.98 x 31.88 km, as the geographic original does.
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/webmercator.tif");
+    let r = read_raster(&p, &ReadOptions::default()).unwrap();
+    let g = r.georef.unwrap();
+    assert!(
+        !g.geographic && (g.ground_scale - 36.59f64.to_radians().cos()).abs() < 0.01,
+        "{}",
+        g.ground_scale
+    );
+    let (dx, dy) = g.cell_size_m(r.height);
+    let (w, h) = (dx * r.width as f64, dy * r.height as f64);
+    assert!(
+        (w / 29_975.0 - 1.0).abs() < 0.03 && (h / 31_876.0 - 1.0).abs() < 0.03,
+        "{w} x {h}"
+    );
 }

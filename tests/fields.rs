@@ -64,6 +64,7 @@ fn rasters_resample_by_georeference() {
         dx: 10.0,
         dy: 10.0,
         geographic: false,
+        ground_scale: 1.0,
     };
     let s = tilted(30, 20, |x, y| 0.1 * x + 0.05 * y, Some(g));
     // the DEM itself as a data raster gives the elevation field
@@ -94,6 +95,7 @@ fn rasters_resample_by_georeference() {
         dx: 20.0,
         dy: 20.0,
         geographic: false,
+        ground_scale: 1.0,
     };
     let half = Field::Raster {
         grid: Grid::from_fn(8, 10, |i, _| i as f32),

@@ -137,6 +137,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             dx,
             dy,
             geographic,
+            ground_scale: 1.0,
         }),
     })
 }

@@ -14,6 +14,10 @@ use crate::error::{Error, Result};
 const GT_MODEL_TYPE: u16 = 1024;
 const GT_RASTER_TYPE: u16 = 1025;
 const PROJ_LINEAR_UNITS: u16 = 3076;
+const PROJECTED_CS_TYPE: u16 = 3072;
+
+/// EPSG codes of Web (pseudo-)Mercator.
+const WEB_MERCATOR: [u64; 3] = [3857, 3785, 900913];
 
 /// Reads a single-band GeoTIFF held in `bytes` (read from `path`).
 pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
@@ -237,12 +241,23 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
     } else {
         (dx * unit_m, dy * unit_m, west * unit_m, north * unit_m)
     };
+    // Web Mercator "metres" are ground metres / cos(latitude): scale at the centre.
+    let ground_scale =
+        if !geographic && geokey(PROJECTED_CS_TYPE).is_some_and(|c| WEB_MERCATOR.contains(&c)) {
+            let h = dec.dimensions().map(|d| d.1 as f64).unwrap_or(0.0);
+            let y = north - dy * h / 2.0;
+            let lat = (y / 6_378_137.0).sinh().atan();
+            lat.cos()
+        } else {
+            1.0
+        };
     Ok(Some(GeoRef {
         west,
         north,
         dx,
         dy,
         geographic,
+        ground_scale,
     }))
 }
 

@@ -81,6 +81,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             dx: cell,
             dy: cell,
             geographic: true,
+            ground_scale: 1.0,
         }),
     })
 }

@@ -38,6 +38,9 @@ pub struct GeoRef {
     pub dy: f64,
     /// True when the CRS units are degrees of longitude/latitude.
     pub geographic: bool,
+    /// Ground metres per CRS unit for projected CRSs, at the raster's centre (1 for true
+    /// metres; cos(latitude) for Web Mercator, whose "metres" grow toward the poles).
+    pub ground_scale: f64,
 }
 
 impl GeoRef {
@@ -52,7 +55,7 @@ impl GeoRef {
                 self.dy * m_per_deg,
             )
         } else {
-            (self.dx, self.dy)
+            (self.dx * self.ground_scale, self.dy * self.ground_scale)
         }
     }
 
