@@ -12,6 +12,7 @@ pub mod colormap;
 pub mod cpu;
 pub mod data;
 pub mod error;
+pub mod gpu;
 pub mod grid;
 pub mod output;
 pub mod perturb;

@@ -8,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use drape::cli::{Backend, Cli, Command, RenderArgs, SurfaceArgs};
 use drape::cpu::{render, RenderScene, Tracer};
+use drape::gpu::GpuContext;
 use drape::scene::LoadedScene;
 use drape::{Error, Result};
 
@@ -60,19 +61,22 @@ fn spinner(msg: &'static str) -> ProgressBar {
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let started = Instant::now();
     let scene = load_scene(&args.surface)?;
-    let backend = match args.backend {
-        Backend::Gpu => {
-            return Err(Error::input(
-                "--backend gpu",
-                "this build has no GPU renderer yet; use --backend cpu (or auto)",
-            ))
-        }
-        Backend::Auto => {
-            eprintln!("backend: cpu (this build has no GPU renderer; the CPU ray caster is the reference)");
-            "cpu"
-        }
-        Backend::Cpu => "cpu",
+    // Pick the renderer: the GPU when asked for or available, else the CPU reference.
+    let gpu = match args.backend {
+        Backend::Cpu => None,
+        Backend::Gpu => Some(GpuContext::new().map_err(|why| Error::input("--backend gpu", why))?),
+        Backend::Auto => match GpuContext::new() {
+            Ok(ctx) => Some(ctx),
+            Err(why) => {
+                eprintln!("backend: cpu ({why}; the CPU ray caster is the reference renderer)");
+                None
+            }
+        },
     };
+    if let Some(ctx) = &gpu {
+        eprintln!("backend: gpu, {}", ctx.describe());
+    }
+    let backend = if gpu.is_some() { "gpu" } else { "cpu" };
     let pb = spinner("preparing surface and layers");
     let prepared = drape::pipeline::prepare(&scene, &args.overrides());
     pb.finish_and_clear();
@@ -82,32 +86,53 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             eprintln!("{n}");
         }
     }
-    let t = Instant::now();
-    let pb = spinner("building BVH");
-    let tracer = Tracer::new(&prepared.surface.mesh);
-    pb.finish_and_clear();
-    prepared.timings.push(("bvh", t.elapsed()));
-
     let cam = prepared.camera;
-    let pb = ProgressBar::new(cam.height as u64);
-    pb.set_style(
-        ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
-            .expect("valid template"),
-    );
-    let t = Instant::now();
-    let image = render(
-        &RenderScene {
-            surface: &prepared.surface,
-            tracer: &tracer,
-            stack: &prepared.stack,
-            shading: &prepared.shading,
-            camera: &cam,
-        },
-        prepared.options,
-        Some(&pb),
-    );
-    pb.finish_and_clear();
-    prepared.timings.push(("render", t.elapsed()));
+    let image = match &gpu {
+        Some(ctx) => {
+            let t = Instant::now();
+            let pb = spinner("rendering on the GPU");
+            let image = drape::gpu::render(
+                ctx,
+                &prepared.surface,
+                &prepared.stack,
+                &prepared.shading,
+                &cam,
+                prepared.options,
+            );
+            pb.finish_and_clear();
+            prepared.timings.push(("render", t.elapsed()));
+            image?
+        }
+        None => {
+            let t = Instant::now();
+            let pb = spinner("building BVH");
+            let tracer = Tracer::new(&prepared.surface.mesh);
+            pb.finish_and_clear();
+            prepared.timings.push(("bvh", t.elapsed()));
+            let pb = ProgressBar::new(cam.height as u64);
+            pb.set_style(
+                ProgressStyle::with_template(
+                    "rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})",
+                )
+                .expect("valid template"),
+            );
+            let t = Instant::now();
+            let image = render(
+                &RenderScene {
+                    surface: &prepared.surface,
+                    tracer: &tracer,
+                    stack: &prepared.stack,
+                    shading: &prepared.shading,
+                    camera: &cam,
+                },
+                prepared.options,
+                Some(&pb),
+            );
+            pb.finish_and_clear();
+            prepared.timings.push(("render", t.elapsed()));
+            image
+        }
+    };
     let t = Instant::now();
     drape::output::write_image(&image, prepared.options.aov, &prepared.output)?;
     prepared.timings.push(("write", t.elapsed()));

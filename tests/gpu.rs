@@ -1,0 +1,279 @@
+//! The GPU renderer: WGSL validated by naga, the uniform layout checked against naga's,
+//! and GPU-vs-CPU parity on every scene. Needs a GPU adapter (lavapipe counts); without
+//! one the parity tests say SKIPPED loudly, and `DRAPE_REQUIRE_GPU=1` (set by CI) turns
+//! that into a failure.
+
+use std::path::PathBuf;
+
+use drape::cpu::{render, Aov, Image, RenderScene, Tracer};
+use drape::gpu::{GpuContext, GpuParams, LayerInfo, LightGpu};
+use drape::pipeline::{prepare, Overrides};
+use drape::scene::LoadedScene;
+
+fn context() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(c) => Some(c),
+        Err(why) => {
+            if std::env::var("DRAPE_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+                panic!("DRAPE_REQUIRE_GPU=1 but {why}");
+            }
+            eprintln!("SKIPPED: GPU parity tests need a GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe");
+            None
+        }
+    }
+}
+
+fn shaders() -> Vec<(PathBuf, String)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "wgsl") {
+            let src = std::fs::read_to_string(&p).unwrap();
+            out.push((p, src));
+        }
+    }
+    out
+}
+
+#[test]
+fn naga_parses_and_validates_every_wgsl_file() {
+    let all = shaders();
+    assert!(!all.is_empty());
+    for (p, src) in all {
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{}: {}", p.display(), e.emit_to_string(&src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::default(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}: {e:?}", p.display()));
+    }
+}
+
+#[test]
+fn uniform_structs_match_the_wgsl_layout() {
+    let src = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders/drape.wgsl"),
+    )
+    .unwrap();
+    let module = naga::front::wgsl::parse_str(&src).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let find = |name: &str| {
+        let (h, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no struct {name}"));
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            panic!("{name} is not a struct")
+        };
+        (
+            layouter[h].size,
+            *span,
+            members
+                .iter()
+                .map(|m| (m.name.clone().unwrap(), m.offset))
+                .collect::<Vec<_>>(),
+        )
+    };
+    use std::mem::{offset_of, size_of};
+    let (_, span, members) = find("Params");
+    assert_eq!(span as usize, size_of::<GpuParams>(), "Params size");
+    let rust = [
+        ("view_proj", offset_of!(GpuParams, view_proj)),
+        ("eye", offset_of!(GpuParams, eye)),
+        ("forward", offset_of!(GpuParams, forward)),
+        ("ambient", offset_of!(GpuParams, ambient)),
+        ("od", offset_of!(GpuParams, od)),
+        ("os", offset_of!(GpuParams, os)),
+        ("coeffs", offset_of!(GpuParams, coeffs)),
+        ("lights", offset_of!(GpuParams, lights)),
+        ("light_count", offset_of!(GpuParams, light_count)),
+        ("layer_count", offset_of!(GpuParams, layer_count)),
+        ("frames", offset_of!(GpuParams, frames)),
+        ("aov", offset_of!(GpuParams, aov)),
+        ("hf_size", offset_of!(GpuParams, hf_size)),
+        ("hf_cell", offset_of!(GpuParams, hf_cell)),
+        ("layers", offset_of!(GpuParams, layers)),
+    ];
+    assert_eq!(members.len(), rust.len(), "every Params field is mirrored");
+    for ((name, off), (rname, roff)) in members.iter().zip(rust) {
+        assert_eq!(
+            (name.as_str(), *off as usize),
+            (rname, roff),
+            "Params.{name}"
+        );
+    }
+    let (_, span, m) = find("Light");
+    assert_eq!(span as usize, size_of::<LightGpu>());
+    assert_eq!(m[1].1 as usize, offset_of!(LightGpu, intensity));
+    let (_, span, m) = find("LayerInfo");
+    assert_eq!(span as usize, size_of::<LayerInfo>());
+    assert_eq!(m[3].1 as usize, offset_of!(LayerInfo, gain));
+}
+
+/// Converts linear to 8-bit sRGB like the PNG writer.
+fn q(v: f32) -> i32 {
+    (drape::colormap::linear_to_srgb(v) * 255.0).round() as i32
+}
+
+/// Triangles with an edge not shared by exactly two triangles in index space: mesh
+/// boundaries and attribute seams (UV seams, creases), where vertices are split.
+fn seam_triangles(mesh: &drape::surface::Mesh) -> Vec<bool> {
+    let mut count = std::collections::HashMap::new();
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    mesh.triangles
+        .iter()
+        .map(|t| (0..3).any(|k| count[&(t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))] != 2))
+        .collect()
+}
+
+/// Pixels away from discontinuities: covered in both images with all 8 neighbours, whose
+/// pixel-centre rays (cast here through the CPU tracer) show no depth jump (occlusion
+/// boundary, > 5%), and whose own samples all lie more than 1e-3 (barycentric) from the
+/// edges of triangles with a discontinuous edge (a seam or boundary in index space; with
+/// per-triangle frames, every triangle). Both renderers sample the same positions, so
+/// only samples on such an edge can land on different sides of it.
+fn interior(
+    a: &Image,
+    b: &Image,
+    hits: &[Option<(usize, f32)>],
+    near_edge: &[bool],
+    x: usize,
+    y: usize,
+) -> bool {
+    let (w, h) = (a.width as usize, a.height as usize);
+    if x == 0 || y == 0 || x + 1 >= w || y + 1 >= h {
+        return false;
+    }
+    let Some((_, tc)) = hits[y * w + x] else {
+        return false;
+    };
+    if near_edge[y * w + x] {
+        return false;
+    }
+    (y - 1..=y + 1).all(|j| {
+        (x - 1..=x + 1).all(|i| {
+            let k = j * w + i;
+            a.pixels[k].w == 1.0
+                && b.pixels[k].w == 1.0
+                && hits[k].is_some_and(|(_, d)| (d - tc).abs() <= 0.05 * tc)
+        })
+    })
+}
+
+#[test]
+fn gpu_matches_cpu_on_every_scene() {
+    let Some(ctx) = context() else { return };
+    eprintln!("GPU: {}", ctx.describe());
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut scenes: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    scenes.sort();
+    for path in scenes {
+        let scene = LoadedScene::load(&path).unwrap();
+        for (aov, ss, frames) in [
+            (Aov::Shading, 1, None),
+            (Aov::Normal, 1, None),
+            (Aov::Shading, 2, Some(drape::tangent::FrameMethod::Mitsuba)),
+        ] {
+            let ov = Overrides {
+                size: Some((160, 0)),
+                aov: Some(aov),
+                supersample: Some(ss),
+                frames,
+                ..Overrides::default()
+            };
+            let p = prepare(&scene, &ov).unwrap();
+            let tracer = Tracer::new(&p.surface.mesh);
+            let cpu = render(
+                &RenderScene {
+                    surface: &p.surface,
+                    tracer: &tracer,
+                    stack: &p.stack,
+                    shading: &p.shading,
+                    camera: &p.camera,
+                },
+                p.options,
+                None,
+            );
+            let gpu =
+                drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options)
+                    .unwrap();
+            let (w, h) = (cpu.width as usize, cpu.height as usize);
+            let seams = seam_triangles(&p.surface.mesh);
+            let hits: Vec<Option<(usize, f32)>> = (0..w * h)
+                .map(|k| {
+                    let r = p
+                        .camera
+                        .ray(glam::Vec2::new((k % w) as f32 + 0.5, (k / w) as f32 + 0.5));
+                    tracer.intersect(r.origin, r.dir).map(|h| (h.triangle, h.t))
+                })
+                .collect();
+            let same_triangle = frames.is_some();
+            let near_edge: Vec<bool> = (0..w * h)
+                .map(|k| {
+                    (0..ss * ss).any(|s| {
+                        let sub = glam::Vec2::new(
+                            ((s % ss) as f32 + 0.5) / ss as f32,
+                            ((s / ss) as f32 + 0.5) / ss as f32,
+                        );
+                        let r = p
+                            .camera
+                            .ray(glam::Vec2::new((k % w) as f32, (k / w) as f32) + sub);
+                        tracer.intersect(r.origin, r.dir).is_some_and(|h| {
+                            (same_triangle || seams[h.triangle]) && h.bary.min_element() < 1e-3
+                        })
+                    })
+                })
+                .collect();
+            let (mut worst, mut worst_deg, mut compared, mut silhouette, mut over) =
+                (0i32, 0f64, 0usize, 0usize, 0usize);
+            for y in 0..h {
+                for x in 0..w {
+                    let (c, g) = (cpu.pixels[y * w + x], gpu.pixels[y * w + x]);
+                    if !interior(&cpu, &gpu, &hits, &near_edge, x, y) {
+                        silhouette += (c.w != g.w) as usize;
+                        continue;
+                    }
+                    compared += 1;
+                    match aov {
+                        Aov::Shading => {
+                            let d = (0..3).map(|k| (q(c[k]) - q(g[k])).abs()).max().unwrap();
+                            over += (d > 1) as usize;
+                            worst = worst.max(d);
+                        }
+                        Aov::Normal => {
+                            let (a, b) = (c.truncate().as_dvec3(), g.truncate().as_dvec3());
+                            worst_deg =
+                                worst_deg.max(a.cross(b).length().atan2(a.dot(b)).to_degrees());
+                        }
+                    }
+                }
+            }
+            let name = path.file_name().unwrap().to_string_lossy();
+            eprintln!("{name:<26} {aov:?} ss {ss} {frames:?}: {compared} pixels compared, {silhouette} silhouette pixels differ in coverage; max diff {worst}/255 ({over} over 1/255), normals {worst_deg:.4} deg");
+            assert!(compared > w * h / 20, "{name}: too few pixels compared");
+            assert!(
+                worst <= 1,
+                "{name} {aov:?} {frames:?}: {worst}/255 ({over} pixels)"
+            );
+            assert!(
+                worst_deg <= 0.05,
+                "{name} {aov:?}: normals differ by {worst_deg} degrees"
+            );
+        }
+    }
+}
