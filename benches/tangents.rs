@@ -23,14 +23,7 @@ fn subdivide(m: &Mesh) -> Mesh {
             )
         };
         let corner = |i: usize| (m.positions[i], m.normals[i], m.uvs[i]);
-        let v = [
-            corner(a),
-            corner(b),
-            corner(c),
-            mid(a, b),
-            mid(b, c),
-            mid(c, a),
-        ];
+        let v = [corner(a), corner(b), corner(c), mid(a, b), mid(b, c), mid(c, a)];
         let base = out.positions.len() as u32;
         for (p, n, uv) in v {
             out.positions.push(p);
@@ -70,11 +63,7 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(format!("tangents_{}k_triangles", n / 1000));
         g.sample_size(10);
         g.bench_function("mikktspace", |b| {
-            b.iter_batched(
-                || mesh.clone(),
-                |mut m| mikktspace(&mut m),
-                BatchSize::LargeInput,
-            )
+            b.iter_batched(|| mesh.clone(), |mut m| mikktspace(&mut m), BatchSize::LargeInput)
         });
         g.bench_function("mitsuba_dpdu", |b| b.iter(|| mitsuba_dpdu(&mesh)));
         g.finish();

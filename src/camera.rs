@@ -50,14 +50,7 @@ pub struct CameraRay {
 
 impl Camera {
     /// A camera at `eye` looking at `target` with `up_hint` roughly up.
-    pub fn look_at(
-        eye: Vec3,
-        target: Vec3,
-        up_hint: Vec3,
-        projection: Projection,
-        width: u32,
-        height: u32,
-    ) -> Camera {
+    pub fn look_at(eye: Vec3, target: Vec3, up_hint: Vec3, projection: Projection, width: u32, height: u32) -> Camera {
         let forward = (target - eye).normalize();
         let mut right = forward.cross(up_hint);
         if right.length_squared() < 1e-12 {
@@ -269,11 +262,7 @@ mod tests {
         };
         let cam = auto_frame(b, &framing, 200, 100);
         assert!((cam.forward - Vec3::NEG_Y).length() < 1e-5);
-        assert!(
-            (cam.up - Vec3::NEG_Z).length() < 1e-5,
-            "north up, got {}",
-            cam.up
-        );
+        assert!((cam.up - Vec3::NEG_Z).length() < 1e-5, "north up, got {}", cam.up);
         assert!((cam.right - Vec3::X).length() < 1e-5);
         // the 20 x 10 box fills a 2:1 image exactly
         match cam.projection {
@@ -297,11 +286,7 @@ mod tests {
             2,
         );
         let r = cam.ray(Vec2::new(0.5, 0.5));
-        assert!(
-            (r.origin - Vec3::new(-0.5, 10.0, -0.5)).length() < 1e-5,
-            "{}",
-            r.origin
-        );
+        assert!((r.origin - Vec3::new(-0.5, 10.0, -0.5)).length() < 1e-5, "{}", r.origin);
         let p = Camera::look_at(
             Vec3::new(0.0, 0.0, 5.0),
             Vec3::ZERO,

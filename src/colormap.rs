@@ -8,8 +8,7 @@ pub const LUT_SIZE: usize = 256;
 
 /// The colour maps drape knows by name.
 pub const NAMES: &[&str] = &[
-    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues",
-    "red_blue",
+    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues", "red_blue",
 ];
 
 /// sRGB-encoded 8-bit component to linear.

@@ -89,31 +89,21 @@ impl Field {
             match &surface.source {
                 Source::HeightField(h) => {
                     let g = h.gradient_at_uv(uv)?;
-                    Some((
-                        h.elevation_at_uv(uv),
-                        Vec3::new(-g.x, 1.0, -g.y).normalize(),
-                    ))
+                    Some((h.elevation_at_uv(uv), Vec3::new(-g.x, 1.0, -g.y).normalize()))
                 }
                 Source::Mesh(bake) => bake.at(uv).map(|(p, n)| (p.y, n)),
             }
         };
         // Compass direction the surface faces: east = n.x, north = -n.z.
-        let aspect =
-            |n: Vec3| -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
+        let aspect = |n: Vec3| -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
         match self {
             Field::Elevation => geometry().map_or(f32::NAN, |g| g.0),
-            Field::Slope => {
-                geometry().map_or(f32::NAN, |(_, n)| n.y.clamp(-1.0, 1.0).acos().to_degrees())
-            }
+            Field::Slope => geometry().map_or(f32::NAN, |(_, n)| n.y.clamp(-1.0, 1.0).acos().to_degrees()),
             Field::Aspect => geometry().map_or(f32::NAN, |(_, n)| {
                 aspect(n).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))
             }),
-            Field::Northness => {
-                geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::cos))
-            }
-            Field::Eastness => {
-                geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::sin))
-            }
+            Field::Northness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::cos)),
+            Field::Eastness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::sin)),
             Field::Raster { grid, georef } => {
                 let target = match (hf.and_then(|h| h.georef), georef) {
                     (Some(s), Some(r)) if s.geographic == r.geographic => {
@@ -144,12 +134,7 @@ impl Field {
                     0.0
                 }
             }
-            Field::Step {
-                angle,
-                at,
-                low,
-                high,
-            } => {
+            Field::Step { angle, at, low, high } => {
                 if along(*angle, uv, surface.uv_extent) < *at {
                     *low as f32
                 } else {
@@ -285,20 +270,13 @@ impl Mapping {
                         "percentiles must satisfy 0 <= lo < hi <= 100 (got {plo}, {phi})"
                     ));
                 }
-                (
-                    percentile(&mut valid, plo) as f64,
-                    percentile(&mut valid, phi) as f64,
-                )
+                (percentile(&mut valid, plo) as f64, percentile(&mut valid, phi) as f64)
             }
         };
         if !(lo.is_finite() && hi.is_finite()) {
             return Err(format!("map bounds must be finite (got {lo}, {hi})"));
         }
-        Ok(MapStats {
-            lo,
-            hi,
-            valid_fraction,
-        })
+        Ok(MapStats { lo, hi, valid_fraction })
     }
 
     /// Maps one raw value with bounds `s`; NaN (no data) maps to 0 (flat).
@@ -326,11 +304,7 @@ impl Mapping {
                 }
             }
             r => {
-                let t = if s.hi > s.lo {
-                    (v - s.lo) / (s.hi - s.lo)
-                } else {
-                    0.5
-                };
+                let t = if s.hi > s.lo { (v - s.lo) / (s.hi - s.lo) } else { 0.5 };
                 let t = if self.clamp { t.clamp(0.0, 1.0) } else { t };
                 if r == Range::Signed {
                     2.0 * t - 1.0
@@ -356,26 +330,15 @@ pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize
     let mut data = vec![0.0f32; width * height];
     data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
         for (i, out) in row.iter_mut().enumerate() {
-            let uv = Vec2::new(
-                (i as f32 + 0.5) / width as f32,
-                (j as f32 + 0.5) / height as f32,
-            );
+            let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
             *out = field.sample(surface, uv);
         }
     });
-    Grid {
-        width,
-        height,
-        data,
-    }
+    Grid { width, height, data }
 }
 
 /// Maps a raw grid to modulation F with `mapping`; returns F and the bounds used.
-pub fn modulation_grid(
-    raw: &Grid<f32>,
-    mapping: &Mapping,
-    synthetic: bool,
-) -> Result<(Grid<f32>, MapStats), String> {
+pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool) -> Result<(Grid<f32>, MapStats), String> {
     let stats = mapping.bounds(&raw.data, synthetic)?;
     let data = raw
         .data

@@ -44,11 +44,7 @@ impl<T: Copy> Grid<T> {
                 data.push(f(i, j));
             }
         }
-        Grid {
-            width,
-            height,
-            data,
-        }
+        Grid { width, height, data }
     }
 
     /// Texel (i, j).
@@ -86,18 +82,8 @@ pub fn footprint(width: usize, height: usize, uv: Vec2) -> Footprint {
     let fx = x - i0 as f32;
     let fy = y - j0 as f32;
     Footprint {
-        index: [
-            j0 * width + i0,
-            j0 * width + i1,
-            j1 * width + i0,
-            j1 * width + i1,
-        ],
-        weight: [
-            (1.0 - fx) * (1.0 - fy),
-            fx * (1.0 - fy),
-            (1.0 - fx) * fy,
-            fx * fy,
-        ],
+        index: [j0 * width + i0, j0 * width + i1, j1 * width + i0, j1 * width + i1],
+        weight: [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],
     }
 }
 

@@ -49,8 +49,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result =
-        write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -89,20 +88,11 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
             ImageKind::Png => {
                 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
                 use image::ImageEncoder;
-                let bytes: Vec<u8> = image
-                    .pixels
-                    .iter()
-                    .flat_map(|p| png_pixel(*p, aov))
-                    .collect();
+                let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| png_pixel(*p, aov)).collect();
                 let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
                 let mut w = std::io::BufWriter::new(file);
                 PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
-                    .write_image(
-                        &bytes,
-                        image.width,
-                        image.height,
-                        image::ExtendedColorType::Rgba8,
-                    )
+                    .write_image(&bytes, image.width, image.height, image::ExtendedColorType::Rgba8)
                     .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
             }
             ImageKind::Exr => {

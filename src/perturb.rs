@@ -36,23 +36,16 @@ pub fn perturbation_from_gradient(grad_surface: DVec2) -> [f32; 2] {
 }
 
 /// The perturbation map of `spots` on a `width x height` texel grid over UV [0,1]².
-pub fn perturbation_map(
-    spots: &SpotArray,
-    width: usize,
-    height: usize,
-    method: Derivative,
-) -> Grid<[f32; 2]> {
+pub fn perturbation_map(spots: &SpotArray, width: usize, height: usize, method: Derivative) -> Grid<[f32; 2]> {
     let ext = spots.extent;
     let step = DVec2::new(ext.x / width as f64, ext.y / height as f64);
-    let centre =
-        |i: isize, j: isize| DVec2::new((i as f64 + 0.5) * step.x, (j as f64 + 0.5) * step.y);
+    let centre = |i: isize, j: isize| DVec2::new((i as f64 + 0.5) * step.x, (j as f64 + 0.5) * step.y);
     let mut data = vec![[0.0f32; 2]; width * height];
     match method {
         Derivative::Analytic => {
             data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
                 for (i, out) in row.iter_mut().enumerate() {
-                    *out =
-                        perturbation_from_gradient(spots.gradient(centre(i as isize, j as isize)));
+                    *out = perturbation_from_gradient(spots.gradient(centre(i as isize, j as isize)));
                 }
             });
         }
@@ -86,11 +79,7 @@ pub fn perturbation_map(
             });
         }
     }
-    Grid {
-        width,
-        height,
-        data,
-    }
+    Grid { width, height, data }
 }
 
 /// Seed eq. 2.4 for one sample: the tangent-space normal from each layer's modulation
@@ -146,11 +135,7 @@ pub struct LayerStack {
 impl LayerStack {
     /// A stack from layers in any order. Fails if two layers share a sigma.
     pub fn new(mut layers: Vec<LayerMaps>) -> Result<LayerStack, String> {
-        layers.sort_by(|a, b| {
-            b.sigma
-                .total_cmp(&a.sigma)
-                .then_with(|| a.name.cmp(&b.name))
-        });
+        layers.sort_by(|a, b| b.sigma.total_cmp(&a.sigma).then_with(|| a.name.cmp(&b.name)));
         for w in layers.windows(2) {
             if w[0].sigma == w[1].sigma {
                 return Err(format!(
@@ -181,18 +166,12 @@ impl LayerStack {
     /// The composed map baked on a `width x height` grid (unit tangent-space normals).
     pub fn bake(&self, width: usize, height: usize) -> Grid<Vec3> {
         let mut g = Grid::filled(width, height, Vec3::Z);
-        g.data
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(j, row)| {
-                for (i, out) in row.iter_mut().enumerate() {
-                    let uv = Vec2::new(
-                        (i as f32 + 0.5) / width as f32,
-                        (j as f32 + 0.5) / height as f32,
-                    );
-                    *out = self.tangent_normal(uv);
-                }
-            });
+        g.data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+            for (i, out) in row.iter_mut().enumerate() {
+                let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
+                *out = self.tangent_normal(uv);
+            }
+        });
         g
     }
 }

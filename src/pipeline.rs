@@ -17,8 +17,8 @@ use crate::key;
 use crate::perturb::{perturbation_map, Derivative, LayerMaps, LayerStack};
 use crate::raster::{read_raster, read_raster_bytes, ReadOptions};
 use crate::scene::{
-    AovKind, Assets, LayerSpec, LoadedScene, ProjectionKind, ShapeKind, SourceKind,
-    DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH,
+    AovKind, Assets, LayerSpec, LoadedScene, ProjectionKind, ShapeKind, SourceKind, DEFAULT_SCENE_DEM,
+    DEFAULT_SCENE_DEM_PATH,
 };
 use crate::shade::{Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 use crate::spots::{SpotArray, SpotParams};
@@ -152,12 +152,7 @@ pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightFie
     load_dem(scene, ov, &path, embedded)
 }
 
-fn load_dem(
-    scene: &LoadedScene,
-    ov: &Overrides,
-    path: &Path,
-    embedded: Option<&'static [u8]>,
-) -> Result<HeightField> {
+fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&'static [u8]>) -> Result<HeightField> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
         nodata: surf.nodata,
@@ -237,20 +232,23 @@ pub fn load_mesh_surface(
         SurfaceChoiceRef::MeshFile(path) => {
             let frames = frames.unwrap_or(FrameMethod::Mikktspace);
             if frames == FrameMethod::Analytic {
-                return Err(scene.error_at(&key!["surface", "frames"], "analytic frames exist only for DEMs and generated shapes; use mikktspace or mitsuba"));
+                return Err(scene.error_at(
+                    &key!["surface", "frames"],
+                    "analytic frames exist only for DEMs and generated shapes; use mikktspace or mitsuba",
+                ));
             }
             let mut raw = read_mesh(path)?;
             let crease = s.crease_angle.unwrap_or(60.0);
             match raw.normals {
                 None => {
                     let split = normals::generate(&mut raw, crease);
-                    notes.push(format!("normals: generated, angle-weighted, crease {crease} degrees ({split} vertices split)"));
+                    notes.push(format!(
+                        "normals: generated, angle-weighted, crease {crease} degrees ({split} vertices split)"
+                    ));
                 }
                 Some(_) => {
                     let fixed = normals::repair(&mut raw);
-                    notes.push(format!(
-                        "normals: from the file ({fixed} unusable ones rebuilt)"
-                    ));
+                    notes.push(format!("normals: from the file ({fixed} unusable ones rebuilt)"));
                 }
             }
             if raw.uvs.is_none() {
@@ -372,9 +370,7 @@ fn build_field(
             angle: spec.map_or(0.0, |s| s.angle),
         },
         SourceKind::Radial => Field::Radial {
-            center: spec
-                .and_then(|s| s.center)
-                .map_or(Vec2::splat(0.5), Vec2::from),
+            center: spec.and_then(|s| s.center).map_or(Vec2::splat(0.5), Vec2::from),
         },
         SourceKind::Step => Field::Step {
             angle: spec.map_or(0.0, |s| s.angle),
@@ -387,15 +383,8 @@ fn build_field(
 }
 
 /// Texel grid size for a layer of `sigma` on a surface of `extent`.
-pub fn layer_grid_size(
-    extent: Vec2,
-    sigma: f64,
-    texels_per_sigma: f64,
-    max_texels: usize,
-) -> (usize, usize) {
-    let side = |len: f32| {
-        ((len as f64 * texels_per_sigma / sigma).ceil() as usize).clamp(4, max_texels.max(4))
-    };
+pub fn layer_grid_size(extent: Vec2, sigma: f64, texels_per_sigma: f64, max_texels: usize) -> (usize, usize) {
+    let side = |len: f32| ((len as f64 * texels_per_sigma / sigma).ceil() as usize).clamp(4, max_texels.max(4));
     (side(extent.x), side(extent.y))
 }
 
@@ -409,10 +398,7 @@ pub fn build_layers(
 ) -> Result<LayerStack> {
     let pert = &scene.spec.perturbation;
     if !(pert.texels_per_sigma.is_finite() && pert.texels_per_sigma >= 1.0) {
-        return Err(scene.error_at(
-            &key!["perturbation", "texels_per_sigma"],
-            "must be at least 1",
-        ));
+        return Err(scene.error_at(&key!["perturbation", "texels_per_sigma"], "must be at least 1"));
     }
     for (i, a) in specs.iter().enumerate() {
         for (j, b) in specs.iter().enumerate().take(i) {
@@ -439,21 +425,10 @@ pub fn build_layers(
             seed: s.seed.unwrap_or(d.seed),
             truncate: s.truncate.unwrap_or(d.truncate),
         };
-        let spots = SpotArray::new(params, surface.uv_extent)
-            .map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
-        let (w, h) = layer_grid_size(
-            surface.uv_extent,
-            s.sigma,
-            pert.texels_per_sigma,
-            pert.max_texels,
-        );
-        let field = build_field(
-            scene,
-            &key!["layers", i],
-            s.source,
-            s.path.as_ref(),
-            Some(s),
-        )?;
+        let spots =
+            SpotArray::new(params, surface.uv_extent).map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
+        let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
+        let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
         let raw = sample_grid(&field, surface, w, h);
         let (modulation, stats) = modulation_grid(&raw, &s.map, field.is_synthetic())
             .map_err(|m| scene.error_at(&key!["layers", i, "map"], m))?;
@@ -553,32 +528,18 @@ pub fn build_shading(
                     let (i, s) = specs
                         .iter()
                         .enumerate()
-                        .find(|(i, s)| {
-                            s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer
-                        })
+                        .find(|(i, s)| s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer)
                         .ok_or_else(|| {
                             scene.error_at(
                                 &key!["material", "color", "layer"],
                                 format!("no layer is named {layer:?}"),
                             )
                         })?;
-                    let f = build_field(
-                        scene,
-                        &key!["layers", i],
-                        s.source,
-                        s.path.as_ref(),
-                        Some(s),
-                    )?;
+                    let f = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
                     (f, s.map, hf_size)
                 }
                 (None, Some(src)) => {
-                    let f = build_field(
-                        scene,
-                        &key!["material", "color"],
-                        src,
-                        c.path.as_ref(),
-                        None,
-                    )?;
+                    let f = build_field(scene, &key!["material", "color"], src, c.path.as_ref(), None)?;
                     (f, c.map, hf_size)
                 }
                 _ => {
@@ -634,12 +595,7 @@ pub fn build_shading(
 }
 
 /// Builds the camera for the scene over `bounds`.
-pub fn build_camera(
-    scene: &LoadedScene,
-    ov: &Overrides,
-    bounds: (Vec3, Vec3),
-    mesh: bool,
-) -> Result<Camera> {
+pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3), mesh: bool) -> Result<Camera> {
     let c = &scene.spec.camera;
     let default = if mesh {
         ProjectionKind::Perspective
@@ -723,10 +679,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let mut notes = Vec::new();
     let t0 = Instant::now();
     let choice = surface_choice(scene, ov)?;
-    let supersample = ov
-        .supersample
-        .or(scene.spec.output.supersample)
-        .unwrap_or(1);
+    let supersample = ov.supersample.or(scene.spec.output.supersample).unwrap_or(1);
     if !(1..=16).contains(&supersample) {
         return Err(scene.error_at(
             &key!["output", "supersample"],
@@ -743,8 +696,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
                 hf.height,
                 hf.dx,
                 hf.dy,
-                100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64
-                    / hf.elevation.len() as f64,
+                100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64 / hf.elevation.len() as f64,
                 hf.exaggeration
             ));
             let camera = build_camera(scene, ov, hf.bounds(), false)?;
@@ -752,10 +704,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
                 .spec
                 .surface
                 .mesh_resolution
-                .unwrap_or(
-                    ((camera.width.max(camera.height) * supersample) as usize)
-                        .clamp(256, DEFAULT_MESH_CAP),
-                )
+                .unwrap_or(((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP))
                 .max(2);
             let t1 = Instant::now();
             let max_t = scene.spec.perturbation.max_texels;
@@ -821,18 +770,10 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         AovKind::Shading => Aov::Shading,
         AovKind::Normal => Aov::Normal,
     });
-    let output = ov
-        .output
-        .clone()
-        .or(scene.spec.output.path.clone())
-        .unwrap_or_else(|| {
-            let suffix = if aov == Aov::Normal {
-                "_normal.exr"
-            } else {
-                ".png"
-            };
-            PathBuf::from("out").join(format!("{}{suffix}", scene.name))
-        });
+    let output = ov.output.clone().or(scene.spec.output.path.clone()).unwrap_or_else(|| {
+        let suffix = if aov == Aov::Normal { "_normal.exr" } else { ".png" };
+        PathBuf::from("out").join(format!("{}{suffix}", scene.name))
+    });
     crate::output::kind_for(&output)?;
     Ok(Prepared {
         surface,

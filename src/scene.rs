@@ -378,11 +378,7 @@ pub fn key_string(parts: &[KeyPart]) -> String {
 }
 
 fn line_of_offset(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 impl LoadedScene {
@@ -420,8 +416,7 @@ impl LoadedScene {
     /// Reads and parses a scene file.
     pub fn load(path: &Path) -> Result<LoadedScene> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| Error::input(path, "scene file is not UTF-8 text"))?;
+        let text = String::from_utf8(bytes).map_err(|_| Error::input(path, "scene file is not UTF-8 text"))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         LoadedScene::parse(text, path.to_path_buf(), Assets::Dir(dir))
     }
@@ -475,10 +470,7 @@ impl LoadedScene {
 }
 
 /// Byte span of the deepest part of `parts` found under `table`.
-fn locate_in(
-    table: &dyn toml_edit::TableLike,
-    parts: &[KeyPart],
-) -> Option<std::ops::Range<usize>> {
+fn locate_in(table: &dyn toml_edit::TableLike, parts: &[KeyPart]) -> Option<std::ops::Range<usize>> {
     use toml_edit::{Item, Value};
     let (first, rest) = parts.split_first()?;
     let KeyPart::Name(n) = first else { return None };
@@ -486,9 +478,7 @@ fn locate_in(
     let deeper = match rest.first() {
         None => None,
         Some(KeyPart::Index(i)) => match item {
-            Item::ArrayOfTables(a) => a
-                .get(*i)
-                .and_then(|t| locate_in(t, &rest[1..]).or(t.span())),
+            Item::ArrayOfTables(a) => a.get(*i).and_then(|t| locate_in(t, &rest[1..]).or(t.span())),
             Item::Value(Value::Array(a)) => a.get(*i).and_then(|v| match v {
                 Value::InlineTable(t) => locate_in(t, &rest[1..]).or(v.span()),
                 _ => v.span(),
@@ -523,11 +513,7 @@ mod tests {
     use super::*;
 
     fn parse(t: &str) -> Result<LoadedScene> {
-        LoadedScene::parse(
-            t.to_string(),
-            PathBuf::from("s.toml"),
-            Assets::Dir(PathBuf::from(".")),
-        )
+        LoadedScene::parse(t.to_string(), PathBuf::from("s.toml"), Assets::Dir(PathBuf::from(".")))
     }
 
     #[test]
@@ -538,10 +524,8 @@ mod tests {
 
     #[test]
     fn unknown_key_names_line_and_key() {
-        let e = parse(
-            "[surface]\ndem = \"a.tif\"\n\n[[layers]]\nsource = \"slope\"\nsigma = 3\nsigmaa = 4\n",
-        )
-        .unwrap_err();
+        let e =
+            parse("[surface]\ndem = \"a.tif\"\n\n[[layers]]\nsource = \"slope\"\nsigma = 3\nsigmaa = 4\n").unwrap_err();
         let msg = e.to_string();
         assert!(msg.starts_with("s.toml:7:"), "{msg}");
         assert!(msg.contains("sigmaa"), "{msg}");

@@ -92,10 +92,7 @@ impl SpotArray {
             return Err(format!("jitter must be within 0..1, got {}", p.jitter));
         }
         if !(p.truncate.is_finite() && p.truncate >= 1.0) {
-            return Err(format!(
-                "truncate must be at least 1 sigma, got {}",
-                p.truncate
-            ));
+            return Err(format!("truncate must be at least 1 sigma, got {}", p.truncate));
         }
         let extent = extent.as_dvec2();
         let nx = (extent.x / p.spacing).ceil().max(1.0);
@@ -115,9 +112,7 @@ impl SpotArray {
                 let h = splitmix64(base ^ splitmix64(((cy as u64) << 32) | cx as u64));
                 let jx = (unit(h) - 0.5) * p.jitter;
                 let jy = (unit(splitmix64(h)) - 0.5) * p.jitter;
-                centres.push(
-                    origin + (DVec2::new(cx as f64 + 0.5 + jx, cy as f64 + 0.5 + jy)) * p.spacing,
-                );
+                centres.push(origin + (DVec2::new(cx as f64 + 0.5 + jx, cy as f64 + 0.5 + jy)) * p.spacing);
             }
         }
         Ok(SpotArray {
@@ -199,21 +194,13 @@ mod tests {
     fn gradient_matches_finite_difference_of_height() {
         let p = SpotParams::with_sigma(1.5);
         let a = SpotArray::new(p, Vec2::new(20.0, 20.0)).unwrap();
-        for &q in &[
-            DVec2::new(3.3, 4.1),
-            DVec2::new(10.0, 10.0),
-            DVec2::new(17.2, 1.9),
-        ] {
+        for &q in &[DVec2::new(3.3, 4.1), DVec2::new(10.0, 10.0), DVec2::new(17.2, 1.9)] {
             let h = 1e-5;
             let fd = DVec2::new(
                 (a.height(q + DVec2::X * h) - a.height(q - DVec2::X * h)) / (2.0 * h),
                 (a.height(q + DVec2::Y * h) - a.height(q - DVec2::Y * h)) / (2.0 * h),
             );
-            assert!(
-                (fd - a.gradient(q)).length() < 1e-6,
-                "{fd} vs {}",
-                a.gradient(q)
-            );
+            assert!((fd - a.gradient(q)).length() < 1e-6, "{fd} vs {}", a.gradient(q));
         }
     }
 

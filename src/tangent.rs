@@ -44,8 +44,7 @@ pub fn triangle_derivatives(p: [Vec3; 3], uv: [Vec2; 3]) -> Option<(Vec3, Vec3)>
     let (d1, d2) = (uv[1] - uv[0], uv[2] - uv[0]);
     let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
     let det = d1.x * d2.y - d1.y * d2.x;
-    if det.abs() <= f32::EPSILON * (d1.length_squared() + d2.length_squared()) * 1e-3 || det == 0.0
-    {
+    if det.abs() <= f32::EPSILON * (d1.length_squared() + d2.length_squared()) * 1e-3 || det == 0.0 {
         return None;
     }
     let inv = 1.0 / det;
@@ -129,10 +128,7 @@ pub fn mikktspace(mesh: &mut Mesh) -> TangentReport {
                 }
             };
             report.fallbacks += fell_back as usize;
-            let key = (
-                tri[c],
-                Vec4::new(t.x, t.y, t.z, w).to_array().map(f32::to_bits),
-            );
+            let key = (tri[c], Vec4::new(t.x, t.y, t.z, w).to_array().map(f32::to_bits));
             let idx = *remap.entry(key).or_insert_with(|| {
                 out.positions.push(mesh.positions[v]);
                 out.normals.push(n);
@@ -167,10 +163,7 @@ pub fn mitsuba_dpdu(mesh: &Mesh) -> (Vec<Vec3>, TangentReport) {
                 Some((d, _)) => d,
                 None => {
                     report.fallbacks += 1;
-                    let n = (p[1] - p[0])
-                        .cross(p[2] - p[0])
-                        .try_normalize()
-                        .unwrap_or(Vec3::Y);
+                    let n = (p[1] - p[0]).cross(p[2] - p[0]).try_normalize().unwrap_or(Vec3::Y);
                     n.any_orthonormal_vector()
                 }
             }
@@ -233,10 +226,7 @@ mod tests {
         let r = mikktspace(&mut m);
         assert_eq!(r.fallbacks, 0);
         for t in &m.tangents {
-            assert!(
-                (t.truncate() - Vec3::X).length() < 1e-5 && t.w == 1.0,
-                "{t}"
-            );
+            assert!((t.truncate() - Vec3::X).length() < 1e-5 && t.w == 1.0, "{t}");
         }
         // mirrored in v (v grows toward -Z): B must still point to decreasing v, now +Z: w = -1
         let mut m = quad([
@@ -247,10 +237,7 @@ mod tests {
         ]);
         mikktspace(&mut m);
         for (t, n) in m.tangents.iter().zip(&m.normals) {
-            assert!(
-                (t.truncate() - Vec3::X).length() < 1e-5 && t.w == -1.0,
-                "{t}"
-            );
+            assert!((t.truncate() - Vec3::X).length() < 1e-5 && t.w == -1.0, "{t}");
             assert!((n.cross(t.truncate()) * t.w - Vec3::Z).length() < 1e-5);
         }
         // Mitsuba's frame ignores dp/dv: B = N x T = -Z on both

@@ -43,18 +43,13 @@ fn default_scene_renders_from_any_folder() {
     let o = drape(dir.path(), &["render", "--size", "256x0"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        stdout.contains("out/default.png"),
-        "says where it wrote: {stdout}"
-    );
-    let img = image::open(dir.path().join("out/default.png"))
-        .unwrap()
-        .to_rgba8();
+    assert!(stdout.contains("out/default.png"), "says where it wrote: {stdout}");
+    let img = image::open(dir.path().join("out/default.png")).unwrap().to_rgba8();
     assert_eq!(img.width(), 256);
+    let e = stderr(&o);
     assert!(
-        stderr(&o).contains("backend: cpu"),
-        "says which backend: {}",
-        stderr(&o)
+        e.contains("backend: cpu") || e.contains("backend: gpu"),
+        "says which backend: {e}"
     );
 }
 
@@ -96,14 +91,7 @@ fn dem_flag_renders_with_default_layers_and_bare() {
     let dem = repo().join("scenes/data/volcano.asc");
     let o = drape(
         dir.path(),
-        &[
-            "render",
-            "--dem",
-            dem.to_str().unwrap(),
-            "--size",
-            "128x0",
-            "-v",
-        ],
+        &["render", "--dem", dem.to_str().unwrap(), "--size", "128x0", "-v"],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
@@ -127,11 +115,7 @@ fn dem_flag_renders_with_default_layers_and_bare() {
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        !stderr(&o).contains("layer \""),
-        "no layers: {}",
-        stderr(&o)
-    );
+    assert!(!stderr(&o).contains("layer \""), "no layers: {}", stderr(&o));
     let o = drape(
         dir.path(),
         &[
@@ -163,10 +147,7 @@ fn help_shows_working_examples() {
         let o = drape(dir.path(), &args);
         assert!(o.status.success());
         let text = String::from_utf8_lossy(&o.stdout);
-        assert!(
-            text.contains("Examples:") && text.contains("drape render"),
-            "{text}"
-        );
+        assert!(text.contains("Examples:") && text.contains("drape render"), "{text}");
     }
 }
 
@@ -208,16 +189,8 @@ fn bad_input_exits_1_naming_the_file_and_writes_nothing() {
     .unwrap();
     std::fs::write(d.join("badtoml.toml"), "[surface\ndem = 1\n").unwrap();
     std::fs::write(d.join("nodem.toml"), "[surface]\ndem = \"missing.tif\"\n").unwrap();
-    assert_input_error(
-        d,
-        &["render", "--dem", "nope.tif", "-o", "o.png"],
-        "nope.tif",
-    );
-    assert_input_error(
-        d,
-        &["render", "--dem", "trunc.tif", "-o", "o.png"],
-        "trunc.tif",
-    );
+    assert_input_error(d, &["render", "--dem", "nope.tif", "-o", "o.png"], "nope.tif");
+    assert_input_error(d, &["render", "--dem", "trunc.tif", "-o", "o.png"], "trunc.tif");
     assert_input_error(
         d,
         &["render", "--dem", "magic.tif", "-o", "o.png"],
@@ -233,11 +206,7 @@ fn bad_input_exits_1_naming_the_file_and_writes_nothing() {
         &["render", "twins2.toml", "-o", "o.png"],
         "twins2.toml:8: layers[1].sigma",
     );
-    assert_input_error(
-        d,
-        &["render", "badtoml.toml", "-o", "o.png"],
-        "badtoml.toml:1",
-    );
+    assert_input_error(d, &["render", "badtoml.toml", "-o", "o.png"], "badtoml.toml:1");
     assert_input_error(d, &["render", "nodem.toml", "-o", "o.png"], "missing.tif");
     assert_input_error(d, &["render", "absent.toml"], "absent.toml");
 }

@@ -6,9 +6,7 @@ use drape::raster::tiff_writer::{encode, TiffCompression, TiffSample, TiffSpec};
 use drape::raster::{decode_with_chunk_reader, read_raster, GeoRef, ReadOptions, EARTH_RADIUS_M};
 
 fn values(w: usize, h: usize) -> Vec<f64> {
-    (0..w * h)
-        .map(|k| ((k * 37) % 1000) as f64 - 300.0)
-        .collect()
+    (0..w * h).map(|k| ((k * 37) % 1000) as f64 - 300.0).collect()
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
@@ -22,11 +20,7 @@ fn check_values(path: &Path, w: usize, h: usize, expect: &[f64], nodata: Option<
     assert_eq!((r.width, r.height), (w, h), "{}", path.display());
     for (k, (&got, &want)) in r.values.iter().zip(expect).enumerate() {
         if Some(want) == nodata {
-            assert!(
-                got.is_nan(),
-                "{}: cell {k} should be nodata, got {got}",
-                path.display()
-            );
+            assert!(got.is_nan(), "{}: cell {k} should be nodata, got {got}", path.display());
         } else {
             assert_eq!(got as f64, want, "{}: cell {k}", path.display());
         }
@@ -39,23 +33,14 @@ fn geotiff_sample_types_layouts_and_compressions() {
     let (w, h) = (45, 37);
     let v = values(w, h);
     let mut n = 0;
-    for sample in [
-        TiffSample::I16,
-        TiffSample::U16,
-        TiffSample::I32,
-        TiffSample::F32,
-    ] {
+    for sample in [TiffSample::I16, TiffSample::U16, TiffSample::I32, TiffSample::F32] {
         let vals: Vec<f64> = if sample == TiffSample::U16 {
             v.iter().map(|x| x + 300.0).collect()
         } else {
             v.clone()
         };
         for tile in [None, Some(16)] {
-            for compression in [
-                TiffCompression::None,
-                TiffCompression::Lzw,
-                TiffCompression::Deflate,
-            ] {
+            for compression in [TiffCompression::None, TiffCompression::Lzw, TiffCompression::Deflate] {
                 for predictor in [false, true] {
                     let spec = TiffSpec {
                         sample,
@@ -113,10 +98,7 @@ fn tiled_lzw_16px_with_nodata_and_georeference() {
     let (dx, dy) = g.cell_size_m(h);
     let lat = (36.75 - 0.5 * h as f64 / 1200.0_f64).to_radians();
     let m = EARTH_RADIUS_M * std::f64::consts::PI / 180.0 / 1200.0;
-    assert!(
-        (dx - m * lat.cos()).abs() < 1e-6 && (dy - m).abs() < 1e-6,
-        "{dx} {dy}"
-    );
+    assert!((dx - m * lat.cos()).abs() < 1e-6 && (dy - m).abs() < 1e-6, "{dx} {dy}");
 }
 
 #[test]
@@ -142,8 +124,7 @@ fn float_nodata_sentinel_and_projected_georef() {
 #[test]
 fn esri_ascii_grid() {
     let dir = tempfile::tempdir().unwrap();
-    let text =
-        "ncols 4\nnrows 3\nxllcenter 1000\nyllcenter 2000\ncellsize 10\nNODATA_value -9999\n\
+    let text = "ncols 4\nnrows 3\nxllcenter 1000\nyllcenter 2000\ncellsize 10\nNODATA_value -9999\n\
                 1 2 3 4\n5 -9999 7 8\n9 10 11 12.5\n";
     let path = write(dir.path(), "g.asc", text.as_bytes());
     let r = read_raster(&path, &ReadOptions::default()).unwrap();
@@ -208,9 +189,8 @@ fn grayscale_png_8_and_16_bit() {
     assert_eq!((r.width, r.height), (5, 4));
     assert_eq!(r.values[0], -5.0);
     assert_eq!(r.values[5 + 3], -5.0 + 2.0 * 31.0); // x = 3, y = 1
-    let g16 = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(3, 3, |x, y| {
-        image::Luma([(x * 20000 + y) as u16])
-    });
+    let g16 =
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(3, 3, |x, y| image::Luma([(x * 20000 + y) as u16]));
     let p16 = dir.path().join("h16.png");
     g16.save(&p16).unwrap();
     let r = read_raster(&p16, &ReadOptions::default()).unwrap();
@@ -219,9 +199,7 @@ fn grayscale_png_8_and_16_bit() {
     let rgb = image::RgbImage::new(3, 3);
     let prgb = dir.path().join("c.png");
     rgb.save(&prgb).unwrap();
-    let e = read_raster(&prgb, &ReadOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = read_raster(&prgb, &ReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("not grayscale"), "{e}");
 }
 
@@ -239,11 +217,7 @@ fn broken_rasters_are_refused_with_the_file_named() {
     );
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("trunc.tif", good[..good.len() / 3].to_vec(), ""),
-        (
-            "magic.tif",
-            b"PK\x03\x04 not a tiff at all".to_vec(),
-            "bad magic",
-        ),
+        ("magic.tif", b"PK\x03\x04 not a tiff at all".to_vec(), "bad magic"),
         ("empty.tif", Vec::new(), "empty"),
         (
             "trunc.asc",
@@ -258,8 +232,7 @@ fn broken_rasters_are_refused_with_the_file_named() {
         ("N10E010.hgt", vec![0u8; 1201 * 1201 * 2 - 2], "square"),
         (
             "allnodata.asc",
-            b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nnodata_value 0\n0 0 0 0"
-                .to_vec(),
+            b"ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nnodata_value 0\n0 0 0 0".to_vec(),
             "no valid cell",
         ),
         (
@@ -271,9 +244,7 @@ fn broken_rasters_are_refused_with_the_file_named() {
     ];
     for (name, bytes, needle) in cases {
         let p = write(dir.path(), name, &bytes);
-        let e = read_raster(&p, &ReadOptions::default())
-            .expect_err(name)
-            .to_string();
+        let e = read_raster(&p, &ReadOptions::default()).expect_err(name).to_string();
         assert!(e.contains(name), "error names the file: {e}");
         assert!(e.contains(needle), "{name}: {e}");
     }
@@ -289,9 +260,7 @@ fn gdal_written_geotiffs() {
     let mut n = 0;
     for e in std::fs::read_dir(&data).unwrap().flatten() {
         let p = e.path();
-        let gdal_fixture = p
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("gdal_"));
+        let gdal_fixture = p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("gdal_"));
         if p.extension().is_none_or(|x| x != "tif") || !gdal_fixture {
             continue;
         }
@@ -306,11 +275,7 @@ fn gdal_written_geotiffs() {
         let mut holes = 0;
         for (k, (a, b)) in r.values.iter().zip(&expect).enumerate() {
             if b.is_nan() {
-                assert!(
-                    a.is_nan(),
-                    "{}: cell {k} should be nodata, got {a}",
-                    p.display()
-                );
+                assert!(a.is_nan(), "{}: cell {k} should be nodata, got {a}", p.display());
                 holes += 1;
             } else {
                 assert_eq!(a, b, "{}: cell {k}", p.display());
@@ -337,10 +302,8 @@ fn gdal_written_geotiffs() {
 #[test]
 fn the_tiff_crate_lzw_bug_is_worked_around() {
     // tiff 0.11.3 rejects this valid GDAL file; drape decodes its chunks itself.
-    let p =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/gdal_i16_tiled16_lzw_pred2.tif");
-    let mut dec =
-        tiff::decoder::Decoder::new(std::io::Cursor::new(std::fs::read(&p).unwrap())).unwrap();
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/gdal_i16_tiled16_lzw_pred2.tif");
+    let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(std::fs::read(&p).unwrap())).unwrap();
     match dec.read_image() {
         Err(e) => eprintln!("tiff crate still fails on the 16 px LZW tiles: {e}"),
         Ok(_) => eprintln!("note: the tiff crate now reads the 16 px LZW tiles itself"),
@@ -376,8 +339,14 @@ fn mutated_and_truncated_files_never_panic() {
     );
     let inputs: Vec<(&str, Vec<u8>)> = vec![
         ("m.tif", tiled),
-        ("m2.tif", std::fs::read(data.join("tests/data/gdal_f32_tiled32_deflate_pred3.tif")).unwrap()),
-        ("m.asc", b"ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -1\n1 2 3\n4 -1 6\n".to_vec()),
+        (
+            "m2.tif",
+            std::fs::read(data.join("tests/data/gdal_f32_tiled32_deflate_pred3.tif")).unwrap(),
+        ),
+        (
+            "m.asc",
+            b"ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nNODATA_value -1\n1 2 3\n4 -1 6\n".to_vec(),
+        ),
         ("m.png", std::fs::read(data.join("scenes/data/flat.png")).unwrap()),
         ("N01E001.hgt", vec![1u8; 2 * 9]),
     ];
@@ -385,9 +354,7 @@ fn mutated_and_truncated_files_never_panic() {
     for (name, bytes) in &inputs {
         let path = Path::new(name);
         for len in (0..bytes.len()).step_by((bytes.len() / 97).max(1)) {
-            let r = std::panic::catch_unwind(|| {
-                read_raster_bytes(path, &bytes[..len], &ReadOptions::default())
-            });
+            let r = std::panic::catch_unwind(|| read_raster_bytes(path, &bytes[..len], &ReadOptions::default()));
             assert!(r.is_ok(), "{name} truncated to {len} bytes panicked");
         }
         for _ in 0..400 {
@@ -396,8 +363,7 @@ fn mutated_and_truncated_files_never_panic() {
                 let at = (next(&mut rng) % b.len() as u64) as usize;
                 b[at] = next(&mut rng) as u8;
             }
-            let r =
-                std::panic::catch_unwind(|| read_raster_bytes(path, &b, &ReadOptions::default()));
+            let r = std::panic::catch_unwind(|| read_raster_bytes(path, &b, &ReadOptions::default()));
             assert!(r.is_ok(), "{name} with mutated bytes panicked");
             if let Ok(Ok(raster)) = r {
                 assert!(raster.values.iter().all(|v| v.is_nan() || v.is_finite()));

@@ -41,10 +41,7 @@ fn slope_and_aspect_of_planes() {
     assert!(Field::Northness.sample(&s, uv).abs() < 1e-5);
     // rising to the south (+row) faces north: aspect 0, northness +1
     let s = tilted(20, 20, |_, y| 0.5 * y, None);
-    assert!(
-        Field::Aspect.sample(&s, uv).abs() < 1e-3
-            || (Field::Aspect.sample(&s, uv) - 360.0).abs() < 1e-3
-    );
+    assert!(Field::Aspect.sample(&s, uv).abs() < 1e-3 || (Field::Aspect.sample(&s, uv) - 360.0).abs() < 1e-3);
     assert!((Field::Northness.sample(&s, uv) - 1.0).abs() < 1e-5);
     assert!((Field::Slope.sample(&s, uv) - 0.5f32.atan().to_degrees()).abs() < 1e-3);
     // flat ground: slope 0, no aspect (NaN), northness and eastness 0
@@ -125,11 +122,7 @@ fn synthetic_fields() {
         low: -2.0,
         high: 5.0,
     };
-    assert_eq!(
-        st.sample(&s, Vec2::new(0.5, 0.1)),
-        5.0,
-        "north half is past the step"
-    );
+    assert_eq!(st.sample(&s, Vec2::new(0.5, 0.1)), 5.0, "north half is past the step");
     assert_eq!(st.sample(&s, Vec2::new(0.5, 0.9)), -2.0);
     let r = Field::Radial {
         center: Vec2::splat(0.5),

@@ -54,10 +54,7 @@ fn naga_parses_and_validates_every_wgsl_file() {
 
 #[test]
 fn uniform_structs_match_the_wgsl_layout() {
-    let src = std::fs::read_to_string(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders/drape.wgsl"),
-    )
-    .unwrap();
+    let src = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders/drape.wgsl")).unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
@@ -101,11 +98,7 @@ fn uniform_structs_match_the_wgsl_layout() {
     ];
     assert_eq!(members.len(), rust.len(), "every Params field is mirrored");
     for ((name, off), (rname, roff)) in members.iter().zip(rust) {
-        assert_eq!(
-            (name.as_str(), *off as usize),
-            (rname, roff),
-            "Params.{name}"
-        );
+        assert_eq!((name.as_str(), *off as usize), (rname, roff), "Params.{name}");
     }
     let (_, span, m) = find("Light");
     assert_eq!(span as usize, size_of::<LightGpu>());
@@ -142,14 +135,7 @@ fn seam_triangles(mesh: &drape::surface::Mesh) -> Vec<bool> {
 /// edges of triangles with a discontinuous edge (a seam or boundary in index space; with
 /// per-triangle frames, every triangle). Both renderers sample the same positions, so
 /// only samples on such an edge can land on different sides of it.
-fn interior(
-    a: &Image,
-    b: &Image,
-    hits: &[Option<(usize, f32)>],
-    near_edge: &[bool],
-    x: usize,
-    y: usize,
-) -> bool {
+fn interior(a: &Image, b: &Image, hits: &[Option<(usize, f32)>], near_edge: &[bool], x: usize, y: usize) -> bool {
     let (w, h) = (a.width as usize, a.height as usize);
     if x == 0 || y == 0 || x + 1 >= w || y + 1 >= h {
         return false;
@@ -163,9 +149,7 @@ fn interior(
     (y - 1..=y + 1).all(|j| {
         (x - 1..=x + 1).all(|i| {
             let k = j * w + i;
-            a.pixels[k].w == 1.0
-                && b.pixels[k].w == 1.0
-                && hits[k].is_some_and(|(_, d)| (d - tc).abs() <= 0.05 * tc)
+            a.pixels[k].w == 1.0 && b.pixels[k].w == 1.0 && hits[k].is_some_and(|(_, d)| (d - tc).abs() <= 0.05 * tc)
         })
     })
 }
@@ -209,9 +193,7 @@ fn gpu_matches_cpu_on_every_scene() {
                 p.options,
                 None,
             );
-            let gpu =
-                drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options)
-                    .unwrap();
+            let gpu = drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options).unwrap();
             let (w, h) = (cpu.width as usize, cpu.height as usize);
             let seams = seam_triangles(&p.surface.mesh);
             let hits: Vec<Option<(usize, f32)>> = (0..w * h)
@@ -226,16 +208,12 @@ fn gpu_matches_cpu_on_every_scene() {
             let near_edge: Vec<bool> = (0..w * h)
                 .map(|k| {
                     (0..ss * ss).any(|s| {
-                        let sub = glam::Vec2::new(
-                            ((s % ss) as f32 + 0.5) / ss as f32,
-                            ((s / ss) as f32 + 0.5) / ss as f32,
-                        );
-                        let r = p
-                            .camera
-                            .ray(glam::Vec2::new((k % w) as f32, (k / w) as f32) + sub);
-                        tracer.intersect(r.origin, r.dir).is_some_and(|h| {
-                            (same_triangle || seams[h.triangle]) && h.bary.min_element() < 1e-3
-                        })
+                        let sub =
+                            glam::Vec2::new(((s % ss) as f32 + 0.5) / ss as f32, ((s / ss) as f32 + 0.5) / ss as f32);
+                        let r = p.camera.ray(glam::Vec2::new((k % w) as f32, (k / w) as f32) + sub);
+                        tracer
+                            .intersect(r.origin, r.dir)
+                            .is_some_and(|h| (same_triangle || seams[h.triangle]) && h.bary.min_element() < 1e-3)
                     })
                 })
                 .collect();
@@ -257,8 +235,7 @@ fn gpu_matches_cpu_on_every_scene() {
                         }
                         Aov::Normal => {
                             let (a, b) = (c.truncate().as_dvec3(), g.truncate().as_dvec3());
-                            worst_deg =
-                                worst_deg.max(a.cross(b).length().atan2(a.dot(b)).to_degrees());
+                            worst_deg = worst_deg.max(a.cross(b).length().atan2(a.dot(b)).to_degrees());
                         }
                     }
                 }
@@ -266,10 +243,7 @@ fn gpu_matches_cpu_on_every_scene() {
             let name = path.file_name().unwrap().to_string_lossy();
             eprintln!("{name:<26} {aov:?} ss {ss} {frames:?}: {compared} pixels compared, {silhouette} silhouette pixels differ in coverage; max diff {worst}/255 ({over} over 1/255), normals {worst_deg:.4} deg");
             assert!(compared > w * h / 20, "{name}: too few pixels compared");
-            assert!(
-                worst <= 1,
-                "{name} {aov:?} {frames:?}: {worst}/255 ({over} pixels)"
-            );
+            assert!(worst <= 1, "{name} {aov:?} {frames:?}: {worst}/255 ({over} pixels)");
             assert!(
                 worst_deg <= 0.05,
                 "{name} {aov:?}: normals differ by {worst_deg} degrees"

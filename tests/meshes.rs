@@ -53,8 +53,7 @@ fn tangent_errors(shape: &dyn Parametric, sphere: bool) -> Vec<(FrameMethod, f32
             max = max.max(e);
             count += 1;
             // B points up the image (toward decreasing v)
-            let up = shape.position(uv - Vec2::new(0.0, 1e-3))
-                - shape.position(uv + Vec2::new(0.0, 1e-3));
+            let up = shape.position(uv - Vec2::new(0.0, 1e-3)) - shape.position(uv + Vec2::new(0.0, 1e-3));
             assert!(
                 frame.b.dot(up) > 0.0,
                 "{method:?}: bitangent must point toward decreasing v"
@@ -69,14 +68,7 @@ fn tangent_errors(shape: &dyn Parametric, sphere: bool) -> Vec<(FrameMethod, f32
 fn sphere_and_torus_tangents_against_closed_form() {
     for (name, shape, sphere) in [
         ("sphere", &Sphere { radius: 1.0 } as &dyn Parametric, true),
-        (
-            "torus",
-            &Torus {
-                major: 1.0,
-                minor: 0.4,
-            } as &dyn Parametric,
-            false,
-        ),
+        ("torus", &Torus { major: 1.0, minor: 0.4 } as &dyn Parametric, false),
     ] {
         for (method, mean, max) in tangent_errors(shape, sphere) {
             println!("{name:<7} {method:<11?} mean {mean:.4} max {max:.4} degrees");
@@ -122,22 +114,13 @@ fn mikktspace_frames_on_real_meshes_are_unit_signed_and_consistent() {
 /// A glTF with one triangle pair, written as `.gltf` (buffer as data URI or external
 /// file), with index type `index_type` (5121, 5123, 5125) or non-indexed, and a node
 /// transform.
-fn write_gltf(
-    dir: &Path,
-    name: &str,
-    index_type: Option<u32>,
-    external: bool,
-    uri: Option<&str>,
-) -> PathBuf {
+fn write_gltf(dir: &Path, name: &str, index_type: Option<u32>, external: bool, uri: Option<&str>) -> PathBuf {
     let pos: [f32; 12] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0];
     let mut buf: Vec<u8> = pos.iter().flat_map(|f| f.to_le_bytes()).collect();
     let idx = [0u32, 1, 2, 0, 2, 3];
     let (count, idx_bytes) = match index_type {
         Some(5121) => (6, idx.iter().map(|&i| i as u8).collect::<Vec<u8>>()),
-        Some(5123) => (
-            6,
-            idx.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect(),
-        ),
+        Some(5123) => (6, idx.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect()),
         Some(_) => (6, idx.iter().flat_map(|&i| i.to_le_bytes()).collect()),
         None => (0, Vec::new()),
     };
@@ -147,15 +130,14 @@ fn write_gltf(
         buf.push(0);
     }
     let (positions_accessor, primitive) = if index_type.is_some() {
-        (
-            0,
-            r#"{"attributes":{"POSITION":0},"indices":1}"#.to_string(),
-        )
+        (0, r#"{"attributes":{"POSITION":0},"indices":1}"#.to_string())
     } else {
         (0, r#"{"attributes":{"POSITION":0}}"#.to_string())
     };
     let _ = positions_accessor;
-    let mut accessors = vec![r#"{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#.to_string()];
+    let mut accessors = vec![
+        r#"{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#.to_string(),
+    ];
     let mut views = vec![r#"{"buffer":0,"byteOffset":0,"byteLength":48}"#.to_string()];
     if let Some(t) = index_type {
         accessors.push(format!(
@@ -177,7 +159,8 @@ fn write_gltf(
                     .collect::<Vec<u8>>()
             })
             .collect();
-        accessors[0] = r#"{"bufferView":0,"componentType":5126,"count":6,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#.to_string();
+        accessors[0] =
+            r#"{"bufferView":0,"componentType":5126,"count":6,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#.to_string();
         views[0] = r#"{"buffer":0,"byteOffset":0,"byteLength":72}"#.to_string();
     }
     let buffer_uri = match (uri, external) {
@@ -219,17 +202,10 @@ fn gltf_variants_load_with_node_transforms() {
         let m = read_mesh(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(m.triangles.len(), 2, "{name}");
         // child scale 2 under parent translation 10
-        let lo = m
-            .positions
-            .iter()
-            .fold(Vec3::splat(f32::MAX), |a, p| a.min(*p));
-        let hi = m
-            .positions
-            .iter()
-            .fold(Vec3::splat(f32::MIN), |a, p| a.max(*p));
+        let lo = m.positions.iter().fold(Vec3::splat(f32::MAX), |a, p| a.min(*p));
+        let hi = m.positions.iter().fold(Vec3::splat(f32::MIN), |a, p| a.max(*p));
         assert!(
-            (lo - Vec3::new(10.0, 0.0, 0.0)).length() < 1e-6
-                && (hi - Vec3::new(12.0, 2.0, 0.0)).length() < 1e-6,
+            (lo - Vec3::new(10.0, 0.0, 0.0)).length() < 1e-6 && (hi - Vec3::new(12.0, 2.0, 0.0)).length() < 1e-6,
             "{name}: {lo} {hi}"
         );
         assert!(m.normals.is_none() && m.uvs.is_none());
@@ -254,14 +230,8 @@ fn gltf_variants_load_with_node_transforms() {
         .zip(quant.uvs.as_ref().unwrap())
         .map(|(a, b)| (*a - *b).length())
         .fold(0.0, f32::max);
-    assert!(
-        uv_worst < 5e-4,
-        "texture coordinates quantized to 12 bits: {uv_worst}"
-    );
-    assert_eq!(
-        ext.positions, quant.positions,
-        "external .bin and GLB agree"
-    );
+    assert!(uv_worst < 5e-4, "texture coordinates quantized to 12 bits: {uv_worst}");
+    assert_eq!(ext.positions, quant.positions, "external .bin and GLB agree");
 }
 
 fn cli(dir: &Path, args: &[&str]) -> std::process::Output {
@@ -383,7 +353,11 @@ fn spots_are_round_on_the_surface() {
     // A 4 x 1 m plane whose UVs cover [0,1]²: u spans 4 m and v 1 m, so the measured
     // extent is (4, 1) and a layer's texel grid is four times wider than tall.
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("p.obj"), "v 0 0 0\nv 4 0 0\nv 4 0 1\nv 0 0 1\nvt 0 1\nvt 1 1\nvt 1 0\nvt 0 0\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\n").unwrap();
+    std::fs::write(
+        dir.path().join("p.obj"),
+        "v 0 0 0\nv 4 0 0\nv 4 0 1\nv 0 0 1\nvt 0 1\nvt 1 1\nvt 1 0\nvt 0 0\nf 1/1 3/3 2/2\nf 1/1 4/4 3/3\n",
+    )
+    .unwrap();
     let scene = LoadedScene::empty("p");
     let ov = Overrides {
         mesh: Some(dir.path().join("p.obj")),
@@ -447,20 +421,10 @@ fn triangle_strips_and_fans_become_triangles() {
     let dir = tempfile::tempdir().unwrap();
     // a unit quad's corners in strip order (0,0) (1,0) (0,1) (1,1) and fan order
     for (mode, order) in [(5, [0usize, 1, 3, 2]), (6, [0, 1, 2, 3])] {
-        let corners = [
-            [0.0f32, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-        ];
+        let corners = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
         let buf: Vec<u8> = order
             .iter()
-            .flat_map(|&i| {
-                corners[i]
-                    .iter()
-                    .flat_map(|f| f.to_le_bytes())
-                    .collect::<Vec<u8>>()
-            })
+            .flat_map(|&i| corners[i].iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>())
             .collect();
         let json = format!(
             r#"{{"asset":{{"version":"2.0"}},"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
@@ -477,10 +441,7 @@ fn triangle_strips_and_fans_become_triangles() {
         // both triangles face the same way (+Z)
         for t in &m.triangles {
             let q = t.map(|i| m.positions[i as usize]);
-            assert!(
-                (q[1] - q[0]).cross(q[2] - q[0]).z > 0.0,
-                "mode {mode}: {t:?}"
-            );
+            assert!((q[1] - q[0]).cross(q[2] - q[0]).z > 0.0, "mode {mode}: {t:?}");
         }
     }
 }

@@ -59,19 +59,14 @@ fn errors(method: Derivative, texels_per_sigma: usize) -> ((f64, f64), (f64, f64
             }
             let d = map.at(i, j);
             let e = angle_deg(map_normal(Vec2::new(d[0], d[1])), exact_normal(&spot, p));
-            at_centres = (
-                at_centres.0 + e,
-                f64::max(at_centres.1, e),
-                at_centres.2 + 1,
-            );
+            at_centres = (at_centres.0 + e, f64::max(at_centres.1, e), at_centres.2 + 1);
         }
     }
     let mut between = (0.0, 0.0, 0usize);
     let steps = 301;
     for j in 0..steps {
         for i in 0..steps {
-            let p = spot.centres[0]
-                + DVec2::new(i as f64, j as f64) / (steps - 1) as f64 * 6.0 * sigma
+            let p = spot.centres[0] + DVec2::new(i as f64, j as f64) / (steps - 1) as f64 * 6.0 * sigma
                 - DVec2::splat(3.0 * sigma);
             if (p - spot.centres[0]).length() > 3.0 * sigma {
                 continue;
@@ -94,9 +89,7 @@ fn single_spot_derivative_errors_against_closed_form() {
         let mut last_between = f64::INFINITY;
         for tps in [2usize, 4, 8] {
             let ((cm, cx), (bm, bx)) = errors(method, tps);
-            println!(
-                "{method:<9?} {tps:>5}        {cm:>8.4} / {cx:>7.4}        {bm:>8.4} / {bx:>7.4}"
-            );
+            println!("{method:<9?} {tps:>5}        {cm:>8.4} / {cx:>7.4}        {bm:>8.4} / {bx:>7.4}");
             match method {
                 Derivative::Analytic => {
                     assert!(cx < 1e-4, "analytic at texel centres is exact: {cx}")
@@ -104,10 +97,7 @@ fn single_spot_derivative_errors_against_closed_form() {
                 // second-order differences: error falls ~4x per doubling
                 Derivative::Central | Derivative::Sobel => {
                     let bound = [4.5, 1.2, 0.35][[2, 4, 8].iter().position(|&t| t == tps).unwrap()];
-                    assert!(
-                        cx < bound,
-                        "{method:?} at {tps} texels/sigma: max {cx} >= {bound}"
-                    );
+                    assert!(cx < bound, "{method:?} at {tps} texels/sigma: max {cx} >= {bound}");
                 }
             }
             // reconstruction error must shrink as the map gets finer
@@ -154,14 +144,8 @@ fn negative_data_dimples_positive_data_bumps() {
     let n = 160;
     let map = perturbation_map(&spot, n, n, Derivative::Analytic);
     let c = spot.centres[0];
-    let right = Vec2::new(
-        ((c.x + 1.0) / spot.extent.x) as f32,
-        (c.y / spot.extent.y) as f32,
-    );
-    let above = Vec2::new(
-        (c.x / spot.extent.x) as f32,
-        ((c.y - 1.0) / spot.extent.y) as f32,
-    );
+    let right = Vec2::new(((c.x + 1.0) / spot.extent.x) as f32, (c.y / spot.extent.y) as f32);
+    let above = Vec2::new((c.x / spot.extent.x) as f32, ((c.y - 1.0) / spot.extent.y) as f32);
     let mk = |f: f32| {
         LayerStack::new(vec![LayerMaps {
             name: "a".into(),
@@ -174,14 +158,8 @@ fn negative_data_dimples_positive_data_bumps() {
     };
     let bump = mk(1.0);
     let dimple = mk(-1.0);
-    assert!(
-        bump.tangent_normal(right).x > 0.2,
-        "bump tips away from its centre"
-    );
-    assert!(
-        dimple.tangent_normal(right).x < -0.2,
-        "dimple tips toward its centre"
-    );
+    assert!(bump.tangent_normal(right).x > 0.2, "bump tips away from its centre");
+    assert!(dimple.tangent_normal(right).x < -0.2, "dimple tips toward its centre");
     // "above" the centre in the image is tangent +y
     assert!(bump.tangent_normal(above).y > 0.2);
     assert!(dimple.tangent_normal(above).y < -0.2);
@@ -197,10 +175,7 @@ fn zero_data_leaves_the_surface_unperturbed() {
         let uv = Vec2::new((k as f32 * 0.618).fract(), (k as f32 * 0.377).fract());
         assert_eq!(stack.tangent_normal(uv), Vec3::Z);
     }
-    assert_eq!(
-        LayerStack::default().tangent_normal(Vec2::splat(0.3)),
-        Vec3::Z
-    );
+    assert_eq!(LayerStack::default().tangent_normal(Vec2::splat(0.3)), Vec3::Z);
 }
 
 #[test]
@@ -212,10 +187,7 @@ fn layer_order_does_not_matter() {
     let s2 = LayerStack::new(vec![c(), a(), b()]).unwrap();
     let s3 = LayerStack::new(vec![b(), c(), a()]).unwrap();
     for k in 0..2000 {
-        let uv = Vec2::new(
-            (k as f32 * 0.618_034).fract(),
-            (k as f32 * 0.414_214).fract(),
-        );
+        let uv = Vec2::new((k as f32 * 0.618_034).fract(), (k as f32 * 0.414_214).fract());
         let n = s1.tangent_normal(uv);
         assert_eq!(n, s2.tangent_normal(uv), "bit-identical at {uv}");
         assert_eq!(n, s3.tangent_normal(uv));

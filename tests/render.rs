@@ -62,10 +62,7 @@ fn flat_plane_without_layers_is_uniform_and_matches_hand_computed_phong() {
             assert_eq!(*p, glam::Vec4::ZERO, "background is transparent black");
         }
     }
-    assert!(
-        covered > 88 * 64,
-        "the plane fills the framed view ({covered} pixels)"
-    );
+    assert!(covered > 88 * 64, "the plane fills the framed view ({covered} pixels)");
 }
 
 #[test]
@@ -78,24 +75,15 @@ fn layers_vary_the_image_and_never_produce_nan() {
     );
     let img = render_scene(&scene, &Overrides::default());
     assert!(img.pixels.iter().all(|p| p.is_finite()));
-    let lit: Vec<f32> = img
-        .pixels
-        .iter()
-        .filter(|p| p.w == 1.0)
-        .map(|p| p.x)
-        .collect();
-    let (lo, hi) = lit
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let lit: Vec<f32> = img.pixels.iter().filter(|p| p.w == 1.0).map(|p| p.x).collect();
+    let (lo, hi) = lit.iter().fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
     assert!(hi - lo > 0.1, "bumps change the shading: {lo}..{hi}");
 }
 
 #[test]
 fn holes_render_as_background_and_shading_stays_finite() {
     let dir = tempfile::tempdir().unwrap();
-    let mut text = String::from(
-        "ncols 30\nnrows 20\nxllcorner 0\nyllcorner 0\ncellsize 5\nNODATA_value -9999\n",
-    );
+    let mut text = String::from("ncols 30\nnrows 20\nxllcorner 0\nyllcorner 0\ncellsize 5\nNODATA_value -9999\n");
     for j in 0..20 {
         for i in 0..30 {
             let v = if (10..20).contains(&i) && (5..15).contains(&j) {
@@ -125,10 +113,7 @@ fn holes_render_as_background_and_shading_stays_finite() {
 fn png_output_is_srgb_encoded_and_exr_linear() {
     let dir = tempfile::tempdir().unwrap();
     flat_png(dir.path(), "flat.png", 16, 16);
-    let scene = scene_in(
-        dir.path(),
-        "[surface]\ndem = \"flat.png\"\n[output]\nsize = [32, 32]\n",
-    );
+    let scene = scene_in(dir.path(), "[surface]\ndem = \"flat.png\"\n[output]\nsize = [32, 32]\n");
     let p = prepare(&scene, &Overrides::default()).unwrap();
     let img = render_scene(&scene, &Overrides::default());
     let png = dir.path().join("o.png");

@@ -50,9 +50,7 @@ fn load_scene(args: &SurfaceArgs) -> Result<LoadedScene> {
 
 fn spinner(msg: &'static str) -> ProgressBar {
     let pb = ProgressBar::new_spinner();
-    pb.set_style(
-        ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"),
-    );
+    pb.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("valid template"));
     pb.set_message(msg);
     pb.enable_steady_tick(Duration::from_millis(120));
     pb
@@ -111,10 +109,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             prepared.timings.push(("bvh", t.elapsed()));
             let pb = ProgressBar::new(cam.height as u64);
             pb.set_style(
-                ProgressStyle::with_template(
-                    "rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})",
-                )
-                .expect("valid template"),
+                ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
+                    .expect("valid template"),
             );
             let t = Instant::now();
             let image = render(

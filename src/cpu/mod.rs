@@ -136,11 +136,7 @@ impl RenderScene<'_> {
 }
 
 /// Renders the scene: every pixel's N x N sub-pixel samples, averaged.
-pub fn render(
-    scene: &RenderScene,
-    opts: RenderOptions,
-    progress: Option<&indicatif::ProgressBar>,
-) -> Image {
+pub fn render(scene: &RenderScene, opts: RenderOptions, progress: Option<&indicatif::ProgressBar>) -> Image {
     let camera = scene.camera;
     let (w, h) = (camera.width as usize, camera.height as usize);
     let ss = opts.supersample.max(1);

@@ -41,11 +41,7 @@ impl Tracer {
             .iter()
             .map(|t| {
                 let [a, b, c] = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
-                PaddedTriangle(Triangle {
-                    v0: a,
-                    v1: b,
-                    v2: c,
-                })
+                PaddedTriangle(Triangle { v0: a, v1: b, v2: c })
             })
             .collect();
         if padded.is_empty() {
@@ -55,11 +51,7 @@ impl Tracer {
                 original: Vec::new(),
             };
         }
-        let bvh = build_bvh2(
-            &padded,
-            BvhBuildParams::fast_build(),
-            &mut Duration::default(),
-        );
+        let bvh = build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default());
         let rt = bvh
             .primitive_indices
             .iter()
@@ -162,17 +154,9 @@ mod tests {
         let origin = Vec3::new(0.5, 3.0, 1.0);
         let hit = tracer.intersect(origin, Vec3::NEG_Y).expect("hits");
         assert!((hit.t - 3.0).abs() < 1e-5);
-        let p = mesh.positions[0] * hit.bary.x
-            + mesh.positions[1] * hit.bary.y
-            + mesh.positions[2] * hit.bary.z;
-        assert!(
-            (p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5,
-            "{p} from {}",
-            hit.bary
-        );
-        assert!(tracer
-            .intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y)
-            .is_none());
+        let p = mesh.positions[0] * hit.bary.x + mesh.positions[1] * hit.bary.y + mesh.positions[2] * hit.bary.z;
+        assert!((p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5, "{p} from {}", hit.bary);
+        assert!(tracer.intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y).is_none());
     }
 
     #[test]
@@ -181,8 +165,7 @@ mod tests {
         let mut mesh = Mesh::default();
         for j in 0..3 {
             for i in 0..3 {
-                mesh.positions
-                    .push(Vec3::new(i as f32 - 1.0, -1.0, j as f32 - 1.0));
+                mesh.positions.push(Vec3::new(i as f32 - 1.0, -1.0, j as f32 - 1.0));
                 mesh.normals.push(Vec3::Y);
                 mesh.uvs.push(Vec2::ZERO);
                 mesh.tangents.push(Vec4::X);
@@ -199,15 +182,11 @@ mod tests {
         for k in 0..=20 {
             let x = -1.0 + k as f32 / 10.0;
             assert!(
-                tracer
-                    .intersect(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y)
-                    .is_some(),
+                tracer.intersect(Vec3::new(x, 5.0, 0.0), Vec3::NEG_Y).is_some(),
                 "missed at x = {x}"
             );
             assert!(
-                tracer
-                    .intersect(Vec3::new(0.0, 5.0, x), Vec3::NEG_Y)
-                    .is_some(),
+                tracer.intersect(Vec3::new(0.0, 5.0, x), Vec3::NEG_Y).is_some(),
                 "missed at z = {x}"
             );
         }
@@ -232,11 +211,7 @@ mod tests {
         let tracer = Tracer::new(&mesh);
         for k in 0..=16 {
             let f = k as f32 / 16.0;
-            for p in [
-                Vec3::new(f, 1.0, f),
-                Vec3::new(f, 1.0, 1.0 - f),
-                Vec3::new(f, 1.0, 0.5),
-            ] {
+            for p in [Vec3::new(f, 1.0, f), Vec3::new(f, 1.0, 1.0 - f), Vec3::new(f, 1.0, 0.5)] {
                 assert!(tracer.intersect(p, Vec3::NEG_Y).is_some(), "missed at {p}");
             }
         }

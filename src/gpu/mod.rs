@@ -37,8 +37,7 @@ impl GpuContext {
     /// Opens the first adapter wgpu finds (`WGPU_BACKEND=vulkan|gl` picks a backend);
     /// `Err` says why there is none.
     pub fn new() -> std::result::Result<GpuContext, String> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             ..Default::default()
@@ -52,11 +51,7 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| format!("cannot open {}: {e}", info.name))?;
-        Ok(GpuContext {
-            device,
-            queue,
-            info,
-        })
+        Ok(GpuContext { device, queue, info })
     }
 
     /// One line describing the adapter.
@@ -165,12 +160,7 @@ pub struct GpuScene {
 impl GpuScene {
     /// Uploads the surface, its layers and shading. Fails if there are more layers or
     /// lights than the shader holds or a buffer exceeds the device's limits.
-    pub fn new(
-        ctx: &GpuContext,
-        surface: &Surface,
-        stack: &LayerStack,
-        shading: &Shading,
-    ) -> Result<GpuScene> {
+    pub fn new(ctx: &GpuContext, surface: &Surface, stack: &LayerStack, shading: &Shading) -> Result<GpuScene> {
         let device = &ctx.device;
         if stack.layers().len() > MAX_LAYERS {
             return Err(Error::Usage(format!(
@@ -201,9 +191,7 @@ impl GpuScene {
                 .collect();
             (v, None)
         } else {
-            let v = (0..m.positions.len())
-                .map(|i| vertex(i, Vec3::ZERO))
-                .collect();
+            let v = (0..m.positions.len()).map(|i| vertex(i, Vec3::ZERO)).collect();
             (v, Some(m.triangles.iter().flatten().copied().collect()))
         };
         let limits = device.limits();
@@ -314,17 +302,15 @@ impl GpuScene {
             label: Some("drape.wgsl"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
         });
-        let entry = |binding: u32, ty: wgpu::BufferBindingType, vis: wgpu::ShaderStages| {
-            wgpu::BindGroupLayoutEntry {
-                binding,
-                visibility: vis,
-                ty: wgpu::BindingType::Buffer {
-                    ty,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }
+        let entry = |binding: u32, ty: wgpu::BufferBindingType, vis: wgpu::ShaderStages| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: vis,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
         };
         let ro = wgpu::BufferBindingType::Storage { read_only: true };
         let both = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
@@ -369,7 +355,8 @@ impl GpuScene {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Float32x3];
+        let attrs =
+            wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2, 3 => Float32x4, 4 => Float32x3];
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("drape"),
             layout: Some(&pipeline_layout),
@@ -427,10 +414,7 @@ impl GpuScene {
         p.view_proj = view_projection(camera, near, far).to_cols_array_2d();
         p.eye = camera.eye.extend(1.0).to_array();
         let ortho = matches!(camera.projection, Projection::Orthographic { .. });
-        p.forward = camera
-            .forward
-            .extend(if ortho { 1.0 } else { 0.0 })
-            .to_array();
+        p.forward = camera.forward.extend(if ortho { 1.0 } else { 0.0 }).to_array();
         let world = shading.lighting_world(camera);
         p.light_count = world.lights.len() as u32;
         for (k, l) in world.lights.iter().enumerate() {
@@ -445,12 +429,7 @@ impl GpuScene {
     }
 
     /// Records a draw of the surface into `color`/`depth` views (cleared first).
-    pub fn draw(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        color: &wgpu::TextureView,
-        depth: &wgpu::TextureView,
-    ) {
+    pub fn draw(&self, encoder: &mut wgpu::CommandEncoder, color: &wgpu::TextureView, depth: &wgpu::TextureView) {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("drape"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -557,9 +536,7 @@ pub fn render_scene(
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
-    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-        label: Some("drape"),
-    });
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("drape") });
     scene.draw(
         &mut encoder,
         &target.create_view(&Default::default()),
@@ -598,22 +575,12 @@ pub fn render_scene(
         for y in 0..h as usize {
             let bytes = &view[y * row as usize..y * row as usize + w as usize * 16];
             let floats: Vec<f32> = bytemuck::pod_collect_to_vec(bytes);
-            out.extend(
-                floats
-                    .chunks_exact(4)
-                    .map(|c| Vec4::new(c[0], c[1], c[2], c[3])),
-            );
+            out.extend(floats.chunks_exact(4).map(|c| Vec4::new(c[0], c[1], c[2], c[3])));
         }
         out
     };
     readback.unmap();
-    Ok(downsample(
-        &samples,
-        camera.width,
-        camera.height,
-        ss,
-        opts.aov,
-    ))
+    Ok(downsample(&samples, camera.width, camera.height, ss, opts.aov))
 }
 
 /// Averages N x N sample blocks like the CPU renderer: colour sums over hit samples
@@ -642,9 +609,5 @@ fn downsample(samples: &[Vec4], width: u32, height: u32, ss: u32, aov: Aov) -> I
             };
         }
     }
-    Image {
-        width,
-        height,
-        pixels,
-    }
+    Image { width, height, pixels }
 }

@@ -9,8 +9,7 @@ use crate::error::{Error, Result};
 /// `GEOGCS` first, or (without `.prj`) when the extent fits longitude/latitude ranges
 /// and the cell is under 0.1 units.
 pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
-    let text = std::str::from_utf8(bytes)
-        .map_err(|_| Error::input(path, "ESRI ASCII grid is not valid text"))?;
+    let text = std::str::from_utf8(bytes).map_err(|_| Error::input(path, "ESRI ASCII grid is not valid text"))?;
     let mut tokens = text.split_ascii_whitespace().peekable();
     let mut header = std::collections::HashMap::new();
     while let Some(tok) = tokens.peek() {
@@ -22,36 +21,24 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
         let value = tokens
             .next()
             .ok_or_else(|| Error::input(path, format!("header key {key} has no value")))?;
-        let value: f64 = value.parse().map_err(|_| {
-            Error::input(
-                path,
-                format!("header key {key} has a non-numeric value {value:?}"),
-            )
-        })?;
+        let value: f64 = value
+            .parse()
+            .map_err(|_| Error::input(path, format!("header key {key} has a non-numeric value {value:?}")))?;
         header.insert(key, value);
     }
     let get = |k: &str| header.get(k).copied();
-    let need =
-        |k: &str| get(k).ok_or_else(|| Error::input(path, format!("ESRI ASCII header lacks {k}")));
+    let need = |k: &str| get(k).ok_or_else(|| Error::input(path, format!("ESRI ASCII header lacks {k}")));
     let ncols = need("ncols")?;
     let nrows = need("nrows")?;
     if ncols.fract() != 0.0 || nrows.fract() != 0.0 || ncols < 0.0 || nrows < 0.0 {
-        return Err(Error::input(
-            path,
-            "ncols/nrows must be non-negative integers",
-        ));
+        return Err(Error::input(path, "ncols/nrows must be non-negative integers"));
     }
     let (width, height) = (ncols as usize, nrows as usize);
     check_size(path, width, height)?;
     let (dx, dy) = match (get("cellsize"), get("dx"), get("dy")) {
         (Some(c), _, _) => (c, c),
         (None, Some(dx), Some(dy)) => (dx, dy),
-        _ => {
-            return Err(Error::input(
-                path,
-                "ESRI ASCII header lacks cellsize (or dx and dy)",
-            ))
-        }
+        _ => return Err(Error::input(path, "ESRI ASCII header lacks cellsize (or dx and dy)")),
     };
     if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
         return Err(Error::input(
@@ -62,22 +49,12 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     let west = match (get("xllcorner"), get("xllcenter")) {
         (Some(x), _) => x,
         (None, Some(x)) => x - dx / 2.0,
-        _ => {
-            return Err(Error::input(
-                path,
-                "ESRI ASCII header lacks xllcorner or xllcenter",
-            ))
-        }
+        _ => return Err(Error::input(path, "ESRI ASCII header lacks xllcorner or xllcenter")),
     };
     let south = match (get("yllcorner"), get("yllcenter")) {
         (Some(y), _) => y,
         (None, Some(y)) => y - dy / 2.0,
-        _ => {
-            return Err(Error::input(
-                path,
-                "ESRI ASCII header lacks yllcorner or yllcenter",
-            ))
-        }
+        _ => return Err(Error::input(path, "ESRI ASCII header lacks yllcorner or yllcenter")),
     };
     let north = south + dy * height as f64;
     let nodata = get("nodata_value");
@@ -100,11 +77,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
                 ),
             )
         })?;
-        values.push(if Some(v) == nodata {
-            f32::NAN
-        } else {
-            v as f32
-        });
+        values.push(if Some(v) == nodata { f32::NAN } else { v as f32 });
     }
     if values.len() != width * height {
         return Err(Error::input(

@@ -26,9 +26,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     limits.decoding_buffer_size = MAX_RASTER_CELLS * 8;
     limits.intermediate_buffer_size = 512 * 1024 * 1024;
     limits.ifd_value_size = 64 * 1024 * 1024;
-    let mut dec = Decoder::new(Cursor::new(bytes))
-        .map_err(tiff_err)?
-        .with_limits(limits);
+    let mut dec = Decoder::new(Cursor::new(bytes)).map_err(tiff_err)?.with_limits(limits);
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     let (width, height) = (w as usize, h as usize);
     check_size(path, width, height)?;
@@ -43,9 +41,10 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             if s.eq_ignore_ascii_case("nan") || s.is_empty() {
                 None
             } else {
-                Some(s.parse::<f64>().map_err(|_| {
-                    Error::input(path, format!("GDAL_NODATA tag is not a number: {s:?}"))
-                })?)
+                Some(
+                    s.parse::<f64>()
+                        .map_err(|_| Error::input(path, format!("GDAL_NODATA tag is not a number: {s:?}")))?,
+                )
             }
         }
         None => None,
@@ -59,10 +58,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
         match dec.read_image() {
             Ok(result) => {
                 let all = decoding_to_f32(result).ok_or_else(|| {
-                    Error::input(
-                        path,
-                        "unsupported TIFF sample type (need 8-64 bit integer or float)",
-                    )
+                    Error::input(path, "unsupported TIFF sample type (need 8-64 bit integer or float)")
                 })?;
                 if spp > 1 {
                     all.into_iter().step_by(spp).collect()
@@ -72,12 +68,8 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             }
             // The tiff crate rejects some valid files (small LZW tiles); decode the chunks
             // ourselves before giving up.
-            Err(first) => tiff_chunks::decode(bytes, &layout).map_err(|msg| {
-                Error::input(
-                    path,
-                    format!("cannot decode TIFF image data: {first} ({msg})"),
-                )
-            })?,
+            Err(first) => tiff_chunks::decode(bytes, &layout)
+                .map_err(|msg| Error::input(path, format!("cannot decode TIFF image data: {first} ({msg})")))?,
         }
     };
     if values.len() != width * height {
@@ -165,10 +157,7 @@ pub(super) fn chunk_layout<R: std::io::Read + std::io::Seek>(
     })
 }
 
-fn read_georef<R: std::io::Read + std::io::Seek>(
-    dec: &mut Decoder<R>,
-    path: &Path,
-) -> Result<Option<GeoRef>> {
+fn read_georef<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, path: &Path) -> Result<Option<GeoRef>> {
     let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid GeoTIFF tag: {e}"));
     let keys = match dec.find_tag(Tag::GeoKeyDirectoryTag).map_err(tiff_err)? {
         Some(v) => v.into_u64_vec().map_err(tiff_err)?,
@@ -190,18 +179,13 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
 
     let scale = dec.find_tag(Tag::ModelPixelScaleTag).map_err(tiff_err)?;
     let tie = dec.find_tag(Tag::ModelTiepointTag).map_err(tiff_err)?;
-    let transform = dec
-        .find_tag(Tag::ModelTransformationTag)
-        .map_err(tiff_err)?;
+    let transform = dec.find_tag(Tag::ModelTransformationTag).map_err(tiff_err)?;
     let (mut west, mut north, dx, dy) = match (scale, tie, transform) {
         (Some(s), Some(t), _) => {
             let s = s.into_f64_vec().map_err(tiff_err)?;
             let t = t.into_f64_vec().map_err(tiff_err)?;
             if s.len() < 2 || t.len() < 6 {
-                return Err(Error::input(
-                    path,
-                    "ModelPixelScale/ModelTiepoint tags are too short",
-                ));
+                return Err(Error::input(path, "ModelPixelScale/ModelTiepoint tags are too short"));
             }
             (t[3] - t[0] * s[0], t[4] + t[1] * s[1], s[0], s[1])
         }
@@ -220,13 +204,7 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
         }
         _ => return Ok(None),
     };
-    if !(dx.is_finite()
-        && dy.is_finite()
-        && dx > 0.0
-        && dy > 0.0
-        && west.is_finite()
-        && north.is_finite())
-    {
+    if !(dx.is_finite() && dy.is_finite() && dx > 0.0 && dy > 0.0 && west.is_finite() && north.is_finite()) {
         return Err(Error::input(
             path,
             format!("GeoTIFF cell size must be positive and finite (got {dx} x {dy})"),
@@ -242,15 +220,14 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
         (dx * unit_m, dy * unit_m, west * unit_m, north * unit_m)
     };
     // Web Mercator "metres" are ground metres / cos(latitude): scale at the centre.
-    let ground_scale =
-        if !geographic && geokey(PROJECTED_CS_TYPE).is_some_and(|c| WEB_MERCATOR.contains(&c)) {
-            let h = dec.dimensions().map(|d| d.1 as f64).unwrap_or(0.0);
-            let y = north - dy * h / 2.0;
-            let lat = (y / 6_378_137.0).sinh().atan();
-            lat.cos()
-        } else {
-            1.0
-        };
+    let ground_scale = if !geographic && geokey(PROJECTED_CS_TYPE).is_some_and(|c| WEB_MERCATOR.contains(&c)) {
+        let h = dec.dimensions().map(|d| d.1 as f64).unwrap_or(0.0);
+        let y = north - dy * h / 2.0;
+        let lat = (y / 6_378_137.0).sinh().atan();
+        lat.cos()
+    } else {
+        1.0
+    };
     Ok(Some(GeoRef {
         west,
         north,

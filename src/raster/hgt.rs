@@ -52,12 +52,8 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     }
     check_size(path, n, n)?;
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-    let (lat, lon) = parse_tile_name(stem).ok_or_else(|| {
-        Error::input(
-            path,
-            "SRTM tile name must give its position, like N36W085.hgt",
-        )
-    })?;
+    let (lat, lon) = parse_tile_name(stem)
+        .ok_or_else(|| Error::input(path, "SRTM tile name must give its position, like N36W085.hgt"))?;
     let cell = 1.0 / (n - 1) as f64;
     let values = bytes
         .chunks_exact(2)

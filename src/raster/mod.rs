@@ -50,10 +50,7 @@ impl GeoRef {
         if self.geographic {
             let lat_c = self.north - self.dy * height as f64 / 2.0;
             let m_per_deg = EARTH_RADIUS_M * std::f64::consts::PI / 180.0;
-            (
-                self.dx * m_per_deg * lat_c.to_radians().cos(),
-                self.dy * m_per_deg,
-            )
+            (self.dx * m_per_deg * lat_c.to_radians().cos(), self.dy * m_per_deg)
         } else {
             (self.dx * self.ground_scale, self.dy * self.ground_scale)
         }
@@ -198,10 +195,7 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
         }
     }
     if raster.valid_count() == 0 {
-        return Err(Error::input(
-            path,
-            "raster has no valid cell (all nodata or NaN)",
-        ));
+        return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
     }
     Ok(raster)
 }
@@ -221,10 +215,7 @@ pub fn mask_nodata(values: &mut [f32], nodata: f64) {
 /// Checks a header's claimed size before anything is allocated.
 pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
     if width == 0 || height == 0 {
-        return Err(Error::input(
-            path,
-            format!("raster has zero size ({width} x {height})"),
-        ));
+        return Err(Error::input(path, format!("raster has zero size ({width} x {height})")));
     }
     if width < 2 || height < 2 {
         return Err(Error::input(
@@ -236,9 +227,7 @@ pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()>
         Some(n) if n <= MAX_RASTER_CELLS => Ok(()),
         _ => Err(Error::input(
             path,
-            format!(
-                "raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"
-            ),
+            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
         )),
     }
 }

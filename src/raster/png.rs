@@ -7,8 +7,7 @@ use crate::error::{Error, Result};
 
 /// Reads a grayscale PNG; colour PNGs are refused (their channels are not elevations).
 pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
-    let reader =
-        image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| Error::input(path, format!("invalid PNG: {e}")))?;
@@ -20,16 +19,12 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
     let grey: Vec<f64> = match img {
         image::DynamicImage::ImageLuma8(g) => g.into_raw().into_iter().map(f64::from).collect(),
         image::DynamicImage::ImageLuma16(g) => g.into_raw().into_iter().map(f64::from).collect(),
-        image::DynamicImage::ImageLumaA8(g) => mask_alpha(
-            g.into_raw()
-                .chunks_exact(2)
-                .map(|p| (p[0] as f64, p[1] == 0)),
-        ),
-        image::DynamicImage::ImageLumaA16(g) => mask_alpha(
-            g.into_raw()
-                .chunks_exact(2)
-                .map(|p| (p[0] as f64, p[1] == 0)),
-        ),
+        image::DynamicImage::ImageLumaA8(g) => {
+            mask_alpha(g.into_raw().chunks_exact(2).map(|p| (p[0] as f64, p[1] == 0)))
+        }
+        image::DynamicImage::ImageLumaA16(g) => {
+            mask_alpha(g.into_raw().chunks_exact(2).map(|p| (p[0] as f64, p[1] == 0)))
+        }
         other => {
             return Err(Error::input(
                 path,

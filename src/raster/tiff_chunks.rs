@@ -64,17 +64,11 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
     if l.chunk_width == 0 || l.chunk_height == 0 {
         return Err("zero chunk size".into());
     }
-    let spp = if l.planar == 2 {
-        1
-    } else {
-        l.samples_per_pixel.max(1)
-    };
+    let spp = if l.planar == 2 { 1 } else { l.samples_per_pixel.max(1) };
     let bps = l.bits / 8;
     // A hostile header must not make us allocate more than a chunk can sensibly hold.
-    let chunk_bytes =
-        (l.chunk_width as u128) * (l.chunk_height as u128) * (spp as u128) * (bps as u128);
-    if l.chunk_width > 1 << 20 || l.chunk_height > 1 << 20 || chunk_bytes > MAX_CHUNK_BYTES as u128
-    {
+    let chunk_bytes = (l.chunk_width as u128) * (l.chunk_height as u128) * (spp as u128) * (bps as u128);
+    if l.chunk_width > 1 << 20 || l.chunk_height > 1 << 20 || chunk_bytes > MAX_CHUNK_BYTES as u128 {
         return Err(format!(
             "chunk of {} x {} samples is larger than the {MAX_CHUNK_BYTES}-byte limit",
             l.chunk_width, l.chunk_height
@@ -107,8 +101,8 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
             };
             let row_samples = l.chunk_width * spp;
             let expect = rows_here * row_samples * bps;
-            let mut raw = decompress(&bytes[start..end], l.compression, expect)
-                .map_err(|e| format!("chunk {idx}: {e}"))?;
+            let mut raw =
+                decompress(&bytes[start..end], l.compression, expect).map_err(|e| format!("chunk {idx}: {e}"))?;
             if raw.len() < expect {
                 // Encoders may end the last strip early; pad with zeros like libtiff.
                 raw.resize(expect, 0);
@@ -208,22 +202,12 @@ fn write_uint(b: &mut [u8], v: u64, big: bool) {
     }
 }
 
-fn undo_predictor(
-    raw: &mut [u8],
-    l: &ChunkLayout,
-    rows: usize,
-    row_samples: usize,
-    bps: usize,
-) -> Result<(), String> {
+fn undo_predictor(raw: &mut [u8], l: &ChunkLayout, rows: usize, row_samples: usize, bps: usize) -> Result<(), String> {
     let spp = row_samples / l.chunk_width.max(1);
     match l.predictor {
         1 => Ok(()),
         2 => {
-            let mask = if bps >= 8 {
-                u64::MAX
-            } else {
-                (1u64 << (bps * 8)) - 1
-            };
+            let mask = if bps >= 8 { u64::MAX } else { (1u64 << (bps * 8)) - 1 };
             for r in 0..rows {
                 let row = &mut raw[r * row_samples * bps..(r + 1) * row_samples * bps];
                 for s in spp..row_samples {

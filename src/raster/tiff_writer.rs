@@ -143,21 +143,13 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
                             } else {
                                 v as u16
                             };
-                            let out = if predict {
-                                q.wrapping_sub(prev as u16)
-                            } else {
-                                q
-                            };
+                            let out = if predict { q.wrapping_sub(prev as u16) } else { q };
                             prev = q as i64;
                             raw.extend_from_slice(&out.to_le_bytes());
                         }
                         TiffSample::I32 => {
                             let q = v as i32 as u32;
-                            let out = if predict {
-                                q.wrapping_sub(prev as u32)
-                            } else {
-                                q
-                            };
+                            let out = if predict { q.wrapping_sub(prev as u32) } else { q };
                             prev = q as i64;
                             raw.extend_from_slice(&out.to_le_bytes());
                         }
@@ -167,14 +159,11 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
             }
             let data = match spec.compression {
                 TiffCompression::None => raw,
-                TiffCompression::Lzw => {
-                    weezl::encode::Encoder::with_tiff_size_switch(weezl::BitOrder::Msb, 8)
-                        .encode(&raw)
-                        .expect("LZW encoding of an in-memory buffer")
-                }
+                TiffCompression::Lzw => weezl::encode::Encoder::with_tiff_size_switch(weezl::BitOrder::Msb, 8)
+                    .encode(&raw)
+                    .expect("LZW encoding of an in-memory buffer"),
                 TiffCompression::Deflate => {
-                    let mut e =
-                        flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+                    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
                     e.write_all(&raw).expect("in-memory write");
                     e.finish().expect("in-memory write")
                 }
@@ -235,10 +224,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
         e.push(doubles(33550, &[dx, dy, 0.0]));
         e.push(doubles(33922, &[0.0, 0.0, 0.0, west, north, 0.0]));
         let model = if geographic { 2 } else { 1 };
-        e.push(shorts(
-            34735,
-            &[1, 1, 0, 2, 1024, 0, 1, model, 1025, 0, 1, 1],
-        ));
+        e.push(shorts(34735, &[1, 1, 0, 2, 1024, 0, 1, model, 1025, 0, 1, 1]));
     }
     if let Some(nd) = &spec.nodata {
         e.push(ascii(42113, nd));

@@ -48,10 +48,8 @@ impl UvBake {
                     if l0 < -1e-6 || l1 < -1e-6 || l2 < -1e-6 {
                         continue;
                     }
-                    let pos =
-                        mesh.positions[a] * l0 + mesh.positions[b] * l1 + mesh.positions[c] * l2;
-                    let n = (mesh.normals[a] * l0 + mesh.normals[b] * l1 + mesh.normals[c] * l2)
-                        .normalize_or(Vec3::Y);
+                    let pos = mesh.positions[a] * l0 + mesh.positions[b] * l1 + mesh.positions[c] * l2;
+                    let n = (mesh.normals[a] * l0 + mesh.normals[b] * l1 + mesh.normals[c] * l2).normalize_or(Vec3::Y);
                     g.data[y as usize * w + x as usize] = [pos.x, pos.y, pos.z, n.x, n.y, n.z];
                 }
             }

@@ -100,10 +100,7 @@ impl HeightField {
         let right = (i + 1 < self.width).then(|| self.z(i + 1, j));
         let up = (j > 0).then(|| self.z(i, j - 1));
         let down = (j + 1 < self.height).then(|| self.z(i, j + 1));
-        Some(Vec2::new(
-            diff(left, right, self.dx),
-            diff(up, down, self.dy),
-        ))
+        Some(Vec2::new(diff(left, right, self.dx), diff(up, down, self.dy)))
     }
 
     /// Unit geometric normal at cell (i, j) (exaggeration applied); `None` in a hole.
@@ -135,8 +132,7 @@ impl HeightField {
     /// Unit shading normal at `uv`, from the full-resolution grid (bilinear gradients).
     #[inline]
     pub fn normal_at_uv(&self, uv: Vec2) -> Option<Vec3> {
-        self.gradient_at_uv(uv)
-            .map(|g| self.normal_from_gradient(g))
+        self.gradient_at_uv(uv).map(|g| self.normal_from_gradient(g))
     }
 
     /// Bilinear true elevation at `uv` from valid cells (NaN where all four are holes).

@@ -98,10 +98,7 @@ pub fn read_mesh(path: &Path) -> Result<RawMesh> {
     } else if ext == "obj" {
         read_obj(path, &bytes)?
     } else {
-        return Err(Error::input(
-            path,
-            "unknown mesh format (expected .obj, .gltf or .glb)",
-        ));
+        return Err(Error::input(path, "unknown mesh format (expected .obj, .gltf or .glb)"));
     };
     mesh.validate(path)?;
     Ok(mesh)
@@ -118,9 +115,8 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     };
     let mut reader = std::io::BufReader::new(bytes);
     // Materials are not used: never open .mtl files.
-    let (models, _) =
-        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-            .map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
+    let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
     let mut mesh = RawMesh::default();
     let mut normals = Vec::new();
     let mut uvs = Vec::new();
@@ -129,27 +125,16 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         let msh = &m.mesh;
         let base = mesh.positions.len() as u32;
         let nv = msh.positions.len() / 3;
-        mesh.positions.extend(
-            msh.positions
-                .chunks_exact(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
+        mesh.positions
+            .extend(msh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])));
         if msh.normals.len() == nv * 3 {
-            normals.extend(
-                msh.normals
-                    .chunks_exact(3)
-                    .map(|n| Vec3::new(n[0], n[1], n[2])),
-            );
+            normals.extend(msh.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2])));
         } else {
             all_normals = false;
         }
         if msh.texcoords.len() == nv * 2 {
             // OBJ's v grows up the image; glTF's (drape's) grows down.
-            uvs.extend(
-                msh.texcoords
-                    .chunks_exact(2)
-                    .map(|t| Vec2::new(t[0], 1.0 - t[1])),
-            );
+            uvs.extend(msh.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])));
         } else {
             all_uvs = false;
         }
@@ -186,10 +171,7 @@ fn safe_relative_uri(uri: &str) -> bool {
 
 /// Reads float vectors of `N` components from an accessor of any component type allowed
 /// by glTF and KHR_mesh_quantization (normalized integers are mapped to -1..1 / 0..1).
-fn read_floats<const N: usize>(
-    accessor: gltf::Accessor,
-    buffers: &[gltf::buffer::Data],
-) -> Option<Vec<[f32; N]>>
+fn read_floats<const N: usize>(accessor: gltf::Accessor, buffers: &[gltf::buffer::Data]) -> Option<Vec<[f32; N]>>
 where
     [f32; N]: gltf::accessor::Item,
     [i8; N]: gltf::accessor::Item,
@@ -229,8 +211,7 @@ where
 /// of the default scene (else of every node), node transforms applied.
 fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let bad = |m: String| Error::input(path, m);
-    let gltf = gltf::Gltf::from_slice_without_validation(bytes)
-        .map_err(|e| bad(format!("invalid glTF: {e}")))?;
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| bad(format!("invalid glTF: {e}")))?;
     let blob = gltf.blob.clone();
     let mut root = gltf.document.into_json();
     // Extensions drape reads itself are removed from the required list before the crate
@@ -266,8 +247,8 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         }
     }
     let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&doc, Some(base), blob)
-        .map_err(|e| bad(format!("cannot load glTF buffers: {e}")))?;
+    let buffers =
+        gltf::import_buffers(&doc, Some(base), blob).map_err(|e| bad(format!("cannot load glTF buffers: {e}")))?;
 
     let mut out = RawMesh::default();
     let (mut normals, mut uvs) = (Vec::new(), Vec::new());
@@ -276,14 +257,10 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         Some(scene) => scene.nodes().collect(),
         None => doc
             .nodes()
-            .filter(|n| {
-                !doc.nodes()
-                    .any(|p| p.children().any(|c| c.index() == n.index()))
-            })
+            .filter(|n| !doc.nodes().any(|p| p.children().any(|c| c.index() == n.index())))
             .collect(),
     };
-    let mut stack: Vec<(gltf::Node, Mat4)> =
-        roots.into_iter().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut stack: Vec<(gltf::Node, Mat4)> = roots.into_iter().map(|n| (n, Mat4::IDENTITY)).collect();
     let mut visited = 0usize;
     while let Some((node, m)) = stack.pop() {
         visited += 1;
@@ -301,17 +278,13 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         for (pi, prim) in mesh.primitives().enumerate() {
             let what = |s: &str| bad(format!("mesh {} primitive {pi}: {s}", mesh.index()));
             let mode = prim.mode();
-            if !matches!(
-                mode,
-                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-            ) {
+            if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
                 continue; // points and lines are not surfaces to drape on
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
                 .ok_or_else(|| what("has no POSITION"))?;
-            let pos = read_floats::<3>(pos_acc, &buffers)
-                .ok_or_else(|| what("POSITION cannot be read"))?;
+            let pos = read_floats::<3>(pos_acc, &buffers).ok_or_else(|| what("POSITION cannot be read"))?;
             let base = out.positions.len() as u32;
             let count = pos.len() as u32;
             out.positions
@@ -320,10 +293,9 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                 .get(&gltf::Semantic::Normals)
                 .and_then(|a| read_floats::<3>(a, &buffers))
             {
-                Some(n) if n.len() == pos.len() => normals.extend(
-                    n.iter()
-                        .map(|v| (nmat * Vec3::from(*v)).normalize_or_zero()),
-                ),
+                Some(n) if n.len() == pos.len() => {
+                    normals.extend(n.iter().map(|v| (nmat * Vec3::from(*v)).normalize_or_zero()))
+                }
                 _ => all_normals = false,
             }
             match prim
@@ -338,12 +310,10 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                     let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
                     let it = match acc.data_type() {
                         gltf::accessor::DataType::U8 => {
-                            gltf::accessor::Iter::<u8>::new(acc.clone(), get)
-                                .map(|i| i.map(u32::from).collect())
+                            gltf::accessor::Iter::<u8>::new(acc.clone(), get).map(|i| i.map(u32::from).collect())
                         }
                         gltf::accessor::DataType::U16 => {
-                            gltf::accessor::Iter::<u16>::new(acc.clone(), get)
-                                .map(|i| i.map(u32::from).collect())
+                            gltf::accessor::Iter::<u16>::new(acc.clone(), get).map(|i| i.map(u32::from).collect())
                         }
                         gltf::accessor::DataType::U32 => {
                             gltf::accessor::Iter::<u32>::new(acc.clone(), get).map(|i| i.collect())
@@ -381,8 +351,7 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                     )));
                 }
                 let tri = [base + t[0], base + t[1], base + t[2]];
-                out.triangles
-                    .push(if flip { [tri[0], tri[2], tri[1]] } else { tri });
+                out.triangles.push(if flip { [tri[0], tri[2], tri[1]] } else { tri });
             }
         }
     }

@@ -13,9 +13,7 @@ use glam::{Vec2, Vec3, Vec4};
 pub use bake::UvBake;
 pub use heightfield::HeightField;
 
-use crate::tangent::{
-    mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport,
-};
+use crate::tangent::{mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport};
 
 /// A triangle mesh in world space (metres, +Y up).
 #[derive(Clone, Debug, Default)]
@@ -70,11 +68,7 @@ impl Frame {
     #[inline]
     pub fn for_heightfield_normal(n: Vec3) -> Frame {
         let t = Vec3::new(n.y, -n.x, 0.0).normalize_or(Vec3::X);
-        Frame {
-            t,
-            b: n.cross(t),
-            n,
-        }
+        Frame { t, b: n.cross(t), n }
     }
 }
 
@@ -193,8 +187,7 @@ impl Surface {
         let [a, b, c] = self.mesh.triangles[tri].map(|i| i as usize);
         let m = &self.mesh;
         let uv = m.uvs[a] * bary.x + m.uvs[b] * bary.y + m.uvs[c] * bary.z;
-        let n_interp = (m.normals[a] * bary.x + m.normals[b] * bary.y + m.normals[c] * bary.z)
-            .normalize_or(Vec3::Y);
+        let n_interp = (m.normals[a] * bary.x + m.normals[b] * bary.y + m.normals[c] * bary.z).normalize_or(Vec3::Y);
         if self.frames == FrameMethod::Mitsuba {
             let n = match &self.source {
                 Source::HeightField(hf) => hf.normal_at_uv(uv).unwrap_or(n_interp),
@@ -212,8 +205,7 @@ impl Surface {
                 let t4 = m.tangents[a] * bary.x + m.tangents[b] * bary.y + m.tangents[c] * bary.z;
                 let w = if m.tangents[a].w < 0.0 { -1.0 } else { 1.0 };
                 let t = t4.truncate();
-                let t = (t - n_interp * n_interp.dot(t))
-                    .normalize_or(n_interp.any_orthonormal_vector());
+                let t = (t - n_interp * n_interp.dot(t)).normalize_or(n_interp.any_orthonormal_vector());
                 (
                     Frame {
                         t,

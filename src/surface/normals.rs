@@ -13,11 +13,7 @@ fn face(p: [Vec3; 3]) -> Option<(Vec3, [f32; 3])> {
     if n.length_squared() <= 0.0 || !n.is_finite() {
         return None;
     }
-    let angle = |a: Vec3, b: Vec3, c: Vec3| {
-        (b - a)
-            .normalize_or_zero()
-            .angle_between((c - a).normalize_or_zero())
-    };
+    let angle = |a: Vec3, b: Vec3, c: Vec3| (b - a).normalize_or_zero().angle_between((c - a).normalize_or_zero());
     Some((
         n.normalize(),
         [

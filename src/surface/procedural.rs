@@ -77,8 +77,7 @@ pub fn tessellate(shape: &dyn Parametric, nu: usize, nv: usize) -> Mesh {
             let n = shape.normal(uv);
             let t = shape.tangent(uv);
             let h = 1e-3;
-            let up =
-                shape.position(uv - Vec2::new(0.0, h)) - shape.position(uv + Vec2::new(0.0, h));
+            let up = shape.position(uv - Vec2::new(0.0, h)) - shape.position(uv + Vec2::new(0.0, h));
             let w = if n.cross(t).dot(up) >= 0.0 { 1.0 } else { -1.0 };
             m.positions.push(shape.position(uv));
             m.normals.push(n);
@@ -98,9 +97,7 @@ pub fn tessellate(shape: &dyn Parametric, nu: usize, nv: usize) -> Mesh {
                 if cross.length_squared() <= 1e-12 * (p[1] - p[0]).length_squared().max(1e-30) {
                     continue; // collapsed at a pole
                 }
-                let n = m.normals[tri[0] as usize]
-                    + m.normals[tri[1] as usize]
-                    + m.normals[tri[2] as usize];
+                let n = m.normals[tri[0] as usize] + m.normals[tri[1] as usize] + m.normals[tri[2] as usize];
                 m.triangles.push(if cross.dot(n) >= 0.0 {
                     tri
                 } else {

@@ -60,38 +60,28 @@ pub fn project(mesh: &mut RawMesh, projection: Projection) -> usize {
                 Projection::Box => {
                     let n = (p[1] - p[0]).cross(p[2] - p[0]);
                     let a = n.abs();
-                    let (tile, local): (usize, Box<dyn Fn(Vec3) -> Vec2>) = if a.x >= a.y
-                        && a.x >= a.z
-                    {
+                    let (tile, local): (usize, Box<dyn Fn(Vec3) -> Vec2>) = if a.x >= a.y && a.x >= a.z {
                         if n.x >= 0.0 {
                             (
                                 0,
-                                Box::new(move |q: Vec3| {
-                                    Vec2::new((hi.z - q.z) / s, (hi.y - q.y) / s)
-                                }),
+                                Box::new(move |q: Vec3| Vec2::new((hi.z - q.z) / s, (hi.y - q.y) / s)),
                             )
                         } else {
                             (
                                 1,
-                                Box::new(move |q: Vec3| {
-                                    Vec2::new((q.z - lo.z) / s, (hi.y - q.y) / s)
-                                }),
+                                Box::new(move |q: Vec3| Vec2::new((q.z - lo.z) / s, (hi.y - q.y) / s)),
                             )
                         }
                     } else if a.y >= a.z {
                         if n.y >= 0.0 {
                             (
                                 2,
-                                Box::new(move |q: Vec3| {
-                                    Vec2::new((q.x - lo.x) / s, (q.z - lo.z) / s)
-                                }),
+                                Box::new(move |q: Vec3| Vec2::new((q.x - lo.x) / s, (q.z - lo.z) / s)),
                             )
                         } else {
                             (
                                 3,
-                                Box::new(move |q: Vec3| {
-                                    Vec2::new((q.x - lo.x) / s, (hi.z - q.z) / s)
-                                }),
+                                Box::new(move |q: Vec3| Vec2::new((q.x - lo.x) / s, (hi.z - q.z) / s)),
                             )
                         }
                     } else if n.z >= 0.0 {
@@ -107,17 +97,13 @@ pub fn project(mesh: &mut RawMesh, projection: Projection) -> usize {
                     };
                     let origin = Vec2::new((tile % 3) as f32, (tile / 3) as f32);
                     p.map(|q| {
-                        (origin + Vec2::splat(TILE_GUTTER) + local(q) * (1.0 - 2.0 * TILE_GUTTER))
-                            / Vec2::new(3.0, 2.0)
+                        (origin + Vec2::splat(TILE_GUTTER) + local(q) * (1.0 - 2.0 * TILE_GUTTER)) / Vec2::new(3.0, 2.0)
                     })
                 }
                 Projection::Spherical | Projection::Cylindrical => {
                     let d = p.map(|q| q - centre);
                     let mut u = d.map(|v| 0.5 + v.x.atan2(v.z) / tau);
-                    if u.iter().cloned().fold(f32::MIN, f32::max)
-                        - u.iter().cloned().fold(f32::MAX, f32::min)
-                        > 0.5
-                    {
+                    if u.iter().cloned().fold(f32::MIN, f32::max) - u.iter().cloned().fold(f32::MAX, f32::min) > 0.5 {
                         for x in u.iter_mut() {
                             if *x < 0.5 {
                                 *x += 1.0; // across the seam: keep the triangle contiguous
@@ -132,18 +118,11 @@ pub fn project(mesh: &mut RawMesh, projection: Projection) -> usize {
                         }
                     }
                     let v = if projection == Projection::Spherical {
-                        d.map(|q| {
-                            (q.y / q.length().max(1e-30)).clamp(-1.0, 1.0).acos()
-                                / std::f32::consts::PI
-                        })
+                        d.map(|q| (q.y / q.length().max(1e-30)).clamp(-1.0, 1.0).acos() / std::f32::consts::PI)
                     } else {
                         p.map(|q| (hi.y - q.y) / size.y)
                     };
-                    [
-                        Vec2::new(u[0], v[0]),
-                        Vec2::new(u[1], v[1]),
-                        Vec2::new(u[2], v[2]),
-                    ]
+                    [Vec2::new(u[0], v[0]), Vec2::new(u[1], v[1]), Vec2::new(u[2], v[2])]
                 }
             }
         })
@@ -162,16 +141,14 @@ fn weld_corners(mesh: &mut RawMesh, corner_uvs: &[[Vec2; 3]]) -> usize {
         for c in 0..3 {
             let v = tri[c];
             let uv = corner_uvs[t][c];
-            let idx = *remap
-                .entry((v, uv.to_array().map(f32::to_bits)))
-                .or_insert_with(|| {
-                    positions.push(mesh.positions[v as usize]);
-                    if let (Some(out), Some(n)) = (normals.as_mut(), mesh.normals.as_ref()) {
-                        out.push(n[v as usize]);
-                    }
-                    uvs.push(uv);
-                    (positions.len() - 1) as u32
-                });
+            let idx = *remap.entry((v, uv.to_array().map(f32::to_bits))).or_insert_with(|| {
+                positions.push(mesh.positions[v as usize]);
+                if let (Some(out), Some(n)) = (normals.as_mut(), mesh.normals.as_ref()) {
+                    out.push(n[v as usize]);
+                }
+                uvs.push(uv);
+                (positions.len() - 1) as u32
+            });
             tri[c] = idx;
         }
     }
@@ -204,16 +181,9 @@ mod tests {
 
     #[test]
     fn box_tiles_do_not_overlap() {
-        for (k, n) in [
-            Vec3::X,
-            Vec3::NEG_X,
-            Vec3::Y,
-            Vec3::NEG_Y,
-            Vec3::Z,
-            Vec3::NEG_Z,
-        ]
-        .into_iter()
-        .enumerate()
+        for (k, n) in [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+            .into_iter()
+            .enumerate()
         {
             let mut m = quad_facing(n);
             project(&mut m, Projection::Box);
@@ -245,8 +215,7 @@ mod tests {
         project(&mut m, Projection::Spherical);
         let uvs = m.uvs.unwrap();
         let t = m.triangles[0].map(|i| uvs[i as usize].x);
-        let spread =
-            t.iter().cloned().fold(f32::MIN, f32::max) - t.iter().cloned().fold(f32::MAX, f32::min);
+        let spread = t.iter().cloned().fold(f32::MIN, f32::max) - t.iter().cloned().fold(f32::MAX, f32::min);
         assert!(spread < 0.1, "contiguous across the seam: {t:?}");
     }
 }
