@@ -1,7 +1,7 @@
 // drape's GPU shading: the same math as the CPU renderer, line for line.
 //
 //   frames      src/surface/mod.rs (Surface::frame_at), src/surface/heightfield.rs
-//               (gradient, gradient_at_uv), src/tangent.rs (orthonormal_tangent)
+//               (gradient_at_uv; per-cell gradients come from the CPU), src/tangent.rs
 //   layers      src/perturb.rs (LayerMaps::sample, modulated_normal), src/grid.rs (footprint)
 //   colour      src/cpu/mod.rs (Shading::od_at), src/colormap.rs (ColorMap::eval)
 //   Phong       src/shade.rs (phong)
@@ -20,7 +20,7 @@ struct Light {
 struct LayerInfo {
     width: u32,
     height: u32,
-    offset: u32,           // first texel in `layer_texels`
+    offset: u32,           // unused (layer textures are bound one per layer)
     gain: f32,
 }
 
@@ -43,10 +43,31 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> elevation: array<f32>;
-@group(0) @binding(2) var<storage, read> layer_texels: array<vec4<f32>>; // dx, dy, F, 0
-@group(0) @binding(3) var<storage, read> color_t: array<f32>;
-@group(0) @binding(4) var<storage, read> lut: array<vec4<f32>>;
+@group(0) @binding(1) var gradients: texture_2d<f32>;   // rg: (dz/dX, dz/dZ) per cell (r = HOLE in holes)
+@group(0) @binding(2) var color_t: texture_2d<f32>;     // r: 0..1 (HOLE: no data)
+@group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;
+// one texture per layer: r, g = (dx, dy), b = F
+@group(0) @binding(4) var layer0: texture_2d<f32>;
+@group(0) @binding(5) var layer1: texture_2d<f32>;
+@group(0) @binding(6) var layer2: texture_2d<f32>;
+@group(0) @binding(7) var layer3: texture_2d<f32>;
+@group(0) @binding(8) var layer4: texture_2d<f32>;
+@group(0) @binding(9) var layer5: texture_2d<f32>;
+@group(0) @binding(10) var layer6: texture_2d<f32>;
+@group(0) @binding(11) var layer7: texture_2d<f32>;
+
+fn layer_texel(l: u32, at: vec2<i32>) -> vec4<f32> {
+    switch l {
+        case 0u: { return textureLoad(layer0, at, 0); }
+        case 1u: { return textureLoad(layer1, at, 0); }
+        case 2u: { return textureLoad(layer2, at, 0); }
+        case 3u: { return textureLoad(layer3, at, 0); }
+        case 4u: { return textureLoad(layer4, at, 0); }
+        case 5u: { return textureLoad(layer5, at, 0); }
+        case 6u: { return textureLoad(layer6, at, 0); }
+        default: { return textureLoad(layer7, at, 0); }
+    }
+}
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -82,8 +103,14 @@ fn vs(v: VertexIn) -> VertexOut {
 // ---- grids (src/grid.rs) ----
 
 struct Footprint {
-    index: vec4<u32>,
-    weight: vec4<f32>,
+    i: vec2<i32>,          // columns i0, i1
+    j: vec2<i32>,          // rows j0, j1
+    weight: vec4<f32>,     // (i0,j0), (i1,j0), (i0,j1), (i1,j1)
+}
+
+// Texel k of a footprint (k = 0..3 in weight order).
+fn corner(f: Footprint, k: u32) -> vec2<i32> {
+    return vec2<i32>(f.i[k & 1u], f.j[k >> 1u]);
 }
 
 fn footprint(width: u32, height: u32, uv: vec2<f32>) -> Footprint {
@@ -96,7 +123,8 @@ fn footprint(width: u32, height: u32, uv: vec2<f32>) -> Footprint {
     let fx = x - f32(i0);
     let fy = y - f32(j0);
     var f: Footprint;
-    f.index = vec4<u32>(j0 * width + i0, j0 * width + i1, j1 * width + i0, j1 * width + i1);
+    f.i = vec2<i32>(i32(i0), i32(i1));
+    f.j = vec2<i32>(i32(j0), i32(j1));
     f.weight = vec4<f32>((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy);
     return f;
 }
@@ -107,42 +135,13 @@ fn valid(z: f32) -> bool {
     return z > HOLE;
 }
 
-fn hf_z(i: u32, j: u32) -> f32 {
-    return elevation[j * P.hf_size.x + i];
-}
-
-fn diff(lo_ok: bool, lo: f32, hi_ok: bool, hi: f32, z0: f32, step: f32) -> f32 {
-    if (lo_ok && hi_ok) {
-        return (hi - lo) / (2.0 * step);
-    }
-    if (lo_ok) {
-        return (z0 - lo) / step;
-    }
-    if (hi_ok) {
-        return (hi - z0) / step;
-    }
-    return 0.0;
-}
-
-// Gradient at cell (i, j); w = 0 in a hole.
-fn hf_gradient(i: u32, j: u32) -> vec3<f32> {
-    let w = P.hf_size.x;
-    let h = P.hf_size.y;
-    let z0 = hf_z(i, j);
-    if (!valid(z0)) {
+// Gradient at a cell, precomputed on the CPU (HeightField::gradients); w = 0 in a hole.
+fn hf_gradient(at: vec2<i32>) -> vec3<f32> {
+    let g = textureLoad(gradients, at, 0).rg;
+    if (!valid(g.x)) {
         return vec3<f32>(0.0, 0.0, 0.0);
     }
-    var left = HOLE * 2.0;
-    var right = HOLE * 2.0;
-    var up = HOLE * 2.0;
-    var down = HOLE * 2.0;
-    if (i > 0u) { left = hf_z(i - 1u, j); }
-    if (i + 1u < w) { right = hf_z(i + 1u, j); }
-    if (j > 0u) { up = hf_z(i, j - 1u); }
-    if (j + 1u < h) { down = hf_z(i, j + 1u); }
-    let gx = diff(valid(left), left, valid(right), right, z0, P.hf_cell.x);
-    let gy = diff(valid(up), up, valid(down), down, z0, P.hf_cell.y);
-    return vec3<f32>(gx, gy, 1.0);
+    return vec3<f32>(g, 1.0);
 }
 
 // Bilinear gradient from valid cells; w = 0 where all four are holes.
@@ -151,8 +150,7 @@ fn hf_gradient_at_uv(uv: vec2<f32>) -> vec3<f32> {
     var sum = vec2<f32>(0.0, 0.0);
     var wsum = 0.0;
     for (var k = 0u; k < 4u; k = k + 1u) {
-        let idx = fp.index[k];
-        let g = hf_gradient(idx % P.hf_size.x, idx / P.hf_size.x);
+        let g = hf_gradient(corner(fp, k));
         if (g.z > 0.0) {
             sum = sum + g.xy * fp.weight[k];
             wsum = wsum + fp.weight[k];
@@ -245,7 +243,7 @@ fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
         var f = 0.0;
         var d = vec2<f32>(0.0, 0.0);
         for (var k = 0u; k < 4u; k = k + 1u) {
-            let texel = layer_texels[info.offset + fp.index[k]];
+            let texel = layer_texel(l, corner(fp, k));
             d = d + texel.xy * fp.weight[k];
             f = f + texel.z * fp.weight[k];
         }
@@ -264,7 +262,7 @@ fn od_at(uv: vec2<f32>) -> vec3<f32> {
     var sum = 0.0;
     var wsum = 0.0;
     for (var k = 0u; k < 4u; k = k + 1u) {
-        let t = color_t[fp.index[k]];
+        let t = textureLoad(color_t, corner(fp, k), 0).r;
         if (valid(t)) {
             sum = sum + t * fp.weight[k];
             wsum = wsum + fp.weight[k];

@@ -41,6 +41,28 @@ pub enum Command {
     /// Render a scene (or a DEM with default layers) to PNG or EXR.
     #[command(after_help = RENDER_EXAMPLES)]
     Render(RenderArgs),
+    /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
+    #[command(
+        after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
+    )]
+    Bench(BenchArgs),
+}
+
+/// `drape bench` arguments.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Image size.
+    #[arg(long, value_name = "WxH", value_parser = parse_size, default_value = "1920x1080")]
+    pub size: (u32, u32),
+    /// GPU frames to time (the first is dropped as warm-up).
+    #[arg(long, default_value_t = 30)]
+    pub frames: usize,
+    /// CPU frames to time.
+    #[arg(long, default_value_t = 3)]
+    pub cpu_frames: usize,
 }
 
 /// Which renderer to use.
@@ -74,7 +96,7 @@ pub enum DerivativeArg {
     Sobel,
 }
 
-/// `--frames` values.
+/// `--tangent-frames` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum FramesArg {
     /// MikkTSpace per vertex.
@@ -114,8 +136,8 @@ pub struct SurfaceArgs {
     pub derivative: Option<DerivativeArg>,
     /// Tangent frames: mikktspace (meshes' default), mitsuba (Mitsuba 3's per-triangle
     /// frame), analytic (DEMs' and generated shapes' default).
-    #[arg(long, value_enum)]
-    pub frames: Option<FramesArg>,
+    #[arg(long, value_name = "METHOD", value_enum)]
+    pub tangent_frames: Option<FramesArg>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -175,7 +197,7 @@ impl SurfaceArgs {
                 DerivativeArg::Central => Derivative::Central,
                 DerivativeArg::Sobel => Derivative::Sobel,
             }),
-            frames: self.frames.map(|f| match f {
+            frames: self.tangent_frames.map(|f| match f {
                 FramesArg::Mikktspace => FrameMethod::Mikktspace,
                 FramesArg::Mitsuba => FrameMethod::Mitsuba,
                 FramesArg::Analytic => FrameMethod::Analytic,

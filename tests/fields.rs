@@ -15,15 +15,7 @@ fn tilted(w: usize, h: usize, f: impl Fn(f32, f32) -> f32, georef: Option<GeoRef
             e.push(f(i as f32 * dx, j as f32 * dy));
         }
     }
-    let hf = HeightField {
-        width: w,
-        height: h,
-        elevation: e,
-        dx,
-        dy,
-        exaggeration: 3.0,
-        georef,
-    };
+    let hf = HeightField::new(w, h, e, dx, dy, 3.0, georef);
     Surface::from_heightfield(hf, 1024)
 }
 

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use drape::cli::{Backend, Cli, Command, RenderArgs, SurfaceArgs};
+use drape::cli::{Backend, BenchArgs, Cli, Command, RenderArgs, SurfaceArgs};
 use drape::cpu::{render, RenderScene, Tracer};
 use drape::gpu::GpuContext;
 use drape::scene::LoadedScene;
@@ -31,7 +31,85 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(args) => cmd_render(args),
+        Command::Bench(args) => cmd_bench(args),
     }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// `drape bench`: frame times of the GPU and CPU renderers on one scene, same run.
+fn cmd_bench(args: BenchArgs) -> Result<()> {
+    let scene = load_scene(&args.surface)?;
+    let ov = drape::pipeline::Overrides {
+        size: Some(args.size),
+        ..args.surface.overrides()
+    };
+    let t = Instant::now();
+    let p = drape::pipeline::prepare(&scene, &ov)?;
+    let prep = t.elapsed().as_secs_f64();
+    let cam = p.camera;
+    println!(
+        "scene: {} x {} px, {} triangles, {} layers (prepared in {prep:.2} s)",
+        cam.width,
+        cam.height,
+        p.surface.mesh.triangles.len(),
+        p.stack.layers().len()
+    );
+    let mut gpu_frame = None;
+    match GpuContext::new() {
+        Ok(ctx) => {
+            let t = Instant::now();
+            let mut gs = drape::gpu::GpuScene::new(&ctx, &p.surface, &p.stack, &p.shading)?;
+            let upload = t.elapsed().as_secs_f64();
+            let frames = drape::gpu::time_frames(&ctx, &mut gs, &p.shading, &cam, args.frames.max(3));
+            let frames: Vec<f64> = frames.iter().skip(1).map(|d| d.as_secs_f64()).collect();
+            let m = median(frames.clone());
+            let t = Instant::now();
+            drape::gpu::render_scene(&ctx, &mut gs, &p.shading, &cam, p.options)?;
+            let with_readback = t.elapsed().as_secs_f64();
+            println!(
+                "gpu {}: upload {upload:.3} s; frame median {:.2} ms ({:.1} fps) over {} frames; one frame with readback {:.1} ms",
+                ctx.describe(),
+                1e3 * m,
+                1.0 / m,
+                frames.len(),
+                1e3 * with_readback
+            );
+            gpu_frame = Some(m);
+        }
+        Err(why) => println!("gpu: none ({why})"),
+    }
+    let t = Instant::now();
+    let tracer = Tracer::new(&p.surface.mesh);
+    let bvh = t.elapsed().as_secs_f64();
+    let rs = RenderScene {
+        surface: &p.surface,
+        tracer: &tracer,
+        stack: &p.stack,
+        shading: &p.shading,
+        camera: &cam,
+    };
+    let cpu: Vec<f64> = (0..args.cpu_frames.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            render(&rs, p.options, None);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let c = median(cpu.clone());
+    println!(
+        "cpu: BVH {bvh:.3} s; frame median {:.1} ms ({:.2} fps) over {} frames",
+        1e3 * c,
+        1.0 / c,
+        cpu.len()
+    );
+    if let Some(g) = gpu_frame {
+        println!("ratio: the CPU frame takes {:.1}x the GPU frame", c / g);
+    }
+    Ok(())
 }
 
 /// The scene a surface-taking command works on: the given file, an empty scene for a
@@ -74,7 +152,6 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if let Some(ctx) = &gpu {
         eprintln!("backend: gpu, {}", ctx.describe());
     }
-    let backend = if gpu.is_some() { "gpu" } else { "cpu" };
     let pb = spinner("preparing surface and layers");
     let prepared = drape::pipeline::prepare(&scene, &args.overrides());
     pb.finish_and_clear();
@@ -85,7 +162,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         }
     }
     let cam = prepared.camera;
-    let image = match &gpu {
+    let gpu_image = match &gpu {
         Some(ctx) => {
             let t = Instant::now();
             let pb = spinner("rendering on the GPU");
@@ -99,8 +176,20 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             );
             pb.finish_and_clear();
             prepared.timings.push(("render", t.elapsed()));
-            image?
+            match image {
+                Ok(img) => Some(img),
+                Err(e) if args.backend == Backend::Auto => {
+                    eprintln!("backend: cpu (the GPU could not render this scene: {e})");
+                    None
+                }
+                Err(e) => return Err(Error::input("--backend gpu", e.to_string())),
+            }
         }
+        None => None,
+    };
+    let backend = if gpu_image.is_some() { "gpu" } else { "cpu" };
+    let image = match gpu_image {
+        Some(img) => img,
         None => {
             let t = Instant::now();
             let pb = spinner("building BVH");

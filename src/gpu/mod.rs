@@ -144,6 +144,60 @@ fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
     })
 }
 
+/// A float texture (`Rgba32Float`, `Rg32Float` or `R32Float` for 4, 2 or 1 channels) holding `data`,
+/// read with textureLoad (no filtering: the shader filters exactly as the CPU does).
+fn float_texture(
+    ctx: &GpuContext,
+    label: &str,
+    width: u32,
+    height: u32,
+    channels: u32,
+    data: &[f32],
+) -> Result<wgpu::Texture> {
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    if width > max || height > max {
+        return Err(Error::Usage(format!(
+            "the {label} grid is {width} x {height}, more than the GPU's {max} px texture limit"
+        )));
+    }
+    let format = match channels {
+        4 => wgpu::TextureFormat::Rgba32Float,
+        2 => wgpu::TextureFormat::Rg32Float,
+        _ => wgpu::TextureFormat::R32Float,
+    };
+    let size = wgpu::Extent3d {
+        width,
+        height,
+        depth_or_array_layers: 1,
+    };
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(data),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(width * channels * 4),
+            rows_per_image: Some(height),
+        },
+        size,
+    );
+    Ok(texture)
+}
+
 /// Everything the shader reads, built once per scene.
 pub struct GpuScene {
     pipeline: wgpu::RenderPipeline,
@@ -220,14 +274,14 @@ impl GpuScene {
         let mut params = GpuParams::default();
         let (elev, hf_size, hf_cell) = match &surface.source {
             Source::HeightField(hf) => (
-                hf.elevation
+                hf.gradients
                     .iter()
-                    .map(|z| if z.is_finite() { *z } else { HOLE })
+                    .flat_map(|g| if g[0].is_nan() { [HOLE, HOLE] } else { *g })
                     .collect::<Vec<f32>>(),
                 [hf.width as u32, hf.height as u32],
                 [hf.dx, hf.dy, hf.exaggeration, 0.0],
             ),
-            Source::Mesh(_) => (vec![0.0], [1, 1], [1.0, 1.0, 1.0, 0.0]),
+            Source::Mesh(_) => (vec![0.0, 0.0], [1, 1], [1.0, 1.0, 1.0, 0.0]),
         };
         params.frames = match (&surface.source, surface.frames) {
             (Source::HeightField(_), FrameMethod::Mitsuba) => 3,
@@ -236,21 +290,26 @@ impl GpuScene {
             (Source::Mesh(_), _) => 0,
         };
         params.hf_cell = hf_cell;
-        let mut texels: Vec<[f32; 4]> = Vec::new();
+        let mut layer_textures = Vec::new();
         for (k, l) in stack.layers().iter().enumerate() {
+            let (w, h) = (l.perturbation.width as u32, l.perturbation.height as u32);
             params.layers[k] = LayerInfo {
-                width: l.perturbation.width as u32,
-                height: l.perturbation.height as u32,
-                offset: texels.len() as u32,
+                width: w,
+                height: h,
+                offset: 0,
                 gain: l.gain,
             };
-            texels.extend(
-                l.perturbation
-                    .data
-                    .iter()
-                    .zip(&l.modulation.data)
-                    .map(|(d, f)| [d[0], d[1], *f, 0.0]),
-            );
+            let texels: Vec<f32> = l
+                .perturbation
+                .data
+                .iter()
+                .zip(&l.modulation.data)
+                .flat_map(|(d, f)| [d[0], d[1], *f, 0.0])
+                .collect();
+            layer_textures.push(float_texture(ctx, &format!("layer {}", l.name), w, h, 4, &texels)?);
+        }
+        while layer_textures.len() < MAX_LAYERS {
+            layer_textures.push(float_texture(ctx, "unused layer", 1, 1, 4, &[0.0; 4])?);
         }
         params.layer_count = stack.layers().len() as u32;
         let (color, color_size, lut) = match &shading.color {
@@ -274,22 +333,9 @@ impl GpuScene {
         params.od = mat.od.extend(0.0).to_array();
         params.os = mat.os.extend(0.0).to_array();
         params.coeffs = [mat.ka, mat.kd, mat.ks, mat.n];
-        for (name, bytes) in [
-            ("elevation", elev.len() * 4),
-            ("layers", texels.len() * 16),
-            ("colour", color.len() * 4),
-        ] {
-            if bytes as u64 > limits.max_storage_buffer_binding_size {
-                return Err(Error::Usage(format!(
-                    "the {name} data needs {} MB, more than the GPU's {} MB storage binding limit",
-                    bytes >> 20,
-                    limits.max_storage_buffer_binding_size >> 20
-                )));
-            }
-        }
-        let elev_buf = storage(device, "elevation", bytemuck::cast_slice(&elev));
-        let layer_buf = storage(device, "layer texels", bytemuck::cast_slice(&texels));
-        let color_buf = storage(device, "colour", bytemuck::cast_slice(&color));
+        let elev_tex = float_texture(ctx, "gradients", hf_size[0], hf_size[1], 2, &elev)?;
+        let (cw, ch) = (color_size[0].max(1), color_size[1].max(1));
+        let color_tex = float_texture(ctx, "colour", cw, ch, 1, &color)?;
         let lut_buf = storage(device, "lut", bytemuck::cast_slice(&lut));
         let params_buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
@@ -302,53 +348,72 @@ impl GpuScene {
             label: Some("drape.wgsl"),
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
         });
-        let entry = |binding: u32, ty: wgpu::BufferBindingType, vis: wgpu::ShaderStages| wgpu::BindGroupLayoutEntry {
+        let frag = wgpu::ShaderStages::FRAGMENT;
+        let buffer_entry =
+            |binding: u32, ty: wgpu::BufferBindingType, visibility: wgpu::ShaderStages| wgpu::BindGroupLayoutEntry {
+                binding,
+                visibility,
+                ty: wgpu::BindingType::Buffer {
+                    ty,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            };
+        let texture_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
             binding,
-            visibility: vis,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
+            visibility: frag,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
             },
             count: None,
         };
-        let ro = wgpu::BufferBindingType::Storage { read_only: true };
-        let both = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let mut entries = vec![
+            buffer_entry(0, wgpu::BufferBindingType::Uniform, wgpu::ShaderStages::VERTEX | frag),
+            texture_entry(1),
+            texture_entry(2),
+            buffer_entry(3, wgpu::BufferBindingType::Storage { read_only: true }, frag),
+        ];
+        entries.extend((0..MAX_LAYERS as u32).map(|k| texture_entry(4 + k)));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("drape"),
-            entries: &[
-                entry(0, wgpu::BufferBindingType::Uniform, both),
-                entry(1, ro, wgpu::ShaderStages::FRAGMENT),
-                entry(2, ro, wgpu::ShaderStages::FRAGMENT),
-                entry(3, ro, wgpu::ShaderStages::FRAGMENT),
-                entry(4, ro, wgpu::ShaderStages::FRAGMENT),
-            ],
+            entries: &entries,
         });
+        let views: Vec<wgpu::TextureView> = [&elev_tex, &color_tex]
+            .into_iter()
+            .chain(layer_textures.iter())
+            .map(|t| t.create_view(&Default::default()))
+            .collect();
+        let mut bindings = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: params_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&views[0]),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&views[1]),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: lut_buf.as_entire_binding(),
+            },
+        ];
+        for k in 0..MAX_LAYERS {
+            bindings.push(wgpu::BindGroupEntry {
+                binding: 4 + k as u32,
+                resource: wgpu::BindingResource::TextureView(&views[2 + k]),
+            });
+        }
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("drape"),
             layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: elev_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: layer_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: color_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: lut_buf.as_entire_binding(),
-                },
-            ],
+            entries: &bindings,
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("drape"),
@@ -581,6 +646,57 @@ pub fn render_scene(
     };
     readback.unmap();
     Ok(downsample(&samples, camera.width, camera.height, ss, opts.aov))
+}
+
+/// Times `n` frames of an uploaded scene drawn to an offscreen target (draw, submit,
+/// wait; no readback): what an interactive view costs per frame.
+pub fn time_frames(
+    ctx: &GpuContext,
+    scene: &mut GpuScene,
+    shading: &Shading,
+    camera: &Camera,
+    n: usize,
+) -> Vec<std::time::Duration> {
+    scene.set_view(ctx, camera, shading, Aov::Shading);
+    let size = wgpu::Extent3d {
+        width: camera.width,
+        height: camera.height,
+        depth_or_array_layers: 1,
+    };
+    let make = |format, usage| {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("bench target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let color = make(wgpu::TextureFormat::Rgba32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
+    let depth = make(
+        wgpu::TextureFormat::Depth32Float,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    );
+    let (cv, dv) = (
+        color.create_view(&Default::default()),
+        depth.create_view(&Default::default()),
+    );
+    (0..n)
+        .map(|_| {
+            let t = std::time::Instant::now();
+            let mut encoder = ctx.device.create_command_encoder(&Default::default());
+            scene.draw(&mut encoder, &cv, &dv);
+            ctx.queue.submit([encoder.finish()]);
+            let _ = ctx.device.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            });
+            t.elapsed()
+        })
+        .collect()
 }
 
 /// Averages N x N sample blocks like the CPU renderer: colour sums over hit samples

@@ -24,7 +24,7 @@ pub struct LayerInfo {
     pub width: u32,
     /// Rows.
     pub height: u32,
-    /// First texel.
+    /// Unused (each layer has its own texture).
     pub offset: u32,
     /// Gain g_k.
     pub gain: f32,

@@ -3,6 +3,8 @@
 use glam::{Vec2, Vec3, Vec4};
 
 use super::Mesh;
+use rayon::prelude::*;
+
 use crate::grid::footprint;
 use crate::raster::{GeoRef, Raster};
 
@@ -23,6 +25,9 @@ pub struct HeightField {
     pub exaggeration: f32,
     /// The raster's georeference, if any.
     pub georef: Option<GeoRef>,
+    /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed once by
+    /// [`HeightField::new`], read by shading on the CPU and uploaded to the GPU.
+    pub gradients: Vec<[f32; 2]>,
 }
 
 /// Vertex stride that keeps the longer side of the vertex grid at or under `max_side`.
@@ -32,17 +37,50 @@ pub fn stride_for(width: usize, height: usize, max_side: usize) -> usize {
 }
 
 impl HeightField {
+    /// A heightfield of `width x height` cells of `dx x dy` metres (row 0 north), with
+    /// its gradients computed.
+    pub fn new(
+        width: usize,
+        height: usize,
+        elevation: Vec<f32>,
+        dx: f32,
+        dy: f32,
+        exaggeration: f32,
+        georef: Option<GeoRef>,
+    ) -> HeightField {
+        let mut hf = HeightField {
+            width,
+            height,
+            elevation,
+            dx,
+            dy,
+            exaggeration,
+            georef,
+            gradients: Vec::new(),
+        };
+        let mut g = vec![[f32::NAN; 2]; width * height];
+        g.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+            for (i, out) in row.iter_mut().enumerate() {
+                if let Some(v) = hf.compute_gradient(i, j) {
+                    *out = v.to_array();
+                }
+            }
+        });
+        hf.gradients = g;
+        hf
+    }
+
     /// A heightfield from a raster with cell size `(dx, dy)` in metres.
     pub fn from_raster(r: Raster, dx: f64, dy: f64, exaggeration: f64) -> HeightField {
-        HeightField {
-            width: r.width,
-            height: r.height,
-            elevation: r.values,
-            dx: dx as f32,
-            dy: dy as f32,
-            exaggeration: exaggeration as f32,
-            georef: r.georef,
-        }
+        HeightField::new(
+            r.width,
+            r.height,
+            r.values,
+            dx as f32,
+            dy as f32,
+            exaggeration as f32,
+            r.georef,
+        )
     }
 
     /// World size of the raster's cell-edge extent (metres east-west, north-south): the
@@ -83,7 +121,13 @@ impl HeightField {
     /// True-elevation gradient at cell (i, j): (dz/dX east, dz/dZ south), by central
     /// differences, one-sided next to holes and edges, zero along an axis with no valid
     /// neighbour. `None` in a hole.
+    #[inline]
     pub fn gradient(&self, i: usize, j: usize) -> Option<Vec2> {
+        let g = self.gradients[j * self.width + i];
+        (!g[0].is_nan()).then(|| Vec2::from(g))
+    }
+
+    fn compute_gradient(&self, i: usize, j: usize) -> Option<Vec2> {
         let z0 = self.z(i, j);
         if !z0.is_finite() {
             return None;
@@ -221,15 +265,7 @@ mod tests {
                 e.push(f(i, j));
             }
         }
-        HeightField {
-            width: w,
-            height: h,
-            elevation: e,
-            dx: 2.0,
-            dy: 3.0,
-            exaggeration: 1.0,
-            georef: None,
-        }
+        HeightField::new(w, h, e, 2.0, 3.0, 1.0, None)
     }
 
     #[test]
