@@ -98,20 +98,26 @@ impl Grid<f32> {
     /// Bilinear sample at `uv` that ignores NaN texels (their weight is redistributed);
     /// NaN only where all four texels are NaN.
     pub fn sample_valid(&self, uv: Vec2) -> f32 {
-        let fp = self.footprint(uv);
-        let (mut sum, mut wsum) = (0.0, 0.0);
-        for k in 0..4 {
-            let v = self.data[fp.index[k]];
-            if v.is_finite() {
-                sum += v * fp.weight[k];
-                wsum += fp.weight[k];
-            }
+        sample_valid(self.width, self.height, &self.data, uv)
+    }
+}
+
+/// [`Grid::sample_valid`] on a bare row-major `width x height` slice.
+#[inline]
+pub fn sample_valid(width: usize, height: usize, data: &[f32], uv: Vec2) -> f32 {
+    let fp = footprint(width, height, uv);
+    let (mut sum, mut wsum) = (0.0, 0.0);
+    for k in 0..4 {
+        let v = data[fp.index[k]];
+        if v.is_finite() {
+            sum += v * fp.weight[k];
+            wsum += fp.weight[k];
         }
-        if wsum > 0.0 {
-            sum / wsum
-        } else {
-            f32::NAN
-        }
+    }
+    if wsum > 0.0 {
+        sum / wsum
+    } else {
+        f32::NAN
     }
 }
 

@@ -65,6 +65,24 @@ pub struct Overrides {
     pub frames: Option<FrameMethod>,
 }
 
+impl Prepared {
+    /// Renders with the CPU ray caster (building the BVH first).
+    pub fn render_cpu(&self, progress: Option<&indicatif::ProgressBar>) -> crate::cpu::Image {
+        let tracer = crate::cpu::Tracer::new(&self.surface.mesh);
+        crate::cpu::render(
+            &crate::cpu::RenderScene {
+                surface: &self.surface,
+                tracer: &tracer,
+                stack: &self.stack,
+                shading: &self.shading,
+                camera: &self.camera,
+            },
+            self.options,
+            progress,
+        )
+    }
+}
+
 /// A scene ready to render, with notes for `--verbose` and stage timings.
 pub struct Prepared {
     /// The surface (mesh for intersection; heightfield for shading normals).

@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
-use drape::cpu::{render, RenderScene, Tracer};
 use drape::pipeline::{prepare, Overrides};
 use drape::scene::LoadedScene;
 use drape::surface::mesh_io::read_mesh;
@@ -296,18 +295,7 @@ fn render_obj(text: &str) -> (TangentReport, Mesh, bool) {
     .unwrap();
     let scene = LoadedScene::load(&dir.path().join("s.toml")).unwrap();
     let p = prepare(&scene, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
-    let tracer = Tracer::new(&p.surface.mesh);
-    let img = render(
-        &RenderScene {
-            surface: &p.surface,
-            tracer: &tracer,
-            stack: &p.stack,
-            shading: &p.shading,
-            camera: &p.camera,
-        },
-        p.options,
-        None,
-    );
+    let img = p.render_cpu(None);
     let finite = img.pixels.iter().all(|px| px.is_finite());
     (p.surface.report.clone(), p.surface.mesh.clone(), finite)
 }

@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use drape::cpu::{render, RenderScene, Tracer};
 use drape::pipeline::{prepare, Overrides};
 use drape::scene::LoadedScene;
 
@@ -21,18 +20,7 @@ fn flat_png(dir: &Path, name: &str, w: u32, h: u32) {
 
 fn render_scene(scene: &LoadedScene, ov: &Overrides) -> drape::cpu::Image {
     let p = prepare(scene, ov).unwrap_or_else(|e| panic!("{e}"));
-    let tracer = Tracer::new(&p.surface.mesh);
-    render(
-        &RenderScene {
-            surface: &p.surface,
-            tracer: &tracer,
-            stack: &p.stack,
-            shading: &p.shading,
-            camera: &p.camera,
-        },
-        p.options,
-        None,
-    )
+    p.render_cpu(None)
 }
 
 #[test]

@@ -181,20 +181,7 @@ impl HeightField {
 
     /// Bilinear true elevation at `uv` from valid cells (NaN where all four are holes).
     pub fn elevation_at_uv(&self, uv: Vec2) -> f32 {
-        let fp = footprint(self.width, self.height, uv);
-        let (mut s, mut w) = (0.0, 0.0);
-        for k in 0..4 {
-            let v = self.elevation[fp.index[k]];
-            if v.is_finite() {
-                s += v * fp.weight[k];
-                w += fp.weight[k];
-            }
-        }
-        if w > 0.0 {
-            s / w
-        } else {
-            f32::NAN
-        }
+        crate::grid::sample_valid(self.width, self.height, &self.elevation, uv)
     }
 
     /// The terrain mesh with one vertex per `stride` cells (plus the last row and column):
