@@ -41,11 +41,33 @@ pub enum Command {
     /// Render a scene (or a DEM with default layers) to PNG or EXR.
     #[command(after_help = RENDER_EXAMPLES)]
     Render(RenderArgs),
+    /// Open the interactive viewer (orbit/pan/zoom, live layer, light and Phong controls).
+    #[command(
+        after_help = "Examples:\n  drape view\n  drape view scenes/suzanne.toml\n  drape view --dem dem.tif --frames 5 --screenshot shot.png"
+    )]
+    View(ViewArgs),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
     #[command(
         after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
     )]
     Bench(BenchArgs),
+}
+
+/// `drape view` arguments.
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Size of the rendered view (the window adds a control panel).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Render this many frames, then exit (for tests and scripts).
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u32>,
+    /// Where a screenshot goes (key S; or at exit with --frames).
+    #[arg(long, value_name = "OUT.png")]
+    pub screenshot: Option<PathBuf>,
 }
 
 /// `drape bench` arguments.

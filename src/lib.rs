@@ -23,5 +23,6 @@ pub mod shade;
 pub mod spots;
 pub mod surface;
 pub mod tangent;
+pub mod viewer;
 
 pub use error::{Error, Result};

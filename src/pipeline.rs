@@ -101,6 +101,10 @@ pub struct Prepared {
     pub notes: Vec<String>,
     /// (stage, time) pairs.
     pub timings: Vec<(&'static str, Duration)>,
+    /// The layer specifications the stack was built from (for rebuilding one).
+    pub specs: Vec<LayerSpec>,
+    /// The derivative method the maps use.
+    pub derivative: Derivative,
 }
 
 /// A DEM to read: its path, and its bytes when it is embedded in the binary.
@@ -802,5 +806,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         output,
         notes,
         timings,
+        specs,
+        derivative,
     })
 }

@@ -32,6 +32,19 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Bench(args) => cmd_bench(args),
+        Command::View(args) => {
+            let scene = load_scene(&args.surface)?;
+            let ov = drape::pipeline::Overrides {
+                size: args.size.or(Some((960, 0))),
+                ..args.surface.overrides()
+            };
+            let prepared = drape::pipeline::prepare(&scene, &ov)?;
+            let opts = drape::viewer::ViewOptions {
+                frames: args.frames,
+                screenshot: args.screenshot,
+            };
+            drape::viewer::run(prepared, scene, opts)
+        }
     }
 }
 
