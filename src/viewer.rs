@@ -102,6 +102,8 @@ struct App {
     cursor: Vec2,
     error: Option<Error>,
     egui: egui::Context,
+    /// Save the offscreen image after the next frame.
+    want_screenshot: bool,
 }
 
 fn install_fonts(ctx: &egui::Context) {
@@ -264,6 +266,9 @@ impl App {
     fn controls(&mut self, ui: &mut egui::Ui) {
         ui.heading("drape");
         ui.label("drag: orbit, right-drag: pan, wheel: zoom, S: screenshot");
+        if ui.button("Save screenshot").clicked() {
+            self.want_screenshot = true;
+        }
         ui.separator();
         ui.label("Layers");
         let names: Vec<String> = self.prepared.stack.layers().iter().map(|l| l.name.clone()).collect();
@@ -573,6 +578,12 @@ impl ApplicationHandler for App {
                     event_loop.exit();
                     return;
                 }
+                if std::mem::take(&mut self.want_screenshot) {
+                    match self.screenshot() {
+                        Ok(p) => eprintln!("screenshot: {}", p.display()),
+                        Err(e) => eprintln!("error: {e}"),
+                    }
+                }
                 if self.opts.frames.is_some_and(|n| self.frames >= n) {
                     if self.opts.screenshot.is_some() {
                         match self.screenshot() {
@@ -615,6 +626,7 @@ pub fn run(prepared: Prepared, scene_file: LoadedScene, opts: ViewOptions) -> Re
         cursor: Vec2::ZERO,
         error: None,
         egui: egui::Context::default(),
+        want_screenshot: false,
     };
     event_loop
         .run_app(&mut app)
