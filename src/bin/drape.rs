@@ -155,6 +155,14 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         Backend::Cpu => None,
         Backend::Gpu => Some(GpuContext::new().map_err(|why| Error::input("--backend gpu", why))?),
         Backend::Auto => match GpuContext::new() {
+            // A software rasteriser (lavapipe, llvmpipe) is slower than the ray caster.
+            Ok(ctx) if ctx.info.device_type == wgpu::DeviceType::Cpu => {
+                eprintln!(
+                    "backend: cpu (the adapter wgpu found, {}, is a software rasteriser; --backend gpu uses it)",
+                    ctx.info.name
+                );
+                None
+            }
             Ok(ctx) => Some(ctx),
             Err(why) => {
                 eprintln!("backend: cpu ({why}; the CPU ray caster is the reference renderer)");
