@@ -582,83 +582,17 @@ pub fn render_scene(
         ..*camera
     };
     scene.set_view(ctx, &sample_cam, shading, opts.aov);
-    let device = &ctx.device;
-    let size = wgpu::Extent3d {
-        width: w,
-        height: h,
-        depth_or_array_layers: 1,
-    };
-    let target = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("colour"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba32Float,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
-    let depth = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("depth"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Depth32Float,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-        view_formats: &[],
-    });
-    let row = (w as u64 * 16).div_ceil(256) * 256;
-    let readback = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size: row * h as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("drape") });
+    let (target, depth) = offscreen_targets(ctx, w, h);
+    let mut encoder = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("drape") });
     scene.draw(
         &mut encoder,
         &target.create_view(&Default::default()),
         &depth.create_view(&Default::default()),
     );
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture: &target,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &readback,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(row as u32),
-                rows_per_image: Some(h),
-            },
-        },
-        size,
-    );
     ctx.queue.submit([encoder.finish()]);
-    readback.map_async(wgpu::MapMode::Read, .., |_| {});
-    device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| Error::Usage(format!("GPU render failed: {e}")))?;
-    let samples: Vec<Vec4> = {
-        let view = readback
-            .get_mapped_range(..)
-            .map_err(|e| Error::Usage(format!("GPU readback failed: {e}")))?;
-        let mut out = Vec::with_capacity((w * h) as usize);
-        for y in 0..h as usize {
-            let bytes = &view[y * row as usize..y * row as usize + w as usize * 16];
-            let floats: Vec<f32> = bytemuck::pod_collect_to_vec(bytes);
-            out.extend(floats.chunks_exact(4).map(|c| Vec4::new(c[0], c[1], c[2], c[3])));
-        }
-        out
-    };
-    readback.unmap();
+    let samples = read_texture(ctx, &target)?.pixels;
     Ok(downsample(&samples, camera.width, camera.height, ss, opts.aov))
 }
 
@@ -764,28 +698,7 @@ pub fn time_frames(
     n: usize,
 ) -> Vec<std::time::Duration> {
     scene.set_view(ctx, camera, shading, Aov::Shading);
-    let size = wgpu::Extent3d {
-        width: camera.width,
-        height: camera.height,
-        depth_or_array_layers: 1,
-    };
-    let make = |format, usage| {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("bench target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
-    let color = make(wgpu::TextureFormat::Rgba32Float, wgpu::TextureUsages::RENDER_ATTACHMENT);
-    let depth = make(
-        wgpu::TextureFormat::Depth32Float,
-        wgpu::TextureUsages::RENDER_ATTACHMENT,
-    );
+    let (color, depth) = offscreen_targets(ctx, camera.width, camera.height);
     let (cv, dv) = (
         color.create_view(&Default::default()),
         depth.create_view(&Default::default()),
