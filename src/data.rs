@@ -97,7 +97,11 @@ impl Field {
         // Compass direction the surface faces: east = n.x, north = -n.z.
         let aspect = |n: Vec3| -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
         match self {
-            Field::Elevation => geometry().map_or(f32::NAN, |g| g.0),
+            // a heightfield's elevation needs no gradient
+            Field::Elevation => match &surface.source {
+                Source::HeightField(h) => h.elevation_at_uv(uv),
+                Source::Mesh(_) => geometry().map_or(f32::NAN, |g| g.0),
+            },
             Field::Slope => geometry().map_or(f32::NAN, |(_, n)| n.y.clamp(-1.0, 1.0).acos().to_degrees()),
             Field::Aspect => geometry().map_or(f32::NAN, |(_, n)| {
                 aspect(n).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))

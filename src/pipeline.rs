@@ -163,17 +163,8 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
     }
 }
 
-/// Loads the scene's (or the override's) DEM as a heightfield.
-pub fn load_heightfield(scene: &LoadedScene, ov: &Overrides) -> Result<HeightField> {
-    let (path, embedded) = scene_dem(scene, ov)?.ok_or_else(|| {
-        scene.error_at(
-            &key!["surface"],
-            "the scene names no surface: set surface.dem (or pass --dem FILE)",
-        )
-    })?;
-    load_dem(scene, ov, &path, embedded)
-}
-
+/// Loads the DEM at `path` (or its embedded bytes) as a heightfield, with the scene's
+/// and the overrides' cell size, nodata, PNG scale and exaggeration.
 fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&'static [u8]>) -> Result<HeightField> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
@@ -751,15 +742,13 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
             timings.push(("mesh", t1.elapsed()));
             (surface, camera, hf_size)
         }
-        SurfaceChoice::MeshFile(path) => {
-            let (surface, n) = load_mesh_surface(scene, ov, &SurfaceChoiceRef::MeshFile(path))?;
-            notes.extend(n);
-            timings.push(("load", t0.elapsed()));
-            let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;
-            (surface, camera, (1024, 1024))
-        }
-        SurfaceChoice::Shape(kind) => {
-            let (surface, n) = load_mesh_surface(scene, ov, &SurfaceChoiceRef::Shape(*kind))?;
+        SurfaceChoice::MeshFile(_) | SurfaceChoice::Shape(_) => {
+            let source = match &choice {
+                SurfaceChoice::MeshFile(path) => SurfaceChoiceRef::MeshFile(path),
+                SurfaceChoice::Shape(kind) => SurfaceChoiceRef::Shape(*kind),
+                SurfaceChoice::Dem(_) => unreachable!("handled above"),
+            };
+            let (surface, n) = load_mesh_surface(scene, ov, &source)?;
             notes.extend(n);
             timings.push(("load", t0.elapsed()));
             let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;

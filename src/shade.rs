@@ -2,11 +2,9 @@
 //! that the GPU shaders mirror. All quantities are linear RGB.
 
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 
 /// Surface reflectance parameters (seed Table 2.2).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     /// Ambient reflection coefficient ka.
     pub ka: f32,
