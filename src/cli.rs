@@ -26,6 +26,14 @@ Examples:
   drape render --dem dem.tif --aov normal -o normals.exr
   drape render scenes/default.toml --derivative sobel --verbose --timings";
 
+const SHAPE_EXAMPLES: &str = "\
+Examples:
+  drape shape -o out/shape                       the default scene's bumps on the terrain
+  drape shape scenes/fig2_22_two_layers.toml -o out/fig2_22
+  drape shape --dem dem.tif --no-layers -o out/terrain   the terrain's own shape
+  drape shape --dem dem.tif --estimator shape-operator --c-range=-3,1 -o out/so
+  drape render --overlay shape-index -o out/s_on_terrain.png";
+
 /// drape: several spatial variables on one terrain at once, as data-driven bumps.
 #[derive(Debug, Parser)]
 #[command(name = "drape", version, about, after_help = MAIN_EXAMPLES, arg_required_else_help = true)]
@@ -46,6 +54,9 @@ pub enum Command {
         after_help = "Examples:\n  drape view\n  drape view scenes/suzanne.toml\n  drape view --dem dem.tif --frames 5 --screenshot shot.png"
     )]
     View(ViewArgs),
+    /// Shape analysis: shape index S and curvedness C of the shading normals (PNG + EXR).
+    #[command(after_help = SHAPE_EXAMPLES)]
+    Shape(ShapeCmdArgs),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
     #[command(
         after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
@@ -68,6 +79,108 @@ pub struct ViewArgs {
     /// Where a screenshot goes (key S; or at exit with --frames).
     #[arg(long, value_name = "OUT.png")]
     pub screenshot: Option<PathBuf>,
+}
+
+/// `drape shape` arguments.
+#[derive(Debug, Args)]
+pub struct ShapeCmdArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Output folder for shape_index.png/.exr and curvedness.png/.exr.
+    #[arg(short, long, value_name = "DIR", default_value = "out/shape")]
+    pub output: PathBuf,
+    /// Analysis settings.
+    #[command(flatten)]
+    pub shape: ShapeArgs,
+    /// Print the time of each stage.
+    #[arg(long)]
+    pub timings: bool,
+}
+
+/// `--estimator` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EstimatorArg {
+    /// The seed's walking directions: k1, k2 = max, min of the normal's tip per length.
+    Walking,
+    /// Eigenvalues of the shape operator from central differences (smooth fields).
+    ShapeOperator,
+}
+
+/// `--walk` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WalkArg {
+    /// p to p + h w over 360 degrees (the seed's, DESIGN.md §6).
+    Forward,
+    /// p - h w to p + h w over 180 degrees (second order).
+    Central,
+}
+
+/// `--overlay` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OverlayArg {
+    /// Shape index S.
+    ShapeIndex,
+    /// Curvedness C.
+    Curvedness,
+}
+
+/// Settings of the shape analysis, shared by `drape shape` and `drape render --overlay`.
+#[derive(Debug, Args, Clone)]
+pub struct ShapeArgs {
+    /// Principal-curvature estimator.
+    #[arg(long, value_enum, default_value_t = EstimatorArg::Walking)]
+    pub estimator: EstimatorArg,
+    /// How the walking estimator walks.
+    #[arg(long, value_enum, default_value_t = WalkArg::Forward)]
+    pub walk: WalkArg,
+    /// Number of walking directions.
+    #[arg(long, value_name = "M", default_value_t = 16, value_parser = clap::value_parser!(u32).range(4..=360))]
+    pub directions: u32,
+    /// Step in texels (walking distance; half-baseline of the shape operator's differences).
+    #[arg(long, value_name = "TEXELS", default_value_t = 1.0)]
+    pub step: f32,
+    /// Flat when the normal turns less than this many radians over one step (S NaN, C -inf).
+    #[arg(long, value_name = "RAD", default_value_t = 1e-4)]
+    pub flat_epsilon: f32,
+    /// Curvedness range mapped black..white, e.g. --c-range=-3,1 (default: 1st..99th percentile).
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, allow_hyphen_values = true)]
+    pub c_range: Option<(f32, f32)>,
+    /// Largest analysis grid side, texels.
+    #[arg(long, value_name = "N", default_value_t = 4096)]
+    pub max_side: usize,
+}
+
+impl ShapeArgs {
+    /// The analysis parameters these arguments ask for.
+    pub fn params(&self) -> crate::shape::ShapeParams {
+        crate::shape::ShapeParams {
+            estimator: match self.estimator {
+                EstimatorArg::Walking => crate::shape::Estimator::Walking,
+                EstimatorArg::ShapeOperator => crate::shape::Estimator::ShapeOperator,
+            },
+            walk: match self.walk {
+                WalkArg::Forward => crate::shape::Walk::Forward,
+                WalkArg::Central => crate::shape::Walk::Central,
+            },
+            directions: self.directions as usize,
+            step: self.step,
+            flat_epsilon: self.flat_epsilon,
+        }
+    }
+}
+
+/// Parses `MIN,MAX` with MIN < MAX.
+pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected MIN,MAX like -3,1, got {s:?}"))?;
+    let a: f32 = a.trim().parse().map_err(|_| format!("bad minimum in {s:?}"))?;
+    let b: f32 = b.trim().parse().map_err(|_| format!("bad maximum in {s:?}"))?;
+    if !(a.is_finite() && b.is_finite() && a < b) {
+        return Err(format!("{s:?}: need finite MIN < MAX"));
+    }
+    Ok((a, b))
 }
 
 /// `drape bench` arguments.
@@ -189,6 +302,12 @@ pub struct RenderArgs {
     /// Print the time of each stage.
     #[arg(long)]
     pub timings: bool,
+    /// Drape the shape analysis on the surface instead of the Phong image (unlit colours).
+    #[arg(long, value_enum)]
+    pub overlay: Option<OverlayArg>,
+    /// Shape-analysis settings (with --overlay).
+    #[command(flatten)]
+    pub shape: ShapeArgs,
 }
 
 /// Parses `WxH` (e.g. `1024x768`, `2048x0`).

@@ -8,7 +8,18 @@ pub const LUT_SIZE: usize = 256;
 
 /// The colour maps drape knows by name.
 pub const NAMES: &[&str] = &[
-    "viridis", "magma", "inferno", "plasma", "cividis", "turbo", "greys", "terrain", "blues", "red_blue",
+    "viridis",
+    "magma",
+    "inferno",
+    "plasma",
+    "cividis",
+    "turbo",
+    "greys",
+    "terrain",
+    "blues",
+    "red_blue",
+    "shape_index",
+    "curvedness",
 ];
 
 /// sRGB-encoded 8-bit component to linear.
@@ -41,16 +52,9 @@ pub struct ColorMap {
     pub lut: Vec<Vec3>,
 }
 
-fn terrain(t: f64) -> [f64; 3] {
-    // hypsometric tint: green lowlands, yellow, brown, white peaks (sRGB)
-    const STOPS: [(f64, [f64; 3]); 5] = [
-        (0.0, [0.20, 0.45, 0.20]),
-        (0.3, [0.55, 0.70, 0.35]),
-        (0.55, [0.85, 0.80, 0.50]),
-        (0.8, [0.60, 0.45, 0.30]),
-        (1.0, [0.97, 0.97, 0.97]),
-    ];
-    for w in STOPS.windows(2) {
+/// Piecewise-linear interpolation between sRGB colour stops `(t, [r, g, b])`.
+fn stops(t: f64, stops: &[(f64, [f64; 3])]) -> [f64; 3] {
+    for w in stops.windows(2) {
         let ((t0, a), (t1, b)) = (w[0], w[1]);
         if t <= t1 {
             let f = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
@@ -61,8 +65,35 @@ fn terrain(t: f64) -> [f64; 3] {
             ];
         }
     }
-    STOPS[4].1
+    stops[stops.len() - 1].1
 }
+
+/// Hypsometric tint: green lowlands, yellow, brown, white peaks.
+const TERRAIN: [(f64, [f64; 3]); 5] = [
+    (0.0, [0.20, 0.45, 0.20]),
+    (0.3, [0.55, 0.70, 0.35]),
+    (0.55, [0.85, 0.80, 0.50]),
+    (0.8, [0.60, 0.45, 0.30]),
+    (1.0, [0.97, 0.97, 0.97]),
+];
+
+/// The seed's shape-index map over t = (S + 1) / 2: concave purple (S = -1), saddle
+/// gray (|S| = 0.5), minimal saddle black (S = 0), convex cyan (S = +1).
+const SHAPE_INDEX: [(f64, [f64; 3]); 5] = [
+    (0.0, [0.58, 0.18, 0.80]),
+    (0.25, [0.55, 0.55, 0.55]),
+    (0.5, [0.0, 0.0, 0.0]),
+    (0.75, [0.55, 0.55, 0.55]),
+    (1.0, [0.0, 0.95, 1.0]),
+];
+
+/// The seed's curvedness map (a black-body-like scale): black, blue, cyan, white.
+const CURVEDNESS: [(f64, [f64; 3]); 4] = [
+    (0.0, [0.0, 0.0, 0.0]),
+    (0.35, [0.05, 0.15, 0.95]),
+    (0.7, [0.0, 0.9, 1.0]),
+    (1.0, [1.0, 1.0, 1.0]),
+];
 
 impl ColorMap {
     /// The named map, or `None` for an unknown name (see [`NAMES`]).
@@ -78,6 +109,8 @@ impl ColorMap {
             "blues" => Some(colorous::BLUES),
             "red_blue" => Some(colorous::RED_BLUE),
             "terrain" => None,
+            "shape_index" => None,
+            "curvedness" => None,
             _ => return None,
         };
         let lut = (0..LUT_SIZE)
@@ -88,7 +121,14 @@ impl ColorMap {
                         let c = g.eval_continuous(t);
                         [c.r as f64 / 255.0, c.g as f64 / 255.0, c.b as f64 / 255.0]
                     }
-                    None => terrain(t),
+                    None => stops(
+                        t,
+                        match name {
+                            "shape_index" => &SHAPE_INDEX,
+                            "curvedness" => &CURVEDNESS,
+                            _ => &TERRAIN,
+                        },
+                    ),
                 };
                 Vec3::new(
                     srgb_to_linear(srgb[0] as f32),

@@ -38,6 +38,9 @@ pub enum Error {
     /// A request that cannot be carried out with the given options (not tied to a file).
     #[error("{0}")]
     Usage(String),
+    /// Any other failure (drawing a chart, an internal limit), with its message.
+    #[error("{0}")]
+    Other(String),
 }
 
 impl Error {
@@ -47,6 +50,11 @@ impl Error {
             path: path.as_ref().to_path_buf(),
             message: message.into(),
         }
+    }
+
+    /// A failure not tied to a file or to usage.
+    pub fn msg(message: impl Into<String>) -> Self {
+        Error::Other(message.into())
     }
 
     /// An I/O error for `path`.

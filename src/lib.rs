@@ -3,10 +3,12 @@
 //!
 //! The pipeline, module by module:
 //! load ([`raster`]) -> surface with frames ([`surface`]) -> layers ([`data`], [`spots`])
-//! -> perturbation ([`perturb`]) -> shade ([`shade`], [`cpu`]) -> image ([`output`]).
+//! -> perturbation ([`perturb`]) -> shade ([`shade`], [`cpu`], [`gpu`]) -> image ([`output`]);
+//! analyse ([`shape`]: shape index and curvedness of the shading normals).
 //! [`scene`] reads the TOML scene file and [`pipeline`] wires the stages together.
 
 pub mod camera;
+pub mod chart;
 pub mod cli;
 pub mod colormap;
 pub mod cpu;
@@ -20,6 +22,7 @@ pub mod pipeline;
 pub mod raster;
 pub mod scene;
 pub mod shade;
+pub mod shape;
 pub mod spots;
 pub mod surface;
 pub mod tangent;

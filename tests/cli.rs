@@ -234,3 +234,87 @@ fn bad_usage_exits_2() {
     }
     assert!(files(dir.path()).is_empty());
 }
+
+/// A single-channel ("Y") float EXR as written by `drape shape`.
+fn read_y_exr(path: &Path) -> (usize, usize, Vec<f32>) {
+    use exr::prelude::*;
+    let img = read_first_flat_layer_from_file(path).unwrap();
+    let size = img.layer_data.size;
+    let ch = &img.layer_data.channel_data.list[0];
+    assert_eq!(ch.name.to_string(), "Y");
+    (size.0, size.1, ch.sample_data.values_as_f32().collect())
+}
+
+#[test]
+fn shape_writes_maps_with_colour_bars_and_raw_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = drape(tmp.path(), &["shape", "-o", "sh"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("convex (S > 0.5)"), "{out}");
+    let (w, h, s) = read_y_exr(&tmp.path().join("sh/shape_index.exr"));
+    let (_, _, c) = read_y_exr(&tmp.path().join("sh/curvedness.exr"));
+    assert!(w > 500 && h > 500 && s.len() == w * h && c.len() == w * h);
+    assert!(s.iter().filter(|v| v.is_finite()).all(|v| (-1.0..=1.0).contains(v)));
+    assert!(
+        s.iter().any(|v| *v > 0.9) && s.iter().any(|v| *v < -0.9),
+        "bumps give caps and cups"
+    );
+    for name in ["shape_index.png", "curvedness.png"] {
+        let img = image::open(tmp.path().join("sh").join(name)).unwrap();
+        // the map, then a colour bar below it
+        assert_eq!(img.width() as usize, w);
+        assert!(img.height() as usize > h + 40, "{name}: no colour bar");
+    }
+    // a flat DEM has no shape: S NaN and C -inf everywhere (the bare surface)
+    let flat = repo().join("scenes/data/flat.png");
+    let o = drape(
+        tmp.path(),
+        &["shape", "--dem", flat.to_str().unwrap(), "--no-layers", "-o", "flat"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, _, s) = read_y_exr(&tmp.path().join("flat/shape_index.exr"));
+    let (_, _, c) = read_y_exr(&tmp.path().join("flat/curvedness.exr"));
+    assert!(s.iter().all(|v| v.is_nan()), "flat S must be NaN");
+    assert!(c.iter().all(|v| *v == f32::NEG_INFINITY), "flat C must be -inf");
+    // the same analysis draped on the terrain
+    for overlay in ["shape-index", "curvedness"] {
+        let o = drape(
+            tmp.path(),
+            &[
+                "render",
+                "--overlay",
+                overlay,
+                "--size",
+                "160x0",
+                "--backend",
+                "cpu",
+                "-o",
+                "ov.png",
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(tmp.path().join("ov.png").exists());
+    }
+}
+
+#[test]
+fn shape_rejects_bad_settings() {
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        &["shape", "--step", "0", "-o", "x"][..],
+        &["shape", "--c-range=3,1", "-o", "x"],
+        &["shape", "--directions", "2", "-o", "x"],
+        &["shape", "--flat-epsilon", "nan", "-o", "x"],
+    ] {
+        let o = drape(tmp.path(), args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!tmp.path().join("x").exists(), "{args:?} wrote output");
+    }
+    // a bad DEM names the file and writes nothing
+    std::fs::write(tmp.path().join("junk.tif"), b"II*\0junk").unwrap();
+    let o = drape(tmp.path(), &["shape", "--dem", "junk.tif", "-o", "y"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("junk.tif"), "{}", stderr(&o));
+    assert!(!tmp.path().join("y").exists());
+}

@@ -251,3 +251,35 @@ fn gpu_matches_cpu_on_every_scene() {
         }
     }
 }
+
+#[test]
+fn shape_overlay_matches_cpu() {
+    let Some(ctx) = context() else { return };
+    let scene = LoadedScene::embedded_default();
+    let ov = Overrides {
+        size: Some((200, 0)),
+        ..Overrides::default()
+    };
+    let mut p = prepare(&scene, &ov).unwrap();
+    let maps = drape::shape::analyse_surface(&p.surface, &p.stack, &drape::shape::ShapeParams::default(), 4096);
+    for kind in [
+        drape::shape::OverlayKind::ShapeIndex,
+        drape::shape::OverlayKind::Curvedness,
+    ] {
+        let range = drape::shape::curvedness_range(&maps).unwrap();
+        p.shading = drape::shape::overlay_shading(&maps, kind, range, &p.shading);
+        let cpu = p.render_cpu(None);
+        let gpu = drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options).unwrap();
+        let (mut worst, mut compared) = (0, 0);
+        for (c, g) in cpu.pixels.iter().zip(&gpu.pixels) {
+            if c.w < 1.0 || g.w < 1.0 {
+                continue;
+            }
+            compared += 1;
+            worst = worst.max((0..3).map(|k| (q(c[k]) - q(g[k])).abs()).max().unwrap());
+        }
+        eprintln!("overlay {kind:?}: {compared} pixels, max diff {worst}/255");
+        assert!(compared > 10_000);
+        assert!(worst <= 1, "overlay {kind:?}: GPU and CPU differ by {worst}/255");
+    }
+}

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use drape::cli::{Backend, BenchArgs, Cli, Command, RenderArgs, SurfaceArgs};
+use drape::cli::{Backend, BenchArgs, Cli, Command, OverlayArg, RenderArgs, ShapeArgs, ShapeCmdArgs, SurfaceArgs};
 use drape::cpu::{render, RenderScene, Tracer};
 use drape::gpu::GpuContext;
 use drape::scene::LoadedScene;
@@ -32,6 +32,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Bench(args) => cmd_bench(args),
+        Command::Shape(args) => cmd_shape(args),
         Command::View(args) => {
             let scene = load_scene(&args.surface)?;
             let ov = drape::pipeline::Overrides {
@@ -182,6 +183,30 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             eprintln!("{n}");
         }
     }
+    if let Some(kind) = args.overlay {
+        let t = Instant::now();
+        let pb = spinner("shape analysis");
+        let params = shape_params(&args.shape)?;
+        let maps = drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side);
+        pb.finish_and_clear();
+        let kind = match kind {
+            OverlayArg::ShapeIndex => drape::shape::OverlayKind::ShapeIndex,
+            OverlayArg::Curvedness => drape::shape::OverlayKind::Curvedness,
+        };
+        let c_range = args
+            .shape
+            .c_range
+            .or_else(|| drape::shape::curvedness_range(&maps))
+            .unwrap_or((-1.0, 1.0));
+        if kind == drape::shape::OverlayKind::Curvedness {
+            eprintln!(
+                "overlay: curvedness mapped black..white over {:.3}..{:.3}",
+                c_range.0, c_range.1
+            );
+        }
+        prepared.shading = drape::shape::overlay_shading(&maps, kind, c_range, &prepared.shading);
+        prepared.timings.push(("shape", t.elapsed()));
+    }
     let cam = prepared.camera;
     let gpu_image = match &gpu {
         Some(ctx) => {
@@ -255,5 +280,92 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         cam.height,
         started.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// The analysis parameters of `args`, checked.
+fn shape_params(args: &ShapeArgs) -> Result<drape::shape::ShapeParams> {
+    if !(args.step.is_finite() && args.step > 0.0 && args.step <= 64.0) {
+        return Err(Error::Usage(format!("--step {}: must be in (0, 64] texels", args.step)));
+    }
+    if !(args.flat_epsilon.is_finite() && args.flat_epsilon >= 0.0) {
+        return Err(Error::Usage(format!(
+            "--flat-epsilon {}: must be >= 0",
+            args.flat_epsilon
+        )));
+    }
+    if args.max_side < 8 || args.max_side > 16384 {
+        return Err(Error::Usage(format!(
+            "--max-side {}: must be in 8..=16384",
+            args.max_side
+        )));
+    }
+    Ok(args.params())
+}
+
+/// `drape shape`: S and C of the final shading normals, written as PNG and EXR.
+fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
+    let started = Instant::now();
+    let params = shape_params(&args.shape)?;
+    let scene = load_scene(&args.surface)?;
+    let pb = spinner("preparing surface and layers");
+    let prepared = drape::pipeline::prepare(&scene, &args.surface.overrides());
+    pb.finish_and_clear();
+    let prepared = prepared?;
+    if args.surface.verbose {
+        for n in &prepared.notes {
+            eprintln!("{n}");
+        }
+    }
+    let t_prep = started.elapsed();
+    let t = Instant::now();
+    let pb = spinner("shape analysis");
+    let maps = drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side);
+    pb.finish_and_clear();
+    let t_analyse = t.elapsed();
+    let t = Instant::now();
+    let written = drape::shape::write_outputs(&maps, &args.output, args.shape.c_range)?;
+    let t_write = t.elapsed();
+    let on: Vec<f32> = maps
+        .shape_index
+        .iter()
+        .zip(&maps.curvedness)
+        .filter(|(_, c)| !c.is_nan())
+        .map(|(s, _)| *s)
+        .collect();
+    let n = on.len().max(1) as f64;
+    let pct = |f: &dyn Fn(f32) -> bool| 100.0 * on.iter().filter(|s| !s.is_nan() && f(**s)).count() as f64 / n;
+    let method = match params.estimator {
+        drape::shape::Estimator::Walking => {
+            format!("walking, {} directions, {:?} walk", params.directions, params.walk)
+        }
+        drape::shape::Estimator::ShapeOperator => "shape operator".to_string(),
+    };
+    println!(
+        "shape: {} x {} texels ({method}, step {} texel), {} layers",
+        maps.width,
+        maps.height,
+        params.step,
+        prepared.stack.layers().len()
+    );
+    println!(
+        "  convex (S > 0.5) {:.1} %, saddle-like (|S| <= 0.5) {:.1} %, concave (S < -0.5) {:.1} %, flat {:.1} %",
+        pct(&|s| s > 0.5),
+        pct(&|s| s.abs() <= 0.5),
+        pct(&|s| s < -0.5),
+        100.0 * on.iter().filter(|s| s.is_nan()).count() as f64 / n
+    );
+    println!(
+        "  curvedness mapped black..white over {:.3}..{:.3}",
+        written.c_range.0, written.c_range.1
+    );
+    if args.timings {
+        eprintln!("time prepare: {:8.3} s", t_prep.as_secs_f64());
+        eprintln!("time analyse: {:8.3} s", t_analyse.as_secs_f64());
+        eprintln!("time   write: {:8.3} s", t_write.as_secs_f64());
+    }
+    for f in &written.files {
+        println!("wrote {}", f.display());
+    }
     Ok(())
 }

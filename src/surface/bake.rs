@@ -24,37 +24,27 @@ impl UvBake {
 
     /// Rasterises `mesh` on a `w x h` grid.
     pub fn with_size(mesh: &Mesh, w: usize, h: usize) -> UvBake {
-        let mut g = Grid::filled(w, h, [f32::NAN; 6]);
-        let size = Vec2::new(w as f32, h as f32);
-        for t in &mesh.triangles {
-            let [a, b, c] = t.map(|i| i as usize);
-            let q = [mesh.uvs[a] * size, mesh.uvs[b] * size, mesh.uvs[c] * size];
-            let det = (q[1] - q[0]).perp_dot(q[2] - q[0]);
-            if det.abs() < 1e-12 || !det.is_finite() {
-                continue;
-            }
-            let lo = q[0].min(q[1]).min(q[2]);
-            let hi = q[0].max(q[1]).max(q[2]);
-            let x0 = (lo.x - 0.5).ceil().max(0.0) as isize;
-            let x1 = ((hi.x - 0.5).floor() as isize).min(w as isize - 1);
-            let y0 = (lo.y - 0.5).ceil().max(0.0) as isize;
-            let y1 = ((hi.y - 0.5).floor() as isize).min(h as isize - 1);
-            for y in y0..=y1 {
-                for x in x0..=x1 {
-                    let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-                    let l1 = (p - q[0]).perp_dot(q[2] - q[0]) / det;
-                    let l2 = (q[1] - q[0]).perp_dot(p - q[0]) / det;
-                    let l0 = 1.0 - l1 - l2;
-                    if l0 < -1e-6 || l1 < -1e-6 || l2 < -1e-6 {
-                        continue;
-                    }
-                    let pos = mesh.positions[a] * l0 + mesh.positions[b] * l1 + mesh.positions[c] * l2;
-                    let n = (mesh.normals[a] * l0 + mesh.normals[b] * l1 + mesh.normals[c] * l2).normalize_or(Vec3::Y);
-                    g.data[y as usize * w + x as usize] = [pos.x, pos.y, pos.z, n.x, n.y, n.z];
+        let located = locate_uv_texels(mesh, w, h);
+        let data = located
+            .iter()
+            .map(|l| match *l {
+                Some((tri, l)) => {
+                    let [a, b, c] = mesh.triangles[tri as usize].map(|i| i as usize);
+                    let pos = mesh.positions[a] * l.x + mesh.positions[b] * l.y + mesh.positions[c] * l.z;
+                    let n =
+                        (mesh.normals[a] * l.x + mesh.normals[b] * l.y + mesh.normals[c] * l.z).normalize_or(Vec3::Y);
+                    [pos.x, pos.y, pos.z, n.x, n.y, n.z]
                 }
-            }
+                None => [f32::NAN; 6],
+            })
+            .collect();
+        UvBake {
+            texels: Grid {
+                width: w,
+                height: h,
+                data,
+            },
         }
-        UvBake { texels: g }
     }
 
     /// Position and unit normal at `uv` (nearest covered texel), if a triangle covers it.
@@ -66,4 +56,40 @@ impl UvBake {
         v[0].is_finite()
             .then(|| (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
     }
+}
+
+/// For each texel of a `w x h` grid over UV [0,1]² (row-major, texel centres), the
+/// triangle covering it and the barycentric weights of its three vertices there; `None`
+/// where no triangle covers it. Where UVs overlap, the last triangle wins; triangles with
+/// zero UV area are skipped.
+pub fn locate_uv_texels(mesh: &Mesh, w: usize, h: usize) -> Vec<Option<(u32, Vec3)>> {
+    let mut out = vec![None; w * h];
+    let size = Vec2::new(w as f32, h as f32);
+    for (ti, t) in mesh.triangles.iter().enumerate() {
+        let [a, b, c] = t.map(|i| i as usize);
+        let q = [mesh.uvs[a] * size, mesh.uvs[b] * size, mesh.uvs[c] * size];
+        let det = (q[1] - q[0]).perp_dot(q[2] - q[0]);
+        if det.abs() < 1e-12 || !det.is_finite() {
+            continue;
+        }
+        let lo = q[0].min(q[1]).min(q[2]);
+        let hi = q[0].max(q[1]).max(q[2]);
+        let x0 = (lo.x - 0.5).ceil().max(0.0) as isize;
+        let x1 = ((hi.x - 0.5).floor() as isize).min(w as isize - 1);
+        let y0 = (lo.y - 0.5).ceil().max(0.0) as isize;
+        let y1 = ((hi.y - 0.5).floor() as isize).min(h as isize - 1);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let l1 = (p - q[0]).perp_dot(q[2] - q[0]) / det;
+                let l2 = (q[1] - q[0]).perp_dot(p - q[0]) / det;
+                let l0 = 1.0 - l1 - l2;
+                if l0 < -1e-6 || l1 < -1e-6 || l2 < -1e-6 {
+                    continue;
+                }
+                out[y as usize * w + x as usize] = Some((ti as u32, Vec3::new(l0, l1, l2)));
+            }
+        }
+    }
+    out
 }

@@ -10,7 +10,7 @@ pub mod uv;
 
 use glam::{Vec2, Vec3, Vec4};
 
-pub use bake::UvBake;
+pub use bake::{locate_uv_texels, UvBake};
 pub use heightfield::HeightField;
 
 use crate::tangent::{mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport};

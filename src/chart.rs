@@ -1,0 +1,167 @@
+//! Charts and colour bars, drawn with plotters into a pixel buffer and saved with the
+//! `image` crate. Text uses the Ubuntu Light font that `epaint_default_fonts` bundles, so
+//! nothing depends on fonts installed on the machine.
+
+use std::path::Path;
+use std::sync::Once;
+
+use glam::Vec3;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::colormap::{linear_to_srgb, ColorMap};
+use crate::{Error, Result};
+
+fn ensure_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // the bundled font always parses; a failure would only drop the labels
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
+    });
+}
+
+fn srgb8(c: Vec3) -> RGBColor {
+    let q = |v: f32| (linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    RGBColor(q(c.x), q(c.y), q(c.z))
+}
+
+fn plot_error(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::msg(format!("drawing {what}: {e}"))
+}
+
+/// One named line of a chart: (x, y) points in drawing order.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label.
+    pub name: String,
+    /// Points.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Writes a line chart (one line with markers per series, linear axes, legend) as a PNG
+/// of `size` pixels at `path`.
+pub fn line_chart(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<()> {
+    ensure_font();
+    let (w, h) = size;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(title, e))?;
+        let pts = series.iter().flat_map(|s| s.points.iter());
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for &(x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+        }
+        if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+            (x0, x1) = (x0.min(0.0) - 1.0, x1.max(0.0) + 1.0);
+        }
+        if y0.partial_cmp(&y1) != Some(std::cmp::Ordering::Less) {
+            (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
+        }
+        let pad = 0.05 * (y1 - y0);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
+            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+            .map_err(|e| plot_error(title, e))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| plot_error(title, e))?;
+        for (k, s) in series.iter().enumerate() {
+            let color = Palette99::pick(k).to_rgba();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(|e| plot_error(title, e))?
+                .label(s.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                .map_err(|e| plot_error(title, e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|e| plot_error(title, e))?;
+        root.present().map_err(|e| plot_error(title, e))?;
+    }
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| Error::msg("chart buffer size"))?;
+    crate::output::write_atomic(path, |tmp| {
+        img.save_with_format(tmp, image::ImageFormat::Png)
+            .map_err(|e| Error::msg(format!("{}: {e}", path.display())))
+    })
+}
+
+/// A colour bar `width` pixels wide: `title` above, the map's gradient from `range.0`
+/// (left) to `range.1` (right) with `ticks` labelled values, and named swatches (e.g. the
+/// colour of flat points) at the right. sRGB pixels, white background.
+pub fn color_bar(
+    width: u32,
+    title: &str,
+    map: &ColorMap,
+    range: (f32, f32),
+    ticks: &[(f32, String)],
+    swatches: &[(&str, Vec3)],
+) -> Result<image::RgbImage> {
+    ensure_font();
+    let h = 78u32;
+    let mut buf = vec![255u8; (width * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(title, e))?;
+        let font = ("sans-serif", 16).into_font().color(&BLACK);
+        let swatch_w = swatches.len() as i32 * 110;
+        let (x0, x1) = (28i32, (width as i32 - 28 - swatch_w).max(60));
+        root.draw(&Text::new(title.to_string(), (x0, 4), font.clone()))
+            .map_err(|e| plot_error(title, e))?;
+        let (y0, y1) = (26i32, 50i32);
+        for x in x0..x1 {
+            let t = (x - x0) as f32 / (x1 - x0 - 1).max(1) as f32;
+            root.draw(&Rectangle::new([(x, y0), (x + 1, y1)], srgb8(map.eval(t)).filled()))
+                .map_err(|e| plot_error(title, e))?;
+        }
+        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.stroke_width(1)))
+            .map_err(|e| plot_error(title, e))?;
+        for (v, label) in ticks {
+            let t = ((v - range.0) / (range.1 - range.0)).clamp(0.0, 1.0);
+            let x = x0 + (t * (x1 - x0 - 1) as f32).round() as i32;
+            root.draw(&PathElement::new(vec![(x, y1), (x, y1 + 5)], BLACK))
+                .map_err(|e| plot_error(title, e))?;
+            let tx = (x - 4 * label.len() as i32).clamp(0, width as i32 - 8 * label.len() as i32);
+            root.draw(&Text::new(label.clone(), (tx, y1 + 7), font.clone()))
+                .map_err(|e| plot_error(title, e))?;
+        }
+        for (k, (name, c)) in swatches.iter().enumerate() {
+            let sx = x1 + 20 + k as i32 * 110;
+            root.draw(&Rectangle::new([(sx, y0), (sx + 24, y1)], srgb8(*c).filled()))
+                .map_err(|e| plot_error(title, e))?;
+            root.draw(&Rectangle::new([(sx, y0), (sx + 24, y1)], BLACK.stroke_width(1)))
+                .map_err(|e| plot_error(title, e))?;
+            root.draw(&Text::new(name.to_string(), (sx + 30, y0 + 4), font.clone()))
+                .map_err(|e| plot_error(title, e))?;
+        }
+        root.present().map_err(|e| plot_error(title, e))?;
+    }
+    image::RgbImage::from_raw(width, h, buf).ok_or_else(|| Error::msg("colour bar buffer size"))
+}

@@ -1,0 +1,159 @@
+//! The two principal-curvature estimators at one texel of a [`NormalField`].
+
+use glam::Vec3;
+
+use super::{NormalField, Walk};
+
+/// The local geometry at texel (i, j): position, shading normal, position derivatives per
+/// texel along i and j (world units), an orthonormal tangent basis (e1 along P_i).
+struct Local {
+    p: Vec3,
+    n: Vec3,
+    p_i: Vec3,
+    p_j: Vec3,
+    e1: Vec3,
+    e2: Vec3,
+}
+
+/// Difference of `value` across texel (i, j) along one axis at `step` texels, central
+/// where both neighbours exist, one-sided otherwise: derivative per texel.
+fn axis_derivative(
+    field: &NormalField,
+    i: usize,
+    j: usize,
+    di: f32,
+    dj: f32,
+    step: f32,
+    value: impl Fn(Vec3, Vec3) -> Vec3,
+) -> Option<Vec3> {
+    let (x, y) = (i as f32, j as f32);
+    let here = value(field.positions[j * field.width + i], field.normals[j * field.width + i]);
+    let fwd = field.sample(x + di * step, y + dj * step).map(|(p, n)| value(p, n));
+    let back = field.sample(x - di * step, y - dj * step).map(|(p, n)| value(p, n));
+    match (back, fwd) {
+        (Some(b), Some(f)) => Some((f - b) / (2.0 * step)),
+        (None, Some(f)) => Some((f - here) / step),
+        (Some(b), None) => Some((here - b) / step),
+        (None, None) => None,
+    }
+}
+
+fn local(field: &NormalField, i: usize, j: usize, step: f32) -> Option<Local> {
+    let k = j * field.width + i;
+    if !field.valid(k) {
+        return None;
+    }
+    let p_i = axis_derivative(field, i, j, 1.0, 0.0, step, |p, _| p)?;
+    let p_j = axis_derivative(field, i, j, 0.0, 1.0, step, |p, _| p)?;
+    let n = field.normals[k];
+    let mut ng = p_i.cross(p_j).normalize_or_zero();
+    if ng == Vec3::ZERO {
+        return None;
+    }
+    if ng.dot(n) < 0.0 {
+        ng = -ng;
+    }
+    let e1 = (p_i - ng * ng.dot(p_i)).normalize_or_zero();
+    if e1 == Vec3::ZERO {
+        return None;
+    }
+    Some(Local {
+        p: field.positions[k],
+        n,
+        p_i,
+        p_j,
+        e1,
+        e2: ng.cross(e1),
+    })
+}
+
+/// Normal curvature from a walk of `dp` (world) during which the normal changed by `dn`:
+/// `(dn . dp) / |dp|^2`, the seed's dot product of the normal difference with the walking
+/// direction, per unit distance walked.
+#[inline]
+fn kappa(dn: Vec3, dp: Vec3) -> Option<f32> {
+    let len2 = dp.length_squared();
+    (len2 > 0.0).then(|| dn.dot(dp) / len2)
+}
+
+/// The seed's walking-direction estimator at texel (i, j): for `directions` unit
+/// directions w evenly spread in the tangent plane, walk `step` texels' worth of world
+/// length along w and measure the normal's tip per unit length (see [`Walk`] for the two
+/// ways to walk). Returns `(k1 = max kappa, k2 = min kappa, h)` with h the world step, or
+/// `None` off the surface or when fewer than half the walks stay on it. A forward walk
+/// that would leave the surface (grid edge, hole) walks backward instead: a normal
+/// curvature is the same along w and -w.
+pub fn walking(
+    field: &NormalField,
+    i: usize,
+    j: usize,
+    directions: usize,
+    step: f32,
+    walk: Walk,
+) -> Option<(f32, f32, f32)> {
+    let l = local(field, i, j, step)?;
+    // world length of one step: the geometric mean of the texel's sides
+    let h = step * l.p_i.cross(l.p_j).length().sqrt();
+    // (a, b) texel offsets with a P_i + b P_j = h w, by the 2 x 2 normal equations
+    let (g11, g12, g22) = (l.p_i.dot(l.p_i), l.p_i.dot(l.p_j), l.p_j.dot(l.p_j));
+    let det = g11 * g22 - g12 * g12;
+    if det.abs() <= f32::EPSILON * g11 * g22 {
+        return None;
+    }
+    let turn = match walk {
+        Walk::Forward => std::f32::consts::TAU,
+        Walk::Central => std::f32::consts::PI,
+    };
+    let (x, y) = (i as f32, j as f32);
+    let (mut k1, mut k2, mut used) = (f32::NEG_INFINITY, f32::INFINITY, 0);
+    for d in 0..directions {
+        let theta = turn * d as f32 / directions as f32;
+        let w = (l.e1 * theta.cos() + l.e2 * theta.sin()) * h;
+        let (r1, r2) = (l.p_i.dot(w), l.p_j.dot(w));
+        let a = (g22 * r1 - g12 * r2) / det;
+        let b = (g11 * r2 - g12 * r1) / det;
+        let fwd = field.sample(x + a, y + b);
+        let back = || field.sample(x - a, y - b);
+        let k = match (walk, fwd) {
+            (Walk::Central, Some((pf, nf))) => match back() {
+                Some((pb, nb)) => kappa(nf - nb, pf - pb),
+                None => kappa(nf - l.n, pf - l.p),
+            },
+            (_, Some((pf, nf))) => kappa(nf - l.n, pf - l.p),
+            (_, None) => back().and_then(|(pb, nb)| kappa(l.n - nb, l.p - pb)),
+        };
+        if let Some(k) = k {
+            k1 = k1.max(k);
+            k2 = k2.min(k);
+            used += 1;
+        }
+    }
+    (used * 2 >= directions).then_some((k1, k2, h))
+}
+
+/// The smooth-surface estimator at texel (i, j): the shape operator `S = dN (dP)^-1` in
+/// an orthonormal tangent basis, dN and dP by central differences at `step` texels
+/// (one-sided at edges), and the eigenvalues of its symmetric part. Returns
+/// `(k1, k2, h)` as [`walking`] does.
+pub fn shape_operator(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(f32, f32, f32)> {
+    let l = local(field, i, j, step)?;
+    let n_i = axis_derivative(field, i, j, 1.0, 0.0, step, |_, n| n)?;
+    let n_j = axis_derivative(field, i, j, 0.0, 1.0, step, |_, n| n)?;
+    // A = [e . P_i, e . P_j] (2 x 2), D likewise for the normal; S = D A^-1
+    let (a11, a12, a21, a22) = (l.e1.dot(l.p_i), l.e1.dot(l.p_j), l.e2.dot(l.p_i), l.e2.dot(l.p_j));
+    let (d11, d12, d21, d22) = (l.e1.dot(n_i), l.e1.dot(n_j), l.e2.dot(n_i), l.e2.dot(n_j));
+    let det = a11 * a22 - a12 * a21;
+    if det.abs() <= 1e-30 {
+        return None;
+    }
+    let (i11, i12, i21, i22) = (a22 / det, -a12 / det, -a21 / det, a11 / det);
+    let s11 = d11 * i11 + d12 * i21;
+    let s12 = d11 * i12 + d12 * i22;
+    let s21 = d21 * i11 + d22 * i21;
+    let s22 = d21 * i12 + d22 * i22;
+    let off = 0.5 * (s12 + s21);
+    let mean = 0.5 * (s11 + s22);
+    let disc = (0.25 * (s11 - s22) * (s11 - s22) + off * off).sqrt();
+    let h = step * l.p_i.cross(l.p_j).length().sqrt();
+    Some((mean + disc, mean - disc, h))
+}

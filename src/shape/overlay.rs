@@ -1,0 +1,65 @@
+//! S or C draped on the surface: a [`Shading`] that shows the analysis colour map unlit
+//! (ambient only, Ia = ka = 1, no diffuse or specular), so both renderers draw it.
+
+use glam::Vec3;
+
+use super::ShapeMaps;
+use crate::colormap::ColorMap;
+use crate::cpu::{ColorField, Shading};
+use crate::grid::Grid;
+use crate::shade::{Lighting, Material};
+
+/// Which analysis map an overlay shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OverlayKind {
+    /// Shape index S with the seed's purple-gray-black-gray-cyan map (flats black).
+    ShapeIndex,
+    /// Curvedness C over a range with the black-blue-cyan-white map (flats black).
+    Curvedness,
+}
+
+/// The shading that draws `maps`' S or C on the surface instead of Phong; `c_range` maps
+/// curvedness to the colour map's ends. The light directions are kept (they do not matter).
+pub fn overlay_shading(maps: &ShapeMaps, kind: OverlayKind, c_range: (f32, f32), base: &Shading) -> Shading {
+    let (values, map): (Vec<f32>, &str) = match kind {
+        OverlayKind::ShapeIndex => (
+            maps.shape_index.iter().map(|s| 0.5 * (s + 1.0)).collect(),
+            "shape_index",
+        ),
+        OverlayKind::Curvedness => (
+            maps.curvedness
+                .iter()
+                // -inf (flat) becomes NaN: the material's black
+                .map(|c| {
+                    if c.is_finite() {
+                        (c - c_range.0) / (c_range.1 - c_range.0)
+                    } else {
+                        f32::NAN
+                    }
+                })
+                .collect(),
+            "curvedness",
+        ),
+    };
+    Shading {
+        material: Material {
+            ka: 1.0,
+            kd: 0.0,
+            ks: 0.0,
+            od: Vec3::ZERO,
+            ..base.material
+        },
+        lighting_view: Lighting {
+            ambient: Vec3::ONE,
+            lights: base.lighting_view.lights.clone(),
+        },
+        color: Some(ColorField {
+            t: Grid {
+                width: maps.width,
+                height: maps.height,
+                data: values,
+            },
+            map: ColorMap::named(map).expect("built-in map"),
+        }),
+    }
+}
