@@ -461,3 +461,29 @@ fn results_check(variant: Variant, input: &str, r: f64, within: f64) {
         "{variant:?} on the {input} DEM: {within} within 0.1 < {within_min}"
     );
 }
+
+#[test]
+fn bare_meshes_have_their_own_shape() {
+    // a tessellated sphere is a cap everywhere; a torus is convex outside, saddle inside
+    for (scene, check) in [
+        (
+            "sphere",
+            &(|s: &[f32]| fraction(s, |v| v > 0.9) > 0.99) as &dyn Fn(&[f32]) -> bool,
+        ),
+        ("torus", &|s: &[f32]| {
+            let (convex, saddle) = (fraction(s, |v| v > 0.5), fraction(s, |v| v.abs() <= 0.5));
+            convex > 0.4 && saddle > 0.4 && fraction(s, |v| v < -0.5) < 0.01
+        }),
+    ] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{scene}.toml"));
+        let ov = drape::pipeline::Overrides {
+            no_layers: true,
+            ..Default::default()
+        };
+        let p = drape::pipeline::prepare(&drape::scene::LoadedScene::load(&path).unwrap(), &ov).unwrap();
+        let maps = drape::shape::analyse_surface(&p.surface, &p.stack, &ShapeParams::default(), 512);
+        let on: Vec<f32> = maps.shape_index.iter().copied().filter(|v| !v.is_nan()).collect();
+        assert!(on.len() > 100_000, "{scene}: the UV bake covers the mesh");
+        assert!(check(&on), "{scene}: unexpected shape-index distribution");
+    }
+}
