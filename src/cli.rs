@@ -57,6 +57,9 @@ pub enum Command {
     /// Shape analysis: shape index S and curvedness C of the shading normals (PNG + EXR).
     #[command(after_help = SHAPE_EXAMPLES)]
     Shape(ShapeCmdArgs),
+    /// Export the bumped surface for other tools (glTF 2.0).
+    #[command(subcommand)]
+    Export(ExportCommand),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
     #[command(
         after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
@@ -79,6 +82,37 @@ pub struct ViewArgs {
     /// Where a screenshot goes (key S; or at exit with --frames).
     #[arg(long, value_name = "OUT.png")]
     pub screenshot: Option<PathBuf>,
+}
+
+/// `drape export` formats.
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// glTF 2.0 (.glb, or .gltf with side files): mesh, tangents, the composed normal map,
+    /// colour, camera and lights; georeference and scene parameters in extras.
+    #[command(
+        after_help = "Examples:\n  drape export gltf -o out/default.glb\n  drape export gltf scenes/suzanne.toml -o out/suzanne.gltf\n  drape export gltf --dem big.tif --max-vertices 250000 -o big.glb"
+    )]
+    Gltf(GltfArgs),
+}
+
+/// `drape export gltf` arguments.
+#[derive(Debug, Args)]
+pub struct GltfArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Output file (.glb or .gltf); default out/<scene>.glb.
+    #[arg(short, long, value_name = "OUT.glb|OUT.gltf")]
+    pub output: Option<PathBuf>,
+    /// Most vertices for a DEM's mesh (decimated to fit; the normal map keeps full resolution).
+    #[arg(long, value_name = "N", default_value_t = 1 << 20)]
+    pub max_vertices: usize,
+    /// Longest side of the normal and colour textures, texels.
+    #[arg(long, value_name = "N", default_value_t = 4096, value_parser = clap::value_parser!(u32).range(16..=16384))]
+    pub max_texture_side: u32,
+    /// Print the time of each stage.
+    #[arg(long)]
+    pub timings: bool,
 }
 
 /// `drape shape` arguments.

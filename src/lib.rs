@@ -14,6 +14,7 @@ pub mod colormap;
 pub mod cpu;
 pub mod data;
 pub mod error;
+pub mod export;
 pub mod gpu;
 pub mod grid;
 pub mod output;

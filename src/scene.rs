@@ -382,6 +382,11 @@ fn line_of_offset(text: &str, offset: usize) -> usize {
 }
 
 impl LoadedScene {
+    /// The scene file's text as read (TOML; empty for a scene built from flags alone).
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
     /// Parses scene TOML `text` read from `path`.
     pub fn parse(text: String, path: PathBuf, assets: Assets) -> Result<LoadedScene> {
         let de = toml::Deserializer::parse(&text).map_err(|e| Error::Scene {

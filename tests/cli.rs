@@ -318,3 +318,45 @@ fn shape_rejects_bad_settings() {
     assert!(stderr(&o).contains("junk.tif"), "{}", stderr(&o));
     assert!(!tmp.path().join("y").exists());
 }
+
+#[test]
+fn export_gltf_writes_glb_or_gltf_and_refuses_bad_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = drape(tmp.path(), &["export", "gltf"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let glb = std::fs::read(tmp.path().join("out/default.glb")).unwrap();
+    assert_eq!(&glb[..4], b"glTF");
+    assert_eq!(
+        u32::from_le_bytes(glb[8..12].try_into().unwrap()) as usize,
+        glb.len(),
+        "GLB length field"
+    );
+    let o = drape(
+        tmp.path(),
+        &["export", "gltf", "--max-vertices", "5000", "-o", "t/terrain.gltf"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["terrain.gltf", "terrain.bin", "terrain_normal.png"] {
+        assert!(tmp.path().join("t").join(f).exists(), "{f} missing");
+    }
+    assert!(String::from_utf8_lossy(&o.stdout).contains("decimated"));
+    // a colour layer exports a base-colour texture
+    let volcano = repo().join("scenes/volcano.toml");
+    let o = drape(
+        tmp.path(),
+        &["export", "gltf", volcano.to_str().unwrap(), "-o", "v/v.gltf"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(tmp.path().join("v/v_basecolor.png").exists());
+    // bad output names and bad inputs
+    let before = files(tmp.path()).len();
+    let o = drape(tmp.path(), &["export", "gltf", "-o", "x.obj"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = drape(tmp.path(), &["export", "gltf", "--max-vertices", "2", "-o", "x.glb"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    std::fs::write(tmp.path().join("junk.obj"), b"v 1 2\nf 1 2 3\n").unwrap();
+    let o = drape(tmp.path(), &["export", "gltf", "--mesh", "junk.obj", "-o", "j.glb"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("junk.obj"), "{}", stderr(&o));
+    assert_eq!(files(tmp.path()).len(), before + 1, "only junk.obj was added");
+}

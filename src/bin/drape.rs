@@ -6,7 +6,10 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use drape::cli::{Backend, BenchArgs, Cli, Command, OverlayArg, RenderArgs, ShapeArgs, ShapeCmdArgs, SurfaceArgs};
+use drape::cli::{
+    Backend, BenchArgs, Cli, Command, ExportCommand, GltfArgs, OverlayArg, RenderArgs, ShapeArgs, ShapeCmdArgs,
+    SurfaceArgs,
+};
 use drape::cpu::{render, RenderScene, Tracer};
 use drape::gpu::GpuContext;
 use drape::scene::LoadedScene;
@@ -33,6 +36,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Render(args) => cmd_render(args),
         Command::Bench(args) => cmd_bench(args),
         Command::Shape(args) => cmd_shape(args),
+        Command::Export(ExportCommand::Gltf(args)) => cmd_export_gltf(args),
         Command::View(args) => {
             let scene = load_scene(&args.surface)?;
             let ov = drape::pipeline::Overrides {
@@ -174,15 +178,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if let Some(ctx) = &gpu {
         eprintln!("backend: gpu, {}", ctx.describe());
     }
-    let pb = spinner("preparing surface and layers");
-    let prepared = drape::pipeline::prepare(&scene, &args.overrides());
-    pb.finish_and_clear();
-    let mut prepared = prepared?;
-    if args.surface.verbose {
-        for n in &prepared.notes {
-            eprintln!("{n}");
-        }
-    }
+    let mut prepared = prepare_verbose(&scene, &args.overrides(), args.surface.verbose)?;
     if let Some(kind) = args.overlay {
         let t = Instant::now();
         let pb = spinner("shape analysis");
@@ -308,15 +304,7 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     let started = Instant::now();
     let params = shape_params(&args.shape)?;
     let scene = load_scene(&args.surface)?;
-    let pb = spinner("preparing surface and layers");
-    let prepared = drape::pipeline::prepare(&scene, &args.surface.overrides());
-    pb.finish_and_clear();
-    let prepared = prepared?;
-    if args.surface.verbose {
-        for n in &prepared.notes {
-            eprintln!("{n}");
-        }
-    }
+    let prepared = prepare_verbose(&scene, &args.surface.overrides(), args.surface.verbose)?;
     let t_prep = started.elapsed();
     let t = Instant::now();
     let pb = spinner("shape analysis");
@@ -368,4 +356,79 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
         println!("wrote {}", f.display());
     }
     Ok(())
+}
+
+/// `drape export gltf`: the bumped surface as glTF 2.0.
+fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
+    let started = Instant::now();
+    let scene = load_scene(&args.surface)?;
+    let out = args
+        .output
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}.glb", scene.name)));
+    let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("glb" | "gltf")) {
+        return Err(Error::Usage(format!(
+            "{}: the output must end in .glb or .gltf",
+            out.display()
+        )));
+    }
+    if args.max_vertices < 4 {
+        return Err(Error::Usage("--max-vertices must be at least 4".into()));
+    }
+    let prepared = prepare_verbose(&scene, &args.surface.overrides(), args.surface.verbose)?;
+    let t_prep = started.elapsed();
+    let opts = drape::export::gltf::GltfOptions {
+        max_vertices: args.max_vertices,
+        max_texture_side: args.max_texture_side as usize,
+    };
+    let t = Instant::now();
+    let pb = spinner("baking the normal map");
+    let content = drape::export::gltf::content(&prepared, &opts);
+    pb.finish_and_clear();
+    let t_bake = t.elapsed();
+    let t = Instant::now();
+    let report = drape::export::gltf::write(&prepared, &scene, &content, &out)?;
+    let t_write = t.elapsed();
+    if args.timings {
+        eprintln!("time prepare: {:8.3} s", t_prep.as_secs_f64());
+        eprintln!("time   bake: {:8.3} s", t_bake.as_secs_f64());
+        eprintln!("time  write: {:8.3} s", t_write.as_secs_f64());
+    }
+    println!(
+        "exported {} vertices, {} triangles{}, normal map {} x {}, {:.1} MB in {:.2} s",
+        report.vertices,
+        report.triangles,
+        if report.stride > 1 {
+            format!(" (DEM decimated to every {} cells)", report.stride)
+        } else {
+            String::new()
+        },
+        report.texture.0,
+        report.texture.1,
+        report.bytes as f64 / 1e6,
+        started.elapsed().as_secs_f64()
+    );
+    for f in &report.files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Prepares the scene behind a spinner; with `verbose`, prints what was built.
+fn prepare_verbose(
+    scene: &LoadedScene,
+    ov: &drape::pipeline::Overrides,
+    verbose: bool,
+) -> Result<drape::pipeline::Prepared> {
+    let pb = spinner("preparing surface and layers");
+    let prepared = drape::pipeline::prepare(scene, ov);
+    pb.finish_and_clear();
+    let prepared = prepared?;
+    if verbose {
+        for n in &prepared.notes {
+            eprintln!("{n}");
+        }
+    }
+    Ok(prepared)
 }
