@@ -20,7 +20,7 @@ struct Light {
 struct LayerInfo {
     width: u32,
     height: u32,
-    offset: u32,           // unused (layer textures are bound one per layer)
+    kind: u32,             // 0: layer maps (dx, dy, F); 1: baked tangent-space normal (x, y, z)
     gain: f32,
 }
 
@@ -236,6 +236,15 @@ fn shading_frame(v: VertexOut) -> Frame {
 // ---- layers (src/perturb.rs) ----
 
 fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
+    if (P.layer_count == 1u && P.layers[0].kind == 1u) {
+        // LayerStack::baked: normalize(bilinear(map))
+        let fp = footprint(P.layers[0].width, P.layers[0].height, uv);
+        var n = vec3<f32>(0.0, 0.0, 0.0);
+        for (var k = 0u; k < 4u; k = k + 1u) {
+            n = n + layer_texel(0u, corner(fp, k)).xyz * fp.weight[k];
+        }
+        return normalize_or(n, vec3<f32>(0.0, 0.0, 1.0));
+    }
     var s = vec2<f32>(0.0, 0.0);
     for (var l = 0u; l < P.layer_count; l = l + 1u) {
         let info = P.layers[l];

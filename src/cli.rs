@@ -93,6 +93,42 @@ pub enum ExportCommand {
         after_help = "Examples:\n  drape export gltf -o out/default.glb\n  drape export gltf scenes/suzanne.toml -o out/suzanne.gltf\n  drape export gltf --dem big.tif --max-vertices 250000 -o big.glb"
     )]
     Gltf(GltfArgs),
+    /// Mitsuba 3 scene directory (scene.xml, mesh.ply, normalmap.exr, check.json), and with
+    /// --reference drape's own renders of it for tests/mitsuba.
+    #[command(
+        after_help = "Examples:\n  drape export mitsuba -o out/mitsuba && mitsuba out/mitsuba/scene.xml\n  drape export mitsuba scenes/suzanne.toml --size 512x0 --reference -o out/suzanne_mi\n  tests/mitsuba/run.sh scenes/fig2_23_gradient.toml"
+    )]
+    Mitsuba(MitsubaArgs),
+}
+
+/// `drape export mitsuba` arguments.
+#[derive(Debug, Args)]
+pub struct MitsubaArgs {
+    /// Surface and overrides (frames default to Mitsuba's, so drape and Mitsuba agree).
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Output folder; default out/<scene>_mitsuba.
+    #[arg(short, long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Image size, e.g. 1024x1024; a height of 0 follows the framed aspect.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Most vertices for a DEM's mesh.
+    #[arg(long, value_name = "N", default_value_t = 1 << 20)]
+    pub max_vertices: usize,
+    /// Longest side of the normal map, texels.
+    #[arg(long, value_name = "N", default_value_t = 4096, value_parser = clap::value_parser!(u32).range(16..=16384))]
+    pub max_texture_side: u32,
+    /// Samples per pixel scene.xml asks for (1: each pixel centre once, noise-free per light).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub spp: u32,
+    /// Bake the normal map N times finer than the DEM or finest layer grid (per axis).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
+    pub oversample: u32,
+    /// Also write drape's renders of the exported scene into DIR/drape/ (CPU and, when an
+    /// adapter exists, GPU; the per-sample composition; the default frames).
+    #[arg(long)]
+    pub reference: bool,
 }
 
 /// `drape export gltf` arguments.

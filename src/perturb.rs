@@ -130,6 +130,7 @@ impl LayerMaps {
 #[derive(Clone, Debug, Default)]
 pub struct LayerStack {
     layers: Vec<LayerMaps>,
+    baked: Option<Grid<Vec3>>,
 }
 
 impl LayerStack {
@@ -144,7 +145,23 @@ impl LayerStack {
                 ));
             }
         }
-        Ok(LayerStack { layers })
+        Ok(LayerStack { layers, baked: None })
+    }
+
+    /// A stack that samples one baked tangent-space normal map instead of composing
+    /// layers: `normalize(bilinear(map))`, texel centres at (i+0.5)/W, clamped at the
+    /// edges — Mitsuba 3's `bitmap` filter under its `normalmap`, so drape can render
+    /// exactly what it exported (DESIGN.md §8).
+    pub fn baked(map: Grid<Vec3>) -> LayerStack {
+        LayerStack {
+            layers: Vec::new(),
+            baked: Some(map),
+        }
+    }
+
+    /// The baked map this stack samples, if it is one ([`LayerStack::baked`]).
+    pub fn baked_map(&self) -> Option<&Grid<Vec3>> {
+        self.baked.as_ref()
     }
 
     /// The layers, largest sigma first.
@@ -154,12 +171,17 @@ impl LayerStack {
 
     /// True when there is nothing to compose (a bare surface).
     pub fn is_empty(&self) -> bool {
-        self.layers.is_empty()
+        self.layers.is_empty() && self.baked.is_none()
     }
 
     /// The composed tangent-space normal at `uv` (unit; +z when there are no layers).
     #[inline]
     pub fn tangent_normal(&self, uv: Vec2) -> Vec3 {
+        if let Some(map) = &self.baked {
+            let fp = map.footprint(uv);
+            let n: Vec3 = (0..4).map(|k| map.data[fp.index[k]] * fp.weight[k]).sum();
+            return n.normalize_or(Vec3::Z);
+        }
         modulated_normal(self.layers.iter().map(|l| l.sample(uv)))
     }
 

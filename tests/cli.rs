@@ -360,3 +360,66 @@ fn export_gltf_writes_glb_or_gltf_and_refuses_bad_outputs() {
     assert!(stderr(&o).contains("junk.obj"), "{}", stderr(&o));
     assert_eq!(files(tmp.path()).len(), before + 1, "only junk.obj was added");
 }
+
+#[test]
+fn export_mitsuba_writes_a_self_contained_scene_and_references() {
+    let tmp = tempfile::tempdir().unwrap();
+    let suzanne = repo().join("scenes/suzanne.toml");
+    let o = drape(
+        tmp.path(),
+        &[
+            "export",
+            "mitsuba",
+            suzanne.to_str().unwrap(),
+            "--size",
+            "96x0",
+            "--reference",
+            "-o",
+            "mi",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = tmp.path().join("mi");
+    let xml = std::fs::read_to_string(dir.join("scene.xml")).unwrap();
+    for needle in [
+        "type=\"ply\"",
+        "type=\"normalmap\"",
+        "name=\"raw\" value=\"true\"",
+        "type=\"directional\"",
+        "type=\"perspective\"",
+        "type=\"box\"",
+    ] {
+        assert!(xml.contains(needle), "scene.xml lacks {needle}");
+    }
+    assert_eq!(xml.matches("type=\"directional\"").count(), 2, "two lights");
+    let ply = std::fs::read(dir.join("mesh.ply")).unwrap();
+    let header_end = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = String::from_utf8_lossy(&ply[..header_end]);
+    let count = |what: &str| -> usize {
+        header
+            .lines()
+            .find(|l| l.starts_with(what))
+            .unwrap()
+            .split_whitespace()
+            .nth(2)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (nv, nf) = (count("element vertex"), count("element face"));
+    assert_eq!(ply.len() - header_end, nv * 32 + nf * 13, "PLY body size");
+    let check: String = std::fs::read_to_string(dir.join("check.json")).unwrap();
+    assert!(check.contains("\"ks_os\"") && check.contains("\"irradiance\""));
+    for f in [
+        "baked_cpu_normal.exr",
+        "baked_cpu_radiance.exr",
+        "per_sample_normal.exr",
+        "default_frames_normal.exr",
+        "masks.exr",
+    ] {
+        assert!(dir.join("drape").join(f).exists(), "{f} missing");
+    }
+    let o = drape(tmp.path(), &["export", "mitsuba", "--spp", "0", "-o", "bad"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!tmp.path().join("bad").exists());
+}

@@ -7,8 +7,8 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use drape::cli::{
-    Backend, BenchArgs, Cli, Command, ExportCommand, GltfArgs, OverlayArg, RenderArgs, ShapeArgs, ShapeCmdArgs,
-    SurfaceArgs,
+    Backend, BenchArgs, Cli, Command, ExportCommand, GltfArgs, MitsubaArgs, OverlayArg, RenderArgs, ShapeArgs,
+    ShapeCmdArgs, SurfaceArgs,
 };
 use drape::cpu::{render, RenderScene, Tracer};
 use drape::gpu::GpuContext;
@@ -37,6 +37,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench(args) => cmd_bench(args),
         Command::Shape(args) => cmd_shape(args),
         Command::Export(ExportCommand::Gltf(args)) => cmd_export_gltf(args),
+        Command::Export(ExportCommand::Mitsuba(args)) => cmd_export_mitsuba(args),
         Command::View(args) => {
             let scene = load_scene(&args.surface)?;
             let ov = drape::pipeline::Overrides {
@@ -431,4 +432,149 @@ fn prepare_verbose(
         }
     }
     Ok(prepared)
+}
+
+/// Writes `image` as linear EXR to `dir/name` and reports it.
+fn write_reference(image: &drape::cpu::Image, aov: drape::cpu::Aov, dir: &std::path::Path, name: &str) -> Result<()> {
+    let path = dir.join(name);
+    drape::output::write_image(image, aov, &path)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Renders `p` as radiance and as normals on the CPU (and returns the radiance time).
+fn render_both_aovs(p: &mut drape::pipeline::Prepared, dir: &std::path::Path, stem: &str) -> Result<f64> {
+    use drape::cpu::Aov;
+    p.options.aov = Aov::Shading;
+    let t = Instant::now();
+    let img = p.render_cpu(None);
+    let secs = t.elapsed().as_secs_f64();
+    write_reference(&img, Aov::Shading, dir, &format!("{stem}_radiance.exr"))?;
+    p.options.aov = Aov::Normal;
+    write_reference(&p.render_cpu(None), Aov::Normal, dir, &format!("{stem}_normal.exr"))?;
+    p.options.aov = Aov::Shading;
+    Ok(secs)
+}
+
+/// `drape export mitsuba`: a Mitsuba 3 scene directory, and drape's references.
+fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
+    use drape::cpu::Aov;
+    let started = Instant::now();
+    let scene = load_scene(&args.surface)?;
+    let dir = args
+        .output
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}_mitsuba", scene.name)));
+    if args.max_vertices < 4 || args.spp == 0 {
+        return Err(Error::Usage(
+            "--max-vertices must be at least 4 and --spp at least 1".into(),
+        ));
+    }
+    // The scene the map is baked from: on a mesh with Mitsuba's frames (so drape's
+    // `--tangent-frames mitsuba` and Mitsuba agree); on a DEM with its analytic frames, which
+    // are the exact limit of Mitsuba's dp/du frames on the full-resolution terrain.
+    let user = drape::pipeline::Overrides {
+        size: args.size,
+        ..args.surface.overrides()
+    };
+    let default = prepare_verbose(&scene, &user, args.surface.verbose)?;
+    let is_mesh = matches!(default.surface.source, drape::surface::Source::Mesh(_));
+    let (mut prepared, default) = if is_mesh && user.frames.is_none() {
+        let ov = drape::pipeline::Overrides {
+            frames: Some(drape::tangent::FrameMethod::Mitsuba),
+            ..user.clone()
+        };
+        (drape::pipeline::prepare(&scene, &ov)?, Some(default))
+    } else {
+        (default, None)
+    };
+    let opts = drape::export::mitsuba::MitsubaOptions {
+        max_vertices: args.max_vertices,
+        max_texture_side: args.max_texture_side as usize,
+        spp: args.spp,
+        oversample: args.oversample as usize,
+    };
+    let pb = spinner("baking the normal map against Mitsuba's frames");
+    let content = drape::export::mitsuba::content(&prepared, &opts);
+    pb.finish_and_clear();
+    let files = drape::export::mitsuba::write(&prepared, &scene, &content, &dir, &opts)?;
+    for f in &files {
+        println!("wrote {}", f.display());
+    }
+    println!(
+        "exported {} vertices, {} triangles, normal map {} x {} for a {} x {} view in {:.2} s",
+        content.mesh.mesh.positions.len(),
+        content.mesh.mesh.triangles.len(),
+        content.normal_map.width,
+        content.normal_map.height,
+        prepared.camera.width,
+        prepared.camera.height,
+        started.elapsed().as_secs_f64()
+    );
+    if !args.reference {
+        return Ok(());
+    }
+    let refdir = dir.join("drape");
+    // 1. exactly what was exported (baked map, Mitsuba's frames on the PLY's mesh)
+    let mut exported = drape::export::mitsuba::reference(&prepared, &content);
+    render_both_aovs(&mut exported, &refdir, "baked_cpu")?;
+    write_reference(
+        &drape::export::mitsuba::pixel_masks(&exported),
+        Aov::Normal,
+        &refdir,
+        "masks.exr",
+    )?;
+    let cpu: Vec<f64> = (0..3)
+        .map(|_| {
+            let t = Instant::now();
+            exported.render_cpu(None);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let mut timing = format!("drape cpu {:.4} s (median of 3)", median(cpu));
+    match GpuContext::new() {
+        Ok(ctx) => {
+            for aov in [Aov::Shading, Aov::Normal] {
+                let opts = drape::cpu::RenderOptions {
+                    aov,
+                    ..exported.options
+                };
+                let img = drape::gpu::render(
+                    &ctx,
+                    &exported.surface,
+                    &exported.stack,
+                    &exported.shading,
+                    &exported.camera,
+                    opts,
+                )
+                .map_err(|e| Error::msg(format!("GPU reference render: {e}")))?;
+                let name = if aov == Aov::Shading {
+                    "baked_gpu_radiance.exr"
+                } else {
+                    "baked_gpu_normal.exr"
+                };
+                write_reference(&img, aov, &refdir, name)?;
+            }
+            let mut gs = drape::gpu::GpuScene::new(&ctx, &exported.surface, &exported.stack, &exported.shading)?;
+            let frames: Vec<f64> = drape::gpu::time_frames(&ctx, &mut gs, &exported.shading, &exported.camera, 6)
+                .iter()
+                .skip(1)
+                .map(|d| d.as_secs_f64())
+                .collect();
+            timing += &format!(
+                ", drape gpu {:.4} s per frame (median of 5; {})",
+                median(frames),
+                ctx.describe()
+            );
+        }
+        Err(why) => println!("no GPU reference ({why})"),
+    }
+    // 2. drape's own per-sample composition of the scene the map was baked from
+    render_both_aovs(&mut prepared, &refdir, "per_sample")?;
+    // 3. drape's default frames on a mesh (MikkTSpace), for comparison with Mitsuba's
+    if let Some(mut default) = default {
+        render_both_aovs(&mut default, &refdir, "default_frames")?;
+    }
+    println!("reference timing: {timing}");
+    Ok(())
 }

@@ -425,16 +425,7 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
 
     // the scene's camera: glTF cameras look down their local -Z with +Y up
     let cam = &p.camera;
-    let corners = (0..8).map(|k| {
-        Vec3::new(
-            if k & 1 == 0 { lo.x } else { hi.x },
-            if k & 2 == 0 { lo.y } else { hi.y },
-            if k & 4 == 0 { lo.z } else { hi.z },
-        )
-    });
-    let depths: Vec<f32> = corners.map(|c| (c - cam.eye).dot(cam.forward)).collect();
-    let far = depths.iter().copied().fold(f32::MIN, f32::max).max(1e-3) * 1.05;
-    let near = (depths.iter().copied().fold(f32::MAX, f32::min) * 0.95).max(far * 1e-4);
+    let (near, far) = super::clip_range(mesh, cam);
     let aspect = cam.width as f32 / cam.height as f32;
     let camera = root.push(match cam.projection {
         crate::camera::Projection::Orthographic { height } => json::Camera {

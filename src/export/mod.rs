@@ -4,6 +4,7 @@
 //! so that it reproduces drape's shading normals.
 
 pub mod gltf;
+pub mod mitsuba;
 
 use glam::{Mat3, Vec2, Vec3};
 use rayon::prelude::*;
@@ -167,6 +168,24 @@ fn dilate(g: &mut Grid<Vec3>, passes: usize) {
             break;
         }
     }
+}
+
+/// Near and far clip distances along the view direction that enclose `mesh`'s bounds
+/// (5 % margin; near at least 1e-5 of far).
+pub fn clip_range(mesh: &Mesh, cam: &crate::camera::Camera) -> (f32, f32) {
+    let (lo, hi) = mesh.bounds();
+    let d: Vec<f32> = (0..8)
+        .map(|k| {
+            let c = Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            (c - cam.eye).dot(cam.forward)
+        })
+        .collect();
+    let far = d.iter().copied().fold(f32::MIN, f32::max).max(1e-3) * 1.05;
+    ((d.iter().copied().fold(f32::MAX, f32::min) * 0.95).max(far * 1e-5), far)
 }
 
 /// Encodes a unit tangent-space normal as 8-bit RGB (`0.5 n + 0.5`, linear; R = X, G = +Y

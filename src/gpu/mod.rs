@@ -296,7 +296,7 @@ impl GpuScene {
             params.layers[k] = LayerInfo {
                 width: w,
                 height: h,
-                offset: 0,
+                kind: 0,
                 gain: l.gain,
             };
             let texels: Vec<f32> = l
@@ -308,10 +308,21 @@ impl GpuScene {
                 .collect();
             layer_textures.push(float_texture(ctx, &format!("layer {}", l.name), w, h, 4, &texels)?);
         }
+        if let Some(map) = stack.baked_map() {
+            let (w, h) = (map.width as u32, map.height as u32);
+            params.layers[0] = LayerInfo {
+                width: w,
+                height: h,
+                kind: 1,
+                gain: 1.0,
+            };
+            let texels: Vec<f32> = map.data.iter().flat_map(|n| [n.x, n.y, n.z, 0.0]).collect();
+            layer_textures.push(float_texture(ctx, "baked normal map", w, h, 4, &texels)?);
+        }
         while layer_textures.len() < MAX_LAYERS {
             layer_textures.push(float_texture(ctx, "unused layer", 1, 1, 4, &[0.0; 4])?);
         }
-        params.layer_count = stack.layers().len() as u32;
+        params.layer_count = stack.layers().len().max(usize::from(stack.baked_map().is_some())) as u32;
         let (color, color_size, lut) = match &shading.color {
             Some(c) => (
                 c.t.data

@@ -24,8 +24,9 @@ pub struct LayerInfo {
     pub width: u32,
     /// Rows.
     pub height: u32,
-    /// Unused (each layer has its own texture).
-    pub offset: u32,
+    /// What the layer's texture holds: 0 layer maps (dx, dy, F), 1 a baked tangent-space
+    /// normal map (x, y, z; [`crate::perturb::LayerStack::baked`]).
+    pub kind: u32,
     /// Gain g_k.
     pub gain: f32,
 }

@@ -1,0 +1,366 @@
+//! Mitsuba 3 export (`drape export mitsuba`, DESIGN.md §8): a self-contained scene
+//! directory that `mitsuba DIR/scene.xml` renders with built-in plugins only —
+//! `mesh.ply` (positions, normals, UVs), `normalmap.exr` (the composed bumps baked against
+//! Mitsuba's own per-triangle frames, stored as raw float `0.5 n + 0.5`), a `normalmap`
+//! BSDF over `diffuse` (reflectance kd * Od), the two lights as `directional` emitters with
+//! irradiance pi * Ip (so `diffuse` gives Phong's diffuse term), the same camera, one
+//! sample at each pixel centre through a box filter — plus `check.json` with what Mitsuba
+//! lacks (ka, Ia, ks, Os, n) for the cross-check in `tests/mitsuba/`.
+//!
+//! [`reference`] is drape's view of exactly what was exported (the PLY's mesh with
+//! Mitsuba's frames and the baked map, sampled with Mitsuba's bilinear filter), which both
+//! of drape's renderers can draw.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat3, Vec3};
+
+use super::{bake_normal_map, export_mesh, texture_size, ExportMesh};
+use crate::camera::Projection;
+use crate::grid::Grid;
+use crate::perturb::LayerStack;
+use crate::pipeline::Prepared;
+use crate::scene::LoadedScene;
+use crate::surface::Surface;
+use crate::tangent::{mitsuba_dpdu, mitsuba_frame, FrameMethod};
+use crate::{Error, Result};
+
+/// Export settings.
+#[derive(Clone, Copy, Debug)]
+pub struct MitsubaOptions {
+    /// Most vertices a DEM's mesh may have.
+    pub max_vertices: usize,
+    /// Longest side of the normal map, texels.
+    pub max_texture_side: usize,
+    /// Samples per pixel `scene.xml` asks for by default (`-D spp=N` overrides).
+    pub spp: u32,
+    /// Normal-map texels per analysis-grid texel along each axis (1: the DEM or finest
+    /// layer grid; more bakes finer, closer to drape's per-sample composition).
+    pub oversample: usize,
+}
+
+impl Default for MitsubaOptions {
+    fn default() -> Self {
+        MitsubaOptions {
+            max_vertices: 1 << 20,
+            max_texture_side: 4096,
+            spp: 1,
+            oversample: 1,
+        }
+    }
+}
+
+/// The exported data before encoding.
+#[derive(Clone, Debug)]
+pub struct MitsubaContent {
+    /// The mesh written as PLY.
+    pub mesh: ExportMesh,
+    /// Unit tangent-space normals relative to Mitsuba's frames on `mesh`.
+    pub normal_map: Grid<Vec3>,
+    /// kd * Od per texel (linear) when data drives Od.
+    pub reflectance: Option<Grid<Vec3>>,
+}
+
+/// Mitsuba 3.9's `normalmap` frame at barycentric `bary` of triangle `tri` of `mesh`:
+/// N = normalized interpolated vertex normal, T = dp/du of the triangle made orthogonal to
+/// N, B = N x T (DESIGN.md §3), as columns (T, B, N).
+pub fn frame(mesh: &crate::surface::Mesh, dpdu: &[Vec3], tri: u32, bary: Vec3) -> Mat3 {
+    let [a, b, c] = mesh.triangles[tri as usize].map(|i| i as usize);
+    let n = (mesh.normals[a] * bary.x + mesh.normals[b] * bary.y + mesh.normals[c] * bary.z).normalize_or(Vec3::Y);
+    let (t, bt) = mitsuba_frame(n, dpdu[tri as usize]);
+    Mat3::from_cols(t, bt, n)
+}
+
+/// Builds the export: the mesh, the normal map baked against Mitsuba's frames, and the
+/// reflectance texture when data drives Od.
+pub fn content(p: &Prepared, opts: &MitsubaOptions) -> MitsubaContent {
+    let mesh = export_mesh(&p.surface, opts.max_vertices);
+    let (dpdu, _) = mitsuba_dpdu(&mesh.mesh);
+    let (w, h) = texture_size(&p.surface, &p.stack, opts.max_texture_side);
+    let k = opts.oversample.max(1);
+    let long = (w.max(h) * k).min(opts.max_texture_side.max(16));
+    let size = (
+        (w * long).div_ceil(w.max(h)).max(1),
+        (h * long).div_ceil(w.max(h)).max(1),
+    );
+    let normal_map = bake_normal_map(&p.surface, &p.stack, &mesh.mesh, size, |t, b| {
+        frame(&mesh.mesh, &dpdu, t, b)
+    });
+    let kd = p.shading.material.kd;
+    let reflectance = p.shading.color.as_ref().map(|c| {
+        let (w, h) = (c.t.width, c.t.height);
+        Grid::from_fn(w, h, |i, j| {
+            kd * p.shading.od_at(glam::Vec2::new(
+                (i as f32 + 0.5) / w as f32,
+                (j as f32 + 0.5) / h as f32,
+            ))
+        })
+    });
+    MitsubaContent {
+        mesh,
+        normal_map,
+        reflectance,
+    }
+}
+
+/// drape's scene of exactly what was exported: the PLY's mesh as a mesh surface with
+/// Mitsuba's frames, shaded from the baked map ([`LayerStack::baked`]); camera, lights and
+/// material unchanged. With data-driven Od the colour is still drape's per-sample lookup.
+pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
+    let mesh = c.mesh.mesh.clone();
+    let report = crate::tangent::TangentReport {
+        vertices_in: mesh.positions.len(),
+        vertices_out: mesh.positions.len(),
+        fallbacks: 0,
+    };
+    let surface = Surface::from_mesh(mesh, FrameMethod::Mitsuba, report);
+    Prepared {
+        surface,
+        stack: LayerStack::baked(c.normal_map.clone()),
+        shading: p.shading.clone(),
+        camera: p.camera,
+        options: p.options,
+        output: p.output.clone(),
+        notes: Vec::new(),
+        timings: Vec::new(),
+        specs: p.specs.clone(),
+        derivative: p.derivative,
+    }
+}
+
+/// Per-pixel facts the cross-check needs about drape's view of `p` (pixel centres, CPU
+/// ray caster): R = 1 where the surface is seen from behind (drape mirrors the shading
+/// normal there; Mitsuba's `sh_normal` AOV reports the front-side one), G = 1 where the
+/// hit lies within 1e-3 (barycentric) of its triangle's edge (per-triangle frames jump
+/// there, and a GPU rasteriser's sub-pixel precision may pick the neighbour), B = 1 where a
+/// light is above the bump-mapped normal's horizon but below the interpolated normal's
+/// (Phong lights it; Mitsuba's `normalmap` requires both, so it is dark there), A = coverage.
+pub fn pixel_masks(p: &Prepared) -> crate::cpu::Image {
+    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
+    let cam = &p.camera;
+    let lights = p.shading.lighting_world(cam).lights;
+    let (w, h) = (cam.width, cam.height);
+    let pixels = (0..w * h)
+        .map(|k| {
+            let r = cam.ray(glam::Vec2::new((k % w) as f32 + 0.5, (k / w) as f32 + 0.5));
+            match tracer.intersect(r.origin, r.dir) {
+                Some(hit) => {
+                    let (frame, uv) = p.surface.frame_at(hit.triangle, hit.bary);
+                    let v = cam.to_eye(r.origin + r.dir * hit.t);
+                    let back = f32::from(u8::from(frame.n.dot(v) < 0.0));
+                    let edge = f32::from(u8::from(hit.bary.min_element() < 1e-3));
+                    let n = frame.to_world(p.stack.tangent_normal(uv)).normalize();
+                    let horizon = lights.iter().any(|l| n.dot(l.dir) > 0.0 && frame.n.dot(l.dir) <= 0.0);
+                    glam::Vec4::new(back, edge, f32::from(u8::from(horizon)), 1.0)
+                }
+                None => glam::Vec4::ZERO,
+            }
+        })
+        .collect();
+    crate::cpu::Image {
+        width: w,
+        height: h,
+        pixels,
+    }
+}
+
+fn ply_bytes(mesh: &crate::surface::Mesh) -> Vec<u8> {
+    let header = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment drape {} export (glTF UVs: v = 0 is the first image row)\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty float u\nproperty float v\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        env!("CARGO_PKG_VERSION"),
+        mesh.positions.len(),
+        mesh.triangles.len()
+    );
+    let mut out = header.into_bytes();
+    for k in 0..mesh.positions.len() {
+        let (p, n, uv) = (mesh.positions[k], mesh.normals[k], mesh.uvs[k]);
+        for v in [p.x, p.y, p.z, n.x, n.y, n.z, uv.x, uv.y] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for t in &mesh.triangles {
+        out.push(3);
+        for i in t {
+            out.extend_from_slice(&(*i as i32).to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Writes an RGB float EXR (`values` row-major, row 0 at v = 0).
+pub fn write_rgb_exr(path: &Path, width: usize, height: usize, values: &[Vec3]) -> Result<()> {
+    use exr::prelude::*;
+    crate::output::write_atomic(path, |tmp| {
+        let ch =
+            |name: &str, f: fn(&Vec3) -> f32| AnyChannel::new(name, FlatSamples::F32(values.iter().map(f).collect()));
+        let layer = Layer::new(
+            (width, height),
+            LayerAttributes::named("rgb"),
+            Encoding::FAST_LOSSLESS,
+            AnyChannels::sort(SmallVec::from_vec(vec![
+                ch("R", |v| v.x),
+                ch("G", |v| v.y),
+                ch("B", |v| v.z),
+            ])),
+        );
+        Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| crate::Error::input(path, format!("cannot write EXR: {e}")))
+    })
+}
+
+fn xyz(v: Vec3) -> String {
+    format!("x=\"{:.9}\" y=\"{:.9}\" z=\"{:.9}\"", v.x, v.y, v.z)
+}
+
+fn rgb(v: Vec3) -> String {
+    format!("{:.9}, {:.9}, {:.9}", v.x, v.y, v.z)
+}
+
+/// Writes the scene directory `dir`: `scene.xml`, `mesh.ply`, `normalmap.exr`,
+/// `reflectance.exr` (with data-driven Od) and `check.json`. Returns the files written.
+pub fn write(
+    p: &Prepared,
+    scene: &LoadedScene,
+    c: &MitsubaContent,
+    dir: &Path,
+    opts: &MitsubaOptions,
+) -> Result<Vec<PathBuf>> {
+    let mesh = &c.mesh.mesh;
+    if mesh.triangles.is_empty() {
+        return Err(Error::msg(format!(
+            "{}: nothing to export (the surface has no triangles)",
+            dir.display()
+        )));
+    }
+    let mut files = Vec::new();
+    let put = |name: &str, data: &[u8], files: &mut Vec<PathBuf>| -> Result<()> {
+        let path = dir.join(name);
+        crate::output::write_atomic(&path, |tmp| std::fs::write(tmp, data).map_err(|e| Error::io(&path, e)))?;
+        files.push(path);
+        Ok(())
+    };
+    put("mesh.ply", &ply_bytes(mesh), &mut files)?;
+    let nm = &c.normal_map;
+    let encoded: Vec<Vec3> = nm.data.iter().map(|n| *n * 0.5 + 0.5).collect();
+    write_rgb_exr(&dir.join("normalmap.exr"), nm.width, nm.height, &encoded)?;
+    files.push(dir.join("normalmap.exr"));
+    if let Some(r) = &c.reflectance {
+        write_rgb_exr(&dir.join("reflectance.exr"), r.width, r.height, &r.data)?;
+        files.push(dir.join("reflectance.exr"));
+    }
+    let cam = &p.camera;
+    let m = &p.shading.material;
+    let world = p.shading.lighting_world(cam);
+    let target = cam.eye + cam.forward;
+    let sensor = match cam.projection {
+        Projection::Orthographic { height } => {
+            // Mitsuba's orthographic camera sees x in [-1, 1] and y in [-1/aspect, 1/aspect]
+            let half_width = 0.5 * height * cam.width as f32 / cam.height as f32;
+            format!(
+                "    <sensor type=\"orthographic\">\n        <transform name=\"to_world\">\n            <scale x=\"{half_width:.9}\" y=\"{half_width:.9}\"/>\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
+                rgb(cam.eye),
+                rgb(target),
+                rgb(cam.up)
+            )
+        }
+        Projection::Perspective { fov_y } => format!(
+            "    <sensor type=\"perspective\">\n        <float name=\"fov\" value=\"{fov_y:.9}\"/>\n        <string name=\"fov_axis\" value=\"y\"/>\n        <transform name=\"to_world\">\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
+            rgb(cam.eye),
+            rgb(target),
+            rgb(cam.up)
+        ),
+    };
+    let (near, far) = super::clip_range(mesh, cam);
+    let reflectance = match &c.reflectance {
+        Some(_) => "            <texture name=\"reflectance\" type=\"bitmap\">\n                <string name=\"filename\" value=\"reflectance.exr\"/>\n                <boolean name=\"raw\" value=\"true\"/>\n                <string name=\"filter_type\" value=\"bilinear\"/>\n                <string name=\"wrap_mode\" value=\"clamp\"/>\n            </texture>".to_string(),
+        None => format!("            <rgb name=\"reflectance\" value=\"{}\"/>", rgb(m.kd * m.od)),
+    };
+    let mut emitters = String::new();
+    for l in &world.lights {
+        emitters += &format!(
+            "    <emitter type=\"directional\">\n        <vector name=\"direction\" {}/>\n        <rgb name=\"irradiance\" value=\"{}\"/>\n    </emitter>\n",
+            xyz(-l.dir),
+            rgb(std::f32::consts::PI * l.intensity)
+        );
+    }
+    let xml = format!(
+        r#"<?xml version="1.0" encoding="utf-8"?>
+<!-- drape {version} export of {scene_name}: Mitsuba 3 (built-in plugins only).
+     Render: mitsuba scene.xml  (or -D spp=64; the default samples each pixel centre once).
+     Direct lighting from the two directional lights through normalmap + diffuse gives
+     Phong's diffuse term (reflectance kd*Od, irradiance pi*Ip). Phong's ambient and
+     specular terms have no built-in plugin: check.json holds them, and tests/mitsuba
+     adds them exactly. Unlike Phong, Mitsuba's direct integrator casts shadow rays. -->
+<scene version="3.0.0">
+    <default name="spp" value="{spp}"/>
+    <integrator type="direct"/>
+{sensor}
+        <float name="near_clip" value="{near:.9}"/>
+        <float name="far_clip" value="{far:.9}"/>
+        <sampler type="stratified">
+            <integer name="sample_count" value="$spp"/>
+            <boolean name="jitter" value="false"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="{width}"/>
+            <integer name="height" value="{height}"/>
+            <string name="pixel_format" value="rgba"/>
+            <string name="component_format" value="float32"/>
+            <boolean name="sample_border" value="false"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <shape type="ply" id="surface">
+        <string name="filename" value="mesh.ply"/>
+        <boolean name="face_normals" value="false"/>
+        <bsdf type="normalmap" id="bumps">
+            <texture name="normalmap" type="bitmap">
+                <string name="filename" value="normalmap.exr"/>
+                <boolean name="raw" value="true"/>
+                <string name="filter_type" value="bilinear"/>
+                <string name="wrap_mode" value="clamp"/>
+            </texture>
+            <boolean name="use_shadowing_function" value="false"/>
+            <boolean name="flip_invalid_normals" value="false"/>
+            <bsdf type="diffuse">
+{reflectance}
+            </bsdf>
+        </bsdf>
+    </shape>
+{emitters}</scene>
+"#,
+        version = env!("CARGO_PKG_VERSION"),
+        scene_name = scene.path.display().to_string().replace("--", "- -"),
+        spp = opts.spp,
+        width = cam.width,
+        height = cam.height,
+    );
+    put("scene.xml", xml.as_bytes(), &mut files)?;
+    let check = serde_json::json!({
+        "drape_version": env!("CARGO_PKG_VERSION"),
+        "scene": scene.path.display().to_string(),
+        "width": cam.width,
+        "height": cam.height,
+        "phong": {"ka": m.ka, "kd": m.kd, "ks": m.ks, "n": m.n, "od": m.od.to_array(), "os": m.os.to_array()},
+        "ambient": world.ambient.to_array(),
+        "kd_od": (m.kd * m.od).to_array(),
+        "ks_os": (m.ks * m.os).to_array(),
+        "reflectance_texture": c.reflectance.as_ref().map(|_| "reflectance.exr"),
+        "lights": world.lights.iter().map(|l| serde_json::json!({
+            "direction_to_light": l.dir.normalize().to_array(),
+            "intensity": l.intensity.to_array(),
+            "irradiance": (std::f32::consts::PI * l.intensity).to_array(),
+        })).collect::<Vec<_>>(),
+        "camera": {
+            "eye": cam.eye.to_array(), "forward": cam.forward.to_array(), "up": cam.up.to_array(), "right": cam.right.to_array(),
+            "projection": match cam.projection { Projection::Orthographic { .. } => "orthographic", Projection::Perspective { .. } => "perspective" },
+        },
+        "mesh": {"vertices": mesh.positions.len(), "triangles": mesh.triangles.len(), "decimation_stride": c.mesh.stride},
+        "normal_map": {"size": [nm.width, nm.height], "frames": "Mitsuba 3 normalmap: T = dp/du orthogonalised to the interpolated normal, B = N x T", "encoding": "raw float RGB = 0.5 n + 0.5"},
+    });
+    let text = serde_json::to_vec_pretty(&check).map_err(|e| Error::msg(format!("check.json: {e}")))?;
+    put("check.json", &text, &mut files)?;
+    Ok(files)
+}

@@ -1,0 +1,73 @@
+//! The Mitsuba 3 cross-check (tests/mitsuba/run.sh) on the default terrain, the Figure 2.23
+//! dimples scene and a real mesh (suzanne): normals within 0.05 degrees at the 99.9th
+//! percentile, radiance RMSE at most 1e-3 and 99.9th percentile at most 1/255, from drape's
+//! CPU and GPU renderers. Needs python3 (the script makes its venv with mitsuba 3.9.1) and,
+//! for speed, Debian's libllvm19; without a usable Python it says SKIPPED, and
+//! `DRAPE_REQUIRE_MITSUBA=1` (set by CI) makes that a failure.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn can_run() -> bool {
+    let venv = repo().join("tests/mitsuba/.venv/bin/python");
+    let ok = venv.exists()
+        || Command::new("python3")
+            .args(["-m", "venv", "--help"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+    if !ok {
+        let msg = "SKIPPED: the Mitsuba check needs python3 with venv (it installs mitsuba 3.9.1 itself)";
+        if std::env::var("DRAPE_REQUIRE_MITSUBA").is_ok_and(|v| v == "1") {
+            panic!("{msg}; DRAPE_REQUIRE_MITSUBA=1, so this is a failure");
+        }
+        eprintln!("{msg}");
+    }
+    ok
+}
+
+#[test]
+fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
+    if !can_run() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let scenes: [(&str, &[&str]); 3] = [
+        ("default", &["--size", "256x0"]),
+        ("fig2_23", &["scenes/fig2_23_gradient.toml", "--size", "256x0"]),
+        ("suzanne", &["scenes/suzanne.toml", "--size", "256x0"]),
+    ];
+    let mut failed = Vec::new();
+    for (name, args) in scenes {
+        let dir = tmp.path().join(name);
+        let o = Command::new(repo().join("tests/mitsuba/run.sh"))
+            .args(args)
+            .current_dir(repo())
+            .env("DRAPE_BIN", env!("CARGO_BIN_EXE_drape"))
+            .env("MITSUBA_CHECK_DIR", &dir)
+            .output()
+            .unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        eprintln!(
+            "== {name}\n{}",
+            out.lines()
+                .filter(|l| !l.starts_with("wrote "))
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+        if !o.status.success() {
+            eprintln!("{}", String::from_utf8_lossy(&o.stderr));
+            failed.push(name);
+            continue;
+        }
+        let report: String = std::fs::read_to_string(dir.join("check_report.json")).unwrap();
+        assert!(report.contains("\"cpu\": {"), "{name}: no CPU comparison");
+        if std::env::var("DRAPE_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+            assert!(report.contains("\"gpu\": {"), "{name}: no GPU comparison");
+        }
+    }
+    assert!(failed.is_empty(), "Mitsuba check failed on {failed:?}");
+}

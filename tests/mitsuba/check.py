@@ -1,0 +1,336 @@
+"""Cross-checks drape's renders of a scene against Mitsuba 3 rendering the same scene.
+
+usage: check.py DIR [--report-only]
+
+DIR is what `drape export mitsuba ... --reference` wrote: scene.xml, mesh.ply,
+normalmap.exr, check.json, and drape's renders in DIR/drape/. The check:
+
+1. normals: Mitsuba's shading normals (aov integrator, sh_normal) against drape's
+   `--aov normal` of exactly what was exported (baked map, Mitsuba's frames), CPU and GPU;
+2. radiance: Phong exactly in Mitsuba — a Python Phong BSDF nested in the scene's
+   `normalmap`, evaluated toward each directional light by a small integrator (Phong has no
+   shadows, so no shadow ray; one deterministic sample at each pixel centre), plus the
+   ambient term ka * Ia * Od added analytically — against drape's linear EXRs;
+3. prints RMSE, max, 99.9th percentile and the fraction over tolerance, writes heat maps
+   of the differences (DIR/heat_*.png) and DIR/check_report.json, and exits 1 when a
+   tolerance is exceeded (2 on bad usage).
+
+Compared pixels: covered in both renders together with their whole 3x3 neighbourhood
+(silhouette pixels, whose coverage depends on sub-pixel geometry, are excluded). Nothing
+is compared where drape sees the surface from behind (it shades both sides, mirroring the
+normal; the Mitsuba scene's BSDF is one-sided, as `twosided` would hide the bump-mapped
+normal from the AOV).
+Radiance is not compared where a light is above the bump-mapped normal's horizon but
+below the interpolated normal's: Phong lights such a point, Mitsuba's `normalmap` does not
+(it requires the light above both). For the GPU, pixels whose centre lies within 1e-3
+(barycentric) of a triangle edge are also excluded: Mitsuba's frames are per triangle, and
+a rasteriser's sub-pixel precision may give such a pixel to the neighbouring triangle.
+drape/masks.exr marks all three sets; their sizes are reported.
+Reports (not gates): drape's per-sample layer composition against its own baked map, and
+drape's default frames (MikkTSpace on meshes, analytic on DEMs) against Mitsuba.
+"""
+
+import json
+import os
+import sys
+import time
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+NORMAL_P999_DEG = 0.05
+RADIANCE_RMSE = 1e-3
+RADIANCE_P999 = 1.0 / 255.0
+
+
+def pick_variant() -> str:
+    for v in ("llvm_ad_rgb", "scalar_rgb"):
+        try:
+            mi.set_variant(v)
+            return v
+        except (ImportError, AttributeError):
+            continue
+    raise SystemExit("no usable Mitsuba variant")
+
+
+VARIANT = pick_variant()
+
+
+class DrapePhong(mi.BSDF):
+    """Phong as drape shades it (src/shade.rs), times 1/pi so that a `directional` emitter of
+    irradiance pi * Ip gives Ip * (kd Od cos(theta) + ks Os cos^n(alpha)); the reflection of
+    the light about the (normal-mapped) shading normal is compared with the view direction."""
+
+    def __init__(self, props):
+        mi.BSDF.__init__(self, props)
+        self.kd_od = props["kd_od"]  # a texture
+        self.ks_os = mi.Color3f(props["ks_os"])
+        self.n = props["n"]
+        flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
+        self.m_components = [flags]
+        self.m_flags = flags
+
+    def _value(self, si, wo):
+        cos_l = mi.Frame3f.cos_theta(wo)
+        r = mi.Vector3f(-wo.x, -wo.y, wo.z)
+        rdv = dr.maximum(dr.dot(r, si.wi), 0.0)
+        kd_od = self.kd_od.eval(si)
+        val = (kd_od * cos_l + self.ks_os * dr.power(rdv, self.n)) * dr.inv_pi
+        return dr.select(cos_l > 0.0, val, 0.0)
+
+    def eval(self, ctx, si, wo, active=True):
+        return dr.select(active, self._value(si, wo), 0.0)
+
+    def pdf(self, ctx, si, wo, active=True):
+        return dr.select(active, mi.warp.square_to_cosine_hemisphere_pdf(wo), 0.0)
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        bs = mi.BSDFSample3f()
+        bs.wo = mi.warp.square_to_cosine_hemisphere(sample2)
+        bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(bs.wo)
+        bs.eta = 1.0
+        bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+        bs.sampled_component = 0
+        value = self._value(si, bs.wo) / dr.maximum(bs.pdf, 1e-12)
+        return bs, dr.select(active & (bs.pdf > 0.0), value, 0.0)
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return "DrapePhong[]"
+
+
+class PhongDirect(mi.SamplingIntegrator):
+    """Direct light from each directional light without a shadow ray, plus ka * Ia * Od."""
+
+    def __init__(self, props):
+        mi.SamplingIntegrator.__init__(self, props)
+        self.lights = []
+        self.ambient = mi.Color3f(0.0)
+        self.od = None
+
+    def setup(self, lights, ambient, od_texture):
+        self.lights = [(mi.Vector3f(l["direction_to_light"]), mi.Color3f(l["irradiance"])) for l in lights]
+        self.ambient = mi.Color3f(ambient)
+        self.od = od_texture
+
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        si = scene.ray_intersect(ray, active)
+        valid = si.is_valid()
+        bsdf = si.bsdf(ray)
+        ctx = mi.BSDFContext()
+        result = self.ambient * self.od.eval(si)
+        for d, e in self.lights:
+            result += bsdf.eval(ctx, si, si.to_local(d), valid) * e
+        return dr.select(valid, result, 0.0), valid, []
+
+    def aov_names(self):
+        return []
+
+    def to_string(self):
+        return "PhongDirect[]"
+
+
+mi.register_bsdf("drape_phong", lambda props: DrapePhong(props))
+mi.register_integrator("drape_phong_direct", lambda props: PhongDirect(props))
+
+
+def texture(dirpath, info, name, constant):
+    if info.get("reflectance_texture"):
+        t = mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, info["reflectance_texture"]),
+                          "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
+        if name == "od":
+            return mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, info["reflectance_texture"]),
+                                 "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"}), 1.0 / info["phong"]["kd"]
+        return t, 1.0
+    return mi.load_dict({"type": "rgb", "value": constant}), 1.0
+
+
+class Scaled:
+    """A texture times a scalar (Od = reflectance / kd)."""
+
+    def __init__(self, tex, s):
+        self.tex, self.s = tex, s
+
+    def eval(self, si):
+        return self.tex.eval(si) * self.s
+
+
+def read_exr(path):
+    return np.array(mi.Bitmap(path), dtype=np.float64)
+
+
+def interior(mask):
+    """Pixels whose whole 3x3 neighbourhood is in `mask`."""
+    m = mask.copy()
+    h, w = mask.shape
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            shifted = np.zeros_like(mask)
+            ys, yd = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
+            xs, xd = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
+            shifted[yd, xd] = mask[ys, xs]
+            m &= shifted
+    return m
+
+
+def angles_deg(a, b):
+    a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-30)
+    b = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), 1e-30)
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+
+
+def heat_map(diff, scale, path):
+    """Black = 0, red at `scale`, yellow at 2x, white at 4x and above."""
+    t = np.clip(diff / scale, 0.0, 4.0)
+    rgb = np.stack([np.clip(t, 0, 1), np.clip(t - 1, 0, 1), np.clip((t - 2) / 2, 0, 1)], axis=-1)
+    mi.Bitmap((rgb * 255).round().astype(np.uint8), mi.Bitmap.PixelFormat.RGB).write(path)
+
+
+def stats_normals(ang):
+    return {"pixels": int(ang.size), "mean_deg": float(ang.mean()), "p999_deg": float(np.percentile(ang, 99.9)),
+            "max_deg": float(ang.max())}
+
+
+def stats_radiance(diff, tol):
+    return {"pixels": int(diff.shape[0]), "rmse": float(np.sqrt(np.mean(diff ** 2))), "max": float(diff.max()),
+            "p999": float(np.percentile(diff.max(axis=-1), 99.9)),
+            "over_tolerance": float(np.mean(diff.max(axis=-1) > tol))}
+
+
+def main() -> int:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    report_only = "--report-only" in sys.argv
+    if len(args) != 1:
+        print(__doc__, file=sys.stderr)
+        return 2
+    d = args[0]
+    info = json.load(open(os.path.join(d, "check.json")))
+    ref = os.path.join(d, "drape")
+    scene = mi.load_file(os.path.join(d, "scene.xml"))
+    report = {"scene": info["scene"], "variant": VARIANT, "size": [info["width"], info["height"]]}
+
+    # 1. shading normals
+    aov = mi.load_dict({"type": "aov", "aovs": "nn:sh_normal"})
+    t = time.perf_counter()
+    mi_n = np.array(mi.render(scene, integrator=aov, spp=1), dtype=np.float64)[..., :3]
+    report["mitsuba_normals_s"] = time.perf_counter() - t
+    mi_hit = np.linalg.norm(mi_n, axis=-1) > 0.5
+
+    # 2. Phong radiance: the same mesh, camera and normal map, with the Phong BSDF inside
+    kd_od_tex, _ = texture(d, info, "kd_od", info["kd_od"])
+    od_tex, od_scale = texture(d, info, "od", info["phong"]["od"])
+    nm = {"type": "bitmap", "filename": os.path.join(d, "normalmap.exr"), "raw": True,
+          "filter_type": "bilinear", "wrap_mode": "clamp"}
+    phong_scene = mi.load_dict({
+        "type": "scene",
+        "sensor": scene.sensors()[0],
+        "surface": {"type": "ply", "filename": os.path.join(d, "mesh.ply"), "face_normals": False,
+                    "bsdf": {"type": "normalmap", "normalmap": nm, "use_shadowing_function": False,
+                             "flip_invalid_normals": False,
+                             "bsdf": {"type": "drape_phong", "kd_od": kd_od_tex, "ks_os": info["ks_os"],
+                                      "n": float(info["phong"]["n"])}}},
+    })
+    integrator = mi.load_dict({"type": "drape_phong_direct"})
+    integrator.setup(info["lights"], [info["phong"]["ka"] * a for a in info["ambient"]], Scaled(od_tex, od_scale))
+    times = []
+    for _ in range(3):  # the first includes compiling the kernels
+        t = time.perf_counter()
+        mi_l = np.array(mi.render(phong_scene, integrator=integrator, spp=1), dtype=np.float64)[..., :3]
+        times.append(time.perf_counter() - t)
+    report["mitsuba_radiance_s"] = {"first": times[0], "median_of_next": float(np.median(times[1:]))}
+
+    masks = read_exr(os.path.join(ref, "masks.exr"))
+    back, edge, horizon = masks[..., 0] > 0.5, masks[..., 1] > 0.5, masks[..., 2] > 0.5
+    report["back_facing_pixels"] = int(back.sum())
+    report["near_edge_pixels"] = int(edge.sum())
+    report["horizon_pixels"] = int(horizon.sum())
+    failures = []
+    heat = {}
+    for backend in ("cpu", "gpu"):
+        npath = os.path.join(ref, f"baked_{backend}_normal.exr")
+        if not os.path.exists(npath):
+            report[backend] = "missing (no GPU adapter when exporting)"
+            if backend == "gpu" and os.environ.get("DRAPE_REQUIRE_GPU") == "1":
+                failures.append("gpu: no GPU reference render, and DRAPE_REQUIRE_GPU=1")
+            continue
+        dn = read_exr(npath)
+        dl = read_exr(os.path.join(ref, f"baked_{backend}_radiance.exr"))
+        mask = interior(mi_hit & (dn[..., 3] > 0.999) & (dl[..., 3] > 0.999))
+        if backend == "gpu":
+            mask &= ~edge
+        nmask = mask & ~back
+        ang = angles_deg(dn[..., :3][nmask], mi_n[nmask])
+        sn = stats_normals(ang)
+        mask &= ~horizon & ~back
+        diff = np.abs(dl[..., :3][mask] / dl[..., 3:4][mask] - mi_l[mask])
+        sr = stats_radiance(diff, RADIANCE_P999)
+        sn["silhouette_excluded"] = int((mi_hit | (dn[..., 3] > 0)).sum() - mask.sum())
+        report[backend] = {"normals": sn, "radiance": sr}
+        full = np.zeros(mask.shape)
+        full[mask] = diff.max(axis=-1)
+        heat[backend] = full
+        heat_map(full, RADIANCE_P999, os.path.join(d, f"heat_radiance_{backend}.png"))
+        fa = np.zeros(mask.shape)
+        fa[nmask] = ang
+        heat_map(fa, NORMAL_P999_DEG, os.path.join(d, f"heat_normals_{backend}.png"))
+        if sn["p999_deg"] > NORMAL_P999_DEG:
+            failures.append(f"{backend}: normals p99.9 {sn['p999_deg']:.4f} deg > {NORMAL_P999_DEG}")
+        if sr["rmse"] > RADIANCE_RMSE:
+            failures.append(f"{backend}: radiance RMSE {sr['rmse']:.2e} > {RADIANCE_RMSE:.0e}")
+        if sr["p999"] > RADIANCE_P999:
+            failures.append(f"{backend}: radiance p99.9 {sr['p999']:.2e} > 1/255")
+
+    # reports: per-sample composition vs the baked map (drape vs drape), default frames vs Mitsuba
+    base_n = read_exr(os.path.join(ref, "baked_cpu_normal.exr"))
+    base_l = read_exr(os.path.join(ref, "baked_cpu_radiance.exr"))
+    for name, against, against_l, hit in (("per_sample_vs_baked", base_n, base_l, base_n[..., 3] > 0.999),
+                                          ("default_frames_vs_mitsuba", mi_n, mi_l, mi_hit)):
+        stem = "per_sample" if name.startswith("per_sample") else "default_frames"
+        npath = os.path.join(ref, f"{stem}_normal.exr")
+        if not os.path.exists(npath):
+            continue
+        n2 = read_exr(npath)
+        l2 = read_exr(os.path.join(ref, f"{stem}_radiance.exr"))
+        mask = interior(hit & (n2[..., 3] > 0.999))
+        nmask = mask & ~back if name.endswith("mitsuba") else mask
+        ang = angles_deg(n2[..., :3][nmask], against[..., :3][nmask])
+        if name.endswith("mitsuba"):
+            mask &= ~horizon & ~back
+        l2c = l2[..., :3][mask] / l2[..., 3:4][mask]
+        al = against_l[..., :3][mask] if against_l.shape[-1] == 3 else against_l[..., :3][mask] / against_l[..., 3:4][mask]
+        report[name] = {"normals": stats_normals(ang), "radiance": stats_radiance(np.abs(l2c - al), RADIANCE_P999)}
+
+    report["failures"] = failures
+    with open(os.path.join(d, "check_report.json"), "w") as f:
+        json.dump(report, f, indent=2)
+    print(f"scene {info['scene']} ({info['width']} x {info['height']}), Mitsuba {mi.__version__} {VARIANT}")
+    print(f"  Mitsuba: normals {report['mitsuba_normals_s']:.2f} s; radiance {times[0]:.2f} s first, "
+          f"{report['mitsuba_radiance_s']['median_of_next']:.3f} s after; excluded: {report['back_facing_pixels']} "
+          f"back-facing, {report['horizon_pixels']} below the unperturbed horizon (radiance), "
+          f"{report['near_edge_pixels']} near an edge (GPU)")
+    for key in ("cpu", "gpu", "per_sample_vs_baked", "default_frames_vs_mitsuba"):
+        r = report.get(key)
+        if not isinstance(r, dict):
+            if r:
+                print(f"  {key}: {r}")
+            continue
+        n, l = r["normals"], r["radiance"]
+        print(f"  {key:<26} normals: mean {n['mean_deg']:.4f} p99.9 {n['p999_deg']:.4f} max {n['max_deg']:.4f} deg "
+              f"({n['pixels']} px); radiance: RMSE {l['rmse']:.2e} p99.9 {l['p999']:.2e} max {l['max']:.2e} "
+              f"over 1/255 {100 * l['over_tolerance']:.3f} %")
+    for f in failures:
+        print(f"FAIL {f}")
+    if not failures:
+        print(f"  ok: normals p99.9 <= {NORMAL_P999_DEG} deg, radiance RMSE <= {RADIANCE_RMSE:.0e} and p99.9 <= 1/255")
+    return 1 if failures and not report_only else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
