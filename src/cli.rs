@@ -96,7 +96,7 @@ pub enum ExportCommand {
     /// Mitsuba 3 scene directory (scene.xml, mesh.ply, normalmap.exr, check.json), and with
     /// --reference drape's own renders of it for tests/mitsuba.
     #[command(
-        after_help = "Examples:\n  drape export mitsuba -o out/mitsuba && mitsuba out/mitsuba/scene.xml\n  drape export mitsuba scenes/suzanne.toml --size 512x0 --reference -o out/suzanne_mi\n  tests/mitsuba/run.sh scenes/fig2_23_gradient.toml"
+        after_help = "Examples:\n  drape export mitsuba -o out/mitsuba && mitsuba -m scalar_rgb out/mitsuba/scene.xml\n  drape export mitsuba scenes/suzanne.toml --size 512x0 --reference -o out/suzanne_mi\n  tests/mitsuba/run.sh scenes/fig2_23_gradient.toml"
     )]
     Mitsuba(MitsubaArgs),
 }

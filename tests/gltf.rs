@@ -100,6 +100,18 @@ fn every_scene_export_passes_the_khronos_validator() {
     };
     export(None, ov, &opts, &out);
     files.push(out);
+    // half nodata (GDAL's 16-pixel LZW tiles), decimated: holes drop triangles, never NaN
+    let out = tmp.path().join("holes.glb");
+    let ov = Overrides {
+        dem: Some(repo().join("tests/data/gdal_i16_tiled16_lzw_pred2.tif")),
+        ..Overrides::default()
+    };
+    let small = GltfOptions {
+        max_vertices: 2_000,
+        ..opts
+    };
+    export(None, ov, &small, &out);
+    files.push(out);
     let out = tmp.path().join("teapot.gltf");
     let ov = Overrides {
         mesh: Some(repo().join("scenes/data/teapot.obj")),

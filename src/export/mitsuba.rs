@@ -288,7 +288,7 @@ pub fn write(
     let xml = format!(
         r#"<?xml version="1.0" encoding="utf-8"?>
 <!-- drape {version} export of {scene_name}: Mitsuba 3 (built-in plugins only).
-     Render: mitsuba scene.xml  (or -D spp=64; the default samples each pixel centre once).
+     Render: mitsuba -m scalar_rgb scene.xml  (-D spp=64 for more than one sample at each pixel centre).
      Direct lighting from the two directional lights through normalmap + diffuse gives
      Phong's diffuse term (reflectance kd*Od, irradiance pi*Ip). Phong's ambient and
      specular terms have no built-in plugin: check.json holds them, and tests/mitsuba
