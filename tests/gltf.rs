@@ -18,12 +18,34 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Runs `npm ci --prefix tests/gltf` once per test binary when the packages are missing
+/// and npm is there (so the README's test command sets them up).
+fn npm_install() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let modules = repo().join("tests/gltf/node_modules");
+        if ["three", "gltf-validator", "puppeteer-core"]
+            .iter()
+            .any(|m| !modules.join(m).exists())
+        {
+            eprintln!("installing tests/gltf's npm packages (gltf-validator, three, puppeteer-core)");
+            let _ = Command::new("npm")
+                .args(["ci", "--no-audit", "--no-fund", "--loglevel=error", "--prefix"])
+                .arg(repo().join("tests/gltf"))
+                .status();
+        }
+    });
+}
+
 /// `Some(())` when Node, the npm packages and (for `browser`) Chromium are there.
 fn node_tools(browser: bool) -> Option<()> {
     let have_node = Command::new("node")
         .arg("--version")
         .output()
         .is_ok_and(|o| o.status.success());
+    if have_node {
+        npm_install();
+    }
     let have_modules = repo().join("tests/gltf/node_modules/gltf-validator").exists()
         && repo().join("tests/gltf/node_modules/three").exists();
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
@@ -32,7 +54,7 @@ fn node_tools(browser: bool) -> Option<()> {
         return Some(());
     }
     let msg = format!(
-        "SKIPPED: needs node (found: {have_node}), tests/gltf/node_modules (run `npm ci --prefix tests/gltf`; found: {have_modules}){}",
+        "SKIPPED: needs node (found: {have_node}), tests/gltf/node_modules (`npm ci --prefix tests/gltf` failed or npm is missing; found: {have_modules}){}",
         if browser { format!(", chromium at {chromium} (found: {have_browser})") } else { String::new() }
     );
     if std::env::var("DRAPE_REQUIRE_NODE").is_ok_and(|v| v == "1") {

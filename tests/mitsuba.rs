@@ -12,15 +12,34 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// True when tests/mitsuba/.venv has Mitsuba, making it (tests/mitsuba/requirements.txt)
+/// on first use when python3 can; says SKIPPED otherwise (a failure with
+/// DRAPE_REQUIRE_MITSUBA=1).
 fn can_run() -> bool {
-    let venv = repo().join("tests/mitsuba/.venv/bin/python");
-    let ok = venv.exists()
-        || Command::new("python3")
-            .args(["-m", "venv", "--help"])
+    let dir = repo().join("tests/mitsuba");
+    let python = dir.join(".venv/bin/python");
+    let works = || {
+        Command::new(&python)
+            .args(["-c", "import mitsuba"])
             .output()
-            .is_ok_and(|o| o.status.success());
+            .is_ok_and(|o| o.status.success())
+    };
+    if !works() {
+        eprintln!("setting up tests/mitsuba/.venv (mitsuba 3.9.1, drjit 1.5.0, numpy)");
+        let _ = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(dir.join(".venv"))
+            .status()
+            .is_ok_and(|s| s.success())
+            && Command::new(dir.join(".venv/bin/pip"))
+                .args(["install", "-q", "--disable-pip-version-check", "-r"])
+                .arg(dir.join("requirements.txt"))
+                .status()
+                .is_ok_and(|s| s.success());
+    }
+    let ok = works();
     if !ok {
-        let msg = "SKIPPED: the Mitsuba check needs python3 with venv (it installs mitsuba 3.9.1 itself)";
+        let msg = "SKIPPED: the Mitsuba check needs tests/mitsuba/.venv with mitsuba 3.9.1 (could not make it: needs python3-venv and PyPI)";
         if std::env::var("DRAPE_REQUIRE_MITSUBA").is_ok_and(|v| v == "1") {
             panic!("{msg}; DRAPE_REQUIRE_MITSUBA=1, so this is a failure");
         }

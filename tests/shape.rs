@@ -329,14 +329,36 @@ fn noise_on_the_data_moves_the_walking_estimate_less_than_a_stated_error() {
     }
 }
 
-/// The Python with scikit-image: `DRAPE_PYTHON`, else `tests/shape/.venv` (which
-/// `.ci/run` creates from `tests/shape/requirements.txt`).
+/// The Python with scikit-image: `DRAPE_PYTHON`, else `tests/shape/.venv`, which is made
+/// here from `tests/shape/requirements.txt` on first use when python3 can (so the README's
+/// test command sets it up); `None` when that fails.
 fn skimage_python() -> Option<std::path::PathBuf> {
     if let Some(p) = std::env::var_os("DRAPE_PYTHON") {
         return Some(p.into());
     }
-    let venv = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/shape/.venv/bin/python");
-    venv.exists().then_some(venv)
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/shape");
+    let venv = dir.join(".venv/bin/python");
+    let works = |py: &std::path::Path| {
+        std::process::Command::new(py)
+            .args(["-c", "import skimage"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if works(&venv) {
+        return Some(venv);
+    }
+    eprintln!("setting up tests/shape/.venv (numpy, scikit-image) for the scikit-image comparison");
+    let made = std::process::Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(dir.join(".venv"))
+        .status()
+        .is_ok_and(|s| s.success())
+        && std::process::Command::new(dir.join(".venv/bin/pip"))
+            .args(["install", "-q", "--disable-pip-version-check", "-r"])
+            .arg(dir.join("requirements.txt"))
+            .status()
+            .is_ok_and(|s| s.success());
+    (made && works(&venv)).then_some(venv)
 }
 
 #[test]

@@ -122,6 +122,8 @@ class PhongDirect(mi.SamplingIntegrator):
     def sample(self, scene, sampler, ray, medium=None, active=True):
         si = scene.ray_intersect(ray, active)
         valid = si.is_valid()
+        if isinstance(valid, bool) and not valid:  # scalar variants: no BSDF on a miss
+            return mi.Color3f(0.0), False, []
         bsdf = si.bsdf(ray)
         ctx = mi.BSDFContext()
         result = self.ambient * self.od.eval(si)

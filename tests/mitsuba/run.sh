@@ -21,7 +21,11 @@ if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
     if [ -e "$lib" ]; then export DRJIT_LIBLLVM_PATH="$lib"; break; fi
   done
 fi
-[ -n "${DRJIT_LIBLLVM_PATH:-}" ] || echo "no libLLVM 19 found (apt-get install libllvm19): using the slower scalar_rgb variant" >&2
+if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
+  # an older LLVM (Debian's 15) would be picked up and abort: hide it, use scalar_rgb
+  echo "no libLLVM 19 found (apt-get install libllvm19): using the slower scalar_rgb variant" >&2
+  export DRJIT_LIBLLVM_PATH=/nonexistent/libLLVM.so
+fi
 if [ -z "${DRAPE_BIN:-}" ]; then
   (cd "$root" && cargo build --release --quiet)
   DRAPE_BIN="$root/target/release/drape"
