@@ -28,8 +28,16 @@ fn axis_derivative(
 ) -> Option<Vec3> {
     let (x, y) = (i as f32, j as f32);
     let here = value(field.positions[j * field.width + i], field.normals[j * field.width + i]);
-    let fwd = field.sample(x + di * step, y + dj * step).map(|(p, n)| value(p, n));
-    let back = field.sample(x - di * step, y - dj * step).map(|(p, n)| value(p, n));
+    let at = |sign: f32| {
+        let (u, v) = (x + sign * di * step, y + sign * dj * step);
+        if step.fract() == 0.0 {
+            field.texel(u as isize, v as isize)
+        } else {
+            field.sample(u, v)
+        }
+    };
+    let fwd = at(1.0).map(|(p, n)| value(p, n));
+    let back = at(-1.0).map(|(p, n)| value(p, n));
     match (back, fwd) {
         (Some(b), Some(f)) => Some((f - b) / (2.0 * step)),
         (None, Some(f)) => Some((f - here) / step),
@@ -91,6 +99,33 @@ pub fn walking(
     step: f32,
     walk: Walk,
 ) -> Option<(f32, f32, f32)> {
+    walking_with(field, i, j, &direction_table(directions, walk), step, walk)
+}
+
+/// (cos, sin) of the `directions` walking angles: over 360 degrees for a forward walk,
+/// over 180 for a central one (kappa(w) = kappa(-w)).
+pub fn direction_table(directions: usize, walk: Walk) -> Vec<(f32, f32)> {
+    let turn = match walk {
+        Walk::Forward => std::f64::consts::TAU,
+        Walk::Central => std::f64::consts::PI,
+    };
+    (0..directions)
+        .map(|d| {
+            let (s, c) = (turn * d as f64 / directions as f64).sin_cos();
+            (c as f32, s as f32)
+        })
+        .collect()
+}
+
+/// [`walking`] with the direction table computed once ([`direction_table`]).
+pub fn walking_with(
+    field: &NormalField,
+    i: usize,
+    j: usize,
+    table: &[(f32, f32)],
+    step: f32,
+    walk: Walk,
+) -> Option<(f32, f32, f32)> {
     let l = local(field, i, j, step)?;
     // world length of one step: the geometric mean of the texel's sides
     let h = step * l.p_i.cross(l.p_j).length().sqrt();
@@ -100,15 +135,10 @@ pub fn walking(
     if det.abs() <= f32::EPSILON * g11 * g22 {
         return None;
     }
-    let turn = match walk {
-        Walk::Forward => std::f32::consts::TAU,
-        Walk::Central => std::f32::consts::PI,
-    };
     let (x, y) = (i as f32, j as f32);
     let (mut k1, mut k2, mut used) = (f32::NEG_INFINITY, f32::INFINITY, 0);
-    for d in 0..directions {
-        let theta = turn * d as f32 / directions as f32;
-        let w = (l.e1 * theta.cos() + l.e2 * theta.sin()) * h;
+    for &(c, s) in table {
+        let w = (l.e1 * c + l.e2 * s) * h;
         let (r1, r2) = (l.p_i.dot(w), l.p_j.dot(w));
         let a = (g22 * r1 - g12 * r2) / det;
         let b = (g11 * r2 - g12 * r1) / det;
@@ -128,7 +158,7 @@ pub fn walking(
             used += 1;
         }
     }
-    (used * 2 >= directions).then_some((k1, k2, h))
+    (used * 2 >= table.len()).then_some((k1, k2, h))
 }
 
 /// The smooth-surface estimator at texel (i, j): the shape operator `S = dN (dP)^-1` in

@@ -144,6 +144,16 @@ impl NormalField {
         !self.normals[k].x.is_nan()
     }
 
+    /// Position and normal of texel (i, j); `None` outside the grid or off the surface.
+    #[inline]
+    pub fn texel(&self, i: isize, j: isize) -> Option<(Vec3, Vec3)> {
+        if i < 0 || j < 0 || i >= self.width as isize || j >= self.height as isize {
+            return None;
+        }
+        let k = j as usize * self.width + i as usize;
+        self.valid(k).then(|| (self.positions[k], self.normals[k]))
+    }
+
     /// Bilinear position and renormalised normal at fractional texel coordinates `(x, y)`
     /// (texel centres at integers); `None` outside the grid or when any of the four texels
     /// is off the surface.

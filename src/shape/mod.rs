@@ -14,7 +14,7 @@ mod field;
 mod output;
 mod overlay;
 
-pub use estimators::{shape_operator, walking};
+pub use estimators::{direction_table, shape_operator, walking, walking_with};
 pub use field::NormalField;
 pub use output::{curvedness_color, curvedness_range, shape_index_color, write_outputs, ShapeImages};
 pub use overlay::{overlay_shading, OverlayKind};
@@ -124,10 +124,11 @@ pub fn is_flat(k1: f32, k2: f32, step_world: f32, flat_epsilon: f32) -> bool {
 pub fn analyse(field: &NormalField, params: &ShapeParams) -> ShapeMaps {
     let (w, h) = (field.width, field.height);
     let mut k = vec![[f32::NAN; 3]; w * h];
+    let table = direction_table(params.directions.max(4), params.walk);
     k.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
         for (i, out) in row.iter_mut().enumerate() {
             let r = match params.estimator {
-                Estimator::Walking => walking(field, i, j, params.directions.max(4), params.step, params.walk),
+                Estimator::Walking => walking_with(field, i, j, &table, params.step, params.walk),
                 Estimator::ShapeOperator => shape_operator(field, i, j, params.step),
             };
             if let Some((k1, k2, step_world)) = r {
