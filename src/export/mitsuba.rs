@@ -132,7 +132,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
 /// ray caster): R = 1 where the surface is seen from behind (drape mirrors the shading
 /// normal there; Mitsuba's `sh_normal` AOV reports the front-side one), G = 1 where the
 /// hit lies within 1e-3 (barycentric) of its triangle's edge (per-triangle frames jump
-/// there, and a GPU rasteriser's sub-pixel precision may pick the neighbour), B = 1 where a
+/// there, so which side a ray or a rasteriser picks is arbitrary), B = 1 where a
 /// light is above the bump-mapped normal's horizon but below the interpolated normal's
 /// (Phong lights it; Mitsuba's `normalmap` requires both, so it is dark there), A = coverage.
 pub fn pixel_masks(p: &Prepared) -> crate::cpu::Image {
@@ -218,6 +218,10 @@ fn rgb(v: Vec3) -> String {
     format!("{:.9}, {:.9}, {:.9}", v.x, v.y, v.z)
 }
 
+fn rgb64(v: glam::DVec3) -> String {
+    format!("{:.12}, {:.12}, {:.12}", v.x, v.y, v.z)
+}
+
 /// Writes the scene directory `dir`: `scene.xml`, `mesh.ply`, `normalmap.exr`,
 /// `reflectance.exr` (with data-driven Od) and `check.json`. Returns the files written.
 pub fn write(
@@ -253,7 +257,14 @@ pub fn write(
     let cam = &p.camera;
     let m = &p.shading.material;
     let world = p.shading.lighting_world(cam);
-    let target = cam.eye + cam.forward;
+    // A target one unit ahead of an eye ~1 km away loses the view direction to float
+    // rounding (1e-4 rad, a visible shift of the bumps in oblique views): aim at a point as
+    // far ahead as the surface, computed in f64.
+    let reach = {
+        let (lo, hi) = mesh.bounds();
+        ((0.5 * (lo + hi) - cam.eye).length() as f64).max(1.0)
+    };
+    let t64 = cam.eye.as_dvec3() + cam.forward.as_dvec3() * reach;
     let sensor = match cam.projection {
         Projection::Orthographic { height } => {
             // Mitsuba's orthographic camera sees x in [-1, 1] and y in [-1/aspect, 1/aspect]
@@ -261,14 +272,14 @@ pub fn write(
             format!(
                 "    <sensor type=\"orthographic\">\n        <transform name=\"to_world\">\n            <scale x=\"{half_width:.9}\" y=\"{half_width:.9}\"/>\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
                 rgb(cam.eye),
-                rgb(target),
+                rgb64(t64),
                 rgb(cam.up)
             )
         }
         Projection::Perspective { fov_y } => format!(
             "    <sensor type=\"perspective\">\n        <float name=\"fov\" value=\"{fov_y:.9}\"/>\n        <string name=\"fov_axis\" value=\"y\"/>\n        <transform name=\"to_world\">\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
             rgb(cam.eye),
-            rgb(target),
+            rgb64(t64),
             rgb(cam.up)
         ),
     };

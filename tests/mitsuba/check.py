@@ -22,9 +22,10 @@ normal; the Mitsuba scene's BSDF is one-sided, as `twosided` would hide the bump
 normal from the AOV).
 Radiance is not compared where a light is above the bump-mapped normal's horizon but
 below the interpolated normal's: Phong lights such a point, Mitsuba's `normalmap` does not
-(it requires the light above both). For the GPU, pixels whose centre lies within 1e-3
-(barycentric) of a triangle edge are also excluded: Mitsuba's frames are per triangle, and
-a rasteriser's sub-pixel precision may give such a pixel to the neighbouring triangle.
+(it requires the light above both). Pixels whose centre lies within 1e-3 (barycentric) of
+a triangle edge are excluded too: Mitsuba's frames are per triangle, so the normal jumps
+across every edge, and which triangle a ray exactly on an edge hits (or a rasteriser's
+sub-pixel precision hands such a pixel to) is arbitrary.
 drape/masks.exr marks all three sets; their sizes are reported.
 Reports (not gates): drape's per-sample layer composition against its own baked map, and
 drape's default frames (MikkTSpace on meshes, analytic on DEMs) against Mitsuba.
@@ -253,6 +254,8 @@ def main() -> int:
     report["back_facing_pixels"] = int(back.sum())
     report["near_edge_pixels"] = int(edge.sum())
     report["horizon_pixels"] = int(horizon.sum())
+    mi.Bitmap(mi_n.astype(np.float32)).write(os.path.join(d, "mitsuba_normal.exr"))
+    mi.Bitmap(mi_l.astype(np.float32)).write(os.path.join(d, "mitsuba_radiance.exr"))
     failures = []
     heat = {}
     for backend in ("cpu", "gpu"):
@@ -265,8 +268,7 @@ def main() -> int:
         dn = read_exr(npath)
         dl = read_exr(os.path.join(ref, f"baked_{backend}_radiance.exr"))
         mask = interior(mi_hit & (dn[..., 3] > 0.999) & (dl[..., 3] > 0.999))
-        if backend == "gpu":
-            mask &= ~edge
+        mask &= ~edge
         nmask = mask & ~back
         ang = angles_deg(dn[..., :3][nmask], mi_n[nmask])
         sn = stats_normals(ang)
@@ -316,7 +318,7 @@ def main() -> int:
     print(f"  Mitsuba: normals {report['mitsuba_normals_s']:.2f} s; radiance {times[0]:.2f} s first, "
           f"{report['mitsuba_radiance_s']['median_of_next']:.3f} s after; excluded: {report['back_facing_pixels']} "
           f"back-facing, {report['horizon_pixels']} below the unperturbed horizon (radiance), "
-          f"{report['near_edge_pixels']} near an edge (GPU)")
+          f"{report['near_edge_pixels']} near an edge")
     for key in ("cpu", "gpu", "per_sample_vs_baked", "default_frames_vs_mitsuba"):
         r = report.get(key)
         if not isinstance(r, dict):
