@@ -44,19 +44,9 @@ fn direction_error(p: &ShapeParams) -> f64 {
     worst
 }
 
-/// splitmix64 + Box-Muller: standard normal noise per texel.
+/// Standard normal noise per texel, fixed by the texel.
 fn gauss(i: usize, j: usize) -> f32 {
-    let mix = |mut z: u64| {
-        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
-    let a = mix(((i as u64) << 32) | j as u64);
-    let b = mix(a);
-    let u1 = ((a >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-    let u2 = (b >> 11) as f64 / (1u64 << 53) as f64;
-    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    drape::spots::normal_deviate(((i as u64) << 32) | j as u64) as f32
 }
 
 /// Bumps of sigma 1 (8 texels per sigma) with data 1 + noise * N(0, 1) per texel.

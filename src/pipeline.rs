@@ -120,6 +120,12 @@ pub enum SurfaceChoice {
     Shape(ShapeKind),
 }
 
+/// True when `scene` with `ov` drapes on a mesh (a mesh file or a generated shape), false
+/// for a DEM — decided from the scene and flags alone, without loading anything.
+pub fn drapes_a_mesh(scene: &LoadedScene, ov: &Overrides) -> Result<bool> {
+    Ok(!matches!(surface_choice(scene, ov)?, SurfaceChoice::Dem(_)))
+}
+
 fn surface_choice(scene: &LoadedScene, ov: &Overrides) -> Result<SurfaceChoice> {
     if let Some(m) = &ov.mesh {
         return Ok(SurfaceChoice::MeshFile(m.clone()));

@@ -63,6 +63,15 @@ fn unit(h: u64) -> f64 {
     (h >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// A standard-normal deviate fixed by `key` (splitmix64 twice, then Box-Muller): the
+/// reproducible noise the shape-analysis tests and accuracy charts put on data.
+pub fn normal_deviate(key: u64) -> f64 {
+    let a = splitmix64(key);
+    let b = splitmix64(a);
+    let u1 = ((a >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * unit(b)).cos()
+}
+
 /// One layer's spots over a domain of `extent` world units.
 #[derive(Clone, Debug)]
 pub struct SpotArray {

@@ -214,17 +214,7 @@ fn one_gaussian_bump_is_convex_with_no_concave_ring_but_overlapping_bumps_make_o
 
 /// Deterministic standard normal noise per texel (splitmix64 + Box-Muller).
 fn gauss(i: usize, j: usize, seed: u64) -> f32 {
-    let mix = |mut z: u64| {
-        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
-    let a = mix(seed ^ ((i as u64) << 32 | j as u64));
-    let b = mix(a);
-    let u1 = ((a >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-    let u2 = (b >> 11) as f64 / (1u64 << 53) as f64;
-    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    drape::spots::normal_deviate(seed ^ (((i as u64) << 32) | j as u64)) as f32
 }
 
 #[test]

@@ -367,13 +367,7 @@ fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}.glb", scene.name)));
-    let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("glb" | "gltf")) {
-        return Err(Error::Usage(format!(
-            "{}: the output must end in .glb or .gltf",
-            out.display()
-        )));
-    }
+    drape::export::gltf::is_binary(&out)?;
     if args.max_vertices < 4 {
         return Err(Error::Usage("--max-vertices must be at least 4".into()));
     }
@@ -477,17 +471,16 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
         size: args.size,
         ..args.surface.overrides()
     };
-    let default = prepare_verbose(&scene, &user, args.surface.verbose)?;
-    let is_mesh = matches!(default.surface.source, drape::surface::Source::Mesh(_));
-    let (mut prepared, default) = if is_mesh && user.frames.is_none() {
-        let ov = drape::pipeline::Overrides {
-            frames: Some(drape::tangent::FrameMethod::Mitsuba),
-            ..user.clone()
-        };
-        (drape::pipeline::prepare(&scene, &ov)?, Some(default))
-    } else {
-        (default, None)
+    let mesh_frames_defaulted = drape::pipeline::drapes_a_mesh(&scene, &user)? && user.frames.is_none();
+    let bake_ov = drape::pipeline::Overrides {
+        frames: if mesh_frames_defaulted {
+            Some(drape::tangent::FrameMethod::Mitsuba)
+        } else {
+            user.frames
+        },
+        ..user.clone()
     };
+    let mut prepared = prepare_verbose(&scene, &bake_ov, args.surface.verbose)?;
     let opts = drape::export::mitsuba::MitsubaOptions {
         max_vertices: args.max_vertices,
         max_texture_side: args.max_texture_side as usize,
@@ -572,7 +565,8 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
     // 2. drape's own per-sample composition of the scene the map was baked from
     render_both_aovs(&mut prepared, &refdir, "per_sample")?;
     // 3. drape's default frames on a mesh (MikkTSpace), for comparison with Mitsuba's
-    if let Some(mut default) = default {
+    if mesh_frames_defaulted {
+        let mut default = drape::pipeline::prepare(&scene, &user)?;
         render_both_aovs(&mut default, &refdir, "default_frames")?;
     }
     println!("reference timing: {timing}");

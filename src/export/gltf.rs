@@ -181,21 +181,29 @@ fn extras(p: &Prepared, scene: &LoadedScene, c: &GltfContent) -> serde_json::Val
     })
 }
 
+/// Whether `path` asks for binary glTF: true for `.glb`, false for `.gltf`, a usage error
+/// for anything else (checked before any work is done).
+pub fn is_binary(path: &Path) -> Result<bool> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("glb") => Ok(true),
+        Some("gltf") => Ok(false),
+        _ => Err(Error::Usage(format!(
+            "{}: the output must end in .glb or .gltf",
+            path.display()
+        ))),
+    }
+}
+
 /// Writes `p` as glTF 2.0 to `path`: `.glb` (one file) or `.gltf` (plus `NAME.bin`,
 /// `NAME_normal.png` and, when data drives Od, `NAME_basecolor.png` next to it). Every
 /// file is written to a temporary name and renamed, side files first.
 pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) -> Result<GltfReport> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let binary = match ext.as_deref() {
-        Some("glb") => true,
-        Some("gltf") => false,
-        _ => {
-            return Err(Error::Usage(format!(
-                "{}: the output must end in .glb or .gltf",
-                path.display()
-            )))
-        }
-    };
+    let binary = is_binary(path)?;
     let mesh = &c.mesh.mesh;
     if mesh.triangles.is_empty() {
         return Err(Error::msg(format!(
@@ -254,41 +262,35 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
     use json::buffer::Target::{ArrayBuffer, ElementArrayBuffer};
     let n = mesh.positions.len();
     let (lo, hi) = mesh.bounds();
-    let v = view(
+    // one tightly packed f32 buffer view and accessor per vertex attribute
+    let mut attribute = |root: &mut json::Root, bytes: Vec<u8>, ty: T, minmax: Option<(Vec<f32>, Vec<f32>)>| {
+        let v = view(root, &mut bin, &bytes, Some(ArrayBuffer));
+        accessor(root, v, n, C::F32, ty, minmax)
+    };
+    let positions = attribute(
         &mut root,
-        &mut bin,
-        &f32_bytes(mesh.positions.iter().map(|p| p.to_array())),
-        Some(ArrayBuffer),
-    );
-    let positions = accessor(
-        &mut root,
-        v,
-        n,
-        C::F32,
+        f32_bytes(mesh.positions.iter().map(|p| p.to_array())),
         T::Vec3,
         Some((lo.to_array().to_vec(), hi.to_array().to_vec())),
     );
-    let v = view(
+    let normals = attribute(
         &mut root,
-        &mut bin,
-        &f32_bytes(mesh.normals.iter().map(|p| p.to_array())),
-        Some(ArrayBuffer),
+        f32_bytes(mesh.normals.iter().map(|p| p.to_array())),
+        T::Vec3,
+        None,
     );
-    let normals = accessor(&mut root, v, n, C::F32, T::Vec3, None);
-    let v = view(
+    let uvs = attribute(
         &mut root,
-        &mut bin,
-        &f32_bytes(mesh.uvs.iter().map(|p| p.to_array())),
-        Some(ArrayBuffer),
+        f32_bytes(mesh.uvs.iter().map(|p| p.to_array())),
+        T::Vec2,
+        None,
     );
-    let uvs = accessor(&mut root, v, n, C::F32, T::Vec2, None);
-    let v = view(
+    let tangents = attribute(
         &mut root,
-        &mut bin,
-        &f32_bytes(mesh.tangents.iter().map(|p| p.to_array())),
-        Some(ArrayBuffer),
+        f32_bytes(mesh.tangents.iter().map(|p| p.to_array())),
+        T::Vec4,
+        None,
     );
-    let tangents = accessor(&mut root, v, n, C::F32, T::Vec4, None);
     let indices = if n <= u16::MAX as usize {
         let b: Vec<u8> = mesh
             .triangles

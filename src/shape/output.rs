@@ -67,14 +67,13 @@ fn write_exr(path: &Path, width: usize, height: usize, values: &[f32], name: &st
     })
 }
 
-/// Stacks the colour-mapped field (transparent off the surface) over a colour bar and
-/// writes it as PNG. Grids narrower than the bar are enlarged by a whole factor (nearest
+/// Stacks the colour-mapped field (`color(texel index)`; `None`, off the surface, is
+/// transparent) over a colour bar and writes it as PNG. Grids narrower than the bar are enlarged by a whole factor (nearest
 /// texel), so a small DEM's map is not a postage stamp; the EXRs keep the grid.
 fn write_png_with_bar(
     path: &Path,
     maps: &ShapeMaps,
-    color: impl Fn(f32) -> Option<Vec3>,
-    values: &[f32],
+    color: impl Fn(usize) -> Option<Vec3>,
     bar: image::RgbImage,
 ) -> Result<()> {
     let zoom = bar.width().div_ceil(maps.width as u32).clamp(1, 16);
@@ -86,7 +85,7 @@ fn write_png_with_bar(
     for j in 0..h {
         for i in 0..w {
             let k = (j / zoom) as usize * maps.width + (i / zoom) as usize;
-            let px = match color(values[k]) {
+            let px = match color(k) {
                 Some(c) => image::Rgba([q(c.x), q(c.y), q(c.z), 255]),
                 None => image::Rgba([0, 0, 0, 0]),
             };
@@ -150,25 +149,18 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
         dir.join("shape_index.exr"),
         dir.join("curvedness.exr"),
     ];
-    // off the surface both are NaN; a flat point has S NaN but C -inf
-    let s_with_holes: Vec<f32> = maps
-        .shape_index
-        .iter()
-        .zip(&maps.curvedness)
-        .map(|(s, c)| if c.is_nan() { f32::INFINITY } else { *s })
-        .collect();
+    // off the surface (transparent) both are NaN; a flat point has S NaN but C -inf
+    let on_surface = |k: usize| !maps.curvedness[k].is_nan();
     write_png_with_bar(
         &files[0],
         maps,
-        |s| (s != f32::INFINITY).then(|| shape_index_color(&s_map, s)),
-        &s_with_holes,
+        |k| on_surface(k).then(|| shape_index_color(&s_map, maps.shape_index[k])),
         s_bar,
     )?;
     write_png_with_bar(
         &files[1],
         maps,
-        |c| (!c.is_nan()).then(|| curvedness_color(&c_map, c, c_range)),
-        &maps.curvedness,
+        |k| on_surface(k).then(|| curvedness_color(&c_map, maps.curvedness[k], c_range)),
         c_bar,
     )?;
     write_exr(&files[2], maps.width, maps.height, &maps.shape_index, "shape_index")?;
