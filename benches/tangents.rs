@@ -5,8 +5,8 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use drape::pipeline::{prepare, Overrides};
 use drape::scene::LoadedScene;
+use drape::surface::tangent::{mikktspace, mitsuba_dpdu};
 use drape::surface::Mesh;
-use drape::tangent::{mikktspace, mitsuba_dpdu};
 use glam::Vec4;
 
 /// Splits every triangle into four at its edge midpoints (positions, normals, UVs

@@ -6,9 +6,11 @@
 //! docs/bake_accuracy.png.
 
 use drape::chart::{line_chart, Series};
-use drape::cpu::Aov;
-use drape::export::mitsuba::{content, reference, MitsubaOptions};
+use drape::export::mitsuba::{content, MitsubaOptions};
+use drape::export::mitsuba_reference::reference;
+use drape::image::Aov;
 use drape::pipeline::{prepare, Overrides};
+use drape::render::{render, Backend};
 use drape::scene::LoadedScene;
 
 fn percentile(v: &mut [f64], q: f64) -> f64 {
@@ -23,7 +25,7 @@ fn main() -> drape::Result<()> {
         ..Overrides::default()
     };
     let p = prepare(&LoadedScene::embedded_default(), &ov)?;
-    let exact = p.render_cpu(None);
+    let exact = render(&p, Backend::Cpu)?.image;
     let (mut mean, mut p99, mut p999) = (Vec::new(), Vec::new(), Vec::new());
     for k in 1..=5usize {
         let opts = MitsubaOptions {
@@ -32,7 +34,7 @@ fn main() -> drape::Result<()> {
             ..MitsubaOptions::default()
         };
         let c = content(&p, &opts);
-        let baked = reference(&p, &c).render_cpu(None);
+        let baked = render(&reference(&p, &c), Backend::Cpu)?.image;
         let mut ang: Vec<f64> = exact
             .pixels
             .iter()

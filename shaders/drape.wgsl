@@ -1,16 +1,33 @@
-// drape's GPU shading: the same math as the CPU renderer, line for line.
+// drape's GPU shading: the same math as the CPU renderer, line for line; every function
+// names its Rust twin. Conventions: docs/design.md (§3 frames, §4 layers, §5 shading,
+// §7 what is shared with Rust).
 //
 //   frames      src/surface/mod.rs (Surface::frame_at), src/surface/heightfield.rs
-//               (gradient_at_uv; per-cell gradients come from the CPU), src/tangent.rs
-//   layers      src/perturb.rs (LayerMaps::sample, modulated_normal), src/grid.rs (footprint)
-//   colour      src/cpu/mod.rs (Shading::od_at), src/colormap.rs (ColorMap::eval)
-//   Phong       src/shade.rs (phong)
+//               (gradient_at_uv; per-cell gradients come from the CPU), src/surface/tangent.rs
+//   layers      src/perturb.rs (LayerMaps::sample, LayerStack::tangent_normal), src/grid.rs (footprint)
+//   colour      src/shade/mod.rs (Shading::od_at), src/colormap.rs (ColorMap::eval)
+//   shading     src/shade/mod.rs (world_shading_normal, shade_point), src/shade/phong.rs (phong)
 //
-// Holes and missing data are sentinels below -1e37 (WGSL may assume NaN never occurs).
+// The constants and structs below are mirrored by src/gpu/shared.rs (same names, same
+// values and layouts; tests/gpu.rs checks them with naga).
 
+// Holes and missing data are this sentinel or below (WGSL may assume NaN never occurs).
 const HOLE: f32 = -1.0e37;
 const MAX_LIGHTS: u32 = 4u;
 const MAX_LAYERS: u32 = 8u;
+// entries of a colour map's table (src/colormap.rs LUT_SIZE)
+const LUT_SIZE: u32 = 256u;
+// Params.frames
+const FRAMES_VERTEX: u32 = 0u;
+const FRAMES_HEIGHTFIELD: u32 = 1u;
+const FRAMES_MITSUBA_MESH: u32 = 2u;
+const FRAMES_MITSUBA_HEIGHTFIELD: u32 = 3u;
+// LayerInfo.kind
+const LAYER_MAPS: u32 = 0u;
+const LAYER_BAKED: u32 = 1u;
+// Params.aov
+const AOV_SHADING: u32 = 0u;
+const AOV_NORMAL: u32 = 1u;
 
 struct Light {
     dir: vec4<f32>,        // xyz: unit direction toward the light, world space
@@ -20,7 +37,7 @@ struct Light {
 struct LayerInfo {
     width: u32,
     height: u32,
-    kind: u32,             // 0: layer maps (dx, dy, F); 1: baked tangent-space normal (x, y, z)
+    kind: u32,             // LAYER_MAPS: (dx, dy, F); LAYER_BAKED: tangent-space normal (x, y, z)
     gain: f32,
 }
 
@@ -32,14 +49,14 @@ struct Params {
     od: vec4<f32>,         // rgb: Od
     os: vec4<f32>,         // rgb: Os
     coeffs: vec4<f32>,     // ka, kd, ks, n
-    lights: array<Light, 4>,
+    lights: array<Light, MAX_LIGHTS>,
     light_count: u32,
     layer_count: u32,
-    frames: u32,           // 0 vertex frames, 1 heightfield analytic, 2 Mitsuba (mesh), 3 Mitsuba (heightfield)
-    aov: u32,              // 0 shading, 1 world normal
+    frames: u32,           // one of FRAMES_*
+    aov: u32,              // AOV_SHADING or AOV_NORMAL
     hf_size: vec4<u32>,    // heightfield width, height; colour grid width, height (0: none)
     hf_cell: vec4<f32>,    // dx, dy (metres), exaggeration, unused
-    layers: array<LayerInfo, 8>,
+    layers: array<LayerInfo, MAX_LAYERS>,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -162,7 +179,7 @@ fn hf_gradient_at_uv(uv: vec2<f32>) -> vec3<f32> {
     return vec3<f32>(0.0, 0.0, 0.0);
 }
 
-// ---- frames (src/surface/mod.rs, src/tangent.rs) ----
+// ---- frames (src/surface/mod.rs, src/surface/tangent.rs) ----
 
 fn any_orthonormal(n: vec3<f32>) -> vec3<f32> {
     // glam's Vec3::any_orthonormal_vector
@@ -180,7 +197,7 @@ fn normalize_or(v: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
     return fallback;
 }
 
-// tangent.rs orthonormal_tangent
+// src/surface/tangent.rs orthonormal_tangent
 fn orthonormal_tangent(n: vec3<f32>, t: vec3<f32>) -> vec3<f32> {
     let g = t - n * dot(n, t);
     let gl2 = dot(g, g);
@@ -207,21 +224,21 @@ fn heightfield_frame(n: vec3<f32>) -> Frame {
 fn shading_frame(v: VertexOut) -> Frame {
     let n_interp = normalize_or(v.normal, vec3<f32>(0.0, 1.0, 0.0));
     var n = n_interp;
-    if (P.frames == 1u || P.frames == 3u) {
+    if (P.frames == FRAMES_HEIGHTFIELD || P.frames == FRAMES_MITSUBA_HEIGHTFIELD) {
         let g = hf_gradient_at_uv(v.uv);
         if (g.z > 0.0) {
             let e = P.hf_cell.z;
             n = normalize(vec3<f32>(-e * g.x, 1.0, -e * g.y));
         }
     }
-    if (P.frames == 2u || P.frames == 3u) {
+    if (P.frames == FRAMES_MITSUBA_MESH || P.frames == FRAMES_MITSUBA_HEIGHTFIELD) {
         var f: Frame;
         f.t = orthonormal_tangent(n, v.dpdu);
         f.b = cross(n, f.t);
         f.n = n;
         return f;
     }
-    if (P.frames == 1u) {
+    if (P.frames == FRAMES_HEIGHTFIELD) {
         return heightfield_frame(n);
     }
     var f: Frame;
@@ -236,7 +253,7 @@ fn shading_frame(v: VertexOut) -> Frame {
 // ---- layers (src/perturb.rs) ----
 
 fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
-    if (P.layer_count == 1u && P.layers[0].kind == 1u) {
+    if (P.layer_count == 1u && P.layers[0].kind == LAYER_BAKED) {
         // LayerStack::baked: normalize(bilinear(map))
         let fp = footprint(P.layers[0].width, P.layers[0].height, uv);
         var n = vec3<f32>(0.0, 0.0, 0.0);
@@ -261,7 +278,7 @@ fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
     return normalize(vec3<f32>(s.x, s.y, 1.0));
 }
 
-// ---- colour (src/cpu/mod.rs, src/colormap.rs) ----
+// ---- colour (src/shade/mod.rs, src/colormap.rs) ----
 
 fn od_at(uv: vec2<f32>) -> vec3<f32> {
     if (P.hf_size.z == 0u) {
@@ -281,13 +298,13 @@ fn od_at(uv: vec2<f32>) -> vec3<f32> {
         return P.od.xyz;
     }
     let t = sum / wsum;
-    let x = clamp(t, 0.0, 1.0) * 255.0;
-    let i = min(u32(floor(x)), 254u);
+    let x = clamp(t, 0.0, 1.0) * f32(LUT_SIZE - 1u);
+    let i = min(u32(floor(x)), LUT_SIZE - 2u);
     let frac = x - f32(i);
     return mix(lut[i].xyz, lut[i + 1u].xyz, frac);
 }
 
-// ---- Phong (src/shade.rs) ----
+// ---- shading (src/shade/phong.rs, src/shade/mod.rs) ----
 
 fn phong(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>) -> vec3<f32> {
     let ka = P.coeffs.x;
@@ -307,6 +324,20 @@ fn phong(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>) -> vec3<f32> {
     return c;
 }
 
+// shade::world_shading_normal: the tangent-space normal to world through the frame.
+fn world_shading_normal(frame: Frame, ts: vec3<f32>) -> vec3<f32> {
+    return normalize(frame.t * ts.x + frame.b * ts.y + frame.n * ts.z);
+}
+
+// shade::shade_point: the shading normal (mirrored when seen from behind) at a point.
+fn shade_point_normal(frame: Frame, uv: vec2<f32>, view: vec3<f32>) -> vec3<f32> {
+    var n = world_shading_normal(frame, tangent_normal(uv));
+    if (dot(frame.n, view) < 0.0) {
+        n = n - 2.0 * dot(n, frame.n) * frame.n;
+    }
+    return n;
+}
+
 @fragment
 fn fs(v: VertexOut) -> @location(0) vec4<f32> {
     let frame = shading_frame(v);
@@ -314,12 +345,9 @@ fn fs(v: VertexOut) -> @location(0) vec4<f32> {
     if (P.forward.w == 0.0) {
         view = normalize(P.eye.xyz - v.world);
     }
-    let ts = tangent_normal(v.uv);
-    var n = normalize(frame.t * ts.x + frame.b * ts.y + frame.n * ts.z);
-    if (dot(frame.n, view) < 0.0) {
-        n = n - 2.0 * dot(n, frame.n) * frame.n;
-    }
-    if (P.aov == 1u) {
+    // shade::shade_point: normal, then Phong with the diffuse colour at uv
+    let n = shade_point_normal(frame, v.uv, view);
+    if (P.aov == AOV_NORMAL) {
         return vec4<f32>(n, 1.0);
     }
     return vec4<f32>(phong(n, view, od_at(v.uv)), 1.0);

@@ -1,7 +1,7 @@
 //! Cameras: orthographic and perspective, with automatic framing of a surface's bounds.
 //!
 //! Image pixel (x, y) has its centre at (x + 0.5, y + 0.5); y grows downward. View space
-//! is x right, y up, z toward the viewer (DESIGN.md §5).
+//! is x right, y up, z toward the viewer (docs/design.md §5).
 
 use glam::{Vec2, Vec3};
 
@@ -109,6 +109,26 @@ impl Camera {
             Projection::Orthographic { .. } => -self.forward,
             Projection::Perspective { .. } => (self.eye - p).normalize(),
         }
+    }
+
+    /// The range (min, max) of signed distances along the view direction from the eye
+    /// to the 8 corners of the box `bounds` (world units; negative behind the eye): the
+    /// depth a renderer's clip range must hold. The GPU and the Mitsuba export add their
+    /// own margins.
+    pub fn depth_extent(&self, bounds: (Vec3, Vec3)) -> (f32, f32) {
+        let (lo, hi) = bounds;
+        let (mut near, mut far) = (f32::INFINITY, f32::NEG_INFINITY);
+        for k in 0..8 {
+            let c = Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            let d = (c - self.eye).dot(self.forward);
+            near = near.min(d);
+            far = far.max(d);
+        }
+        (near, far)
     }
 }
 

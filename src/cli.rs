@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::cpu::Aov;
+use crate::image::Aov;
 use crate::perturb::Derivative;
 use crate::pipeline::Overrides;
-use crate::tangent::FrameMethod;
+use crate::surface::tangent::FrameMethod;
 
 const MAIN_EXAMPLES: &str = "\
 Examples:
@@ -180,7 +180,7 @@ pub enum EstimatorArg {
 /// `--walk` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum WalkArg {
-    /// p to p + h w over 360 degrees (the seed's, DESIGN.md §6).
+    /// p to p + h w over 360 degrees (the seed's, docs/design.md §6).
     Forward,
     /// p - h w to p + h w over 180 degrees (second order).
     Central,
@@ -223,6 +223,29 @@ pub struct ShapeArgs {
 
 impl ShapeArgs {
     /// The analysis parameters these arguments ask for.
+    /// The analysis parameters, checked: a step in (0, 64] texels, a flat epsilon >= 0,
+    /// a maximum side in 8..=16384 (bad usage otherwise).
+    pub fn checked_params(&self) -> crate::Result<crate::shape::ShapeParams> {
+        use crate::Error;
+        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
+            return Err(Error::Usage(format!("--step {}: must be in (0, 64] texels", self.step)));
+        }
+        if !(self.flat_epsilon.is_finite() && self.flat_epsilon >= 0.0) {
+            return Err(Error::Usage(format!(
+                "--flat-epsilon {}: must be >= 0",
+                self.flat_epsilon
+            )));
+        }
+        if self.max_side < 8 || self.max_side > 16384 {
+            return Err(Error::Usage(format!(
+                "--max-side {}: must be in 8..=16384",
+                self.max_side
+            )));
+        }
+        Ok(self.params())
+    }
+
+    /// The analysis parameters as given (unchecked).
     pub fn params(&self) -> crate::shape::ShapeParams {
         crate::shape::ShapeParams {
             estimator: match self.estimator {
@@ -279,6 +302,16 @@ pub enum Backend {
     Cpu,
     /// The GPU renderer.
     Gpu,
+}
+
+impl From<Backend> for crate::render::Backend {
+    fn from(b: Backend) -> Self {
+        match b {
+            Backend::Auto => crate::render::Backend::Auto,
+            Backend::Cpu => crate::render::Backend::Cpu,
+            Backend::Gpu => crate::render::Backend::Gpu,
+        }
+    }
 }
 
 /// `--aov` values.
@@ -394,6 +427,21 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 impl SurfaceArgs {
+    /// The scene these arguments name: the given file, a scene of flags alone for a bare
+    /// `--dem/--mesh` ([`crate::scene::SceneOrigin::CommandLine`]), or the embedded default.
+    pub fn load_scene(&self) -> crate::Result<crate::scene::LoadedScene> {
+        use crate::scene::LoadedScene;
+        match (&self.scene, &self.dem, &self.mesh) {
+            (Some(p), _, _) => LoadedScene::load(p),
+            (None, Some(p), _) | (None, None, Some(p)) => Ok(LoadedScene::empty(
+                &p.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "surface".into()),
+            )),
+            (None, None, None) => Ok(LoadedScene::embedded_default()),
+        }
+    }
+
     /// The overrides these arguments ask for.
     pub fn overrides(&self) -> Overrides {
         Overrides {

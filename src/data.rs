@@ -1,5 +1,5 @@
 //! Data fields F_k: values to show, sampled on a layer's texel grid, then mapped to the
-//! modulation range (DESIGN.md §4). Sources are rasters, fields derived from the DEM,
+//! modulation range (docs/design.md §4). Sources are rasters, fields derived from the DEM,
 //! and synthetic test fields.
 
 use glam::{Vec2, Vec3};

@@ -35,13 +35,34 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
-    /// A request that cannot be carried out with the given options (not tied to a file).
+    /// Bad usage: options that contradict each other or are out of range (not tied to a
+    /// file). Exit code 2.
     #[error("{0}")]
     Usage(String),
-    /// Any other failure (drawing a chart, an internal limit), with its message.
+    /// The GPU could not be used: no adapter, a device limit the scene exceeds, a failed
+    /// readback. Exit code 3.
+    #[error("{0}")]
+    Device(String),
+    /// The viewer's window could not be opened or driven (no display, no surface).
+    /// Exit code 3.
+    #[error("{0}")]
+    Window(String),
+    /// A broken internal invariant: a bug in drape, not the input's fault. Exit code 4.
+    #[error("internal error (a bug in drape; please report it with the input that caused it): {0}")]
+    Internal(String),
+    /// Any other failure (drawing a chart, writing an export), with its message. Exit code 1.
     #[error("{0}")]
     Other(String),
 }
+
+/// Exit code for bad input (and every error without a code of its own).
+pub const EXIT_INPUT: u8 = 1;
+/// Exit code for bad usage.
+pub const EXIT_USAGE: u8 = 2;
+/// Exit code when the GPU or the viewer's window could not be used.
+pub const EXIT_DEVICE: u8 = 3;
+/// Exit code for an internal error (a broken invariant or a panic).
+pub const EXIT_INTERNAL: u8 = 4;
 
 impl Error {
     /// An unusable-input error for `path`.
@@ -65,9 +86,14 @@ impl Error {
         }
     }
 
-    /// True for errors that the CLI reports as bad usage (exit code 2) rather than bad input.
-    pub fn is_usage(&self) -> bool {
-        matches!(self, Error::Usage(_))
+    /// The process exit code the CLI reports this error with (docs/design.md §13).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Usage(_) => EXIT_USAGE,
+            Error::Device(_) | Error::Window(_) => EXIT_DEVICE,
+            Error::Internal(_) => EXIT_INTERNAL,
+            Error::Io { .. } | Error::Input { .. } | Error::Scene { .. } | Error::Other(_) => EXIT_INPUT,
+        }
     }
 }
 

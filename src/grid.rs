@@ -1,7 +1,7 @@
 //! Regular grids over the UV square, sampled bilinearly at texel centres.
 //!
 //! Texel (i, j) of a `width x height` grid has its centre at
-//! `uv = ((i + 0.5) / width, (j + 0.5) / height)` (DESIGN.md §2); row 0 is v = 0, the
+//! `uv = ((i + 0.5) / width, (j + 0.5) / height)` (docs/design.md §2); row 0 is v = 0, the
 //! top of the image. Sampling clamps to the edge texels.
 
 use glam::Vec2;

@@ -1,12 +1,15 @@
-//! drape: DDS bump-mapping (data-driven spots) — several spatial variables shown at once
-//! as fields of Gaussian bumps of different sizes on terrain and meshes.
+//! drape: DDS bump-mapping (data-driven spots; A. Bokinsky, dissertation, UNC Chapel Hill,
+//! 2003, chapter 2) — several spatial variables shown at once as fields of Gaussian bumps
+//! of different sizes on terrain and meshes. Conventions and lessons: `docs/design.md`.
 //!
 //! The pipeline, module by module:
-//! load ([`raster`]) -> surface with frames ([`surface`]) -> layers ([`data`], [`spots`])
-//! -> perturbation ([`perturb`]) -> shade ([`shade`], [`cpu`], [`gpu`]) -> image ([`output`]);
-//! analyse ([`shape`]: shape index and curvedness of the shading normals).
-//! [`scene`] reads the TOML scene file and [`pipeline`] wires the stages together.
+//! load ([`raster`], [`surface::mesh_io`]) -> surface with frames ([`surface`]) -> layers
+//! ([`spots`], [`data`]) -> perturbation ([`perturb`]) -> shade ([`shade`]; rendered by
+//! [`cpu`] or [`gpu`] through [`render`]) -> image ([`image`], [`output`]); analyse
+//! ([`shape`]) and export ([`export`]). [`scene`] reads the TOML scene file and
+//! [`pipeline`] runs the stages.
 
+pub mod bench;
 pub mod camera;
 pub mod chart;
 pub mod cli;
@@ -17,16 +20,17 @@ pub mod error;
 pub mod export;
 pub mod gpu;
 pub mod grid;
+pub mod image;
 pub mod output;
 pub mod perturb;
 pub mod pipeline;
 pub mod raster;
+pub mod render;
 pub mod scene;
 pub mod shade;
 pub mod shape;
 pub mod spots;
 pub mod surface;
-pub mod tangent;
 pub mod viewer;
 
 pub use error::{Error, Result};

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use glam::Vec4;
 
 use crate::colormap::linear_to_srgb;
-use crate::cpu::{Aov, Image};
 use crate::error::{Error, Result};
+use crate::image::{Aov, Image};
 
 /// Image container chosen from the output file's extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

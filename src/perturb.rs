@@ -1,4 +1,4 @@
-//! Normal-perturbation maps and their data modulation (seed eq. 2.4, DESIGN.md §4).
+//! Normal-perturbation maps and their data modulation (seed eq. 2.4, docs/design.md §4).
 //!
 //! A layer's perturbation map holds, per texel, the x and y of the unit normal of its
 //! spot height field in tangent axes (x along +u, y up the image): `(dx, dy)`. A layer's
@@ -151,7 +151,7 @@ impl LayerStack {
     /// A stack that samples one baked tangent-space normal map instead of composing
     /// layers: `normalize(bilinear(map))`, texel centres at (i+0.5)/W, clamped at the
     /// edges — Mitsuba 3's `bitmap` filter under its `normalmap`, so drape can render
-    /// exactly what it exported (DESIGN.md §8).
+    /// exactly what it exported (docs/design.md §10).
     pub fn baked(map: Grid<Vec3>) -> LayerStack {
         LayerStack {
             layers: Vec::new(),

@@ -52,7 +52,7 @@ pub struct SurfaceSpec {
     pub crease_angle: Option<f32>,
     /// Tangent frames: `mikktspace` (default for mesh files), `mitsuba`, `analytic`
     /// (default for DEMs and generated shapes).
-    pub frames: Option<crate::tangent::FrameMethod>,
+    pub frames: Option<crate::surface::tangent::FrameMethod>,
     /// Most vertices along the mesh's longer side (default: the image's longer side times
     /// the supersampling, within 256..2048). Shading normals keep the DEM's full resolution.
     pub mesh_resolution: Option<usize>,
@@ -328,13 +328,20 @@ pub struct SceneSpec {
     pub output: OutputSpec,
 }
 
-/// Where a scene's relative paths point.
-#[derive(Clone, Debug)]
-pub enum Assets {
-    /// Relative to this folder (the scene file's).
-    Dir(PathBuf),
+/// Where a scene came from, which decides how its relative paths resolve and whether
+/// the command line's default layers apply.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SceneOrigin {
+    /// A scene file; relative paths resolve against its folder.
+    File {
+        /// The scene file's folder.
+        dir: PathBuf,
+    },
     /// The embedded default scene: its DEM is compiled in.
-    Embedded,
+    EmbeddedDefault,
+    /// No scene file: a surface given by flags alone (`--dem FILE`, `--mesh FILE`), which
+    /// gets the default layers; relative paths resolve against the current folder.
+    CommandLine,
 }
 
 /// A key path element, for locating keys in the source text.
@@ -355,8 +362,8 @@ pub struct LoadedScene {
     pub path: PathBuf,
     /// Short name, used for the default output file name.
     pub name: String,
-    /// How relative paths resolve.
-    pub assets: Assets,
+    /// Where the scene came from.
+    pub origin: SceneOrigin,
     text: String,
 }
 
@@ -388,7 +395,7 @@ impl LoadedScene {
     }
 
     /// Parses scene TOML `text` read from `path`.
-    pub fn parse(text: String, path: PathBuf, assets: Assets) -> Result<LoadedScene> {
+    pub fn parse(text: String, path: PathBuf, origin: SceneOrigin) -> Result<LoadedScene> {
         let de = toml::Deserializer::parse(&text).map_err(|e| Error::Scene {
             path: path.clone(),
             line: e.span().map(|s| line_of_offset(&text, s.start)),
@@ -413,7 +420,7 @@ impl LoadedScene {
             spec,
             path,
             name,
-            assets,
+            origin,
             text,
         })
     }
@@ -423,7 +430,7 @@ impl LoadedScene {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let text = String::from_utf8(bytes).map_err(|_| Error::input(path, "scene file is not UTF-8 text"))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        LoadedScene::parse(text, path.to_path_buf(), Assets::Dir(dir))
+        LoadedScene::parse(text, path.to_path_buf(), SceneOrigin::File { dir })
     }
 
     /// The embedded default scene.
@@ -431,28 +438,29 @@ impl LoadedScene {
         let mut s = LoadedScene::parse(
             DEFAULT_SCENE_TOML.to_string(),
             PathBuf::from("<embedded default scene>"),
-            Assets::Embedded,
+            SceneOrigin::EmbeddedDefault,
         )
         .expect("the embedded default scene parses");
         s.name = "default".into();
         s
     }
 
-    /// A scene with no file (for `--dem FILE` without a scene).
+    /// A scene with no file (for `--dem FILE` or `--mesh FILE` without a scene).
     pub fn empty(name: &str) -> LoadedScene {
         LoadedScene {
             spec: SceneSpec::default(),
             path: PathBuf::from("<command line>"),
             name: name.to_string(),
-            assets: Assets::Dir(PathBuf::from(".")),
+            origin: SceneOrigin::CommandLine,
             text: String::new(),
         }
     }
 
     /// Resolves a path written in the scene (relative to the scene's folder).
     pub fn resolve(&self, p: &Path) -> PathBuf {
-        match &self.assets {
-            Assets::Dir(d) if p.is_relative() => d.join(p),
+        match &self.origin {
+            SceneOrigin::File { dir } if p.is_relative() => dir.join(p),
+            SceneOrigin::CommandLine if p.is_relative() => Path::new(".").join(p),
             _ => p.to_path_buf(),
         }
     }
@@ -518,7 +526,13 @@ mod tests {
     use super::*;
 
     fn parse(t: &str) -> Result<LoadedScene> {
-        LoadedScene::parse(t.to_string(), PathBuf::from("s.toml"), Assets::Dir(PathBuf::from(".")))
+        LoadedScene::parse(
+            t.to_string(),
+            PathBuf::from("s.toml"),
+            SceneOrigin::File {
+                dir: PathBuf::from("."),
+            },
+        )
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! Gaussian sampling arrays G_k: jittered grids of Gaussian spots over a surface's UV
-//! domain, measured in world units so that spots are round on the surface (DESIGN.md §4).
+//! domain, measured in world units so that spots are round on the surface (docs/design.md §4).
 //!
 //! Coordinates here are *surface coordinates* `s = (u * L_u, v * L_v)` in world units
 //! (metres on terrain), x along +u and y along +v (down the image).
@@ -29,7 +29,7 @@ pub struct SpotParams {
 
 impl SpotParams {
     /// Defaults for a given sigma: spacing 4 sigma, jitter 0.5, relief 2, truncation 4
-    /// sigma. (DESIGN.md §4 suggested 3 sigma and 0.8, which lets centres come within
+    /// sigma. (docs/design.md §4 suggested 3 sigma and 0.8, which lets centres come within
     /// 0.6 sigma so spots merge into blobs, and relief 1, whose bumps barely show under
     /// two 45-degree lights; see the README.)
     pub fn with_sigma(sigma: f64) -> Self {

@@ -5,16 +5,14 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use crate::util::repo;
+
 fn drape(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_drape"))
         .args(args)
         .current_dir(dir)
         .output()
         .expect("runs drape")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn stderr(o: &Output) -> String {

@@ -70,7 +70,7 @@ fn geotiff_sample_types_layouts_and_compressions() {
 
 #[test]
 fn tiled_lzw_16px_with_nodata_and_georeference() {
-    // DESIGN.md §11: tiff 0.11.3 fails on some LZW files with small tiles; drape must read them.
+    // docs/design.md §11: tiff 0.11.3 fails on some LZW files with small tiles; drape must read them.
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (70, 53);
     let mut v = values(w, h);

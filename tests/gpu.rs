@@ -5,26 +5,21 @@
 
 use std::path::PathBuf;
 
-use drape::cpu::{render, Aov, Image, RenderScene, Tracer};
-use drape::gpu::{GpuContext, GpuParams, LayerInfo, LightGpu};
+use drape::cpu::Tracer;
+use drape::gpu::shared::{struct_layouts, Vertex, WgslValue, WGSL_CONSTANTS};
+use drape::image::{Aov, Image};
 use drape::pipeline::{prepare, Overrides};
+use drape::render::Backend;
 use drape::scene::LoadedScene;
 
-fn context() -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(c) => Some(c),
-        Err(why) => {
-            if std::env::var("DRAPE_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("DRAPE_REQUIRE_GPU=1 but {why}");
-            }
-            eprintln!("SKIPPED: GPU parity tests need a GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe");
-            None
-        }
-    }
+use crate::util::{gpu_context, render, repo};
+
+fn context() -> Option<drape::gpu::GpuContext> {
+    gpu_context("GPU parity tests")
 }
 
 fn shaders() -> Vec<(PathBuf, String)> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let dir = repo().join("shaders");
     let mut out = Vec::new();
     for e in std::fs::read_dir(dir).unwrap().flatten() {
         let p = e.path();
@@ -52,60 +47,89 @@ fn naga_parses_and_validates_every_wgsl_file() {
     }
 }
 
+fn parse(name: &str) -> naga::Module {
+    let src = std::fs::read_to_string(repo().join("shaders").join(name)).unwrap();
+    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)))
+}
+
 #[test]
 fn uniform_structs_match_the_wgsl_layout() {
-    let src = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("shaders/drape.wgsl")).unwrap();
-    let module = naga::front::wgsl::parse_str(&src).unwrap();
-    let mut layouter = naga::proc::Layouter::default();
-    layouter.update(module.to_ctx()).unwrap();
-    let find = |name: &str| {
-        let (h, ty) = module
+    for (file, rust) in struct_layouts() {
+        let module = parse(file);
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).unwrap();
+        let (_, ty) = module
             .types
             .iter()
-            .find(|(_, t)| t.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("no struct {name}"));
+            .find(|(_, t)| t.name.as_deref() == Some(rust.name))
+            .unwrap_or_else(|| panic!("{file}: no struct {}", rust.name));
         let naga::TypeInner::Struct { members, span } = &ty.inner else {
-            panic!("{name} is not a struct")
+            panic!("{file}: {} is not a struct", rust.name)
         };
-        (
-            layouter[h].size,
-            *span,
-            members
-                .iter()
-                .map(|m| (m.name.clone().unwrap(), m.offset))
-                .collect::<Vec<_>>(),
-        )
-    };
-    use std::mem::{offset_of, size_of};
-    let (_, span, members) = find("Params");
-    assert_eq!(span as usize, size_of::<GpuParams>(), "Params size");
-    let rust = [
-        ("view_proj", offset_of!(GpuParams, view_proj)),
-        ("eye", offset_of!(GpuParams, eye)),
-        ("forward", offset_of!(GpuParams, forward)),
-        ("ambient", offset_of!(GpuParams, ambient)),
-        ("od", offset_of!(GpuParams, od)),
-        ("os", offset_of!(GpuParams, os)),
-        ("coeffs", offset_of!(GpuParams, coeffs)),
-        ("lights", offset_of!(GpuParams, lights)),
-        ("light_count", offset_of!(GpuParams, light_count)),
-        ("layer_count", offset_of!(GpuParams, layer_count)),
-        ("frames", offset_of!(GpuParams, frames)),
-        ("aov", offset_of!(GpuParams, aov)),
-        ("hf_size", offset_of!(GpuParams, hf_size)),
-        ("hf_cell", offset_of!(GpuParams, hf_cell)),
-        ("layers", offset_of!(GpuParams, layers)),
-    ];
-    assert_eq!(members.len(), rust.len(), "every Params field is mirrored");
-    for ((name, off), (rname, roff)) in members.iter().zip(rust) {
-        assert_eq!((name.as_str(), *off as usize), (rname, roff), "Params.{name}");
+        assert_eq!(*span as usize, rust.size, "{file}: {} size", rust.name);
+        let wgsl: Vec<(String, usize)> = members
+            .iter()
+            .map(|m| (m.name.clone().unwrap(), m.offset as usize))
+            .collect();
+        let rust_fields: Vec<(String, usize)> = rust.fields.iter().map(|(n, o)| (n.to_string(), *o)).collect();
+        assert_eq!(wgsl, rust_fields, "{file}: {} fields and offsets", rust.name);
     }
-    let (_, span, m) = find("Light");
-    assert_eq!(span as usize, size_of::<LightGpu>());
-    assert_eq!(m[1].1 as usize, offset_of!(LightGpu, intensity));
-    let (_, span, m) = find("LayerInfo");
-    assert_eq!(span as usize, size_of::<LayerInfo>());
-    assert_eq!(m[3].1 as usize, offset_of!(LayerInfo, gain));
+}
+
+#[test]
+fn vertex_attributes_match_the_wgsl_vertex_input() {
+    let module = parse("drape.wgsl");
+    let (_, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("VertexIn"))
+        .expect("struct VertexIn");
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("VertexIn is not a struct")
+    };
+    assert_eq!(
+        members.len(),
+        Vertex::ATTRIBUTES.len(),
+        "one attribute per VertexIn member"
+    );
+    for (k, (m, attr)) in members.iter().zip(Vertex::ATTRIBUTES).enumerate() {
+        let Some(naga::Binding::Location { location, .. }) = m.binding else {
+            panic!("VertexIn.{:?} has no location", m.name)
+        };
+        assert_eq!(location, attr.shader_location, "VertexIn.{:?} location", m.name);
+        assert_eq!(attr.offset as usize, Vertex::OFFSETS[k], "attribute {k} offset");
+        let size = module.types[m.ty].inner.size(module.to_ctx()) as u64;
+        assert_eq!(size, attr.format.size(), "VertexIn.{:?} size", m.name);
+    }
+    let last = Vertex::ATTRIBUTES.last().unwrap();
+    assert_eq!(
+        (last.offset + last.format.size()) as usize,
+        std::mem::size_of::<Vertex>(),
+        "the attributes cover the vertex"
+    );
+}
+
+#[test]
+fn shared_constants_have_one_name_and_value_in_both_languages() {
+    let module = parse("drape.wgsl");
+    let mut wgsl = std::collections::BTreeMap::new();
+    for (_, c) in module.constants.iter() {
+        let name = c.name.clone().expect("named constant");
+        let value = match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => WgslValue::U32(v),
+            naga::Expression::Literal(naga::Literal::F32(v)) => WgslValue::F32(v),
+            ref e => panic!("{name}: not a u32 or f32 literal: {e:?}"),
+        };
+        wgsl.insert(name, value);
+    }
+    let rust: std::collections::BTreeMap<String, WgslValue> =
+        WGSL_CONSTANTS.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    assert_eq!(
+        wgsl, rust,
+        "every WGSL constant is named and valued as in src/gpu/shared.rs"
+    );
+    // the hole sentinel: one value, and below any valid datum
+    assert_eq!(rust["HOLE"], WgslValue::F32(drape::gpu::shared::HOLE));
 }
 
 /// Converts linear to 8-bit sRGB like the PNG writer.
@@ -158,7 +182,7 @@ fn interior(a: &Image, b: &Image, hits: &[Option<(usize, f32)>], near_edge: &[bo
 fn gpu_matches_cpu_on_every_scene() {
     let Some(ctx) = context() else { return };
     eprintln!("GPU: {}", ctx.describe());
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let dir = repo().join("scenes");
     let mut scenes: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
         .flatten()
@@ -171,7 +195,7 @@ fn gpu_matches_cpu_on_every_scene() {
         for (aov, ss, frames) in [
             (Aov::Shading, 1, None),
             (Aov::Normal, 1, None),
-            (Aov::Shading, 2, Some(drape::tangent::FrameMethod::Mitsuba)),
+            (Aov::Shading, 2, Some(drape::surface::tangent::FrameMethod::Mitsuba)),
         ] {
             let ov = Overrides {
                 size: Some((160, 0)),
@@ -182,18 +206,8 @@ fn gpu_matches_cpu_on_every_scene() {
             };
             let p = prepare(&scene, &ov).unwrap();
             let tracer = Tracer::new(&p.surface.mesh);
-            let cpu = render(
-                &RenderScene {
-                    surface: &p.surface,
-                    tracer: &tracer,
-                    stack: &p.stack,
-                    shading: &p.shading,
-                    camera: &p.camera,
-                },
-                p.options,
-                None,
-            );
-            let gpu = drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options).unwrap();
+            let cpu = render(&p, Backend::Cpu);
+            let gpu = render(&p, Backend::Gpu);
             let (w, h) = (cpu.width as usize, cpu.height as usize);
             let seams = seam_triangles(&p.surface.mesh);
             let hits: Vec<Option<(usize, f32)>> = (0..w * h)
@@ -254,7 +268,9 @@ fn gpu_matches_cpu_on_every_scene() {
 
 #[test]
 fn shape_overlay_matches_cpu() {
-    let Some(ctx) = context() else { return };
+    if context().is_none() {
+        return;
+    }
     let scene = LoadedScene::embedded_default();
     let ov = Overrides {
         size: Some((200, 0)),
@@ -268,8 +284,8 @@ fn shape_overlay_matches_cpu() {
     ] {
         let range = drape::shape::curvedness_range(&maps).unwrap();
         p.shading = drape::shape::overlay_shading(&maps, kind, range, &p.shading);
-        let cpu = p.render_cpu(None);
-        let gpu = drape::gpu::render(&ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options).unwrap();
+        let cpu = render(&p, Backend::Cpu);
+        let gpu = render(&p, Backend::Gpu);
         let (mut worst, mut compared) = (0, 0);
         for (c, g) in cpu.pixels.iter().zip(&gpu.pixels) {
             if c.w < 1.0 || g.w < 1.0 {

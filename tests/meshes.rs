@@ -5,19 +5,18 @@ use std::path::{Path, PathBuf};
 
 use base64::Engine;
 use drape::pipeline::{prepare, Overrides};
+use drape::render::Backend;
 use drape::scene::LoadedScene;
 use drape::surface::mesh_io::read_mesh;
 use drape::surface::procedural::{tessellate, Parametric, Sphere, Torus};
+use drape::surface::tangent::{first_bad_frame, mikktspace, FrameMethod, TangentReport};
 use drape::surface::{Mesh, Source, Surface};
-use drape::tangent::{first_bad_frame, mikktspace, FrameMethod, TangentReport};
 use glam::{Vec2, Vec3};
 
-fn angle_deg(a: Vec3, b: Vec3) -> f32 {
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
-}
+use crate::util::{render, repo_file as repo};
 
-fn repo(p: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
+fn angle_deg(a: Vec3, b: Vec3) -> f32 {
+    crate::util::angle_deg(a, b) as f32
 }
 
 /// (mean, max) angle in degrees between each method's tangent and the closed-form dp/du
@@ -295,7 +294,7 @@ fn render_obj(text: &str) -> (TangentReport, Mesh, bool) {
     .unwrap();
     let scene = LoadedScene::load(&dir.path().join("s.toml")).unwrap();
     let p = prepare(&scene, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
-    let img = p.render_cpu(None);
+    let img = render(&p, Backend::Cpu);
     let finite = img.pixels.iter().all(|px| px.is_finite());
     (p.surface.report.clone(), p.surface.mesh.clone(), finite)
 }

@@ -6,6 +6,8 @@ use drape::perturb::{perturbation_map, Derivative, LayerMaps, LayerStack};
 use drape::spots::{SpotArray, SpotParams};
 use glam::{DVec2, Vec2, Vec3};
 
+use crate::util::angle_deg;
+
 /// One isolated spot in the middle of a 20 sigma square, no truncation to speak of.
 fn single_spot(sigma: f64) -> SpotArray {
     let extent = 20.0 * sigma;
@@ -33,12 +35,6 @@ fn exact_normal(spot: &SpotArray, p: DVec2) -> Vec3 {
 fn map_normal(d: Vec2) -> Vec3 {
     let d = d.as_dvec2();
     glam::DVec3::new(d.x, d.y, (1.0 - d.length_squared()).max(0.0).sqrt()).as_vec3()
-}
-
-/// Angle between two directions, degrees (atan2 form: accurate for tiny angles).
-fn angle_deg(a: Vec3, b: Vec3) -> f64 {
-    let (a, b) = (a.as_dvec3(), b.as_dvec3());
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
 }
 
 /// (mean, max) angular error in degrees at texel centres and at points between them

@@ -18,9 +18,9 @@ fn flat_png(dir: &Path, name: &str, w: u32, h: u32) {
         .unwrap();
 }
 
-fn render_scene(scene: &LoadedScene, ov: &Overrides) -> drape::cpu::Image {
+fn render_scene(scene: &LoadedScene, ov: &Overrides) -> drape::image::Image {
     let p = prepare(scene, ov).unwrap_or_else(|e| panic!("{e}"));
-    p.render_cpu(None)
+    crate::util::render(&p, drape::render::Backend::Cpu)
 }
 
 #[test]

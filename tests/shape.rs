@@ -1,4 +1,4 @@
-//! Shape analysis (DESIGN.md §6): both estimators on analytic normal fields, Gaussian
+//! Shape analysis (docs/design.md §6): both estimators on analytic normal fields, Gaussian
 //! bumps (seed Figures 2.27, 2.28), flats and umbilics, a data step, noise, and
 //! scikit-image's shape index on a real DEM.
 
@@ -354,13 +354,9 @@ fn skimage_python() -> Option<std::path::PathBuf> {
 #[test]
 fn shape_index_agrees_with_scikit_image_on_a_real_dem() {
     let Some(python) = skimage_python() else {
-        let msg =
-            "SKIPPED: no Python with scikit-image (set DRAPE_PYTHON or run: python3 -m venv tests/shape/.venv && \
+        let msg = "no Python with scikit-image (set DRAPE_PYTHON or run: python3 -m venv tests/shape/.venv && \
                    tests/shape/.venv/bin/pip install -r tests/shape/requirements.txt)";
-        if std::env::var_os("DRAPE_REQUIRE_SKIMAGE").is_some() {
-            panic!("{msg}; DRAPE_REQUIRE_SKIMAGE is set, so this is a failure");
-        }
-        eprintln!("{msg}");
+        crate::util::skip("SKIMAGE", msg);
         return;
     };
     // Maunga Whau (R's volcano, 10 m cells): a smooth real DEM

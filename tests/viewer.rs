@@ -5,23 +5,13 @@
 
 use std::process::Command;
 
-fn required() -> bool {
-    std::env::var("DRAPE_REQUIRE_GPU").is_ok_and(|v| v == "1")
-}
-
 #[test]
 fn viewer_screenshot_equals_headless_render() {
     if Command::new("xvfb-run").arg("--help").output().is_err() {
-        assert!(
-            !required(),
-            "DRAPE_REQUIRE_GPU=1 but xvfb-run is not installed (Debian xvfb)"
-        );
-        eprintln!("SKIPPED: the viewer test needs xvfb-run (Debian xvfb xauth)");
+        crate::util::skip("GPU", "the viewer test needs xvfb-run (Debian xvfb xauth)");
         return;
     }
-    if let Err(why) = drape::gpu::GpuContext::new() {
-        assert!(!required(), "DRAPE_REQUIRE_GPU=1 but {why}");
-        eprintln!("SKIPPED: the viewer test needs a GPU adapter ({why})");
+    if crate::util::gpu_context("the viewer test").is_none() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

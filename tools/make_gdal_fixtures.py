@@ -47,7 +47,7 @@ def main(src, dst):
     jj, ii = np.mgrid[0:h, 0:w]
     half = (ii / w + jj / h) > 1.0
     # The whole DEM in 16 px LZW tiles: tiff 0.11.3 fails on this one ("no lzw end code
-    # found"), the case DESIGN.md section 11 describes.
+    # found"), the case docs/design.md section 11 describes.
     fh, fw = full.shape
     fj, fi = np.mgrid[0:fh, 0:fw]
     i16 = full.astype(np.int16).copy()

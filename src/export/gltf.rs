@@ -20,7 +20,7 @@ use gltf_json as json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
 
-use super::{bake_normal_map, encode_normal, export_mesh, gltf_frame, texture_size, ExportMesh};
+use super::bake::{bake_normal_map, encode_normal, export_mesh, gltf_frame, texture_size, ExportMesh};
 use crate::grid::Grid;
 use crate::pipeline::Prepared;
 use crate::scene::LoadedScene;
@@ -427,7 +427,7 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
 
     // the scene's camera: glTF cameras look down their local -Z with +Y up
     let cam = &p.camera;
-    let (near, far) = super::clip_range(mesh, cam);
+    let (near, far) = super::bake::clip_range(mesh, cam);
     let aspect = cam.width as f32 / cam.height as f32;
     let camera = root.push(match cam.projection {
         crate::camera::Projection::Orthographic { height } => json::Camera {

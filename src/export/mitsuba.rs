@@ -1,4 +1,4 @@
-//! Mitsuba 3 export (`drape export mitsuba`, DESIGN.md §8): a self-contained scene
+//! Mitsuba 3 export (`drape export mitsuba`, docs/design.md §10): a self-contained scene
 //! directory that `mitsuba DIR/scene.xml` renders with built-in plugins only —
 //! `mesh.ply` (positions, normals, UVs), `normalmap.exr` (the composed bumps baked against
 //! Mitsuba's own per-triangle frames, stored as raw float `0.5 n + 0.5`), a `normalmap`
@@ -15,14 +15,12 @@ use std::path::{Path, PathBuf};
 
 use glam::{Mat3, Vec3};
 
-use super::{bake_normal_map, export_mesh, texture_size, ExportMesh};
+use super::bake::{bake_normal_map, export_mesh, texture_size, ExportMesh};
 use crate::camera::Projection;
 use crate::grid::Grid;
-use crate::perturb::LayerStack;
-use crate::pipeline::Prepared;
+use crate::pipeline::{drapes_a_mesh, Overrides, Prepared};
 use crate::scene::LoadedScene;
-use crate::surface::Surface;
-use crate::tangent::{mitsuba_dpdu, mitsuba_frame, FrameMethod};
+use crate::surface::tangent::{mitsuba_dpdu, mitsuba_frame, FrameMethod};
 use crate::{Error, Result};
 
 /// Export settings.
@@ -63,7 +61,7 @@ pub struct MitsubaContent {
 
 /// Mitsuba 3.9's `normalmap` frame at barycentric `bary` of triangle `tri` of `mesh`:
 /// N = normalized interpolated vertex normal, T = dp/du of the triangle made orthogonal to
-/// N, B = N x T (DESIGN.md §3), as columns (T, B, N).
+/// N, B = N x T (docs/design.md §3), as columns (T, B, N).
 pub fn frame(mesh: &crate::surface::Mesh, dpdu: &[Vec3], tri: u32, bary: Vec3) -> Mat3 {
     let [a, b, c] = mesh.triangles[tri as usize].map(|i| i as usize);
     let n = (mesh.normals[a] * bary.x + mesh.normals[b] * bary.y + mesh.normals[c] * bary.z).normalize_or(Vec3::Y);
@@ -100,67 +98,6 @@ pub fn content(p: &Prepared, opts: &MitsubaOptions) -> MitsubaContent {
         mesh,
         normal_map,
         reflectance,
-    }
-}
-
-/// drape's scene of exactly what was exported: the PLY's mesh as a mesh surface with
-/// Mitsuba's frames, shaded from the baked map ([`LayerStack::baked`]); camera, lights and
-/// material unchanged. With data-driven Od the colour is still drape's per-sample lookup.
-pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
-    let mesh = c.mesh.mesh.clone();
-    let report = crate::tangent::TangentReport {
-        vertices_in: mesh.positions.len(),
-        vertices_out: mesh.positions.len(),
-        fallbacks: 0,
-    };
-    let surface = Surface::from_mesh(mesh, FrameMethod::Mitsuba, report);
-    Prepared {
-        surface,
-        stack: LayerStack::baked(c.normal_map.clone()),
-        shading: p.shading.clone(),
-        camera: p.camera,
-        options: p.options,
-        output: p.output.clone(),
-        notes: Vec::new(),
-        timings: Vec::new(),
-        specs: p.specs.clone(),
-        derivative: p.derivative,
-    }
-}
-
-/// Per-pixel facts the cross-check needs about drape's view of `p` (pixel centres, CPU
-/// ray caster): R = 1 where the surface is seen from behind (drape mirrors the shading
-/// normal there; Mitsuba's `sh_normal` AOV reports the front-side one), G = 1 where the
-/// hit lies within 1e-3 (barycentric) of its triangle's edge (per-triangle frames jump
-/// there, so which side a ray or a rasteriser picks is arbitrary), B = 1 where a
-/// light is above the bump-mapped normal's horizon but below the interpolated normal's
-/// (Phong lights it; Mitsuba's `normalmap` requires both, so it is dark there), A = coverage.
-pub fn pixel_masks(p: &Prepared) -> crate::cpu::Image {
-    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
-    let cam = &p.camera;
-    let lights = p.shading.lighting_world(cam).lights;
-    let (w, h) = (cam.width, cam.height);
-    let pixels = (0..w * h)
-        .map(|k| {
-            let r = cam.ray(glam::Vec2::new((k % w) as f32 + 0.5, (k / w) as f32 + 0.5));
-            match tracer.intersect(r.origin, r.dir) {
-                Some(hit) => {
-                    let (frame, uv) = p.surface.frame_at(hit.triangle, hit.bary);
-                    let v = cam.to_eye(r.origin + r.dir * hit.t);
-                    let back = f32::from(u8::from(frame.n.dot(v) < 0.0));
-                    let edge = f32::from(u8::from(hit.bary.min_element() < 1e-3));
-                    let n = frame.to_world(p.stack.tangent_normal(uv)).normalize();
-                    let horizon = lights.iter().any(|l| n.dot(l.dir) > 0.0 && frame.n.dot(l.dir) <= 0.0);
-                    glam::Vec4::new(back, edge, f32::from(u8::from(horizon)), 1.0)
-                }
-                None => glam::Vec4::ZERO,
-            }
-        })
-        .collect();
-    crate::cpu::Image {
-        width: w,
-        height: h,
-        pixels,
     }
 }
 
@@ -283,7 +220,7 @@ pub fn write(
             rgb(cam.up)
         ),
     };
-    let (near, far) = super::clip_range(mesh, cam);
+    let (near, far) = super::bake::clip_range(mesh, cam);
     let reflectance = match &c.reflectance {
         Some(_) => "            <texture name=\"reflectance\" type=\"bitmap\">\n                <string name=\"filename\" value=\"reflectance.exr\"/>\n                <boolean name=\"raw\" value=\"true\"/>\n                <string name=\"filter_type\" value=\"bilinear\"/>\n                <string name=\"wrap_mode\" value=\"clamp\"/>\n            </texture>".to_string(),
         None => format!("            <rgb name=\"reflectance\" value=\"{}\"/>", rgb(m.kd * m.od)),
@@ -374,4 +311,20 @@ pub fn write(
     let text = serde_json::to_vec_pretty(&check).map_err(|e| Error::msg(format!("check.json: {e}")))?;
     put("check.json", &text, &mut files)?;
     Ok(files)
+}
+
+/// The overrides the normal map is baked with, from the user's: on a mesh Mitsuba's frames
+/// unless the user chose frames (so drape's `--tangent-frames mitsuba` and Mitsuba agree);
+/// on a DEM the user's (analytic by default: the exact limit of Mitsuba's dp/du frames on
+/// the full-resolution terrain).
+pub fn bake_overrides(scene: &LoadedScene, user: &Overrides) -> Result<Overrides> {
+    let mesh_frames_defaulted = drapes_a_mesh(scene, user)? && user.frames.is_none();
+    Ok(Overrides {
+        frames: if mesh_frames_defaulted {
+            Some(FrameMethod::Mitsuba)
+        } else {
+            user.frames
+        },
+        ..user.clone()
+    })
 }

@@ -1,5 +1,5 @@
 //! GeoTIFF elevation rasters through the `tiff` crate, with a chunk-level fallback for
-//! files it fails on (DESIGN.md §11: small LZW tiles).
+//! files it fails on (docs/design.md §11: small LZW tiles).
 
 use std::io::Cursor;
 use std::path::Path;

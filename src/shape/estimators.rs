@@ -2,7 +2,8 @@
 
 use glam::Vec3;
 
-use super::{NormalField, Walk};
+use super::field::NormalField;
+use super::params::Walk;
 
 /// The local geometry at texel (i, j): position, shading normal, position derivatives per
 /// texel along i and j (world units), an orthonormal tangent basis (e1 along P_i).

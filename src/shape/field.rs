@@ -5,6 +5,7 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::perturb::LayerStack;
+use crate::shade::world_shading_normal;
 use crate::surface::{Frame, Source, Surface};
 
 /// World positions and unit shading normals on a `width x height` texel grid over UV
@@ -29,10 +30,19 @@ impl NormalField {
         height: usize,
         f: impl Fn(usize, usize) -> Option<(Vec3, Vec3)> + Sync,
     ) -> NormalField {
+        Self::collect(width, height, |i, j| match f(i, j) {
+            Some((p, n)) if n.is_finite() && n.length_squared() > 0.0 => Some((p, n.normalize())),
+            _ => None,
+        })
+    }
+
+    /// A field from `f(i, j) -> Some((position, unit normal))`; cells whose position or
+    /// normal is not finite are off the surface.
+    fn collect(width: usize, height: usize, f: impl Fn(usize, usize) -> Option<(Vec3, Vec3)> + Sync) -> NormalField {
         let cells: Vec<(Vec3, Vec3)> = (0..width * height)
             .into_par_iter()
             .map(|k| match f(k % width, k / width) {
-                Some((p, n)) if p.is_finite() && n.is_finite() && n.length_squared() > 0.0 => (p, n.normalize()),
+                Some((p, n)) if p.is_finite() && n.is_finite() => (p, n),
                 _ => (Vec3::NAN, Vec3::NAN),
             })
             .collect();
@@ -94,24 +104,24 @@ impl NormalField {
         match &surface.source {
             Source::HeightField(hf) => {
                 let ext = hf.extent();
-                Self::from_fn(width, height, |i, j| {
+                Self::collect(width, height, |i, j| {
                     let uv = uv_of(i, j);
                     let z = hf.elevation_at_uv(uv);
                     let n = hf.normal_at_uv(uv)?;
                     let p = Vec3::new((uv.x - 0.5) * ext.x, z * hf.exaggeration, (uv.y - 0.5) * ext.y);
                     let frame = Frame::for_heightfield_normal(n);
-                    Some((p, frame.to_world(stack.tangent_normal(uv))))
+                    Some((p, world_shading_normal(&frame, stack.tangent_normal(uv))))
                 })
             }
             Source::Mesh(_) => {
                 let located = crate::surface::locate_uv_texels(&surface.mesh, width, height);
                 let m = &surface.mesh;
-                Self::from_fn(width, height, |i, j| {
+                Self::collect(width, height, |i, j| {
                     let (tri, bary) = located[j * width + i]?;
                     let [a, b, c] = m.triangles[tri as usize].map(|v| v as usize);
                     let p = m.positions[a] * bary.x + m.positions[b] * bary.y + m.positions[c] * bary.z;
                     let (frame, uv) = surface.frame_at(tri as usize, bary);
-                    Some((p, frame.to_world(stack.tangent_normal(uv))))
+                    Some((p, world_shading_normal(&frame, stack.tangent_normal(uv))))
                 })
             }
         }

@@ -1,11 +1,11 @@
 //! Shape-analysis files: S and C as colour-mapped PNGs with a colour bar (the seed's maps,
-//! DESIGN.md §6) and as raw single-channel float EXRs (NaN / -inf kept).
+//! docs/design.md §6) and as raw single-channel float EXRs (NaN / -inf kept).
 
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
-use super::ShapeMaps;
+use super::maps::ShapeMaps;
 use crate::chart::color_bar;
 use crate::colormap::{linear_to_srgb, ColorMap};
 use crate::{Error, Result};

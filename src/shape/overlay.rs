@@ -3,11 +3,10 @@
 
 use glam::Vec3;
 
-use super::ShapeMaps;
+use super::maps::ShapeMaps;
 use crate::colormap::ColorMap;
-use crate::cpu::{ColorField, Shading};
 use crate::grid::Grid;
-use crate::shade::{Lighting, Material};
+use crate::shade::{ColorField, Lighting, Material, Shading};
 
 /// Which analysis map an overlay shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

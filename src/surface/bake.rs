@@ -4,7 +4,7 @@
 
 use glam::{Vec2, Vec3};
 
-use super::Mesh;
+use super::mesh::Mesh;
 use crate::grid::Grid;
 
 /// Surface position and unit normal per UV texel (NaN where no triangle covers it).

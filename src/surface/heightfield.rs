@@ -1,8 +1,8 @@
-//! DEM rasters as terrain: metres, east +X, north -Z, elevation +Y (DESIGN.md §2).
+//! DEM rasters as terrain: metres, east +X, north -Z, elevation +Y (docs/design.md §2).
 
 use glam::{Vec2, Vec3, Vec4};
 
-use super::Mesh;
+use super::mesh::Mesh;
 use rayon::prelude::*;
 
 use crate::grid::footprint;
@@ -185,7 +185,7 @@ impl HeightField {
     }
 
     /// The terrain mesh with one vertex per `stride` cells (plus the last row and column):
-    /// vertices at cell centres, UV per DESIGN.md §2, normals from the full grid, analytic
+    /// vertices at cell centres, UV per docs/design.md §2, normals from the full grid, analytic
     /// tangents. Triangles touching a hole are dropped (a quad with three valid corners
     /// keeps one triangle).
     pub fn to_mesh(&self, stride: usize) -> Mesh {

@@ -1,48 +1,25 @@
-//! Surfaces to drape data on: a triangle mesh with normals, UVs and tangent frames, and
-//! for terrain the heightfield it came from (which supplies full-resolution normals).
+//! Surfaces to drape data on, the pipeline's "surface with frames" stage: a triangle mesh
+//! ([`mesh`]) with normals ([`normals`]), UVs ([`uv`]) and tangent frames ([`tangent`]),
+//! read from a file ([`mesh_io`]) or generated ([`procedural`]), and for terrain the
+//! heightfield it came from ([`heightfield`], which supplies full-resolution normals).
+//! [`Surface::frame_at`] is the shading frame both renderers use (docs/design.md §3).
 
 pub mod bake;
 pub mod heightfield;
+pub mod mesh;
 pub mod mesh_io;
 pub mod normals;
 pub mod procedural;
+pub mod tangent;
 pub mod uv;
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3};
 
 pub use bake::{locate_uv_texels, UvBake};
 pub use heightfield::HeightField;
+pub use mesh::Mesh;
 
-use crate::tangent::{mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport};
-
-/// A triangle mesh in world space (metres, +Y up).
-#[derive(Clone, Debug, Default)]
-pub struct Mesh {
-    /// Vertex positions, metres.
-    pub positions: Vec<Vec3>,
-    /// Unit vertex normals.
-    pub normals: Vec<Vec3>,
-    /// Texture coordinates, (0,0) at the top-left of the image (glTF).
-    pub uvs: Vec<Vec2>,
-    /// Unit tangents (xyz, following +u) with handedness w = ±1: `B = w * cross(N, T)`
-    /// points up the image (toward decreasing v).
-    pub tangents: Vec<Vec4>,
-    /// Counter-clockwise triangles (seen from the side the normal points to).
-    pub triangles: Vec<[u32; 3]>,
-}
-
-impl Mesh {
-    /// Axis-aligned bounds (min, max) of the vertices, metres.
-    pub fn bounds(&self) -> (Vec3, Vec3) {
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for p in &self.positions {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
-        (lo, hi)
-    }
-}
+use tangent::{mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport};
 
 /// An orthonormal tangent frame: T follows +u, B points up the image, N out of the surface.
 #[derive(Clone, Copy, Debug, PartialEq)]

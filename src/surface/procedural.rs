@@ -3,7 +3,7 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
-use super::Mesh;
+use super::mesh::Mesh;
 
 /// A parametric surface: position, dp/du and outward normal at (u, v) in [0,1]².
 pub trait Parametric {

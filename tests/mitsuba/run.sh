@@ -15,7 +15,7 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import mitsuba" 2>/de
   python3 -m venv "$venv"
   "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/requirements.txt"
 fi
-# Mitsuba's llvm_ad_rgb variant needs LLVM >= 16 (LLVM 15 aborts; DESIGN.md §8): prefer 19.
+# Mitsuba's llvm_ad_rgb variant needs LLVM >= 16 (LLVM 15 aborts; docs/design.md §10): prefer 19.
 if [ -z "${DRJIT_LIBLLVM_PATH:-}" ]; then
   for lib in /usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 /usr/lib/x86_64-linux-gnu/libLLVM-19.so /usr/lib/llvm-19/lib/libLLVM.so; do
     if [ -e "$lib" ]; then export DRJIT_LIBLLVM_PATH="$lib"; break; fi

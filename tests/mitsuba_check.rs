@@ -5,12 +5,9 @@
 //! for speed, Debian's libllvm19; without a usable Python it says SKIPPED, and
 //! `DRAPE_REQUIRE_MITSUBA=1` (set by CI) makes that a failure.
 
-use std::path::PathBuf;
 use std::process::Command;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::util::{repo, required, skip};
 
 /// True when tests/mitsuba/.venv has Mitsuba, making it (tests/mitsuba/requirements.txt)
 /// on first use when python3 can; says SKIPPED otherwise (a failure with
@@ -39,11 +36,8 @@ fn can_run() -> bool {
     }
     let ok = works();
     if !ok {
-        let msg = "SKIPPED: the Mitsuba check needs tests/mitsuba/.venv with mitsuba 3.9.1 (could not make it: needs python3-venv and PyPI)";
-        if std::env::var("DRAPE_REQUIRE_MITSUBA").is_ok_and(|v| v == "1") {
-            panic!("{msg}; DRAPE_REQUIRE_MITSUBA=1, so this is a failure");
-        }
-        eprintln!("{msg}");
+        let msg = "the Mitsuba check needs tests/mitsuba/.venv with mitsuba 3.9.1 (could not make it: needs python3-venv and PyPI)";
+        skip("MITSUBA", msg);
     }
     ok
 }
@@ -84,7 +78,7 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         }
         let report: String = std::fs::read_to_string(dir.join("check_report.json")).unwrap();
         assert!(report.contains("\"cpu\": {"), "{name}: no CPU comparison");
-        if std::env::var("DRAPE_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        if required("GPU") {
             assert!(report.contains("\"gpu\": {"), "{name}: no GPU comparison");
         }
     }

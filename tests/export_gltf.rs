@@ -6,17 +6,16 @@
 //! tests/gltf`) and Debian's `chromium`; without them those tests say SKIPPED, and
 //! `DRAPE_REQUIRE_NODE=1` (set by CI) makes that a failure.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use drape::export::gltf::{content, write, GltfContent, GltfOptions};
 use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::render::Backend;
 use drape::scene::LoadedScene;
 use glam::{Vec2, Vec3};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::util::{angle_deg, percentile, render, repo, skip};
 
 /// Runs `npm ci --prefix tests/gltf` once per test binary when the packages are missing
 /// and npm is there (so the README's test command sets them up).
@@ -54,13 +53,10 @@ fn node_tools(browser: bool) -> Option<()> {
         return Some(());
     }
     let msg = format!(
-        "SKIPPED: needs node (found: {have_node}), tests/gltf/node_modules (`npm ci --prefix tests/gltf` failed or npm is missing; found: {have_modules}){}",
+        "needs node (found: {have_node}), tests/gltf/node_modules (`npm ci --prefix tests/gltf` failed or npm is missing; found: {have_modules}){}",
         if browser { format!(", chromium at {chromium} (found: {have_browser})") } else { String::new() }
     );
-    if std::env::var("DRAPE_REQUIRE_NODE").is_ok_and(|v| v == "1") {
-        panic!("{msg}; DRAPE_REQUIRE_NODE=1, so this is a failure");
-    }
-    eprintln!("{msg}");
+    skip("NODE", &msg);
     None
 }
 
@@ -231,16 +227,6 @@ fn round_trip_through_the_gltf_crate_gives_the_same_data() {
     }
 }
 
-fn angle_deg(a: Vec3, b: Vec3) -> f64 {
-    let (a, b) = (a.as_dvec3(), b.as_dvec3());
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
-}
-
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
-}
-
 #[test]
 fn the_normal_map_reproduces_drapes_shading_normals() {
     // what a glTF viewer computes from the file (interpolated TBN x decoded texel) against
@@ -367,9 +353,9 @@ fn three_js_in_chromium_renders_the_export_like_drape() {
         let three_l = run("lit", &tmp.path().join("l.png"));
         assert_eq!((three_n.width(), three_n.height()), (w, h));
         // drape's own renders of the same view
-        let lit = p.render_cpu(None);
-        p.options.aov = drape::cpu::Aov::Normal;
-        let nrm = p.render_cpu(None);
+        let lit = render(&p, Backend::Cpu);
+        p.options.aov = drape::image::Aov::Normal;
+        let nrm = render(&p, Backend::Cpu);
         let cam = p.camera;
         let covered = |x: i64, y: i64| {
             (-1..=1).all(|dy| {

@@ -1,5 +1,6 @@
-//! The two-light Phong model (seed eq. 2.5, DESIGN.md §5): the one shading definition
-//! that the GPU shaders mirror. All quantities are linear RGB.
+//! The two-light Phong model (seed eq. 2.5, Table 2.2; docs/design.md §5): material,
+//! lights and the Phong equation, the definition `shaders/drape.wgsl` mirrors (`fn phong`).
+//! All quantities are linear RGB.
 
 use glam::Vec3;
 
@@ -52,7 +53,7 @@ pub struct Lighting {
 }
 
 /// Light directions in view space (x right, y up, z toward the viewer): one above the
-/// viewer and one to its right (DESIGN.md §5).
+/// viewer and one to its right (docs/design.md §5).
 pub const DEFAULT_LIGHTS_VIEW: [[f32; 3]; 2] = [[0.0, 1.0, 1.0], [1.0, 0.0, 1.0]];
 
 /// Default intensity Ip of each default light.

@@ -1,7 +1,7 @@
 //! Tangent frames for meshes: MikkTSpace (the glTF standard, via `bevy_mikktspace`),
 //! Mitsuba 3's per-triangle frame, or the analytic frame a generator supplies.
 //!
-//! Convention (DESIGN.md §3): T follows +u, `B = w * cross(N, T)` points up the image
+//! Convention (docs/design.md §3): T follows +u, `B = w * cross(N, T)` points up the image
 //! (toward decreasing v). MikkTSpace makes its bitangent follow +dp/dv of the UVs it is
 //! given, so it is fed (u, 1 - v).
 
@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use glam::{Vec2, Vec3, Vec4};
 use serde::Deserialize;
 
-use crate::surface::Mesh;
+use super::mesh::Mesh;
 
 /// Which tangent frames shading uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]

@@ -1,0 +1,100 @@
+//! What a render produces, shared by both renderers: the [`Image`], what it holds per
+//! pixel ([`Aov`]), the [`RenderOptions`], where a pixel's samples lie
+//! ([`sample_position`]) and the one supersample resolve ([`SampleSum`]) —
+//! docs/design.md §7.
+
+use glam::{Vec2, Vec3, Vec4};
+
+/// What the renderer writes per pixel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Aov {
+    /// Linear Phong radiance.
+    #[default]
+    Shading,
+    /// World-space unit shading normal (x, y, z in r, g, b).
+    Normal,
+}
+
+/// A rendered image: linear RGBA, premultiplied by coverage (alpha 0 = background).
+#[derive(Clone, Debug)]
+pub struct Image {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// Row-major pixels, row 0 at the top.
+    pub pixels: Vec<Vec4>,
+}
+
+/// Options of one render.
+#[derive(Clone, Copy, Debug)]
+pub struct RenderOptions {
+    /// Sub-pixel samples per axis (1 = pixel centres only).
+    pub supersample: u32,
+    /// What to write.
+    pub aov: Aov,
+}
+
+/// Image-plane position (pixels, origin at the top-left corner) of sample `(sx, sy)` of
+/// pixel `(x, y)` with `ss x ss` stratified samples: the centre of that sub-pixel cell.
+#[inline]
+pub fn sample_position(x: u32, y: u32, sx: u32, sy: u32, ss: u32) -> Vec2 {
+    Vec2::new(
+        x as f32 + (sx as f32 + 0.5) / ss as f32,
+        y as f32 + (sy as f32 + 0.5) / ss as f32,
+    )
+}
+
+/// The running sum of one pixel's samples; [`SampleSum::resolve`] turns it into the pixel.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SampleSum {
+    sum: Vec3,
+    hits: u32,
+}
+
+impl SampleSum {
+    /// Adds one sample that hit the surface: its radiance or its unit normal.
+    #[inline]
+    pub fn add(&mut self, value: Vec3) {
+        self.sum += value;
+        self.hits += 1;
+    }
+
+    /// The pixel from `ss x ss` samples: radiance is the sum over hits divided by the
+    /// sample count (premultiplied), alpha the covered fraction; normals are the
+    /// normalised sum over hits (zero where nothing was hit).
+    #[inline]
+    pub fn resolve(self, ss: u32, aov: Aov) -> Vec4 {
+        let n = (ss * ss) as f32;
+        match aov {
+            Aov::Shading => (self.sum / n).extend(self.hits as f32 / n),
+            Aov::Normal if self.hits > 0 => self.sum.normalize_or_zero().extend(self.hits as f32 / n),
+            Aov::Normal => Vec4::ZERO,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_are_stratified_cell_centres() {
+        assert_eq!(sample_position(3, 5, 0, 0, 1), Vec2::new(3.5, 5.5));
+        assert_eq!(sample_position(0, 0, 1, 0, 2), Vec2::new(0.75, 0.25));
+    }
+
+    #[test]
+    fn resolve_counts_coverage_and_normalises_normals() {
+        let mut s = SampleSum::default();
+        s.add(Vec3::splat(1.0));
+        s.add(Vec3::splat(0.5));
+        assert_eq!(s.resolve(2, Aov::Shading), Vec4::new(0.375, 0.375, 0.375, 0.5));
+        let mut n = SampleSum::default();
+        n.add(Vec3::X);
+        n.add(Vec3::Y);
+        let r = n.resolve(2, Aov::Normal);
+        assert!((r.truncate().length() - 1.0).abs() < 1e-6 && r.w == 0.5);
+        assert_eq!(SampleSum::default().resolve(3, Aov::Normal), Vec4::ZERO);
+    }
+}

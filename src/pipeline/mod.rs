@@ -1,0 +1,124 @@
+//! The seed's pipeline end to end, one module per stage: load and surface with frames
+//! ([`surface`]), camera ([`camera`]), layers and perturbation ([`layers`]), shading set-up
+//! ([`shading`]). [`prepare`] runs them and returns everything a renderer, the shape
+//! analysis or an exporter needs; [`crate::render::render`] renders the result.
+
+pub mod camera;
+pub mod layers;
+pub mod overrides;
+pub mod shading;
+pub mod surface;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+pub use camera::{build_camera, MAX_IMAGE_SIDE};
+pub use layers::{build_layers, default_layers, layer_grid_size};
+pub use overrides::Overrides;
+pub use shading::build_shading;
+pub use surface::{drapes_a_mesh, load_mesh_surface, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP};
+
+use crate::camera::Camera;
+use crate::error::Result;
+use crate::image::{Aov, RenderOptions};
+use crate::key;
+use crate::perturb::{Derivative, LayerStack};
+use crate::scene::{AovKind, LayerSpec, LoadedScene, SceneOrigin};
+use crate::shade::Shading;
+use crate::surface::Surface;
+
+/// A scene ready to render, with notes for `--verbose` and stage timings.
+pub struct Prepared {
+    /// The surface (mesh for intersection; heightfield for shading normals).
+    pub surface: Surface,
+    /// The data layers, composed per sample.
+    pub stack: LayerStack,
+    /// Material, lights and colour.
+    pub shading: Shading,
+    /// The camera with the image size.
+    pub camera: Camera,
+    /// Supersampling and AOV.
+    pub options: RenderOptions,
+    /// Where the image goes.
+    pub output: PathBuf,
+    /// Human-readable facts about what was built.
+    pub notes: Vec<String>,
+    /// (stage, time) pairs.
+    pub timings: Vec<(&'static str, Duration)>,
+    /// The layer specifications the stack was built from (for rebuilding one).
+    pub specs: Vec<LayerSpec>,
+    /// The derivative method the maps use.
+    pub derivative: Derivative,
+}
+
+/// Turns a scene and overrides into a [`Prepared`] render.
+pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
+    let mut timings = Vec::new();
+    let mut notes = Vec::new();
+    let choice = surface::surface_choice(scene, ov)?;
+    let supersample = ov.supersample.or(scene.spec.output.supersample).unwrap_or(1);
+    if !(1..=16).contains(&supersample) {
+        return Err(scene.error_at(
+            &key!["output", "supersample"],
+            format!("must be within 1..16, got {supersample}"),
+        ));
+    }
+    let built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
+    let surface = built.surface;
+    notes.push(format!(
+        "mesh: {} vertices, {} triangles",
+        surface.mesh.positions.len(),
+        surface.mesh.triangles.len()
+    ));
+
+    let t = Instant::now();
+    let specs = layer_specs(scene, ov, &surface);
+    let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
+    let stack = build_layers(scene, &specs, &surface, derivative, &mut notes)?;
+    let shading = build_shading(scene, &specs, &surface, built.color_grid)?;
+    timings.push(("layers", t.elapsed()));
+
+    let aov = ov.aov.unwrap_or(match scene.spec.output.aov {
+        AovKind::Shading => Aov::Shading,
+        AovKind::Normal => Aov::Normal,
+    });
+    let output = output_path(scene, ov, aov)?;
+    Ok(Prepared {
+        surface,
+        stack,
+        shading,
+        camera: built.camera,
+        options: RenderOptions { supersample, aov },
+        output,
+        notes,
+        timings,
+        specs,
+        derivative,
+    })
+}
+
+/// The layers to build: none with `--no-layers`; the default layers (slope, northness)
+/// for a surface given by flags alone; else the scene's.
+fn layer_specs(scene: &LoadedScene, ov: &Overrides, surface: &Surface) -> Vec<LayerSpec> {
+    if ov.no_layers {
+        Vec::new()
+    } else if (ov.dem.is_some() || ov.mesh.is_some())
+        && scene.spec.layers.is_empty()
+        && scene.origin == SceneOrigin::CommandLine
+    {
+        default_layers(surface.uv_extent)
+    } else {
+        scene.spec.layers.clone()
+    }
+}
+
+/// Where the image goes: the flag, the scene's `output.path`, or `out/<scene>.png`
+/// (`out/<scene>_normal.exr` for normals); refuses an unknown extension.
+fn output_path(scene: &LoadedScene, ov: &Overrides, aov: Aov) -> Result<PathBuf> {
+    let output = ov.output.clone().or(scene.spec.output.path.clone()).unwrap_or_else(|| {
+        let suffix = if aov == Aov::Normal { "_normal.exr" } else { ".png" };
+        PathBuf::from("out").join(format!("{}{suffix}", scene.name))
+    });
+    crate::output::kind_for(&output)?;
+    Ok(output)
+}

@@ -1,0 +1,36 @@
+//! What the command line can override in a scene.
+
+use std::path::PathBuf;
+
+use crate::image::Aov;
+use crate::perturb::Derivative;
+use crate::surface::tangent::FrameMethod;
+
+/// Command-line choices that override the scene.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    /// DEM to drape on instead of the scene's surface.
+    pub dem: Option<PathBuf>,
+    /// Mesh to drape on instead of the scene's surface.
+    pub mesh: Option<PathBuf>,
+    /// Render the bare surface (no layers).
+    pub no_layers: bool,
+    /// Output file.
+    pub output: Option<PathBuf>,
+    /// Image size, pixels (height 0: from the framed aspect).
+    pub size: Option<(u32, u32)>,
+    /// What to write per pixel.
+    pub aov: Option<Aov>,
+    /// Sub-pixel samples per axis.
+    pub supersample: Option<u32>,
+    /// Derivative method of the perturbation maps.
+    pub derivative: Option<Derivative>,
+    /// Vertical exaggeration.
+    pub exaggeration: Option<f64>,
+    /// Cell size, metres.
+    pub cell_size: Option<f64>,
+    /// PNG heightmaps: metres per grey level.
+    pub elevation_scale: Option<f64>,
+    /// Tangent frames.
+    pub frames: Option<FrameMethod>,
+}

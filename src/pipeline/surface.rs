@@ -1,0 +1,348 @@
+//! The surface stage: which surface a scene drapes on (DEM, mesh file or generated
+//! shape), loading it, and completing normals, UVs and tangent frames
+//! (docs/design.md §2, §3).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use super::camera::build_camera;
+use super::overrides::Overrides;
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::key;
+use crate::raster::{read_raster, read_raster_bytes, ReadOptions};
+use crate::scene::{LoadedScene, SceneOrigin, ShapeKind, DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH};
+use crate::surface::mesh_io::read_mesh;
+use crate::surface::procedural::{tessellate, Sphere, Torus};
+use crate::surface::tangent::{self, FrameMethod, TangentReport};
+use crate::surface::{normals, uv, HeightField, Mesh, Surface};
+
+/// Default cap on the mesh's vertices along its longer side (about 8 million triangles,
+/// 2 GiB with the BVH): shading normals and perturbation maps keep full resolution, so
+/// a coarser mesh only moves silhouettes by a fraction of a cell.
+pub const DEFAULT_MESH_CAP: usize = 2048;
+
+/// A DEM to read: its path, and its bytes when it is embedded in the binary.
+type DemSource = (PathBuf, Option<&'static [u8]>);
+
+/// What a scene drapes on.
+pub enum SurfaceChoice {
+    /// A DEM (path, embedded bytes).
+    Dem(DemSource),
+    /// A mesh file.
+    MeshFile(PathBuf),
+    /// A generated shape.
+    Shape(ShapeKind),
+}
+
+/// True when `scene` with `ov` drapes on a mesh (a mesh file or a generated shape), false
+/// for a DEM — decided from the scene and flags alone, without loading anything.
+pub fn drapes_a_mesh(scene: &LoadedScene, ov: &Overrides) -> Result<bool> {
+    Ok(!matches!(surface_choice(scene, ov)?, SurfaceChoice::Dem(_)))
+}
+
+pub(super) fn surface_choice(scene: &LoadedScene, ov: &Overrides) -> Result<SurfaceChoice> {
+    if let Some(m) = &ov.mesh {
+        return Ok(SurfaceChoice::MeshFile(m.clone()));
+    }
+    if ov.dem.is_none() {
+        let s = &scene.spec.surface;
+        let given = [s.dem.is_some(), s.mesh.is_some(), s.shape.is_some()]
+            .iter()
+            .filter(|&&b| b)
+            .count();
+        if given > 1 {
+            return Err(scene.error_at(&key!["surface"], "give only one of dem, mesh or shape"));
+        }
+        if let Some(m) = &s.mesh {
+            return Ok(SurfaceChoice::MeshFile(scene.resolve(m)));
+        }
+        if let Some(k) = s.shape {
+            return Ok(SurfaceChoice::Shape(k));
+        }
+    }
+    scene_dem(scene, ov)?.map(SurfaceChoice::Dem).ok_or_else(|| {
+        scene.error_at(
+            &key!["surface"],
+            "the scene names no surface: set surface.dem, surface.mesh or surface.shape (or pass --dem/--mesh FILE)",
+        )
+    })
+}
+
+fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
+    if let Some(d) = &ov.dem {
+        return Ok(Some((d.clone(), None)));
+    }
+    match &scene.spec.surface.dem {
+        Some(d) => match scene.origin {
+            SceneOrigin::EmbeddedDefault if d == Path::new(DEFAULT_SCENE_DEM_PATH) => {
+                Ok(Some((d.clone(), Some(DEFAULT_SCENE_DEM))))
+            }
+            _ => Ok(Some((scene.resolve(d), None))),
+        },
+        None => Ok(None),
+    }
+}
+
+/// Loads the DEM at `path` (or its embedded bytes) as a heightfield, with the scene's
+/// and the overrides' cell size, nodata, PNG scale and exaggeration.
+fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&'static [u8]>) -> Result<HeightField> {
+    let surf = &scene.spec.surface;
+    let opts = ReadOptions {
+        nodata: surf.nodata,
+        elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
+        elevation_offset: surf.elevation_offset,
+    };
+    let raster = match embedded {
+        Some(bytes) => read_raster_bytes(path, bytes, &opts)?,
+        None => read_raster(path, &opts)?,
+    };
+    let (dx, dy) = match (
+        ov.cell_size.map(|c| (c, c)),
+        surf.cell_size.map(|c| c.pair()),
+        raster.georef,
+    ) {
+        (Some(c), _, _) | (None, Some(c), _) => c,
+        (None, None, Some(g)) => g.cell_size_m(raster.height),
+        (None, None, None) => (1.0, 1.0),
+    };
+    if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
+        return Err(scene.error_at(
+            &key!["surface", "cell_size"],
+            format!("cell size must be positive, got {dx} x {dy}"),
+        ));
+    }
+    let exaggeration = ov.exaggeration.or(surf.exaggeration).unwrap_or(1.0);
+    if !exaggeration.is_finite() || exaggeration < 0.0 {
+        return Err(scene.error_at(
+            &key!["surface", "exaggeration"],
+            format!("must be a finite number >= 0, got {exaggeration}"),
+        ));
+    }
+    Ok(HeightField::from_raster(raster, dx, dy, exaggeration))
+}
+
+/// Loads a mesh file or generates a shape, completes normals, UVs and tangent frames,
+/// and returns the surface with notes on what was done.
+pub fn load_mesh_surface(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    choice: &SurfaceChoiceRef,
+) -> Result<(Surface, Vec<String>)> {
+    let mut notes = Vec::new();
+    let frames = ov.frames.or(scene.spec.surface.frames);
+    let (mesh, frames, report) = match choice {
+        SurfaceChoiceRef::Shape(kind) => generated_mesh(scene, *kind, frames, &mut notes)?,
+        SurfaceChoiceRef::MeshFile(path) => file_mesh(scene, path, frames, &mut notes)?,
+    };
+    if let Some(v) = tangent::first_bad_frame(&mesh, 1e-5) {
+        return Err(Error::Internal(format!("vertex {v} has an unusable tangent frame")));
+    }
+    let surface = Surface::from_mesh(mesh, frames, report);
+    notes.push(format!(
+        "frames: {:?}; {} vertices ({} after splitting at tangent seams), {} fallbacks to a frame from the normal (degenerate UVs); {:.4} x {:.4} world units per unit of u, v",
+        surface.frames,
+        surface.report.vertices_in,
+        surface.report.vertices_out,
+        surface.report.fallbacks,
+        surface.uv_extent.x,
+        surface.uv_extent.y
+    ));
+    Ok((surface, notes))
+}
+
+/// A mesh with its frame method and what building its frames did.
+type FramedMesh = (Mesh, FrameMethod, TangentReport);
+
+/// A generated sphere or torus with closed-form frames (or MikkTSpace when asked).
+fn generated_mesh(
+    scene: &LoadedScene,
+    kind: ShapeKind,
+    frames: Option<FrameMethod>,
+    notes: &mut Vec<String>,
+) -> Result<FramedMesh> {
+    let s = &scene.spec.surface;
+    let [nu, nv] = s.segments.unwrap_or([192, 96]);
+    if !(3..=8192).contains(&nu) || !(2..=8192).contains(&nv) {
+        return Err(scene.error_at(
+            &key!["surface", "segments"],
+            "segments must be within 3..8192 around and 2..8192 along",
+        ));
+    }
+    let r = s.radius.unwrap_or(1.0);
+    let minor = s.minor_radius.unwrap_or(0.35);
+    if !(r > 0.0 && r.is_finite() && minor > 0.0 && minor.is_finite()) {
+        return Err(scene.error_at(&key!["surface", "radius"], "radii must be positive"));
+    }
+    let mut mesh = match kind {
+        ShapeKind::Sphere => tessellate(&Sphere { radius: r }, nu, nv),
+        ShapeKind::Torus => tessellate(&Torus { major: r, minor }, nu, nv),
+    };
+    notes.push(format!("surface: generated {kind:?}, {nu} x {nv} quads"));
+    let frames = frames.unwrap_or(FrameMethod::Analytic);
+    let n = mesh.positions.len();
+    let report = match frames {
+        FrameMethod::Mikktspace => tangent::mikktspace(&mut mesh),
+        _ => TangentReport {
+            vertices_in: n,
+            vertices_out: n,
+            fallbacks: 0,
+        },
+    };
+    Ok((mesh, frames, report))
+}
+
+/// A mesh file with normals (generated or repaired), UVs (from the file or projected)
+/// and MikkTSpace tangents.
+fn file_mesh(
+    scene: &LoadedScene,
+    path: &Path,
+    frames: Option<FrameMethod>,
+    notes: &mut Vec<String>,
+) -> Result<FramedMesh> {
+    let s = &scene.spec.surface;
+    let frames = frames.unwrap_or(FrameMethod::Mikktspace);
+    if frames == FrameMethod::Analytic {
+        return Err(scene.error_at(
+            &key!["surface", "frames"],
+            "analytic frames exist only for DEMs and generated shapes; use mikktspace or mitsuba",
+        ));
+    }
+    let mut raw = read_mesh(path)?;
+    let crease = s.crease_angle.unwrap_or(60.0);
+    match raw.normals {
+        None => {
+            let split = normals::generate(&mut raw, crease);
+            notes.push(format!(
+                "normals: generated, angle-weighted, crease {crease} degrees ({split} vertices split)"
+            ));
+        }
+        Some(_) => {
+            let fixed = normals::repair(&mut raw);
+            notes.push(format!("normals: from the file ({fixed} unusable ones rebuilt)"));
+        }
+    }
+    if raw.uvs.is_none() {
+        let proj = s.projection.unwrap_or_default();
+        let split = uv::project(&mut raw, proj);
+        notes.push(format!(
+            "uvs: none in the file, {proj:?} projection ({split} vertices split at seams)"
+        ));
+    } else {
+        notes.push("uvs: from the file".into());
+    }
+    let n = raw.positions.len();
+    let mut mesh = Mesh {
+        positions: raw.positions,
+        normals: raw.normals.unwrap_or_default(),
+        uvs: raw.uvs.unwrap_or_default(),
+        tangents: vec![glam::Vec4::new(1.0, 0.0, 0.0, 1.0); n],
+        triangles: raw.triangles,
+    };
+    let report = tangent::mikktspace(&mut mesh);
+    Ok((mesh, frames, report))
+}
+
+/// A borrowed [`SurfaceChoice`] for mesh surfaces.
+pub enum SurfaceChoiceRef<'a> {
+    /// A mesh file.
+    MeshFile(&'a Path),
+    /// A generated shape.
+    Shape(ShapeKind),
+}
+
+/// A surface with the camera that views it and the grid the data colour is sampled on.
+pub struct BuiltSurface {
+    /// The surface.
+    pub surface: Surface,
+    /// The camera with the image size.
+    pub camera: Camera,
+    /// Texels of the data-colour grid.
+    pub color_grid: (usize, usize),
+}
+
+/// Loads or generates the surface `choice` names and builds its camera; `supersample`
+/// sets a DEM's mesh resolution. Adds `load` and `mesh` timings and notes.
+pub fn build_surface(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    choice: &SurfaceChoice,
+    supersample: u32,
+    timings: &mut Vec<(&'static str, Duration)>,
+    notes: &mut Vec<String>,
+) -> Result<BuiltSurface> {
+    let t0 = Instant::now();
+    let source = match choice {
+        SurfaceChoice::Dem((path, embedded)) => {
+            return dem_surface(scene, ov, (path, *embedded), supersample, timings, notes);
+        }
+        SurfaceChoice::MeshFile(path) => SurfaceChoiceRef::MeshFile(path),
+        SurfaceChoice::Shape(kind) => SurfaceChoiceRef::Shape(*kind),
+    };
+    let (surface, n) = load_mesh_surface(scene, ov, &source)?;
+    notes.extend(n);
+    timings.push(("load", t0.elapsed()));
+    let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;
+    Ok(BuiltSurface {
+        surface,
+        camera,
+        color_grid: (1024, 1024),
+    })
+}
+
+/// A DEM as terrain: the heightfield, a camera over its bounds, and a mesh of about one
+/// vertex per sample (at most [`DEFAULT_MESH_CAP`] a side unless the scene says).
+fn dem_surface(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    (path, embedded): (&Path, Option<&'static [u8]>),
+    supersample: u32,
+    timings: &mut Vec<(&'static str, Duration)>,
+    notes: &mut Vec<String>,
+) -> Result<BuiltSurface> {
+    let t0 = Instant::now();
+    let hf = load_dem(scene, ov, path, embedded)?;
+    timings.push(("load", t0.elapsed()));
+    notes.push(format!(
+        "surface: {} x {} cells of {:.2} x {:.2} m ({:.1}% valid), exaggeration {}",
+        hf.width,
+        hf.height,
+        hf.dx,
+        hf.dy,
+        100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64 / hf.elevation.len() as f64,
+        hf.exaggeration
+    ));
+    let camera = build_camera(scene, ov, hf.bounds(), false)?;
+    let max_side = scene
+        .spec
+        .surface
+        .mesh_resolution
+        .unwrap_or(((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP))
+        .max(2);
+    let t1 = Instant::now();
+    let max_t = scene.spec.perturbation.max_texels;
+    let color_grid = (hf.width.min(max_t), hf.height.min(max_t));
+    let mut surface = Surface::from_heightfield(hf, max_side);
+    if surface.mesh.triangles.is_empty() {
+        return Err(Error::input(
+            path,
+            "the DEM has no 2 x 2 block of valid cells to make a triangle from",
+        ));
+    }
+    match ov.frames.or(scene.spec.surface.frames) {
+        Some(FrameMethod::Mitsuba) => surface.use_mitsuba_frames(),
+        Some(FrameMethod::Mikktspace) => {
+            return Err(scene.error_at(
+                &key!["surface", "frames"],
+                "DEMs use analytic (default) or mitsuba frames",
+            ))
+        }
+        _ => {}
+    }
+    timings.push(("mesh", t1.elapsed()));
+    Ok(BuiltSurface {
+        surface,
+        camera,
+        color_grid,
+    })
+}

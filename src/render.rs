@@ -1,0 +1,156 @@
+//! The one render entry: a prepared scene and a backend choice in, the image and what
+//! made it out. Holds the backend rules (docs/design.md §7): `auto` renders on a
+//! hardware GPU, and on the CPU ray caster when wgpu finds no adapter, when the only
+//! adapter is a software rasteriser (slower than the ray caster), or when the GPU cannot
+//! hold the scene; `gpu` insists; `cpu` is the reference.
+
+use std::time::{Duration, Instant};
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::image::Image;
+use crate::pipeline::Prepared;
+
+/// Which renderer to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// A hardware GPU when there is one, else the CPU (see the module docs).
+    #[default]
+    Auto,
+    /// The CPU ray caster.
+    Cpu,
+    /// The GPU, or fail.
+    Gpu,
+}
+
+/// The renderer that made an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Used {
+    /// The CPU ray caster.
+    Cpu,
+    /// The GPU renderer.
+    Gpu,
+}
+
+impl Used {
+    /// `"cpu"` or `"gpu"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Used::Cpu => "cpu",
+            Used::Gpu => "gpu",
+        }
+    }
+}
+
+/// The outcome of [`select`]: the device to render on (none: the CPU) and why.
+pub struct Selection {
+    /// What was asked for.
+    pub requested: Backend,
+    /// The GPU to render on; `None` renders on the CPU.
+    pub gpu: Option<GpuContext>,
+    /// One line saying which backend was chosen and why (`backend: ...`).
+    pub reason: String,
+}
+
+/// Picks the renderer for `requested`. Fails only for [`Backend::Gpu`] without a usable
+/// adapter ([`Error::Device`]).
+pub fn select(requested: Backend) -> Result<Selection> {
+    let (gpu, reason) = match requested {
+        Backend::Cpu => (None, "backend: cpu (asked for)".to_string()),
+        Backend::Gpu => {
+            let ctx = GpuContext::new().map_err(|why| Error::Device(format!("--backend gpu: {why}")))?;
+            let reason = format!("backend: gpu, {}", ctx.describe());
+            (Some(ctx), reason)
+        }
+        Backend::Auto => match GpuContext::new() {
+            Ok(ctx) if ctx.info.device_type == wgpu::DeviceType::Cpu => (
+                None,
+                format!(
+                    "backend: cpu (the adapter wgpu found, {}, is a software rasteriser; --backend gpu uses it)",
+                    ctx.info.name
+                ),
+            ),
+            Ok(ctx) => {
+                let reason = format!("backend: gpu, {}", ctx.describe());
+                (Some(ctx), reason)
+            }
+            Err(why) => (
+                None,
+                format!("backend: cpu ({why}; the CPU ray caster is the reference renderer)"),
+            ),
+        },
+    };
+    Ok(Selection { requested, gpu, reason })
+}
+
+/// A rendered image and how it was made.
+pub struct Rendered {
+    /// The image.
+    pub image: Image,
+    /// The renderer that made it.
+    pub used: Used,
+    /// Lines to show the user: the fallback to the CPU and its cause, if there was one.
+    pub notes: Vec<String>,
+    /// (stage, time) pairs: `render` for a GPU image; `bvh` and `render` for a CPU one
+    /// (a GPU attempt that fell back adds `gpu`).
+    pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// Renders `p` with the renderer `selection` chose. Under [`Backend::Auto`] a GPU that
+/// cannot render the scene (device limits) falls back to the CPU, and the note says why;
+/// under [`Backend::Gpu`] that is an error. `rows` shows the CPU renderer's progress.
+pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif::ProgressBar>) -> Result<Rendered> {
+    let mut notes = Vec::new();
+    let mut timings = Vec::new();
+    if let Some(ctx) = &selection.gpu {
+        let t = Instant::now();
+        match crate::gpu::render(ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options) {
+            Ok(image) => {
+                timings.push(("render", t.elapsed()));
+                return Ok(Rendered {
+                    image,
+                    used: Used::Gpu,
+                    notes,
+                    timings,
+                });
+            }
+            Err(e) if selection.requested == Backend::Auto => {
+                timings.push(("gpu", t.elapsed()));
+                notes.push(format!("backend: cpu (the GPU could not render this scene: {e})"));
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let t = Instant::now();
+    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
+    timings.push(("bvh", t.elapsed()));
+    let t = Instant::now();
+    let image = crate::cpu::render(&cpu_scene(p, &tracer), p.options, rows);
+    timings.push(("render", t.elapsed()));
+    Ok(Rendered {
+        image,
+        used: Used::Cpu,
+        notes,
+        timings,
+    })
+}
+
+/// [`select`] then [`render_with`]: the image of `p` on the backend `requested` picks,
+/// with the selection's reason first among the notes.
+pub fn render(p: &Prepared, requested: Backend) -> Result<Rendered> {
+    let selection = select(requested)?;
+    let mut r = render_with(p, &selection, None)?;
+    r.notes.insert(0, selection.reason);
+    Ok(r)
+}
+
+/// The ray caster's view of `p` with its BVH `tracer`.
+pub fn cpu_scene<'a>(p: &'a Prepared, tracer: &'a crate::cpu::Tracer) -> crate::cpu::RenderScene<'a> {
+    crate::cpu::RenderScene {
+        surface: &p.surface,
+        tracer,
+        stack: &p.stack,
+        shading: &p.shading,
+        camera: &p.camera,
+    }
+}

@@ -1,0 +1,101 @@
+//! Shading, the one definition both renderers, the exporters and the shape analysis use
+//! (docs/design.md §5): the Phong model ([`phong`]), what a scene shades with
+//! ([`Shading`]: material, lights, data-driven colour), the world shading normal
+//! ([`world_shading_normal`]) and the evaluation at a surface point ([`shade_point`]).
+//! `shaders/drape.wgsl` mirrors these functions under the same names.
+
+mod phong;
+
+use glam::{Vec2, Vec3};
+
+pub use phong::{phong, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
+
+use crate::camera::Camera;
+use crate::colormap::ColorMap;
+use crate::grid::Grid;
+use crate::perturb::LayerStack;
+use crate::surface::Frame;
+
+/// Diffuse colour Od driven by data: `t` in 0..1 per texel (NaN where there is no data,
+/// which falls back to the material's Od), looked up in a colour map.
+#[derive(Clone, Debug)]
+pub struct ColorField {
+    /// Normalised data per texel over UV [0,1]².
+    pub t: Grid<f32>,
+    /// The colour map.
+    pub map: ColorMap,
+}
+
+/// Everything shading needs besides the geometry.
+#[derive(Clone, Debug)]
+pub struct Shading {
+    /// Phong parameters.
+    pub material: Material,
+    /// Ambient intensity Ia and lights, directions in *view space*.
+    pub lighting_view: Lighting,
+    /// Optional data-driven diffuse colour.
+    pub color: Option<ColorField>,
+}
+
+impl Shading {
+    /// The lights turned into world space for `camera`.
+    pub fn lighting_world(&self, camera: &Camera) -> Lighting {
+        Lighting {
+            ambient: self.lighting_view.ambient,
+            lights: self
+                .lighting_view
+                .lights
+                .iter()
+                .map(|l| Light {
+                    dir: camera.view_to_world(l.dir).normalize(),
+                    intensity: l.intensity,
+                })
+                .collect(),
+        }
+    }
+
+    /// Diffuse colour at `uv` (WGSL `od_at`).
+    #[inline]
+    pub fn od_at(&self, uv: Vec2) -> Vec3 {
+        match &self.color {
+            Some(c) => {
+                let t = c.t.sample_valid(uv);
+                if t.is_finite() {
+                    c.map.eval(t)
+                } else {
+                    self.material.od
+                }
+            }
+            None => self.material.od,
+        }
+    }
+}
+
+/// The unit world shading normal: the composed tangent-space normal `tangent_normal`
+/// ([`LayerStack::tangent_normal`]) taken to world space through `frame` and normalised
+/// (WGSL `world_shading_normal`).
+#[inline]
+pub fn world_shading_normal(frame: &Frame, tangent_normal: Vec3) -> Vec3 {
+    frame.to_world(tangent_normal).normalize()
+}
+
+/// The shading normal and linear Phong colour at a surface point: `frame` and `uv` of the
+/// point, `v` the unit direction to the eye, `lighting` in world space
+/// ([`Shading::lighting_world`]). Seen from behind (`frame.n . v < 0`) the normal is
+/// mirrored through the tangent plane, so both sides are shaded (WGSL `shade_point`).
+#[inline]
+pub fn shade_point(
+    frame: &Frame,
+    uv: Vec2,
+    v: Vec3,
+    stack: &LayerStack,
+    shading: &Shading,
+    lighting: &Lighting,
+) -> (Vec3, Vec3) {
+    let mut n = world_shading_normal(frame, stack.tangent_normal(uv));
+    if frame.n.dot(v) < 0.0 {
+        n -= 2.0 * n.dot(frame.n) * frame.n;
+    }
+    let od = shading.od_at(uv);
+    (n, phong(n, v, od, &shading.material, lighting))
+}

@@ -1,0 +1,276 @@
+//! The interactive viewer: a winit window showing the GPU renderer's image, an orbit /
+//! pan / zoom camera ([`orbit`]), and egui controls for each layer's gain and sign, sigma,
+//! the light directions and every Phong parameter ([`panel`]). The scene is drawn
+//! offscreen exactly as `drape render --backend gpu` draws it, then shown in the window
+//! ([`gfx`]); screenshots (key S, or `--frames N --screenshot OUT.png`) are that
+//! offscreen image.
+
+pub mod gfx;
+pub mod orbit;
+pub mod panel;
+
+use std::path::PathBuf;
+
+use glam::Vec2;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, EventLoop};
+use winit::keyboard::{Key, NamedKey};
+use winit::window::WindowId;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::gpu::GpuScene;
+use crate::image::Aov;
+use crate::pipeline::{build_layers, Prepared};
+use crate::scene::LoadedScene;
+use gfx::Gfx;
+use orbit::Orbit;
+use panel::PanelState;
+
+/// How the viewer runs.
+#[derive(Clone, Debug, Default)]
+pub struct ViewOptions {
+    /// Render this many frames, save the screenshot (if any) and exit.
+    pub frames: Option<u32>,
+    /// Where screenshots go (default `out/screenshot.png`).
+    pub screenshot: Option<PathBuf>,
+}
+
+/// The run state: the scene, the camera, the panel, and the graphics once the window is up.
+struct App {
+    prepared: Prepared,
+    scene_file: LoadedScene,
+    opts: ViewOptions,
+    gfx: Option<Gfx>,
+    orbit: Orbit,
+    /// The prepared camera is used as is until the user moves the view.
+    moved: bool,
+    panel: PanelState,
+    frames: u32,
+    drag: Option<(MouseButton, Vec2)>,
+    cursor: Vec2,
+    error: Option<Error>,
+    egui: egui::Context,
+}
+
+impl App {
+    fn camera(&self) -> Camera {
+        let c = self.prepared.camera;
+        if self.moved {
+            self.orbit.camera(c.width, c.height)
+        } else {
+            c
+        }
+    }
+
+    /// Starts orbiting from the prepared camera around the surface's centre.
+    fn start_moving(&mut self) {
+        if !self.moved {
+            let (lo, hi) = self.prepared.surface.mesh.bounds();
+            self.orbit = Orbit::from_camera(&self.prepared.camera, (lo + hi) * 0.5);
+            self.moved = true;
+        }
+    }
+
+    fn rebuild_layers(&mut self) -> Result<()> {
+        let gfx = self.gfx.as_mut().expect("initialised");
+        let mut specs = self.prepared.specs.clone();
+        // the stack is in descending-sigma order; map back to specs by name
+        for (l, sigma) in self.prepared.stack.layers().iter().zip(&self.panel.sigmas) {
+            if let Some(s) = specs
+                .iter_mut()
+                .find(|s| s.name.as_deref() == Some(l.name.as_str()) || s.sigma == l.sigma)
+            {
+                s.sigma = *sigma;
+            }
+        }
+        let mut notes = Vec::new();
+        let stack = build_layers(
+            &self.scene_file,
+            &specs,
+            &self.prepared.surface,
+            self.prepared.derivative,
+            &mut notes,
+        )?;
+        self.prepared.specs = specs;
+        self.prepared.stack = stack;
+        self.panel = PanelState {
+            want_screenshot: self.panel.want_screenshot,
+            ..PanelState::of(&self.prepared.stack)
+        };
+        let p = &self.prepared;
+        gfx.scene = GpuScene::new(&gfx.ctx, &p.surface, &p.stack, &p.shading)?;
+        Ok(())
+    }
+
+    fn screenshot(&self) -> Result<PathBuf> {
+        let image = self.gfx.as_ref().expect("initialised").screenshot()?;
+        let path = self
+            .opts
+            .screenshot
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("out/screenshot.png"));
+        crate::output::write_image(&image, Aov::Shading, &path)?;
+        Ok(path)
+    }
+
+    fn frame(&mut self) -> Result<()> {
+        if std::mem::take(&mut self.panel.rebuild) {
+            self.rebuild_layers()?;
+        }
+        let camera = self.camera();
+        let gfx = self.gfx.as_mut().expect("initialised");
+        let raw = gfx.egui_state.take_egui_input(&gfx.window);
+        let names: Vec<String> = self.prepared.stack.layers().iter().map(|l| l.name.clone()).collect();
+        let (panel, shading) = (&mut self.panel, &mut self.prepared.shading);
+        let output = self.egui.run_ui(raw, |ui| {
+            egui::Panel::right("controls").exact_size(300.0).show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| panel::controls(ui, panel, &names, shading));
+            });
+        });
+        let shading = &self.prepared.shading;
+        gfx.scene.set_material(&shading.material);
+        gfx.scene.set_gains(&self.panel.gains);
+        gfx.scene.params.ambient = shading.lighting_view.ambient.extend(0.0).to_array();
+        gfx.scene.set_view(&gfx.ctx, &camera, shading, Aov::Shading);
+        if gfx.present(&self.egui, output) {
+            self.frames += 1;
+        }
+        Ok(())
+    }
+
+    fn on_key(&mut self, event_loop: &ActiveEventLoop, key: Key) {
+        match key {
+            Key::Character(c) if c.eq_ignore_ascii_case("s") => match self.screenshot() {
+                Ok(p) => eprintln!("screenshot: {}", p.display()),
+                Err(e) => eprintln!("error: {e}"),
+            },
+            Key::Named(NamedKey::Escape) => event_loop.exit(),
+            _ => {}
+        }
+    }
+
+    fn on_cursor(&mut self, p: Vec2) {
+        if let Some((button, last)) = self.drag {
+            self.start_moving();
+            match button {
+                MouseButton::Left => self.orbit.rotate(p - last),
+                _ => {
+                    let c = self.prepared.camera;
+                    self.orbit.pan(p - last, c.width, c.height);
+                }
+            }
+            self.drag = Some((button, p));
+        }
+        self.cursor = p;
+    }
+
+    /// After a redraw: the screenshot asked for, and the exit after `--frames N` (true
+    /// when it exits).
+    fn after_frame(&mut self, event_loop: &ActiveEventLoop) -> bool {
+        if std::mem::take(&mut self.panel.want_screenshot) {
+            match self.screenshot() {
+                Ok(p) => eprintln!("screenshot: {}", p.display()),
+                Err(e) => eprintln!("error: {e}"),
+            }
+        }
+        if self.opts.frames.is_some_and(|n| self.frames >= n) {
+            if self.opts.screenshot.is_some() {
+                match self.screenshot() {
+                    Ok(p) => println!("wrote {}", p.display()),
+                    Err(e) => self.error = Some(e),
+                }
+            }
+            event_loop.exit();
+            return true;
+        }
+        false
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.gfx.is_none() {
+            match Gfx::new(event_loop, &self.prepared, &self.egui) {
+                Ok(gfx) => {
+                    gfx.window.request_redraw();
+                    self.gfx = Some(gfx);
+                }
+                Err(e) => {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(gfx) = self.gfx.as_mut() else { return };
+        let consumed = gfx.egui_state.on_window_event(&gfx.window, &event).consumed;
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => gfx.resize(size.width, size.height),
+            WindowEvent::KeyboardInput { event, .. } if !consumed && event.state == ElementState::Pressed => {
+                self.on_key(event_loop, event.logical_key)
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                self.on_cursor(Vec2::new(position.x as f32, position.y as f32))
+            }
+            WindowEvent::MouseInput { state, button, .. } if !consumed => {
+                self.drag = (state == ElementState::Pressed).then_some((button, self.cursor));
+            }
+            WindowEvent::MouseWheel { delta, .. } if !consumed => {
+                let lines = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
+                };
+                self.start_moving();
+                self.orbit.zoom(lines);
+            }
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.frame() {
+                    self.error = Some(e);
+                    event_loop.exit();
+                    return;
+                }
+                if self.after_frame(event_loop) {
+                    return;
+                }
+            }
+            _ => {}
+        }
+        if let Some(gfx) = self.gfx.as_ref() {
+            gfx.window.request_redraw();
+        }
+    }
+}
+
+/// Opens the viewer on a prepared scene; returns when the window closes (or after
+/// `opts.frames` frames).
+pub fn run(prepared: Prepared, scene_file: LoadedScene, opts: ViewOptions) -> Result<()> {
+    let event_loop = EventLoop::new().map_err(|e| Error::Window(format!("cannot open a window (no display?): {e}")))?;
+    let (lo, hi) = prepared.surface.mesh.bounds();
+    let orbit = Orbit::from_camera(&prepared.camera, (lo + hi) * 0.5);
+    let mut app = App {
+        panel: PanelState::of(&prepared.stack),
+        prepared,
+        scene_file,
+        opts,
+        gfx: None,
+        orbit,
+        moved: false,
+        frames: 0,
+        drag: None,
+        cursor: Vec2::ZERO,
+        error: None,
+        egui: egui::Context::default(),
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| Error::Window(format!("viewer: {e}")))?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}

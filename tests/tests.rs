@@ -1,0 +1,19 @@
+//! drape's integration tests, one binary with a module per area (shared helpers in
+//! `util`). Tests that need a tool that is missing (a GPU adapter, Xvfb, scikit-image,
+//! Mitsuba, Node and Chromium) print SKIPPED; `DRAPE_REQUIRE_<TOOL>=1` (CI sets them all)
+//! turns that into a failure.
+
+mod util;
+
+mod cli;
+mod dem_formats;
+mod export_gltf;
+mod fields;
+mod gpu;
+mod meshes;
+mod mitsuba_check;
+mod perturbation;
+mod render;
+mod shape;
+mod structure;
+mod viewer;

@@ -1,0 +1,67 @@
+//! Helpers every test area shares: paths into the repository, angles and percentiles,
+//! rendering through the library's one entry, and the one require-or-skip rule.
+
+use std::path::PathBuf;
+
+use drape::image::Image;
+use drape::pipeline::Prepared;
+use drape::render::Backend;
+use glam::Vec3;
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A path inside the repository.
+pub fn repo_file(p: &str) -> PathBuf {
+    repo().join(p)
+}
+
+/// Angle between two vectors, degrees (computed in f64).
+pub fn angle_deg(a: Vec3, b: Vec3) -> f64 {
+    let (a, b) = (a.as_dvec3(), b.as_dvec3());
+    a.cross(b).length().atan2(a.dot(b)).to_degrees()
+}
+
+/// The `q` quantile (0..1) of `v`, nearest rank; sorts `v`.
+pub fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Renders `p` on `backend` through [`drape::render::render`].
+pub fn render(p: &Prepared, backend: Backend) -> Image {
+    drape::render::render(p, backend)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .image
+}
+
+/// True when `DRAPE_REQUIRE_<TOOL>=1`: a missing tool is then a failure, not a skip.
+/// The one rule for every `DRAPE_REQUIRE_*` variable (CI sets them all to 1).
+pub fn required(tool: &str) -> bool {
+    std::env::var(format!("DRAPE_REQUIRE_{tool}")).is_ok_and(|v| v == "1")
+}
+
+/// Reports a test that cannot run because `tool` is missing (`why`): a failure when
+/// [`required`], else a loud SKIPPED line.
+pub fn skip(tool: &str, why: &str) {
+    if required(tool) {
+        panic!("{why}; DRAPE_REQUIRE_{tool}=1, so this is a failure");
+    }
+    eprintln!("SKIPPED: {why}");
+}
+
+/// A GPU device for `what`, or `None` after [`skip`] (tool `GPU`).
+pub fn gpu_context(what: &str) -> Option<drape::gpu::GpuContext> {
+    match drape::gpu::GpuContext::new() {
+        Ok(c) => Some(c),
+        Err(why) => {
+            skip(
+                "GPU",
+                &format!("{what} need a GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe"),
+            );
+            None
+        }
+    }
+}
