@@ -211,22 +211,79 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
             path.display()
         )));
     }
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "drape".into());
-    let mut root = json::Root {
-        asset: json::Asset {
-            generator: Some(format!("drape {}", env!("CARGO_PKG_VERSION"))),
-            version: "2.0".into(),
+    let mut b = Builder::new(path, binary);
+    let primitive = b.geometry(mesh);
+    let material = b.material(p, c)?;
+    let mut nodes = vec![b.surface_node(primitive, material)];
+    nodes.push(b.camera_node(&p.camera, mesh));
+    nodes.extend(b.light_nodes(p));
+    let scene_index = b.root.push(json::Scene {
+        name: Some(scene.name.clone()),
+        nodes,
+        extensions: None,
+        extras: None,
+    });
+    b.root.scene = Some(scene_index);
+    b.root.extras = raw(extras(p, scene, c));
+    let (files, bytes) = b.finish()?;
+    Ok(GltfReport {
+        files,
+        bytes,
+        vertices: mesh.positions.len(),
+        triangles: mesh.triangles.len(),
+        stride: c.mesh.stride,
+        texture: (c.normal_map.width, c.normal_map.height),
+    })
+}
+
+use json::accessor::{ComponentType as C, Type as T};
+use json::buffer::Target::{ArrayBuffer, ElementArrayBuffer};
+
+/// The glTF document being written: its JSON root, its binary buffer, and for `.gltf`
+/// the PNG side files.
+struct Builder<'a> {
+    root: json::Root,
+    bin: Vec<u8>,
+    binary: bool,
+    path: &'a Path,
+    stem: String,
+    side_files: Vec<(PathBuf, Vec<u8>)>,
+}
+
+/// A primitive's vertex attributes and its index accessor.
+type Primitive = (
+    BTreeMap<json::validation::Checked<json::mesh::Semantic>, json::Index<json::Accessor>>,
+    json::Index<json::Accessor>,
+);
+
+impl<'a> Builder<'a> {
+    fn new(path: &'a Path, binary: bool) -> Builder<'a> {
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "drape".into());
+        let root = json::Root {
+            asset: json::Asset {
+                generator: Some(format!("drape {}", env!("CARGO_PKG_VERSION"))),
+                version: "2.0".into(),
+                ..Default::default()
+            },
             ..Default::default()
-        },
-        ..Default::default()
-    };
-    let mut bin = Vec::new();
-    let view = |root: &mut json::Root, bin: &mut Vec<u8>, bytes: &[u8], target: Option<json::buffer::Target>| {
-        let (off, len) = append(bin, bytes);
-        root.push(json::buffer::View {
+        };
+        Builder {
+            root,
+            bin: Vec::new(),
+            binary,
+            path,
+            stem,
+            side_files: Vec::new(),
+        }
+    }
+
+    /// Appends `bytes` to the buffer as a new buffer view.
+    fn view(&mut self, bytes: &[u8], target: Option<json::buffer::Target>) -> json::Index<json::buffer::View> {
+        let (off, len) = append(&mut self.bin, bytes);
+        self.root.push(json::buffer::View {
             buffer: json::Index::new(0),
             byte_length: USize64::from(len),
             byte_offset: Some(USize64::from(off)),
@@ -236,14 +293,17 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
             name: None,
             target: target.map(Valid),
         })
-    };
-    let accessor = |root: &mut json::Root,
-                    view: json::Index<json::buffer::View>,
-                    count: usize,
-                    ct: json::accessor::ComponentType,
-                    ty: json::accessor::Type,
-                    minmax: Option<(Vec<f32>, Vec<f32>)>| {
-        root.push(json::Accessor {
+    }
+
+    fn accessor(
+        &mut self,
+        view: json::Index<json::buffer::View>,
+        count: usize,
+        ct: C,
+        ty: T,
+        minmax: Option<(Vec<f32>, Vec<f32>)>,
+    ) -> json::Index<json::Accessor> {
+        self.root.push(json::Accessor {
             buffer_view: Some(view),
             byte_offset: None,
             count: USize64::from(count),
@@ -257,89 +317,66 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
             normalized: false,
             sparse: None,
         })
-    };
-    use json::accessor::{ComponentType as C, Type as T};
-    use json::buffer::Target::{ArrayBuffer, ElementArrayBuffer};
-    let n = mesh.positions.len();
-    let (lo, hi) = mesh.bounds();
-    // one tightly packed f32 buffer view and accessor per vertex attribute
-    let mut attribute = |root: &mut json::Root, bytes: Vec<u8>, ty: T, minmax: Option<(Vec<f32>, Vec<f32>)>| {
-        let v = view(root, &mut bin, &bytes, Some(ArrayBuffer));
-        accessor(root, v, n, C::F32, ty, minmax)
-    };
-    let positions = attribute(
-        &mut root,
-        f32_bytes(mesh.positions.iter().map(|p| p.to_array())),
-        T::Vec3,
-        Some((lo.to_array().to_vec(), hi.to_array().to_vec())),
-    );
-    let normals = attribute(
-        &mut root,
-        f32_bytes(mesh.normals.iter().map(|p| p.to_array())),
-        T::Vec3,
-        None,
-    );
-    let uvs = attribute(
-        &mut root,
-        f32_bytes(mesh.uvs.iter().map(|p| p.to_array())),
-        T::Vec2,
-        None,
-    );
-    let tangents = attribute(
-        &mut root,
-        f32_bytes(mesh.tangents.iter().map(|p| p.to_array())),
-        T::Vec4,
-        None,
-    );
-    let indices = if n <= u16::MAX as usize {
-        let b: Vec<u8> = mesh
-            .triangles
-            .iter()
-            .flatten()
-            .flat_map(|i| (*i as u16).to_le_bytes())
-            .collect();
-        let v = view(&mut root, &mut bin, &b, Some(ElementArrayBuffer));
-        accessor(&mut root, v, mesh.triangles.len() * 3, C::U16, T::Scalar, None)
-    } else {
-        let b: Vec<u8> = mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
-        let v = view(&mut root, &mut bin, &b, Some(ElementArrayBuffer));
-        accessor(&mut root, v, mesh.triangles.len() * 3, C::U32, T::Scalar, None)
-    };
+    }
 
-    // textures: the normal map and, with data-driven Od, the colour (sRGB)
-    let nm = &c.normal_map;
-    let nm_png = png_bytes(
-        nm.width,
-        nm.height,
-        &nm.data.iter().flat_map(|v| encode_normal(*v)).collect::<Vec<u8>>(),
-        "normal",
-    )?;
-    let bc_png = match &c.base_color {
-        Some(g) => {
-            let q = |v: f32| (crate::colormap::linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
-            Some(png_bytes(
-                g.width,
-                g.height,
-                &g.data
-                    .iter()
-                    .flat_map(|v| [q(v.x), q(v.y), q(v.z)])
-                    .collect::<Vec<u8>>(),
-                "colour",
-            )?)
-        }
-        None => None,
-    };
-    let sampler = root.push(json::texture::Sampler {
-        mag_filter: Some(Valid(json::texture::MagFilter::Linear)),
-        min_filter: Some(Valid(json::texture::MinFilter::LinearMipmapLinear)),
-        wrap_s: Valid(json::texture::WrappingMode::ClampToEdge),
-        wrap_t: Valid(json::texture::WrappingMode::ClampToEdge),
-        ..Default::default()
-    });
-    let mut side_files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
-    let mut image = |root: &mut json::Root, bin: &mut Vec<u8>, png: Vec<u8>, name: &str| {
-        let img = if binary {
-            let v = view(root, bin, &png, None);
+    /// One tightly packed f32 buffer view and accessor for a vertex attribute.
+    fn attribute(
+        &mut self,
+        bytes: Vec<u8>,
+        n: usize,
+        ty: T,
+        minmax: Option<(Vec<f32>, Vec<f32>)>,
+    ) -> json::Index<json::Accessor> {
+        let v = self.view(&bytes, Some(ArrayBuffer));
+        self.accessor(v, n, C::F32, ty, minmax)
+    }
+
+    /// POSITION, NORMAL, TEXCOORD_0, TANGENT and the indices (u16 when they fit).
+    fn geometry(&mut self, mesh: &crate::surface::Mesh) -> Primitive {
+        let n = mesh.positions.len();
+        let (lo, hi) = mesh.bounds();
+        let positions = self.attribute(
+            f32_bytes(mesh.positions.iter().map(|p| p.to_array())),
+            n,
+            T::Vec3,
+            Some((lo.to_array().to_vec(), hi.to_array().to_vec())),
+        );
+        let normals = self.attribute(f32_bytes(mesh.normals.iter().map(|p| p.to_array())), n, T::Vec3, None);
+        let uvs = self.attribute(f32_bytes(mesh.uvs.iter().map(|p| p.to_array())), n, T::Vec2, None);
+        let tangents = self.attribute(f32_bytes(mesh.tangents.iter().map(|p| p.to_array())), n, T::Vec4, None);
+        let count = mesh.triangles.len() * 3;
+        let indices = if n <= u16::MAX as usize {
+            let b: Vec<u8> = mesh
+                .triangles
+                .iter()
+                .flatten()
+                .flat_map(|i| (*i as u16).to_le_bytes())
+                .collect();
+            let v = self.view(&b, Some(ElementArrayBuffer));
+            self.accessor(v, count, C::U16, T::Scalar, None)
+        } else {
+            let b: Vec<u8> = mesh.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+            let v = self.view(&b, Some(ElementArrayBuffer));
+            self.accessor(v, count, C::U32, T::Scalar, None)
+        };
+        let mut attributes = BTreeMap::new();
+        attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
+        attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
+        attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uvs);
+        attributes.insert(Valid(json::mesh::Semantic::Tangents), tangents);
+        (attributes, indices)
+    }
+
+    /// A PNG as an image (in the GLB's buffer, or a side file beside a `.gltf`) and a
+    /// texture sampling it with `sampler`.
+    fn texture(
+        &mut self,
+        png: Vec<u8>,
+        name: &str,
+        sampler: json::Index<json::texture::Sampler>,
+    ) -> json::Index<json::Texture> {
+        let img = if self.binary {
+            let v = self.view(&png, None);
             json::Image {
                 buffer_view: Some(v),
                 mime_type: Some(json::image::MimeType("image/png".into())),
@@ -349,8 +386,8 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
                 extras: None,
             }
         } else {
-            let file = format!("{stem}_{name}.png");
-            side_files.push((path.with_file_name(&file), png));
+            let file = format!("{}_{name}.png", self.stem);
+            self.side_files.push((self.path.with_file_name(&file), png));
             json::Image {
                 buffer_view: None,
                 mime_type: None,
@@ -360,214 +397,248 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
                 extras: None,
             }
         };
-        let img = root.push(img);
-        root.push(json::Texture {
+        let img = self.root.push(img);
+        self.root.push(json::Texture {
             name: Some(name.into()),
             sampler: Some(sampler),
             source: img,
             extensions: None,
             extras: None,
         })
-    };
-    let normal_tex = image(&mut root, &mut bin, nm_png, "normal");
-    let color_tex = bc_png.map(|png| image(&mut root, &mut bin, png, "basecolor"));
-    let m = &p.shading.material;
-    let material = root.push(json::Material {
-        name: Some("drape DDS bumps".into()),
-        double_sided: true,
-        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-            base_color_factor: json::material::PbrBaseColorFactor(match color_tex {
-                Some(_) => [1.0, 1.0, 1.0, 1.0],
-                None => [m.od.x, m.od.y, m.od.z, 1.0],
-            }),
-            base_color_texture: color_tex.map(|t| json::texture::Info {
-                index: t,
+    }
+
+    /// The material: the normal map, and with data-driven Od the colour (sRGB), else a
+    /// base colour factor; roughness from the Phong exponent.
+    fn material(&mut self, p: &Prepared, c: &GltfContent) -> Result<json::Index<json::Material>> {
+        let nm = &c.normal_map;
+        let nm_png = png_bytes(
+            nm.width,
+            nm.height,
+            &nm.data.iter().flat_map(|v| encode_normal(*v)).collect::<Vec<u8>>(),
+            "normal",
+        )?;
+        let bc_png = match &c.base_color {
+            Some(g) => {
+                let q = |v: f32| (crate::colormap::linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+                Some(png_bytes(
+                    g.width,
+                    g.height,
+                    &g.data
+                        .iter()
+                        .flat_map(|v| [q(v.x), q(v.y), q(v.z)])
+                        .collect::<Vec<u8>>(),
+                    "colour",
+                )?)
+            }
+            None => None,
+        };
+        let sampler = self.root.push(json::texture::Sampler {
+            mag_filter: Some(Valid(json::texture::MagFilter::Linear)),
+            min_filter: Some(Valid(json::texture::MinFilter::LinearMipmapLinear)),
+            wrap_s: Valid(json::texture::WrappingMode::ClampToEdge),
+            wrap_t: Valid(json::texture::WrappingMode::ClampToEdge),
+            ..Default::default()
+        });
+        let normal_tex = self.texture(nm_png, "normal", sampler);
+        let color_tex = bc_png.map(|png| self.texture(png, "basecolor", sampler));
+        let m = &p.shading.material;
+        Ok(self.root.push(json::Material {
+            name: Some("drape DDS bumps".into()),
+            double_sided: true,
+            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+                base_color_factor: json::material::PbrBaseColorFactor(match color_tex {
+                    Some(_) => [1.0, 1.0, 1.0, 1.0],
+                    None => [m.od.x, m.od.y, m.od.z, 1.0],
+                }),
+                base_color_texture: color_tex.map(|t| json::texture::Info {
+                    index: t,
+                    tex_coord: 0,
+                    extensions: None,
+                    extras: None,
+                }),
+                metallic_factor: json::material::StrengthFactor(0.0),
+                roughness_factor: json::material::StrengthFactor((2.0 / (m.n + 2.0)).powf(0.25)),
+                ..Default::default()
+            },
+            normal_texture: Some(json::material::NormalTexture {
+                index: normal_tex,
+                scale: 1.0,
                 tex_coord: 0,
                 extensions: None,
                 extras: None,
             }),
-            metallic_factor: json::material::StrengthFactor(0.0),
-            roughness_factor: json::material::StrengthFactor((2.0 / (m.n + 2.0)).powf(0.25)),
             ..Default::default()
-        },
-        normal_texture: Some(json::material::NormalTexture {
-            index: normal_tex,
-            scale: 1.0,
-            tex_coord: 0,
-            extensions: None,
-            extras: None,
-        }),
-        ..Default::default()
-    });
-    let mut attributes = BTreeMap::new();
-    attributes.insert(Valid(json::mesh::Semantic::Positions), positions);
-    attributes.insert(Valid(json::mesh::Semantic::Normals), normals);
-    attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uvs);
-    attributes.insert(Valid(json::mesh::Semantic::Tangents), tangents);
-    let gl_mesh = root.push(json::Mesh {
-        name: Some("surface".into()),
-        primitives: vec![json::mesh::Primitive {
-            attributes,
-            extensions: None,
-            extras: None,
-            indices: Some(indices),
-            material: Some(material),
-            mode: Valid(json::mesh::Mode::Triangles),
-            targets: None,
-        }],
-        extensions: None,
-        extras: None,
-        weights: None,
-    });
-    let mut nodes = vec![root.push(json::Node {
-        mesh: Some(gl_mesh),
-        name: Some("surface".into()),
-        ..Default::default()
-    })];
+        }))
+    }
 
-    // the scene's camera: glTF cameras look down their local -Z with +Y up
-    let cam = &p.camera;
-    let (near, far) = super::bake::clip_range(mesh, cam);
-    let aspect = cam.width as f32 / cam.height as f32;
-    let camera = root.push(match cam.projection {
-        crate::camera::Projection::Orthographic { height } => json::Camera {
-            name: Some("drape view".into()),
-            orthographic: Some(json::camera::Orthographic {
-                xmag: 0.5 * height * aspect,
-                ymag: 0.5 * height,
-                zfar: far,
-                znear: near,
+    fn surface_node(
+        &mut self,
+        (attributes, indices): Primitive,
+        material: json::Index<json::Material>,
+    ) -> json::Index<json::Node> {
+        let gl_mesh = self.root.push(json::Mesh {
+            name: Some("surface".into()),
+            primitives: vec![json::mesh::Primitive {
+                attributes,
                 extensions: None,
                 extras: None,
-            }),
-            perspective: None,
-            type_: Valid(json::camera::Type::Orthographic),
+                indices: Some(indices),
+                material: Some(material),
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: None,
+            }],
             extensions: None,
             extras: None,
-        },
-        crate::camera::Projection::Perspective { fov_y } => json::Camera {
-            name: Some("drape view".into()),
-            orthographic: None,
-            perspective: Some(json::camera::Perspective {
-                aspect_ratio: Some(aspect),
-                yfov: fov_y.to_radians(),
-                zfar: Some(far),
-                znear: near,
-                extensions: None,
-                extras: None,
-            }),
-            type_: Valid(json::camera::Type::Perspective),
-            extensions: None,
-            extras: None,
-        },
-    });
-    let rot = Quat::from_mat3(&Mat3::from_cols(cam.right, cam.up, -cam.forward)).normalize();
-    nodes.push(root.push(json::Node {
-        camera: Some(camera),
-        name: Some("drape view".into()),
-        rotation: Some(json::scene::UnitQuaternion(rot.to_array())),
-        translation: Some(cam.eye.to_array()),
-        ..Default::default()
-    }));
-
-    // the two lights, fixed in the world as drape places them for this camera
-    use json::extensions::scene::khr_lights_punctual as klp;
-    let world = p.shading.lighting_world(cam);
-    let mut lights = Vec::new();
-    for (k, l) in world.lights.iter().enumerate() {
-        let ip = l.intensity.max_element().max(1e-6);
-        lights.push(klp::Light {
-            color: (l.intensity / ip).to_array(),
-            extensions: None,
-            extras: None,
-            intensity: std::f32::consts::PI * m.kd * ip,
-            name: Some(format!("drape light {}", k + 1)),
-            range: None,
-            spot: None,
-            type_: Valid(klp::Type::Directional),
+            weights: None,
         });
-        // a directional light shines along its local -Z: toward -dir (dir points to the light)
-        let q = Quat::from_rotation_arc(Vec3::NEG_Z, -l.dir.normalize());
-        nodes.push(root.push(json::Node {
-            name: Some(format!("drape light {}", k + 1)),
-            rotation: Some(json::scene::UnitQuaternion(q.normalize().to_array())),
-            extensions: Some(json::extensions::scene::Node {
-                khr_lights_punctual: Some(klp::KhrLightsPunctual {
-                    light: json::Index::new(k as u32),
+        self.root.push(json::Node {
+            mesh: Some(gl_mesh),
+            name: Some("surface".into()),
+            ..Default::default()
+        })
+    }
+
+    /// The scene's camera: glTF cameras look down their local -Z with +Y up.
+    fn camera_node(&mut self, cam: &crate::camera::Camera, mesh: &crate::surface::Mesh) -> json::Index<json::Node> {
+        let (near, far) = super::bake::clip_range(mesh, cam);
+        let aspect = cam.width as f32 / cam.height as f32;
+        let camera = self.root.push(match cam.projection {
+            crate::camera::Projection::Orthographic { height } => json::Camera {
+                name: Some("drape view".into()),
+                orthographic: Some(json::camera::Orthographic {
+                    xmag: 0.5 * height * aspect,
+                    ymag: 0.5 * height,
+                    zfar: far,
+                    znear: near,
+                    extensions: None,
+                    extras: None,
                 }),
-            }),
-            ..Default::default()
-        }));
-    }
-    if !lights.is_empty() {
-        root.extensions = Some(json::extensions::Root {
-            khr_lights_punctual: Some(json::extensions::root::KhrLightsPunctual { lights }),
-        });
-        root.extensions_used.push("KHR_lights_punctual".into());
-    }
-    let scene_index = root.push(json::Scene {
-        name: Some(scene.name.clone()),
-        nodes,
-        extensions: None,
-        extras: None,
-    });
-    root.scene = Some(scene_index);
-    root.extras = raw(extras(p, scene, c));
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
-    }
-    root.push(json::Buffer {
-        byte_length: USize64::from(bin.len()),
-        name: None,
-        uri: (!binary).then(|| format!("{stem}.bin")),
-        extensions: None,
-        extras: None,
-    });
-    let to_err = |e: serde_json::Error| Error::msg(format!("{}: serialising glTF JSON: {e}", path.display()));
-    let mut files = Vec::new();
-    let mut bytes = 0u64;
-    let mut put = |file: &Path, data: &[u8]| -> Result<()> {
-        crate::output::write_atomic(file, |tmp| std::fs::write(tmp, data).map_err(|e| Error::io(file, e)))?;
-        files.push(file.to_path_buf());
-        bytes += data.len() as u64;
-        Ok(())
-    };
-    if binary {
-        let json_text = json::serialize::to_vec(&root).map_err(to_err)?;
-        let glb = ::gltf::binary::Glb {
-            header: ::gltf::binary::Header {
-                magic: *b"glTF",
-                version: 2,
-                length: 0, // to_writer computes it
+                perspective: None,
+                type_: Valid(json::camera::Type::Orthographic),
+                extensions: None,
+                extras: None,
             },
-            json: Cow::Owned(json_text),
-            bin: Some(Cow::Owned(bin)),
-        };
-        let mut out = Vec::new();
-        glb.to_writer(&mut out)
-            .map_err(|e| Error::msg(format!("{}: writing GLB: {e}", path.display())))?;
-        if out.len() > u32::MAX as usize {
-            return Err(Error::msg(format!(
-                "{}: {} bytes is over GLB's 4 GiB limit; lower --max-vertices or --max-texture-side, or write .gltf",
-                path.display(),
-                out.len()
-            )));
-        }
-        put(path, &out)?;
-    } else {
-        put(&path.with_file_name(format!("{stem}.bin")), &bin)?;
-        for (file, data) in &side_files {
-            put(file, data)?;
-        }
-        let json_text = json::serialize::to_vec_pretty(&root).map_err(to_err)?;
-        put(path, &json_text)?;
+            crate::camera::Projection::Perspective { fov_y } => json::Camera {
+                name: Some("drape view".into()),
+                orthographic: None,
+                perspective: Some(json::camera::Perspective {
+                    aspect_ratio: Some(aspect),
+                    yfov: fov_y.to_radians(),
+                    zfar: Some(far),
+                    znear: near,
+                    extensions: None,
+                    extras: None,
+                }),
+                type_: Valid(json::camera::Type::Perspective),
+                extensions: None,
+                extras: None,
+            },
+        });
+        let rot = Quat::from_mat3(&Mat3::from_cols(cam.right, cam.up, -cam.forward)).normalize();
+        self.root.push(json::Node {
+            camera: Some(camera),
+            name: Some("drape view".into()),
+            rotation: Some(json::scene::UnitQuaternion(rot.to_array())),
+            translation: Some(cam.eye.to_array()),
+            ..Default::default()
+        })
     }
-    Ok(GltfReport {
-        files,
-        bytes,
-        vertices: n,
-        triangles: mesh.triangles.len(),
-        stride: c.mesh.stride,
-        texture: (nm.width, nm.height),
-    })
+
+    /// The lights as KHR_lights_punctual directional lights, fixed in the world as drape
+    /// places them for this camera, intensity pi kd Ip lux (docs/design.md §9).
+    fn light_nodes(&mut self, p: &Prepared) -> Vec<json::Index<json::Node>> {
+        use json::extensions::scene::khr_lights_punctual as klp;
+        let world = p.shading.lighting_world(&p.camera);
+        let kd = p.shading.material.kd;
+        let mut lights = Vec::new();
+        let mut nodes = Vec::new();
+        for (k, l) in world.lights.iter().enumerate() {
+            let ip = l.intensity.max_element().max(1e-6);
+            lights.push(klp::Light {
+                color: (l.intensity / ip).to_array(),
+                extensions: None,
+                extras: None,
+                intensity: std::f32::consts::PI * kd * ip,
+                name: Some(format!("drape light {}", k + 1)),
+                range: None,
+                spot: None,
+                type_: Valid(klp::Type::Directional),
+            });
+            // a directional light shines along its local -Z: toward -dir (dir points to the light)
+            let q = Quat::from_rotation_arc(Vec3::NEG_Z, -l.dir.normalize());
+            nodes.push(self.root.push(json::Node {
+                name: Some(format!("drape light {}", k + 1)),
+                rotation: Some(json::scene::UnitQuaternion(q.normalize().to_array())),
+                extensions: Some(json::extensions::scene::Node {
+                    khr_lights_punctual: Some(klp::KhrLightsPunctual {
+                        light: json::Index::new(k as u32),
+                    }),
+                }),
+                ..Default::default()
+            }));
+        }
+        if !lights.is_empty() {
+            self.root.extensions = Some(json::extensions::Root {
+                khr_lights_punctual: Some(json::extensions::root::KhrLightsPunctual { lights }),
+            });
+            self.root.extensions_used.push("KHR_lights_punctual".into());
+        }
+        nodes
+    }
+
+    /// Pads and declares the buffer, then writes the GLB, or the `.gltf` with its `.bin`
+    /// and PNG side files, each atomically. Returns the files and their total size.
+    fn finish(mut self) -> Result<(Vec<PathBuf>, u64)> {
+        let path = self.path;
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
+        self.root.push(json::Buffer {
+            byte_length: USize64::from(self.bin.len()),
+            name: None,
+            uri: (!self.binary).then(|| format!("{}.bin", self.stem)),
+            extensions: None,
+            extras: None,
+        });
+        let to_err = |e: serde_json::Error| Error::msg(format!("{}: serialising glTF JSON: {e}", path.display()));
+        let mut files = Vec::new();
+        let mut bytes = 0u64;
+        let mut put = |file: &Path, data: &[u8]| -> Result<()> {
+            crate::output::write_atomic(file, |tmp| std::fs::write(tmp, data).map_err(|e| Error::io(file, e)))?;
+            files.push(file.to_path_buf());
+            bytes += data.len() as u64;
+            Ok(())
+        };
+        if self.binary {
+            let json_text = json::serialize::to_vec(&self.root).map_err(to_err)?;
+            let glb = ::gltf::binary::Glb {
+                header: ::gltf::binary::Header {
+                    magic: *b"glTF",
+                    version: 2,
+                    length: 0, // to_writer computes it
+                },
+                json: Cow::Owned(json_text),
+                bin: Some(Cow::Owned(self.bin)),
+            };
+            let mut out = Vec::new();
+            glb.to_writer(&mut out)
+                .map_err(|e| Error::msg(format!("{}: writing GLB: {e}", path.display())))?;
+            if out.len() > u32::MAX as usize {
+                return Err(Error::msg(format!(
+                    "{}: {} bytes is over GLB's 4 GiB limit; lower --max-vertices or --max-texture-side, or write .gltf",
+                    path.display(),
+                    out.len()
+                )));
+            }
+            put(path, &out)?;
+        } else {
+            put(&path.with_file_name(format!("{}.bin", self.stem)), &self.bin)?;
+            for (file, data) in &self.side_files {
+                put(file, data)?;
+            }
+            let json_text = json::serialize::to_vec_pretty(&self.root).map_err(to_err)?;
+            put(path, &json_text)?;
+        }
+        Ok((files, bytes))
+    }
 }

@@ -191,18 +191,39 @@ pub fn write(
         write_rgb_exr(&dir.join("reflectance.exr"), r.width, r.height, &r.data)?;
         files.push(dir.join("reflectance.exr"));
     }
-    let cam = &p.camera;
-    let m = &p.shading.material;
-    let world = p.shading.lighting_world(cam);
-    // A target one unit ahead of an eye ~1 km away loses the view direction to float
-    // rounding (1e-4 rad, a visible shift of the bumps in oblique views): aim at a point as
-    // far ahead as the surface, computed in f64.
+    put("scene.xml", scene_xml(p, scene, c, opts).as_bytes(), &mut files)?;
+    let check = check_json(p, scene, c);
+    let text = serde_json::to_vec_pretty(&check).map_err(|e| Error::msg(format!("check.json: {e}")))?;
+    put("check.json", &text, &mut files)?;
+    Ok(files)
+}
+
+/// The overrides the normal map is baked with, from the user's: on a mesh Mitsuba's frames
+/// unless the user chose frames (so drape's `--tangent-frames mitsuba` and Mitsuba agree);
+/// on a DEM the user's (analytic by default: the exact limit of Mitsuba's dp/du frames on
+/// the full-resolution terrain).
+pub fn bake_overrides(scene: &LoadedScene, user: &Overrides) -> Result<Overrides> {
+    let mesh_frames_defaulted = drapes_a_mesh(scene, user)? && user.frames.is_none();
+    Ok(Overrides {
+        frames: if mesh_frames_defaulted {
+            Some(FrameMethod::Mitsuba)
+        } else {
+            user.frames
+        },
+        ..user.clone()
+    })
+}
+
+/// The `<sensor>` opening of `p`'s camera. A target one unit ahead of an eye ~1 km away
+/// loses the view direction to float rounding (1e-4 rad, a visible shift of the bumps in
+/// oblique views): it aims at a point as far ahead as the surface, computed in f64.
+fn sensor_xml(cam: &crate::camera::Camera, mesh: &crate::surface::Mesh) -> String {
     let reach = {
         let (lo, hi) = mesh.bounds();
         ((0.5 * (lo + hi) - cam.eye).length() as f64).max(1.0)
     };
     let t64 = cam.eye.as_dvec3() + cam.forward.as_dvec3() * reach;
-    let sensor = match cam.projection {
+    match cam.projection {
         Projection::Orthographic { height } => {
             // Mitsuba's orthographic camera sees x in [-1, 1] and y in [-1/aspect, 1/aspect]
             let half_width = 0.5 * height * cam.width as f32 / cam.height as f32;
@@ -219,7 +240,16 @@ pub fn write(
             rgb64(t64),
             rgb(cam.up)
         ),
-    };
+    }
+}
+
+/// `scene.xml`: sensor, film, the PLY with the `normalmap` over `diffuse`, the lights.
+fn scene_xml(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent, opts: &MitsubaOptions) -> String {
+    let mesh = &c.mesh.mesh;
+    let cam = &p.camera;
+    let m = &p.shading.material;
+    let world = p.shading.lighting_world(cam);
+    let sensor = sensor_xml(cam, mesh);
     let (near, far) = super::bake::clip_range(mesh, cam);
     let reflectance = match &c.reflectance {
         Some(_) => "            <texture name=\"reflectance\" type=\"bitmap\">\n                <string name=\"filename\" value=\"reflectance.exr\"/>\n                <boolean name=\"raw\" value=\"true\"/>\n                <string name=\"filter_type\" value=\"bilinear\"/>\n                <string name=\"wrap_mode\" value=\"clamp\"/>\n            </texture>".to_string(),
@@ -233,7 +263,7 @@ pub fn write(
             rgb(std::f32::consts::PI * l.intensity)
         );
     }
-    let xml = format!(
+    format!(
         r#"<?xml version="1.0" encoding="utf-8"?>
 <!-- drape {version} export of {scene_name}: Mitsuba 3 (built-in plugins only).
      Render: mitsuba -m scalar_rgb scene.xml  (-D spp=64 for more than one sample at each pixel centre).
@@ -284,9 +314,16 @@ pub fn write(
         spp = opts.spp,
         width = cam.width,
         height = cam.height,
-    );
-    put("scene.xml", xml.as_bytes(), &mut files)?;
-    let check = serde_json::json!({
+    )
+}
+
+/// `check.json`: what Mitsuba has no plugin for (ka, Ia, ks, Os, n) and what the check
+/// needs to know about the export.
+fn check_json(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent) -> serde_json::Value {
+    let (mesh, nm, cam) = (&c.mesh.mesh, &c.normal_map, &p.camera);
+    let m = &p.shading.material;
+    let world = p.shading.lighting_world(cam);
+    serde_json::json!({
         "drape_version": env!("CARGO_PKG_VERSION"),
         "scene": scene.path.display().to_string(),
         "width": cam.width,
@@ -307,24 +344,5 @@ pub fn write(
         },
         "mesh": {"vertices": mesh.positions.len(), "triangles": mesh.triangles.len(), "decimation_stride": c.mesh.stride},
         "normal_map": {"size": [nm.width, nm.height], "frames": "Mitsuba 3 normalmap: T = dp/du orthogonalised to the interpolated normal, B = N x T", "encoding": "raw float RGB = 0.5 n + 0.5"},
-    });
-    let text = serde_json::to_vec_pretty(&check).map_err(|e| Error::msg(format!("check.json: {e}")))?;
-    put("check.json", &text, &mut files)?;
-    Ok(files)
-}
-
-/// The overrides the normal map is baked with, from the user's: on a mesh Mitsuba's frames
-/// unless the user chose frames (so drape's `--tangent-frames mitsuba` and Mitsuba agree);
-/// on a DEM the user's (analytic by default: the exact limit of Mitsuba's dp/du frames on
-/// the full-resolution terrain).
-pub fn bake_overrides(scene: &LoadedScene, user: &Overrides) -> Result<Overrides> {
-    let mesh_frames_defaulted = drapes_a_mesh(scene, user)? && user.frames.is_none();
-    Ok(Overrides {
-        frames: if mesh_frames_defaulted {
-            Some(FrameMethod::Mitsuba)
-        } else {
-            user.frames
-        },
-        ..user.clone()
     })
 }
