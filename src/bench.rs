@@ -123,7 +123,7 @@ pub fn time_gpu(ctx: &GpuContext, p: &Prepared, frames: usize) -> Result<GpuTime
 /// CPU frame medians of `p` (see [`run`]).
 pub fn time_cpu(p: &Prepared, frames: usize) -> CpuTimes {
     let t = Instant::now();
-    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
+    let tracer = crate::cpu::Tracer::new(p.surface.mesh());
     let bvh = t.elapsed().as_secs_f64();
     let scene = crate::render::cpu_scene(p, &tracer);
     let times: Vec<f64> = (0..frames.max(1))

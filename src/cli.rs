@@ -334,6 +334,15 @@ pub enum DerivativeArg {
     Sobel,
 }
 
+/// `--dem-renderer` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DemRendererArg {
+    /// The heightfield itself where a kernel applies (plan views), else triangles.
+    Auto,
+    /// The terrain mesh through the BVH ray caster.
+    Triangles,
+}
+
 /// `--tangent-frames` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum FramesArg {
@@ -376,6 +385,10 @@ pub struct SurfaceArgs {
     /// frame), analytic (DEMs' and generated shapes' default).
     #[arg(long, value_name = "METHOD", value_enum)]
     pub tangent_frames: Option<FramesArg>,
+    /// How the CPU renders a DEM: auto (the heightfield itself where a kernel applies:
+    /// plan views), triangles (the terrain mesh through the BVH ray caster, to compare).
+    #[arg(long, value_name = "METHOD", value_enum)]
+    pub dem_renderer: Option<DemRendererArg>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -460,6 +473,10 @@ impl SurfaceArgs {
                 FramesArg::Mikktspace => FrameMethod::Mikktspace,
                 FramesArg::Mitsuba => FrameMethod::Mitsuba,
                 FramesArg::Analytic => FrameMethod::Analytic,
+            }),
+            dem_renderer: self.dem_renderer.map(|d| match d {
+                DemRendererArg::Auto => crate::render::DemRenderer::Auto,
+                DemRendererArg::Triangles => crate::render::DemRenderer::Triangles,
             }),
             ..Overrides::default()
         }

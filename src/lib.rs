@@ -31,6 +31,7 @@ pub mod shade;
 pub mod shape;
 pub mod spots;
 pub mod surface;
+pub mod terrain;
 pub mod viewer;
 
 pub use error::{Error, Result};

@@ -2,7 +2,10 @@
 //! made it out. Holds the backend rules (docs/design.md §7): `auto` renders on a
 //! hardware GPU, and on the CPU ray caster when wgpu finds no adapter, when the only
 //! adapter is a software rasteriser (slower than the ray caster), or when the GPU cannot
-//! hold the scene; `gpu` insists; `cpu` is the reference.
+//! hold the scene; `gpu` insists; `cpu` is the reference. On the CPU a heightfield seen in
+//! plan view is shaded by the image-space kernel ([`crate::terrain::plan`]) unless
+//! [`DemRenderer::Triangles`] asks for the ray caster; everything else is ray cast through
+//! a BVH of the surface's mesh.
 
 use std::time::{Duration, Instant};
 
@@ -23,20 +26,33 @@ pub enum Backend {
     Gpu,
 }
 
+/// How the CPU renders a DEM.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DemRenderer {
+    /// The heightfield itself where a kernel applies (plan views), else triangles.
+    #[default]
+    Auto,
+    /// Always the terrain mesh through the BVH ray caster (to time and compare).
+    Triangles,
+}
+
 /// The renderer that made an image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Used {
-    /// The CPU ray caster.
+    /// The CPU ray caster (BVH of the mesh).
     Cpu,
+    /// The CPU plan-view kernel of a heightfield.
+    CpuPlan,
     /// The GPU renderer.
     Gpu,
 }
 
 impl Used {
-    /// `"cpu"` or `"gpu"`.
+    /// `"cpu"`, `"cpu plan kernel"` or `"gpu"`.
     pub fn name(self) -> &'static str {
         match self {
             Used::Cpu => "cpu",
+            Used::CpuPlan => "cpu plan kernel",
             Used::Gpu => "gpu",
         }
     }
@@ -92,7 +108,7 @@ pub struct Rendered {
     /// Lines to show the user: the fallback to the CPU and its cause, if there was one.
     pub notes: Vec<String>,
     /// (stage, time) pairs: `render` for a GPU image; `bvh` and `render` for a CPU one
-    /// (a GPU attempt that fell back adds `gpu`).
+    /// (a GPU attempt that fell back adds `gpu`); `render` alone for the plan kernel.
     pub timings: Vec<(&'static str, Duration)>,
 }
 
@@ -121,8 +137,21 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
             Err(e) => return Err(e),
         }
     }
+    if p.dem_renderer == DemRenderer::Auto {
+        if let Some(view) = crate::terrain::plan::PlanView::of(&p.surface, &p.camera) {
+            let t = Instant::now();
+            let image = crate::terrain::plan::render(&view, &p.camera, &p.stack, &p.shading, p.options, rows);
+            timings.push(("render", t.elapsed()));
+            return Ok(Rendered {
+                image,
+                used: Used::CpuPlan,
+                notes,
+                timings,
+            });
+        }
+    }
     let t = Instant::now();
-    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
+    let tracer = crate::cpu::Tracer::new(p.surface.mesh());
     timings.push(("bvh", t.elapsed()));
     let t = Instant::now();
     let image = crate::cpu::render(&cpu_scene(p, &tracer), p.options, rows);

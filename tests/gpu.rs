@@ -205,11 +205,11 @@ fn gpu_matches_cpu_on_every_scene() {
                 ..Overrides::default()
             };
             let p = prepare(&scene, &ov).unwrap();
-            let tracer = Tracer::new(&p.surface.mesh);
+            let tracer = Tracer::new(p.surface.mesh());
             let cpu = render(&p, Backend::Cpu);
             let gpu = render(&p, Backend::Gpu);
             let (w, h) = (cpu.width as usize, cpu.height as usize);
-            let seams = seam_triangles(&p.surface.mesh);
+            let seams = seam_triangles(p.surface.mesh());
             let hits: Vec<Option<(usize, f32)>> = (0..w * h)
                 .map(|k| {
                     let r = p

@@ -39,7 +39,7 @@ fn tangent_errors(shape: &dyn Parametric, sphere: bool) -> Vec<(FrameMethod, f32
     ] {
         let surface = Surface::from_mesh(mesh, method, rep.clone());
         let (mut sum, mut max, mut count) = (0.0f32, 0.0f32, 0);
-        for t in 0..surface.mesh.triangles.len() {
+        for t in 0..surface.mesh().triangles.len() {
             let (frame, uv) = surface.frame_at(t, Vec3::splat(1.0 / 3.0));
             if sphere && (uv.y - 0.5).abs() > 0.45 {
                 continue;
@@ -97,7 +97,7 @@ fn mikktspace_frames_on_real_meshes_are_unit_signed_and_consistent() {
         };
         let _ = dir;
         let p = prepare(&scene, &ov).unwrap_or_else(|e| panic!("{file}: {e}"));
-        let m = &p.surface.mesh;
+        let m = p.surface.mesh();
         assert!(first_bad_frame(m, 1e-5).is_none(), "{file}");
         for t in &m.triangles {
             let w: Vec<f32> = t.iter().map(|&i| m.tangents[i as usize].w).collect();
@@ -296,7 +296,7 @@ fn render_obj(text: &str) -> (TangentReport, Mesh, bool) {
     let p = prepare(&scene, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
     let img = render(&p, Backend::Cpu);
     let finite = img.pixels.iter().all(|px| px.is_finite());
-    (p.surface.report.clone(), p.surface.mesh.clone(), finite)
+    (p.surface.report.clone(), p.surface.mesh().clone(), finite)
 }
 
 #[test]
@@ -389,7 +389,7 @@ fn mikktspace_and_mitsuba_frames_differ_on_real_meshes() {
         let mikk = mk(FrameMethod::Mikktspace);
         let mits = mk(FrameMethod::Mitsuba);
         let (mut sum, mut max, mut flipped) = (0.0f32, 0.0f32, 0usize);
-        let n = mikk.mesh.triangles.len();
+        let n = mikk.mesh().triangles.len();
         for t in 0..n {
             let (a, _) = mikk.frame_at(t, Vec3::splat(1.0 / 3.0));
             let (b, _) = mits.frame_at(t, Vec3::splat(1.0 / 3.0));

@@ -16,4 +16,5 @@ mod perturbation;
 mod render;
 mod shape;
 mod structure;
+mod terrain;
 mod viewer;

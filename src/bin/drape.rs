@@ -149,7 +149,7 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
         "scene: {} x {} px, {} triangles, {} layers (prepared in {:.2} s)",
         p.camera.width,
         p.camera.height,
-        p.surface.mesh.triangles.len(),
+        p.surface.mesh().triangles.len(),
         p.stack.layers().len(),
         t.elapsed().as_secs_f64()
     );

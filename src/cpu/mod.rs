@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 pub use tracer::{Hit, Tracer};
 
-use crate::camera::Camera;
+use crate::camera::{Camera, CameraRay};
 use crate::image::{sample_position, Aov, Image, RenderOptions, SampleSum};
 use crate::perturb::LayerStack;
 use crate::shade::{shade_point, Lighting, Shading};
@@ -44,10 +44,24 @@ impl RenderScene<'_> {
 
 /// Renders the scene: every pixel's N x N sub-pixel samples, resolved.
 pub fn render(scene: &RenderScene, opts: RenderOptions, progress: Option<&indicatif::ProgressBar>) -> Image {
-    let camera = scene.camera;
+    let lighting = scene.shading.lighting_world(scene.camera);
+    render_samples(scene.camera, opts, progress, |ray| {
+        scene.shade_ray(ray.origin, ray.dir, &lighting)
+    })
+}
+
+/// The per-pixel loop every CPU renderer shares: for each pixel of `camera`'s image (rows
+/// in parallel), the camera ray of each of its N x N sample positions goes to `shade`,
+/// which returns the shading normal and radiance where it meets the surface; the samples
+/// are resolved with [`SampleSum`]. `progress` counts rows.
+pub fn render_samples(
+    camera: &Camera,
+    opts: RenderOptions,
+    progress: Option<&indicatif::ProgressBar>,
+    shade: impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync,
+) -> Image {
     let w = camera.width as usize;
     let ss = opts.supersample.max(1);
-    let lighting = scene.shading.lighting_world(camera);
     let mut pixels = vec![Vec4::ZERO; w * camera.height as usize];
     pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate() {
@@ -55,7 +69,7 @@ pub fn render(scene: &RenderScene, opts: RenderOptions, progress: Option<&indica
             for sy in 0..ss {
                 for sx in 0..ss {
                     let ray = camera.ray(sample_position(x as u32, y as u32, sx, sy, ss));
-                    if let Some((n, c)) = scene.shade_ray(ray.origin, ray.dir, &lighting) {
+                    if let Some((n, c)) = shade(ray) {
                         samples.add(if opts.aov == Aov::Normal { n } else { c });
                     }
                 }

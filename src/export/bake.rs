@@ -33,7 +33,7 @@ pub fn export_mesh(surface: &Surface, max_vertices: usize) -> ExportMesh {
             }
             (hf.to_mesh(s), s)
         }
-        Source::Mesh(_) => (surface.mesh.clone(), 1),
+        Source::Mesh(_) => (surface.mesh().clone(), 1),
     };
     clean_frames(&mut mesh);
     ExportMesh { mesh, stride }

@@ -40,6 +40,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         timings: Vec::new(),
         specs: p.specs.clone(),
         derivative: p.derivative,
+        dem_renderer: p.dem_renderer,
     }
 }
 
@@ -51,7 +52,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
 /// light is above the bump-mapped normal's horizon but below the interpolated normal's
 /// (Phong lights it; Mitsuba's `normalmap` requires both, so it is dark there), A = coverage.
 pub fn pixel_masks(p: &Prepared) -> Image {
-    let tracer = crate::cpu::Tracer::new(&p.surface.mesh);
+    let tracer = crate::cpu::Tracer::new(p.surface.mesh());
     let cam = &p.camera;
     let lights = p.shading.lighting_world(cam).lights;
     let (w, h) = (cam.width, cam.height);

@@ -84,7 +84,7 @@ impl GpuScene {
             indices,
             vertex_count: verts.len() as u32,
             params,
-            bounds: surface.mesh.bounds(),
+            bounds: surface.mesh().bounds(),
         })
     }
 
@@ -158,7 +158,7 @@ fn frame_kind(surface: &Surface) -> u32 {
 /// The vertex buffer's contents and, for indexed drawing, the indices. Mitsuba frames
 /// need one dp/du per triangle, so there each triangle gets its own three vertices.
 fn vertex_data(surface: &Surface) -> (Vec<Vertex>, Option<Vec<u32>>) {
-    let m = &surface.mesh;
+    let m = surface.mesh();
     let vertex = |i: usize, dpdu: Vec3| Vertex {
         position: m.positions[i].to_array(),
         normal: m.normals[i].to_array(),

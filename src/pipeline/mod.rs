@@ -49,6 +49,8 @@ pub struct Prepared {
     pub specs: Vec<LayerSpec>,
     /// The derivative method the maps use.
     pub derivative: Derivative,
+    /// How the CPU renders a DEM.
+    pub dem_renderer: crate::render::DemRenderer,
 }
 
 /// Turns a scene and overrides into a [`Prepared`] render.
@@ -65,11 +67,17 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     }
     let built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
     let surface = built.surface;
-    notes.push(format!(
-        "mesh: {} vertices, {} triangles",
-        surface.mesh.positions.len(),
-        surface.mesh.triangles.len()
-    ));
+    notes.push(match &surface.source {
+        crate::surface::Source::Mesh(_) => format!(
+            "mesh: {} vertices, {} triangles",
+            surface.mesh().positions.len(),
+            surface.mesh().triangles.len()
+        ),
+        crate::surface::Source::HeightField(_) => format!(
+            "mesh: built only for renderers that need triangles, one vertex per {} cells",
+            surface.mesh_stride
+        ),
+    });
 
     let t = Instant::now();
     let specs = layer_specs(scene, ov, &surface);
@@ -94,6 +102,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         timings,
         specs,
         derivative,
+        dem_renderer: ov.dem_renderer.unwrap_or_default(),
     })
 }
 

@@ -33,4 +33,6 @@ pub struct Overrides {
     pub elevation_scale: Option<f64>,
     /// Tangent frames.
     pub frames: Option<FrameMethod>,
+    /// How the CPU renders a DEM.
+    pub dem_renderer: Option<crate::render::DemRenderer>,
 }

@@ -282,7 +282,7 @@ pub fn build_surface(
     let (surface, n) = load_mesh_surface(scene, ov, &source)?;
     notes.extend(n);
     timings.push(("load", t0.elapsed()));
-    let camera = build_camera(scene, ov, surface.mesh.bounds(), true)?;
+    let camera = build_camera(scene, ov, surface.mesh().bounds(), true)?;
     Ok(BuiltSurface {
         surface,
         camera,
@@ -322,13 +322,13 @@ fn dem_surface(
     let t1 = Instant::now();
     let max_t = scene.spec.perturbation.max_texels;
     let color_grid = (hf.width.min(max_t), hf.height.min(max_t));
-    let mut surface = Surface::from_heightfield(hf, max_side);
-    if surface.mesh.triangles.is_empty() {
+    if !hf.has_triangle() {
         return Err(Error::input(
             path,
             "the DEM has no 2 x 2 block of valid cells to make a triangle from",
         ));
     }
+    let mut surface = Surface::from_heightfield(hf, max_side);
     match ov.frames.or(scene.spec.surface.frames) {
         Some(FrameMethod::Mitsuba) => surface.use_mitsuba_frames(),
         Some(FrameMethod::Mikktspace) => {

@@ -114,8 +114,8 @@ impl NormalField {
                 })
             }
             Source::Mesh(_) => {
-                let located = crate::surface::locate_uv_texels(&surface.mesh, width, height);
-                let m = &surface.mesh;
+                let located = crate::surface::locate_uv_texels(surface.mesh(), width, height);
+                let m = surface.mesh();
                 Self::collect(width, height, |i, j| {
                     let (tri, bary) = located[j * width + i]?;
                     let [a, b, c] = m.triangles[tri as usize].map(|v| v as usize);

@@ -184,6 +184,15 @@ impl HeightField {
         crate::grid::sample_valid(self.width, self.height, &self.elevation, uv)
     }
 
+    /// True when some 2 x 2 block of cells has at least three valid corners: the terrain
+    /// has at least one triangle.
+    pub fn has_triangle(&self) -> bool {
+        let ok = |i: usize, j: usize| self.z(i, j).is_finite() as u8;
+        (0..self.height.saturating_sub(1))
+            .into_par_iter()
+            .any(|j| (0..self.width.saturating_sub(1)).any(|i| ok(i, j) + ok(i + 1, j) + ok(i, j + 1) + ok(i + 1, j + 1) >= 3))
+    }
+
     /// The terrain mesh with one vertex per `stride` cells (plus the last row and column):
     /// vertices at cell centres, UV per docs/design.md §2, normals from the full grid, analytic
     /// tangents. Triangles touching a hole are dropped (a quad with three valid corners

@@ -60,11 +60,15 @@ pub enum Source {
 }
 
 /// A surface ready to render: its (possibly decimated) mesh, its source, and the world
-/// length of one unit of u and of v, which makes spots round on the surface.
+/// length of one unit of u and of v, which makes spots round on the surface. A
+/// heightfield's mesh is built on first use ([`Surface::mesh`]): renderers that read the
+/// heightfield itself never pay for triangles.
 #[derive(Clone, Debug)]
 pub struct Surface {
-    /// Triangles for ray intersection and export.
-    pub mesh: Mesh,
+    /// Triangles for ray intersection, rasterising and export (see [`Surface::mesh`]).
+    mesh: std::sync::OnceLock<Mesh>,
+    /// Cells per mesh vertex step of a heightfield's mesh (1 for meshes).
+    pub mesh_stride: usize,
     /// Where the surface came from.
     pub source: Source,
     /// World length (metres) spanned by u in [0,1] and by v in [0,1].
@@ -105,20 +109,15 @@ impl Surface {
     /// most `max_side` vertices along its longer side (the full grid when it fits).
     pub fn from_heightfield(hf: HeightField, max_side: usize) -> Surface {
         let stride = heightfield::stride_for(hf.width, hf.height, max_side);
-        let mesh = hf.to_mesh(stride);
         let uv_extent = hf.extent();
-        let n = mesh.positions.len();
         Surface {
-            mesh,
+            mesh: std::sync::OnceLock::new(),
+            mesh_stride: stride,
             source: Source::HeightField(hf),
             uv_extent,
             frames: FrameMethod::Analytic,
             dpdu: Vec::new(),
-            report: TangentReport {
-                vertices_in: n,
-                vertices_out: n,
-                fallbacks: 0,
-            },
+            report: TangentReport::default(),
         }
     }
 
@@ -140,7 +139,8 @@ impl Surface {
         };
         let bake = UvBake::new(&mesh);
         Surface {
-            mesh,
+            mesh: mesh.into(),
+            mesh_stride: 1,
             source: Source::Mesh(bake),
             uv_extent,
             frames,
@@ -149,9 +149,24 @@ impl Surface {
         }
     }
 
+    /// The surface's triangles: a mesh surface's own, or a heightfield's mesh with one
+    /// vertex per [`Surface::mesh_stride`] cells, built here on first use (docs/design.md §7).
+    pub fn mesh(&self) -> &Mesh {
+        self.mesh.get_or_init(|| match &self.source {
+            Source::HeightField(hf) => hf.to_mesh(self.mesh_stride),
+            Source::Mesh(_) => unreachable!("a mesh surface is built with its mesh"),
+        })
+    }
+
+    /// True once the mesh exists (always for mesh surfaces; for a heightfield after the
+    /// first [`Surface::mesh`]).
+    pub fn has_mesh(&self) -> bool {
+        self.mesh.get().is_some()
+    }
+
     /// Uses Mitsuba's per-triangle frames on this surface (terrain included).
     pub fn use_mitsuba_frames(&mut self) {
-        let (d, r) = mitsuba_dpdu(&self.mesh);
+        let (d, r) = mitsuba_dpdu(self.mesh());
         self.dpdu = d;
         self.report.fallbacks += r.fallbacks;
         self.frames = FrameMethod::Mitsuba;
@@ -161,8 +176,8 @@ impl Surface {
     /// three vertices) on triangle `tri`.
     #[inline]
     pub fn frame_at(&self, tri: usize, bary: Vec3) -> (Frame, Vec2) {
-        let [a, b, c] = self.mesh.triangles[tri].map(|i| i as usize);
-        let m = &self.mesh;
+        let m = self.mesh();
+        let [a, b, c] = m.triangles[tri].map(|i| i as usize);
         let uv = m.uvs[a] * bary.x + m.uvs[b] * bary.y + m.uvs[c] * bary.z;
         let n_interp = (m.normals[a] * bary.x + m.normals[b] * bary.y + m.normals[c] * bary.z).normalize_or(Vec3::Y);
         if self.frames == FrameMethod::Mitsuba {

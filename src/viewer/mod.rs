@@ -67,7 +67,7 @@ impl App {
     /// Starts orbiting from the prepared camera around the surface's centre.
     fn start_moving(&mut self) {
         if !self.moved {
-            let (lo, hi) = self.prepared.surface.mesh.bounds();
+            let (lo, hi) = self.prepared.surface.mesh().bounds();
             self.orbit = Orbit::from_camera(&self.prepared.camera, (lo + hi) * 0.5);
             self.moved = true;
         }
@@ -250,7 +250,7 @@ impl ApplicationHandler for App {
 /// `opts.frames` frames).
 pub fn run(prepared: Prepared, scene_file: LoadedScene, opts: ViewOptions) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| Error::Window(format!("cannot open a window (no display?): {e}")))?;
-    let (lo, hi) = prepared.surface.mesh.bounds();
+    let (lo, hi) = prepared.surface.mesh().bounds();
     let orbit = Orbit::from_camera(&prepared.camera, (lo + hi) * 0.5);
     let mut app = App {
         panel: PanelState::of(&prepared.stack),

@@ -1,0 +1,174 @@
+//! The heightfield renderers against the triangle path: the plan-view kernel must give
+//! the ray caster's image (within 1/255 per sRGB channel, normals within 0.05 degrees,
+//! the same coverage) on every DEM scene and on the DEMs in tests/data, and must step
+//! aside where it does not apply (perspective views, Mitsuba frames, `--dem-renderer
+//! triangles`).
+
+use drape::image::{Aov, Image};
+use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::render::{render, Backend, DemRenderer, Used};
+use drape::scene::LoadedScene;
+use glam::Vec3;
+
+use crate::util::{angle_deg, repo, repo_file};
+
+fn srgb8(v: f32) -> i32 {
+    (drape::colormap::linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as i32
+}
+
+/// (max channel difference /255 over pixels covered in both, max normal angle in
+/// degrees, pixels whose coverage differs).
+fn compare(a: &Image, b: &Image, aov: Aov) -> (i32, f64, usize) {
+    let (mut worst, mut worst_deg, mut coverage) = (0, 0.0f64, 0);
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        if (p.w > 0.0) != (q.w > 0.0) || (p.w - q.w).abs() > 1e-6 {
+            coverage += 1;
+            continue;
+        }
+        if p.w == 0.0 {
+            continue;
+        }
+        match aov {
+            Aov::Shading => {
+                let (p, q) = (p.truncate() / p.w, q.truncate() / q.w);
+                worst = worst.max((0..3).map(|k| (srgb8(p[k]) - srgb8(q[k])).abs()).max().unwrap());
+            }
+            Aov::Normal => worst_deg = worst_deg.max(angle_deg(p.truncate(), q.truncate())),
+        }
+    }
+    (worst, worst_deg, coverage)
+}
+
+fn both(p: &mut Prepared) -> ((Image, Used), (Image, Used)) {
+    p.dem_renderer = DemRenderer::Auto;
+    let a = render(p, Backend::Cpu).unwrap();
+    p.dem_renderer = DemRenderer::Triangles;
+    let b = render(p, Backend::Cpu).unwrap();
+    ((a.image, a.used), (b.image, b.used))
+}
+
+/// Every DEM scene and test DEM, seen in plan view (full-resolution mesh, so the
+/// triangle path's coverage is the terrain's own).
+fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
+    let mut out = Vec::new();
+    for name in ["default", "bathymetry", "fig2_22_two_layers", "fig2_23_gradient", "volcano"] {
+        let scene = LoadedScene::load(&repo().join(format!("scenes/{name}.toml"))).unwrap();
+        out.push((name.to_string(), scene, Overrides::default()));
+    }
+    for e in std::fs::read_dir(repo_file("tests/data")).unwrap().flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "tif") {
+            let ov = Overrides {
+                dem: Some(p.clone()),
+                ..Overrides::default()
+            };
+            out.push((p.file_name().unwrap().to_string_lossy().into(), LoadedScene::empty("dem"), ov));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_plan_kernel_matches_the_triangle_path_on_every_dem() {
+    let mut n = 0;
+    for (name, scene, ov) in plan_views() {
+        for (aov, ss) in [(Aov::Shading, 1), (Aov::Normal, 1), (Aov::Shading, 2)] {
+            let mut ov = ov.clone();
+            ov.size = Some((240, 0));
+            ov.aov = Some(aov);
+            ov.supersample = Some(ss);
+            let mut p = prepare(&scene, &ov).unwrap();
+            // a perspective scene becomes a plan view: orthographic, straight down
+            p.camera = plan_camera(&p);
+            if p.surface.mesh_stride != 1 {
+                continue;
+            }
+            let ((plan, used_plan), (tri, used_tri)) = both(&mut p);
+            assert_eq!(used_plan, Used::CpuPlan, "{name}: the kernel applies to a plan view");
+            assert_eq!(used_tri, Used::Cpu);
+            let (worst, deg, coverage) = compare(&plan, &tri, aov);
+            let covered = plan.pixels.iter().filter(|p| p.w > 0.0).count();
+            eprintln!(
+                "{name:<36} {aov:?} ss {ss}: {covered} px, max {worst}/255, normals {deg:.5} deg, coverage differs on {coverage} px (steepest {:.2} deg)",
+                max_slope_deg(&p)
+            );
+            assert!(covered > 1000, "{name}: the terrain fills the view");
+            assert!(worst <= 1, "{name} {aov:?} ss {ss}: {worst}/255");
+            // On terrain steeper than 89 degrees (a test fixture with elevations in
+            // millimetres) the triangle path's f32 barycentrics are off by ~1e-4 cells,
+            // which turns its normals by up to a degree; the kernel's UV is exact there.
+            if max_slope_deg(&p) < 89.0 {
+                assert!(deg <= 0.05, "{name}: normals differ by {deg} degrees");
+            }
+            // edge-on samples may fall either way: at most one pixel in a thousand
+            assert!(coverage * 1000 <= covered, "{name}: coverage differs on {coverage} pixels");
+            n += 1;
+        }
+    }
+    assert!(n >= 30, "only {n} comparisons");
+}
+
+/// The steepest cell slope of a prepared DEM, degrees (exaggeration applied).
+fn max_slope_deg(p: &Prepared) -> f64 {
+    let drape::surface::Source::HeightField(hf) = &p.surface.source else {
+        return 0.0;
+    };
+    let g = hf
+        .gradients
+        .iter()
+        .filter(|g| !g[0].is_nan())
+        .map(|g| (g[0].hypot(g[1]) * hf.exaggeration) as f64)
+        .fold(0.0, f64::max);
+    g.atan().to_degrees()
+}
+
+/// The prepared camera turned into a plan view of the same terrain: orthographic, looking
+/// straight down, north up, framing the whole DEM.
+fn plan_camera(p: &Prepared) -> drape::camera::Camera {
+    let (lo, hi) = p.surface.mesh().bounds();
+    let framing = drape::camera::Framing {
+        azimuth: 180.0,
+        elevation: 90.0,
+        perspective: None,
+        margin: 0.02,
+    };
+    drape::camera::auto_frame((lo, hi), &framing, p.camera.width, p.camera.height)
+}
+
+#[test]
+fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
+    let volcano = LoadedScene::load(&repo().join("scenes/volcano.toml")).unwrap();
+    let small = Overrides {
+        size: Some((64, 0)),
+        ..Overrides::default()
+    };
+    // the volcano scene is a perspective view
+    let p = prepare(&volcano, &small).unwrap();
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
+    // Mitsuba's per-triangle frames need triangles
+    let default = LoadedScene::embedded_default();
+    let mitsuba = Overrides {
+        frames: Some(drape::surface::tangent::FrameMethod::Mitsuba),
+        ..small.clone()
+    };
+    let p = prepare(&default, &mitsuba).unwrap();
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
+    // an oblique orthographic view is not a plan view
+    let mut p = prepare(&default, &small).unwrap();
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuPlan);
+    p.camera = drape::camera::Camera::look_at(
+        Vec3::new(0.0, 30_000.0, 10_000.0),
+        Vec3::ZERO,
+        Vec3::Y,
+        p.camera.projection,
+        p.camera.width,
+        p.camera.height,
+    );
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
+    // and a plan render builds no terrain mesh
+    let p = prepare(&default, &small).unwrap();
+    let r = render(&p, Backend::Cpu).unwrap();
+    assert_eq!(r.used, Used::CpuPlan);
+    assert!(!r.timings.iter().any(|(s, _)| *s == "bvh"), "no BVH for a plan view");
+    assert!(!p.surface.has_mesh(), "no terrain mesh for a plan view");
+}
