@@ -49,7 +49,8 @@ fn suzanne() -> Mesh {
     prepare(&LoadedScene::empty("s"), &ov)
         .expect("suzanne loads")
         .surface
-        .mesh
+        .mesh()
+        .clone()
 }
 
 fn bench(c: &mut Criterion) {

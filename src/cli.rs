@@ -337,8 +337,10 @@ pub enum DerivativeArg {
 /// `--dem-renderer` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum DemRendererArg {
-    /// The heightfield itself where a kernel applies (plan views), else triangles.
+    /// The plan kernel for plan views, the heightfield tracer otherwise.
     Auto,
+    /// The heightfield tracer for every view.
+    Tracer,
     /// The terrain mesh through the BVH ray caster.
     Triangles,
 }
@@ -385,8 +387,9 @@ pub struct SurfaceArgs {
     /// frame), analytic (DEMs' and generated shapes' default).
     #[arg(long, value_name = "METHOD", value_enum)]
     pub tangent_frames: Option<FramesArg>,
-    /// How the CPU renders a DEM: auto (the heightfield itself where a kernel applies:
-    /// plan views), triangles (the terrain mesh through the BVH ray caster, to compare).
+    /// How the CPU renders a DEM: auto (the heightfield itself: the plan kernel for plan
+    /// views, the heightfield tracer otherwise), tracer (the tracer for every view),
+    /// triangles (the terrain mesh through the BVH ray caster); the last two to compare.
     #[arg(long, value_name = "METHOD", value_enum)]
     pub dem_renderer: Option<DemRendererArg>,
     /// Print what was built (grid sizes, spots, data ranges).
@@ -475,8 +478,9 @@ impl SurfaceArgs {
                 FramesArg::Analytic => FrameMethod::Analytic,
             }),
             dem_renderer: self.dem_renderer.map(|d| match d {
-                DemRendererArg::Auto => crate::render::DemRenderer::Auto,
-                DemRendererArg::Triangles => crate::render::DemRenderer::Triangles,
+                DemRendererArg::Auto => crate::image::DemRenderer::Auto,
+                DemRendererArg::Tracer => crate::image::DemRenderer::Tracer,
+                DemRendererArg::Triangles => crate::image::DemRenderer::Triangles,
             }),
             ..Overrides::default()
         }

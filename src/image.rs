@@ -35,6 +35,19 @@ pub struct RenderOptions {
     pub aov: Aov,
 }
 
+/// How the CPU renders a DEM.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DemRenderer {
+    /// The heightfield itself: the plan kernel for plan views, the heightfield tracer
+    /// for every other view.
+    #[default]
+    Auto,
+    /// The heightfield tracer for every view, plan views included (to compare).
+    Tracer,
+    /// The terrain mesh through the BVH ray caster (to time and compare).
+    Triangles,
+}
+
 /// Image-plane position (pixels, origin at the top-left corner) of sample `(sx, sy)` of
 /// pixel `(x, y)` with `ss x ss` stratified samples: the centre of that sub-pixel cell.
 #[inline]

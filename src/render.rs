@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+pub use crate::image::DemRenderer;
 use crate::image::Image;
 use crate::pipeline::Prepared;
 
@@ -26,16 +27,6 @@ pub enum Backend {
     Gpu,
 }
 
-/// How the CPU renders a DEM.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum DemRenderer {
-    /// The heightfield itself where a kernel applies (plan views), else triangles.
-    #[default]
-    Auto,
-    /// Always the terrain mesh through the BVH ray caster (to time and compare).
-    Triangles,
-}
-
 /// The renderer that made an image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Used {
@@ -43,16 +34,19 @@ pub enum Used {
     Cpu,
     /// The CPU plan-view kernel of a heightfield.
     CpuPlan,
+    /// The CPU heightfield tracer.
+    CpuTracer,
     /// The GPU renderer.
     Gpu,
 }
 
 impl Used {
-    /// `"cpu"`, `"cpu plan kernel"` or `"gpu"`.
+    /// `"cpu"`, `"cpu plan kernel"`, `"cpu heightfield tracer"` or `"gpu"`.
     pub fn name(self) -> &'static str {
         match self {
             Used::Cpu => "cpu",
             Used::CpuPlan => "cpu plan kernel",
+            Used::CpuTracer => "cpu heightfield tracer",
             Used::Gpu => "gpu",
         }
     }
@@ -137,18 +131,13 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
             Err(e) => return Err(e),
         }
     }
-    if p.dem_renderer == DemRenderer::Auto {
-        if let Some(view) = crate::terrain::plan::PlanView::of(&p.surface, &p.camera) {
-            let t = Instant::now();
-            let image = crate::terrain::plan::render(&view, &p.camera, &p.stack, &p.shading, p.options, rows);
-            timings.push(("render", t.elapsed()));
-            return Ok(Rendered {
-                image,
-                used: Used::CpuPlan,
-                notes,
-                timings,
-            });
-        }
+    if let Some(r) = render_heightfield(p, rows, &mut timings) {
+        return Ok(Rendered {
+            image: r.0,
+            used: r.1,
+            notes,
+            timings,
+        });
     }
     let t = Instant::now();
     let tracer = crate::cpu::Tracer::new(p.surface.mesh());
@@ -162,6 +151,35 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
         notes,
         timings,
     })
+}
+
+/// A DEM on the CPU through the heightfield itself, as `p.dem_renderer` allows: the plan
+/// kernel for plan views, the tracer (with its pyramid) otherwise; `None` for meshes,
+/// Mitsuba frames and [`DemRenderer::Triangles`].
+fn render_heightfield(
+    p: &Prepared,
+    rows: Option<&indicatif::ProgressBar>,
+    timings: &mut Vec<(&'static str, Duration)>,
+) -> Option<(Image, Used)> {
+    use crate::terrain::{plan, tracer};
+    if p.dem_renderer == DemRenderer::Triangles {
+        return None;
+    }
+    if p.dem_renderer == DemRenderer::Auto {
+        if let Some(view) = plan::PlanView::of(&p.surface, &p.camera) {
+            let t = Instant::now();
+            let image = crate::terrain::render(&view, &p.camera, &p.stack, &p.shading, p.options, rows);
+            timings.push(("render", t.elapsed()));
+            return Some((image, Used::CpuPlan));
+        }
+    }
+    let t = Instant::now();
+    let tracer = tracer::HeightTracer::of(&p.surface)?;
+    timings.push(("pyramid", t.elapsed()));
+    let t = Instant::now();
+    let image = crate::terrain::render(&tracer, &p.camera, &p.stack, &p.shading, p.options, rows);
+    timings.push(("render", t.elapsed()));
+    Some((image, Used::CpuTracer))
 }
 
 /// [`select`] then [`render_with`]: the image of `p` on the backend `requested` picks,

@@ -1,8 +1,8 @@
-//! The heightfield renderers against the triangle path: the plan-view kernel must give
-//! the ray caster's image (within 1/255 per sRGB channel, normals within 0.05 degrees,
-//! the same coverage) on every DEM scene and on the DEMs in tests/data, and must step
-//! aside where it does not apply (perspective views, Mitsuba frames, `--dem-renderer
-//! triangles`).
+//! The heightfield renderers against the triangle path: the plan-view kernel and the
+//! heightfield tracer must give the ray caster's image (within 1/255 per sRGB channel,
+//! normals within 0.05 degrees, the same coverage but for edge-on samples) on every DEM
+//! scene and on the DEMs in tests/data, in plan, oblique and perspective views, and must
+//! step aside where they do not apply (Mitsuba frames, `--dem-renderer triangles`).
 
 use drape::image::{Aov, Image};
 use drape::pipeline::{prepare, Overrides, Prepared};
@@ -40,9 +40,13 @@ fn compare(a: &Image, b: &Image, aov: Aov) -> (i32, f64, usize) {
 }
 
 fn both(p: &mut Prepared) -> ((Image, Used), (Image, Used)) {
-    p.dem_renderer = DemRenderer::Auto;
+    with(p, DemRenderer::Auto, DemRenderer::Triangles)
+}
+
+fn with(p: &mut Prepared, a: DemRenderer, b: DemRenderer) -> ((Image, Used), (Image, Used)) {
+    p.dem_renderer = a;
     let a = render(p, Backend::Cpu).unwrap();
-    p.dem_renderer = DemRenderer::Triangles;
+    p.dem_renderer = b;
     let b = render(p, Backend::Cpu).unwrap();
     ((a.image, a.used), (b.image, b.used))
 }
@@ -51,7 +55,13 @@ fn both(p: &mut Prepared) -> ((Image, Used), (Image, Used)) {
 /// triangle path's coverage is the terrain's own).
 fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
     let mut out = Vec::new();
-    for name in ["default", "bathymetry", "fig2_22_two_layers", "fig2_23_gradient", "volcano"] {
+    for name in [
+        "default",
+        "bathymetry",
+        "fig2_22_two_layers",
+        "fig2_23_gradient",
+        "volcano",
+    ] {
         let scene = LoadedScene::load(&repo().join(format!("scenes/{name}.toml"))).unwrap();
         out.push((name.to_string(), scene, Overrides::default()));
     }
@@ -62,7 +72,11 @@ fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
                 dem: Some(p.clone()),
                 ..Overrides::default()
             };
-            out.push((p.file_name().unwrap().to_string_lossy().into(), LoadedScene::empty("dem"), ov));
+            out.push((
+                p.file_name().unwrap().to_string_lossy().into(),
+                LoadedScene::empty("dem"),
+                ov,
+            ));
         }
     }
     out
@@ -101,7 +115,56 @@ fn the_plan_kernel_matches_the_triangle_path_on_every_dem() {
                 assert!(deg <= 0.05, "{name}: normals differ by {deg} degrees");
             }
             // edge-on samples may fall either way: at most one pixel in a thousand
-            assert!(coverage * 1000 <= covered, "{name}: coverage differs on {coverage} pixels");
+            assert!(
+                coverage * 1000 <= covered,
+                "{name}: coverage differs on {coverage} pixels"
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 30, "only {n} comparisons");
+}
+
+#[test]
+fn the_heightfield_tracer_matches_the_triangle_path_in_every_view() {
+    let mut n = 0;
+    for (name, scene, ov) in plan_views() {
+        for (view, azimuth, elevation) in [
+            ("plan", 180.0, 90.0),
+            ("oblique", 210.0, 40.0),
+            ("perspective", 160.0, 25.0),
+        ] {
+            let mut ov = ov.clone();
+            ov.size = Some((200, 150));
+            ov.aov = Some(if view == "oblique" { Aov::Normal } else { Aov::Shading });
+            let mut p = prepare(&scene, &ov).unwrap();
+            if p.surface.mesh_stride != 1 {
+                continue;
+            }
+            let (lo, hi) = p.surface.mesh().bounds();
+            let framing = drape::camera::Framing {
+                azimuth,
+                elevation,
+                perspective: (view == "perspective").then_some(35.0),
+                margin: 0.02,
+            };
+            p.camera = drape::camera::auto_frame((lo, hi), &framing, 200, 150);
+            let ((traced, used), (tri, _)) = with(&mut p, DemRenderer::Tracer, DemRenderer::Triangles);
+            assert_eq!(used, Used::CpuTracer, "{name}: the tracer applies");
+            let aov = p.options.aov;
+            let (worst, deg, coverage) = compare(&traced, &tri, aov);
+            let covered = tri.pixels.iter().filter(|p| p.w > 0.0).count();
+            eprintln!("{name:<36} {view:<11} {aov:?}: {covered} px, max {worst}/255, normals {deg:.5} deg, coverage differs on {coverage} px");
+            assert!(covered > 100, "{name} {view}: the terrain is in view");
+            assert!(worst <= 1, "{name} {view}: {worst}/255");
+            if max_slope_deg(&p) < 89.0 {
+                assert!(deg <= 0.05, "{name} {view}: normals differ by {deg} degrees");
+            }
+            // rays through a shared edge or a silhouette may fall either way
+            assert!(
+                coverage * 200 <= covered.max(200),
+                "{name} {view}: coverage differs on {coverage} pixels"
+            );
             n += 1;
         }
     }
@@ -142,9 +205,9 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
         size: Some((64, 0)),
         ..Overrides::default()
     };
-    // the volcano scene is a perspective view
+    // the volcano scene is a perspective view: the tracer
     let p = prepare(&volcano, &small).unwrap();
-    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuTracer);
     // Mitsuba's per-triangle frames need triangles
     let default = LoadedScene::embedded_default();
     let mitsuba = Overrides {
@@ -153,7 +216,7 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
     };
     let p = prepare(&default, &mitsuba).unwrap();
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
-    // an oblique orthographic view is not a plan view
+    // an oblique orthographic view is not a plan view: the tracer
     let mut p = prepare(&default, &small).unwrap();
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuPlan);
     p.camera = drape::camera::Camera::look_at(
@@ -164,6 +227,8 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
         p.camera.width,
         p.camera.height,
     );
+    assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuTracer);
+    p.dem_renderer = DemRenderer::Triangles;
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
     // and a plan render builds no terrain mesh
     let p = prepare(&default, &small).unwrap();
@@ -171,4 +236,8 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
     assert_eq!(r.used, Used::CpuPlan);
     assert!(!r.timings.iter().any(|(s, _)| *s == "bvh"), "no BVH for a plan view");
     assert!(!p.surface.has_mesh(), "no terrain mesh for a plan view");
+    let p = prepare(&volcano, &small).unwrap();
+    let r = render(&p, Backend::Cpu).unwrap();
+    assert_eq!(r.used, Used::CpuTracer);
+    assert!(!p.surface.has_mesh(), "no terrain mesh for the tracer");
 }

@@ -50,7 +50,7 @@ pub struct Prepared {
     /// The derivative method the maps use.
     pub derivative: Derivative,
     /// How the CPU renders a DEM.
-    pub dem_renderer: crate::render::DemRenderer,
+    pub dem_renderer: crate::image::DemRenderer,
 }
 
 /// Turns a scene and overrides into a [`Prepared`] render.

@@ -34,5 +34,5 @@ pub struct Overrides {
     /// Tangent frames.
     pub frames: Option<FrameMethod>,
     /// How the CPU renders a DEM.
-    pub dem_renderer: Option<crate::render::DemRenderer>,
+    pub dem_renderer: Option<crate::image::DemRenderer>,
 }

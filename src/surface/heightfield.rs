@@ -188,9 +188,9 @@ impl HeightField {
     /// has at least one triangle.
     pub fn has_triangle(&self) -> bool {
         let ok = |i: usize, j: usize| self.z(i, j).is_finite() as u8;
-        (0..self.height.saturating_sub(1))
-            .into_par_iter()
-            .any(|j| (0..self.width.saturating_sub(1)).any(|i| ok(i, j) + ok(i + 1, j) + ok(i, j + 1) + ok(i + 1, j + 1) >= 3))
+        (0..self.height.saturating_sub(1)).into_par_iter().any(|j| {
+            (0..self.width.saturating_sub(1)).any(|i| ok(i, j) + ok(i + 1, j) + ok(i, j + 1) + ok(i + 1, j + 1) >= 3)
+        })
     }
 
     /// The terrain mesh with one vertex per `stride` cells (plus the last row and column):

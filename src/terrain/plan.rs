@@ -8,11 +8,9 @@
 
 use glam::{Vec2, Vec3};
 
+use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
-use crate::cpu::render_samples;
-use crate::image::{Image, RenderOptions};
-use crate::perturb::LayerStack;
-use crate::shade::{shade_point, Lighting, Shading};
+use crate::shade::shade_point;
 use crate::surface::tangent::FrameMethod;
 use crate::surface::{Frame, HeightField, Source, Surface};
 
@@ -47,7 +45,10 @@ impl<'a> PlanView<'a> {
         let d = camera.forward;
         let slant = Vec2::new(d.x, d.z).length() / (-d.y).max(1e-30);
         let drift = slant * (hi.y - lo.y).max(0.0);
-        if d.y >= 0.0 || !(drift <= MAX_DRIFT_CELLS * hf.dx.min(hf.dy)) {
+        let within = drift
+            .partial_cmp(&(MAX_DRIFT_CELLS * hf.dx.min(hf.dy)))
+            .is_some_and(|o| o.is_le());
+        if d.y >= 0.0 || !within {
             return None;
         }
         let extent = hf.extent();
@@ -92,38 +93,18 @@ impl<'a> PlanView<'a> {
             _ => false,
         }
     }
+}
 
+impl TerrainShader for PlanView<'_> {
     /// The shading normal and radiance below `ray`'s sample, `None` off the terrain.
     #[inline]
-    pub fn shade(
-        &self,
-        ray: &CameraRay,
-        camera: &Camera,
-        stack: &LayerStack,
-        shading: &Shading,
-        lighting: &Lighting,
-    ) -> Option<(Vec3, Vec3)> {
+    fn shade(&self, ray: &CameraRay, view: &View) -> Option<(Vec3, Vec3)> {
         let uv = self.uv(ray);
         if !self.covered(uv) {
             return None;
         }
         let frame = Frame::for_heightfield_normal(self.hf.normal_at_uv(uv)?);
-        let v = camera.to_eye(ray.origin);
-        Some(shade_point(&frame, uv, v, stack, shading, lighting))
+        let v = view.camera.to_eye(ray.origin);
+        Some(shade_point(&frame, uv, v, view.stack, view.shading, &view.lighting))
     }
-}
-
-/// Renders `view` of the terrain: every sample shaded at the point below it.
-pub fn render(
-    view: &PlanView,
-    camera: &Camera,
-    stack: &LayerStack,
-    shading: &Shading,
-    opts: RenderOptions,
-    progress: Option<&indicatif::ProgressBar>,
-) -> Image {
-    let lighting = shading.lighting_world(camera);
-    render_samples(camera, opts, progress, |ray| {
-        view.shade(&ray, camera, stack, shading, &lighting)
-    })
 }
