@@ -88,7 +88,11 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
             ImageKind::Png => {
                 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
                 use image::ImageEncoder;
-                let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| png_pixel(*p, aov)).collect();
+                let bytes: Vec<u8> = {
+                    use rayon::prelude::*;
+                    let px: Vec<[u8; 4]> = image.pixels.par_iter().map(|p| png_pixel(*p, aov)).collect();
+                    px.into_iter().flatten().collect()
+                };
                 let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
                 let mut w = std::io::BufWriter::new(file);
                 PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
