@@ -88,11 +88,14 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
             ImageKind::Png => {
                 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
                 use image::ImageEncoder;
-                let bytes: Vec<u8> = {
+                let mut bytes = vec![0u8; image.pixels.len() * 4];
+                {
                     use rayon::prelude::*;
-                    let px: Vec<[u8; 4]> = image.pixels.par_iter().map(|p| png_pixel(*p, aov)).collect();
-                    px.into_iter().flatten().collect()
-                };
+                    bytes
+                        .par_chunks_mut(4)
+                        .zip(image.pixels.par_iter())
+                        .for_each(|(out, p)| out.copy_from_slice(&png_pixel(*p, aov)));
+                }
                 let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
                 let mut w = std::io::BufWriter::new(file);
                 PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)

@@ -50,10 +50,13 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
         None => None,
     };
 
-    // Several bands: the first is the elevation (or data) band. Separate planes are read
-    // by drape's chunk decoder, which stops after the first plane.
+    // drape's chunk decoder reads the first band (the elevation or data band), decoding
+    // the chunks on every core; a file it cannot read (a compression it lacks, ZSTD)
+    // goes to the tiff crate, one core. Separate planes stop after the first plane.
     let mut values = if spp > 1 && layout.planar == 2 {
         tiff_chunks::decode(bytes, &layout).map_err(|m| Error::input(path, m))?
+    } else if let Ok(v) = tiff_chunks::decode(bytes, &layout) {
+        v
     } else {
         match dec.read_image() {
             Ok(result) => {

@@ -6,6 +6,8 @@
 
 use std::io::Read;
 
+use rayon::prelude::*;
+
 /// Largest decoded chunk accepted, bytes (a full-width strip of a big DEM fits).
 pub const MAX_CHUNK_BYTES: usize = 1 << 30;
 
@@ -83,49 +85,63 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
             l.offsets.len().min(l.byte_counts.len())
         ));
     }
-    let tiled = l.tiled;
     let mut out = vec![f32::NAN; l.width * l.height];
-    for cy in 0..down {
-        for cx in 0..across {
-            let idx = cy * across + cx;
-            let start = l.offsets[idx] as usize;
-            let len = l.byte_counts[idx] as usize;
-            let end = start
-                .checked_add(len)
-                .filter(|&e| e <= bytes.len())
-                .ok_or_else(|| format!("chunk {idx} lies past the end of the file (truncated?)"))?;
-            let rows_here = if tiled {
-                l.chunk_height
-            } else {
-                l.chunk_height.min(l.height - cy * l.chunk_height)
-            };
-            let row_samples = l.chunk_width * spp;
-            let expect = rows_here * row_samples * bps;
-            let mut raw =
-                decompress(&bytes[start..end], l.compression, expect).map_err(|e| format!("chunk {idx}: {e}"))?;
-            if raw.len() < expect {
-                // Encoders may end the last strip early; pad with zeros like libtiff.
-                raw.resize(expect, 0);
+    // one band of chunk rows per task: chunks are independent, their cells disjoint
+    out.par_chunks_mut(l.width * l.chunk_height)
+        .enumerate()
+        .try_for_each(|(cy, band)| {
+            for cx in 0..across {
+                decode_chunk(bytes, l, cy * across + cx, cx, cy, spp, bps, band)?;
             }
-            undo_predictor(&mut raw[..expect], l, rows_here, row_samples, bps)
-                .map_err(|e| format!("chunk {idx}: {e}"))?;
-            for r in 0..rows_here {
-                let y = cy * l.chunk_height + r;
-                if y >= l.height {
-                    break;
-                }
-                for c in 0..l.chunk_width {
-                    let x = cx * l.chunk_width + c;
-                    if x >= l.width {
-                        break;
-                    }
-                    let off = (r * row_samples + c * spp) * bps;
-                    out[y * l.width + x] = sample(&raw[off..off + bps], l);
-                }
+            Ok::<(), String>(())
+        })?;
+    Ok(out)
+}
+
+/// Decodes chunk `idx` (column `cx`, row `cy` of chunks) into `band`, the output rows of
+/// chunk row `cy`.
+#[allow(clippy::too_many_arguments)]
+fn decode_chunk(
+    bytes: &[u8],
+    l: &ChunkLayout,
+    idx: usize,
+    cx: usize,
+    cy: usize,
+    spp: usize,
+    bps: usize,
+    band: &mut [f32],
+) -> Result<(), String> {
+    let start = l.offsets[idx] as usize;
+    let len = l.byte_counts[idx] as usize;
+    let end = start
+        .checked_add(len)
+        .filter(|&e| e <= bytes.len())
+        .ok_or_else(|| format!("chunk {idx} lies past the end of the file (truncated?)"))?;
+    let rows_here = if l.tiled {
+        l.chunk_height
+    } else {
+        l.chunk_height.min(l.height - cy * l.chunk_height)
+    };
+    let row_samples = l.chunk_width * spp;
+    let expect = rows_here * row_samples * bps;
+    let mut raw = decompress(&bytes[start..end], l.compression, expect).map_err(|e| format!("chunk {idx}: {e}"))?;
+    if raw.len() < expect {
+        // Encoders may end the last strip early; pad with zeros like libtiff.
+        raw.resize(expect, 0);
+    }
+    undo_predictor(&mut raw[..expect], l, rows_here, row_samples, bps).map_err(|e| format!("chunk {idx}: {e}"))?;
+    let band_rows = band.len() / l.width;
+    for r in 0..rows_here.min(band_rows) {
+        for c in 0..l.chunk_width {
+            let x = cx * l.chunk_width + c;
+            if x >= l.width {
+                break;
             }
+            let off = (r * row_samples + c * spp) * bps;
+            band[r * l.width + x] = sample(&raw[off..off + bps], l);
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 fn decompress(data: &[u8], compression: u16, expect: usize) -> Result<Vec<u8>, String> {
