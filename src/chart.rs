@@ -9,7 +9,7 @@ use glam::Vec3;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::colormap::{linear_to_srgb, ColorMap};
+use crate::colormap::ColorMap;
 use crate::{Error, Result};
 
 fn ensure_font() {
@@ -21,7 +21,7 @@ fn ensure_font() {
 }
 
 fn srgb8(c: Vec3) -> RGBColor {
-    let q = |v: f32| (linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    let q = crate::colormap::srgb8;
     RGBColor(q(c.x), q(c.y), q(c.z))
 }
 

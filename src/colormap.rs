@@ -43,6 +43,44 @@ pub fn linear_to_srgb(c: f32) -> f32 {
     }
 }
 
+/// The 8-bit sRGB code of linear `c`: `round(255 * linear_to_srgb(c))`, what every PNG
+/// drape writes holds. Found by a binary search over the 255 linear thresholds where the
+/// code steps up (exactly the values of the formula: the tests check every f32 around
+/// each threshold), so no `powf` per channel.
+#[inline]
+pub fn srgb8(c: f32) -> u8 {
+    srgb8_thresholds().partition_point(|&t| t <= c) as u8
+}
+
+/// `round(255 * linear_to_srgb(c))` by the formula (the reference for [`srgb8`]).
+#[inline]
+pub fn srgb8_formula(c: f32) -> u8 {
+    (linear_to_srgb(c).clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// For k = 1..=255 the smallest f32 in [0, 1] whose code is at least k.
+fn srgb8_thresholds() -> &'static [f32; 255] {
+    static T: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let mut t = [0.0f32; 255];
+        for (k, out) in t.iter_mut().enumerate() {
+            let want = k as u8 + 1;
+            // bisection over the bit patterns of [0, 1] (ordered like the floats)
+            let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if srgb8_formula(f32::from_bits(mid)) >= want {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            *out = f32::from_bits(lo);
+        }
+        t
+    })
+}
+
 /// A colour table, linear RGB.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColorMap {
@@ -156,6 +194,36 @@ impl ColorMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn srgb8_equals_the_formula_around_every_threshold_and_across_the_range() {
+        for &t in srgb8_thresholds() {
+            let b = t.to_bits();
+            for d in 0..8192u32 {
+                for x in [f32::from_bits(b.saturating_sub(d)), f32::from_bits(b + d)] {
+                    assert_eq!(srgb8(x), srgb8_formula(x), "at {x:e}");
+                }
+            }
+        }
+        for b in (0..=1.0f32.to_bits()).step_by(4099) {
+            let x = f32::from_bits(b);
+            assert_eq!(srgb8(x), srgb8_formula(x), "at {x:e}");
+        }
+        for x in [f32::NAN, -1.0, -0.0, 2.0, f32::INFINITY, f32::NEG_INFINITY] {
+            assert_eq!(srgb8(x), srgb8_formula(x), "at {x}");
+        }
+    }
+
+    #[test]
+    #[ignore = "exhaustive over every f32 in [0, 1] (about 1e9 values, tens of seconds)"]
+    fn srgb8_equals_the_formula_everywhere() {
+        use rayon::prelude::*;
+        let bad = (0..=1.0f32.to_bits())
+            .into_par_iter()
+            .filter(|&b| srgb8(f32::from_bits(b)) != srgb8_formula(f32::from_bits(b)))
+            .count();
+        assert_eq!(bad, 0);
+    }
 
     #[test]
     fn srgb_round_trip_and_names() {

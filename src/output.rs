@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec4;
 
-use crate::colormap::linear_to_srgb;
+use crate::colormap::srgb8;
 use crate::error::{Error, Result};
 use crate::image::{Aov, Image};
 
@@ -58,7 +58,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 
 /// PNG bytes-per-pixel values for one pixel: shading is sRGB-encoded from straight
 /// colour; normals are encoded linearly as `0.5 * n + 0.5`.
-fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
+pub fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
     let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
     if p.w <= 0.0 {
         return [0, 0, 0, 0];
@@ -66,12 +66,7 @@ fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
     match aov {
         Aov::Shading => {
             let c = p.truncate() / p.w;
-            [
-                q(linear_to_srgb(c.x)),
-                q(linear_to_srgb(c.y)),
-                q(linear_to_srgb(c.z)),
-                q(p.w),
-            ]
+            [srgb8(c.x), srgb8(c.y), srgb8(c.z), q(p.w)]
         }
         Aov::Normal => {
             let n = p.truncate() * 0.5 + 0.5;
@@ -86,21 +81,9 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
     write_atomic(path, |tmp| {
         let res = match kind {
             ImageKind::Png => {
-                use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-                use image::ImageEncoder;
                 let mut bytes = vec![0u8; image.pixels.len() * 4];
-                {
-                    use rayon::prelude::*;
-                    bytes
-                        .par_chunks_mut(4)
-                        .zip(image.pixels.par_iter())
-                        .for_each(|(out, p)| out.copy_from_slice(&png_pixel(*p, aov)));
-                }
-                let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
-                let mut w = std::io::BufWriter::new(file);
-                PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
-                    .write_image(&bytes, image.width, image.height, image::ExtendedColorType::Rgba8)
-                    .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
+                rgba8_into(&image.pixels, aov, &mut bytes);
+                encode_png(tmp, &bytes, image.width, image.height)
             }
             ImageKind::Exr => {
                 let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
@@ -110,5 +93,31 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
             }
         };
         res.map_err(|e| Error::input(path, format!("cannot write image: {e}")))
+    })
+}
+
+/// Converts `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a pixel), on every core.
+pub fn rgba8_into(pixels: &[Vec4], aov: Aov, out: &mut [u8]) {
+    use rayon::prelude::*;
+    out.par_chunks_mut(4)
+        .zip(pixels.par_iter())
+        .for_each(|(o, p)| o.copy_from_slice(&png_pixel(*p, aov)));
+}
+
+fn encode_png(tmp: &Path, rgba: &[u8], width: u32, height: u32) -> image::ImageResult<()> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let file = std::fs::File::create(tmp).map_err(image::ImageError::IoError)?;
+    let mut w = std::io::BufWriter::new(file);
+    PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
+        .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
+}
+
+/// Writes 8-bit RGBA `rgba` (`width x height`, [`png_pixel`]'s encoding) as a PNG to
+/// `path` atomically.
+pub fn write_png_rgba8(rgba: &[u8], width: u32, height: u32, path: &Path) -> Result<()> {
+    write_atomic(path, |tmp| {
+        encode_png(tmp, rgba, width, height).map_err(|e| Error::input(path, format!("cannot write image: {e}")))
     })
 }

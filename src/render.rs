@@ -153,33 +153,115 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
     })
 }
 
-/// A DEM on the CPU through the heightfield itself, as `p.dem_renderer` allows: the plan
-/// kernel for plan views, the tracer (with its pyramid) otherwise; `None` for meshes,
-/// Mitsuba frames and [`DemRenderer::Triangles`].
-fn render_heightfield(
-    p: &Prepared,
-    rows: Option<&indicatif::ProgressBar>,
+/// The heightfield renderer `p.dem_renderer` allows for `p` on the CPU: the plan kernel
+/// for plan views, the tracer (its pyramid built here, timed) otherwise; `None` for
+/// meshes, Mitsuba frames and [`DemRenderer::Triangles`].
+fn heightfield_renderer<'a>(
+    p: &'a Prepared,
     timings: &mut Vec<(&'static str, Duration)>,
-) -> Option<(Image, Used)> {
+) -> Option<HeightfieldRenderer<'a>> {
     use crate::terrain::{plan, tracer};
     if p.dem_renderer == DemRenderer::Triangles {
         return None;
     }
     if p.dem_renderer == DemRenderer::Auto {
         if let Some(view) = plan::PlanView::of(&p.surface, &p.camera) {
-            let t = Instant::now();
-            let image = crate::terrain::render(&view, &p.camera, &p.stack, &p.shading, p.options, rows);
-            timings.push(("render", t.elapsed()));
-            return Some((image, Used::CpuPlan));
+            return Some(HeightfieldRenderer::Plan(view));
         }
     }
     let t = Instant::now();
     let tracer = tracer::HeightTracer::of(&p.surface)?;
     timings.push(("pyramid", t.elapsed()));
+    Some(HeightfieldRenderer::Tracer(tracer))
+}
+
+/// One of the CPU's heightfield renderers, ready to shade.
+enum HeightfieldRenderer<'a> {
+    Plan(crate::terrain::plan::PlanView<'a>),
+    Tracer(crate::terrain::tracer::HeightTracer<'a>),
+}
+
+impl HeightfieldRenderer<'_> {
+    fn used(&self) -> Used {
+        match self {
+            HeightfieldRenderer::Plan(_) => Used::CpuPlan,
+            HeightfieldRenderer::Tracer(_) => Used::CpuTracer,
+        }
+    }
+
+    fn shader(&self) -> &dyn crate::terrain::TerrainShader {
+        match self {
+            HeightfieldRenderer::Plan(v) => v,
+            HeightfieldRenderer::Tracer(t) => t,
+        }
+    }
+}
+
+/// A DEM on the CPU through the heightfield itself (see [`heightfield_renderer`]).
+fn render_heightfield(
+    p: &Prepared,
+    rows: Option<&indicatif::ProgressBar>,
+    timings: &mut Vec<(&'static str, Duration)>,
+) -> Option<(Image, Used)> {
+    let r = heightfield_renderer(p, timings)?;
     let t = Instant::now();
-    let image = crate::terrain::render(&tracer, &p.camera, &p.stack, &p.shading, p.options, rows);
+    let image = crate::terrain::render(&r.shader(), &p.camera, &p.stack, &p.shading, p.options, rows);
     timings.push(("render", t.elapsed()));
-    Some((image, Used::CpuTracer))
+    Some((image, r.used()))
+}
+
+/// An image as 8-bit RGBA ([`crate::output::png_pixel`]'s encoding), and how it was made.
+pub struct Rendered8 {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// 4 bytes a pixel, row-major.
+    pub rgba: Vec<u8>,
+    /// The renderer that made it.
+    pub used: Used,
+    /// (stage, time) pairs: `pyramid` (the tracer), `render` (shading and conversion).
+    pub timings: Vec<(&'static str, Duration)>,
+}
+
+/// Rows per band of [`render_rgba8`]: 1 MB of float pixels per 4096 px of width.
+const BAND_ROWS: u32 = 64;
+
+/// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band, so the
+/// float image (16 bytes a pixel) never exists: what `drape render -o OUT.png` uses for
+/// DEMs. `None` when those renderers do not apply (`selection` chose the GPU, a mesh,
+/// Mitsuba frames, `--dem-renderer triangles`): render with [`render_with`] then.
+pub fn render_rgba8(p: &Prepared, selection: &Selection, rows: Option<&indicatif::ProgressBar>) -> Option<Rendered8> {
+    if selection.gpu.is_some() {
+        return None;
+    }
+    let mut timings = Vec::new();
+    let r = heightfield_renderer(p, &mut timings)?;
+    let t = Instant::now();
+    let (w, h) = (p.camera.width, p.camera.height);
+    let mut rgba = vec![0u8; w as usize * h as usize * 4];
+    let aov = p.options.aov;
+    crate::terrain::render_bands(
+        &r.shader(),
+        &p.camera,
+        &p.stack,
+        &p.shading,
+        p.options,
+        BAND_ROWS,
+        rows,
+        |y, band| {
+            let at = y as usize * w as usize * 4;
+            crate::output::rgba8_into(band, aov, &mut rgba[at..at + band.len() * 4]);
+        },
+    );
+    timings.push(("render", t.elapsed()));
+    Some(Rendered8 {
+        width: w,
+        height: h,
+        rgba,
+        used: r.used(),
+        timings,
+    })
 }
 
 /// [`select`] then [`render_with`]: the image of `p` on the backend `requested` picks,

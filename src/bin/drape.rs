@@ -112,16 +112,36 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
             .expect("valid template"),
     );
-    let rendered = drape::render::render_with(&prepared, &selection, Some(&rows));
-    rows.finish_and_clear();
-    let rendered = rendered?;
-    for note in &rendered.notes {
-        eprintln!("{note}");
-    }
-    prepared.timings.extend(rendered.timings.iter().copied());
-    let t = Instant::now();
-    drape::output::write_image(&rendered.image, prepared.options.aov, &prepared.output)?;
-    prepared.timings.push(("write", t.elapsed()));
+    let png = drape::output::kind_for(&prepared.output)? == drape::output::ImageKind::Png;
+    // PNG of a DEM on the CPU: shaded band by band straight to 8 bits (no float image)
+    let direct = if png {
+        drape::render::render_rgba8(&prepared, &selection, Some(&rows))
+    } else {
+        None
+    };
+    let used = match direct {
+        Some(r) => {
+            rows.finish_and_clear();
+            prepared.timings.extend(r.timings.iter().copied());
+            let t = Instant::now();
+            drape::output::write_png_rgba8(&r.rgba, r.width, r.height, &prepared.output)?;
+            prepared.timings.push(("write", t.elapsed()));
+            r.used
+        }
+        None => {
+            let rendered = drape::render::render_with(&prepared, &selection, Some(&rows));
+            rows.finish_and_clear();
+            let rendered = rendered?;
+            for note in &rendered.notes {
+                eprintln!("{note}");
+            }
+            prepared.timings.extend(rendered.timings.iter().copied());
+            let t = Instant::now();
+            drape::output::write_image(&rendered.image, prepared.options.aov, &prepared.output)?;
+            prepared.timings.push(("write", t.elapsed()));
+            rendered.used
+        }
+    };
     if args.timings {
         print_timings(&prepared.timings, Some(started.elapsed()));
     }
@@ -130,7 +150,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         prepared.output.display(),
         prepared.camera.width,
         prepared.camera.height,
-        rendered.used.name(),
+        used.name(),
         started.elapsed().as_secs_f64()
     );
     Ok(())

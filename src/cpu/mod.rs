@@ -60,15 +60,31 @@ pub fn render_samples(
     progress: Option<&indicatif::ProgressBar>,
     shade: impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync,
 ) -> Image {
+    Image {
+        width: camera.width,
+        height: camera.height,
+        pixels: render_rows(camera, opts, 0..camera.height, progress, &shade),
+    }
+}
+
+/// [`render_samples`] for the image rows `rows` only: their pixels, row-major.
+pub fn render_rows(
+    camera: &Camera,
+    opts: RenderOptions,
+    rows: std::ops::Range<u32>,
+    progress: Option<&indicatif::ProgressBar>,
+    shade: &(impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync),
+) -> Vec<Vec4> {
     let w = camera.width as usize;
     let ss = opts.supersample.max(1);
-    let mut pixels = vec![Vec4::ZERO; w * camera.height as usize];
-    pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    let mut pixels = vec![Vec4::ZERO; w * rows.len()];
+    pixels.par_chunks_mut(w).enumerate().for_each(|(k, row)| {
+        let y = rows.start + k as u32;
         for (x, out) in row.iter_mut().enumerate() {
             let mut samples = SampleSum::default();
             for sy in 0..ss {
                 for sx in 0..ss {
-                    let ray = camera.ray(sample_position(x as u32, y as u32, sx, sy, ss));
+                    let ray = camera.ray(sample_position(x as u32, y, sx, sy, ss));
                     if let Some((n, c)) = shade(ray) {
                         samples.add(if opts.aov == Aov::Normal { n } else { c });
                     }
@@ -80,9 +96,5 @@ pub fn render_samples(
             pb.inc(1);
         }
     });
-    Image {
-        width: camera.width,
-        height: camera.height,
-        pixels,
-    }
+    pixels
 }

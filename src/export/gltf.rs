@@ -419,7 +419,7 @@ impl<'a> Builder<'a> {
         )?;
         let bc_png = match &c.base_color {
             Some(g) => {
-                let q = |v: f32| (crate::colormap::linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+                let q = crate::colormap::srgb8;
                 Some(png_bytes(
                     g.width,
                     g.height,

@@ -7,7 +7,7 @@ use glam::Vec3;
 
 use super::maps::ShapeMaps;
 use crate::chart::color_bar;
-use crate::colormap::{linear_to_srgb, ColorMap};
+use crate::colormap::ColorMap;
 use crate::{Error, Result};
 
 /// What [`write_outputs`] wrote.
@@ -81,7 +81,7 @@ fn write_png_with_bar(
     let cw = w.max(bar.width());
     let mut canvas = image::RgbaImage::from_pixel(cw, h + bar.height(), image::Rgba([255, 255, 255, 255]));
     let x_off = (cw - w) / 2;
-    let q = |v: f32| (linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    let q = crate::colormap::srgb8;
     for j in 0..h {
         for i in 0..w {
             let k = (j / zoom) as usize * maps.width + (i / zoom) as usize;

@@ -10,7 +10,7 @@ pub mod tracer;
 use glam::Vec3;
 
 use crate::camera::{Camera, CameraRay};
-use crate::cpu::render_samples;
+use crate::cpu::{render_rows, render_samples};
 use crate::image::{Image, RenderOptions};
 use crate::perturb::LayerStack;
 use crate::shade::{Lighting, Shading};
@@ -50,4 +50,38 @@ pub fn render(
         lighting: shading.lighting_world(camera),
     };
     render_samples(camera, opts, progress, |ray| shader.shade(&ray, &view))
+}
+
+/// [`render`] band by band, each band of `band_rows` rows handed to `sink` (first row,
+/// pixels) as soon as it is shaded, so the whole float image never exists at once.
+#[allow(clippy::too_many_arguments)]
+pub fn render_bands(
+    shader: &impl TerrainShader,
+    camera: &Camera,
+    stack: &LayerStack,
+    shading: &Shading,
+    opts: RenderOptions,
+    band_rows: u32,
+    progress: Option<&indicatif::ProgressBar>,
+    mut sink: impl FnMut(u32, &[glam::Vec4]),
+) {
+    let view = View {
+        camera,
+        stack,
+        shading,
+        lighting: shading.lighting_world(camera),
+    };
+    let shade = |ray: CameraRay| shader.shade(&ray, &view);
+    let mut y = 0;
+    while y < camera.height {
+        let end = (y + band_rows.max(1)).min(camera.height);
+        sink(y, &render_rows(camera, opts, y..end, progress, &shade));
+        y = end;
+    }
+}
+
+impl<T: TerrainShader + ?Sized> TerrainShader for &T {
+    fn shade(&self, ray: &CameraRay, view: &View) -> Option<(Vec3, Vec3)> {
+        (**self).shade(ray, view)
+    }
 }
