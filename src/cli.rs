@@ -403,8 +403,9 @@ pub struct RenderArgs {
     /// Surface and overrides.
     #[command(flatten)]
     pub surface: SurfaceArgs,
-    /// Output image (.png sRGB 8-bit, .exr linear float).
-    #[arg(short, long, value_name = "OUT.png|OUT.exr")]
+    /// Output image (.png sRGB 8-bit, .exr linear float, .tif georeferenced GeoTIFF of a
+    /// plan view of a georeferenced DEM).
+    #[arg(short, long, value_name = "OUT.png|OUT.exr|OUT.tif")]
     pub output: Option<PathBuf>,
     /// Renderer.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]

@@ -24,6 +24,7 @@ pub mod image;
 pub mod output;
 pub mod perturb;
 pub mod pipeline;
+pub mod plan_geotiff;
 pub mod raster;
 pub mod render;
 pub mod scene;

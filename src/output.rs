@@ -17,6 +17,8 @@ pub enum ImageKind {
     Png,
     /// `.exr`
     Exr,
+    /// `.tif`, `.tiff`: a georeferenced GeoTIFF of a plan view ([`crate::plan_geotiff`]).
+    GeoTiff,
 }
 
 /// The output kind for `path`, or a usage error for an unknown extension.
@@ -29,8 +31,9 @@ pub fn kind_for(path: &Path) -> Result<ImageKind> {
     {
         Some("png") => Ok(ImageKind::Png),
         Some("exr") => Ok(ImageKind::Exr),
+        Some("tif" | "tiff") => Ok(ImageKind::GeoTiff),
         _ => Err(Error::Usage(format!(
-            "{}: output must end in .png or .exr",
+            "{}: output must end in .png, .exr or .tif",
             path.display()
         ))),
     }
@@ -84,6 +87,12 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
                 let mut bytes = vec![0u8; image.pixels.len() * 4];
                 rgba8_into(&image.pixels, aov, &mut bytes);
                 encode_png(tmp, &bytes, image.width, image.height)
+            }
+            ImageKind::GeoTiff => {
+                return Err(Error::Usage(format!(
+                    "{}: GeoTIFF output needs its georeference: use plan_geotiff::write_image",
+                    path.display()
+                )))
             }
             ImageKind::Exr => {
                 let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();

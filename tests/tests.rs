@@ -9,6 +9,7 @@ mod cli;
 mod dem_formats;
 mod export_gltf;
 mod fields;
+mod geotiff_out;
 mod gpu;
 mod meshes;
 mod mitsuba_check;

@@ -112,9 +112,15 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
             .expect("valid template"),
     );
-    let png = drape::output::kind_for(&prepared.output)? == drape::output::ImageKind::Png;
-    // PNG of a DEM on the CPU: shaded band by band straight to 8 bits (no float image)
-    let direct = if png {
+    let kind = drape::output::kind_for(&prepared.output)?;
+    let geo = match kind {
+        drape::output::ImageKind::GeoTiff => Some(drape::plan_geotiff::geotags(&prepared, &prepared.output)?),
+        _ => None,
+    };
+    let eight_bit =
+        kind == drape::output::ImageKind::Png || (geo.is_some() && prepared.options.aov == drape::image::Aov::Shading);
+    // PNG (or RGBA GeoTIFF) of a DEM on the CPU: shaded band by band straight to 8 bits
+    let direct = if eight_bit {
         drape::render::render_rgba8(&prepared, &selection, Some(&rows))
     } else {
         None
@@ -124,7 +130,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             rows.finish_and_clear();
             prepared.timings.extend(r.timings.iter().copied());
             let t = Instant::now();
-            drape::output::write_png_rgba8(&r.rgba, r.width, r.height, &prepared.output)?;
+            match &geo {
+                Some(tags) => drape::plan_geotiff::write_rgba8(&r.rgba, r.width, r.height, tags, &prepared.output)?,
+                None => drape::output::write_png_rgba8(&r.rgba, r.width, r.height, &prepared.output)?,
+            }
             prepared.timings.push(("write", t.elapsed()));
             r.used
         }
@@ -137,7 +146,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             }
             prepared.timings.extend(rendered.timings.iter().copied());
             let t = Instant::now();
-            drape::output::write_image(&rendered.image, prepared.options.aov, &prepared.output)?;
+            let aov = prepared.options.aov;
+            match &geo {
+                Some(tags) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &prepared.output)?,
+                None => drape::output::write_image(&rendered.image, aov, &prepared.output)?,
+            }
             prepared.timings.push(("write", t.elapsed()));
             rendered.used
         }

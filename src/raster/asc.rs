@@ -112,5 +112,6 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             geographic,
             ground_scale: 1.0,
         }),
+        geokeys: None,
     })
 }

@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::tiff_chunks::{self, ChunkLayout, SampleKind};
-use super::{check_size, mask_nodata, GeoRef, Raster, MAX_RASTER_CELLS};
+use super::{check_size, mask_nodata, GeoKeys, GeoRef, Raster, MAX_RASTER_CELLS};
 use crate::error::{Error, Result};
 
 const GT_MODEL_TYPE: u16 = 1024;
@@ -88,12 +88,55 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
     if let Some(nd) = nodata {
         mask_nodata(&mut values, nd);
     }
+    let geokeys = read_geokeys(&mut dec, path)?;
     Ok(Raster {
         width,
         height,
         values,
         georef,
+        geokeys,
     })
+}
+
+/// The CRS keys, kept as they are for writing; `None` without a GeoKeyDirectory.
+fn read_geokeys<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, path: &Path) -> Result<Option<GeoKeys>> {
+    let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid GeoTIFF tag: {e}"));
+    let Some(dir) = dec.find_tag(Tag::GeoKeyDirectoryTag).map_err(tiff_err)? else {
+        return Ok(None);
+    };
+    let directory: Vec<u16> = dir
+        .into_u64_vec()
+        .map_err(tiff_err)?
+        .into_iter()
+        .map(|v| v as u16)
+        .collect();
+    let doubles = match dec.find_tag(Tag::GeoDoubleParamsTag).map_err(tiff_err)? {
+        Some(v) => v.into_f64_vec().map_err(tiff_err)?,
+        None => Vec::new(),
+    };
+    let ascii = match dec.find_tag(Tag::GeoAsciiParamsTag).map_err(tiff_err)? {
+        Some(v) => Some(v.into_string().map_err(tiff_err)?),
+        None => None,
+    };
+    let geokey = |id: u16| {
+        directory
+            .chunks_exact(4)
+            .skip(1)
+            .find(|k| k[0] == id && k[1] == 0)
+            .map(|k| k[3])
+    };
+    let geographic = geokey(GT_MODEL_TYPE) == Some(2);
+    let unit_m = match geokey(PROJ_LINEAR_UNITS) {
+        Some(9002) if !geographic => 0.3048,
+        Some(9003) if !geographic => 1200.0 / 3937.0,
+        _ => 1.0,
+    };
+    Ok(Some(GeoKeys {
+        directory,
+        doubles,
+        ascii,
+        unit_m,
+    }))
 }
 
 /// Reads the tags that describe how the image data is chunked and encoded.

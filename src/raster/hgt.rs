@@ -79,5 +79,12 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             geographic: true,
             ground_scale: 1.0,
         }),
+        // SRTM tiles are WGS 84 geographic
+        geokeys: Some(super::GeoKeys {
+            directory: vec![1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 1, 2048, 0, 1, 4326],
+            doubles: Vec::new(),
+            ascii: None,
+            unit_m: 1.0,
+        }),
     })
 }

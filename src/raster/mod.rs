@@ -84,6 +84,22 @@ pub struct Raster {
     pub values: Vec<f32>,
     /// Georeference, when the file carries one.
     pub georef: Option<GeoRef>,
+    /// The GeoTIFF's CRS keys, to write them back out (GeoTIFF sources only).
+    pub geokeys: Option<GeoKeys>,
+}
+
+/// A GeoTIFF's coordinate reference system as its keys: GeoKeyDirectory, GeoDoubleParams
+/// and GeoAsciiParams, copied verbatim into plan views written as GeoTIFF.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeoKeys {
+    /// GeoKeyDirectoryTag (34735).
+    pub directory: Vec<u16>,
+    /// GeoDoubleParamsTag (34736).
+    pub doubles: Vec<f64>,
+    /// GeoAsciiParamsTag (34737).
+    pub ascii: Option<String>,
+    /// Metres per CRS linear unit (1 for metres and degrees): [`GeoRef`] holds metres.
+    pub unit_m: f64,
 }
 
 impl Raster {

@@ -49,6 +49,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
             })
             .collect(),
         georef: None,
+        geokeys: None,
     })
 }
 

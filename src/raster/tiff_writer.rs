@@ -1,7 +1,8 @@
-//! A minimal single-band GeoTIFF writer (classic little-endian TIFF): strips or tiles,
-//! uncompressed, LZW or Deflate, optional horizontal predictor, georeference and GDAL
-//! nodata tags. Used by the tests and benchmark tools to make rasters with known values;
-//! the product itself reads GeoTIFFs, it does not write them.
+//! A minimal GeoTIFF writer (classic little-endian TIFF). [`encode`]: one band, strips or
+//! tiles, uncompressed, LZW or Deflate, optional horizontal predictor, georeference and
+//! GDAL nodata tags, for tests and tools that need rasters with known values.
+//! [`encode_pixels`]: an interleaved 8-bit or float image (RGBA plan views) with an affine
+//! georeference and the source's CRS keys, Deflate strips compressed on every core.
 
 use std::io::Write;
 
@@ -172,17 +173,6 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
         }
     }
 
-    // Layout: header, chunk data, then the IFD and its out-of-line values.
-    let mut file = b"II*\0\0\0\0\0".to_vec();
-    let mut offsets = Vec::new();
-    for c in &chunks {
-        offsets.push(file.len() as u32);
-        file.extend_from_slice(c);
-        if file.len() % 2 == 1 {
-            file.push(0);
-        }
-    }
-    let counts: Vec<u32> = chunks.iter().map(|c| c.len() as u32).collect();
     let (fmt, bits) = match spec.sample {
         TiffSample::I16 => (2, 16),
         TiffSample::U16 => (1, 16),
@@ -207,19 +197,17 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
     if spec.predictor && spec.sample != TiffSample::F32 {
         e.push(shorts(317, &[2]));
     }
-    match spec.tile {
+    let chunk_tags = match spec.tile {
         Some(t) => {
             e.push(longs(322, &[t as u32]));
             e.push(longs(323, &[t as u32]));
-            e.push(longs(324, &offsets));
-            e.push(longs(325, &counts));
+            (324, 325)
         }
         None => {
-            e.push(longs(273, &offsets));
             e.push(longs(278, &[ch as u32]));
-            e.push(longs(279, &counts));
+            (273, 279)
         }
-    }
+    };
     if let Some((west, north, dx, dy, geographic)) = spec.georef {
         e.push(doubles(33550, &[dx, dy, 0.0]));
         e.push(doubles(33922, &[0.0, 0.0, 0.0, west, north, 0.0]));
@@ -229,6 +217,24 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
     if let Some(nd) = &spec.nodata {
         e.push(ascii(42113, nd));
     }
+    assemble(&chunks, e, chunk_tags)
+}
+
+/// A classic little-endian TIFF: header, `chunks`, then the IFD of `e` plus the chunks'
+/// offsets and byte counts under the tags `chunk_tags` (offsets, counts).
+fn assemble(chunks: &[Vec<u8>], mut e: Vec<Entry>, chunk_tags: (u16, u16)) -> Vec<u8> {
+    let mut file = b"II*\0\0\0\0\0".to_vec();
+    let mut offsets = Vec::new();
+    for c in chunks {
+        offsets.push(file.len() as u32);
+        file.extend_from_slice(c);
+        if file.len() % 2 == 1 {
+            file.push(0);
+        }
+    }
+    let counts: Vec<u32> = chunks.iter().map(|c| c.len() as u32).collect();
+    e.push(longs(chunk_tags.0, &offsets));
+    e.push(longs(chunk_tags.1, &counts));
     e.sort_by_key(|x| x.tag);
 
     let ifd_offset = file.len() as u32;
@@ -259,4 +265,143 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
     file.extend_from_slice(&ifd);
     file.extend_from_slice(&extra);
     file
+}
+
+/// Interleaved samples for [`encode_pixels`].
+#[derive(Clone, Copy, Debug)]
+pub enum PixelData<'a> {
+    /// 8-bit unsigned samples.
+    U8(&'a [u8]),
+    /// 32-bit float samples.
+    F32(&'a [f32]),
+}
+
+/// Where a written image lies: pixel (column, row) corner to CRS coordinates,
+/// `x = t[0] + t[1] col + t[2] row`, `y = t[3] + t[4] col + t[5] row` (GDAL's geotransform),
+/// and the CRS keys.
+#[derive(Clone, Debug)]
+pub struct GeoTags {
+    /// The geotransform.
+    pub transform: [f64; 6],
+    /// The CRS keys (GTRasterType is written as PixelIsArea, what the transform means);
+    /// `None`: a minimal directory with only the model type.
+    pub keys: Option<crate::raster::GeoKeys>,
+    /// Model type for the minimal directory: true geographic, false projected.
+    pub geographic: bool,
+}
+
+/// The GeoKeyDirectory of `keys` with GTRasterTypeGeoKey (1025) set to PixelIsArea.
+fn area_directory(dir: &[u16]) -> Vec<u16> {
+    let mut out = dir.to_vec();
+    if out.len() < 4 {
+        return vec![1, 1, 0, 1, 1025, 0, 1, 1];
+    }
+    let n = (out[3] as usize).min((out.len() - 4) / 4);
+    for k in 0..n {
+        let at = 4 + 4 * k;
+        if out[at] == 1025 {
+            out[at + 1] = 0;
+            out[at + 2] = 1;
+            out[at + 3] = 1;
+            return out;
+        }
+    }
+    // keys are sorted by id: insert 1025 in order
+    let at = (0..n).find(|&k| out[4 + 4 * k] > 1025).map_or(4 + 4 * n, |k| 4 + 4 * k);
+    out.splice(at..at, [1025, 0, 1, 1]);
+    out[3] = n as u16 + 1;
+    out
+}
+
+/// Encodes a `width x height` image of `samples` interleaved samples per pixel (the last
+/// one alpha when `alpha`), Deflate-compressed strips, with `geo`'s georeference.
+/// Fails past classic TIFF's 4 GiB.
+pub fn encode_pixels(
+    width: usize,
+    height: usize,
+    samples: usize,
+    data: PixelData,
+    alpha: bool,
+    geo: Option<&GeoTags>,
+) -> Result<Vec<u8>, String> {
+    use rayon::prelude::*;
+    let (bits, fmt, bytes): (u16, u16, &[u8]) = match data {
+        PixelData::U8(d) => (8, 1, d),
+        PixelData::F32(d) => (32, 3, bytemuck_f32(d)),
+    };
+    let row_bytes = width * samples * (bits as usize / 8);
+    if bytes.len() != row_bytes * height {
+        return Err(format!(
+            "{} bytes for a {width} x {height} x {samples} image",
+            bytes.len()
+        ));
+    }
+    let rows_per_strip = (1 << 20) / row_bytes.max(1);
+    let rows_per_strip = rows_per_strip.clamp(1, height.max(1));
+    let chunks: Vec<Vec<u8>> = bytes
+        .par_chunks(row_bytes * rows_per_strip)
+        .map(|strip| {
+            let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+            e.write_all(strip).expect("in-memory write");
+            e.finish().expect("in-memory write")
+        })
+        .collect();
+    let total: usize = chunks.iter().map(|c| c.len() + 1).sum();
+    if total > (u32::MAX as usize) - (1 << 20) {
+        return Err(format!("{total} bytes is over classic TIFF's 4 GiB"));
+    }
+    let photometric = if samples >= 3 { 2 } else { 1 };
+    let mut e = vec![
+        longs(256, &[width as u32]),
+        longs(257, &[height as u32]),
+        shorts(258, &vec![bits; samples]),
+        shorts(259, &[8]),
+        shorts(262, &[photometric]),
+        shorts(277, &[samples as u16]),
+        longs(278, &[rows_per_strip as u32]),
+        shorts(284, &[1]),
+        shorts(339, &vec![fmt; samples]),
+    ];
+    let colour = if photometric == 2 { 3 } else { 1 };
+    if samples > colour {
+        // the extra samples: unassociated alpha last, the others unspecified
+        let mut extra = vec![0u16; samples - colour];
+        if alpha {
+            *extra.last_mut().expect("an extra sample") = 2;
+        }
+        e.push(shorts(338, &extra));
+    }
+    if let Some(g) = geo {
+        let t = g.transform;
+        if t[2] == 0.0 && t[4] == 0.0 {
+            e.push(doubles(33550, &[t[1], -t[5], 0.0]));
+            e.push(doubles(33922, &[0.0, 0.0, 0.0, t[0], t[3], 0.0]));
+        } else {
+            let m = [
+                t[1], t[2], 0.0, t[0], t[4], t[5], 0.0, t[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+            ];
+            e.push(doubles(34264, &m));
+        }
+        match &g.keys {
+            Some(k) => {
+                e.push(shorts(34735, &area_directory(&k.directory)));
+                if !k.doubles.is_empty() {
+                    e.push(doubles(34736, &k.doubles));
+                }
+                if let Some(a) = &k.ascii {
+                    e.push(ascii(34737, a.trim_end_matches('\0')));
+                }
+            }
+            None => {
+                let model = if g.geographic { 2 } else { 1 };
+                e.push(shorts(34735, &[1, 1, 0, 2, 1024, 0, 1, model, 1025, 0, 1, 1]));
+            }
+        }
+    }
+    Ok(assemble(&chunks, e, (273, 279)))
+}
+
+/// The bytes of `v` (little-endian on every target drape builds for).
+fn bytemuck_f32(v: &[f32]) -> &[u8] {
+    bytemuck::cast_slice(v)
 }

@@ -25,6 +25,8 @@ pub struct HeightField {
     pub exaggeration: f32,
     /// The raster's georeference, if any.
     pub georef: Option<GeoRef>,
+    /// The raster's CRS keys (GeoTIFF and SRTM sources), for georeferenced outputs.
+    pub geokeys: Option<crate::raster::GeoKeys>,
     /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed once by
     /// [`HeightField::new`], read by shading on the CPU and uploaded to the GPU.
     pub gradients: Vec<[f32; 2]>,
@@ -56,6 +58,7 @@ impl HeightField {
             dy,
             exaggeration,
             georef,
+            geokeys: None,
             gradients: Vec::new(),
         };
         let mut g = vec![[f32::NAN; 2]; width * height];
@@ -72,7 +75,7 @@ impl HeightField {
 
     /// A heightfield from a raster with cell size `(dx, dy)` in metres.
     pub fn from_raster(r: Raster, dx: f64, dy: f64, exaggeration: f64) -> HeightField {
-        HeightField::new(
+        let mut hf = HeightField::new(
             r.width,
             r.height,
             r.values,
@@ -80,7 +83,9 @@ impl HeightField {
             dy as f32,
             exaggeration as f32,
             r.georef,
-        )
+        );
+        hf.geokeys = r.geokeys;
+        hf
     }
 
     /// World size of the raster's cell-edge extent (metres east-west, north-south): the

@@ -1,0 +1,122 @@
+//! Plan views written as georeferenced GeoTIFFs (`drape render -o OUT.tif`): the image's
+//! pixel corners mapped to the DEM's CRS through the camera and the DEM's georeference,
+//! the DEM's own CRS keys, RGBA8 for shading and float32 (nx, ny, nz, coverage) for
+//! normals, so the output lines up with the DEM in QGIS or GDAL (docs/design.md §8).
+
+use std::path::Path;
+
+use glam::DVec3;
+
+use crate::camera::{Camera, Projection};
+use crate::error::{Error, Result};
+use crate::image::{Aov, Image};
+use crate::pipeline::Prepared;
+use crate::raster::tiff_writer::{encode_pixels, GeoTags, PixelData};
+use crate::surface::{HeightField, Source};
+
+/// The georeference of `p`'s image, or a usage error saying why a GeoTIFF cannot be
+/// written: it needs a plan view (orthographic, looking straight down) of a
+/// georeferenced DEM.
+pub fn geotags(p: &Prepared, path: &Path) -> Result<GeoTags> {
+    let refuse = |why: &str| {
+        Error::Usage(format!(
+            "{}: a GeoTIFF is written for plan views of georeferenced DEMs ({why}); write .png or .exr",
+            path.display()
+        ))
+    };
+    let Source::HeightField(hf) = &p.surface.source else {
+        return Err(refuse("this scene is a mesh"));
+    };
+    let Some(g) = hf.georef else {
+        return Err(refuse("the DEM has no georeference"));
+    };
+    let cam = &p.camera;
+    let Projection::Orthographic { height } = cam.projection else {
+        return Err(refuse("the camera is perspective"));
+    };
+    if !looks_straight_down(cam) {
+        return Err(refuse("the camera does not look straight down"));
+    }
+    let unit = hf.geokeys.as_ref().map_or(1.0, |k| k.unit_m);
+    // image position (pixels) -> world (x, z) on the camera plane, in f64
+    let world = |px: f64, py: f64| -> DVec3 {
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        let half = (0.5 * height as f64 * w / h, 0.5 * height as f64);
+        cam.eye.as_dvec3()
+            + cam.right.as_dvec3() * ((2.0 * px / w - 1.0) * half.0)
+            + cam.up.as_dvec3() * ((1.0 - 2.0 * py / h) * half.1)
+    };
+    let crs = |p: DVec3| crs_of(hf, &g, unit, p);
+    let o = crs(world(0.0, 0.0));
+    let ex = crs(world(1.0, 0.0));
+    let ey = crs(world(0.0, 1.0));
+    let mut t = [o.0, ex.0 - o.0, ey.0 - o.0, o.1, ex.1 - o.1, ey.1 - o.1];
+    // snap rounding-level shear of a north-up view to exactly zero
+    for k in [2, 4] {
+        if t[k].abs() < 1e-6 * (t[1].abs() + t[5].abs()) {
+            t[k] = 0.0;
+        }
+    }
+    Ok(GeoTags {
+        transform: t,
+        keys: hf.geokeys.clone(),
+        geographic: g.geographic,
+    })
+}
+
+/// CRS coordinates of world point `p` on `hf` georeferenced by `g` (metres per CRS unit
+/// `unit`): world x = 0 at the grid centre, +x east; z = 0 at the centre, +z south.
+fn crs_of(hf: &HeightField, g: &crate::raster::GeoRef, unit: f64, p: DVec3) -> (f64, f64) {
+    let (dx, dy) = (hf.dx as f64, hf.dy as f64);
+    let col = (p.x + 0.5 * hf.width as f64 * dx) / dx;
+    let row = (p.z + 0.5 * hf.height as f64 * dy) / dy;
+    ((g.west + col * g.dx) / unit, (g.north - row * g.dy) / unit)
+}
+
+/// Writes 8-bit RGBA `rgba` (PNG's encoding) of `width x height` as a GeoTIFF with `tags`.
+pub fn write_rgba8(rgba: &[u8], width: u32, height: u32, tags: &GeoTags, path: &Path) -> Result<()> {
+    let bytes = encode_pixels(
+        width as usize,
+        height as usize,
+        4,
+        PixelData::U8(rgba),
+        true,
+        Some(tags),
+    )
+    .map_err(|e| Error::input(path, format!("cannot write GeoTIFF: {e}")))?;
+    put(&bytes, path)
+}
+
+/// Writes `image` as a GeoTIFF with `tags`: RGBA8 for shading (PNG's encoding), float32
+/// (nx, ny, nz, coverage) for normals.
+pub fn write_image(image: &Image, aov: Aov, tags: &GeoTags, path: &Path) -> Result<()> {
+    match aov {
+        Aov::Shading => {
+            let mut rgba = vec![0u8; image.pixels.len() * 4];
+            crate::output::rgba8_into(&image.pixels, aov, &mut rgba);
+            write_rgba8(&rgba, image.width, image.height, tags, path)
+        }
+        Aov::Normal => {
+            let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
+            let bytes = encode_pixels(
+                image.width as usize,
+                image.height as usize,
+                4,
+                PixelData::F32(&floats),
+                false,
+                Some(tags),
+            )
+            .map_err(|e| Error::input(path, format!("cannot write GeoTIFF: {e}")))?;
+            put(&bytes, path)
+        }
+    }
+}
+
+fn put(bytes: &[u8], path: &Path) -> Result<()> {
+    crate::output::write_atomic(path, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e)))
+}
+
+/// True when `camera` looks straight down (what [`geotags`] requires).
+pub fn looks_straight_down(camera: &Camera) -> bool {
+    camera.forward.y <= -(1.0 - 1e-6)
+}
