@@ -263,6 +263,14 @@ impl ShapeArgs {
     }
 }
 
+/// Parses a positive, finite number of gigabytes.
+pub fn parse_gb(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number of GB")),
+    }
+}
+
 /// Parses `MIN,MAX` with MIN < MAX.
 pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
     let (a, b) = s
@@ -392,6 +400,10 @@ pub struct SurfaceArgs {
     /// triangles (the terrain mesh through the BVH ray caster); the last two to compare.
     #[arg(long, value_name = "METHOD", value_enum)]
     pub dem_renderer: Option<DemRendererArg>,
+    /// Memory budget in GB: a render estimated to need more is refused before allocating
+    /// (default: 80 % of the memory available).
+    #[arg(long, value_name = "GB", value_parser = parse_gb)]
+    pub max_memory: Option<f64>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -478,6 +490,7 @@ impl SurfaceArgs {
                 FramesArg::Mitsuba => FrameMethod::Mitsuba,
                 FramesArg::Analytic => FrameMethod::Analytic,
             }),
+            max_memory: self.max_memory,
             dem_renderer: self.dem_renderer.map(|d| match d {
                 DemRendererArg::Auto => crate::image::DemRenderer::Auto,
                 DemRendererArg::Tracer => crate::image::DemRenderer::Tracer,

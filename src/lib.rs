@@ -10,6 +10,7 @@
 //! [`pipeline`] runs the stages.
 
 pub mod bench;
+pub mod budget;
 pub mod camera;
 pub mod chart;
 pub mod cli;

@@ -421,3 +421,42 @@ fn export_mitsuba_writes_a_self_contained_scene_and_references() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!tmp.path().join("bad").exists());
 }
+
+#[test]
+fn a_render_over_the_memory_budget_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let dem = repo().join("tests/data/gdal_f32_tiled32_deflate_pred3.tif");
+    let dem = dem.to_str().unwrap();
+    // the DEM alone is over a tiny budget: refused while reading its header
+    let o = drape(
+        dir.path(),
+        &["render", "--dem", dem, "--max-memory", "0.00001", "-o", "a.png"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(dem) && e.contains("memory budget") && e.contains("--max-memory"),
+        "{e}"
+    );
+    // the DEM fits, the 16384 px image does not: refused before the layers and the image
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "--dem",
+            dem,
+            "--max-memory",
+            "0.1",
+            "--size",
+            "16384x16384",
+            "-o",
+            "b.png",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("image"), "{}", stderr(&o));
+    assert!(files(dir.path()).is_empty(), "nothing written");
+    // a budget that is not a number is bad usage
+    let o = drape(dir.path(), &["render", "--max-memory", "lots"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -81,6 +81,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
 
     let t = Instant::now();
     let specs = layer_specs(scene, ov, &surface);
+    check_memory(scene, ov, &surface, &built.camera, &specs, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
     let stack = build_layers(scene, &specs, &surface, derivative, &mut notes)?;
     let shading = build_shading(scene, &specs, &surface, built.color_grid)?;
@@ -104,6 +105,43 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         derivative,
         dem_renderer: ov.dem_renderer.unwrap_or_default(),
     })
+}
+
+/// Refuses a render whose DEM, layer maps and image would not fit the memory budget,
+/// before the layer maps and the image are allocated.
+fn check_memory(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    surface: &Surface,
+    camera: &crate::camera::Camera,
+    specs: &[LayerSpec],
+    supersample: u32,
+) -> Result<()> {
+    use crate::budget::{BYTES_PER_DEM_CELL, BYTES_PER_LAYER_TEXEL, BYTES_PER_PIXEL};
+    let cells = match &surface.source {
+        crate::surface::Source::HeightField(hf) => (hf.width * hf.height) as u64,
+        crate::surface::Source::Mesh(_) => 0,
+    };
+    let pert = &scene.spec.perturbation;
+    let texels: u64 = specs
+        .iter()
+        .filter(|s| s.sigma.is_finite() && s.sigma > 0.0)
+        .map(|s| {
+            let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
+            (w as u64).saturating_mul(h as u64)
+        })
+        .fold(0, u64::saturating_add);
+    let pixels = (camera.width as u64) * (camera.height as u64);
+    let ss = (supersample as u64).pow(2);
+    let parts = [
+        ("DEM", cells.saturating_mul(BYTES_PER_DEM_CELL)),
+        ("layer maps", texels.saturating_mul(BYTES_PER_LAYER_TEXEL)),
+        // a GPU render holds its samples too
+        ("image", pixels.saturating_mul(BYTES_PER_PIXEL).saturating_mul(1 + ss)),
+    ];
+    let named = ov.dem.clone().or(ov.mesh.clone()).unwrap_or_else(|| scene.path.clone());
+    crate::budget::check(&parts, crate::budget::budget(ov.max_memory), ov.max_memory.is_some())
+        .map_err(|m| crate::error::Error::input(named, format!("a {} x {} render {m}", camera.width, camera.height)))
 }
 
 /// The layers to build: none with `--no-layers`; the default layers (slope, northness)

@@ -33,6 +33,8 @@ pub struct Overrides {
     pub elevation_scale: Option<f64>,
     /// Tangent frames.
     pub frames: Option<FrameMethod>,
+    /// Memory budget, GB (default: 80 % of the memory available).
+    pub max_memory: Option<f64>,
     /// How the CPU renders a DEM.
     pub dem_renderer: Option<crate::image::DemRenderer>,
 }

@@ -92,6 +92,7 @@ fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&
         nodata: surf.nodata,
         elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
         elevation_offset: surf.elevation_offset,
+        max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
     };
     let raster = match embedded {
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,

@@ -2,13 +2,13 @@
 
 use std::path::Path;
 
-use super::{check_size, GeoRef, Raster};
+use super::{check_size, GeoRef, Raster, ReadOptions};
 use crate::error::{Error, Result};
 
 /// Reads an ESRI ASCII grid. The CRS is geographic when a `.prj` beside the file says
 /// `GEOGCS` first, or (without `.prj`) when the extent fits longitude/latitude ranges
 /// and the cell is under 0.1 units.
-pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
+pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
     let text = std::str::from_utf8(bytes).map_err(|_| Error::input(path, "ESRI ASCII grid is not valid text"))?;
     let mut tokens = text.split_ascii_whitespace().peekable();
     let mut header = std::collections::HashMap::new();
@@ -34,7 +34,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
         return Err(Error::input(path, "ncols/nrows must be non-negative integers"));
     }
     let (width, height) = (ncols as usize, nrows as usize);
-    check_size(path, width, height)?;
+    check_size(path, width, height, opts)?;
     let (dx, dy) = match (get("cellsize"), get("dx"), get("dy")) {
         (Some(c), _, _) => (c, c),
         (None, Some(dx), Some(dy)) => (dx, dy),

@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::tiff_chunks::{self, ChunkLayout, SampleKind};
-use super::{check_size, mask_nodata, GeoKeys, GeoRef, Raster, MAX_RASTER_CELLS};
+use super::{check_size, mask_nodata, GeoKeys, GeoRef, Raster, ReadOptions, MAX_RASTER_CELLS};
 use crate::error::{Error, Result};
 
 const GT_MODEL_TYPE: u16 = 1024;
@@ -20,16 +20,17 @@ const PROJECTED_CS_TYPE: u16 = 3072;
 const WEB_MERCATOR: [u64; 3] = [3857, 3785, 900913];
 
 /// Reads a single-band GeoTIFF held in `bytes` (read from `path`).
-pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
+pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
     let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
     let mut limits = Limits::default();
-    limits.decoding_buffer_size = MAX_RASTER_CELLS * 8;
+    limits.decoding_buffer_size =
+        (opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None)) as usize).min(MAX_RASTER_CELLS * 8);
     limits.intermediate_buffer_size = 512 * 1024 * 1024;
     limits.ifd_value_size = 64 * 1024 * 1024;
     let mut dec = Decoder::new(Cursor::new(bytes)).map_err(tiff_err)?.with_limits(limits);
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     let (width, height) = (w as usize, h as usize);
-    check_size(path, width, height)?;
+    check_size(path, width, height, opts)?;
 
     let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
     let spp = layout.samples_per_pixel.max(1);
@@ -307,7 +308,7 @@ pub fn decode_with_chunk_reader(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
     let mut dec = Decoder::new(Cursor::new(bytes)).map_err(tiff_err)?;
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
-    check_size(path, w as usize, h as usize)?;
+    check_size(path, w as usize, h as usize, &ReadOptions::default())?;
     let layout = chunk_layout(&mut dec, w as usize, h as usize).map_err(tiff_err)?;
     tiff_chunks::decode(bytes, &layout).map_err(|m| Error::input(path, m))
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{check_size, GeoRef, Raster};
+use super::{check_size, GeoRef, Raster, ReadOptions};
 use crate::error::{Error, Result};
 
 /// Parses the south-west corner (lat, lon) in degrees from an SRTM tile name.
@@ -32,7 +32,7 @@ pub fn parse_tile_name(name: &str) -> Option<(f64, f64)> {
 }
 
 /// Reads an SRTM tile.
-pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
+pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
     if !bytes.len().is_multiple_of(2) {
         return Err(Error::input(
             path,
@@ -50,7 +50,7 @@ pub(super) fn read(path: &Path, bytes: &[u8]) -> Result<Raster> {
             ),
         ));
     }
-    check_size(path, n, n)?;
+    check_size(path, n, n, opts)?;
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
     let (lat, lon) = parse_tile_name(stem)
         .ok_or_else(|| Error::input(path, "SRTM tile name must give its position, like N36W085.hgt"))?;

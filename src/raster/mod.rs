@@ -18,9 +18,9 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Largest raster accepted, in cells (about 2.4 GiB of `f32`): a header claiming more is
-/// refused before anything is allocated.
-pub const MAX_RASTER_CELLS: usize = 600_000_000;
+/// Largest raster the TIFF decoder is allowed to allocate for, in cells (the memory
+/// budget, [`check_size`], is the limit that applies first).
+pub const MAX_RASTER_CELLS: usize = 4_000_000_000;
 
 /// Mean Earth radius (IUGG), metres: converts geographic cell sizes to metres.
 pub const EARTH_RADIUS_M: f64 = 6_371_008.8;
@@ -131,6 +131,9 @@ pub struct ReadOptions {
     pub elevation_scale: Option<f64>,
     /// Metres added after scaling PNG grey levels (default 0).
     pub elevation_offset: Option<f64>,
+    /// Memory budget for the raster while it is rendered, bytes
+    /// ([`crate::budget::BYTES_PER_DEM_CELL`] a cell); `None`: [`crate::budget::budget`]'s default.
+    pub max_bytes: Option<u64>,
 }
 
 /// The raster formats drape reads.
@@ -197,9 +200,9 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
     }
     let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
     let mut raster = match format {
-        Format::GeoTiff => geotiff::read(path, bytes)?,
-        Format::EsriAscii => asc::read(path, bytes)?,
-        Format::Hgt => hgt::read(path, bytes)?,
+        Format::GeoTiff => geotiff::read(path, bytes, opts)?,
+        Format::EsriAscii => asc::read(path, bytes, opts)?,
+        Format::Hgt => hgt::read(path, bytes, opts)?,
         Format::Png => png::read(path, bytes, opts)?,
     };
     if let Some(nd) = opts.nodata {
@@ -228,22 +231,22 @@ pub fn mask_nodata(values: &mut [f32], nodata: f64) {
     }
 }
 
-/// Checks a header's claimed size before anything is allocated.
-pub(crate) fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
+/// Checks a header's claimed size against the memory budget before anything is allocated.
+pub(crate) fn check_size(path: &Path, width: usize, height: usize, opts: &ReadOptions) -> Result<()> {
     if width == 0 || height == 0 {
         return Err(Error::input(path, format!("raster has zero size ({width} x {height})")));
     }
-    if width < 2 || height < 2 {
+    let cells = (width as u128) * (height as u128);
+    let bytes = cells
+        .saturating_mul(crate::budget::BYTES_PER_DEM_CELL as u128)
+        .min(u64::MAX as u128) as u64;
+    let budget = opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None));
+    if cells > MAX_RASTER_CELLS as u128 {
         return Err(Error::input(
             path,
-            format!("raster is {width} x {height}; at least 2 x 2 cells are needed"),
+            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
         ));
     }
-    match width.checked_mul(height) {
-        Some(n) if n <= MAX_RASTER_CELLS => Ok(()),
-        _ => Err(Error::input(
-            path,
-            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
-        )),
-    }
+    crate::budget::check(&[("the raster", bytes)], budget, opts.max_bytes.is_some())
+        .map_err(|m| Error::input(path, format!("raster is {width} x {height} cells: {m}")))
 }

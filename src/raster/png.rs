@@ -11,7 +11,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| Error::input(path, format!("invalid PNG: {e}")))?;
-    check_size(path, w as usize, h as usize)?;
+    check_size(path, w as usize, h as usize, opts)?;
     let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
         .map_err(|e| Error::input(path, format!("invalid PNG: {e}")))?;
     let scale = opts.elevation_scale.unwrap_or(1.0);
