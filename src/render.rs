@@ -62,15 +62,35 @@ pub struct Selection {
     pub reason: String,
 }
 
+impl Selection {
+    /// The CPU renderers, as asked for.
+    pub fn cpu() -> Selection {
+        Selection {
+            requested: Backend::Cpu,
+            gpu: None,
+            reason: "backend: cpu (asked for)".to_string(),
+        }
+    }
+
+    /// The GPU `ctx`, as asked for (no fallback).
+    pub fn gpu(ctx: GpuContext) -> Selection {
+        let reason = format!("backend: gpu, {}", ctx.describe());
+        Selection {
+            requested: Backend::Gpu,
+            gpu: Some(ctx),
+            reason,
+        }
+    }
+}
+
 /// Picks the renderer for `requested`. Fails only for [`Backend::Gpu`] without a usable
 /// adapter ([`Error::Device`]).
 pub fn select(requested: Backend) -> Result<Selection> {
     let (gpu, reason) = match requested {
-        Backend::Cpu => (None, "backend: cpu (asked for)".to_string()),
+        Backend::Cpu => return Ok(Selection::cpu()),
         Backend::Gpu => {
             let ctx = GpuContext::new().map_err(|why| Error::Device(format!("--backend gpu: {why}")))?;
-            let reason = format!("backend: gpu, {}", ctx.describe());
-            (Some(ctx), reason)
+            return Ok(Selection::gpu(ctx));
         }
         Backend::Auto => match GpuContext::new() {
             Ok(ctx) if ctx.info.device_type == wgpu::DeviceType::Cpu => (

@@ -4,7 +4,6 @@
 //! drape's default frames.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use super::mitsuba::MitsubaContent;
 use crate::bench::median;
@@ -12,7 +11,7 @@ use crate::error::Result;
 use crate::image::{Aov, Image, RenderOptions};
 use crate::perturb::LayerStack;
 use crate::pipeline::{prepare, Overrides, Prepared};
-use crate::render::{render, Backend};
+use crate::render::{render_with, Selection};
 use crate::scene::LoadedScene;
 use crate::shade::world_shading_normal;
 use crate::surface::tangent::{FrameMethod, TangentReport};
@@ -104,39 +103,42 @@ pub fn write_references(
     let mut files = Vec::new();
     let mut notes = Vec::new();
     let mut exported = reference(prepared, content);
-    both_aovs(&mut exported, Backend::Cpu, dir, "baked_cpu", &mut files)?;
+    let cpu = Selection::cpu();
+    both_aovs(&mut exported, &cpu, dir, "baked_cpu", &mut files)?;
     put(&pixel_masks(&exported), Aov::Normal, dir, "masks.exr", &mut files)?;
-    let cpu: Vec<f64> = (0..3)
+    // BVH and frame, as a render of the exported scene pays them
+    let times: Vec<f64> = (0..3)
         .map(|_| {
-            let t = Instant::now();
-            crate::bench::time_cpu(&exported, 1);
-            t.elapsed().as_secs_f64()
+            let c = crate::bench::time_cpu(&exported, 1);
+            c.bvh + c.frame
         })
         .collect();
-    let mut timing = format!("drape cpu {:.4} s (median of 3)", median(cpu));
+    let mut timing = format!("drape cpu {:.4} s (median of 3)", median(times));
     match crate::gpu::GpuContext::new() {
         Ok(ctx) => {
-            both_aovs(&mut exported, Backend::Gpu, dir, "baked_gpu", &mut files)?;
-            let g = crate::bench::time_gpu(&ctx, &exported, 6)?;
+            let gpu = Selection::gpu(ctx);
+            both_aovs(&mut exported, &gpu, dir, "baked_gpu", &mut files)?;
+            let ctx = gpu.gpu.as_ref().expect("a GPU selection");
+            let g = crate::bench::time_gpu(ctx, &exported, 6)?;
             timing += &format!(", drape gpu {:.4} s per frame (median of 5; {})", g.frame, g.adapter);
         }
         Err(why) => notes.push(format!("no GPU reference ({why})")),
     }
-    both_aovs(prepared, Backend::Cpu, dir, "per_sample", &mut files)?;
+    both_aovs(prepared, &cpu, dir, "per_sample", &mut files)?;
     if let Some(ov) = default_frames {
         let mut default = prepare(scene, ov)?;
-        both_aovs(&mut default, Backend::Cpu, dir, "default_frames", &mut files)?;
+        both_aovs(&mut default, &cpu, dir, "default_frames", &mut files)?;
     }
     Ok(ReferenceReport { files, timing, notes })
 }
 
-/// Renders `p` as radiance and as normals on `backend` into `dir/{stem}_radiance.exr` and
+/// Renders `p` as radiance and as normals with `selection`'s renderer into `dir/{stem}_radiance.exr` and
 /// `dir/{stem}_normal.exr`.
-fn both_aovs(p: &mut Prepared, backend: Backend, dir: &Path, stem: &str, files: &mut Vec<PathBuf>) -> Result<()> {
+fn both_aovs(p: &mut Prepared, selection: &Selection, dir: &Path, stem: &str, files: &mut Vec<PathBuf>) -> Result<()> {
     let keep = p.options;
     for (aov, name) in [(Aov::Shading, "radiance"), (Aov::Normal, "normal")] {
         p.options = RenderOptions { aov, ..keep };
-        let image = render(p, backend)?.image;
+        let image = render_with(p, selection, None)?.image;
         put(&image, aov, dir, &format!("{stem}_{name}.exr"), files)?;
     }
     p.options = RenderOptions {

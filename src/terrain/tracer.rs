@@ -96,11 +96,6 @@ impl<'a> HeightTracer<'a> {
         }
     }
 
-    /// Bytes the pyramid holds.
-    pub fn pyramid_bytes(&self) -> usize {
-        self.levels.iter().map(|l| 8 * l.min.len()).sum()
-    }
-
     /// World x range of quads `[i0, i1)` and z range of quads `[j0, j1)`.
     #[inline]
     fn span(&self, i0: usize, i1: usize, j0: usize, j1: usize) -> (Vec2, Vec2) {
