@@ -400,6 +400,12 @@ pub struct SurfaceArgs {
     /// triangles (the terrain mesh through the BVH ray caster); the last two to compare.
     #[arg(long, value_name = "METHOD", value_enum)]
     pub dem_renderer: Option<DemRendererArg>,
+    /// DEM level to read: auto (default for images: the coarsest whose cells are no
+    /// larger than a sample when the view frames the whole DEM; reduced GeoTIFFs stream
+    /// their tiles once, or read the file's overviews) or a number (0 full resolution, the
+    /// default for exports; L one cell per 2^L x 2^L block).
+    #[arg(long, value_name = "auto|L")]
+    pub dem_level: Option<crate::raster::level::DemLevel>,
     /// Memory budget in GB: a render estimated to need more is refused before allocating
     /// (default: 80 % of the memory available).
     #[arg(long, value_name = "GB", value_parser = parse_gb)]
@@ -491,6 +497,7 @@ impl SurfaceArgs {
                 FramesArg::Analytic => FrameMethod::Analytic,
             }),
             max_memory: self.max_memory,
+            dem_level: self.dem_level,
             dem_renderer: self.dem_renderer.map(|d| match d {
                 DemRendererArg::Auto => crate::image::DemRenderer::Auto,
                 DemRendererArg::Tracer => crate::image::DemRenderer::Tracer,

@@ -49,7 +49,36 @@ pub fn linear_to_srgb(c: f32) -> f32 {
 /// each threshold), so no `powf` per channel.
 #[inline]
 pub fn srgb8(c: f32) -> u8 {
-    srgb8_thresholds().partition_point(|&t| t <= c) as u8
+    // A bucket of the 1/SRGB8_BUCKETS-wide buckets over [0, 1] gives the code at its
+    // low end (one bucket lower, for rounding in `c * N`); thresholds are at least 1/3300
+    // apart, so at most two steps up finish it. NaN and values below 0 give 0, above 1 255.
+    let (lut, t) = srgb8_tables();
+    if c.is_nan() || c <= 0.0 {
+        return 0;
+    }
+    let mut code = lut[((c * SRGB8_BUCKETS as f32) as usize).min(SRGB8_BUCKETS)] as usize;
+    code += (code < 255 && t[code] <= c) as usize;
+    code += (code < 255 && t[code] <= c) as usize;
+    code as u8
+}
+
+/// Buckets of [`srgb8`]'s table over [0, 1].
+const SRGB8_BUCKETS: usize = 16384;
+
+/// [`srgb8`]'s tables: the code at the low end of each bucket (less one bucket) and the
+/// thresholds.
+fn srgb8_tables() -> &'static (Vec<u8>, [f32; 255]) {
+    static T: std::sync::OnceLock<(Vec<u8>, [f32; 255])> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let t = *srgb8_thresholds();
+        let lut = (0..=SRGB8_BUCKETS)
+            .map(|i| {
+                let lo = i.saturating_sub(1) as f32 / SRGB8_BUCKETS as f32;
+                t.partition_point(|&x| x <= lo) as u8
+            })
+            .collect();
+        (lut, t)
+    })
 }
 
 /// `round(255 * linear_to_srgb(c))` by the formula (the reference for [`srgb8`]).

@@ -105,6 +105,15 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
     })
 }
 
+/// Converts one row of `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a
+/// pixel), on the calling core.
+#[inline]
+pub fn rgba8_row(pixels: &[Vec4], aov: Aov, out: &mut [u8]) {
+    for (o, p) in out.chunks_exact_mut(4).zip(pixels) {
+        o.copy_from_slice(&png_pixel(*p, aov));
+    }
+}
+
 /// Converts `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a pixel), on every core.
 pub fn rgba8_into(pixels: &[Vec4], aov: Aov, out: &mut [u8]) {
     use rayon::prelude::*;

@@ -177,6 +177,9 @@ impl LayerStack {
     /// The composed tangent-space normal at `uv` (unit; +z when there are no layers).
     #[inline]
     pub fn tangent_normal(&self, uv: Vec2) -> Vec3 {
+        if self.layers.is_empty() && self.baked.is_none() {
+            return Vec3::Z;
+        }
         if let Some(map) = &self.baked {
             let fp = map.footprint(uv);
             let n: Vec3 = (0..4).map(|k| map.data[fp.index[k]] * fp.weight[k]).sum();

@@ -244,9 +244,6 @@ pub struct Rendered8 {
     pub timings: Vec<(&'static str, Duration)>,
 }
 
-/// Rows per band of [`render_rgba8`]: 1 MB of float pixels per 4096 px of width.
-const BAND_ROWS: u32 = 64;
-
 /// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band, so the
 /// float image (16 bytes a pixel) never exists: what `drape render -o OUT.png` uses for
 /// DEMs. `None` when those renderers do not apply (`selection` chose the GPU, a mesh,
@@ -260,20 +257,7 @@ pub fn render_rgba8(p: &Prepared, selection: &Selection, rows: Option<&indicatif
     let t = Instant::now();
     let (w, h) = (p.camera.width, p.camera.height);
     let mut rgba = vec![0u8; w as usize * h as usize * 4];
-    let aov = p.options.aov;
-    crate::terrain::render_bands(
-        &r.shader(),
-        &p.camera,
-        &p.stack,
-        &p.shading,
-        p.options,
-        BAND_ROWS,
-        rows,
-        |y, band| {
-            let at = y as usize * w as usize * 4;
-            crate::output::rgba8_into(band, aov, &mut rgba[at..at + band.len() * 4]);
-        },
-    );
+    crate::terrain::render_rgba8(&r.shader(), &p.camera, &p.stack, &p.shading, p.options, rows, &mut rgba);
     timings.push(("render", t.elapsed()));
     Some(Rendered8 {
         width: w,

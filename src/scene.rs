@@ -56,6 +56,10 @@ pub struct SurfaceSpec {
     /// Most vertices along the mesh's longer side (default: the image's longer side times
     /// the supersampling, within 256..2048). Shading normals keep the DEM's full resolution.
     pub mesh_resolution: Option<usize>,
+    /// DEMs: the level to read, `"auto"` (default: the coarsest whose cells are no larger
+    /// than a sample of the view) or a number (0 full resolution, L one cell per 2^L x
+    /// 2^L block).
+    pub level: Option<crate::raster::level::DemLevel>,
 }
 
 /// Generated shapes.

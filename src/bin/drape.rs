@@ -249,6 +249,15 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     Ok(())
 }
 
+/// Exports read a DEM at full resolution unless `--dem-level` says otherwise: what they
+/// write is the surface, not one view of it.
+fn full_resolution(ov: Overrides) -> Overrides {
+    Overrides {
+        dem_level: ov.dem_level.or(Some(drape::raster::level::DemLevel::Level(0))),
+        ..ov
+    }
+}
+
 /// `drape export gltf`: the bumped surface as glTF 2.0.
 fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
     let started = Instant::now();
@@ -261,7 +270,8 @@ fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
     if args.max_vertices < 4 {
         return Err(Error::Usage("--max-vertices must be at least 4".into()));
     }
-    let prepared = prepare_verbose(&scene, &args.surface.overrides(), args.surface.verbose)?;
+    let ov = full_resolution(args.surface.overrides());
+    let prepared = prepare_verbose(&scene, &ov, args.surface.verbose)?;
     let t_prep = started.elapsed();
     let opts = drape::export::gltf::GltfOptions {
         max_vertices: args.max_vertices,
@@ -313,10 +323,10 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
             "--max-vertices must be at least 4 and --spp at least 1".into(),
         ));
     }
-    let user = Overrides {
+    let user = full_resolution(Overrides {
         size: args.size,
         ..args.surface.overrides()
-    };
+    });
     let bake = drape::export::mitsuba::bake_overrides(&scene, &user)?;
     let mut prepared = prepare_verbose(&scene, &bake, args.surface.verbose)?;
     let opts = drape::export::mitsuba::MitsubaOptions {

@@ -76,25 +76,37 @@ pub fn render_rows(
     shade: &(impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync),
 ) -> Vec<Vec4> {
     let w = camera.width as usize;
-    let ss = opts.supersample.max(1);
     let mut pixels = vec![Vec4::ZERO; w * rows.len()];
     pixels.par_chunks_mut(w).enumerate().for_each(|(k, row)| {
-        let y = rows.start + k as u32;
-        for (x, out) in row.iter_mut().enumerate() {
-            let mut samples = SampleSum::default();
-            for sy in 0..ss {
-                for sx in 0..ss {
-                    let ray = camera.ray(sample_position(x as u32, y, sx, sy, ss));
-                    if let Some((n, c)) = shade(ray) {
-                        samples.add(if opts.aov == Aov::Normal { n } else { c });
-                    }
-                }
-            }
-            *out = samples.resolve(ss, opts.aov);
-        }
+        shade_row(camera, opts, rows.start + k as u32, row, shade);
         if let Some(pb) = progress {
             pb.inc(1);
         }
     });
     pixels
+}
+
+/// Image row `y` of `camera` into `out`: each pixel's N x N sample rays to `shade`,
+/// resolved with [`SampleSum`].
+#[inline]
+pub fn shade_row(
+    camera: &Camera,
+    opts: RenderOptions,
+    y: u32,
+    out: &mut [Vec4],
+    shade: &(impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + ?Sized),
+) {
+    let ss = opts.supersample.max(1);
+    for (x, px) in out.iter_mut().enumerate() {
+        let mut samples = SampleSum::default();
+        for sy in 0..ss {
+            for sx in 0..ss {
+                let ray = camera.ray(sample_position(x as u32, y, sx, sy, ss));
+                if let Some((n, c)) = shade(ray) {
+                    samples.add(if opts.aov == Aov::Normal { n } else { c });
+                }
+            }
+        }
+        *px = samples.resolve(ss, opts.aov);
+    }
 }

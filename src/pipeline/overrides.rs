@@ -37,4 +37,6 @@ pub struct Overrides {
     pub max_memory: Option<f64>,
     /// How the CPU renders a DEM.
     pub dem_renderer: Option<crate::image::DemRenderer>,
+    /// The DEM level to read (default `auto`; exports default to full resolution).
+    pub dem_level: Option<crate::raster::level::DemLevel>,
 }

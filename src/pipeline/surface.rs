@@ -10,8 +10,9 @@ use super::overrides::Overrides;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::key;
+use crate::raster::level::{DemLevel, LevelChoice};
 use crate::raster::{read_raster, read_raster_bytes, ReadOptions};
-use crate::scene::{LoadedScene, SceneOrigin, ShapeKind, DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH};
+use crate::scene::{LoadedScene, ProjectionKind, SceneOrigin, ShapeKind, DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH};
 use crate::surface::mesh_io::read_mesh;
 use crate::surface::procedural::{tessellate, Sphere, Torus};
 use crate::surface::tangent::{self, FrameMethod, TangentReport};
@@ -86,13 +87,20 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
 
 /// Loads the DEM at `path` (or its embedded bytes) as a heightfield, with the scene's
 /// and the overrides' cell size, nodata, PNG scale and exaggeration.
-fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&'static [u8]>) -> Result<HeightField> {
+fn load_dem(
+    scene: &LoadedScene,
+    ov: &Overrides,
+    path: &Path,
+    embedded: Option<&'static [u8]>,
+    level: LevelChoice,
+) -> Result<(HeightField, (usize, usize))> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
         nodata: surf.nodata,
         elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
         elevation_offset: surf.elevation_offset,
         max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
+        level,
     };
     let raster = match embedded {
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,
@@ -103,9 +111,19 @@ fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&
         surf.cell_size.map(|c| c.pair()),
         raster.georef,
     ) {
-        (Some(c), _, _) | (None, Some(c), _) => c,
+        (Some(c), _, _) | (None, Some(c), _) => {
+            // given for the file's full-resolution cells
+            let (fw, fh) = raster.full_size;
+            (
+                c.0 * fw as f64 / raster.width as f64,
+                c.1 * fh as f64 / raster.height as f64,
+            )
+        }
         (None, None, Some(g)) => g.cell_size_m(raster.height),
-        (None, None, None) => (1.0, 1.0),
+        (None, None, None) => {
+            let (fw, fh) = raster.full_size;
+            (fw as f64 / raster.width as f64, fh as f64 / raster.height as f64)
+        }
     };
     if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
         return Err(scene.error_at(
@@ -120,7 +138,35 @@ fn load_dem(scene: &LoadedScene, ov: &Overrides, path: &Path, embedded: Option<&
             format!("must be a finite number >= 0, got {exaggeration}"),
         ));
     }
-    Ok(HeightField::from_raster(raster, dx, dy, exaggeration))
+    let full = raster.full_size;
+    Ok((HeightField::from_raster(raster, dx, dy, exaggeration), full))
+}
+
+/// The level of the DEM a scene's view needs ([`DemLevel`]): a fixed level when the
+/// scene or `--dem-level` says; for `auto` (the default), the coarsest level whose cells
+/// are no larger than a sample when the camera frames the whole DEM (an explicit eye,
+/// target or view height may zoom in: full resolution then). Oblique and perspective
+/// views ask for twice the samples, as their near ground is seen larger.
+fn dem_level_choice(scene: &LoadedScene, ov: &Overrides, supersample: u32) -> LevelChoice {
+    let c = &scene.spec.camera;
+    match ov.dem_level.or(scene.spec.surface.level).unwrap_or_default() {
+        DemLevel::Level(l) => LevelChoice::Fixed(l),
+        DemLevel::Auto if c.eye.is_some() || c.target.is_some() || c.view_height.is_some() => LevelChoice::Fixed(0),
+        DemLevel::Auto => {
+            let (w, h) = ov
+                .size
+                .or(scene.spec.output.size.map(|[w, h]| (w, h)))
+                .unwrap_or((1024, 0));
+            let perspective = c.projection == Some(ProjectionKind::Perspective);
+            let plan = !perspective && c.elevation.unwrap_or(90.0) >= 90.0;
+            LevelChoice::Fit {
+                width_px: w,
+                // perspective views are 4:3 unless sized
+                height_px: if perspective && h == 0 { (w * 3).div_ceil(4) } else { h },
+                samples_per_px: supersample * if plan { 1 } else { 2 },
+            }
+        }
+    }
 }
 
 /// Loads a mesh file or generates a shape, completes normals, UVs and tangent frames,
@@ -302,15 +348,25 @@ fn dem_surface(
     notes: &mut Vec<String>,
 ) -> Result<BuiltSurface> {
     let t0 = Instant::now();
-    let hf = load_dem(scene, ov, path, embedded)?;
+    let (hf, full) = load_dem(scene, ov, path, embedded, dem_level_choice(scene, ov, supersample))?;
     timings.push(("load", t0.elapsed()));
+    if full != (hf.width, hf.height) {
+        notes.push(format!(
+            "surface: level {} of the DEM ({} x {} of its {} x {} cells): the view needs no finer (--dem-level 0 reads full resolution)",
+            (full.0 as f64 / hf.width as f64).log2().round(),
+            hf.width,
+            hf.height,
+            full.0,
+            full.1
+        ));
+    }
     notes.push(format!(
         "surface: {} x {} cells of {:.2} x {:.2} m ({:.1}% valid), exaggeration {}",
         hf.width,
         hf.height,
         hf.dx,
         hf.dy,
-        100.0 * hf.elevation.iter().filter(|v| v.is_finite()).count() as f64 / hf.elevation.len() as f64,
+        100.0 * hf.valid_cells() as f64 / hf.elevation.len() as f64,
         hf.exaggeration
     ));
     let camera = build_camera(scene, ov, hf.bounds(), false)?;

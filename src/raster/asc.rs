@@ -113,5 +113,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
             ground_scale: 1.0,
         }),
         geokeys: None,
+        factor: 1,
+        full_size: (width, height),
     })
 }

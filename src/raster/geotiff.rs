@@ -7,8 +7,8 @@ use std::path::Path;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
-use super::tiff_chunks::{self, ChunkLayout, SampleKind};
-use super::{check_size, mask_nodata, GeoKeys, GeoRef, Raster, ReadOptions, MAX_RASTER_CELLS};
+use super::tiff_chunks::{self, ChunkLayout, ChunkSource, SampleKind};
+use super::{check_size, level, GeoKeys, GeoRef, Holes, Raster, ReadOptions, MAX_RASTER_CELLS};
 use crate::error::{Error, Result};
 
 const GT_MODEL_TYPE: u16 = 1024;
@@ -22,15 +22,43 @@ const WEB_MERCATOR: [u64; 3] = [3857, 3785, 900913];
 /// Reads a single-band GeoTIFF held in `bytes` (read from `path`).
 pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
     let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
+    let dec = Decoder::new(Cursor::new(bytes)).map_err(tiff_err)?;
+    read_from(path, dec, &ChunkSource::Memory(bytes), opts)
+}
+
+/// Reads a single-band GeoTIFF from the open `file` of `len` bytes, its chunks read at
+/// their offsets as they are decoded.
+pub(super) fn read_file(path: &Path, file: &std::fs::File, len: u64, opts: &ReadOptions) -> Result<Raster> {
+    let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
+    let reader = std::io::BufReader::with_capacity(64 * 1024, file);
+    let dec = Decoder::new(reader).map_err(tiff_err)?;
+    read_from(path, dec, &ChunkSource::File(file, len), opts)
+}
+
+fn read_from<R: std::io::Read + std::io::Seek>(
+    path: &Path,
+    dec: Decoder<R>,
+    src: &ChunkSource,
+    opts: &ReadOptions,
+) -> Result<Raster> {
+    let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
     let mut limits = Limits::default();
     limits.decoding_buffer_size =
         (opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None)) as usize).min(MAX_RASTER_CELLS * 8);
     limits.intermediate_buffer_size = 512 * 1024 * 1024;
     limits.ifd_value_size = 64 * 1024 * 1024;
-    let mut dec = Decoder::new(Cursor::new(bytes)).map_err(tiff_err)?.with_limits(limits);
+    let mut dec = dec.with_limits(limits);
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     let (width, height) = (w as usize, h as usize);
-    check_size(path, width, height, opts)?;
+    if (width as u128) * (height as u128) > MAX_RASTER_CELLS as u128 {
+        return Err(Error::input(
+            path,
+            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
+        ));
+    }
+    let factor = 1usize << opts.level.choose(width, height);
+    let (level_w, level_h) = level::size(width, height, factor);
+    check_size(path, level_w, level_h, opts)?;
 
     let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
     let spp = layout.samples_per_pixel.max(1);
@@ -50,53 +78,121 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         }
         None => None,
     };
+    let holes = Holes::new(nodata).and(opts.nodata);
+    let hole = |v: f32| holes.is_hole(v);
+    let geokeys = read_geokeys(&mut dec, path)?;
+    // The file's own reduced-resolution images (overviews), coarsest first that is no
+    // coarser than the level asked for.
+    let overview = if factor > 1 {
+        find_overview(&mut dec, width, height, factor)
+    } else {
+        None
+    };
 
     // drape's chunk decoder reads the first band (the elevation or data band), decoding
-    // the chunks on every core; a file it cannot read (a compression it lacks, ZSTD)
-    // goes to the tiff crate, one core. Separate planes stop after the first plane.
-    let mut values = if spp > 1 && layout.planar == 2 {
-        tiff_chunks::decode(bytes, &layout).map_err(|m| Error::input(path, m))?
-    } else if let Ok(v) = tiff_chunks::decode(bytes, &layout) {
-        v
-    } else {
-        match dec.read_image() {
-            Ok(result) => {
-                let all = decoding_to_f32(result).ok_or_else(|| {
-                    Error::input(path, "unsupported TIFF sample type (need 8-64 bit integer or float)")
-                })?;
-                if spp > 1 {
-                    all.into_iter().step_by(spp).collect()
-                } else {
-                    all
+    // the chunks on every core and reducing them to the level as they come; a file it
+    // cannot read (a compression it lacks, ZSTD) goes to the tiff crate, one core, whole.
+    // Separate planes stop after the first plane.
+    let decoded = match overview {
+        Some((ov_layout, ov_factor)) => tiff_chunks::decode(src, &ov_layout, &hole, factor / ov_factor)
+            .map_err(|m| Error::input(path, format!("overview 1/{ov_factor}: {m}")))?,
+        None if spp > 1 && layout.planar == 2 => {
+            tiff_chunks::decode(src, &layout, &hole, factor).map_err(|m| Error::input(path, m))?
+        }
+        None => match tiff_chunks::decode(src, &layout, &hole, factor) {
+            Ok(d) => d,
+            Err(chunk_msg) => {
+                check_size(path, width, height, opts)?;
+                let values = match dec.read_image() {
+                    Ok(result) => {
+                        let all = decoding_to_f32(result).ok_or_else(|| {
+                            Error::input(path, "unsupported TIFF sample type (need 8-64 bit integer or float)")
+                        })?;
+                        if spp > 1 {
+                            all.into_iter().step_by(spp).collect()
+                        } else {
+                            all
+                        }
+                    }
+                    Err(first) => {
+                        return Err(Error::input(
+                            path,
+                            format!("cannot decode TIFF image data: {first} ({chunk_msg})"),
+                        ))
+                    }
+                };
+                if values.len() != width * height {
+                    return Err(Error::input(
+                        path,
+                        format!(
+                            "TIFF holds {} samples, expected {} for {width} x {height}",
+                            values.len(),
+                            width * height
+                        ),
+                    ));
+                }
+                let values = values
+                    .into_iter()
+                    .map(|v| if hole(v) { f32::NAN } else { v })
+                    .collect::<Vec<_>>();
+                let (w, h, values) = level::reduce(&values, width, height, factor);
+                tiff_chunks::Decoded {
+                    width: w,
+                    height: h,
+                    values,
                 }
             }
-            // The tiff crate rejects some valid files (small LZW tiles); decode the chunks
-            // ourselves before giving up.
-            Err(first) => tiff_chunks::decode(bytes, &layout)
-                .map_err(|msg| Error::input(path, format!("cannot decode TIFF image data: {first} ({msg})")))?,
-        }
+        },
     };
-    if values.len() != width * height {
-        return Err(Error::input(
-            path,
-            format!(
-                "TIFF holds {} samples, expected {} for {width} x {height}",
-                values.len(),
-                width * height
-            ),
-        ));
-    }
-    if let Some(nd) = nodata {
-        mask_nodata(&mut values, nd);
-    }
-    let geokeys = read_geokeys(&mut dec, path)?;
     Ok(Raster {
-        width,
-        height,
-        values,
-        georef,
+        georef: georef.map(|g| g.for_level(width, height, decoded.width, decoded.height)),
+        width: decoded.width,
+        height: decoded.height,
+        values: decoded.values,
         geokeys,
+        factor,
+        full_size: (width, height),
     })
+}
+
+/// The overview (reduced-resolution image after the first directory, NewSubfileType bit
+/// 0) whose factor (full width / its width, a power of two) is the largest that divides
+/// `factor`, with that factor; `None` when the file has none that fits or its
+/// directories cannot be read.
+fn find_overview<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    width: usize,
+    height: usize,
+    factor: usize,
+) -> Option<(ChunkLayout, usize)> {
+    let mut best: Option<(ChunkLayout, usize)> = None;
+    // at most 32 directories: hostile chains end here
+    for _ in 0..32 {
+        if !dec.more_images() || dec.next_image().is_err() {
+            break;
+        }
+        let subfile = dec
+            .find_tag_unsigned::<u32>(Tag::NewSubfileType)
+            .ok()
+            .flatten()
+            .unwrap_or(0);
+        let Ok((w, h)) = dec.dimensions() else { break };
+        let (w, h) = (w as usize, h as usize);
+        if subfile & 1 == 0 || w == 0 || h == 0 || w >= width {
+            continue;
+        }
+        let f = (width as f64 / w as f64).round() as usize;
+        if !f.is_power_of_two() || f > factor || level::size(width, height, f) != (w, h) {
+            continue;
+        }
+        if best.as_ref().is_some_and(|b| b.1 >= f) {
+            continue;
+        }
+        if let Ok(l) = chunk_layout(dec, w, h) {
+            best = Some((l, f));
+        }
+    }
+    best
 }
 
 /// The CRS keys, kept as they are for writing; `None` without a GeoKeyDirectory.
@@ -310,5 +406,7 @@ pub fn decode_with_chunk_reader(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     check_size(path, w as usize, h as usize, &ReadOptions::default())?;
     let layout = chunk_layout(&mut dec, w as usize, h as usize).map_err(tiff_err)?;
-    tiff_chunks::decode(bytes, &layout).map_err(|m| Error::input(path, m))
+    tiff_chunks::decode(&ChunkSource::Memory(bytes), &layout, &|_| false, 1)
+        .map(|d| d.values)
+        .map_err(|m| Error::input(path, m))
 }

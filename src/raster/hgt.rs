@@ -86,5 +86,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
             ascii: None,
             unit_m: 1.0,
         }),
+        factor: 1,
+        full_size: (n, n),
     })
 }

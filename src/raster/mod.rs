@@ -7,6 +7,7 @@
 mod asc;
 mod geotiff;
 mod hgt;
+pub mod level;
 mod png;
 mod tiff_chunks;
 pub mod tiff_writer;
@@ -15,6 +16,8 @@ pub use geotiff::decode_with_chunk_reader;
 pub use hgt::parse_tile_name;
 
 use std::path::Path;
+
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 
@@ -64,6 +67,16 @@ impl GeoRef {
         )
     }
 
+    /// The georeference of a level of `w x h` cells of a raster of `full_w x full_h`
+    /// cells with this georeference: the same extent, larger cells.
+    pub fn for_level(&self, full_w: usize, full_h: usize, w: usize, h: usize) -> GeoRef {
+        GeoRef {
+            dx: self.dx * full_w as f64 / w as f64,
+            dy: self.dy * full_h as f64 / h as f64,
+            ..*self
+        }
+    }
+
     /// Fractional UV of CRS point `(x, y)` on a raster of this georef.
     pub fn crs_to_uv(&self, x: f64, y: f64, width: usize, height: usize) -> (f64, f64) {
         (
@@ -86,6 +99,11 @@ pub struct Raster {
     pub georef: Option<GeoRef>,
     /// The GeoTIFF's CRS keys, to write them back out (GeoTIFF sources only).
     pub geokeys: Option<GeoKeys>,
+    /// Full-resolution cells per cell of this raster along each axis (1, or `2^level`
+    /// when a reduced level was read: [`ReadOptions::level`]).
+    pub factor: usize,
+    /// The file's full-resolution size (columns, rows).
+    pub full_size: (usize, usize),
 }
 
 /// A GeoTIFF's coordinate reference system as its keys: GeoKeyDirectory, GeoDoubleParams
@@ -114,6 +132,23 @@ impl Raster {
         self.values.iter().filter(|v| v.is_finite()).count()
     }
 
+    /// This full-resolution raster reduced by `factor` (a power of two, [`level`]), its
+    /// georeference scaled so the extent stays the same.
+    pub fn reduced(self, factor: usize) -> Raster {
+        if factor <= 1 {
+            return self;
+        }
+        let (w, h, values) = level::reduce(&self.values, self.width, self.height, factor);
+        Raster {
+            georef: self.georef.map(|g| g.for_level(self.width, self.height, w, h)),
+            width: w,
+            height: h,
+            values,
+            factor: self.factor * factor,
+            ..self
+        }
+    }
+
     /// Minimum and maximum of the valid cells, if any.
     pub fn valid_range(&self) -> Option<(f32, f32)> {
         let mut it = self.values.iter().copied().filter(|v| v.is_finite());
@@ -134,6 +169,11 @@ pub struct ReadOptions {
     /// Memory budget for the raster while it is rendered, bytes
     /// ([`crate::budget::BYTES_PER_DEM_CELL`] a cell); `None`: [`crate::budget::budget`]'s default.
     pub max_bytes: Option<u64>,
+    /// The level to read ([`level`]): full resolution (the default), a fixed level, or
+    /// the coarsest level a view needs. GeoTIFFs are reduced while their chunks stream in
+    /// (from the file's own overviews where it has them); other formats are read whole,
+    /// then reduced.
+    pub level: level::LevelChoice,
 }
 
 /// The raster formats drape reads.
@@ -186,8 +226,33 @@ pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
 }
 
 /// Reads a raster from `path`, choosing the reader from its contents and extension.
-/// Nodata and non-finite cells become NaN; a raster with no valid cell is refused.
+/// Nodata and non-finite cells become NaN; a raster with no valid cell is refused. A
+/// GeoTIFF is read chunk by chunk from the open file; other formats whole.
 pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    if len == 0 {
+        return Err(Error::input(path, "file is empty"));
+    }
+    let mut head = [0u8; 64];
+    let n = {
+        use std::io::Read;
+        let mut f = &file;
+        let mut n = 0;
+        while n < head.len() {
+            match f.read(&mut head[n..]).map_err(|e| Error::io(path, e))? {
+                0 => break,
+                k => n += k,
+            }
+        }
+        std::io::Seek::rewind(&mut f).map_err(|e| Error::io(path, e))?;
+        n
+    };
+    if detect_format(path, &head[..n])? == Format::GeoTiff {
+        let raster = geotiff::read_file(path, &file, len, opts)?;
+        return finish(path, raster, opts);
+    }
+    drop(file);
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     read_raster_bytes(path, &bytes, opts)
 }
@@ -199,33 +264,72 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
         return Err(Error::input(path, "file is empty"));
     }
     let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
-    let mut raster = match format {
+    let raster = match format {
         Format::GeoTiff => geotiff::read(path, bytes, opts)?,
         Format::EsriAscii => asc::read(path, bytes, opts)?,
         Format::Hgt => hgt::read(path, bytes, opts)?,
         Format::Png => png::read(path, bytes, opts)?,
     };
-    if let Some(nd) = opts.nodata {
-        mask_nodata(&mut raster.values, nd);
-    }
-    for v in raster.values.iter_mut() {
-        if !v.is_finite() {
-            *v = f32::NAN;
+    finish(path, raster, opts)
+}
+
+/// Masks holes and reduces to the asked level where the reader did not, and refuses a
+/// raster with no valid cell.
+fn finish(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Result<Raster> {
+    if raster.factor == 1 {
+        let holes = Holes::new(opts.nodata);
+        for v in raster.values.iter_mut() {
+            if holes.is_hole(*v) {
+                *v = f32::NAN;
+            }
         }
+        let level = opts.level.choose(raster.width, raster.height);
+        raster = raster.reduced(1 << level);
     }
-    if raster.valid_count() == 0 {
+    if !raster.values.par_iter().any(|v| v.is_finite()) {
         return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
     }
     Ok(raster)
 }
 
-/// Sets cells equal to `nodata` (compared in `f32`, as stored) to NaN.
+/// Which cell values are holes: non-finite values and the nodata values given.
+#[derive(Clone, Debug, Default)]
+pub struct Holes {
+    nodata: Vec<f64>,
+}
+
+impl Holes {
+    /// Holes for the nodata value `nodata`, if any, besides non-finite values.
+    pub fn new(nodata: Option<f64>) -> Holes {
+        Holes {
+            nodata: nodata.into_iter().collect(),
+        }
+    }
+
+    /// These holes and the nodata value `nodata` too.
+    pub fn and(mut self, nodata: Option<f64>) -> Holes {
+        self.nodata.extend(nodata);
+        self
+    }
+
+    /// True when `v` is a hole: not finite, equal to a nodata value compared in `f32` (as
+    /// stored), or within 1e-6 relative of a huge finite sentinel (-3.4e38 may be written
+    /// with a rounding difference). A non-finite nodata value (-inf, which GDAL writes)
+    /// matches only itself.
+    #[inline]
+    pub fn is_hole(&self, v: f32) -> bool {
+        !v.is_finite()
+            || self.nodata.iter().any(|&nd| {
+                v == nd as f32 || (nd.is_finite() && nd.abs() > 1e30 && ((v as f64) - nd).abs() <= 1e-6 * nd.abs())
+            })
+    }
+}
+
+/// Sets cells equal to `nodata` (compared in `f32`, as stored; [`Holes::is_hole`]) to NaN.
 pub fn mask_nodata(values: &mut [f32], nodata: f64) {
-    let nd = nodata as f32;
+    let holes = Holes::new(Some(nodata));
     for v in values.iter_mut() {
-        // Huge float sentinels (-3.4e38) may be written with a rounding difference.
-        let near_huge = nodata.abs() > 1e30 && ((*v as f64) - nodata).abs() <= 1e-6 * nodata.abs();
-        if *v == nd || near_huge {
+        if holes.is_hole(*v) {
             *v = f32::NAN;
         }
     }

@@ -50,6 +50,8 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
             .collect(),
         georef: None,
         geokeys: None,
+        factor: 1,
+        full_size: (w as usize, h as usize),
     })
 }
 

@@ -56,9 +56,79 @@ pub struct ChunkLayout {
     pub byte_counts: Vec<u64>,
 }
 
-/// Decodes all chunks of `layout` from the whole file `bytes` into row-major `f32` cells
-/// (first sample of each pixel).
-pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
+/// Where a TIFF's chunk bytes are read from: the whole file in memory (embedded data,
+/// small files) or an open file read chunk by chunk at its offsets, so a big DEM's
+/// compressed bytes are never all in memory at once.
+pub enum ChunkSource<'a> {
+    /// The whole file's bytes.
+    Memory(&'a [u8]),
+    /// An open file and its length, bytes.
+    File(&'a std::fs::File, u64),
+}
+
+impl ChunkSource<'_> {
+    /// `len` bytes at `offset`, or why not.
+    fn read(&self, offset: u64, len: u64) -> Result<std::borrow::Cow<'_, [u8]>, String> {
+        let total = match self {
+            ChunkSource::Memory(b) => b.len() as u64,
+            ChunkSource::File(_, n) => *n,
+        };
+        let end = offset
+            .checked_add(len)
+            .filter(|&e| e <= total)
+            .ok_or_else(|| "lies past the end of the file (truncated?)".to_string())?;
+        match self {
+            ChunkSource::Memory(b) => Ok(std::borrow::Cow::Borrowed(&b[offset as usize..end as usize])),
+            ChunkSource::File(f, _) => {
+                let mut buf = vec![0u8; len as usize];
+                read_exact_at(f, &mut buf, offset).map_err(|e| format!("cannot be read: {e}"))?;
+                Ok(std::borrow::Cow::Owned(buf))
+            }
+        }
+    }
+}
+
+#[cfg(unix)]
+fn read_exact_at(f: &std::fs::File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
+    std::os::unix::fs::FileExt::read_exact_at(f, buf, offset)
+}
+
+#[cfg(windows)]
+fn read_exact_at(f: &std::fs::File, mut buf: &mut [u8], mut offset: u64) -> std::io::Result<()> {
+    while !buf.is_empty() {
+        match std::os::windows::fs::FileExt::seek_read(f, buf, offset)? {
+            0 => return Err(std::io::ErrorKind::UnexpectedEof.into()),
+            n => {
+                buf = &mut buf[n..];
+                offset += n as u64;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A decoded image: `width x height` cells, row-major, holes as NaN.
+pub struct Decoded {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Cells.
+    pub values: Vec<f32>,
+}
+
+/// Decodes the first sample of every pixel of `layout` into `f32` cells, holes (cells for
+/// which `hole` is true) as NaN, reduced by `factor` (a power of two; 1 keeps full
+/// resolution): each output cell is the mean of the valid cells of its `factor x factor`
+/// block ([`super::level`]). Chunks are decoded band by band on every core, each band
+/// reduced as soon as it is decoded, so only the output and one band per core are ever
+/// held.
+pub fn decode(
+    src: &ChunkSource,
+    layout: &ChunkLayout,
+    hole: &(impl Fn(f32) -> bool + Sync),
+    factor: usize,
+) -> Result<Decoded, String> {
     let l = layout;
     if !matches!(l.bits, 8 | 16 | 32 | 64) || (l.kind == SampleKind::Float && l.bits < 32) {
         return Err(format!("unsupported sample size {} bits", l.bits));
@@ -85,24 +155,71 @@ pub fn decode(bytes: &[u8], layout: &ChunkLayout) -> Result<Vec<f32>, String> {
             l.offsets.len().min(l.byte_counts.len())
         ));
     }
-    let mut out = vec![f32::NAN; l.width * l.height];
-    // one band of chunk rows per task: chunks are independent, their cells disjoint
-    out.par_chunks_mut(l.width * l.chunk_height)
+    let f = factor.max(1);
+    if !f.is_power_of_two() {
+        return Err(format!("level factor {f} is not a power of two"));
+    }
+    // A band is a whole number of chunk rows and of output rows.
+    let chunk_rows_per_band = f / gcd(f, l.chunk_height);
+    let band_rows = l.chunk_height * chunk_rows_per_band;
+    let (out_w, out_h) = super::level::size(l.width, l.height, f);
+    let out_rows_per_band = band_rows / f;
+    // zeroed (calloc: no serial fill); every cell is written by its band
+    let mut out = vec![0.0f32; out_w * out_h];
+    out.par_chunks_mut(out_w * out_rows_per_band)
         .enumerate()
-        .try_for_each(|(cy, band)| {
-            for cx in 0..across {
-                decode_chunk(bytes, l, cy * across + cx, cx, cy, spp, bps, band)?;
+        .try_for_each(|(b, out_band)| {
+            let row0 = b * band_rows;
+            let rows = band_rows.min(l.height - row0);
+            let decode_band = |cells: &mut [f32]| -> Result<(), String> {
+                for k in 0..chunk_rows_per_band {
+                    let cy = b * chunk_rows_per_band + k;
+                    if cy >= down {
+                        break;
+                    }
+                    let first = k * l.chunk_height;
+                    let here = l.chunk_height.min(rows - first);
+                    for cx in 0..across {
+                        let band = &mut cells[first * l.width..(first + here) * l.width];
+                        decode_chunk(src, l, cy * across + cx, cx, cy, spp, bps, band)?;
+                    }
+                }
+                for v in cells.iter_mut() {
+                    if hole(*v) {
+                        *v = f32::NAN;
+                    }
+                }
+                Ok(())
+            };
+            if f == 1 {
+                decode_band(out_band)?;
+            } else {
+                let mut cells = vec![f32::NAN; l.width * rows];
+                decode_band(&mut cells)?;
+                super::level::reduce_rows(&cells, l.width, rows, f, out_band);
             }
             Ok::<(), String>(())
         })?;
-    Ok(out)
+    Ok(Decoded {
+        width: out_w,
+        height: out_h,
+        values: out,
+    })
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
 }
 
 /// Decodes chunk `idx` (column `cx`, row `cy` of chunks) into `band`, the output rows of
-/// chunk row `cy`.
+/// chunk row `cy` (as many as the image has there).
 #[allow(clippy::too_many_arguments)]
 fn decode_chunk(
-    bytes: &[u8],
+    src: &ChunkSource,
     l: &ChunkLayout,
     idx: usize,
     cx: usize,
@@ -111,12 +228,9 @@ fn decode_chunk(
     bps: usize,
     band: &mut [f32],
 ) -> Result<(), String> {
-    let start = l.offsets[idx] as usize;
-    let len = l.byte_counts[idx] as usize;
-    let end = start
-        .checked_add(len)
-        .filter(|&e| e <= bytes.len())
-        .ok_or_else(|| format!("chunk {idx} lies past the end of the file (truncated?)"))?;
+    let data = src
+        .read(l.offsets[idx], l.byte_counts[idx])
+        .map_err(|e| format!("chunk {idx} {e}"))?;
     let rows_here = if l.tiled {
         l.chunk_height
     } else {
@@ -124,21 +238,26 @@ fn decode_chunk(
     };
     let row_samples = l.chunk_width * spp;
     let expect = rows_here * row_samples * bps;
-    let mut raw = decompress(&bytes[start..end], l.compression, expect).map_err(|e| format!("chunk {idx}: {e}"))?;
+    let mut raw = decompress(&data, l.compression, expect).map_err(|e| format!("chunk {idx}: {e}"))?;
+    drop(data);
     if raw.len() < expect {
         // Encoders may end the last strip early; pad with zeros like libtiff.
         raw.resize(expect, 0);
     }
-    undo_predictor(&mut raw[..expect], l, rows_here, row_samples, bps).map_err(|e| format!("chunk {idx}: {e}"))?;
     let band_rows = band.len() / l.width;
-    for r in 0..rows_here.min(band_rows) {
-        for c in 0..l.chunk_width {
-            let x = cx * l.chunk_width + c;
-            if x >= l.width {
-                break;
+    let x0 = cx * l.chunk_width;
+    let cols = l.chunk_width.min(l.width - x0);
+    let row_bytes = row_samples * bps;
+    for r in 0..rows_here {
+        let row = &mut raw[r * row_bytes..(r + 1) * row_bytes];
+        undo_predictor_row(row, l, spp, bps)?;
+        if r < band_rows {
+            let dst = &mut band[r * l.width + x0..r * l.width + x0 + cols];
+            if l.predictor == 3 {
+                float_planes_into(row, row_samples, spp, bps, dst);
+            } else {
+                samples_into(row, l, spp, bps, dst);
             }
-            let off = (r * row_samples + c * spp) * bps;
-            band[r * l.width + x] = sample(&raw[off..off + bps], l);
         }
     }
     Ok(())
@@ -218,42 +337,42 @@ fn write_uint(b: &mut [u8], v: u64, big: bool) {
     }
 }
 
-fn undo_predictor(raw: &mut [u8], l: &ChunkLayout, rows: usize, row_samples: usize, bps: usize) -> Result<(), String> {
-    let spp = row_samples / l.chunk_width.max(1);
+/// Undoes the predictor on one row of a chunk, in place. The floating-point predictor
+/// (3) is left with its byte planes (most significant first), which
+/// [`float_planes_into`] reads.
+fn undo_predictor_row(row: &mut [u8], l: &ChunkLayout, spp: usize, bps: usize) -> Result<(), String> {
     match l.predictor {
         1 => Ok(()),
         2 => {
-            let mask = if bps >= 8 { u64::MAX } else { (1u64 << (bps * 8)) - 1 };
-            for r in 0..rows {
-                let row = &mut raw[r * row_samples * bps..(r + 1) * row_samples * bps];
-                for s in spp..row_samples {
-                    let prev = read_uint(&row[(s - spp) * bps..(s - spp + 1) * bps], l.big_endian);
-                    let cur = read_uint(&row[s * bps..(s + 1) * bps], l.big_endian);
-                    let sum = cur.wrapping_add(prev) & mask;
-                    write_uint(&mut row[s * bps..(s + 1) * bps], sum, l.big_endian);
+            if bps == 1 {
+                for i in spp..row.len() {
+                    row[i] = row[i].wrapping_add(row[i - spp]);
                 }
+                return Ok(());
+            }
+            let mask = if bps >= 8 { u64::MAX } else { (1u64 << (bps * 8)) - 1 };
+            let row_samples = row.len() / bps;
+            for s in spp..row_samples {
+                let prev = read_uint(&row[(s - spp) * bps..(s - spp + 1) * bps], l.big_endian);
+                let cur = read_uint(&row[s * bps..(s + 1) * bps], l.big_endian);
+                let sum = cur.wrapping_add(prev) & mask;
+                write_uint(&mut row[s * bps..(s + 1) * bps], sum, l.big_endian);
             }
             Ok(())
         }
         3 => {
-            // Floating-point predictor: bytes were split into planes (most significant
-            // first, per row) and differenced byte-wise.
-            let row_bytes = row_samples * bps;
-            let mut tmp = vec![0u8; row_bytes];
-            for r in 0..rows {
-                let row = &mut raw[r * row_bytes..(r + 1) * row_bytes];
-                for i in spp..row_bytes {
+            // Bytes were split into planes (most significant first, per row) and
+            // differenced byte-wise.
+            if spp == 1 {
+                let mut acc = 0u8;
+                for b in row.iter_mut() {
+                    acc = acc.wrapping_add(*b);
+                    *b = acc;
+                }
+            } else {
+                for i in spp..row.len() {
                     row[i] = row[i].wrapping_add(row[i - spp]);
                 }
-                for s in 0..row_samples {
-                    for b in 0..bps {
-                        // plane b holds byte b of each sample, most significant first
-                        let v = row[b * row_samples + s];
-                        let dst = if l.big_endian { b } else { bps - 1 - b };
-                        tmp[s * bps + dst] = v;
-                    }
-                }
-                row.copy_from_slice(&tmp);
             }
             Ok(())
         }
@@ -261,15 +380,59 @@ fn undo_predictor(raw: &mut [u8], l: &ChunkLayout, rows: usize, row_samples: usi
     }
 }
 
-fn sample(b: &[u8], l: &ChunkLayout) -> f32 {
-    let u = read_uint(b, l.big_endian);
-    match (l.kind, l.bits) {
-        (SampleKind::Float, 32) => f32::from_bits(u as u32),
-        (SampleKind::Float, 64) => f64::from_bits(u) as f32,
-        (SampleKind::Int, 8) => u as u8 as i8 as f32,
-        (SampleKind::Int, 16) => u as u16 as i16 as f32,
-        (SampleKind::Int, 32) => u as u32 as i32 as f32,
-        (SampleKind::Int, _) => u as i64 as f32,
-        _ => u as f32,
+/// The first sample of each pixel of a floating-point-predicted row (byte planes, most
+/// significant first, whatever the file's byte order) into `dst`.
+fn float_planes_into(row: &[u8], row_samples: usize, spp: usize, bps: usize, dst: &mut [f32]) {
+    let plane = |b: usize| &row[b * row_samples..(b + 1) * row_samples];
+    if bps == 4 && spp == 1 {
+        let (p0, p1, p2, p3) = (plane(0), plane(1), plane(2), plane(3));
+        for ((((out, &a), &b), &c), &d) in dst.iter_mut().zip(p0).zip(p1).zip(p2).zip(p3) {
+            *out = f32::from_bits(u32::from_be_bytes([a, b, c, d]));
+        }
+    } else if bps == 4 {
+        let (p0, p1, p2, p3) = (plane(0), plane(1), plane(2), plane(3));
+        for (c, out) in dst.iter_mut().enumerate() {
+            let s = c * spp;
+            *out = f32::from_bits(u32::from_be_bytes([p0[s], p1[s], p2[s], p3[s]]));
+        }
+    } else {
+        for (c, out) in dst.iter_mut().enumerate() {
+            let s = c * spp;
+            let mut u = 0u64;
+            for b in 0..bps {
+                u = (u << 8) | plane(b)[s] as u64;
+            }
+            *out = if bps == 8 { f64::from_bits(u) as f32 } else { u as f32 };
+        }
+    }
+}
+
+/// The first sample of each pixel of a row of `bps`-byte samples into `dst`, converted
+/// to `f32` by the sample kind (the type and byte order are chosen once per row).
+fn samples_into(row: &[u8], l: &ChunkLayout, spp: usize, bps: usize, dst: &mut [f32]) {
+    macro_rules! convert {
+        ($t:ty, $n:expr) => {{
+            let big = l.big_endian;
+            for (out, px) in dst.iter_mut().zip(row.chunks_exact($n * spp)) {
+                let b: [u8; $n] = px[..$n].try_into().unwrap();
+                *out = (if big {
+                    <$t>::from_be_bytes(b)
+                } else {
+                    <$t>::from_le_bytes(b)
+                }) as f32;
+            }
+        }};
+    }
+    match (l.kind, bps) {
+        (SampleKind::Float, 4) => convert!(f32, 4),
+        (SampleKind::Float, 8) => convert!(f64, 8),
+        (SampleKind::Int, 1) => convert!(i8, 1),
+        (SampleKind::Int, 2) => convert!(i16, 2),
+        (SampleKind::Int, 4) => convert!(i32, 4),
+        (SampleKind::Int, 8) => convert!(i64, 8),
+        (_, 1) => convert!(u8, 1),
+        (_, 2) => convert!(u16, 2),
+        (_, 4) => convert!(u32, 4),
+        _ => convert!(u64, 8),
     }
 }

@@ -92,7 +92,13 @@ pub fn shade_point(
     shading: &Shading,
     lighting: &Lighting,
 ) -> (Vec3, Vec3) {
-    let mut n = world_shading_normal(frame, stack.tangent_normal(uv));
+    let tn = stack.tangent_normal(uv);
+    // an unperturbed normal is the frame's own (unit already)
+    let mut n = if tn == Vec3::Z {
+        frame.n
+    } else {
+        world_shading_normal(frame, tn)
+    };
     if frame.n.dot(v) < 0.0 {
         n -= 2.0 * n.dot(frame.n) * frame.n;
     }

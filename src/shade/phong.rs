@@ -69,11 +69,37 @@ pub fn phong(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> V
         let ndl = n.dot(l.dir);
         if ndl > 0.0 {
             let r = 2.0 * ndl * n - l.dir;
-            let rdv = r.dot(v).max(0.0);
-            c += l.intensity * (m.kd * od * ndl + m.ks * m.os * rdv.powf(m.n));
+            let rdv = r.dot(v);
+            let spec = if rdv > 0.0 {
+                specular_power(rdv, m.n)
+            } else {
+                specular_power(0.0, m.n)
+            };
+            c += l.intensity * (m.kd * od * ndl + m.ks * m.os * spec);
         }
     }
     c
+}
+
+/// `x^n` for `x` in 0..1: by repeated multiplication when `n` is a whole number up to
+/// 4096 (the seed's n = 50 is; within 2^log2(n) ulps of `powf` (1e-5 relative at n = 128), several times cheaper), else
+/// `powf`.
+#[inline]
+pub fn specular_power(x: f32, n: f32) -> f32 {
+    if n == n.trunc() && (0.0..=4096.0).contains(&n) {
+        // exponentiation by squaring, inlined (the sequence `powi` runs)
+        let (mut r, mut b, mut e) = (1.0f32, x, n as u32);
+        while e > 0 {
+            if e & 1 == 1 {
+                r *= b;
+            }
+            b *= b;
+            e >>= 1;
+        }
+        r
+    } else {
+        x.powf(n)
+    }
 }
 
 #[cfg(test)]
@@ -113,6 +139,18 @@ mod tests {
         let ndl = n.dot(Vec3::new(0.0, 1.0, 1.0).normalize());
         let expect = 0.105 + 0.6 * (0.7 * 0.7 * ndl + 0.3 * 1.0);
         assert!((c.x - expect).abs() < 1e-5, "{} vs {expect}", c.x);
+    }
+
+    #[test]
+    fn specular_power_matches_powf() {
+        for n in [0.0f32, 1.0, 2.0, 7.0, 50.0, 128.0, 2.5, 50.5] {
+            for k in 0..=1000 {
+                let x = k as f32 / 1000.0;
+                let (a, b) = (specular_power(x, n), x.powf(n));
+                // each squaring doubles the relative error: 2^7 ulps at n = 128
+                assert!((a - b).abs() <= 2e-5 * b + 1e-38, "{x}^{n}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]

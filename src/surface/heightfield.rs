@@ -30,6 +30,10 @@ pub struct HeightField {
     /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed once by
     /// [`HeightField::new`], read by shading on the CPU and uploaded to the GPU.
     pub gradients: Vec<[f32; 2]>,
+    /// Lowest and highest valid elevation, metres (`None` without a valid cell).
+    z_range: Option<(f32, f32)>,
+    /// Number of valid cells.
+    valid_cells: usize,
 }
 
 /// Vertex stride that keeps the longer side of the vertex grid at or under `max_side`.
@@ -60,15 +64,21 @@ impl HeightField {
             georef,
             geokeys: None,
             gradients: Vec::new(),
+            z_range: None,
+            valid_cells: 0,
         };
-        let mut g = vec![[f32::NAN; 2]; width * height];
-        g.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
-            for (i, out) in row.iter_mut().enumerate() {
-                if let Some(v) = hf.compute_gradient(i, j) {
-                    *out = v.to_array();
-                }
-            }
-        });
+        // zeroed (calloc: no serial fill); every cell is written by `gradient_row`
+        let mut g = vec![[0.0f32; 2]; width * height];
+        let (lo, hi, valid) = g
+            .par_chunks_mut(width)
+            .enumerate()
+            .map(|(j, row)| hf.gradient_row(j, row))
+            .reduce(
+                || (f32::INFINITY, f32::NEG_INFINITY, 0),
+                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
+            );
+        hf.z_range = (valid > 0).then_some((lo, hi));
+        hf.valid_cells = valid;
         hf.gradients = g;
         hf
     }
@@ -94,17 +104,55 @@ impl HeightField {
         Vec2::new(self.width as f32 * self.dx, self.height as f32 * self.dy)
     }
 
-    /// World bounds (min, max) of the valid cell centres, metres.
+    /// World bounds (min, max) of the valid cell centres, metres (the elevation range is
+    /// computed once, by [`HeightField::new`]).
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for &z in self.elevation.iter().filter(|z| z.is_finite()) {
-            lo = lo.min(z);
-            hi = hi.max(z);
-        }
+        let (lo, hi) = self.z_range.unwrap_or((f32::INFINITY, f32::NEG_INFINITY));
         let a = self.position(0, 0);
         let b = self.position(self.width - 1, self.height - 1);
         let e = self.exaggeration;
         (Vec3::new(a.x, lo * e, a.z), Vec3::new(b.x, hi * e, b.z))
+    }
+
+    /// Lowest and highest valid elevation, metres (before exaggeration).
+    pub fn z_range(&self) -> Option<(f32, f32)> {
+        self.z_range
+    }
+
+    /// Number of valid (finite) cells.
+    pub fn valid_cells(&self) -> usize {
+        self.valid_cells
+    }
+
+    /// Fills row `j` of the gradients (`out`, NaN in holes) and returns the row's valid
+    /// elevation range and count. Interior cells with four valid neighbours take the
+    /// central differences directly; the rest go through the general rule.
+    fn gradient_row(&self, j: usize, out: &mut [[f32; 2]]) -> (f32, f32, usize) {
+        let w = self.width;
+        let z = &self.elevation[j * w..(j + 1) * w];
+        let up = (j > 0).then(|| &self.elevation[(j - 1) * w..j * w]);
+        let down = (j + 1 < self.height).then(|| &self.elevation[(j + 1) * w..(j + 2) * w]);
+        let (dx2, dy2) = (2.0 * self.dx, 2.0 * self.dy);
+        let (mut lo, mut hi, mut n) = (f32::INFINITY, f32::NEG_INFINITY, 0);
+        for i in 0..w {
+            let z0 = z[i];
+            if !z0.is_finite() {
+                out[i] = [f32::NAN; 2];
+                continue;
+            }
+            lo = lo.min(z0);
+            hi = hi.max(z0);
+            n += 1;
+            if let (Some(u), Some(d), true) = (up, down, i > 0 && i + 1 < w) {
+                let (l, r, a, b) = (z[i - 1], z[i + 1], u[i], d[i]);
+                if l.is_finite() && r.is_finite() && a.is_finite() && b.is_finite() {
+                    out[i] = [(r - l) / dx2, (b - a) / dy2];
+                    continue;
+                }
+            }
+            out[i] = self.compute_gradient(i, j).map_or([f32::NAN; 2], |v| v.to_array());
+        }
+        (lo, hi, n)
     }
 
     /// Elevation of cell (i, j), metres (NaN in holes).

@@ -7,10 +7,11 @@
 pub mod plan;
 pub mod tracer;
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
+use rayon::prelude::*;
 
 use crate::camera::{Camera, CameraRay};
-use crate::cpu::{render_rows, render_samples};
+use crate::cpu::shade_row;
 use crate::image::{Image, RenderOptions};
 use crate::perturb::LayerStack;
 use crate::shade::{Lighting, Shading};
@@ -32,9 +33,18 @@ pub struct View<'a> {
 pub trait TerrainShader: Sync {
     /// Shades `ray` of `view.camera`.
     fn shade(&self, ray: &CameraRay, view: &View) -> Option<(Vec3, Vec3)>;
+
+    /// Shades image row `y` into `out` (one resolved pixel each, `opts.supersample`²
+    /// samples at [`crate::image::sample_position`]). By default one camera ray per
+    /// sample through [`TerrainShader::shade`]; a renderer that knows a faster way to
+    /// the same samples overrides it.
+    fn shade_row(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4]) {
+        shade_row(view.camera, opts, y, out, &|ray| self.shade(&ray, view));
+    }
 }
 
-/// Renders `camera`'s view of the terrain with `shader` at every sample.
+/// Renders `camera`'s view of the terrain with `shader` at every sample, rows on every
+/// core.
 pub fn render(
     shader: &impl TerrainShader,
     camera: &Camera,
@@ -49,21 +59,32 @@ pub fn render(
         shading,
         lighting: shading.lighting_world(camera),
     };
-    render_samples(camera, opts, progress, |ray| shader.shade(&ray, &view))
+    let w = camera.width as usize;
+    let mut pixels = vec![Vec4::ZERO; w * camera.height as usize];
+    pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        shader.shade_row(&view, opts, y as u32, row);
+        if let Some(pb) = progress {
+            pb.inc(1);
+        }
+    });
+    Image {
+        width: camera.width,
+        height: camera.height,
+        pixels,
+    }
 }
 
-/// [`render`] band by band, each band of `band_rows` rows handed to `sink` (first row,
-/// pixels) as soon as it is shaded, so the whole float image never exists at once.
-#[allow(clippy::too_many_arguments)]
-pub fn render_bands(
+/// [`render`] straight to 8-bit RGBA ([`crate::output::png_pixel`]'s encoding) in
+/// `rgba` (4 bytes a pixel): each row is shaded into a row buffer and converted on the
+/// core that shaded it, so the float image (16 bytes a pixel) never exists.
+pub fn render_rgba8(
     shader: &impl TerrainShader,
     camera: &Camera,
     stack: &LayerStack,
     shading: &Shading,
     opts: RenderOptions,
-    band_rows: u32,
     progress: Option<&indicatif::ProgressBar>,
-    mut sink: impl FnMut(u32, &[glam::Vec4]),
+    rgba: &mut [u8],
 ) {
     let view = View {
         camera,
@@ -71,17 +92,25 @@ pub fn render_bands(
         shading,
         lighting: shading.lighting_world(camera),
     };
-    let shade = |ray: CameraRay| shader.shade(&ray, &view);
-    let mut y = 0;
-    while y < camera.height {
-        let end = (y + band_rows.max(1)).min(camera.height);
-        sink(y, &render_rows(camera, opts, y..end, progress, &shade));
-        y = end;
-    }
+    let w = camera.width as usize;
+    rgba.par_chunks_mut(w * 4).enumerate().for_each_init(
+        || vec![Vec4::ZERO; w],
+        |row, (y, out)| {
+            shader.shade_row(&view, opts, y as u32, row);
+            crate::output::rgba8_row(row, opts.aov, out);
+            if let Some(pb) = progress {
+                pb.inc(1);
+            }
+        },
+    );
 }
 
 impl<T: TerrainShader + ?Sized> TerrainShader for &T {
     fn shade(&self, ray: &CameraRay, view: &View) -> Option<(Vec3, Vec3)> {
         (**self).shade(ray, view)
+    }
+
+    fn shade_row(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4]) {
+        (**self).shade_row(view, opts, y, out)
     }
 }

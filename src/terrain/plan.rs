@@ -6,10 +6,11 @@
 //! triangle that three valid corners keep); the frame, the composed perturbation and
 //! Phong are [`crate::shade::shade_point`]'s, as in the ray caster.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
+use crate::image::{sample_position, Aov, RenderOptions, SampleSum};
 use crate::shade::shade_point;
 use crate::surface::tangent::FrameMethod;
 use crate::surface::{Frame, HeightField, Source, Surface};
@@ -28,6 +29,10 @@ pub struct PlanView<'a> {
     extent: Vec2,
     /// Elevation (world y) halfway through the terrain's range.
     y_mid: f32,
+    /// Image position (pixels) to raster cell coordinates (`uv * size - 0.5`, the
+    /// coordinates of [`crate::grid::footprint`]): `[x0, x_px, x_py, y0, y_px, y_py]`,
+    /// from the camera's own rays ([`PlanView::uv`]), in f64 so no error accumulates.
+    to_cell: [f64; 6],
 }
 
 impl<'a> PlanView<'a> {
@@ -52,12 +57,21 @@ impl<'a> PlanView<'a> {
             return None;
         }
         let extent = hf.extent();
-        Some(PlanView {
+        let mut view = PlanView {
             hf,
             origin: -0.5 * extent,
             extent,
             y_mid: 0.5 * (lo.y + hi.y),
-        })
+            to_cell: [0.0; 6],
+        };
+        // The map from image position to UV is affine (parallel rays, one plane): read
+        // it off three rays a whole image apart.
+        let (w, h) = (camera.width as f32, camera.height as f32);
+        let at = |p: Vec2| view.uv(&camera.ray(p)).as_dvec2() * glam::DVec2::new(hf.width as f64, hf.height as f64);
+        let (c0, cx, cy) = (at(Vec2::ZERO), at(Vec2::new(w, 0.0)), at(Vec2::new(0.0, h)));
+        let (px, py) = ((cx - c0) / w as f64, (cy - c0) / h as f64);
+        view.to_cell = [c0.x - 0.5, px.x, py.x, c0.y - 0.5, px.y, py.y];
+        Some(view)
     }
 
     /// UV of the terrain point below `ray`'s sample (where it crosses the mid elevation).
@@ -95,6 +109,58 @@ impl<'a> PlanView<'a> {
     }
 }
 
+impl PlanView<'_> {
+    /// The shading normal and radiance at raster cell coordinates `(fx, fy)` (UV `uv`),
+    /// `None` off the terrain mesh: [`PlanView::covered`] and the bilinear gradient of
+    /// [`HeightField::gradient_at_uv`] from one footprint (the same corners and weights,
+    /// in the same order), then [`shade_point`].
+    #[inline]
+    fn shade_cell(&self, fx: f32, fy: f32, uv: Vec2, v: Vec3, view: &View) -> Option<(Vec3, Vec3)> {
+        let hf = self.hf;
+        let (w, h) = (hf.width, hf.height);
+        if !(fx >= 0.0 && fy >= 0.0 && fx <= (w - 1) as f32 && fy <= (h - 1) as f32) || w < 2 || h < 2 {
+            return None;
+        }
+        // non-negative: truncation is floor
+        let i = (fx as usize).min(w - 2);
+        let j = (fy as usize).min(h - 2);
+        let (lx, ly) = (fx - i as f32, fy - j as f32);
+        let k = j * w + i;
+        let g = &hf.gradients;
+        let corners = [g[k], g[k + 1], g[k + w], g[k + w + 1]];
+        let ok = corners.map(|c| !c[0].is_nan());
+        let covered = match ok {
+            [true, true, true, true] => true,
+            [false, true, true, true] => lx + ly >= 1.0,
+            [true, false, true, true] => ly >= lx,
+            [true, true, false, true] => lx >= ly,
+            [true, true, true, false] => lx + ly <= 1.0,
+            _ => false,
+        };
+        if !covered {
+            return None;
+        }
+        // the footprint's weights: at the last row or column the footprint clamps its
+        // second corner onto the first with weight 0; here the first corner gets weight 0
+        // instead, which gives the same gradient
+        let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
+        let (mut sum, mut wsum) = (Vec2::ZERO, 0.0);
+        for c in 0..4 {
+            if ok[c] {
+                sum += Vec2::from(corners[c]) * weight[c];
+                wsum += weight[c];
+            }
+        }
+        if wsum <= 0.0 {
+            return None;
+        }
+        let grad = sum / wsum;
+        let e = hf.exaggeration;
+        let frame = Frame::for_heightfield_normal(Vec3::new(-e * grad.x, 1.0, -e * grad.y).normalize());
+        Some(shade_point(&frame, uv, v, view.stack, view.shading, &view.lighting))
+    }
+}
+
 impl TerrainShader for PlanView<'_> {
     /// The shading normal and radiance below `ray`'s sample, `None` off the terrain.
     #[inline]
@@ -106,5 +172,27 @@ impl TerrainShader for PlanView<'_> {
         let frame = Frame::for_heightfield_normal(self.hf.normal_at_uv(uv)?);
         let v = view.camera.to_eye(ray.origin);
         Some(shade_point(&frame, uv, v, view.stack, view.shading, &view.lighting))
+    }
+
+    /// The row through the affine map from image position to cell coordinates: no rays.
+    fn shade_row(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4]) {
+        let ss = opts.supersample.max(1);
+        let [x0, xpx, xpy, y0, ypx, ypy] = self.to_cell;
+        let (rw, rh) = (1.0 / self.hf.width as f64, 1.0 / self.hf.height as f64);
+        let v = view.camera.to_eye(Vec3::ZERO);
+        for (x, px) in out.iter_mut().enumerate() {
+            let mut samples = SampleSum::default();
+            for sy in 0..ss {
+                for sx in 0..ss {
+                    let p = sample_position(x as u32, y, sx, sy, ss).as_dvec2();
+                    let (fx, fy) = (x0 + xpx * p.x + xpy * p.y, y0 + ypx * p.x + ypy * p.y);
+                    let uv = Vec2::new(((fx + 0.5) * rw) as f32, ((fy + 0.5) * rh) as f32);
+                    if let Some((n, c)) = self.shade_cell(fx as f32, fy as f32, uv, v, view) {
+                        samples.add(if opts.aov == Aov::Normal { n } else { c });
+                    }
+                }
+            }
+            *px = samples.resolve(ss, opts.aov);
+        }
     }
 }

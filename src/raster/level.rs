@@ -1,0 +1,216 @@
+//! Reduced-resolution levels of a raster (docs/design.md §7): level L has one cell per
+//! `2^L x 2^L` block of full-resolution cells, the mean of the block's valid cells (NaN
+//! where the block has none), the rule GDAL's `average` overviews follow. A level keeps
+//! the raster's extent: its cells are `width / level_width` full cells wide.
+
+/// Side lengths of the level with `factor` full cells per level cell along each axis.
+pub fn size(width: usize, height: usize, factor: usize) -> (usize, usize) {
+    let f = factor.max(1);
+    (width.div_ceil(f), height.div_ceil(f))
+}
+
+/// Reduces `rows` full-resolution rows of `width` cells (`cells`, row-major, holes NaN)
+/// into the level rows of `out` (`width.div_ceil(f)` cells each): block means of the
+/// valid cells, summed in `f64`. The last block of a row or column may be partial.
+pub fn reduce_rows(cells: &[f32], width: usize, rows: usize, f: usize, out: &mut [f32]) {
+    let out_w = width.div_ceil(f);
+    let mut sum = vec![0.0f64; out_w];
+    let mut count = vec![0u32; out_w];
+    for (r, out_row) in out.chunks_mut(out_w).enumerate() {
+        let first = r * f;
+        if first >= rows {
+            break;
+        }
+        sum.fill(0.0);
+        count.fill(0);
+        for row in cells[first * width..(first + f).min(rows) * width].chunks_exact(width) {
+            for ((blk, s), n) in row.chunks(f).zip(sum.iter_mut()).zip(count.iter_mut()) {
+                for &v in blk {
+                    if !v.is_nan() {
+                        *s += v as f64;
+                        *n += 1;
+                    }
+                }
+            }
+        }
+        for ((o, &s), &n) in out_row.iter_mut().zip(&sum).zip(&count) {
+            *o = if n > 0 { (s / n as f64) as f32 } else { f32::NAN };
+        }
+    }
+}
+
+/// The level with `factor` cells per level cell of a whole raster in memory: (width,
+/// height, cells).
+pub fn reduce(values: &[f32], width: usize, height: usize, factor: usize) -> (usize, usize, Vec<f32>) {
+    use rayon::prelude::*;
+    let f = factor.max(1);
+    let (w, h) = size(width, height, f);
+    let mut out = vec![f32::NAN; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(r, row)| {
+        let first = r * f;
+        let rows = f.min(height - first);
+        reduce_rows(&values[first * width..(first + rows) * width], width, rows, f, row);
+    });
+    (w, h, out)
+}
+
+/// The level a scene asks for (`surface.level`, `--dem-level`): `auto` picks it from the
+/// view ([`LevelChoice::Fit`]), a number fixes it (0 full resolution).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DemLevel {
+    /// The coarsest level whose cells are no larger than a sample (default).
+    #[default]
+    Auto,
+    /// This level: one cell per `2^L x 2^L` block.
+    Level(u32),
+}
+
+impl std::str::FromStr for DemLevel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<DemLevel, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(DemLevel::Auto);
+        }
+        match s.parse::<u32>() {
+            Ok(l) if l <= MAX_LEVEL => Ok(DemLevel::Level(l)),
+            _ => Err(format!("expected auto or a level 0..={MAX_LEVEL}, got {s:?}")),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for DemLevel {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<DemLevel, D::Error> {
+        #[derive(serde::Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Number(i64),
+            Text(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Number(n) if (0..=MAX_LEVEL as i64).contains(&n) => Ok(DemLevel::Level(n as u32)),
+            Raw::Number(n) => Err(serde::de::Error::custom(format!(
+                "expected auto or a level 0..={MAX_LEVEL}, got {n}"
+            ))),
+            Raw::Text(t) => t.parse().map_err(serde::de::Error::custom),
+        }
+    }
+}
+
+impl serde::Serialize for DemLevel {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            DemLevel::Auto => s.serialize_str("auto"),
+            DemLevel::Level(l) => s.serialize_u32(*l),
+        }
+    }
+}
+
+/// Coarsest level drape reads (one cell per 65536² block).
+pub const MAX_LEVEL: u32 = 16;
+
+/// How a reader picks the level once it knows the raster's size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelChoice {
+    /// This level (clamped so at least 2 x 2 cells remain).
+    Fixed(u32),
+    /// The coarsest level whose cells are no larger than a sample of an image of
+    /// `width_px x height_px` pixels (`height_px` 0: from the raster's aspect) that the
+    /// whole raster fills, with `samples_per_px` samples per pixel along each axis (the
+    /// supersampling, doubled for oblique and perspective views, whose near ground is
+    /// seen larger).
+    Fit {
+        /// Image width, pixels.
+        width_px: u32,
+        /// Image height, pixels (0: from the raster's aspect).
+        height_px: u32,
+        /// Samples per pixel along an axis.
+        samples_per_px: u32,
+    },
+}
+
+impl Default for LevelChoice {
+    fn default() -> Self {
+        LevelChoice::Fixed(0)
+    }
+}
+
+impl LevelChoice {
+    /// The level for a raster of `width x height` cells.
+    pub fn choose(self, width: usize, height: usize) -> u32 {
+        let wanted = match self {
+            LevelChoice::Fixed(l) => l.min(MAX_LEVEL),
+            LevelChoice::Fit {
+                width_px,
+                height_px,
+                samples_per_px,
+            } => {
+                let (w, h) = (width.max(1) as f64, height.max(1) as f64);
+                let iw = width_px.max(1) as f64;
+                let ih = if height_px == 0 {
+                    (iw * h / w).round().max(1.0)
+                } else {
+                    height_px as f64
+                };
+                // samples per cell along the axis that limits the framing
+                let per_cell = (iw / w).min(ih / h) * samples_per_px.max(1) as f64;
+                if per_cell >= 1.0 {
+                    0
+                } else {
+                    ((1.0 / per_cell).log2().floor() as u32).min(MAX_LEVEL)
+                }
+            }
+        };
+        // keep at least 2 x 2 cells
+        let mut l = wanted;
+        while l > 0 && (width >> l < 2 || height >> l < 2) {
+            l -= 1;
+        }
+        l
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_means_skip_holes_and_keep_partial_edges() {
+        // 5 x 3, factor 2 -> 3 x 2
+        let n = f32::NAN;
+        let v = [
+            1.0, 3.0, 5.0, 7.0, 9.0, //
+            5.0, 7.0, n, n, 10.0, //
+            2.0, 2.0, n, n, 4.0,
+        ];
+        let (w, h, out) = reduce(&v, 5, 3, 2);
+        assert_eq!((w, h), (3, 2));
+        assert_eq!(out[0], 4.0);
+        assert_eq!(out[1], 6.0);
+        assert_eq!(out[2], 9.5);
+        assert_eq!(out[3], 2.0);
+        assert!(out[4].is_nan());
+        assert_eq!(out[5], 4.0);
+        let (w1, h1, same) = reduce(&v, 5, 3, 1);
+        assert_eq!(LevelChoice::Fixed(3).choose(5, 3), 0, "keeps 2 x 2 cells");
+        assert_eq!((w1, h1), (5, 3));
+        assert!(same.iter().zip(&v).all(|(a, b)| a == b || (a.is_nan() && b.is_nan())));
+    }
+
+    #[test]
+    fn fit_picks_the_coarsest_level_no_larger_than_a_sample() {
+        let fit = |w, h, ss| LevelChoice::Fit {
+            width_px: w,
+            height_px: h,
+            samples_per_px: ss,
+        };
+        // 8000 cells over 1024 px: 7.8 cells a pixel -> level 2 (4 cells), not 3 (8)
+        assert_eq!(fit(1024, 0, 1).choose(8000, 8000), 2);
+        assert_eq!(fit(1024, 0, 2).choose(8000, 8000), 1);
+        assert_eq!(fit(8000, 8000, 1).choose(8000, 8000), 0);
+        assert_eq!(fit(1920, 1080, 1).choose(32768, 32768), 4);
+        assert_eq!(fit(1024, 0, 1).choose(300, 200), 0);
+        assert_eq!("auto".parse::<DemLevel>(), Ok(DemLevel::Auto));
+        assert_eq!("3".parse::<DemLevel>(), Ok(DemLevel::Level(3)));
+        assert!("17".parse::<DemLevel>().is_err() && "x".parse::<DemLevel>().is_err());
+    }
+}

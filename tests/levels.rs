@@ -1,0 +1,153 @@
+//! DEM levels (docs/design.md §7): a GeoTIFF read at level L streams its chunks once and
+//! gives the block means of its full-resolution cells (holes skipped), with the extent
+//! kept; a file with overviews gives its overview's cells; `auto` picks the coarsest
+//! level whose cells are no larger than a sample, and exports stay at full resolution.
+
+use std::path::Path;
+use std::process::Command;
+
+use drape::raster::level::{self, LevelChoice};
+use drape::raster::{read_raster, read_raster_bytes, ReadOptions};
+
+use crate::util::{repo, repo_file, skip};
+
+fn read_at(path: &Path, l: u32) -> drape::raster::Raster {
+    let opts = ReadOptions {
+        level: LevelChoice::Fixed(l),
+        ..ReadOptions::default()
+    };
+    read_raster(path, &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn same_cells(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y || (x.is_nan() && y.is_nan()))
+}
+
+#[test]
+fn a_streamed_level_is_the_block_mean_of_the_full_resolution_cells() {
+    let mut n = 0;
+    for e in std::fs::read_dir(repo_file("tests/data")).unwrap().flatten() {
+        let path = e.path();
+        if path.extension().is_none_or(|x| x != "tif") {
+            continue;
+        }
+        let full = read_at(&path, 0);
+        assert_eq!((full.factor, full.full_size), (1, (full.width, full.height)));
+        for l in 1..=3 {
+            let lvl = read_at(&path, l);
+            let f = 1usize << l;
+            let (w, h, want) = level::reduce(&full.values, full.width, full.height, f);
+            assert_eq!((lvl.width, lvl.height), (w, h), "{}", path.display());
+            assert_eq!((lvl.factor, lvl.full_size), (f, (full.width, full.height)));
+            assert!(same_cells(&lvl.values, &want), "{} level {l}", path.display());
+            // the same from the bytes in memory (the embedded-scene path)
+            let bytes = std::fs::read(&path).unwrap();
+            let opts = ReadOptions {
+                level: LevelChoice::Fixed(l),
+                ..ReadOptions::default()
+            };
+            let mem = read_raster_bytes(&path, &bytes, &opts).unwrap();
+            assert!(
+                same_cells(&mem.values, &want),
+                "{} level {l} from memory",
+                path.display()
+            );
+            if let (Some(g), Some(g0)) = (lvl.georef, full.georef) {
+                let extent = |g: drape::raster::GeoRef, w: usize, h: usize| (g.dx * w as f64, g.dy * h as f64);
+                let (a, b) = (extent(g, w, h), extent(g0, full.width, full.height));
+                assert!((a.0 - b.0).abs() < 1e-9 * b.0 && (a.1 - b.1).abs() < 1e-9 * b.1);
+                assert_eq!((g.west, g.north), (g0.west, g0.north));
+            }
+            n += 1;
+        }
+    }
+    assert!(n >= 20, "{n} levels checked");
+}
+
+fn gdal(tool: &str, args: &[&str]) -> bool {
+    match Command::new(tool).args(args).output() {
+        Ok(o) if o.status.success() => true,
+        Ok(o) => panic!("{tool} {args:?}: {}", String::from_utf8_lossy(&o.stderr)),
+        Err(_) => false,
+    }
+}
+
+#[test]
+fn the_files_own_overviews_are_read_when_it_has_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = repo_file("tests/data/gdal_i16_tiled16_lzw_pred2.tif");
+    let dem = dir.path().join("ovr.tif");
+    std::fs::copy(&src, &dem).unwrap();
+    let d = dem.to_str().unwrap();
+    // nearest-neighbour overviews differ from block means: reading them is visible
+    if !gdal("gdaladdo", &["-q", "-r", "nearest", d, "2", "4"]) {
+        return skip("GDAL", "gdaladdo (Debian gdal-bin) is not installed");
+    }
+    for (l, ovr) in [(1u32, "0"), (2, "1")] {
+        let out = dir.path().join(format!("ovr{ovr}.tif"));
+        assert!(gdal("gdal_translate", &["-q", "-ovr", ovr, d, out.to_str().unwrap()]));
+        let lvl = read_at(&dem, l);
+        let want = read_at(&out, 0);
+        assert_eq!((lvl.width, lvl.height), (want.width, want.height), "level {l}");
+        assert!(same_cells(&lvl.values, &want.values), "level {l} is overview {ovr}");
+        let streamed = read_at(&src, l);
+        assert!(
+            !same_cells(&lvl.values, &streamed.values),
+            "level {l}: nearest, not means"
+        );
+    }
+    // a level past the coarsest overview reduces that overview further
+    let l3 = read_at(&dem, 3);
+    let ovr1 = read_at(&dir.path().join("ovr1.tif"), 0);
+    let (w, h, want) = level::reduce(&ovr1.values, ovr1.width, ovr1.height, 2);
+    assert_eq!((l3.width, l3.height), (w, h));
+    assert!(same_cells(&l3.values, &want));
+}
+
+fn drape(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("runs drape")
+}
+
+#[test]
+fn auto_reads_the_level_the_view_needs_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let dem = repo().join("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    // stderr of `drape render --dem DEM ARGS -v -o OUT`
+    let run = |args: &str, out: &str| {
+        let mut all = vec!["render", "--dem", dem, "-v", "-o", out];
+        all.extend(args.split_whitespace());
+        if args.starts_with("export") {
+            all = vec!["export", "gltf", "--dem", dem, "-v", "-o", out];
+        }
+        let o = drape(dir.path(), &all);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // 403 x 344 cells in 96 px: about 4 cells a pixel, level 2
+    let e = run("--size 96x0", "a.png");
+    assert!(
+        e.contains("level 2 of the DEM (101 x 86 of its 403 x 344 cells)"),
+        "{e}"
+    );
+    // supersampling asks for a finer level
+    let e = run("--size 96x0 --supersample 2", "b.png");
+    assert!(e.contains("level 1 of the DEM"), "{e}");
+    // a fixed level, and full resolution, as asked
+    let e = run("--size 96x0 --dem-level 0", "c.png");
+    assert!(!e.contains("of the DEM ("), "{e}");
+    let e = run("--dem-level 1", "d.png");
+    assert!(e.contains("level 1 of the DEM (202 x 172"), "{e}");
+    // an image at least as large as the DEM reads it whole
+    let e = run("", "e.png");
+    assert!(!e.contains("of the DEM ("), "{e}");
+    // exports write the surface, not a view: full resolution unless asked
+    let e = run("export", "f.glb");
+    assert!(!e.contains("of the DEM ("), "{e}");
+    let o = drape(dir.path(), &["render", "--dem", dem, "--dem-level", "x", "-o", "g.png"]);
+    assert_eq!(o.status.code(), Some(2), "bad level is bad usage");
+}
