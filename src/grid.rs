@@ -75,8 +75,9 @@ impl<T: Copy> Grid<T> {
 pub fn footprint(width: usize, height: usize, uv: Vec2) -> Footprint {
     let x = (uv.x * width as f32 - 0.5).clamp(0.0, (width - 1) as f32);
     let y = (uv.y * height as f32 - 0.5).clamp(0.0, (height - 1) as f32);
-    let i0 = x.floor() as usize;
-    let j0 = y.floor() as usize;
+    // clamped to >= 0 (NaN becomes 0): truncation is floor, without a libm call
+    let i0 = x as usize;
+    let j0 = y as usize;
     let i1 = (i0 + 1).min(width - 1);
     let j1 = (j0 + 1).min(height - 1);
     let fx = x - i0 as f32;

@@ -26,6 +26,7 @@ pub mod output;
 pub mod perturb;
 pub mod pipeline;
 pub mod plan_geotiff;
+pub mod png_bands;
 pub mod raster;
 pub mod render;
 pub mod scene;

@@ -68,7 +68,8 @@ pub fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
     }
     match aov {
         Aov::Shading => {
-            let c = p.truncate() / p.w;
+            // straight colour: covered pixels (alpha 1) need no division
+            let c = if p.w == 1.0 { p.truncate() } else { p.truncate() / p.w };
             [srgb8(c.x), srgb8(c.y), srgb8(c.z), q(p.w)]
         }
         Aov::Normal => {
@@ -130,6 +131,53 @@ fn encode_png(tmp: &Path, rgba: &[u8], width: u32, height: u32) -> image::ImageR
     PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
         .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
         .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
+}
+
+/// Rows per band of [`write_rgba8_bands`]: the multiple of `multiple_of` rows nearest
+/// 16 MB of RGBA8 for `width` pixels.
+pub fn band_rows(width: u32, multiple_of: usize) -> u32 {
+    let m = multiple_of.max(1);
+    let rows = ((16usize << 20) / (width as usize * 4).max(1)).max(1);
+    (rows.div_ceil(m) * m) as u32
+}
+
+/// Writes a `width x height` 8-bit RGBA image ([`png_pixel`]'s encoding) to `path`
+/// atomically, as it is made band by band: `produce` is given a sink for each band's
+/// rows, in order, and returns what it made. A PNG when `geo` is `None`, else a
+/// georeferenced GeoTIFF. Neither the image nor its compressed bytes are held whole.
+pub fn write_rgba8_bands<T>(
+    path: &Path,
+    width: u32,
+    height: u32,
+    geo: Option<&crate::raster::tiff_writer::GeoTags>,
+    produce: impl FnOnce(u32, &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<T>,
+) -> Result<T> {
+    use crate::png_bands::PngBands;
+    use crate::raster::tiff_writer::StripWriter;
+    let mut made = None;
+    write_atomic(path, |tmp| {
+        let io = |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
+        let file =
+            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+        match geo {
+            None => {
+                let mut png = PngBands::new(file, width, height).map_err(io)?;
+                let band = band_rows(width, 1);
+                made = Some(produce(band, &mut |rows| png.write_rows(rows).map_err(io))?);
+                png.finish().map_err(io)?;
+            }
+            Some(tags) => {
+                let tiff_err = |e: String| Error::input(path, format!("cannot write GeoTIFF: {e}"));
+                let mut tif =
+                    StripWriter::new(file, width as usize, height as usize, 4, true, Some(tags)).map_err(io)?;
+                let band = band_rows(width, tif.rows_per_strip());
+                made = Some(produce(band, &mut |rows| tif.write_rows(rows).map_err(tiff_err))?);
+                tif.finish().map_err(tiff_err)?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(made.expect("written"))
 }
 
 /// Writes 8-bit RGBA `rgba` (`width x height`, [`png_pixel`]'s encoding) as a PNG to

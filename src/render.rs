@@ -181,7 +181,7 @@ fn heightfield_renderer<'a>(
     timings: &mut Vec<(&'static str, Duration)>,
 ) -> Option<HeightfieldRenderer<'a>> {
     use crate::terrain::{plan, tracer};
-    if p.dem_renderer == DemRenderer::Triangles {
+    if !heightfield_renderer_applies(p) {
         return None;
     }
     if p.dem_renderer == DemRenderer::Auto {
@@ -193,6 +193,21 @@ fn heightfield_renderer<'a>(
     let tracer = tracer::HeightTracer::of(&p.surface)?;
     timings.push(("pyramid", t.elapsed()));
     Some(HeightfieldRenderer::Tracer(tracer))
+}
+
+/// True when [`heightfield_renderer`] gives a renderer for `p`: a heightfield of at
+/// least 2 x 2 cells with analytic frames, and `p.dem_renderer` not `triangles`.
+fn heightfield_renderer_applies(p: &Prepared) -> bool {
+    use crate::surface::{tangent::FrameMethod, Source};
+    p.dem_renderer != DemRenderer::Triangles
+        && p.surface.frames != FrameMethod::Mitsuba
+        && matches!(&p.surface.source, Source::HeightField(hf) if hf.width >= 2 && hf.height >= 2)
+}
+
+/// True when [`render_rgba8_bands`] renders `p` with `selection` (the CPU's heightfield
+/// renderers apply), so a caller can open its output before the first band.
+pub fn renders_rgba8_bands(p: &Prepared, selection: &Selection) -> bool {
+    selection.gpu.is_none() && heightfield_renderer_applies(p)
 }
 
 /// One of the CPU's heightfield renderers, ready to shade.
@@ -230,42 +245,66 @@ fn render_heightfield(
     Some((image, r.used()))
 }
 
-/// An image as 8-bit RGBA ([`crate::output::png_pixel`]'s encoding), and how it was made.
+/// How a banded 8-bit render went ([`render_rgba8_bands`]).
 pub struct Rendered8 {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// 4 bytes a pixel, row-major.
-    pub rgba: Vec<u8>,
     /// The renderer that made it.
     pub used: Used,
-    /// (stage, time) pairs: `pyramid` (the tracer), `render` (shading and conversion).
+    /// (stage, time) pairs: `pyramid` (the tracer), `render` (shading and conversion),
+    /// `write` (what the band sink took).
     pub timings: Vec<(&'static str, Duration)>,
 }
 
-/// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band, so the
-/// float image (16 bytes a pixel) never exists: what `drape render -o OUT.png` uses for
-/// DEMs. `None` when those renderers do not apply (`selection` chose the GPU, a mesh,
-/// Mitsuba frames, `--dem-renderer triangles`): render with [`render_with`] then.
-pub fn render_rgba8(p: &Prepared, selection: &Selection, rows: Option<&indicatif::ProgressBar>) -> Option<Rendered8> {
-    if selection.gpu.is_some() {
+/// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band of
+/// `band_rows` rows, each band handed to `sink` as soon as it is shaded, so neither the
+/// float image (16 bytes a pixel) nor the 8-bit one exists whole: what `drape render -o
+/// OUT.png|OUT.tif` uses for DEMs. `None` when those renderers do not apply (`selection`
+/// chose the GPU, a mesh, Mitsuba frames, `--dem-renderer triangles`): render with
+/// [`render_with`] then.
+pub fn render_rgba8_bands(
+    p: &Prepared,
+    selection: &Selection,
+    rows: Option<&indicatif::ProgressBar>,
+    band_rows: u32,
+    mut sink: impl FnMut(&[u8]) -> Result<()>,
+) -> Option<Result<Rendered8>> {
+    if !renders_rgba8_bands(p, selection) {
         return None;
     }
     let mut timings = Vec::new();
     let r = heightfield_renderer(p, &mut timings)?;
-    let t = Instant::now();
     let (w, h) = (p.camera.width, p.camera.height);
-    let mut rgba = vec![0u8; w as usize * h as usize * 4];
-    crate::terrain::render_rgba8(&r.shader(), &p.camera, &p.stack, &p.shading, p.options, rows, &mut rgba);
-    timings.push(("render", t.elapsed()));
-    Some(Rendered8 {
-        width: w,
-        height: h,
-        rgba,
+    let band = band_rows.clamp(1, h.max(1));
+    let mut rgba = vec![0u8; w as usize * band as usize * 4];
+    let (mut shading, mut writing) = (Duration::ZERO, Duration::ZERO);
+    let mut y = 0;
+    while y < h {
+        let end = (y + band).min(h);
+        let out = &mut rgba[..(end - y) as usize * w as usize * 4];
+        let t = Instant::now();
+        crate::terrain::render_rgba8(
+            &r.shader(),
+            &p.camera,
+            &p.stack,
+            &p.shading,
+            p.options,
+            y..end,
+            rows,
+            out,
+        );
+        shading += t.elapsed();
+        let t = Instant::now();
+        if let Err(e) = sink(out) {
+            return Some(Err(e));
+        }
+        writing += t.elapsed();
+        y = end;
+    }
+    timings.push(("render", shading));
+    timings.push(("write", writing));
+    Some(Ok(Rendered8 {
         used: r.used(),
         timings,
-    })
+    }))
 }
 
 /// [`select`] then [`render_with`]: the image of `p` on the backend `requested` picks,

@@ -120,21 +120,21 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let eight_bit =
         kind == drape::output::ImageKind::Png || (geo.is_some() && prepared.options.aov == drape::image::Aov::Shading);
     // PNG (or RGBA GeoTIFF) of a DEM on the CPU: shaded band by band straight to 8 bits
-    let direct = if eight_bit {
-        drape::render::render_rgba8(&prepared, &selection, Some(&rows))
+    // and written as each band is done
+    let direct = if eight_bit && drape::render::renders_rgba8_bands(&prepared, &selection) {
+        let (w, h) = (prepared.camera.width, prepared.camera.height);
+        let made = drape::output::write_rgba8_bands(&prepared.output, w, h, geo.as_ref(), |band, sink| {
+            drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
+                .expect("renders_rgba8_bands said it applies")
+        });
+        rows.finish_and_clear();
+        Some(made?)
     } else {
         None
     };
     let used = match direct {
         Some(r) => {
-            rows.finish_and_clear();
             prepared.timings.extend(r.timings.iter().copied());
-            let t = Instant::now();
-            match &geo {
-                Some(tags) => drape::plan_geotiff::write_rgba8(&r.rgba, r.width, r.height, tags, &prepared.output)?,
-                None => drape::output::write_png_rgba8(&r.rgba, r.width, r.height, &prepared.output)?,
-            }
-            prepared.timings.push(("write", t.elapsed()));
             r.used
         }
         None => {

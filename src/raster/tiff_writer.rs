@@ -222,7 +222,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
 
 /// A classic little-endian TIFF: header, `chunks`, then the IFD of `e` plus the chunks'
 /// offsets and byte counts under the tags `chunk_tags` (offsets, counts).
-fn assemble(chunks: &[Vec<u8>], mut e: Vec<Entry>, chunk_tags: (u16, u16)) -> Vec<u8> {
+fn assemble(chunks: &[Vec<u8>], e: Vec<Entry>, chunk_tags: (u16, u16)) -> Vec<u8> {
     let mut file = b"II*\0\0\0\0\0".to_vec();
     let mut offsets = Vec::new();
     for c in chunks {
@@ -233,14 +233,21 @@ fn assemble(chunks: &[Vec<u8>], mut e: Vec<Entry>, chunk_tags: (u16, u16)) -> Ve
         }
     }
     let counts: Vec<u32> = chunks.iter().map(|c| c.len() as u32).collect();
-    e.push(longs(chunk_tags.0, &offsets));
-    e.push(longs(chunk_tags.1, &counts));
-    e.sort_by_key(|x| x.tag);
-
     let ifd_offset = file.len() as u32;
     file[4..8].copy_from_slice(&ifd_offset.to_le_bytes());
+    file.extend_from_slice(&ifd_bytes(e, (chunk_tags, &offsets, &counts), ifd_offset as usize));
+    file
+}
+
+/// The IFD of entries `e` plus the chunk offsets and byte counts (their tags, values),
+/// placed at `ifd_offset`, with the values that do not fit an entry after it.
+fn ifd_bytes(mut e: Vec<Entry>, chunks: ((u16, u16), &[u32], &[u32]), ifd_offset: usize) -> Vec<u8> {
+    let ((offset_tag, count_tag), offsets, counts) = chunks;
+    e.push(longs(offset_tag, offsets));
+    e.push(longs(count_tag, counts));
+    e.sort_by_key(|x| x.tag);
     let ifd_len = 2 + e.len() * 12 + 4;
-    let mut extra_offset = ifd_offset as usize + ifd_len;
+    let mut extra_offset = ifd_offset + ifd_len;
     let mut ifd = (e.len() as u16).to_le_bytes().to_vec();
     let mut extra = Vec::new();
     for entry in &e {
@@ -262,9 +269,8 @@ fn assemble(chunks: &[Vec<u8>], mut e: Vec<Entry>, chunk_tags: (u16, u16)) -> Ve
         }
     }
     ifd.extend_from_slice(&0u32.to_le_bytes());
-    file.extend_from_slice(&ifd);
-    file.extend_from_slice(&extra);
-    file
+    ifd.extend_from_slice(&extra);
+    ifd
 }
 
 /// Interleaved samples for [`encode_pixels`].
@@ -336,20 +342,43 @@ pub fn encode_pixels(
             bytes.len()
         ));
     }
-    let rows_per_strip = (1 << 20) / row_bytes.max(1);
-    let rows_per_strip = rows_per_strip.clamp(1, height.max(1));
+    let rows_per_strip = rows_per_strip_for(row_bytes, height);
     let chunks: Vec<Vec<u8>> = bytes
         .par_chunks(row_bytes * rows_per_strip)
-        .map(|strip| {
-            let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-            e.write_all(strip).expect("in-memory write");
-            e.finish().expect("in-memory write")
-        })
+        .map(deflate_strip)
         .collect();
     let total: usize = chunks.iter().map(|c| c.len() + 1).sum();
     if total > (u32::MAX as usize) - (1 << 20) {
         return Err(format!("{total} bytes is over classic TIFF's 4 GiB"));
     }
+    let e = pixel_entries(width, height, samples, (bits, fmt), rows_per_strip, alpha, geo);
+    Ok(assemble(&chunks, e, (273, 279)))
+}
+
+/// Rows per strip for rows of `row_bytes`: strips of about 1 MiB.
+fn rows_per_strip_for(row_bytes: usize, height: usize) -> usize {
+    ((1 << 20) / row_bytes.max(1)).clamp(1, height.max(1))
+}
+
+/// One strip, Deflate (zlib) at the fast level.
+fn deflate_strip(strip: &[u8]) -> Vec<u8> {
+    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+    e.write_all(strip).expect("in-memory write");
+    e.finish().expect("in-memory write")
+}
+
+/// The IFD entries of a `width x height` image of `samples` samples of `(bits, format)`
+/// in Deflate strips of `rows_per_strip` rows, the last sample alpha when `alpha`, with
+/// `geo`'s georeference (all but the strip offsets and counts).
+fn pixel_entries(
+    width: usize,
+    height: usize,
+    samples: usize,
+    (bits, fmt): (u16, u16),
+    rows_per_strip: usize,
+    alpha: bool,
+    geo: Option<&GeoTags>,
+) -> Vec<Entry> {
     let photometric = if samples >= 3 { 2 } else { 1 };
     let mut e = vec![
         longs(256, &[width as u32]),
@@ -398,10 +427,155 @@ pub fn encode_pixels(
             }
         }
     }
-    Ok(assemble(&chunks, e, (273, 279)))
+    e
 }
 
 /// The bytes of `v` (little-endian on every target drape builds for).
 fn bytemuck_f32(v: &[f32]) -> &[u8] {
     bytemuck::cast_slice(v)
+}
+
+/// A TIFF of 8-bit samples written strip by strip as its rows arrive, so the whole image
+/// never has to be in memory: the header first, each band of rows compressed (strips on
+/// every core) and written, the IFD last.
+pub struct StripWriter<W: Write + std::io::Seek> {
+    out: W,
+    width: usize,
+    height: usize,
+    samples: usize,
+    alpha: bool,
+    geo: Option<GeoTags>,
+    rows_per_strip: usize,
+    offsets: Vec<u32>,
+    counts: Vec<u32>,
+    pos: u64,
+    rows: usize,
+}
+
+impl<W: Write + std::io::Seek> StripWriter<W> {
+    /// Starts a `width x height` image of `samples` 8-bit samples a pixel (the last alpha
+    /// when `alpha`) with `geo`'s georeference, writing its header to `out`.
+    pub fn new(
+        mut out: W,
+        width: usize,
+        height: usize,
+        samples: usize,
+        alpha: bool,
+        geo: Option<&GeoTags>,
+    ) -> std::io::Result<StripWriter<W>> {
+        out.write_all(b"II*\0\0\0\0\0")?;
+        Ok(StripWriter {
+            out,
+            width,
+            height,
+            samples,
+            alpha,
+            geo: geo.cloned(),
+            rows_per_strip: rows_per_strip_for(width * samples, height),
+            offsets: Vec::new(),
+            counts: Vec::new(),
+            pos: 8,
+            rows: 0,
+        })
+    }
+
+    /// Rows per strip: bands given to [`StripWriter::write_rows`] hold a whole number of
+    /// strips (but the last).
+    pub fn rows_per_strip(&self) -> usize {
+        self.rows_per_strip
+    }
+
+    /// Compresses and writes the next rows (`width * samples` bytes each): whole strips,
+    /// except for the image's last rows.
+    pub fn write_rows(&mut self, bytes: &[u8]) -> Result<(), String> {
+        use rayon::prelude::*;
+        let row_bytes = self.width * self.samples;
+        let rows = bytes.len() / row_bytes.max(1);
+        if bytes.len() != rows * row_bytes || self.rows + rows > self.height {
+            return Err(format!(
+                "{} bytes do not continue a {} x {} image",
+                bytes.len(),
+                self.width,
+                self.height
+            ));
+        }
+        if !rows.is_multiple_of(self.rows_per_strip) && self.rows + rows != self.height {
+            return Err(format!("{rows} rows are not whole strips of {}", self.rows_per_strip));
+        }
+        let strips: Vec<Vec<u8>> = bytes
+            .par_chunks(row_bytes * self.rows_per_strip)
+            .map(deflate_strip)
+            .collect();
+        for s in strips {
+            let padded = s.len() as u64 + (s.len() % 2) as u64;
+            if self.pos + padded > (u32::MAX as u64) - (1 << 20) {
+                return Err(format!("{} bytes is over classic TIFF's 4 GiB", self.pos + padded));
+            }
+            self.out.write_all(&s).map_err(|e| e.to_string())?;
+            if s.len() % 2 == 1 {
+                self.out.write_all(&[0]).map_err(|e| e.to_string())?;
+            }
+            self.offsets.push(self.pos as u32);
+            self.counts.push(s.len() as u32);
+            self.pos += padded;
+        }
+        self.rows += rows;
+        Ok(())
+    }
+
+    /// Writes the IFD after the last strip and points the header at it; every row must
+    /// have been written.
+    pub fn finish(mut self) -> Result<W, String> {
+        if self.rows != self.height {
+            return Err(format!("{} of {} rows written", self.rows, self.height));
+        }
+        let e = pixel_entries(
+            self.width,
+            self.height,
+            self.samples,
+            (8, 1),
+            self.rows_per_strip,
+            self.alpha,
+            self.geo.as_ref(),
+        );
+        let io = |e: std::io::Error| e.to_string();
+        self.out
+            .write_all(&ifd_bytes(
+                e,
+                ((273, 279), &self.offsets, &self.counts),
+                self.pos as usize,
+            ))
+            .map_err(io)?;
+        self.out.seek(std::io::SeekFrom::Start(4)).map_err(io)?;
+        self.out.write_all(&(self.pos as u32).to_le_bytes()).map_err(io)?;
+        self.out.flush().map_err(io)?;
+        Ok(self.out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_written_band_by_band_read_back_as_the_image() {
+        // rows of 300 000 bytes: 3 rows a strip, 10 rows in all (the last strip short)
+        let (w, h) = (75_000usize, 10usize);
+        let rgba: Vec<u8> = (0..w * h * 4).map(|i| ((i * 7919) % 251) as u8).collect();
+        let mut tif = StripWriter::new(std::io::Cursor::new(Vec::new()), w, h, 4, true, None).unwrap();
+        assert_eq!(tif.rows_per_strip(), 3);
+        assert!(tif.write_rows(&rgba[..2 * w * 4]).is_err(), "not whole strips");
+        for band in rgba.chunks(6 * w * 4) {
+            tif.write_rows(band).unwrap();
+        }
+        let bytes = tif.finish().unwrap().into_inner();
+        let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(bytes)).unwrap();
+        assert_eq!(dec.dimensions().unwrap(), (w as u32, h as u32));
+        match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::U8(v) => assert!(v == rgba, "pixels differ"),
+            other => panic!("{other:?}"),
+        }
+        let short = StripWriter::new(std::io::Cursor::new(Vec::new()), w, h, 4, true, None).unwrap();
+        assert!(short.finish().is_err(), "missing rows are an error");
+    }
 }

@@ -4,11 +4,13 @@
 //! ([`world_shading_normal`]) and the evaluation at a surface point ([`shade_point`]).
 //! `shaders/drape.wgsl` mirrors these functions under the same names.
 
+pub mod lanes;
 mod phong;
 
 use glam::{Vec2, Vec3};
 
-pub use phong::{phong, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
+pub use lanes::{phong, specular_power};
+pub use phong::{Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 
 use crate::camera::Camera;
 use crate::colormap::ColorMap;

@@ -74,15 +74,18 @@ pub fn render(
     }
 }
 
-/// [`render`] straight to 8-bit RGBA ([`crate::output::png_pixel`]'s encoding) in
-/// `rgba` (4 bytes a pixel): each row is shaded into a row buffer and converted on the
-/// core that shaded it, so the float image (16 bytes a pixel) never exists.
+/// Image rows `rows` of [`render`] straight to 8-bit RGBA
+/// ([`crate::output::png_pixel`]'s encoding) in `rgba` (4 bytes a pixel): each row is
+/// shaded into a row buffer and converted on the core that shaded it, so the float image
+/// (16 bytes a pixel) never exists.
+#[allow(clippy::too_many_arguments)]
 pub fn render_rgba8(
     shader: &impl TerrainShader,
     camera: &Camera,
     stack: &LayerStack,
     shading: &Shading,
     opts: RenderOptions,
+    rows: std::ops::Range<u32>,
     progress: Option<&indicatif::ProgressBar>,
     rgba: &mut [u8],
 ) {
@@ -93,10 +96,11 @@ pub fn render_rgba8(
         lighting: shading.lighting_world(camera),
     };
     let w = camera.width as usize;
+    debug_assert_eq!(rgba.len(), w * 4 * rows.len());
     rgba.par_chunks_mut(w * 4).enumerate().for_each_init(
         || vec![Vec4::ZERO; w],
-        |row, (y, out)| {
-            shader.shade_row(&view, opts, y as u32, row);
+        |row, (k, out)| {
+            shader.shade_row(&view, opts, rows.start + k as u32, row);
             crate::output::rgba8_row(row, opts.aov, out);
             if let Some(pb) = progress {
                 pb.inc(1);

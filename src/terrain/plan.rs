@@ -11,6 +11,7 @@ use glam::{Vec2, Vec3, Vec4};
 use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
 use crate::image::{sample_position, Aov, RenderOptions, SampleSum};
+use crate::shade::lanes::heightfield_point;
 use crate::shade::shade_point;
 use crate::surface::tangent::FrameMethod;
 use crate::surface::{Frame, HeightField, Source, Surface};
@@ -109,13 +110,16 @@ impl<'a> PlanView<'a> {
     }
 }
 
+/// Samples shaded together by the row kernel ([`crate::shade::lanes`]).
+const LANES: usize = 8;
+
 impl PlanView<'_> {
-    /// The shading normal and radiance at raster cell coordinates `(fx, fy)` (UV `uv`),
-    /// `None` off the terrain mesh: [`PlanView::covered`] and the bilinear gradient of
-    /// [`HeightField::gradient_at_uv`] from one footprint (the same corners and weights,
-    /// in the same order), then [`shade_point`].
+    /// The bilinear true-elevation gradient at raster cell coordinates `(fx, fy)`, `None`
+    /// off the terrain mesh: [`PlanView::covered`] and [`HeightField::gradient_at_uv`]
+    /// from one footprint (the same corners and weights, in the same order, and the same
+    /// rule: four valid corners are not divided by their weights' sum).
     #[inline]
-    fn shade_cell(&self, fx: f32, fy: f32, uv: Vec2, v: Vec3, view: &View) -> Option<(Vec3, Vec3)> {
+    fn gradient_cell(&self, fx: f32, fy: f32) -> Option<Vec2> {
         let hf = self.hf;
         let (w, h) = (hf.width, hf.height);
         if !(fx >= 0.0 && fy >= 0.0 && fx <= (w - 1) as f32 && fy <= (h - 1) as f32) || w < 2 || h < 2 {
@@ -144,20 +148,21 @@ impl PlanView<'_> {
         // second corner onto the first with weight 0; here the first corner gets weight 0
         // instead, which gives the same gradient
         let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
-        let (mut sum, mut wsum) = (Vec2::ZERO, 0.0);
+        let mut sum = Vec2::ZERO;
+        if ok == [true; 4] {
+            for c in 0..4 {
+                sum += Vec2::from(corners[c]) * weight[c];
+            }
+            return Some(sum);
+        }
+        let mut wsum = 0.0;
         for c in 0..4 {
             if ok[c] {
                 sum += Vec2::from(corners[c]) * weight[c];
                 wsum += weight[c];
             }
         }
-        if wsum <= 0.0 {
-            return None;
-        }
-        let grad = sum / wsum;
-        let e = hf.exaggeration;
-        let frame = Frame::for_heightfield_normal(Vec3::new(-e * grad.x, 1.0, -e * grad.y).normalize());
-        Some(shade_point(&frame, uv, v, view.stack, view.shading, &view.lighting))
+        (wsum > 0.0).then(|| sum / wsum)
     }
 }
 
@@ -174,25 +179,73 @@ impl TerrainShader for PlanView<'_> {
         Some(shade_point(&frame, uv, v, view.stack, view.shading, &view.lighting))
     }
 
-    /// The row through the affine map from image position to cell coordinates: no rays.
+    /// The row through the affine map from image position to cell coordinates (no
+    /// rays), its samples shaded [`LANES`] at a time by
+    /// [`crate::shade::lanes::heightfield_point`], the lane form of what
+    /// [`TerrainShader::shade`] computes per sample.
     fn shade_row(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4]) {
         let ss = opts.supersample.max(1);
+        let per_px = (ss * ss) as usize;
+        let total = out.len() * per_px;
         let [x0, xpx, xpy, y0, ypx, ypy] = self.to_cell;
         let (rw, rh) = (1.0 / self.hf.width as f64, 1.0 / self.hf.height as f64);
-        let v = view.camera.to_eye(Vec3::ZERO);
-        for (x, px) in out.iter_mut().enumerate() {
-            let mut samples = SampleSum::default();
-            for sy in 0..ss {
-                for sx in 0..ss {
-                    let p = sample_position(x as u32, y, sx, sy, ss).as_dvec2();
-                    let (fx, fy) = (x0 + xpx * p.x + xpy * p.y, y0 + ypx * p.x + ypy * p.y);
-                    let uv = Vec2::new(((fx + 0.5) * rw) as f32, ((fy + 0.5) * rh) as f32);
-                    if let Some((n, c)) = self.shade_cell(fx as f32, fy as f32, uv, v, view) {
-                        samples.add(if opts.aov == Aov::Normal { n } else { c });
-                    }
+        let eye = view.camera.to_eye(Vec3::ZERO);
+        let v = [[eye.x; LANES], [eye.y; LANES], [eye.z; LANES]];
+        let material = &view.shading.material;
+        let od0 = material.od;
+        let perturbed = !view.stack.is_empty();
+        let coloured = view.shading.color.is_some();
+        let mut sums = vec![SampleSum::default(); out.len()];
+        // the sub-pixel offsets of sample_position, and the (pixel, sample) of each lane
+        let offsets: Vec<Vec2> = (0..ss * ss)
+            .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
+            .collect();
+        let (mut px, mut k) = (0usize, 0usize);
+        let mut owner = [0usize; LANES];
+        let yf = y as f32;
+        for start in (0..total).step_by(LANES) {
+            let (mut gx, mut gy) = ([0.0f32; LANES], [0.0f32; LANES]);
+            let mut hit = [false; LANES];
+            let mut uvs = [Vec2::ZERO; LANES];
+            for lane in 0..LANES.min(total - start) {
+                owner[lane] = px;
+                let o = offsets[k];
+                let p = Vec2::new(px as f32 + o.x, yf + o.y).as_dvec2();
+                k += 1;
+                if k == per_px {
+                    (k, px) = (0, px + 1);
+                }
+                let (fx, fy) = (x0 + xpx * p.x + xpy * p.y, y0 + ypx * p.x + ypy * p.y);
+                if let Some(g) = self.gradient_cell(fx as f32, fy as f32) {
+                    (gx[lane], gy[lane], hit[lane]) = (g.x, g.y, true);
+                    uvs[lane] = Vec2::new(((fx + 0.5) * rw) as f32, ((fy + 0.5) * rh) as f32);
                 }
             }
-            *px = samples.resolve(ss, opts.aov);
+            if !hit.contains(&true) {
+                continue;
+            }
+            let mut tn = [[0.0f32; LANES], [0.0; LANES], [1.0; LANES]];
+            let mut od = [[od0.x; LANES], [od0.y; LANES], [od0.z; LANES]];
+            for lane in (0..LANES).filter(|&l| hit[l]) {
+                if perturbed {
+                    let t = view.stack.tangent_normal(uvs[lane]);
+                    (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
+                }
+                if coloured {
+                    let c = view.shading.od_at(uvs[lane]);
+                    (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
+                }
+            }
+            let (n, c) = heightfield_point(&gx, &gy, self.hf.exaggeration, &tn, &v, &od, material, &view.lighting);
+            let value = if opts.aov == Aov::Normal { n } else { c };
+            for lane in 0..LANES.min(total - start) {
+                if hit[lane] {
+                    sums[owner[lane]].add(Vec3::new(value[0][lane], value[1][lane], value[2][lane]));
+                }
+            }
+        }
+        for (px, s) in out.iter_mut().zip(sums) {
+            *px = s.resolve(ss, opts.aov);
         }
     }
 }

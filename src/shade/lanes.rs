@@ -1,0 +1,316 @@
+//! The Phong model (seed eq. 2.5; docs/design.md §5), the definition
+//! `shaders/drape.wgsl` mirrors (`fn phong`): [`phong`] for one point, [`phong_lanes`]
+//! over `L` points at once (structure of arrays; [`phong`] is it with one lane), and the
+//! specular power, written as straight-line loops over lanes that the compiler turns into SIMD,
+//! so a kernel that shades many points (the plan kernel) runs several per instruction.
+//! Each lane computes exactly what the scalar expression computes, operation for
+//! operation: a lane's result does not depend on the lane count.
+
+use glam::Vec3;
+
+use super::phong::{Lighting, Material};
+
+/// Three coordinates of `L` vectors: `v[axis][lane]`.
+pub type Lanes3<const L: usize> = [[f32; L]; 3];
+
+/// Lane-wise dot product, summed x, y, z in that order (as `glam::Vec3::dot`).
+#[inline(always)]
+pub fn dot<const L: usize>(a: &Lanes3<L>, b: &Lanes3<L>) -> [f32; L] {
+    std::array::from_fn(|i| (a[0][i] * b[0][i]) + (a[1][i] * b[1][i]) + (a[2][i] * b[2][i]))
+}
+
+/// Lane-wise `v * (1 / |v|)` (as `glam::Vec3::normalize`).
+#[inline(always)]
+pub fn normalize<const L: usize>(v: &Lanes3<L>) -> Lanes3<L> {
+    let d = dot(v, v);
+    let rcp: [f32; L] = std::array::from_fn(|i| 1.0 / d[i].sqrt());
+    std::array::from_fn(|k| std::array::from_fn(|i| v[k][i] * rcp[i]))
+}
+
+/// `x^n` lane by lane for `x` in 0..1 ([`specular_power`] is it with one lane): by
+/// repeated squaring when `n` is a whole number up to 4096, stopping at 0 once a lane's
+/// result is below 1e-30 (before subnormal arithmetic, which costs a hundred cycles);
+/// else `powf`.
+#[inline(always)]
+pub fn specular_power_lanes<const L: usize>(x: [f32; L], n: f32) -> [f32; L] {
+    if !(n == n.trunc() && (0.0..=4096.0).contains(&n)) {
+        return x.map(|x| x.powf(n));
+    }
+    let (mut r, mut b, mut e) = ([1.0f32; L], x, n as u32);
+    loop {
+        if e & 1 == 1 {
+            for i in 0..L {
+                r[i] *= b[i];
+            }
+        }
+        e >>= 1;
+        if e == 0 {
+            return r;
+        }
+        // a later product would leave the normal range: the result is below 1e-30
+        for i in 0..L {
+            let tiny = b[i] < 1.0e-19 || r[i] < 1.0e-30;
+            r[i] = if tiny { 0.0 } else { r[i] };
+            b[i] = if tiny { 0.0 } else { b[i] * b[i] };
+        }
+    }
+}
+
+/// `I = Ia ka Od + sum_l Ip_l [kd Od max(N.L,0) + ks Os max(R.V,0)^n]` for `L` points:
+/// unit shading normals `n`, unit directions to the eye `v`, diffuse colours `od`; the
+/// specular term only where N.L > 0, `R = 2(N.L)N - L`. Lights in world space.
+#[inline(always)]
+pub fn phong_lanes<const L: usize>(
+    n: &Lanes3<L>,
+    v: &Lanes3<L>,
+    od: &Lanes3<L>,
+    m: &Material,
+    lighting: &Lighting,
+) -> Lanes3<L> {
+    let amb = lighting.ambient * m.ka;
+    let mut c: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| amb[k] * od[k][i]));
+    let ks_os = m.ks * m.os;
+    let spec0 = specular_power_lanes([0.0f32; 1], m.n)[0];
+    for l in &lighting.lights {
+        let dir = [[l.dir.x; L], [l.dir.y; L], [l.dir.z; L]];
+        let ndl = dot(n, &dir);
+        let r: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| (2.0 * ndl[i]) * n[k][i] - l.dir[k]));
+        let rdv = dot(&r, v);
+        let pow = specular_power_lanes::<L>(std::array::from_fn(|i| rdv[i].max(0.0)), m.n);
+        let spec: [f32; L] = std::array::from_fn(|i| if rdv[i] > 0.0 { pow[i] } else { spec0 });
+        for k in 0..3 {
+            for i in 0..L {
+                let add = l.intensity[k] * (((m.kd * od[k][i]) * ndl[i]) + (ks_os[k] * spec[i]));
+                // adding 0 where N.L <= 0 leaves c as it was (c >= 0): no branch per lane
+                c[k][i] += if ndl[i] > 0.0 { add } else { 0.0 };
+            }
+        }
+    }
+    c
+}
+
+/// `I = Ia ka Od + sum_l Ip_l [kd Od max(N.L,0) + ks Os max(R.V,0)^n]`, the specular term
+/// only where N.L > 0, `R = 2(N.L)N - L`. `n` unit shading normal, `v` unit direction to
+/// the eye, `od` the diffuse colour at this point.
+#[inline]
+pub fn phong(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> Vec3 {
+    let one = |v: Vec3| [[v.x], [v.y], [v.z]];
+    let c = phong_lanes::<1>(&one(n), &one(v), &one(od), m, lighting);
+    Vec3::new(c[0][0], c[1][0], c[2][0])
+}
+
+/// `x^n` for `x` in 0..1: by repeated squaring when `n` is a whole number up to 4096
+/// (the seed's n = 50 is: several times cheaper than `powf`, within 1e-5 relative of it
+/// at n = 128, as each squaring doubles the rounding error), else `powf`. Results below
+/// 1e-30 may come back as 0 ([`specular_power_lanes`] with one lane).
+#[inline]
+pub fn specular_power(x: f32, n: f32) -> f32 {
+    specular_power_lanes([x], n)[0]
+}
+
+/// Shades `L` heightfield points at once: the lane mirror of
+/// [`super::shade_point`]`(&Frame::for_heightfield_normal(n), ..)` with `n` the unit
+/// normal of true-elevation gradient `(gx, gy)` under exaggeration `e`
+/// ([`crate::surface::HeightField::normal_at_uv`]), tangent-space normals `tn`
+/// ([`crate::perturb::LayerStack::tangent_normal`]), unit directions to the eye `v` and
+/// diffuse colours `od`. Returns the world shading normals and the linear radiance.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn heightfield_point<const L: usize>(
+    gx: &[f32; L],
+    gy: &[f32; L],
+    e: f32,
+    tn: &Lanes3<L>,
+    v: &Lanes3<L>,
+    od: &Lanes3<L>,
+    m: &Material,
+    lighting: &Lighting,
+) -> (Lanes3<L>, Lanes3<L>) {
+    // the geometric normal (-e gx, 1, -e gy), normalised
+    let n = normalize(&[
+        std::array::from_fn(|i| -e * gx[i]),
+        [1.0; L],
+        std::array::from_fn(|i| -e * gy[i]),
+    ]);
+    // T = normalize_or((n.y, -n.x, 0), X), B = n x T
+    let t0: Lanes3<L> = [n[1], std::array::from_fn(|i| -n[0][i]), [0.0; L]];
+    let d = dot(&t0, &t0);
+    let rcp: [f32; L] = std::array::from_fn(|i| 1.0 / d[i].sqrt());
+    let ok: [bool; L] = std::array::from_fn(|i| rcp[i].is_finite() && rcp[i] > 0.0);
+    let x_axis = [1.0, 0.0, 0.0];
+    let t: Lanes3<L> =
+        std::array::from_fn(|k| std::array::from_fn(|i| if ok[i] { t0[k][i] * rcp[i] } else { x_axis[k] }));
+    let b: Lanes3<L> = [
+        std::array::from_fn(|i| n[1][i] * t[2][i] - t[1][i] * n[2][i]),
+        std::array::from_fn(|i| n[2][i] * t[0][i] - t[2][i] * n[0][i]),
+        std::array::from_fn(|i| n[0][i] * t[1][i] - t[0][i] * n[1][i]),
+    ];
+    // the perturbed normal in world space; an unperturbed one is the frame's own
+    let flat: [bool; L] = std::array::from_fn(|i| tn[0][i] == 0.0 && tn[1][i] == 0.0 && tn[2][i] == 1.0);
+    let w0: Lanes3<L> = std::array::from_fn(|k| {
+        std::array::from_fn(|i| ((t[k][i] * tn[0][i]) + (b[k][i] * tn[1][i])) + (n[k][i] * tn[2][i]))
+    });
+    let w1 = normalize(&w0);
+    let mut w: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| if flat[i] { n[k][i] } else { w1[k][i] }));
+    // seen from behind: mirrored through the tangent plane
+    let nv = dot(&n, v);
+    let wn = dot(&w, &n);
+    for k in 0..3 {
+        for i in 0..L {
+            if nv[i] < 0.0 {
+                w[k][i] -= (2.0 * wn[i]) * n[k][i];
+            }
+        }
+    }
+    let c = phong_lanes(&w, v, od, m, lighting);
+    (w, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{Vec2, Vec3};
+
+    use super::*;
+    use crate::shade::{shade_point, Light, Shading};
+    use crate::surface::Frame;
+
+    /// A small deterministic generator (xorshift), values in -1..1.
+    fn rng(seed: &mut u64) -> f32 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    }
+
+    #[test]
+    fn eight_lanes_give_the_scalar_shading_of_each_point() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15;
+        let lighting = Lighting {
+            ambient: Vec3::new(1.0, 0.9, 0.8),
+            lights: vec![
+                Light {
+                    dir: Vec3::new(0.2, 0.9, 0.3).normalize(),
+                    intensity: Vec3::splat(0.55),
+                },
+                Light {
+                    dir: Vec3::new(0.8, 0.3, -0.4).normalize(),
+                    intensity: Vec3::new(0.5, 0.55, 0.6),
+                },
+            ],
+        };
+        for n_exp in [50.0, 7.0, 12.5, 0.0] {
+            let shading = Shading {
+                material: Material {
+                    n: n_exp,
+                    ..Material::default()
+                },
+                lighting_view: lighting.clone(),
+                color: None,
+            };
+            let stack = crate::perturb::LayerStack::default();
+            for _ in 0..200 {
+                let e = 1.0 + 3.0 * rng(&mut seed).abs();
+                let (mut gx, mut gy) = ([0.0; 8], [0.0; 8]);
+                let (mut tn, mut v, mut od) = ([[0.0; 8]; 3], [[0.0; 8]; 3], [[0.0; 8]; 3]);
+                let mut want = Vec::new();
+                for i in 0..8 {
+                    let scale = if i == 0 { 0.0 } else { 4.0 };
+                    gx[i] = scale * rng(&mut seed);
+                    gy[i] = scale * rng(&mut seed);
+                    let t = if i % 3 == 0 {
+                        Vec3::Z
+                    } else {
+                        Vec3::new(rng(&mut seed), rng(&mut seed), 1.0).normalize()
+                    };
+                    let vi = Vec3::new(rng(&mut seed), rng(&mut seed), rng(&mut seed)).normalize();
+                    let o = Vec3::new(rng(&mut seed).abs(), rng(&mut seed).abs(), 0.5);
+                    for k in 0..3 {
+                        tn[k][i] = t[k];
+                        v[k][i] = vi[k];
+                        od[k][i] = o[k];
+                    }
+                    let normal = Vec3::new(-e * gx[i], 1.0, -e * gy[i]).normalize();
+                    let frame = Frame::for_heightfield_normal(normal);
+                    // shade_point with this tangent normal and colour
+                    let (ns, _) = shade_point(&frame, Vec2::ZERO, vi, &stack, &shading, &lighting);
+                    let world = if t == Vec3::Z {
+                        ns
+                    } else {
+                        let mut w = crate::shade::world_shading_normal(&frame, t);
+                        if frame.n.dot(vi) < 0.0 {
+                            w -= 2.0 * w.dot(frame.n) * frame.n;
+                        }
+                        w
+                    };
+                    want.push((world, crate::shade::phong(world, vi, o, &shading.material, &lighting)));
+                }
+                let (n, c) = heightfield_point(&gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
+                for (i, (wn, wc)) in want.iter().enumerate() {
+                    let got_n = Vec3::new(n[0][i], n[1][i], n[2][i]);
+                    let got_c = Vec3::new(c[0][i], c[1][i], c[2][i]);
+                    assert_eq!(got_n, *wn, "normal, lane {i}");
+                    assert_eq!(got_c, *wc, "radiance, lane {i}, n = {n_exp}");
+                }
+            }
+        }
+    }
+
+    fn lighting(dirs: &[Vec3]) -> Lighting {
+        Lighting {
+            ambient: Vec3::ONE,
+            lights: dirs
+                .iter()
+                .map(|d| Light {
+                    dir: d.normalize(),
+                    intensity: Vec3::splat(0.6),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn hand_computed_pixels() {
+        let m = Material::default();
+        let od = m.od;
+        // Normal toward the viewer, lights above (0,1,1) and right (1,0,1).
+        let l = lighting(&[Vec3::new(0.0, 1.0, 1.0), Vec3::new(1.0, 0.0, 1.0)]);
+        let c = phong(Vec3::Z, Vec3::Z, od, &m, &l);
+        // ambient 1*0.15*0.7 = 0.105; each light: N.L = 1/sqrt2, R = (0,-1,1)/sqrt2 or
+        // (-1,0,1)/sqrt2, R.V = 1/sqrt2 -> (0.7071)^50 = 2^-25.
+        let ndl = std::f32::consts::FRAC_1_SQRT_2;
+        let spec = 0.3 * (0.5f32).powf(25.0);
+        let expect = 0.105 + 2.0 * 0.6 * (0.7 * 0.7 * ndl + spec);
+        assert!((c.x - expect).abs() < 1e-6, "{} vs {expect}", c.x);
+        // Mirror direction: normal halfway between L and V gives the full highlight.
+        let l1 = lighting(&[Vec3::new(0.0, 1.0, 1.0)]);
+        let n = (Vec3::new(0.0, 1.0, 1.0).normalize() + Vec3::Z).normalize();
+        let c = phong(n, Vec3::Z, od, &m, &l1);
+        let ndl = n.dot(Vec3::new(0.0, 1.0, 1.0).normalize());
+        let expect = 0.105 + 0.6 * (0.7 * 0.7 * ndl + 0.3 * 1.0);
+        assert!((c.x - expect).abs() < 1e-5, "{} vs {expect}", c.x);
+    }
+
+    #[test]
+    fn specular_power_matches_powf() {
+        for n in [0.0f32, 1.0, 2.0, 7.0, 50.0, 128.0, 2.5, 50.5] {
+            for k in 0..=1000 {
+                let x = k as f32 / 1000.0;
+                let (a, b) = (specular_power(x, n), x.powf(n));
+                // each squaring doubles the relative error: 2^7 ulps at n = 128
+                assert!((a - b).abs() <= 2e-5 * b + 1e-30, "{x}^{n}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn light_behind_the_surface_adds_nothing() {
+        let m = Material::default();
+        let l = lighting(&[Vec3::new(0.0, 0.0, -1.0)]);
+        let c = phong(Vec3::Z, Vec3::Z, m.od, &m, &l);
+        assert!((c - Vec3::splat(0.105)).length() < 1e-6);
+        // grazing light: N.L = 0 exactly gives no diffuse and no specular
+        let l = lighting(&[Vec3::X]);
+        let c = phong(Vec3::Z, Vec3::X, m.od, &m, &l);
+        assert!((c - Vec3::splat(0.105)).length() < 1e-6);
+    }
+}
