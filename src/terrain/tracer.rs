@@ -111,11 +111,15 @@ impl<'a> HeightTracer<'a> {
         let inv = Vec3::ONE / d;
         let (qw, qh) = (self.hf.width - 1, self.hf.height - 1);
         let mut best = f32::INFINITY;
-        // (level, x, y, entry t); level 0 = a quad
-        let mut stack: Vec<(usize, usize, usize, f32)> = Vec::with_capacity(4 * self.levels.len() + 4);
+        // (level, x, y, entry t); level 0 = a quad. Depth first, so at most 3 siblings
+        // wait per level: a fixed array on the stack, no allocation per ray.
+        let mut stack = [(0usize, 0usize, 0usize, 0.0f32); MAX_STACK];
         let top = self.levels.len();
-        stack.push((top, 0, 0, 0.0));
-        while let Some((level, x, y, t_in)) = stack.pop() {
+        stack[0] = (top, 0, 0, 0.0);
+        let mut len = 1;
+        while len > 0 {
+            len -= 1;
+            let (level, x, y, t_in) = stack[len];
             if t_in >= best {
                 continue;
             }
@@ -165,7 +169,8 @@ impl<'a> HeightTracer<'a> {
             }
             kids[..n].sort_by(|a, b| b.2.total_cmp(&a.2));
             for &(cx, cy, t) in &kids[..n] {
-                stack.push((level - 1, cx, cy, t));
+                stack[len] = (level - 1, cx, cy, t);
+                len += 1;
             }
         }
         best.is_finite().then(|| TerrainHit {
@@ -204,6 +209,10 @@ impl<'a> HeightTracer<'a> {
             .min_by(f32::total_cmp)
     }
 }
+
+/// Entries the traversal stack can hold: 3 waiting siblings per level of a pyramid of up
+/// to 40 levels (a 2^40-cell side), plus the node being expanded.
+const MAX_STACK: usize = 3 * 40 + 4;
 
 /// Min and max true elevation of the valid corners of quad (i, j) when they make at least
 /// one triangle (three or four valid corners).
@@ -251,15 +260,10 @@ fn slab(o: Vec3, inv: Vec3, lo: Vec3, hi: Vec3) -> Option<f32> {
     let t1 = (hi - o) * inv;
     let near = t0.min(t1);
     let far = t0.max(t1);
-    // NaN (a zero direction component on a box face) counts as "no constraint"
-    let tn = [near.x, near.y, near.z]
-        .into_iter()
-        .filter(|v| !v.is_nan())
-        .fold(0.0f32, f32::max);
-    let tf = [far.x, far.y, far.z]
-        .into_iter()
-        .filter(|v| !v.is_nan())
-        .fold(f32::INFINITY, f32::min);
+    // NaN (a zero direction component on a box face) counts as "no constraint":
+    // f32::max and f32::min return the other operand when one is NaN
+    let tn = 0.0f32.max(near.x).max(near.y).max(near.z);
+    let tf = f32::INFINITY.min(far.x).min(far.y).min(far.z);
     // a small tolerance so rays grazing a flat node's top still enter it
     (tn <= tf * (1.0 + 1e-6) + 1e-6).then_some(tn)
 }
