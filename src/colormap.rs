@@ -44,41 +44,55 @@ pub fn linear_to_srgb(c: f32) -> f32 {
 }
 
 /// The 8-bit sRGB code of linear `c`: `round(255 * linear_to_srgb(c))`, what every PNG
-/// drape writes holds. Found by a binary search over the 255 linear thresholds where the
-/// code steps up (exactly the values of the formula: the tests check every f32 around
-/// each threshold), so no `powf` per channel.
+/// drape writes holds, by [`Srgb8`]'s tables (exactly the values of the formula: the
+/// tests check every f32 around each threshold), so no `powf` per channel.
 #[inline]
 pub fn srgb8(c: f32) -> u8 {
-    // A bucket of the 1/SRGB8_BUCKETS-wide buckets over [0, 1] gives the code at its
-    // low end (one bucket lower, for rounding in `c * N`); thresholds are at least 1/3300
-    // apart, so at most two steps up finish it. NaN and values below 0 give 0, above 1 255.
-    let (lut, t) = srgb8_tables();
-    if c.is_nan() || c <= 0.0 {
-        return 0;
-    }
-    let mut code = lut[((c * SRGB8_BUCKETS as f32) as usize).min(SRGB8_BUCKETS)] as usize;
-    code += (code < 255 && t[code] <= c) as usize;
-    code += (code < 255 && t[code] <= c) as usize;
-    code as u8
+    Srgb8::get().encode(c)
 }
 
-/// Buckets of [`srgb8`]'s table over [0, 1].
+/// Buckets of [`Srgb8`]'s table over [0, 1].
 const SRGB8_BUCKETS: usize = 16384;
 
-/// [`srgb8`]'s tables: the code at the low end of each bucket (less one bucket) and the
-/// thresholds.
-fn srgb8_tables() -> &'static (Vec<u8>, [f32; 255]) {
-    static T: std::sync::OnceLock<(Vec<u8>, [f32; 255])> = std::sync::OnceLock::new();
-    T.get_or_init(|| {
-        let t = *srgb8_thresholds();
-        let lut = (0..=SRGB8_BUCKETS)
-            .map(|i| {
+/// The linear-to-sRGB 8-bit encoder: for each of 16384 buckets over [0, 1] the code at
+/// its low end (one bucket lower, for rounding in `c * N`), and the 255 linear thresholds
+/// where the code steps up (plus +inf). Thresholds are at least 1/3300 apart, so from a
+/// bucket's code at most two steps up finish it. Get it once per row with
+/// [`Srgb8::get`] where many values are encoded.
+pub struct Srgb8 {
+    lut: Box<[u8; SRGB8_BUCKETS + 1]>,
+    thresholds: [f32; 256],
+}
+
+impl Srgb8 {
+    /// The encoder (built on first use).
+    pub fn get() -> &'static Srgb8 {
+        static T: std::sync::OnceLock<Srgb8> = std::sync::OnceLock::new();
+        T.get_or_init(|| {
+            let t = *srgb8_thresholds();
+            let mut lut = Box::new([0u8; SRGB8_BUCKETS + 1]);
+            for (i, code) in lut.iter_mut().enumerate() {
                 let lo = i.saturating_sub(1) as f32 / SRGB8_BUCKETS as f32;
-                t.partition_point(|&x| x <= lo) as u8
-            })
-            .collect();
-        (lut, t)
-    })
+                *code = t.partition_point(|&x| x <= lo) as u8;
+            }
+            let mut thresholds = [f32::INFINITY; 256];
+            thresholds[..255].copy_from_slice(&t);
+            Srgb8 { lut, thresholds }
+        })
+    }
+
+    /// The code of linear `c` ([`srgb8`]); NaN and values below 0 give 0, above 1 255.
+    #[inline]
+    pub fn encode(&self, c: f32) -> u8 {
+        if c.is_nan() || c <= 0.0 {
+            return 0;
+        }
+        let c = c.min(1.0);
+        let mut code = self.lut[((c * SRGB8_BUCKETS as f32) as usize).min(SRGB8_BUCKETS)];
+        code += (self.thresholds[code as usize] <= c) as u8;
+        code += (self.thresholds[code as usize] <= c) as u8;
+        code
+    }
 }
 
 /// `round(255 * linear_to_srgb(c))` by the formula (the reference for [`srgb8`]).

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec4;
 
-use crate::colormap::srgb8;
+use crate::colormap::Srgb8;
 use crate::error::{Error, Result};
 use crate::image::{Aov, Image};
 
@@ -62,6 +62,13 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 /// PNG bytes-per-pixel values for one pixel: shading is sRGB-encoded from straight
 /// colour; normals are encoded linearly as `0.5 * n + 0.5`.
 pub fn png_pixel(p: Vec4, aov: Aov) -> [u8; 4] {
+    png_pixel_with(Srgb8::get(), p, aov)
+}
+
+/// [`png_pixel`] with the sRGB encoder at hand.
+#[inline]
+fn png_pixel_with(srgb: &Srgb8, p: Vec4, aov: Aov) -> [u8; 4] {
+    let srgb8 = |c: f32| srgb.encode(c);
     let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
     if p.w <= 0.0 {
         return [0, 0, 0, 0];
@@ -110,8 +117,9 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
 /// pixel), on the calling core.
 #[inline]
 pub fn rgba8_row(pixels: &[Vec4], aov: Aov, out: &mut [u8]) {
+    let srgb = Srgb8::get();
     for (o, p) in out.chunks_exact_mut(4).zip(pixels) {
-        o.copy_from_slice(&png_pixel(*p, aov));
+        o.copy_from_slice(&png_pixel_with(srgb, *p, aov));
     }
 }
 

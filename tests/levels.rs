@@ -148,6 +148,19 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     // exports write the surface, not a view: full resolution unless asked
     let e = run("export", "f.glb");
     assert!(!e.contains("of the DEM ("), "{e}");
+    // shape analysis asks for its grid's side, not the image's
+    let shape = |max_side: &str| {
+        let o = drape(
+            dir.path(),
+            &["shape", "--dem", dem, "--max-side", max_side, "-v", "-o", "sh"],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = shape("100");
+    assert!(e.contains("level 2 of the DEM (101 x 86"), "{e}");
+    let e = shape("4096");
+    assert!(!e.contains("of the DEM ("), "{e}");
     let o = drape(dir.path(), &["render", "--dem", dem, "--dem-level", "x", "-o", "g.png"]);
     assert_eq!(o.status.code(), Some(2), "bad level is bad usage");
 }

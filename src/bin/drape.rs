@@ -211,7 +211,12 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     let started = Instant::now();
     let params = args.shape.checked_params()?;
     let scene = args.surface.load_scene()?;
-    let prepared = prepare_verbose(&scene, &args.surface.overrides(), args.surface.verbose)?;
+    // the DEM level the analysis grid needs (at most --max-side cells a side)
+    let ov = Overrides {
+        analysis_side: Some(args.shape.max_side),
+        ..args.surface.overrides()
+    };
+    let prepared = prepare_verbose(&scene, &ov, args.surface.verbose)?;
     let t_prep = started.elapsed();
     let t = Instant::now();
     let maps = with_spinner("shape analysis", || {

@@ -146,12 +146,21 @@ fn load_dem(
 /// scene or `--dem-level` says; for `auto` (the default), the coarsest level whose cells
 /// are no larger than a sample when the camera frames the whole DEM (an explicit eye,
 /// target or view height may zoom in: full resolution then). Oblique and perspective
-/// views ask for twice the samples, as their near ground is seen larger.
+/// views ask for twice the samples, as their near ground is seen larger. An analysis
+/// (`ov.analysis_side`) asks for its grid's side instead.
 fn dem_level_choice(scene: &LoadedScene, ov: &Overrides, supersample: u32) -> LevelChoice {
     let c = &scene.spec.camera;
     match ov.dem_level.or(scene.spec.surface.level).unwrap_or_default() {
         DemLevel::Level(l) => LevelChoice::Fixed(l),
         DemLevel::Auto if c.eye.is_some() || c.target.is_some() || c.view_height.is_some() => LevelChoice::Fixed(0),
+        DemLevel::Auto if ov.analysis_side.is_some() => {
+            let side = ov.analysis_side.unwrap_or(0).min(u32::MAX as usize) as u32;
+            LevelChoice::Fit {
+                width_px: side,
+                height_px: side,
+                samples_per_px: 1,
+            }
+        }
         DemLevel::Auto => {
             let (w, h) = ov
                 .size
