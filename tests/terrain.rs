@@ -177,7 +177,7 @@ fn max_slope_deg(p: &Prepared) -> f64 {
         return 0.0;
     };
     let g = hf
-        .gradients
+        .gradients()
         .iter()
         .filter(|g| !g[0].is_nan())
         .map(|g| (g[0].hypot(g[1]) * hf.exaggeration) as f64)
@@ -240,4 +240,48 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
     let r = render(&p, Backend::Cpu).unwrap();
     assert_eq!(r.used, Used::CpuTracer);
     assert!(!p.surface.has_mesh(), "no terrain mesh for the tracer");
+}
+
+#[test]
+fn the_plan_kernel_gives_the_same_image_from_its_own_gradient_rows_as_from_the_grid() {
+    let mut n = 0;
+    for (name, scene, ov) in plan_views() {
+        for ss in [1, 3] {
+            let ov = Overrides {
+                no_layers: true,
+                size: Some((200, 0)),
+                supersample: Some(ss),
+                ..ov.clone()
+            };
+            let mut p = prepare(&scene, &ov).unwrap();
+            let drape::surface::Source::HeightField(hf) = &p.surface.source else {
+                continue;
+            };
+            // a plan view framed on the heightfield's bounds (not the mesh's: building the
+            // mesh computes the gradient grid)
+            let framing = drape::camera::Framing {
+                azimuth: 180.0,
+                elevation: 90.0,
+                perspective: None,
+                margin: 0.02,
+            };
+            let camera = drape::camera::auto_frame(hf.bounds(), &framing, p.camera.width, p.camera.height);
+            p.camera = camera;
+            let drape::surface::Source::HeightField(hf) = &p.surface.source else {
+                continue;
+            };
+            // a fresh heightfield has no gradient grid: the kernel computes its rows
+            assert!(hf.gradients_if_computed().is_none(), "{name}: no grid yet");
+            let rows = render(&p, Backend::Cpu).unwrap();
+            assert_eq!(rows.used, Used::CpuPlan);
+            let _ = hf.gradients();
+            let grid = render(&p, Backend::Cpu).unwrap();
+            assert!(
+                rows.image.pixels == grid.image.pixels,
+                "{name} ss {ss}: the images differ"
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "{n} comparisons");
 }

@@ -214,7 +214,7 @@ fn upload_geometry(ctx: &GpuContext, verts: &[Vertex], indices: Option<Vec<u32>>
 fn gradient_texture(ctx: &GpuContext, surface: &Surface, params: &mut GpuParams) -> Result<wgpu::Texture> {
     let (grad, size, cell) = match &surface.source {
         Source::HeightField(hf) => (
-            hf.gradients
+            hf.gradients()
                 .iter()
                 .flat_map(|g| if g[0].is_nan() { [HOLE, HOLE] } else { *g })
                 .collect::<Vec<f32>>(),

@@ -27,9 +27,10 @@ pub struct HeightField {
     pub georef: Option<GeoRef>,
     /// The raster's CRS keys (GeoTIFF and SRTM sources), for georeferenced outputs.
     pub geokeys: Option<crate::raster::GeoKeys>,
-    /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed once by
-    /// [`HeightField::new`], read by shading on the CPU and uploaded to the GPU.
-    pub gradients: Vec<[f32; 2]>,
+    /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed on first
+    /// use ([`HeightField::gradients`]) by whatever needs every cell's (data fields, the
+    /// tracer's shading, the GPU); the plan kernel computes the rows it needs instead.
+    gradients: std::sync::OnceLock<Vec<[f32; 2]>>,
     /// Lowest and highest valid elevation, metres (`None` without a valid cell).
     z_range: Option<(f32, f32)>,
     /// Number of valid cells.
@@ -43,8 +44,8 @@ pub fn stride_for(width: usize, height: usize, max_side: usize) -> usize {
 }
 
 impl HeightField {
-    /// A heightfield of `width x height` cells of `dx x dy` metres (row 0 north), with
-    /// its gradients computed.
+    /// A heightfield of `width x height` cells of `dx x dy` metres (row 0 north), its
+    /// elevation range and valid cells counted (the gradients wait for their first use).
     pub fn new(
         width: usize,
         height: usize,
@@ -54,7 +55,20 @@ impl HeightField {
         exaggeration: f32,
         georef: Option<GeoRef>,
     ) -> HeightField {
-        let mut hf = HeightField {
+        let (lo, hi, valid) = elevation
+            .par_chunks(width.max(1))
+            .map(|row| {
+                row.iter()
+                    .filter(|z| z.is_finite())
+                    .fold((f32::INFINITY, f32::NEG_INFINITY, 0), |(lo, hi, n), &z| {
+                        (lo.min(z), hi.max(z), n + 1)
+                    })
+            })
+            .reduce(
+                || (f32::INFINITY, f32::NEG_INFINITY, 0),
+                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
+            );
+        HeightField {
             width,
             height,
             elevation,
@@ -63,24 +77,28 @@ impl HeightField {
             exaggeration,
             georef,
             geokeys: None,
-            gradients: Vec::new(),
-            z_range: None,
-            valid_cells: 0,
-        };
-        // zeroed (calloc: no serial fill); every cell is written by `gradient_row`
-        let mut g = vec![[0.0f32; 2]; width * height];
-        let (lo, hi, valid) = g
-            .par_chunks_mut(width)
-            .enumerate()
-            .map(|(j, row)| hf.gradient_row(j, row))
-            .reduce(
-                || (f32::INFINITY, f32::NEG_INFINITY, 0),
-                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
-            );
-        hf.z_range = (valid > 0).then_some((lo, hi));
-        hf.valid_cells = valid;
-        hf.gradients = g;
-        hf
+            gradients: std::sync::OnceLock::new(),
+            z_range: (valid > 0).then_some((lo, hi)),
+            valid_cells: valid,
+        }
+    }
+
+    /// Every cell's true-elevation gradient (dz/dX, dz/dZ), NaN in holes, row-major:
+    /// computed on the first call (in parallel by rows), then kept.
+    pub fn gradients(&self) -> &[[f32; 2]] {
+        self.gradients.get_or_init(|| {
+            // zeroed (calloc: no serial fill); every cell is written by `gradient_row`
+            let mut g = vec![[0.0f32; 2]; self.width * self.height];
+            g.par_chunks_mut(self.width.max(1))
+                .enumerate()
+                .for_each(|(j, row)| self.gradient_row(j, row));
+            g
+        })
+    }
+
+    /// The gradients when [`HeightField::gradients`] has computed them already.
+    pub fn gradients_if_computed(&self) -> Option<&[[f32; 2]]> {
+        self.gradients.get().map(|g| &g[..])
     }
 
     /// A heightfield from a raster with cell size `(dx, dy)` in metres.
@@ -124,25 +142,21 @@ impl HeightField {
         self.valid_cells
     }
 
-    /// Fills row `j` of the gradients (`out`, NaN in holes) and returns the row's valid
-    /// elevation range and count. Interior cells with four valid neighbours take the
-    /// central differences directly; the rest go through the general rule.
-    fn gradient_row(&self, j: usize, out: &mut [[f32; 2]]) -> (f32, f32, usize) {
+    /// Row `j` of [`HeightField::gradients`] into `out` (NaN in holes), computed: interior
+    /// cells with four valid neighbours take the central differences directly, the rest go
+    /// through the general rule.
+    pub fn gradient_row(&self, j: usize, out: &mut [[f32; 2]]) {
         let w = self.width;
         let z = &self.elevation[j * w..(j + 1) * w];
         let up = (j > 0).then(|| &self.elevation[(j - 1) * w..j * w]);
         let down = (j + 1 < self.height).then(|| &self.elevation[(j + 1) * w..(j + 2) * w]);
         let (dx2, dy2) = (2.0 * self.dx, 2.0 * self.dy);
-        let (mut lo, mut hi, mut n) = (f32::INFINITY, f32::NEG_INFINITY, 0);
         for i in 0..w {
             let z0 = z[i];
             if !z0.is_finite() {
                 out[i] = [f32::NAN; 2];
                 continue;
             }
-            lo = lo.min(z0);
-            hi = hi.max(z0);
-            n += 1;
             if let (Some(u), Some(d), true) = (up, down, i > 0 && i + 1 < w) {
                 let (l, r, a, b) = (z[i - 1], z[i + 1], u[i], d[i]);
                 if l.is_finite() && r.is_finite() && a.is_finite() && b.is_finite() {
@@ -152,7 +166,6 @@ impl HeightField {
             }
             out[i] = self.compute_gradient(i, j).map_or([f32::NAN; 2], |v| v.to_array());
         }
-        (lo, hi, n)
     }
 
     /// Elevation of cell (i, j), metres (NaN in holes).
@@ -176,7 +189,7 @@ impl HeightField {
     /// neighbour. `None` in a hole.
     #[inline]
     pub fn gradient(&self, i: usize, j: usize) -> Option<Vec2> {
-        let g = self.gradients[j * self.width + i];
+        let g = self.gradients()[j * self.width + i];
         (!g[0].is_nan()).then(|| Vec2::from(g))
     }
 

@@ -110,6 +110,39 @@ impl<'a> PlanView<'a> {
     }
 }
 
+/// One row of cell gradients (dz/dX, dz/dZ), NaN in holes.
+type GradientRow = [[f32; 2]];
+
+/// Where the plan kernel reads gradients: every cell's, when something has computed them
+/// ([`HeightField::gradients`]), or the few rows an image row needs, computed for it (a
+/// north-up view touches two cell rows per sample row), so a plan view without layers
+/// never holds the whole gradient grid.
+enum GradientRows<'a> {
+    /// The whole grid, `width` cells a row.
+    All(&'a [[f32; 2]], usize),
+    /// (row index, its gradients) of the rows computed for this image row.
+    Some(Vec<(usize, Vec<[f32; 2]>)>),
+}
+
+impl GradientRows<'_> {
+    /// Gradient rows `j` and `j + 1`, `None` when they were not computed (the sample lies
+    /// outside the rows this image row was found to need: not on the terrain).
+    #[inline]
+    fn pair(&self, j: usize) -> Option<(&GradientRow, &GradientRow)> {
+        match self {
+            GradientRows::All(g, w) => Some((&g[j * w..(j + 1) * w], &g[(j + 1) * w..(j + 2) * w])),
+            GradientRows::Some(rows) => {
+                let find = |r: usize| rows.iter().find(|(k, _)| *k == r).map(|(_, g)| &g[..]);
+                Some((find(j)?, find(j + 1)?))
+            }
+        }
+    }
+}
+
+/// Most cell rows one image row may need for its rows to be computed per image row; a
+/// view that needs more (turned away from north up) uses the whole grid.
+const MAX_ROWS_PER_IMAGE_ROW: usize = 8;
+
 /// Samples shaded together by the row kernel ([`crate::shade::lanes`]).
 const LANES: usize = 8;
 
@@ -118,8 +151,9 @@ impl PlanView<'_> {
     /// off the terrain mesh: [`PlanView::covered`] and [`HeightField::gradient_at_uv`]
     /// from one footprint (the same corners and weights, in the same order, and the same
     /// rule: four valid corners are not divided by their weights' sum).
+    /// `rows` gives gradient rows j and j + 1 ([`GradientRows`]).
     #[inline]
-    fn gradient_cell(&self, fx: f32, fy: f32) -> Option<Vec2> {
+    fn gradient_cell(&self, fx: f32, fy: f32, rows: &GradientRows) -> Option<Vec2> {
         let hf = self.hf;
         let (w, h) = (hf.width, hf.height);
         if !(fx >= 0.0 && fy >= 0.0 && fx <= (w - 1) as f32 && fy <= (h - 1) as f32) || w < 2 || h < 2 {
@@ -129,9 +163,8 @@ impl PlanView<'_> {
         let i = (fx as usize).min(w - 2);
         let j = (fy as usize).min(h - 2);
         let (lx, ly) = (fx - i as f32, fy - j as f32);
-        let k = j * w + i;
-        let g = &hf.gradients;
-        let corners = [g[k], g[k + 1], g[k + w], g[k + w + 1]];
+        let (top, bottom) = rows.pair(j)?;
+        let corners = [top[i], top[i + 1], bottom[i], bottom[i + 1]];
         let ok = corners.map(|c| !c[0].is_nan());
         let covered = match ok {
             [true, true, true, true] => true,
@@ -163,6 +196,53 @@ impl PlanView<'_> {
             }
         }
         (wsum > 0.0).then(|| sum / wsum)
+    }
+
+    /// The gradient rows image row `y` (`ss` sample rows, `width` pixels) reads: every
+    /// cell's if they exist already or the view is not north up, else the cell rows its
+    /// samples fall between, computed now.
+    fn gradient_rows(&self, y: u32, ss: u32, width: usize) -> GradientRows<'_> {
+        let hf = self.hf;
+        if let Some(g) = hf.gradients_if_computed() {
+            return GradientRows::All(g, hf.width);
+        }
+        let [_, _, _, y0, ypx, ypy] = self.to_cell;
+        let mut needed: Vec<usize> = Vec::new();
+        let last = hf.height.saturating_sub(2);
+        for sy in 0..ss {
+            let py = sample_position(0, y, 0, sy, ss).y as f64;
+            // cell rows at both ends of the sample row, computed as the kernel computes
+            // them and rounded to f32 as it does: the map is affine and each step rounds
+            // monotonically, so every sample's row lies between these
+            let (a, b) = (
+                (y0 + ypx * 0.0 + ypy * py) as f32,
+                (y0 + ypx * width as f64 + ypy * py) as f32,
+            );
+            let (lo, hi) = (a.min(b), a.max(b));
+            if hi < 0.0 || lo > (hf.height - 1) as f32 || !(lo.is_finite() && hi.is_finite()) {
+                continue;
+            }
+            let (j0, j1) = ((lo.max(0.0) as usize).min(last), (hi.max(0.0) as usize).min(last));
+            if j1 - j0 + 1 > MAX_ROWS_PER_IMAGE_ROW {
+                return GradientRows::All(hf.gradients(), hf.width);
+            }
+            needed.extend(j0..=j1 + 1);
+        }
+        needed.sort_unstable();
+        needed.dedup();
+        if needed.len() > 2 * MAX_ROWS_PER_IMAGE_ROW {
+            return GradientRows::All(hf.gradients(), hf.width);
+        }
+        GradientRows::Some(
+            needed
+                .into_iter()
+                .map(|j| {
+                    let mut row = vec![[0.0f32; 2]; hf.width];
+                    hf.gradient_row(j, &mut row);
+                    (j, row)
+                })
+                .collect(),
+        )
     }
 }
 
@@ -196,6 +276,7 @@ impl TerrainShader for PlanView<'_> {
         let perturbed = !view.stack.is_empty();
         let coloured = view.shading.color.is_some();
         let mut sums = vec![SampleSum::default(); out.len()];
+        let rows = self.gradient_rows(y, ss, out.len());
         // the sub-pixel offsets of sample_position, and the (pixel, sample) of each lane
         let offsets: Vec<Vec2> = (0..ss * ss)
             .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
@@ -216,7 +297,7 @@ impl TerrainShader for PlanView<'_> {
                     (k, px) = (0, px + 1);
                 }
                 let (fx, fy) = (x0 + xpx * p.x + xpy * p.y, y0 + ypx * p.x + ypy * p.y);
-                if let Some(g) = self.gradient_cell(fx as f32, fy as f32) {
+                if let Some(g) = self.gradient_cell(fx as f32, fy as f32, &rows) {
                     (gx[lane], gy[lane], hit[lane]) = (g.x, g.y, true);
                     uvs[lane] = Vec2::new(((fx + 0.5) * rw) as f32, ((fy + 0.5) * rh) as f32);
                 }
