@@ -69,7 +69,7 @@ impl Srgb8 {
     pub fn get() -> &'static Srgb8 {
         static T: std::sync::OnceLock<Srgb8> = std::sync::OnceLock::new();
         T.get_or_init(|| {
-            let t = *srgb8_thresholds();
+            let t = srgb8_thresholds();
             let mut lut = Box::new([0u8; SRGB8_BUCKETS + 1]);
             for (i, code) in lut.iter_mut().enumerate() {
                 let lo = i.saturating_sub(1) as f32 / SRGB8_BUCKETS as f32;
@@ -102,26 +102,23 @@ pub fn srgb8_formula(c: f32) -> u8 {
 }
 
 /// For k = 1..=255 the smallest f32 in [0, 1] whose code is at least k.
-fn srgb8_thresholds() -> &'static [f32; 255] {
-    static T: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
-    T.get_or_init(|| {
-        let mut t = [0.0f32; 255];
-        for (k, out) in t.iter_mut().enumerate() {
-            let want = k as u8 + 1;
-            // bisection over the bit patterns of [0, 1] (ordered like the floats)
-            let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
-            while lo < hi {
-                let mid = lo + (hi - lo) / 2;
-                if srgb8_formula(f32::from_bits(mid)) >= want {
-                    hi = mid;
-                } else {
-                    lo = mid + 1;
-                }
+fn srgb8_thresholds() -> [f32; 255] {
+    let mut t = [0.0f32; 255];
+    for (k, out) in t.iter_mut().enumerate() {
+        let want = k as u8 + 1;
+        // bisection over the bit patterns of [0, 1] (ordered like the floats)
+        let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if srgb8_formula(f32::from_bits(mid)) >= want {
+                hi = mid;
+            } else {
+                lo = mid + 1;
             }
-            *out = f32::from_bits(lo);
         }
-        t
-    })
+        *out = f32::from_bits(lo);
+    }
+    t
 }
 
 /// A colour table, linear RGB.
@@ -240,7 +237,7 @@ mod tests {
 
     #[test]
     fn srgb8_equals_the_formula_around_every_threshold_and_across_the_range() {
-        for &t in srgb8_thresholds() {
+        for &t in &Srgb8::get().thresholds[..255] {
             let b = t.to_bits();
             for d in 0..8192u32 {
                 for x in [f32::from_bits(b.saturating_sub(d)), f32::from_bits(b + d)] {

@@ -88,29 +88,24 @@ fn png_pixel_with(srgb: &Srgb8, p: Vec4, aov: Aov) -> [u8; 4] {
 
 /// Writes `image` to `path` (.png or .exr) atomically.
 pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
-    let kind = kind_for(path)?;
-    write_atomic(path, |tmp| {
-        let res = match kind {
-            ImageKind::Png => {
-                let mut bytes = vec![0u8; image.pixels.len() * 4];
-                rgba8_into(&image.pixels, aov, &mut bytes);
-                encode_png(tmp, &bytes, image.width, image.height)
-            }
-            ImageKind::GeoTiff => {
-                return Err(Error::Usage(format!(
-                    "{}: GeoTIFF output needs its georeference: use plan_geotiff::write_image",
-                    path.display()
-                )))
-            }
-            ImageKind::Exr => {
-                let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
-                image::Rgba32FImage::from_raw(image.width, image.height, floats)
-                    .expect("pixel count matches")
-                    .save_with_format(tmp, image::ImageFormat::OpenExr)
-            }
-        };
-        res.map_err(|e| Error::input(path, format!("cannot write image: {e}")))
-    })
+    match kind_for(path)? {
+        ImageKind::Png => {
+            let mut rgba = vec![0u8; image.pixels.len() * 4];
+            rgba8_into(&image.pixels, aov, &mut rgba);
+            write_rgba8(path, &rgba, image.width, image.height, None)
+        }
+        ImageKind::GeoTiff => Err(Error::Usage(format!(
+            "{}: GeoTIFF output needs its georeference: use plan_geotiff::write_image",
+            path.display()
+        ))),
+        ImageKind::Exr => write_atomic(path, |tmp| {
+            let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
+            image::Rgba32FImage::from_raw(image.width, image.height, floats)
+                .expect("pixel count matches")
+                .save_with_format(tmp, image::ImageFormat::OpenExr)
+                .map_err(|e| Error::input(path, format!("cannot write image: {e}")))
+        }),
+    }
 }
 
 /// Converts one row of `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a
@@ -129,16 +124,6 @@ pub fn rgba8_into(pixels: &[Vec4], aov: Aov, out: &mut [u8]) {
     out.par_chunks_mut(4)
         .zip(pixels.par_iter())
         .for_each(|(o, p)| o.copy_from_slice(&png_pixel(*p, aov)));
-}
-
-fn encode_png(tmp: &Path, rgba: &[u8], width: u32, height: u32) -> image::ImageResult<()> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let file = std::fs::File::create(tmp).map_err(image::ImageError::IoError)?;
-    let mut w = std::io::BufWriter::new(file);
-    PngEncoder::new_with_quality(&mut w, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
-        .and_then(|_| std::io::Write::flush(&mut w).map_err(image::ImageError::IoError))
 }
 
 /// Rows per band of [`write_rgba8_bands`]: the multiple of `multiple_of` rows nearest
@@ -161,7 +146,7 @@ pub fn write_rgba8_bands<T>(
     produce: impl FnOnce(u32, &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<T>,
 ) -> Result<T> {
     use crate::png_bands::PngBands;
-    use crate::raster::tiff_writer::StripWriter;
+    use crate::raster::tiff_writer::{SampleType, StripWriter};
     let mut made = None;
     write_atomic(path, |tmp| {
         let io = |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
@@ -176,8 +161,8 @@ pub fn write_rgba8_bands<T>(
             }
             Some(tags) => {
                 let tiff_err = |e: String| Error::input(path, format!("cannot write GeoTIFF: {e}"));
-                let mut tif =
-                    StripWriter::new(file, width as usize, height as usize, 4, true, Some(tags)).map_err(io)?;
+                let size = (width as usize, height as usize);
+                let mut tif = StripWriter::new(file, size, (4, SampleType::U8), true, Some(tags)).map_err(io)?;
                 let band = band_rows(width, tif.rows_per_strip());
                 made = Some(produce(band, &mut |rows| tif.write_rows(rows).map_err(tiff_err))?);
                 tif.finish().map_err(tiff_err)?;
@@ -188,10 +173,20 @@ pub fn write_rgba8_bands<T>(
     Ok(made.expect("written"))
 }
 
-/// Writes 8-bit RGBA `rgba` (`width x height`, [`png_pixel`]'s encoding) as a PNG to
-/// `path` atomically.
-pub fn write_png_rgba8(rgba: &[u8], width: u32, height: u32, path: &Path) -> Result<()> {
-    write_atomic(path, |tmp| {
-        encode_png(tmp, rgba, width, height).map_err(|e| Error::input(path, format!("cannot write image: {e}")))
+/// Writes the whole 8-bit RGBA image `rgba` (`width x height`, [`png_pixel`]'s
+/// encoding) to `path` atomically through [`write_rgba8_bands`]: a PNG, or with `geo` a
+/// georeferenced GeoTIFF.
+pub fn write_rgba8(
+    path: &Path,
+    rgba: &[u8],
+    width: u32,
+    height: u32,
+    geo: Option<&crate::raster::tiff_writer::GeoTags>,
+) -> Result<()> {
+    write_rgba8_bands(path, width, height, geo, |band, sink| {
+        for rows in rgba.chunks((band as usize * width as usize * 4).max(1)) {
+            sink(rows)?;
+        }
+        Ok(())
     })
 }

@@ -11,7 +11,7 @@ use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::image::{Aov, Image};
 use crate::pipeline::Prepared;
-use crate::raster::tiff_writer::{encode_pixels, GeoTags, PixelData};
+use crate::raster::tiff_writer::{GeoTags, SampleType, StripWriter};
 use crate::surface::{HeightField, Source};
 
 /// The georeference of `p`'s image, or a usage error saying why a GeoTIFF cannot be
@@ -73,20 +73,6 @@ fn crs_of(hf: &HeightField, g: &crate::raster::GeoRef, unit: f64, p: DVec3) -> (
     ((g.west + col * g.dx) / unit, (g.north - row * g.dy) / unit)
 }
 
-/// Writes 8-bit RGBA `rgba` (PNG's encoding) of `width x height` as a GeoTIFF with `tags`.
-pub fn write_rgba8(rgba: &[u8], width: u32, height: u32, tags: &GeoTags, path: &Path) -> Result<()> {
-    let bytes = encode_pixels(
-        width as usize,
-        height as usize,
-        4,
-        PixelData::U8(rgba),
-        true,
-        Some(tags),
-    )
-    .map_err(|e| Error::input(path, format!("cannot write GeoTIFF: {e}")))?;
-    put(&bytes, path)
-}
-
 /// Writes `image` as a GeoTIFF with `tags`: RGBA8 for shading (PNG's encoding), float32
 /// (nx, ny, nz, coverage) for normals.
 pub fn write_image(image: &Image, aov: Aov, tags: &GeoTags, path: &Path) -> Result<()> {
@@ -94,26 +80,21 @@ pub fn write_image(image: &Image, aov: Aov, tags: &GeoTags, path: &Path) -> Resu
         Aov::Shading => {
             let mut rgba = vec![0u8; image.pixels.len() * 4];
             crate::output::rgba8_into(&image.pixels, aov, &mut rgba);
-            write_rgba8(&rgba, image.width, image.height, tags, path)
+            crate::output::write_rgba8(path, &rgba, image.width, image.height, Some(tags))
         }
-        Aov::Normal => {
+        Aov::Normal => crate::output::write_atomic(path, |tmp| {
+            let tiff_err = |e: String| Error::input(path, format!("cannot write GeoTIFF: {e}"));
             let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
-            let bytes = encode_pixels(
-                image.width as usize,
-                image.height as usize,
-                4,
-                PixelData::F32(&floats),
-                false,
-                Some(tags),
-            )
-            .map_err(|e| Error::input(path, format!("cannot write GeoTIFF: {e}")))?;
-            put(&bytes, path)
-        }
+            let file = std::io::BufWriter::new(std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+            let size = (image.width as usize, image.height as usize);
+            let mut tif = StripWriter::new(file, size, (4, SampleType::F32), false, Some(tags))
+                .map_err(|e| tiff_err(e.to_string()))?;
+            // little-endian on every target drape builds for
+            tif.write_rows(bytemuck::cast_slice(&floats)).map_err(tiff_err)?;
+            tif.finish().map_err(tiff_err)?;
+            Ok(())
+        }),
     }
-}
-
-fn put(bytes: &[u8], path: &Path) -> Result<()> {
-    crate::output::write_atomic(path, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e)))
 }
 
 /// True when `camera` looks straight down (what [`geotags`] requires).

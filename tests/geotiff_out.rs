@@ -84,18 +84,7 @@ fn plan_views_written_as_geotiff_line_up_with_their_dem() {
         assert_eq!(normal["bands"][0]["type"], "Float32", "{dem}: float normals");
         assert_eq!(normal["geoTransform"], info["geoTransform"]);
         // the covered pixels span the DEM's cell centres
-        let t: Vec<f64> = info["geoTransform"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        let d: Vec<f64> = dem_info["geoTransform"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
+        let (t, d) = (geo_transform(&info), geo_transform(&dem_info));
         assert!(t[2] == 0.0 && t[4] == 0.0, "{dem}: north up");
         let size = dem_info["size"].as_array().unwrap();
         let (w, h) = (size[0].as_f64().unwrap(), size[1].as_f64().unwrap());
@@ -137,4 +126,14 @@ fn plan_views_written_as_geotiff_line_up_with_their_dem() {
         assert!(String::from_utf8_lossy(&o.stderr).contains("plan views of georeferenced DEMs"));
         assert!(!dir.path().join("x.tif").exists());
     }
+}
+
+/// The six numbers of a `gdalinfo -json` geotransform.
+fn geo_transform(info: &serde_json::Value) -> Vec<f64> {
+    info["geoTransform"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
 }

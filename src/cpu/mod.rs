@@ -60,30 +60,29 @@ pub fn render_samples(
     progress: Option<&indicatif::ProgressBar>,
     shade: impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync,
 ) -> Image {
-    Image {
-        width: camera.width,
-        height: camera.height,
-        pixels: render_rows(camera, opts, 0..camera.height, progress, &shade),
-    }
+    render_by_rows(camera, progress, |y, row| shade_row(camera, opts, y, row, &shade))
 }
 
-/// [`render_samples`] for the image rows `rows` only: their pixels, row-major.
-pub fn render_rows(
+/// `camera`'s image made row by row, rows on every core: `row(y, pixels)` fills row `y`.
+/// `progress` counts rows.
+pub fn render_by_rows(
     camera: &Camera,
-    opts: RenderOptions,
-    rows: std::ops::Range<u32>,
     progress: Option<&indicatif::ProgressBar>,
-    shade: &(impl Fn(CameraRay) -> Option<(Vec3, Vec3)> + Sync),
-) -> Vec<Vec4> {
+    row: impl Fn(u32, &mut [Vec4]) + Sync,
+) -> Image {
     let w = camera.width as usize;
-    let mut pixels = vec![Vec4::ZERO; w * rows.len()];
-    pixels.par_chunks_mut(w).enumerate().for_each(|(k, row)| {
-        shade_row(camera, opts, rows.start + k as u32, row, shade);
+    let mut pixels = vec![Vec4::ZERO; w * camera.height as usize];
+    pixels.par_chunks_mut(w.max(1)).enumerate().for_each(|(y, out)| {
+        row(y as u32, out);
         if let Some(pb) = progress {
             pb.inc(1);
         }
     });
-    pixels
+    Image {
+        width: camera.width,
+        height: camera.height,
+        pixels,
+    }
 }
 
 /// Image row `y` of `camera` into `out`: each pixel's N x N sample rays to `shade`,

@@ -8,7 +8,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::tiff_chunks::{self, ChunkLayout, ChunkSource, SampleKind};
-use super::{check_size, level, GeoKeys, GeoRef, Holes, Raster, ReadOptions, MAX_RASTER_CELLS};
+use super::{check_cell_cap, check_size, level, GeoKeys, GeoRef, Holes, Raster, ReadOptions, MAX_RASTER_CELLS};
 use crate::error::{Error, Result};
 
 const GT_MODEL_TYPE: u16 = 1024;
@@ -50,19 +50,16 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     let mut dec = dec.with_limits(limits);
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     let (width, height) = (w as usize, h as usize);
-    if (width as u128) * (height as u128) > MAX_RASTER_CELLS as u128 {
-        return Err(Error::input(
-            path,
-            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
-        ));
-    }
+    // the file's size before the level's: the decoder's chunk tables follow it
+    check_cell_cap(path, width, height)?;
     let factor = 1usize << opts.level.choose(width, height);
     let (level_w, level_h) = level::size(width, height, factor);
     check_size(path, level_w, level_h, opts)?;
 
     let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
     let spp = layout.samples_per_pixel.max(1);
-    let georef = read_georef(&mut dec, path)?;
+    let geokeys = read_geokeys(&mut dec, path)?;
+    let georef = read_georef(&mut dec, path, geokeys.as_ref())?;
     let nodata = match dec.find_tag(Tag::GdalNodata).map_err(tiff_err)? {
         Some(v) => {
             let s = v.into_string().map_err(tiff_err)?;
@@ -80,7 +77,6 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     };
     let holes = Holes::new(nodata).and(opts.nodata);
     let hole = |v: f32| holes.is_hole(v);
-    let geokeys = read_geokeys(&mut dec, path)?;
     // The file's own reduced-resolution images (overviews), coarsest first that is no
     // coarser than the level asked for.
     let overview = if factor > 1 {
@@ -215,25 +211,19 @@ fn read_geokeys<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, path: &P
         Some(v) => Some(v.into_string().map_err(tiff_err)?),
         None => None,
     };
-    let geokey = |id: u16| {
-        directory
-            .chunks_exact(4)
-            .skip(1)
-            .find(|k| k[0] == id && k[1] == 0)
-            .map(|k| k[3])
+    let mut keys = GeoKeys {
+        directory,
+        doubles,
+        ascii,
+        unit_m: 1.0,
     };
-    let geographic = geokey(GT_MODEL_TYPE) == Some(2);
-    let unit_m = match geokey(PROJ_LINEAR_UNITS) {
+    let geographic = keys.key(GT_MODEL_TYPE) == Some(2);
+    keys.unit_m = match keys.key(PROJ_LINEAR_UNITS) {
         Some(9002) if !geographic => 0.3048,
         Some(9003) if !geographic => 1200.0 / 3937.0,
         _ => 1.0,
     };
-    Ok(Some(GeoKeys {
-        directory,
-        doubles,
-        ascii,
-        unit_m,
-    }))
+    Ok(Some(keys))
 }
 
 /// Reads the tags that describe how the image data is chunked and encoded.
@@ -300,25 +290,18 @@ pub(super) fn chunk_layout<R: std::io::Read + std::io::Seek>(
     })
 }
 
-fn read_georef<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, path: &Path) -> Result<Option<GeoRef>> {
+/// The georeference from the model tags, read with the CRS keys `keys` ([`read_geokeys`]).
+fn read_georef<R: std::io::Read + std::io::Seek>(
+    dec: &mut Decoder<R>,
+    path: &Path,
+    keys: Option<&GeoKeys>,
+) -> Result<Option<GeoRef>> {
     let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid GeoTIFF tag: {e}"));
-    let keys = match dec.find_tag(Tag::GeoKeyDirectoryTag).map_err(tiff_err)? {
-        Some(v) => v.into_u64_vec().map_err(tiff_err)?,
-        None => Vec::new(),
-    };
-    let geokey = |id: u16| -> Option<u64> {
-        keys.chunks_exact(4)
-            .skip(1)
-            .find(|k| k[0] == id as u64 && k[1] == 0)
-            .map(|k| k[3])
-    };
+    let geokey = |id: u16| keys.and_then(|k| k.key(id));
     let geographic = geokey(GT_MODEL_TYPE) == Some(2);
     let pixel_is_point = geokey(GT_RASTER_TYPE) == Some(2);
-    let unit_m = match geokey(PROJ_LINEAR_UNITS) {
-        Some(9002) => 0.3048,
-        Some(9003) => 1200.0 / 3937.0,
-        _ => 1.0,
-    };
+    // feet only for projected CRSs (GeoKeys::unit_m); a geographic CRS's cells stay degrees
+    let unit_m = keys.map_or(1.0, |k| k.unit_m);
 
     let scale = dec.find_tag(Tag::ModelPixelScaleTag).map_err(tiff_err)?;
     let tie = dec.find_tag(Tag::ModelTiepointTag).map_err(tiff_err)?;
@@ -363,7 +346,7 @@ fn read_georef<R: std::io::Read + std::io::Seek>(dec: &mut Decoder<R>, path: &Pa
         (dx * unit_m, dy * unit_m, west * unit_m, north * unit_m)
     };
     // Web Mercator "metres" are ground metres / cos(latitude): scale at the centre.
-    let ground_scale = if !geographic && geokey(PROJECTED_CS_TYPE).is_some_and(|c| WEB_MERCATOR.contains(&c)) {
+    let ground_scale = if !geographic && geokey(PROJECTED_CS_TYPE).is_some_and(|c| WEB_MERCATOR.contains(&(c as u64))) {
         let h = dec.dimensions().map(|d| d.1 as f64).unwrap_or(0.0);
         let y = north - dy * h / 2.0;
         let lat = (y / 6_378_137.0).sinh().atan();

@@ -120,16 +120,22 @@ pub struct GeoKeys {
     pub unit_m: f64,
 }
 
+impl GeoKeys {
+    /// The value of GeoKey `id` when it is stored in the directory itself (a SHORT).
+    pub fn key(&self, id: u16) -> Option<u16> {
+        self.directory
+            .chunks_exact(4)
+            .skip(1)
+            .find(|k| k[0] == id && k[1] == 0)
+            .map(|k| k[3])
+    }
+}
+
 impl Raster {
     /// Value of cell (col i, row j).
     #[inline]
     pub fn at(&self, i: usize, j: usize) -> f32 {
         self.values[j * self.width + i]
-    }
-
-    /// Number of finite (valid) cells.
-    pub fn valid_count(&self) -> usize {
-        self.values.iter().filter(|v| v.is_finite()).count()
     }
 
     /// This full-resolution raster reduced by `factor` (a power of two, [`level`]), its
@@ -249,8 +255,7 @@ pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
         n
     };
     if detect_format(path, &head[..n])? == Format::GeoTiff {
-        let raster = geotiff::read_file(path, &file, len, opts)?;
-        return finish(path, raster, opts);
+        return with_a_valid_cell(path, geotiff::read_file(path, &file, len, opts)?);
     }
     drop(file);
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
@@ -265,27 +270,30 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
     }
     let format = detect_format(path, &bytes[..bytes.len().min(64)])?;
     let raster = match format {
+        // masked and reduced while its chunks are decoded
         Format::GeoTiff => geotiff::read(path, bytes, opts)?,
-        Format::EsriAscii => asc::read(path, bytes, opts)?,
-        Format::Hgt => hgt::read(path, bytes, opts)?,
-        Format::Png => png::read(path, bytes, opts)?,
+        Format::EsriAscii => masked_and_reduced(asc::read(path, bytes, opts)?, opts),
+        Format::Hgt => masked_and_reduced(hgt::read(path, bytes, opts)?, opts),
+        Format::Png => masked_and_reduced(png::read(path, bytes, opts)?, opts),
     };
-    finish(path, raster, opts)
+    with_a_valid_cell(path, raster)
 }
 
-/// Masks holes and reduces to the asked level where the reader did not, and refuses a
-/// raster with no valid cell.
-fn finish(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Result<Raster> {
-    if raster.factor == 1 {
-        let holes = Holes::new(opts.nodata);
-        for v in raster.values.iter_mut() {
-            if holes.is_hole(*v) {
-                *v = f32::NAN;
-            }
+/// A raster read whole at full resolution with its holes (non-finite cells and
+/// `opts.nodata`) set to NaN, then reduced to the level `opts` asks for.
+fn masked_and_reduced(mut raster: Raster, opts: &ReadOptions) -> Raster {
+    let holes = Holes::new(opts.nodata);
+    raster.values.par_iter_mut().for_each(|v| {
+        if holes.is_hole(*v) {
+            *v = f32::NAN;
         }
-        let level = opts.level.choose(raster.width, raster.height);
-        raster = raster.reduced(1 << level);
-    }
+    });
+    let level = opts.level.choose(raster.width, raster.height);
+    raster.reduced(1 << level)
+}
+
+/// `raster`, or an error when it has no valid cell.
+fn with_a_valid_cell(path: &Path, raster: Raster) -> Result<Raster> {
     if !raster.values.par_iter().any(|v| v.is_finite()) {
         return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
     }
@@ -325,14 +333,15 @@ impl Holes {
     }
 }
 
-/// Sets cells equal to `nodata` (compared in `f32`, as stored; [`Holes::is_hole`]) to NaN.
-pub fn mask_nodata(values: &mut [f32], nodata: f64) {
-    let holes = Holes::new(Some(nodata));
-    for v in values.iter_mut() {
-        if holes.is_hole(*v) {
-            *v = f32::NAN;
-        }
+/// Refuses a header claiming more than [`MAX_RASTER_CELLS`] cells.
+pub(crate) fn check_cell_cap(path: &Path, width: usize, height: usize) -> Result<()> {
+    if (width as u128) * (height as u128) > MAX_RASTER_CELLS as u128 {
+        return Err(Error::input(
+            path,
+            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
+        ));
     }
+    Ok(())
 }
 
 /// Checks a header's claimed size against the memory budget before anything is allocated.
@@ -345,12 +354,7 @@ pub(crate) fn check_size(path: &Path, width: usize, height: usize, opts: &ReadOp
         .saturating_mul(crate::budget::BYTES_PER_DEM_CELL as u128)
         .min(u64::MAX as u128) as u64;
     let budget = opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None));
-    if cells > MAX_RASTER_CELLS as u128 {
-        return Err(Error::input(
-            path,
-            format!("raster is {width} x {height} cells, more than the limit of {MAX_RASTER_CELLS}"),
-        ));
-    }
+    check_cell_cap(path, width, height)?;
     crate::budget::check(&[("the raster", bytes)], budget, opts.max_bytes.is_some())
         .map_err(|m| Error::input(path, format!("raster is {width} x {height} cells: {m}")))
 }

@@ -248,16 +248,15 @@ fn decode_chunk(
     let x0 = cx * l.chunk_width;
     let cols = l.chunk_width.min(l.width - x0);
     let row_bytes = row_samples * bps;
-    for r in 0..rows_here {
+    // rows of a last tile past the image's bottom are padding: not undone, not kept
+    for r in 0..rows_here.min(band_rows) {
         let row = &mut raw[r * row_bytes..(r + 1) * row_bytes];
         undo_predictor_row(row, l, spp, bps)?;
-        if r < band_rows {
-            let dst = &mut band[r * l.width + x0..r * l.width + x0 + cols];
-            if l.predictor == 3 {
-                float_planes_into(row, row_samples, spp, bps, dst);
-            } else {
-                samples_into(row, l, spp, bps, dst);
-            }
+        let dst = &mut band[r * l.width + x0..r * l.width + x0 + cols];
+        if l.predictor == 3 {
+            float_planes_into(row, row_samples, spp, bps, dst);
+        } else {
+            samples_into(row, l, spp, bps, dst);
         }
     }
     Ok(())

@@ -273,15 +273,6 @@ fn ifd_bytes(mut e: Vec<Entry>, chunks: ((u16, u16), &[u32], &[u32]), ifd_offset
     ifd
 }
 
-/// Interleaved samples for [`encode_pixels`].
-#[derive(Clone, Copy, Debug)]
-pub enum PixelData<'a> {
-    /// 8-bit unsigned samples.
-    U8(&'a [u8]),
-    /// 32-bit float samples.
-    F32(&'a [f32]),
-}
-
 /// Where a written image lies: pixel (column, row) corner to CRS coordinates,
 /// `x = t[0] + t[1] col + t[2] row`, `y = t[3] + t[4] col + t[5] row` (GDAL's geotransform),
 /// and the CRS keys.
@@ -317,42 +308,6 @@ fn area_directory(dir: &[u16]) -> Vec<u16> {
     out.splice(at..at, [1025, 0, 1, 1]);
     out[3] = n as u16 + 1;
     out
-}
-
-/// Encodes a `width x height` image of `samples` interleaved samples per pixel (the last
-/// one alpha when `alpha`), Deflate-compressed strips, with `geo`'s georeference.
-/// Fails past classic TIFF's 4 GiB.
-pub fn encode_pixels(
-    width: usize,
-    height: usize,
-    samples: usize,
-    data: PixelData,
-    alpha: bool,
-    geo: Option<&GeoTags>,
-) -> Result<Vec<u8>, String> {
-    use rayon::prelude::*;
-    let (bits, fmt, bytes): (u16, u16, &[u8]) = match data {
-        PixelData::U8(d) => (8, 1, d),
-        PixelData::F32(d) => (32, 3, bytemuck_f32(d)),
-    };
-    let row_bytes = width * samples * (bits as usize / 8);
-    if bytes.len() != row_bytes * height {
-        return Err(format!(
-            "{} bytes for a {width} x {height} x {samples} image",
-            bytes.len()
-        ));
-    }
-    let rows_per_strip = rows_per_strip_for(row_bytes, height);
-    let chunks: Vec<Vec<u8>> = bytes
-        .par_chunks(row_bytes * rows_per_strip)
-        .map(deflate_strip)
-        .collect();
-    let total: usize = chunks.iter().map(|c| c.len() + 1).sum();
-    if total > (u32::MAX as usize) - (1 << 20) {
-        return Err(format!("{total} bytes is over classic TIFF's 4 GiB"));
-    }
-    let e = pixel_entries(width, height, samples, (bits, fmt), rows_per_strip, alpha, geo);
-    Ok(assemble(&chunks, e, (273, 279)))
 }
 
 /// Rows per strip for rows of `row_bytes`: strips of about 1 MiB.
@@ -430,19 +385,39 @@ fn pixel_entries(
     e
 }
 
-/// The bytes of `v` (little-endian on every target drape builds for).
-fn bytemuck_f32(v: &[f32]) -> &[u8] {
-    bytemuck::cast_slice(v)
+/// The type of a written TIFF's samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SampleType {
+    /// 8-bit unsigned.
+    U8,
+    /// 32-bit float, little-endian.
+    F32,
 }
 
-/// A TIFF of 8-bit samples written strip by strip as its rows arrive, so the whole image
-/// never has to be in memory: the header first, each band of rows compressed (strips on
-/// every core) and written, the IFD last.
+impl SampleType {
+    /// (BitsPerSample, SampleFormat).
+    fn tags(self) -> (u16, u16) {
+        match self {
+            SampleType::U8 => (8, 1),
+            SampleType::F32 => (32, 3),
+        }
+    }
+
+    /// Bytes a sample.
+    fn bytes(self) -> usize {
+        self.tags().0 as usize / 8
+    }
+}
+
+/// A TIFF written strip by strip as its rows arrive, so the whole image never has to be
+/// in memory: the header first, each band of rows compressed (strips on every core) and
+/// written, the IFD last. Classic TIFF: it fails past 4 GiB.
 pub struct StripWriter<W: Write + std::io::Seek> {
     out: W,
     width: usize,
     height: usize,
     samples: usize,
+    sample_type: SampleType,
     alpha: bool,
     geo: Option<GeoTags>,
     rows_per_strip: usize,
@@ -453,13 +428,13 @@ pub struct StripWriter<W: Write + std::io::Seek> {
 }
 
 impl<W: Write + std::io::Seek> StripWriter<W> {
-    /// Starts a `width x height` image of `samples` 8-bit samples a pixel (the last alpha
-    /// when `alpha`) with `geo`'s georeference, writing its header to `out`.
+    /// Starts a `width x height` image of `samples` samples of `sample_type` a pixel
+    /// (the last alpha when `alpha`) with `geo`'s georeference, writing its header to
+    /// `out`.
     pub fn new(
         mut out: W,
-        width: usize,
-        height: usize,
-        samples: usize,
+        (width, height): (usize, usize),
+        (samples, sample_type): (usize, SampleType),
         alpha: bool,
         geo: Option<&GeoTags>,
     ) -> std::io::Result<StripWriter<W>> {
@@ -469,9 +444,10 @@ impl<W: Write + std::io::Seek> StripWriter<W> {
             width,
             height,
             samples,
+            sample_type,
             alpha,
             geo: geo.cloned(),
-            rows_per_strip: rows_per_strip_for(width * samples, height),
+            rows_per_strip: rows_per_strip_for(width * samples * sample_type.bytes(), height),
             offsets: Vec::new(),
             counts: Vec::new(),
             pos: 8,
@@ -485,11 +461,11 @@ impl<W: Write + std::io::Seek> StripWriter<W> {
         self.rows_per_strip
     }
 
-    /// Compresses and writes the next rows (`width * samples` bytes each): whole strips,
-    /// except for the image's last rows.
+    /// Compresses and writes the next rows (`width * samples` samples each, as bytes):
+    /// whole strips, except for the image's last rows.
     pub fn write_rows(&mut self, bytes: &[u8]) -> Result<(), String> {
         use rayon::prelude::*;
-        let row_bytes = self.width * self.samples;
+        let row_bytes = self.width * self.samples * self.sample_type.bytes();
         let rows = bytes.len() / row_bytes.max(1);
         if bytes.len() != rows * row_bytes || self.rows + rows > self.height {
             return Err(format!(
@@ -533,7 +509,7 @@ impl<W: Write + std::io::Seek> StripWriter<W> {
             self.width,
             self.height,
             self.samples,
-            (8, 1),
+            self.sample_type.tags(),
             self.rows_per_strip,
             self.alpha,
             self.geo.as_ref(),
@@ -562,7 +538,17 @@ mod tests {
         // rows of 300 000 bytes: 3 rows a strip, 10 rows in all (the last strip short)
         let (w, h) = (75_000usize, 10usize);
         let rgba: Vec<u8> = (0..w * h * 4).map(|i| ((i * 7919) % 251) as u8).collect();
-        let mut tif = StripWriter::new(std::io::Cursor::new(Vec::new()), w, h, 4, true, None).unwrap();
+        let rgba_writer = || {
+            StripWriter::new(
+                std::io::Cursor::new(Vec::new()),
+                (w, h),
+                (4, SampleType::U8),
+                true,
+                None,
+            )
+            .unwrap()
+        };
+        let mut tif = rgba_writer();
         assert_eq!(tif.rows_per_strip(), 3);
         assert!(tif.write_rows(&rgba[..2 * w * 4]).is_err(), "not whole strips");
         for band in rgba.chunks(6 * w * 4) {
@@ -575,7 +561,7 @@ mod tests {
             tiff::decoder::DecodingResult::U8(v) => assert!(v == rgba, "pixels differ"),
             other => panic!("{other:?}"),
         }
-        let short = StripWriter::new(std::io::Cursor::new(Vec::new()), w, h, 4, true, None).unwrap();
+        let short = rgba_writer();
         assert!(short.finish().is_err(), "missing rows are an error");
     }
 }

@@ -11,7 +11,7 @@ use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::camera::{Camera, CameraRay};
-use crate::cpu::shade_row;
+use crate::cpu::{render_by_rows, shade_row};
 use crate::image::{Image, RenderOptions};
 use crate::perturb::LayerStack;
 use crate::shade::{Lighting, Shading};
@@ -26,6 +26,19 @@ pub struct View<'a> {
     pub shading: &'a Shading,
     /// The lights in world space ([`Shading::lighting_world`]).
     pub lighting: Lighting,
+}
+
+impl<'a> View<'a> {
+    /// The view through `camera` of `stack` shaded with `shading`, its lights turned into
+    /// world space.
+    pub fn new(camera: &'a Camera, stack: &'a LayerStack, shading: &'a Shading) -> View<'a> {
+        View {
+            camera,
+            stack,
+            shading,
+            lighting: shading.lighting_world(camera),
+        }
+    }
 }
 
 /// A heightfield renderer's per-sample step: the shading normal and radiance where a
@@ -53,25 +66,8 @@ pub fn render(
     opts: RenderOptions,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Image {
-    let view = View {
-        camera,
-        stack,
-        shading,
-        lighting: shading.lighting_world(camera),
-    };
-    let w = camera.width as usize;
-    let mut pixels = vec![Vec4::ZERO; w * camera.height as usize];
-    pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        shader.shade_row(&view, opts, y as u32, row);
-        if let Some(pb) = progress {
-            pb.inc(1);
-        }
-    });
-    Image {
-        width: camera.width,
-        height: camera.height,
-        pixels,
-    }
+    let view = View::new(camera, stack, shading);
+    render_by_rows(camera, progress, |y, row| shader.shade_row(&view, opts, y, row))
 }
 
 /// Image rows `rows` of [`render`] straight to 8-bit RGBA
@@ -89,12 +85,7 @@ pub fn render_rgba8(
     progress: Option<&indicatif::ProgressBar>,
     rgba: &mut [u8],
 ) {
-    let view = View {
-        camera,
-        stack,
-        shading,
-        lighting: shading.lighting_world(camera),
-    };
+    let view = View::new(camera, stack, shading);
     let w = camera.width as usize;
     debug_assert_eq!(rgba.len(), w * 4 * rows.len());
     rgba.par_chunks_mut(w * 4).enumerate().for_each_init(

@@ -114,14 +114,21 @@ impl<'a> PlanView<'a> {
 type GradientRow = [[f32; 2]];
 
 /// Where the plan kernel reads gradients: every cell's, when something has computed them
-/// ([`HeightField::gradients`]), or the few rows an image row needs, computed for it (a
-/// north-up view touches two cell rows per sample row), so a plan view without layers
-/// never holds the whole gradient grid.
+/// ([`HeightField::gradients`]), or the few consecutive rows an image row needs, computed
+/// for it (a north-up view touches two cell rows per sample row), so a plan view without
+/// layers never holds the whole gradient grid.
 enum GradientRows<'a> {
     /// The whole grid, `width` cells a row.
     All(&'a [[f32; 2]], usize),
-    /// (row index, its gradients) of the rows computed for this image row.
-    Some(Vec<(usize, Vec<[f32; 2]>)>),
+    /// Rows `first..first + cells.len() / width`, computed for this image row.
+    Some {
+        /// The first row's index.
+        first: usize,
+        /// Cells a row.
+        width: usize,
+        /// The rows' gradients, row-major.
+        cells: Vec<[f32; 2]>,
+    },
 }
 
 impl GradientRows<'_> {
@@ -129,19 +136,18 @@ impl GradientRows<'_> {
     /// outside the rows this image row was found to need: not on the terrain).
     #[inline]
     fn pair(&self, j: usize) -> Option<(&GradientRow, &GradientRow)> {
-        match self {
-            GradientRows::All(g, w) => Some((&g[j * w..(j + 1) * w], &g[(j + 1) * w..(j + 2) * w])),
-            GradientRows::Some(rows) => {
-                let find = |r: usize| rows.iter().find(|(k, _)| *k == r).map(|(_, g)| &g[..]);
-                Some((find(j)?, find(j + 1)?))
-            }
-        }
+        let (g, w, k) = match self {
+            GradientRows::All(g, w) => (*g, *w, j),
+            GradientRows::Some { first, width, cells } => (&cells[..], *width, j.checked_sub(*first)?),
+        };
+        let rows = g.get(k * w..(k + 2) * w)?;
+        Some(rows.split_at(w))
     }
 }
 
 /// Most cell rows one image row may need for its rows to be computed per image row; a
 /// view that needs more (turned away from north up) uses the whole grid.
-const MAX_ROWS_PER_IMAGE_ROW: usize = 8;
+const MAX_ROWS_PER_IMAGE_ROW: usize = 16;
 
 /// Samples shaded together by the row kernel ([`crate::shade::lanes`]).
 const LANES: usize = 8;
@@ -207,8 +213,8 @@ impl PlanView<'_> {
             return GradientRows::All(g, hf.width);
         }
         let [_, _, _, y0, ypx, ypy] = self.to_cell;
-        let mut needed: Vec<usize> = Vec::new();
         let last = hf.height.saturating_sub(2);
+        let (mut j0, mut j1) = (usize::MAX, 0);
         for sy in 0..ss {
             let py = sample_position(0, y, 0, sy, ss).y as f64;
             // cell rows at both ends of the sample row, computed as the kernel computes
@@ -222,27 +228,31 @@ impl PlanView<'_> {
             if hi < 0.0 || lo > (hf.height - 1) as f32 || !(lo.is_finite() && hi.is_finite()) {
                 continue;
             }
-            let (j0, j1) = ((lo.max(0.0) as usize).min(last), (hi.max(0.0) as usize).min(last));
-            if j1 - j0 + 1 > MAX_ROWS_PER_IMAGE_ROW {
-                return GradientRows::All(hf.gradients(), hf.width);
-            }
-            needed.extend(j0..=j1 + 1);
+            j0 = j0.min((lo.max(0.0) as usize).min(last));
+            j1 = j1.max((hi.max(0.0) as usize).min(last));
         }
-        needed.sort_unstable();
-        needed.dedup();
-        if needed.len() > 2 * MAX_ROWS_PER_IMAGE_ROW {
+        if j0 > j1 {
+            // no sample row crosses the grid
+            return GradientRows::Some {
+                first: 0,
+                width: hf.width,
+                cells: Vec::new(),
+            };
+        }
+        // rows j0..=j1 and the row below each
+        let rows = j1 - j0 + 2;
+        if rows > MAX_ROWS_PER_IMAGE_ROW {
             return GradientRows::All(hf.gradients(), hf.width);
         }
-        GradientRows::Some(
-            needed
-                .into_iter()
-                .map(|j| {
-                    let mut row = vec![[0.0f32; 2]; hf.width];
-                    hf.gradient_row(j, &mut row);
-                    (j, row)
-                })
-                .collect(),
-        )
+        let mut cells = vec![[0.0f32; 2]; rows * hf.width];
+        for (k, row) in cells.chunks_mut(hf.width).enumerate() {
+            hf.gradient_row(j0 + k, row);
+        }
+        GradientRows::Some {
+            first: j0,
+            width: hf.width,
+            cells,
+        }
     }
 }
 
