@@ -1,8 +1,9 @@
 //! A minimal GeoTIFF writer (classic little-endian TIFF). [`encode`]: one band, strips or
 //! tiles, uncompressed, LZW or Deflate, optional horizontal predictor, georeference and
 //! GDAL nodata tags, for tests and tools that need rasters with known values.
-//! [`encode_pixels`]: an interleaved 8-bit or float image (RGBA plan views) with an affine
-//! georeference and the source's CRS keys, Deflate strips compressed on every core.
+//! [`StripWriter`]: an interleaved 8-bit or float image (plan views) with an affine
+//! georeference and the source's CRS keys, written band by band in Deflate strips
+//! compressed on every core.
 
 use std::io::Write;
 
