@@ -51,16 +51,21 @@ pub fn srgb8(c: f32) -> u8 {
     Srgb8::get().encode(c)
 }
 
-/// Buckets of [`Srgb8`]'s table over [0, 1].
-const SRGB8_BUCKETS: usize = 16384;
+/// Mantissa bits of a linear value that index [`Srgb8`]'s table.
+const SRGB8_MANTISSA_BITS: u32 = 8;
 
-/// The linear-to-sRGB 8-bit encoder: for each of 16384 buckets over [0, 1] the code at
-/// its low end (one bucket lower, for rounding in `c * N`), and the 255 linear thresholds
-/// where the code steps up (plus +inf). Thresholds are at least 1/3300 apart, so from a
-/// bucket's code at most two steps up finish it. Get it once per row with
-/// [`Srgb8::get`] where many values are encoded.
+/// The smallest power of two [`Srgb8`]'s table covers: below it every code is 0 (the
+/// first threshold, 0.5 / 255 / 12.92 = 1.5e-4, lies above 2^-13 = 1.2e-4).
+const SRGB8_MIN_EXPONENT: i32 = -13;
+
+/// The linear-to-sRGB 8-bit encoder: a table indexed by a value's exponent and top
+/// [`SRGB8_MANTISSA_BITS`] mantissa bits, 2^-13 to 1 (3329 buckets, each at most 1/256 of
+/// its value wide), holding the code at the bucket's low end, and the 255 linear
+/// thresholds where the code steps up (plus +inf). The code changes by at most 0.44 per
+/// bucket (its slope in log c is at most 112), so one comparison with the next threshold
+/// finishes it. Get it once per row with [`Srgb8::get`] where many values are encoded.
 pub struct Srgb8 {
-    lut: Box<[u8; SRGB8_BUCKETS + 1]>,
+    lut: Box<[u8]>,
     thresholds: [f32; 256],
 }
 
@@ -70,15 +75,30 @@ impl Srgb8 {
         static T: std::sync::OnceLock<Srgb8> = std::sync::OnceLock::new();
         T.get_or_init(|| {
             let t = srgb8_thresholds();
-            let mut lut = Box::new([0u8; SRGB8_BUCKETS + 1]);
-            for (i, code) in lut.iter_mut().enumerate() {
-                let lo = i.saturating_sub(1) as f32 / SRGB8_BUCKETS as f32;
-                *code = t.partition_point(|&x| x <= lo) as u8;
-            }
+            let base = Srgb8::base_bits();
+            let buckets = ((1.0f32.to_bits() - base) >> (23 - SRGB8_MANTISSA_BITS)) as usize + 1;
+            let code = |c: f32| t.partition_point(|&x| x <= c);
+            let lut: Box<[u8]> = (0..buckets)
+                .map(|i| {
+                    let lo = f32::from_bits(base + ((i as u32) << (23 - SRGB8_MANTISSA_BITS)));
+                    let hi = f32::from_bits(base + (((i as u32 + 1) << (23 - SRGB8_MANTISSA_BITS)) - 1)).min(1.0);
+                    assert!(code(hi) <= code(lo) + 1, "sRGB bucket {i} spans two thresholds");
+                    code(lo) as u8
+                })
+                .collect();
+            assert!(
+                t[0] > f32::from_bits(base),
+                "the first sRGB threshold lies in the table"
+            );
             let mut thresholds = [f32::INFINITY; 256];
             thresholds[..255].copy_from_slice(&t);
             Srgb8 { lut, thresholds }
         })
+    }
+
+    /// The bit pattern of 2^[`SRGB8_MIN_EXPONENT`], the table's first bucket.
+    const fn base_bits() -> u32 {
+        ((127 + SRGB8_MIN_EXPONENT) as u32) << 23
     }
 
     /// The code of linear `c` ([`srgb8`]); NaN and values below 0 give 0, above 1 255.
@@ -87,11 +107,12 @@ impl Srgb8 {
         if c.is_nan() || c <= 0.0 {
             return 0;
         }
-        let c = c.min(1.0);
-        let mut code = self.lut[((c * SRGB8_BUCKETS as f32) as usize).min(SRGB8_BUCKETS)];
-        code += (self.thresholds[code as usize] <= c) as u8;
-        code += (self.thresholds[code as usize] <= c) as u8;
-        code
+        let bits = c.min(1.0).to_bits();
+        let Some(above) = bits.checked_sub(Srgb8::base_bits()) else {
+            return 0;
+        };
+        let code = self.lut[(above >> (23 - SRGB8_MANTISSA_BITS)) as usize];
+        code + (self.thresholds[code as usize] <= f32::from_bits(bits)) as u8
     }
 }
 

@@ -77,7 +77,14 @@ fn png_pixel_with(srgb: &Srgb8, p: Vec4, aov: Aov) -> [u8; 4] {
         Aov::Shading => {
             // straight colour: covered pixels (alpha 1) need no division
             let c = if p.w == 1.0 { p.truncate() } else { p.truncate() / p.w };
-            [srgb8(c.x), srgb8(c.y), srgb8(c.z), q(p.w)]
+            // covered pixels need no rounding of alpha
+            let a = if p.w == 1.0 { 255 } else { q(p.w) };
+            if c.x == c.y && c.y == c.z {
+                // grey (white lights on a grey material): one code for three channels
+                let g = srgb8(c.x);
+                return [g, g, g, a];
+            }
+            [srgb8(c.x), srgb8(c.y), srgb8(c.z), a]
         }
         Aov::Normal => {
             let n = p.truncate() * 0.5 + 0.5;

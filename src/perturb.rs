@@ -131,6 +131,19 @@ impl LayerMaps {
 pub struct LayerStack {
     layers: Vec<LayerMaps>,
     baked: Option<Grid<Vec3>>,
+    /// Per layer, its texels packed `[dx, dy, F, 0]` (one 16-byte read per corner for
+    /// [`LayerStack::tangent_normal_lanes`]).
+    packed: Vec<Vec<[f32; 4]>>,
+}
+
+/// A layer's perturbation and modulation texels side by side, `[dx, dy, F, 0]`.
+fn packed_texels(l: &LayerMaps) -> Vec<[f32; 4]> {
+    l.perturbation
+        .data
+        .iter()
+        .zip(&l.modulation.data)
+        .map(|(d, &f)| [d[0], d[1], f, 0.0])
+        .collect()
 }
 
 impl LayerStack {
@@ -145,7 +158,24 @@ impl LayerStack {
                 ));
             }
         }
-        Ok(LayerStack { layers, baked: None })
+        for l in &layers {
+            let (p, m) = (&l.perturbation, &l.modulation);
+            if (p.width, p.height) != (m.width, m.height)
+                || p.data.len() != p.width * p.height
+                || m.data.len() != p.data.len()
+            {
+                return Err(format!(
+                    "layer {:?}: its perturbation map ({} x {}) and modulation map ({} x {}) differ",
+                    l.name, p.width, p.height, m.width, m.height
+                ));
+            }
+        }
+        let packed = layers.iter().map(packed_texels).collect();
+        Ok(LayerStack {
+            layers,
+            baked: None,
+            packed,
+        })
     }
 
     /// A stack that samples one baked tangent-space normal map instead of composing
@@ -155,6 +185,7 @@ impl LayerStack {
     pub fn baked(map: Grid<Vec3>) -> LayerStack {
         LayerStack {
             layers: Vec::new(),
+            packed: Vec::new(),
             baked: Some(map),
         }
     }
@@ -188,6 +219,61 @@ impl LayerStack {
         modulated_normal(self.layers.iter().map(|l| l.sample(uv)))
     }
 
+    /// [`LayerStack::tangent_normal`] at `L` points at once (`u[i], v[i]`), lane by lane
+    /// the same operations in the same order (the same bits), the footprints and sums in
+    /// straight-line loops over lanes that the compiler vectorises. `None` for a baked
+    /// stack or one without layers (sample those per point).
+    #[inline(always)]
+    pub fn tangent_normal_lanes<const L: usize>(&self, u: &[f32; L], v: &[f32; L]) -> Option<[[f32; L]; 3]> {
+        if self.layers.is_empty() || self.baked.is_some() {
+            return None;
+        }
+        let (mut sx, mut sy) = ([0.0f32; L], [0.0f32; L]);
+        for (layer, texels) in self.layers.iter().zip(&self.packed) {
+            let (w, h) = (layer.perturbation.width, layer.perturbation.height);
+            // crate::grid::footprint, lane by lane
+            let x: [f32; L] = std::array::from_fn(|i| (u[i] * w as f32 - 0.5).clamp(0.0, (w - 1) as f32));
+            let y: [f32; L] = std::array::from_fn(|i| (v[i] * h as f32 - 0.5).clamp(0.0, (h - 1) as f32));
+            // 0 <= x <= w - 1 < 2^31 (NaN gives 0 either way): truncation to i32 is floor
+            let i0: [usize; L] = x.map(|x| x as i32 as usize);
+            let j0: [usize; L] = y.map(|y| y as i32 as usize);
+            let fx: [f32; L] = std::array::from_fn(|i| x[i] - i0[i] as f32);
+            let fy: [f32; L] = std::array::from_fn(|i| y[i] - j0[i] as f32);
+            let weight: [[f32; L]; 4] = [
+                std::array::from_fn(|i| (1.0 - fx[i]) * (1.0 - fy[i])),
+                std::array::from_fn(|i| fx[i] * (1.0 - fy[i])),
+                std::array::from_fn(|i| (1.0 - fx[i]) * fy[i]),
+                std::array::from_fn(|i| fx[i] * fy[i]),
+            ];
+            // LayerMaps::sample, lane by lane
+            let (mut f, mut dx, mut dy) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
+            for i in 0..L {
+                let i1 = (i0[i] + 1).min(w - 1);
+                let j1 = (j0[i] + 1).min(h - 1);
+                let index = [j0[i] * w + i0[i], j0[i] * w + i1, j1 * w + i0[i], j1 * w + i1];
+                for k in 0..4 {
+                    let wk = weight[k][i];
+                    let t = texels[index[k]];
+                    dx[i] += t[0] * wk;
+                    dy[i] += t[1] * wk;
+                    f[i] += t[2] * wk;
+                }
+            }
+            for i in 0..L {
+                let g = layer.gain * f[i];
+                sx[i] += g * dx[i];
+                sy[i] += g * dy[i];
+            }
+        }
+        // modulated_normal: (sx, sy, 1) times 1 / |.| (glam's normalize, its dot's order)
+        let rcp: [f32; L] = std::array::from_fn(|i| 1.0 / ((sx[i] * sx[i] + sy[i] * sy[i]) + 1.0 * 1.0).sqrt());
+        Some([
+            std::array::from_fn(|i| sx[i] * rcp[i]),
+            std::array::from_fn(|i| sy[i] * rcp[i]),
+            std::array::from_fn(|i| 1.0 * rcp[i]),
+        ])
+    }
+
     /// The composed map baked on a `width x height` grid (unit tangent-space normals).
     pub fn bake(&self, width: usize, height: usize) -> Grid<Vec3> {
         let mut g = Grid::filled(width, height, Vec3::Z);
@@ -214,6 +300,55 @@ mod tests {
         // rising toward +v (down the image) means falling toward tangent +y: normal tips to +y
         let p = perturbation_from_gradient(DVec2::new(0.0, 1.0));
         assert!(p[1] > 0.0);
+    }
+
+    #[test]
+    fn lanes_give_each_point_the_scalar_tangent_normal() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rng = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut layer = |name: &str, sigma: f64, w: usize, h: usize| LayerMaps {
+            name: name.into(),
+            sigma,
+            gain: 0.5 + rng(),
+            perturbation: Grid {
+                width: w,
+                height: h,
+                data: (0..w * h).map(|_| [rng() - 0.5, rng() - 0.5]).collect(),
+            },
+            modulation: Grid {
+                width: w,
+                height: h,
+                data: (0..w * h).map(|_| 2.0 * rng() - 1.0).collect(),
+            },
+        };
+        let stack = LayerStack::new(vec![
+            layer("a", 2.0, 7, 5),
+            layer("b", 1.0, 13, 17),
+            layer("c", 3.0, 1, 1),
+        ])
+        .unwrap();
+        for round in 0..500 {
+            // inside, on and past the edges, and NaN
+            let mut u: [f32; 8] = std::array::from_fn(|_| 1.4 * rng() - 0.2);
+            let v: [f32; 8] = std::array::from_fn(|_| 1.4 * rng() - 0.2);
+            if round % 7 == 0 {
+                (u[0], u[3]) = (f32::NAN, 1.0);
+            }
+            let lanes = stack.tangent_normal_lanes(&u, &v).unwrap();
+            for i in 0..8 {
+                let want = stack.tangent_normal(Vec2::new(u[i], v[i]));
+                let got = Vec3::new(lanes[0][i], lanes[1][i], lanes[2][i]);
+                let same = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
+                let all = (0..3).all(|k| same(got[k], want[k]));
+                assert!(all, "lane {i} at ({}, {}): {got} vs {want}", u[i], v[i]);
+            }
+        }
+        assert!(LayerStack::default().tangent_normal_lanes(&[0.5], &[0.5]).is_none());
     }
 
     #[test]

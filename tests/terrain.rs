@@ -285,3 +285,49 @@ fn the_plan_kernel_gives_the_same_image_from_its_own_gradient_rows_as_from_the_g
     }
     assert!(n >= 10, "{n} comparisons");
 }
+
+/// The plan kernel through [`drape::terrain::TerrainShader::shade`] alone: one camera ray
+/// per sample, the scalar shading, no lanes, rows or blocks.
+struct PerSample<'a>(drape::terrain::plan::PlanView<'a>);
+
+impl drape::terrain::TerrainShader for PerSample<'_> {
+    fn shade(&self, ray: &drape::camera::CameraRay, view: &drape::terrain::View) -> Option<(Vec3, Vec3)> {
+        self.0.shade(ray, view)
+    }
+}
+
+#[test]
+fn the_plan_kernel_lanes_and_blocks_agree_with_its_scalar_shading_per_sample() {
+    let mut n = 0;
+    for (name, scene, ov) in plan_views() {
+        for (aov, ss) in [(Aov::Shading, 1), (Aov::Normal, 1), (Aov::Shading, 2)] {
+            let ov = Overrides {
+                size: Some((150, 0)),
+                aov: Some(aov),
+                supersample: Some(ss),
+                ..ov.clone()
+            };
+            let mut p = prepare(&scene, &ov).unwrap();
+            p.camera = plan_camera(&p);
+            let Some(kernel) = drape::terrain::plan::PlanView::of(&p.surface, &p.camera) else {
+                continue;
+            };
+            let (c, s) = (&p.camera, &p.shading);
+            let lanes = drape::terrain::render(&kernel, c, &p.stack, s, p.options, None);
+            let scalar = drape::terrain::render(&PerSample(kernel), c, &p.stack, s, p.options, None);
+            let (worst, deg, coverage) = compare(&lanes, &scalar, aov);
+            eprintln!(
+                "{name:<36} {aov:?} ss {ss}: max {worst}/255, normals {deg:.6} deg, coverage differs on {coverage} px"
+            );
+            // the kernel's samples sit where the affine image-to-cell map puts them, the
+            // scalar path's where each camera ray meets the mid elevation: the same points
+            // but for f32 rounding (0.05 degrees on the steepest fixture)
+            assert!(worst <= 1, "{name} {aov:?} ss {ss}: {worst}/255");
+            assert!(deg <= 0.06, "{name} {aov:?} ss {ss}: normals differ by {deg} degrees");
+            assert_eq!(coverage, 0, "{name} {aov:?} ss {ss}: coverage differs");
+            assert!(lanes.pixels.iter().any(|p| p.w > 0.0), "{name}: the terrain is in view");
+            n += 1;
+        }
+    }
+    assert!(n >= 30, "only {n} comparisons");
+}

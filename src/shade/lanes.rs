@@ -28,15 +28,17 @@ pub fn normalize<const L: usize>(v: &Lanes3<L>) -> Lanes3<L> {
 }
 
 /// `x^n` lane by lane for `x` in 0..1 ([`specular_power`] is it with one lane): by
-/// repeated squaring when `n` is a whole number up to 4096, stopping at 0 once a lane's
-/// result is below 1e-30 (before subnormal arithmetic, which costs a hundred cycles);
-/// else `powf`.
+/// repeated squaring when `n` is a whole number up to 4096, with 0 for every `x` whose
+/// power is below 2^-100 ([`specular_cut`]), so no product is ever subnormal (subnormal
+/// arithmetic costs a hundred cycles) and no lane needs a test per squaring; else `powf`.
 #[inline(always)]
 pub fn specular_power_lanes<const L: usize>(x: [f32; L], n: f32) -> [f32; L] {
     if !(n == n.trunc() && (0.0..=4096.0).contains(&n)) {
         return x.map(|x| x.powf(n));
     }
-    let (mut r, mut b, mut e) = ([1.0f32; L], x, n as u32);
+    let cut = specular_cut(n);
+    // every factor and partial product lies between x^n >= 2^-100 and 1
+    let (mut r, mut b, mut e) = ([1.0f32; L], x.map(|x| if x < cut { 0.0 } else { x }), n as u32);
     loop {
         if e & 1 == 1 {
             for i in 0..L {
@@ -47,13 +49,28 @@ pub fn specular_power_lanes<const L: usize>(x: [f32; L], n: f32) -> [f32; L] {
         if e == 0 {
             return r;
         }
-        // a later product would leave the normal range: the result is below 1e-30
-        for i in 0..L {
-            let tiny = b[i] < 1.0e-19 || r[i] < 1.0e-30;
-            r[i] = if tiny { 0.0 } else { r[i] };
-            b[i] = if tiny { 0.0 } else { b[i] * b[i] };
+        for v in b.iter_mut() {
+            *v *= *v;
         }
     }
+}
+
+/// The `x` below which `x^n < 2^-100` (`2^(-100 / n)`; 0 for `n = 0`), kept per thread
+/// for the last `n` asked, as a kernel asks for one `n` millions of times.
+#[inline]
+pub fn specular_cut(n: f32) -> f32 {
+    thread_local! {
+        static LAST: std::cell::Cell<(u32, f32)> = const { std::cell::Cell::new((0, 0.0)) };
+    }
+    LAST.with(|last| {
+        let (bits, cut) = last.get();
+        if bits == n.to_bits() {
+            return cut;
+        }
+        let cut = if n > 0.0 { (-100.0 / n).exp2() } else { 0.0 };
+        last.set((n.to_bits(), cut));
+        cut
+    })
 }
 
 /// `I = Ia ka Od + sum_l Ip_l [kd Od max(N.L,0) + ks Os max(R.V,0)^n]` for `L` points:
@@ -68,8 +85,21 @@ pub fn phong_lanes<const L: usize>(
     lighting: &Lighting,
 ) -> Lanes3<L> {
     let amb = lighting.ambient * m.ka;
-    let mut c: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| amb[k] * od[k][i]));
     let ks_os = m.ks * m.os;
+    // grey light on a grey material: the three channels are computed alike, so one is
+    // computed and copied (the same bits)
+    let grey3 = |v: Vec3| v.x == v.y && v.y == v.z;
+    let grey = grey3(amb)
+        && grey3(ks_os)
+        && lighting.lights.iter().all(|l| grey3(l.intensity))
+        && (0..L).all(|i| od[0][i] == od[1][i] && od[1][i] == od[2][i]);
+    let channels = if grey { 1 } else { 3 };
+    let mut c: Lanes3<L> = [[0.0; L]; 3];
+    for k in 0..channels {
+        for i in 0..L {
+            c[k][i] = amb[k] * od[k][i];
+        }
+    }
     let spec0 = specular_power_lanes([0.0f32; 1], m.n)[0];
     for l in &lighting.lights {
         let dir = [[l.dir.x; L], [l.dir.y; L], [l.dir.z; L]];
@@ -78,13 +108,16 @@ pub fn phong_lanes<const L: usize>(
         let rdv = dot(&r, v);
         let pow = specular_power_lanes::<L>(std::array::from_fn(|i| rdv[i].max(0.0)), m.n);
         let spec: [f32; L] = std::array::from_fn(|i| if rdv[i] > 0.0 { pow[i] } else { spec0 });
-        for k in 0..3 {
+        for k in 0..channels {
             for i in 0..L {
                 let add = l.intensity[k] * (((m.kd * od[k][i]) * ndl[i]) + (ks_os[k] * spec[i]));
                 // adding 0 where N.L <= 0 leaves c as it was (c >= 0): no branch per lane
                 c[k][i] += if ndl[i] > 0.0 { add } else { 0.0 };
             }
         }
+    }
+    if grey {
+        (c[1], c[2]) = (c[0], c[0]);
     }
     c
 }
@@ -132,6 +165,33 @@ pub fn heightfield_point<const L: usize>(
         [1.0; L],
         std::array::from_fn(|i| -e * gy[i]),
     ]);
+    // the perturbed normal in world space; an unperturbed one is the frame's own (so a
+    // chunk of unperturbed points needs no tangent frame)
+    let flat: [bool; L] = std::array::from_fn(|i| tn[0][i] == 0.0 && tn[1][i] == 0.0 && tn[2][i] == 1.0);
+    let mut w = if flat == [true; L] {
+        n
+    } else {
+        perturbed_normal(&n, tn, &flat)
+    };
+    // seen from behind: mirrored through the tangent plane
+    let nv = dot(&n, v);
+    let wn = dot(&w, &n);
+    for k in 0..3 {
+        for i in 0..L {
+            if nv[i] < 0.0 {
+                w[k][i] -= (2.0 * wn[i]) * n[k][i];
+            }
+        }
+    }
+    let c = phong_lanes(&w, v, od, m, lighting);
+    (w, c)
+}
+
+/// The world normal of tangent-space normals `tn` in the heightfield frames of unit
+/// normals `n` ([`crate::surface::Frame::for_heightfield_normal`]), normalised; `n`
+/// itself where `flat`.
+#[inline(always)]
+fn perturbed_normal<const L: usize>(n: &Lanes3<L>, tn: &Lanes3<L>, flat: &[bool; L]) -> Lanes3<L> {
     // T = normalize_or((n.y, -n.x, 0), X), B = n x T
     let t0: Lanes3<L> = [n[1], std::array::from_fn(|i| -n[0][i]), [0.0; L]];
     let d = dot(&t0, &t0);
@@ -145,25 +205,11 @@ pub fn heightfield_point<const L: usize>(
         std::array::from_fn(|i| n[2][i] * t[0][i] - t[2][i] * n[0][i]),
         std::array::from_fn(|i| n[0][i] * t[1][i] - t[0][i] * n[1][i]),
     ];
-    // the perturbed normal in world space; an unperturbed one is the frame's own
-    let flat: [bool; L] = std::array::from_fn(|i| tn[0][i] == 0.0 && tn[1][i] == 0.0 && tn[2][i] == 1.0);
     let w0: Lanes3<L> = std::array::from_fn(|k| {
         std::array::from_fn(|i| ((t[k][i] * tn[0][i]) + (b[k][i] * tn[1][i])) + (n[k][i] * tn[2][i]))
     });
     let w1 = normalize(&w0);
-    let mut w: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| if flat[i] { n[k][i] } else { w1[k][i] }));
-    // seen from behind: mirrored through the tangent plane
-    let nv = dot(&n, v);
-    let wn = dot(&w, &n);
-    for k in 0..3 {
-        for i in 0..L {
-            if nv[i] < 0.0 {
-                w[k][i] -= (2.0 * wn[i]) * n[k][i];
-            }
-        }
-    }
-    let c = phong_lanes(&w, v, od, m, lighting);
-    (w, c)
+    std::array::from_fn(|k| std::array::from_fn(|i| if flat[i] { n[k][i] } else { w1[k][i] }))
 }
 
 #[cfg(test)]

@@ -43,6 +43,31 @@ pub fn stride_for(width: usize, height: usize, max_side: usize) -> usize {
     long.div_ceil(max_side.saturating_sub(1).max(1)).max(1)
 }
 
+/// Lowest and highest finite value of `row` and how many are finite, in lanes the
+/// compiler vectorises (min and max do not depend on the order).
+fn finite_range(row: &[f32]) -> (f32, f32, usize) {
+    const L: usize = 8;
+    let (mut lo, mut hi, mut n) = ([f32::INFINITY; L], [f32::NEG_INFINITY; L], [0u32; L]);
+    let chunks = row.chunks_exact(L);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..L {
+            let (z, ok) = (c[k], c[k].is_finite());
+            lo[k] = if ok && z < lo[k] { z } else { lo[k] };
+            hi[k] = if ok && z > hi[k] { z } else { hi[k] };
+            n[k] += ok as u32;
+        }
+    }
+    let mut out = (f32::INFINITY, f32::NEG_INFINITY, 0usize);
+    for k in 0..L {
+        out = (out.0.min(lo[k]), out.1.max(hi[k]), out.2 + n[k] as usize);
+    }
+    for &z in rest.iter().filter(|z| z.is_finite()) {
+        out = (out.0.min(z), out.1.max(z), out.2 + 1);
+    }
+    out
+}
+
 impl HeightField {
     /// A heightfield of `width x height` cells of `dx x dy` metres (row 0 north), its
     /// elevation range and valid cells counted (the gradients wait for their first use).
@@ -55,19 +80,10 @@ impl HeightField {
         exaggeration: f32,
         georef: Option<GeoRef>,
     ) -> HeightField {
-        let (lo, hi, valid) = elevation
-            .par_chunks(width.max(1))
-            .map(|row| {
-                row.iter()
-                    .filter(|z| z.is_finite())
-                    .fold((f32::INFINITY, f32::NEG_INFINITY, 0), |(lo, hi, n), &z| {
-                        (lo.min(z), hi.max(z), n + 1)
-                    })
-            })
-            .reduce(
-                || (f32::INFINITY, f32::NEG_INFINITY, 0),
-                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
-            );
+        let (lo, hi, valid) = elevation.par_chunks(width.max(1)).map(finite_range).reduce(
+            || (f32::INFINITY, f32::NEG_INFINITY, 0),
+            |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
+        );
         HeightField {
             width,
             height,
@@ -186,11 +202,19 @@ impl HeightField {
 
     /// True-elevation gradient at cell (i, j): (dz/dX east, dz/dZ south), by central
     /// differences, one-sided next to holes and edges, zero along an axis with no valid
-    /// neighbour. `None` in a hole.
+    /// neighbour. `None` in a hole. Read from [`HeightField::gradients`] when something
+    /// has computed them, else computed here (the same value), so reading a few cells'
+    /// gradients (data maps at their own resolution, a tracer's hits, mesh vertices)
+    /// never builds the grid of every cell's.
     #[inline]
     pub fn gradient(&self, i: usize, j: usize) -> Option<Vec2> {
-        let g = self.gradients()[j * self.width + i];
-        (!g[0].is_nan()).then(|| Vec2::from(g))
+        match self.gradients_if_computed() {
+            Some(g) => {
+                let g = g[j * self.width + i];
+                (!g[0].is_nan()).then(|| Vec2::from(g))
+            }
+            None => self.compute_gradient(i, j),
+        }
     }
 
     fn compute_gradient(&self, i: usize, j: usize) -> Option<Vec2> {

@@ -6,6 +6,8 @@
 //! triangle that three valid corners keep); the frame, the composed perturbation and
 //! Phong are [`crate::shade::shade_point`]'s, as in the ray caster.
 
+use std::ops::Range;
+
 use glam::{Vec2, Vec3, Vec4};
 
 use super::{TerrainShader, View};
@@ -110,38 +112,34 @@ impl<'a> PlanView<'a> {
     }
 }
 
-/// One row of cell gradients (dz/dX, dz/dZ), NaN in holes.
-type GradientRow = [[f32; 2]];
-
-/// Where the plan kernel reads gradients: every cell's, when something has computed them
-/// ([`HeightField::gradients`]), or the few consecutive rows an image row needs, computed
-/// for it (a north-up view touches two cell rows per sample row), so a plan view without
-/// layers never holds the whole gradient grid.
-enum GradientRows<'a> {
-    /// The whole grid, `width` cells a row.
-    All(&'a [[f32; 2]], usize),
-    /// Rows `first..first + cells.len() / width`, computed for this image row.
-    Some {
-        /// The first row's index.
-        first: usize,
-        /// Cells a row.
-        width: usize,
-        /// The rows' gradients, row-major.
-        cells: Vec<[f32; 2]>,
-    },
+/// The cell gradients (dz/dX, dz/dZ; NaN in holes) an image row reads: every cell's,
+/// when something has computed them ([`HeightField::gradients`]), or the few
+/// consecutive rows the image row needs, computed for it (a north-up view touches two
+/// cell rows per sample row), so a plan view never holds the whole gradient grid.
+struct GradientRows<'a> {
+    /// Rows `first..first + rows`, row-major, `width` cells a row.
+    cells: std::borrow::Cow<'a, [[f32; 2]]>,
+    /// The first row's index.
+    first: usize,
+    /// Rows held.
+    rows: usize,
+    /// Cells a row.
+    width: usize,
+    /// True when no cell the image row's samples can read is in a hole, so every
+    /// footprint has four valid corners.
+    hole_free: bool,
 }
 
-impl GradientRows<'_> {
-    /// Gradient rows `j` and `j + 1`, `None` when they were not computed (the sample lies
-    /// outside the rows this image row was found to need: not on the terrain).
-    #[inline]
-    fn pair(&self, j: usize) -> Option<(&GradientRow, &GradientRow)> {
-        let (g, w, k) = match self {
-            GradientRows::All(g, w) => (*g, *w, j),
-            GradientRows::Some { first, width, cells } => (&cells[..], *width, j.checked_sub(*first)?),
-        };
-        let rows = g.get(k * w..(k + 2) * w)?;
-        Some(rows.split_at(w))
+impl<'a> GradientRows<'a> {
+    /// Every cell's gradients, `hf`'s grid.
+    fn all(hf: &HeightField, cells: &'a [[f32; 2]]) -> GradientRows<'a> {
+        GradientRows {
+            cells: std::borrow::Cow::Borrowed(cells),
+            first: 0,
+            rows: hf.height,
+            width: hf.width,
+            hole_free: false,
+        }
     }
 }
 
@@ -156,24 +154,43 @@ impl PlanView<'_> {
     /// The bilinear true-elevation gradient at raster cell coordinates `(fx, fy)`, `None`
     /// off the terrain mesh: [`PlanView::covered`] and [`HeightField::gradient_at_uv`]
     /// from one footprint (the same corners and weights, in the same order, and the same
-    /// rule: four valid corners are not divided by their weights' sum).
-    /// `rows` gives gradient rows j and j + 1 ([`GradientRows`]).
-    #[inline]
+    /// rule: four valid corners are not divided by their weights' sum), read from
+    /// `rows` (`None` also outside the rows held: not on the terrain).
+    #[inline(always)]
     fn gradient_cell(&self, fx: f32, fy: f32, rows: &GradientRows) -> Option<Vec2> {
         let hf = self.hf;
         let (w, h) = (hf.width, hf.height);
         if !(fx >= 0.0 && fy >= 0.0 && fx <= (w - 1) as f32 && fy <= (h - 1) as f32) || w < 2 || h < 2 {
             return None;
         }
-        // non-negative: truncation is floor
-        let i = (fx as usize).min(w - 2);
-        let j = (fy as usize).min(h - 2);
+        // 0 <= f <= side - 1 < 2^31 (the cell budget): truncation to i32 is floor
+        let i = (fx as i32 as usize).min(w - 2);
+        let j = (fy as i32 as usize).min(h - 2);
         let (lx, ly) = (fx - i as f32, fy - j as f32);
-        let (top, bottom) = rows.pair(j)?;
-        let corners = [top[i], top[i + 1], bottom[i], bottom[i + 1]];
+        let k = j.wrapping_sub(rows.first);
+        if k.wrapping_add(1) >= rows.rows {
+            return None;
+        }
+        let at = k * rows.width + i;
+        let g = &rows.cells[at..at + rows.width + 2];
+        let corners = [g[0], g[1], g[rows.width], g[rows.width + 1]];
+        // the footprint's weights: at the last row or column the footprint clamps its
+        // second corner onto the first with weight 0; here the first corner gets weight 0
+        // instead, which gives the same gradient
+        let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
+        let sum4 = || {
+            let mut sum = Vec2::ZERO;
+            for c in 0..4 {
+                sum += Vec2::from(corners[c]) * weight[c];
+            }
+            sum
+        };
+        if rows.hole_free {
+            return Some(sum4());
+        }
         let ok = corners.map(|c| !c[0].is_nan());
         let covered = match ok {
-            [true, true, true, true] => true,
+            [true, true, true, true] => return Some(sum4()),
             [false, true, true, true] => lx + ly >= 1.0,
             [true, false, true, true] => ly >= lx,
             [true, true, false, true] => lx >= ly,
@@ -183,18 +200,7 @@ impl PlanView<'_> {
         if !covered {
             return None;
         }
-        // the footprint's weights: at the last row or column the footprint clamps its
-        // second corner onto the first with weight 0; here the first corner gets weight 0
-        // instead, which gives the same gradient
-        let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
-        let mut sum = Vec2::ZERO;
-        if ok == [true; 4] {
-            for c in 0..4 {
-                sum += Vec2::from(corners[c]) * weight[c];
-            }
-            return Some(sum);
-        }
-        let mut wsum = 0.0;
+        let (mut sum, mut wsum) = (Vec2::ZERO, 0.0);
         for c in 0..4 {
             if ok[c] {
                 sum += Vec2::from(corners[c]) * weight[c];
@@ -204,18 +210,17 @@ impl PlanView<'_> {
         (wsum > 0.0).then(|| sum / wsum)
     }
 
-    /// The gradient rows image row `y` (`ss` sample rows, `width` pixels) reads: every
-    /// cell's if they exist already or the view is not north up, else the cell rows its
-    /// samples fall between, computed now.
-    fn gradient_rows(&self, y: u32, ss: u32, width: usize) -> GradientRows<'_> {
+    /// The gradient rows image rows `image_rows` (`ss` sample rows each, `width` pixels)
+    /// read: the cell rows their samples fall between, from the grid of every cell's
+    /// when that exists, else computed now; the whole grid when the view is not north
+    /// up. Hole-free when none of those rows has a hole.
+    fn gradient_rows(&self, image_rows: Range<u32>, ss: u32, width: usize) -> GradientRows<'_> {
         let hf = self.hf;
-        if let Some(g) = hf.gradients_if_computed() {
-            return GradientRows::All(g, hf.width);
-        }
         let [_, _, _, y0, ypx, ypy] = self.to_cell;
         let last = hf.height.saturating_sub(2);
         let (mut j0, mut j1) = (usize::MAX, 0);
-        for sy in 0..ss {
+        let block = image_rows.len();
+        for (y, sy) in image_rows.flat_map(|y| (0..ss).map(move |sy| (y, sy))) {
             let py = sample_position(0, y, 0, sy, ss).y as f64;
             // cell rows at both ends of the sample row, computed as the kernel computes
             // them and rounded to f32 as it does: the map is affine and each step rounds
@@ -233,25 +238,39 @@ impl PlanView<'_> {
         }
         if j0 > j1 {
             // no sample row crosses the grid
-            return GradientRows::Some {
+            return GradientRows {
+                cells: std::borrow::Cow::Owned(Vec::new()),
                 first: 0,
+                rows: 0,
                 width: hf.width,
-                cells: Vec::new(),
+                hole_free: true,
             };
         }
         // rows j0..=j1 and the row below each
         let rows = j1 - j0 + 2;
-        if rows > MAX_ROWS_PER_IMAGE_ROW {
-            return GradientRows::All(hf.gradients(), hf.width);
+        if rows > MAX_ROWS_PER_IMAGE_ROW * block {
+            return GradientRows::all(hf, hf.gradients());
+        }
+        // a gradient is NaN only in a hole: rows without one give four valid corners
+        let hole_free = hf.elevation[j0 * hf.width..(j0 + rows) * hf.width]
+            .iter()
+            .all(|z| z.is_finite());
+        if let Some(g) = hf.gradients_if_computed() {
+            return GradientRows {
+                hole_free,
+                ..GradientRows::all(hf, g)
+            };
         }
         let mut cells = vec![[0.0f32; 2]; rows * hf.width];
         for (k, row) in cells.chunks_mut(hf.width).enumerate() {
             hf.gradient_row(j0 + k, row);
         }
-        GradientRows::Some {
+        GradientRows {
+            cells: std::borrow::Cow::Owned(cells),
             first: j0,
+            rows,
             width: hf.width,
-            cells,
+            hole_free,
         }
     }
 }
@@ -273,7 +292,43 @@ impl TerrainShader for PlanView<'_> {
     /// rays), its samples shaded [`LANES`] at a time by
     /// [`crate::shade::lanes::heightfield_point`], the lane form of what
     /// [`TerrainShader::shade`] computes per sample.
-    fn shade_row(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4]) {
+    fn shade_rows(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just now
+            return unsafe { self.shade_rows_avx2(view, opts, rows, out) };
+        }
+        self.shade_rows_lanes(view, opts, rows, out)
+    }
+}
+
+impl PlanView<'_> {
+    /// [`PlanView::shade_rows_lanes`] compiled for AVX2 (eight f32 lanes an instruction,
+    /// no FMA, so each lane rounds as the scalar code does: the same bits).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn shade_rows_avx2(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
+        self.shade_rows_lanes(view, opts, rows, out)
+    }
+
+    /// The body of [`TerrainShader::shade_rows`] for plan views: the block's gradient
+    /// rows once, then each image row.
+    #[inline(always)]
+    fn shade_rows_lanes(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
+        let w = view.camera.width as usize;
+        let gradients = self.gradient_rows(rows.clone(), opts.supersample.max(1), w);
+        for (y, row) in rows.zip(out.chunks_mut(w.max(1))) {
+            self.shade_row_lanes(view, opts, y, row, &gradients);
+        }
+    }
+
+    /// Image row `y` of the plan view into `out`, reading `rows` (which hold every cell
+    /// row it needs).
+    #[inline(always)]
+    fn shade_row_lanes(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4], rows: &GradientRows) {
         let ss = opts.supersample.max(1);
         let per_px = (ss * ss) as usize;
         let total = out.len() * per_px;
@@ -285,54 +340,72 @@ impl TerrainShader for PlanView<'_> {
         let od0 = material.od;
         let perturbed = !view.stack.is_empty();
         let coloured = view.shading.color.is_some();
-        let mut sums = vec![SampleSum::default(); out.len()];
-        let rows = self.gradient_rows(y, ss, out.len());
-        // the sub-pixel offsets of sample_position, and the (pixel, sample) of each lane
+        let needs_uv = perturbed || coloured;
+        // the sub-pixel offsets of sample_position
         let offsets: Vec<Vec2> = (0..ss * ss)
             .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
             .collect();
-        let (mut px, mut k) = (0usize, 0usize);
-        let mut owner = [0usize; LANES];
+        // 1. every sample's raster cell coordinates (sample s of pixel s / per_px), then
+        // its gradient; padded to whole chunks of LANES
+        let padded = total.div_ceil(LANES) * LANES;
+        let (mut fx, mut fy) = (vec![f64::NAN; padded], vec![f64::NAN; padded]);
         let yf = y as f32;
-        for start in (0..total).step_by(LANES) {
-            let (mut gx, mut gy) = ([0.0f32; LANES], [0.0f32; LANES]);
-            let mut hit = [false; LANES];
-            let mut uvs = [Vec2::ZERO; LANES];
-            for lane in 0..LANES.min(total - start) {
-                owner[lane] = px;
-                let o = offsets[k];
-                let p = Vec2::new(px as f32 + o.x, yf + o.y).as_dvec2();
-                k += 1;
-                if k == per_px {
-                    (k, px) = (0, px + 1);
-                }
-                let (fx, fy) = (x0 + xpx * p.x + xpy * p.y, y0 + ypx * p.x + ypy * p.y);
-                if let Some(g) = self.gradient_cell(fx as f32, fy as f32, &rows) {
-                    (gx[lane], gy[lane], hit[lane]) = (g.x, g.y, true);
-                    uvs[lane] = Vec2::new(((fx + 0.5) * rw) as f32, ((fy + 0.5) * rh) as f32);
-                }
+        for (k, o) in offsets.iter().enumerate() {
+            let py = (yf + o.y) as f64;
+            for px in 0..out.len() {
+                let s = px * per_px + k;
+                let p = (px as f32 + o.x) as f64;
+                (fx[s], fy[s]) = (x0 + xpx * p + xpy * py, y0 + ypx * p + ypy * py);
             }
+        }
+        let (mut gx, mut gy) = (vec![0.0f32; padded], vec![0.0f32; padded]);
+        let mut hit = vec![false; padded];
+        for s in 0..total {
+            if let Some(g) = self.gradient_cell(fx[s] as f32, fy[s] as f32, rows) {
+                (gx[s], gy[s], hit[s]) = (g.x, g.y, true);
+            }
+        }
+        let uv = |s: usize| Vec2::new(((fx[s] + 0.5) * rw) as f32, ((fy[s] + 0.5) * rh) as f32);
+        // 2. shaded LANES samples at a time, 3. summed per pixel in sample order
+        let mut sums = vec![SampleSum::default(); out.len()];
+        for start in (0..total).step_by(LANES) {
+            let lanes = start..start + LANES;
+            let hit: [bool; LANES] = hit[lanes.clone()].try_into().expect("a chunk");
             if !hit.contains(&true) {
                 continue;
             }
+            let gx: [f32; LANES] = gx[lanes.clone()].try_into().expect("a chunk");
+            let gy: [f32; LANES] = gy[lanes.clone()].try_into().expect("a chunk");
             let mut tn = [[0.0f32; LANES], [0.0; LANES], [1.0; LANES]];
             let mut od = [[od0.x; LANES], [od0.y; LANES], [od0.z; LANES]];
-            for lane in (0..LANES).filter(|&l| hit[l]) {
-                if perturbed {
-                    let t = view.stack.tangent_normal(uvs[lane]);
-                    (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
+            if needs_uv {
+                // a miss lane's uv (NaN) and normal are not used
+                let uvs: [Vec2; LANES] = std::array::from_fn(|l| if hit[l] { uv(start + l) } else { Vec2::ZERO });
+                let lane_normals = if perturbed {
+                    let u = uvs.map(|t| t.x);
+                    let v = uvs.map(|t| t.y);
+                    view.stack.tangent_normal_lanes(&u, &v)
+                } else {
+                    None
+                };
+                if let Some(t) = lane_normals {
+                    tn = t;
                 }
-                if coloured {
-                    let c = view.shading.od_at(uvs[lane]);
-                    (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
+                for lane in (0..LANES).filter(|&l| hit[l]) {
+                    if perturbed && lane_normals.is_none() {
+                        let t = view.stack.tangent_normal(uvs[lane]);
+                        (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
+                    }
+                    if coloured {
+                        let c = view.shading.od_at(uvs[lane]);
+                        (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
+                    }
                 }
             }
             let (n, c) = heightfield_point(&gx, &gy, self.hf.exaggeration, &tn, &v, &od, material, &view.lighting);
             let value = if opts.aov == Aov::Normal { n } else { c };
-            for lane in 0..LANES.min(total - start) {
-                if hit[lane] {
-                    sums[owner[lane]].add(Vec3::new(value[0][lane], value[1][lane], value[2][lane]));
-                }
+            for lane in (0..LANES).filter(|&l| hit[l]) {
+                sums[(start + lane) / per_px].add(Vec3::new(value[0][lane], value[1][lane], value[2][lane]));
             }
         }
         for (px, s) in out.iter_mut().zip(sums) {
