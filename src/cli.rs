@@ -406,6 +406,11 @@ pub struct SurfaceArgs {
     /// default for exports; L one cell per 2^L x 2^L block).
     #[arg(long, value_name = "auto|L")]
     pub dem_level: Option<crate::raster::level::DemLevel>,
+    /// Only the part of the DEM inside this rectangle, in its CRS units (west, south,
+    /// east, north, like `gdal_translate -projwin` but in that order): the cells that
+    /// touch it, a tiled GeoTIFF reading only the tiles under it.
+    #[arg(long, value_name = "W,S,E,N", value_parser = parse_window, allow_hyphen_values = true)]
+    pub window: Option<[f64; 4]>,
     /// Memory budget in GB: a render estimated to need more is refused before allocating
     /// (default: 80 % of the memory available).
     #[arg(long, value_name = "GB", value_parser = parse_gb)]
@@ -498,6 +503,7 @@ impl SurfaceArgs {
             }),
             max_memory: self.max_memory,
             dem_level: self.dem_level,
+            window: self.window,
             dem_renderer: self.dem_renderer.map(|d| match d {
                 DemRendererArg::Auto => crate::image::DemRenderer::Auto,
                 DemRendererArg::Tracer => crate::image::DemRenderer::Tracer,
@@ -522,4 +528,21 @@ impl RenderArgs {
             ..self.surface.overrides()
         }
     }
+}
+
+/// `--window`'s `W,S,E,N`: four finite numbers, west < east, south < north.
+fn parse_window(s: &str) -> Result<[f64; 4], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>().map_err(|_| format!("{t:?} is not a number")))
+        .collect::<Result<_, _>>()?;
+    let w: [f64; 4] = v
+        .try_into()
+        .map_err(|v: Vec<f64>| format!("needs 4 numbers W,S,E,N, got {}", v.len()))?;
+    if !w.iter().all(|x| x.is_finite()) || w[0] >= w[2] || w[1] >= w[3] {
+        return Err(format!(
+            "{w:?}: needs finite numbers with west < east and south < north"
+        ));
+    }
+    Ok(w)
 }

@@ -60,6 +60,9 @@ pub struct SurfaceSpec {
     /// than a sample of the view) or a number (0 full resolution, L one cell per 2^L x
     /// 2^L block).
     pub level: Option<crate::raster::level::DemLevel>,
+    /// DEMs: only the cells inside `[west, south, east, north]`, in the DEM's CRS units
+    /// (a tiled GeoTIFF reads only the tiles under it).
+    pub window: Option<[f64; 4]>,
 }
 
 /// Generated shapes.

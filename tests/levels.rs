@@ -164,3 +164,172 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     let o = drape(dir.path(), &["render", "--dem", dem, "--dem-level", "x", "-o", "g.png"]);
     assert_eq!(o.status.code(), Some(2), "bad level is bad usage");
 }
+
+/// `read_at` with a window in CRS units.
+fn read_window(path: &Path, l: u32, window: [f64; 4]) -> drape::raster::Raster {
+    let opts = ReadOptions {
+        level: LevelChoice::Fixed(l),
+        window: Some(window),
+        ..ReadOptions::default()
+    };
+    read_raster(path, &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The windowed reads of every georeferenced test DEM (tiles, strips, planes, the tiff
+/// crate's fallback, and a copy with overviews) against the whole file read at the same
+/// level and cut to the window's cells: the same cells, the same georeference.
+#[test]
+fn a_window_reads_the_cells_the_whole_file_has_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(repo_file("tests/data"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "tif"))
+        .collect();
+    let ovr = dir.path().join("ovr.tif");
+    std::fs::copy(repo_file("tests/data/gdal_i16_tiled16_lzw_pred2.tif"), &ovr).unwrap();
+    if gdal("gdaladdo", &["-q", "-r", "average", ovr.to_str().unwrap(), "2", "4"]) {
+        files.push(ovr);
+    } else if std::env::var_os("DRAPE_REQUIRE_GDAL").is_some() {
+        panic!("gdaladdo (Debian gdal-bin) is required (DRAPE_REQUIRE_GDAL)");
+    }
+    let mut n = 0;
+    for path in &files {
+        let full0 = read_at(path, 0);
+        let Some(g) = full0.georef else { continue };
+        let (w, h) = (full0.width as f64, full0.height as f64);
+        // fractions of the extent: inside, across an edge, one cell, the whole
+        for [a, b, c, d] in [
+            [0.21, 0.13, 0.67, 0.58],
+            [-0.5, 0.4, 0.3, 1.7],
+            [0.5, 0.5, 0.5 + 0.4 / w, 0.5 + 0.4 / h],
+            [-1.0, -1.0, 2.0, 2.0],
+        ] {
+            let window = [
+                g.west + a * g.dx * w,
+                g.north - d * g.dy * h,
+                g.west + c * g.dx * w,
+                g.north - b * g.dy * h,
+            ];
+            let (cols, rows) =
+                drape::raster::pixel_window(path, Some(&g), (full0.width, full0.height), window).unwrap();
+            for l in 0..=2u32 {
+                // the level a window this size has (a tiny window has fewer levels)
+                let lw = LevelChoice::Fixed(l).choose(cols.len(), rows.len());
+                let f = 1usize << lw;
+                let full = read_at(path, lw);
+                let lc = cols.start / f..cols.end.div_ceil(f);
+                let lr = rows.start / f..rows.end.div_ceil(f);
+                let want = drape::raster::crop(&full.values, full.width, lc.clone(), lr.clone());
+                let got = read_window(path, l, window);
+                let what = format!("{} window {window:?} level {lw}", path.display());
+                assert_eq!((got.width, got.height), (lc.len(), lr.len()), "{what}");
+                assert_eq!(got.factor, f, "{what}");
+                assert!(same_cells(&got.values, &want), "{what}: cells differ");
+                let (gw, gf) = (got.georef.unwrap(), full.georef.unwrap());
+                assert!(
+                    (gw.west - (gf.west + lc.start as f64 * gf.dx)).abs() < 1e-9 * gf.dx.max(1.0),
+                    "{what}"
+                );
+                assert!(
+                    (gw.north - (gf.north - lr.start as f64 * gf.dy)).abs() < 1e-9 * gf.dy.max(1.0),
+                    "{what}"
+                );
+                assert_eq!((gw.dx, gw.dy), (gf.dx, gf.dy), "{what}");
+                n += 1;
+            }
+        }
+        // a window off the raster names the file
+        let off = [
+            g.west - 10.0 * g.dx * w,
+            g.north,
+            g.west - 9.0 * g.dx * w,
+            g.north + g.dy,
+        ];
+        let opts = ReadOptions {
+            window: Some(off),
+            ..ReadOptions::default()
+        };
+        let err = read_raster(path, &opts)
+            .expect_err("a window off the raster is refused")
+            .to_string();
+        assert!(
+            err.contains(&*path.to_string_lossy()) && err.contains("does not overlap"),
+            "{err}"
+        );
+    }
+    assert!(n >= 100, "{n} windows checked");
+}
+
+#[test]
+fn a_window_renders_its_part_of_the_dem_georeferenced_or_is_refused_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let dem = repo().join("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    let full = read_at(Path::new(dem), 0);
+    let g = full.georef.unwrap();
+    let (w, h) = (full.width as f64, full.height as f64);
+    // the middle third of the DEM
+    let window = [
+        g.west + g.dx * w / 3.0,
+        g.north - g.dy * h * 2.0 / 3.0,
+        g.west + g.dx * w * 2.0 / 3.0,
+        g.north - g.dy * h / 3.0,
+    ];
+    let arg = format!("--window={},{},{},{}", window[0], window[1], window[2], window[3]);
+    let o = drape(
+        dir.path(),
+        &["render", "--dem", dem, &arg, "--no-layers", "-v", "-o", "w.tif"],
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    let (cols, rows) =
+        drape::raster::pixel_window(Path::new(dem), Some(&g), (full.width, full.height), window).unwrap();
+    assert!(
+        e.contains(&format!("surface: {} x {} cells", cols.len(), rows.len())),
+        "{e}"
+    );
+    // the written plan view lies over the window (its margin around it)
+    let out = read_at(&dir.path().join("w.tif"), 0);
+    let og = out.georef.unwrap();
+    let (cx, cy) = (
+        og.west + og.dx * out.width as f64 / 2.0,
+        og.north - og.dy * out.height as f64 / 2.0,
+    );
+    let (wx, wy) = ((window[0] + window[2]) / 2.0, (window[1] + window[3]) / 2.0);
+    assert!(
+        (cx - wx).abs() < 2.0 * g.dx && (cy - wy).abs() < 2.0 * g.dy,
+        "centre {cx},{cy} vs {wx},{wy}"
+    );
+    // bad windows: malformed, inverted, off the DEM, a DEM without georeference
+    for (args, want) in [
+        (vec!["--window=1,2,3"], "needs 4 numbers"),
+        (vec!["--window=3,2,1,4"], "west < east"),
+        (vec!["--window=0,0,1,1"], "does not overlap"),
+    ] {
+        let mut all = vec!["render", "--dem", dem, "-o", "bad.png"];
+        all.extend(args);
+        let o = drape(dir.path(), &all);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && e.contains(want), "{e}");
+        assert!(!dir.path().join("bad.png").exists());
+    }
+    let png = repo().join("scenes/data/flat.png");
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "--dem",
+            png.to_str().unwrap(),
+            "--window=0,0,1,1",
+            "-o",
+            "bad.png",
+        ],
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("flat.png") && e.contains("no georeference"),
+        "{e}"
+    );
+}

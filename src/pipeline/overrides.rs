@@ -39,6 +39,8 @@ pub struct Overrides {
     pub dem_renderer: Option<crate::image::DemRenderer>,
     /// The DEM level to read (default `auto`; exports default to full resolution).
     pub dem_level: Option<crate::raster::level::DemLevel>,
+    /// Only the DEM's cells inside `[west, south, east, north]`, its CRS units.
+    pub window: Option<[f64; 4]>,
     /// Cells a side an analysis of the DEM needs (`drape shape`'s grid): `auto` then
     /// picks the coarsest level with at least this many cells a side, not the image's.
     pub analysis_side: Option<usize>,

@@ -101,6 +101,7 @@ fn load_dem(
         elevation_offset: surf.elevation_offset,
         max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
         level,
+        window: ov.window.or(surf.window),
     };
     let raster = match embedded {
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,

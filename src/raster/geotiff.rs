@@ -8,7 +8,9 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::tiff_chunks::{self, ChunkLayout, ChunkSource, SampleKind};
-use super::{check_cell_cap, check_size, level, GeoKeys, GeoRef, Holes, Raster, ReadOptions, MAX_RASTER_CELLS};
+use super::{
+    check_cell_cap, check_size, level, pixel_window, GeoKeys, GeoRef, Holes, Raster, ReadOptions, MAX_RASTER_CELLS,
+};
 use crate::error::{Error, Result};
 
 const GT_MODEL_TYPE: u16 = 1024;
@@ -52,14 +54,20 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     let (width, height) = (w as usize, h as usize);
     // the file's size before the level's: the decoder's chunk tables follow it
     check_cell_cap(path, width, height)?;
-    let factor = 1usize << opts.level.choose(width, height);
-    let (level_w, level_h) = level::size(width, height, factor);
-    check_size(path, level_w, level_h, opts)?;
-
     let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
     let spp = layout.samples_per_pixel.max(1);
     let geokeys = read_geokeys(&mut dec, path)?;
     let georef = read_georef(&mut dec, path, geokeys.as_ref())?;
+    // the full-resolution cells the window touches (all without one), the level its
+    // size asks for, and that level's cells over it
+    let (cols, rows) = match opts.window {
+        Some(w) => pixel_window(path, georef.as_ref(), (width, height), w)?,
+        None => (0..width, 0..height),
+    };
+    let factor = 1usize << opts.level.choose(cols.len(), rows.len());
+    let lcols = cols.start / factor..cols.end.div_ceil(factor);
+    let lrows = rows.start / factor..rows.end.div_ceil(factor);
+    check_size(path, lcols.len(), lrows.len(), opts)?;
     let nodata = match dec.find_tag(Tag::GdalNodata).map_err(tiff_err)? {
         Some(v) => {
             let s = v.into_string().map_err(tiff_err)?;
@@ -89,13 +97,24 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     // the chunks on every core and reducing them to the level as they come; a file it
     // cannot read (a compression it lacks, ZSTD) goes to the tiff crate, one core, whole.
     // Separate planes stop after the first plane.
-    let decoded = match overview {
-        Some((ov_layout, ov_factor)) => tiff_chunks::decode(src, &ov_layout, &hole, factor / ov_factor)
-            .map_err(|m| Error::input(path, format!("overview 1/{ov_factor}: {m}")))?,
-        None if spp > 1 && layout.planar == 2 => {
-            tiff_chunks::decode(src, &layout, &hole, factor).map_err(|m| Error::input(path, m))?
+    // With a window, only the chunks under it (of the image or of the overview, `scale`
+    // full-resolution cells a pixel), reduced by `f`; the decoded cells' full-resolution
+    // origin with them.
+    let windowed = opts.window.is_some();
+    let decode = |l: &ChunkLayout, f: usize, scale: usize| -> std::result::Result<_, String> {
+        if !windowed {
+            return tiff_chunks::decode(src, l, &hole, f).map(|d| (d, (0, 0)));
         }
-        None => match tiff_chunks::decode(src, &layout, &hole, factor) {
+        let c = cols.start / scale..cols.end.div_ceil(scale);
+        let r = rows.start / scale..rows.end.div_ceil(scale);
+        let (sub, (x0, y0)) = l.window(c, r, f).ok_or("the window misses the image")?;
+        tiff_chunks::decode(src, &sub, &hole, f).map(|d| (d, (x0 * scale, y0 * scale)))
+    };
+    let (decoded, origin) = match overview {
+        Some((ov_layout, ov_factor)) => decode(&ov_layout, factor / ov_factor, ov_factor)
+            .map_err(|m| Error::input(path, format!("overview 1/{ov_factor}: {m}")))?,
+        None if spp > 1 && layout.planar == 2 => decode(&layout, factor, 1).map_err(|m| Error::input(path, m))?,
+        None => match decode(&layout, factor, 1) {
             Ok(d) => d,
             Err(chunk_msg) => {
                 check_size(path, width, height, opts)?;
@@ -132,22 +151,43 @@ fn read_from<R: std::io::Read + std::io::Seek>(
                     .map(|v| if hole(v) { f32::NAN } else { v })
                     .collect::<Vec<_>>();
                 let (w, h, values) = level::reduce(&values, width, height, factor);
-                tiff_chunks::Decoded {
+                let d = tiff_chunks::Decoded {
                     width: w,
                     height: h,
                     values,
-                }
+                };
+                (d, (0, 0))
             }
         },
     };
+    // the window's level cells out of the decoded ones (which start at `origin`)
+    let (ox, oy) = (origin.0 / factor, origin.1 / factor);
+    let lc = lcols.start - ox..(lcols.end - ox).min(decoded.width);
+    let lr = lrows.start - oy..(lrows.end - oy).min(decoded.height);
+    let values = if windowed {
+        super::crop(&decoded.values, decoded.width, lc.clone(), lr.clone())
+    } else {
+        decoded.values
+    };
+    let (level_w, level_h) = level::size(width, height, factor);
     Ok(Raster {
-        georef: georef.map(|g| g.for_level(width, height, decoded.width, decoded.height)),
-        width: decoded.width,
-        height: decoded.height,
-        values: decoded.values,
+        georef: georef.map(|g| {
+            let l = g.for_level(width, height, level_w, level_h);
+            GeoRef {
+                west: l.west + lcols.start as f64 * l.dx,
+                north: l.north - lrows.start as f64 * l.dy,
+                ..l
+            }
+        }),
+        width: lc.len(),
+        height: lr.len(),
+        values,
         geokeys,
         factor,
-        full_size: (width, height),
+        full_size: (
+            (lcols.end * factor).min(width) - lcols.start * factor,
+            (lrows.end * factor).min(height) - lrows.start * factor,
+        ),
     })
 }
 

@@ -180,6 +180,57 @@ pub struct ReadOptions {
     /// (from the file's own overviews where it has them); other formats are read whole,
     /// then reduced.
     pub level: level::LevelChoice,
+    /// Only the cells inside this rectangle, `[west, south, east, north]` in the
+    /// raster's CRS units (like `gdal_translate -projwin`, whole cells that touch it);
+    /// a tiled GeoTIFF reads only the tiles under it. `None`: the whole raster.
+    pub window: Option<[f64; 4]>,
+}
+
+/// The full-resolution columns and rows of a `width x height` raster with `georef` that
+/// `window` (`[west, south, east, north]`, CRS units) touches, or why there are none.
+pub fn pixel_window(
+    path: &Path,
+    georef: Option<&GeoRef>,
+    (width, height): (usize, usize),
+    window: [f64; 4],
+) -> Result<(std::ops::Range<usize>, std::ops::Range<usize>)> {
+    let [west, south, east, north] = window;
+    if !window.iter().all(|v| v.is_finite()) || west >= east || south >= north {
+        return Err(Error::Usage(format!(
+            "window {window:?}: needs finite [west, south, east, north] with west < east and south < north"
+        )));
+    }
+    let g = georef.ok_or_else(|| {
+        Error::input(
+            path,
+            "a window is given in CRS units, but the raster has no georeference",
+        )
+    })?;
+    let range = |lo: f64, hi: f64, n: usize| {
+        let (a, b) = (lo.floor().max(0.0), hi.ceil().min(n as f64));
+        (a < b).then_some(a as usize..b as usize)
+    };
+    let cols = range((west - g.west) / g.dx, (east - g.west) / g.dx, width);
+    let rows = range((g.north - north) / g.dy, (g.north - south) / g.dy, height);
+    match (cols, rows) {
+        (Some(c), Some(r)) => Ok((c, r)),
+        _ => Err(Error::input(
+            path,
+            format!(
+                "window {window:?} does not overlap the raster's extent [{}, {}, {}, {}]",
+                g.west,
+                g.north - g.dy * height as f64,
+                g.west + g.dx * width as f64,
+                g.north
+            ),
+        )),
+    }
+}
+
+/// Cells `cols x rows` of a row-major `width`-wide grid, as a grid of their own.
+pub fn crop(values: &[f32], width: usize, cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Vec<f32> {
+    rows.flat_map(|j| values[j * width + cols.start..j * width + cols.end].iter().copied())
+        .collect()
 }
 
 /// The raster formats drape reads.
@@ -272,24 +323,36 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
     let raster = match format {
         // masked and reduced while its chunks are decoded
         Format::GeoTiff => geotiff::read(path, bytes, opts)?,
-        Format::EsriAscii => masked_and_reduced(asc::read(path, bytes, opts)?, opts),
-        Format::Hgt => masked_and_reduced(hgt::read(path, bytes, opts)?, opts),
-        Format::Png => masked_and_reduced(png::read(path, bytes, opts)?, opts),
+        Format::EsriAscii => masked_and_reduced(path, asc::read(path, bytes, opts)?, opts)?,
+        Format::Hgt => masked_and_reduced(path, hgt::read(path, bytes, opts)?, opts)?,
+        Format::Png => masked_and_reduced(path, png::read(path, bytes, opts)?, opts)?,
     };
     with_a_valid_cell(path, raster)
 }
 
 /// A raster read whole at full resolution with its holes (non-finite cells and
-/// `opts.nodata`) set to NaN, then reduced to the level `opts` asks for.
-fn masked_and_reduced(mut raster: Raster, opts: &ReadOptions) -> Raster {
+/// `opts.nodata`) set to NaN, cut to `opts.window`, then reduced to the level `opts`
+/// asks for.
+fn masked_and_reduced(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Result<Raster> {
     let holes = Holes::new(opts.nodata);
     raster.values.par_iter_mut().for_each(|v| {
         if holes.is_hole(*v) {
             *v = f32::NAN;
         }
     });
+    if let Some(w) = opts.window {
+        let (cols, rows) = pixel_window(path, raster.georef.as_ref(), (raster.width, raster.height), w)?;
+        raster.values = crop(&raster.values, raster.width, cols.clone(), rows.clone());
+        raster.georef = raster.georef.map(|g| GeoRef {
+            west: g.west + cols.start as f64 * g.dx,
+            north: g.north - rows.start as f64 * g.dy,
+            ..g
+        });
+        (raster.width, raster.height) = (cols.len(), rows.len());
+        raster.full_size = (cols.len(), rows.len());
+    }
     let level = opts.level.choose(raster.width, raster.height);
-    raster.reduced(1 << level)
+    Ok(raster.reduced(1 << level))
 }
 
 /// `raster`, or an error when it has no valid cell.

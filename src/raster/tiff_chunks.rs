@@ -56,6 +56,61 @@ pub struct ChunkLayout {
     pub byte_counts: Vec<u64>,
 }
 
+impl ChunkLayout {
+    /// The layout of the chunks that cover full-resolution columns `cols` and rows
+    /// `rows` of this image, as an image of its own, and the column and row of this image
+    /// where it starts. Its edges are whole chunks, and multiples of `align` (a level's
+    /// reduction factor) except at the image's own edges, so reducing it gives exactly
+    /// the cells of the whole image's level there. Strips span the width: only rows are
+    /// cut. `None` when the ranges miss the image.
+    pub fn window(
+        &self,
+        cols: std::ops::Range<usize>,
+        rows: std::ops::Range<usize>,
+        align: usize,
+    ) -> Option<(ChunkLayout, (usize, usize))> {
+        let (cw, ch) = (self.chunk_width.max(1), self.chunk_height.max(1));
+        let (across, down) = (self.width.div_ceil(cw), self.height.div_ceil(ch));
+        if cols.start >= cols.end.min(self.width) || rows.start >= rows.end.min(self.height) {
+            return None;
+        }
+        // chunk ranges whose pixel edges are multiples of lcm(chunk, align)
+        let span = |lo: usize, hi: usize, chunk: usize, count: usize| {
+            let step = align.max(1) / gcd(align.max(1), chunk);
+            let first = lo / chunk / step * step;
+            let last = hi.div_ceil(chunk).div_ceil(step) * step;
+            (first, last.min(count))
+        };
+        let (cx0, cx1) = if self.tiled {
+            span(cols.start, cols.end.min(self.width), cw, across)
+        } else {
+            (0, 1)
+        };
+        let (cy0, cy1) = span(rows.start, rows.end.min(self.height), ch, down);
+        let (x0, y0) = (cx0 * cw, cy0 * ch);
+        let width = if self.tiled {
+            (cx1 * cw).min(self.width) - x0
+        } else {
+            self.width
+        };
+        let height = (cy1 * ch).min(self.height) - y0;
+        let index = |cy: usize, cx: usize| cy * across + cx;
+        let pick = |v: &[u64]| -> Option<Vec<u64>> {
+            (cy0..cy1)
+                .flat_map(|cy| (cx0..cx1).map(move |cx| v.get(index(cy, cx)).copied()))
+                .collect()
+        };
+        let layout = ChunkLayout {
+            width,
+            height,
+            offsets: pick(&self.offsets)?,
+            byte_counts: pick(&self.byte_counts)?,
+            ..self.clone()
+        };
+        Some((layout, (x0, y0)))
+    }
+}
+
 /// Where a TIFF's chunk bytes are read from: the whole file in memory (embedded data,
 /// small files) or an open file read chunk by chunk at its offsets, so a big DEM's
 /// compressed bytes are never all in memory at once.
