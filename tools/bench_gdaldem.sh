@@ -71,6 +71,8 @@ ratio() { awk -v n="$1" -v a="$(cat "$WORK/$2.med")" -v b="$(cat "$WORK/$3.med")
 R="$DRAPE render --backend cpu --timings -v"
 echo "DEM: $DEM (${SIDE} x ${SIDE} float32); medians of $RUNS runs; $(nproc) cores"
 row gdaldem gdaldem hillshade -q -s 111120 "$DEM" "$WORK/hillshade.tif"
+# the same output kind as drape's GeoTIFF: compressed (Deflate at its fastest level)
+row gdaldem_deflate gdaldem hillshade -q -s 111120 -co COMPRESS=DEFLATE -co ZLEVEL=1 "$DEM" "$WORK/hillshade_z.tif"
 row plan_nolayers_tif $R --dem "$DEM" --no-layers --size "${SIDE}x${SIDE}" -o "$WORK/plan.tif"
 row plan_nolayers_png $R --dem "$DEM" --no-layers --size "${SIDE}x${SIDE}" -o "$WORK/plan.png"
 row plan_layers_tif $R --dem "$DEM" --size "${SIDE}x${SIDE}" -o "$WORK/plan_layers.tif"
@@ -81,8 +83,20 @@ P=$(persp "$DEM" mid)
 row persp_tracer $R "$P" -o "$WORK/persp_tracer.png"
 row persp_triangles $R "$P" --dem-renderer triangles -o "$WORK/persp_triangles.png"
 row embedded_default $DRAPE render --timings -o "$WORK/default.png"
+# a window of a sixteenth of the DEM (its middle): drape reads the tiles under it;
+# gdaldem reads the same window through a VRT (gdal_translate -projwin)
+read -r W S E N < <(gdalinfo -json "$DEM" | python3 -c '
+import json, sys
+j = json.load(sys.stdin); (x0, dx, _, y0, _, dy) = j["geoTransform"]; (w, h) = j["size"]
+print(x0 + dx * w * 3 / 8, y0 + dy * h * 5 / 8, x0 + dx * w * 5 / 8, y0 + dy * h * 3 / 8)')
+gdal_translate -q -of VRT -projwin "$W" "$N" "$E" "$S" "$DEM" "$WORK/window.vrt"
+row gdaldem_window gdaldem hillshade -q -s 111120 "$WORK/window.vrt" "$WORK/hillshade_window.tif"
+row plan_window $R --dem "$DEM" --window="$W,$S,$E,$N" --no-layers --size "$((SIDE / 4))x$((SIDE / 4))" -o "$WORK/plan_window.tif"
 ratio "plan, no layers, GeoTIFF / gdaldem" plan_nolayers_tif gdaldem
+ratio "plan, no layers, GeoTIFF / gdaldem Deflate" plan_nolayers_tif gdaldem_deflate
 ratio "plan, no layers, PNG / gdaldem" plan_nolayers_png gdaldem
+ratio "plan, two layers, GeoTIFF / gdaldem Deflate" plan_layers_tif gdaldem_deflate
+ratio "1/16 window, no layers / gdaldem on the window" plan_window gdaldem_window
 ratio "plan, two layers, GeoTIFF / gdaldem" plan_layers_tif gdaldem
 ratio "1024 px, two layers / gdaldem" plan_1024 gdaldem
 ratio "1024 px, auto level / full resolution" plan_1024 plan_1024_level0
