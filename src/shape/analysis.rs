@@ -24,28 +24,34 @@ pub fn analyse(field: &NormalField, params: &ShapeParams) -> ShapeMaps {
             }
         }
     });
+    let n = w * h;
     let mut maps = ShapeMaps {
         width: w,
         height: h,
-        k1: Vec::with_capacity(w * h),
-        k2: Vec::with_capacity(w * h),
-        shape_index: Vec::with_capacity(w * h),
-        curvedness: Vec::with_capacity(w * h),
+        k1: vec![0.0; n],
+        k2: vec![0.0; n],
+        shape_index: vec![0.0; n],
+        curvedness: vec![0.0; n],
     };
-    for [k1, k2, step_world] in k {
-        maps.k1.push(k1);
-        maps.k2.push(k2);
-        if k1.is_nan() || k2.is_nan() {
-            maps.shape_index.push(f32::NAN);
-            maps.curvedness.push(f32::NAN);
-        } else if is_flat(k1, k2, step_world, params.flat_epsilon) {
-            maps.shape_index.push(f32::NAN);
-            maps.curvedness.push(f32::NEG_INFINITY);
-        } else {
-            maps.shape_index.push(shape_index(k1, k2));
-            maps.curvedness.push(curvedness(k1, k2));
-        }
-    }
+    let rows = (w.max(1) * 64).min(n.max(1));
+    maps.k1
+        .par_chunks_mut(rows)
+        .zip(maps.k2.par_chunks_mut(rows))
+        .zip(maps.shape_index.par_chunks_mut(rows))
+        .zip(maps.curvedness.par_chunks_mut(rows))
+        .zip(k.par_chunks(rows))
+        .for_each(|((((k1s, k2s), ss), cs), ks)| {
+            for (q, &[k1, k2, step_world]) in ks.iter().enumerate() {
+                (k1s[q], k2s[q]) = (k1, k2);
+                (ss[q], cs[q]) = if k1.is_nan() || k2.is_nan() {
+                    (f32::NAN, f32::NAN)
+                } else if is_flat(k1, k2, step_world, params.flat_epsilon) {
+                    (f32::NAN, f32::NEG_INFINITY)
+                } else {
+                    (shape_index(k1, k2), curvedness(k1, k2))
+                };
+            }
+        });
     maps
 }
 

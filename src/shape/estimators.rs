@@ -16,30 +16,47 @@ struct Local {
     e2: Vec3,
 }
 
-/// Difference of `value` across texel (i, j) along one axis at `step` texels, central
-/// where both neighbours exist, one-sided otherwise: derivative per texel.
-fn axis_derivative(
-    field: &NormalField,
-    i: usize,
-    j: usize,
-    di: f32,
-    dj: f32,
-    step: f32,
-    value: impl Fn(Vec3, Vec3) -> Vec3,
-) -> Option<Vec3> {
+/// Position and normal of a texel's two neighbours along one axis (before, after),
+/// `None` off the grid or the surface.
+type Neighbours = (Option<(Vec3, Vec3)>, Option<(Vec3, Vec3)>);
+
+/// The neighbours `step` texels before and after texel (i, j) along `(di, dj)`: texel
+/// lookups for a whole step, bilinear samples otherwise.
+#[inline]
+fn neighbours(field: &NormalField, i: usize, j: usize, (di, dj): (f32, f32), step: Step) -> Neighbours {
     let (x, y) = (i as f32, j as f32);
-    let here = value(field.positions[j * field.width + i], field.normals[j * field.width + i]);
     let at = |sign: f32| {
-        let (u, v) = (x + sign * di * step, y + sign * dj * step);
-        if step.fract() == 0.0 {
+        let (u, v) = (x + sign * di * step.texels, y + sign * dj * step.texels);
+        if step.whole {
             field.texel(u as isize, v as isize)
         } else {
             field.sample(u, v)
         }
     };
-    let fwd = at(1.0).map(|(p, n)| value(p, n));
-    let back = at(-1.0).map(|(p, n)| value(p, n));
-    match (back, fwd) {
+    (at(-1.0), at(1.0))
+}
+
+/// A step in texels and whether it is a whole number of them (decided once).
+#[derive(Clone, Copy)]
+struct Step {
+    texels: f32,
+    whole: bool,
+}
+
+impl Step {
+    fn new(texels: f32) -> Step {
+        Step {
+            texels,
+            whole: texels.fract() == 0.0,
+        }
+    }
+}
+
+/// Difference of `value` across a texel whose own value is `here`, from its neighbours
+/// along one axis: central where both exist, one-sided otherwise; derivative per texel.
+#[inline]
+fn axis_derivative(here: Vec3, (back, fwd): Neighbours, step: f32, value: impl Fn(Vec3, Vec3) -> Vec3) -> Option<Vec3> {
+    match (back.map(|(p, n)| value(p, n)), fwd.map(|(p, n)| value(p, n))) {
         (Some(b), Some(f)) => Some((f - b) / (2.0 * step)),
         (None, Some(f)) => Some((f - here) / step),
         (Some(b), None) => Some((here - b) / step),
@@ -47,13 +64,21 @@ fn axis_derivative(
     }
 }
 
-fn local(field: &NormalField, i: usize, j: usize, step: f32) -> Option<Local> {
+/// The local geometry at texel (i, j) from its neighbours along i and j.
+fn local(
+    field: &NormalField,
+    i: usize,
+    j: usize,
+    step: f32,
+    along_i: Neighbours,
+    along_j: Neighbours,
+) -> Option<Local> {
     let k = j * field.width + i;
     if !field.valid(k) {
         return None;
     }
-    let p_i = axis_derivative(field, i, j, 1.0, 0.0, step, |p, _| p)?;
-    let p_j = axis_derivative(field, i, j, 0.0, 1.0, step, |p, _| p)?;
+    let p_i = axis_derivative(field.positions[k], along_i, step, |p, _| p)?;
+    let p_j = axis_derivative(field.positions[k], along_j, step, |p, _| p)?;
     let n = field.normals[k];
     let mut ng = p_i.cross(p_j).normalize_or_zero();
     if ng == Vec3::ZERO {
@@ -74,6 +99,17 @@ fn local(field: &NormalField, i: usize, j: usize, step: f32) -> Option<Local> {
         e1,
         e2: ng.cross(e1),
     })
+}
+
+/// [`local`] with its neighbours looked up, and them.
+#[inline]
+fn local_at(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(Local, Neighbours, Neighbours)> {
+    let s = Step::new(step);
+    let (along_i, along_j) = (
+        neighbours(field, i, j, (1.0, 0.0), s),
+        neighbours(field, i, j, (0.0, 1.0), s),
+    );
+    local(field, i, j, step, along_i, along_j).map(|l| (l, along_i, along_j))
 }
 
 /// Normal curvature from a walk of `dp` (world) during which the normal changed by `dn`:
@@ -127,7 +163,7 @@ pub fn walking_with(
     step: f32,
     walk: Walk,
 ) -> Option<(f32, f32, f32)> {
-    let l = local(field, i, j, step)?;
+    let (l, _, _) = local_at(field, i, j, step)?;
     // world length of one step: the geometric mean of the texel's sides
     let h = step * l.p_i.cross(l.p_j).length().sqrt();
     // (a, b) texel offsets with a P_i + b P_j = h w, by the 2 x 2 normal equations
@@ -167,9 +203,9 @@ pub fn walking_with(
 /// (one-sided at edges), and the eigenvalues of its symmetric part. Returns
 /// `(k1, k2, h)` as [`walking`] does.
 pub fn shape_operator(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(f32, f32, f32)> {
-    let l = local(field, i, j, step)?;
-    let n_i = axis_derivative(field, i, j, 1.0, 0.0, step, |_, n| n)?;
-    let n_j = axis_derivative(field, i, j, 0.0, 1.0, step, |_, n| n)?;
+    let (l, along_i, along_j) = local_at(field, i, j, step)?;
+    let n_i = axis_derivative(l.n, along_i, step, |_, n| n)?;
+    let n_j = axis_derivative(l.n, along_j, step, |_, n| n)?;
     // A = [e . P_i, e . P_j] (2 x 2), D likewise for the normal; S = D A^-1
     let (a11, a12, a21, a22) = (l.e1.dot(l.p_i), l.e1.dot(l.p_j), l.e2.dot(l.p_i), l.e2.dot(l.p_j));
     let (d11, d12, d21, d22) = (l.e1.dot(n_i), l.e1.dot(n_j), l.e2.dot(n_i), l.e2.dot(n_j));

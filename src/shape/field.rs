@@ -39,14 +39,19 @@ impl NormalField {
     /// A field from `f(i, j) -> Some((position, unit normal))`; cells whose position or
     /// normal is not finite are off the surface.
     fn collect(width: usize, height: usize, f: impl Fn(usize, usize) -> Option<(Vec3, Vec3)> + Sync) -> NormalField {
-        let cells: Vec<(Vec3, Vec3)> = (0..width * height)
-            .into_par_iter()
-            .map(|k| match f(k % width, k / width) {
-                Some((p, n)) if p.is_finite() && n.is_finite() => (p, n),
-                _ => (Vec3::NAN, Vec3::NAN),
-            })
-            .collect();
-        let (positions, normals) = cells.into_iter().unzip();
+        let mut positions = vec![Vec3::NAN; width * height];
+        let mut normals = vec![Vec3::NAN; width * height];
+        positions
+            .par_chunks_mut(width.max(1))
+            .zip(normals.par_chunks_mut(width.max(1)))
+            .enumerate()
+            .for_each(|(j, (ps, ns))| {
+                for (i, (p_out, n_out)) in ps.iter_mut().zip(ns.iter_mut()).enumerate() {
+                    if let Some((p, n)) = f(i, j).filter(|(p, n)| p.is_finite() && n.is_finite()) {
+                        (*p_out, *n_out) = (p, n);
+                    }
+                }
+            });
         NormalField {
             width,
             height,
@@ -104,6 +109,11 @@ impl NormalField {
         match &surface.source {
             Source::HeightField(hf) => {
                 let ext = hf.extent();
+                // four cells' gradients a texel: where that is more than the DEM has cells,
+                // every cell's computed once is cheaper
+                if (width * height).saturating_mul(4) >= hf.width * hf.height {
+                    let _ = hf.gradients();
+                }
                 Self::collect(width, height, |i, j| {
                     let uv = uv_of(i, j);
                     let z = hf.elevation_at_uv(uv);

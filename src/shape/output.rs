@@ -8,7 +8,7 @@ use glam::Vec3;
 use super::maps::ShapeMaps;
 use crate::chart::color_bar;
 use crate::colormap::ColorMap;
-use crate::{Error, Result};
+use crate::Result;
 
 /// What [`write_outputs`] wrote.
 #[derive(Clone, Debug)]
@@ -26,8 +26,11 @@ pub fn curvedness_range(maps: &ShapeMaps) -> Option<(f32, f32)> {
     if c.is_empty() {
         return None;
     }
-    c.sort_by(f32::total_cmp);
-    let at = |q: f64| c[((c.len() - 1) as f64 * q).round() as usize];
+    // the two order statistics by selection (linear time), not a full sort
+    let mut at = |q: f64| {
+        let k = ((c.len() - 1) as f64 * q).round() as usize;
+        *c.select_nth_unstable_by(k, f32::total_cmp).1
+    };
     let (lo, hi) = (at(0.01), at(0.99));
     Some(if hi > lo { (lo, hi) } else { (lo - 0.5, lo + 0.5) })
 }
@@ -73,34 +76,40 @@ fn write_exr(path: &Path, width: usize, height: usize, values: &[f32], name: &st
 fn write_png_with_bar(
     path: &Path,
     maps: &ShapeMaps,
-    color: impl Fn(usize) -> Option<Vec3>,
+    color: impl Fn(usize) -> Option<Vec3> + Sync,
     bar: image::RgbImage,
 ) -> Result<()> {
+    use rayon::prelude::*;
     let zoom = bar.width().div_ceil(maps.width as u32).clamp(1, 16);
     let (w, h) = (maps.width as u32 * zoom, maps.height as u32 * zoom);
     let cw = w.max(bar.width());
-    let mut canvas = image::RgbaImage::from_pixel(cw, h + bar.height(), image::Rgba([255, 255, 255, 255]));
+    let total_h = h + bar.height();
+    // white, then the map's rows and the bar's, row by row on every core
+    let mut canvas = vec![255u8; cw as usize * total_h as usize * 4];
     let x_off = (cw - w) / 2;
-    let q = crate::colormap::srgb8;
-    for j in 0..h {
-        for i in 0..w {
-            let k = (j / zoom) as usize * maps.width + (i / zoom) as usize;
-            let px = match color(k) {
-                Some(c) => image::Rgba([q(c.x), q(c.y), q(c.z), 255]),
-                None => image::Rgba([0, 0, 0, 0]),
-            };
-            canvas.put_pixel(i + x_off, j, px);
-        }
-    }
     let bx = (cw - bar.width()) / 2;
-    for (x, y, p) in bar.enumerate_pixels() {
-        canvas.put_pixel(x + bx, y + h, image::Rgba([p[0], p[1], p[2], 255]));
-    }
-    crate::output::write_atomic(path, |tmp| {
-        canvas
-            .save_with_format(tmp, image::ImageFormat::Png)
-            .map_err(|e| Error::input(path, format!("cannot write PNG: {e}")))
-    })
+    let srgb = crate::colormap::Srgb8::get();
+    canvas.par_chunks_mut(cw as usize * 4).enumerate().for_each(|(y, row)| {
+        let y = y as u32;
+        if y < h {
+            for i in 0..w {
+                let k = (y / zoom) as usize * maps.width + (i / zoom) as usize;
+                let px = match color(k) {
+                    Some(c) => [srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z), 255],
+                    None => [0, 0, 0, 0],
+                };
+                let at = (i + x_off) as usize * 4;
+                row[at..at + 4].copy_from_slice(&px);
+            }
+        } else {
+            for x in 0..bar.width() {
+                let p = bar.get_pixel(x, y - h);
+                let at = (x + bx) as usize * 4;
+                row[at..at + 4].copy_from_slice(&[p[0], p[1], p[2], 255]);
+            }
+        }
+    });
+    crate::output::write_rgba8(path, &canvas, cw, total_h, None)
 }
 
 /// Writes `shape_index.png`, `curvedness.png` (colour maps with colour bars; C mapped
@@ -151,19 +160,28 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
     ];
     // off the surface (transparent) both are NaN; a flat point has S NaN but C -inf
     let on_surface = |k: usize| !maps.curvedness[k].is_nan();
-    write_png_with_bar(
-        &files[0],
-        maps,
-        |k| on_surface(k).then(|| shape_index_color(&s_map, maps.shape_index[k])),
-        s_bar,
-    )?;
-    write_png_with_bar(
-        &files[1],
-        maps,
-        |k| on_surface(k).then(|| curvedness_color(&c_map, maps.curvedness[k], c_range)),
-        c_bar,
-    )?;
-    write_exr(&files[2], maps.width, maps.height, &maps.shape_index, "shape_index")?;
-    write_exr(&files[3], maps.width, maps.height, &maps.curvedness, "curvedness")?;
+    // the PNGs (each deflated on every core) beside the EXRs
+    let (pngs, exrs) = rayon::join(
+        || {
+            write_png_with_bar(
+                &files[0],
+                maps,
+                |k| on_surface(k).then(|| shape_index_color(&s_map, maps.shape_index[k])),
+                s_bar,
+            )?;
+            write_png_with_bar(
+                &files[1],
+                maps,
+                |k| on_surface(k).then(|| curvedness_color(&c_map, maps.curvedness[k], c_range)),
+                c_bar,
+            )
+        },
+        || {
+            write_exr(&files[2], maps.width, maps.height, &maps.shape_index, "shape_index")?;
+            write_exr(&files[3], maps.width, maps.height, &maps.curvedness, "curvedness")
+        },
+    );
+    pngs?;
+    exrs?;
     Ok(ShapeImages { c_range, files })
 }
