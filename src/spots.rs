@@ -72,6 +72,25 @@ pub fn normal_deviate(key: u64) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * unit(b)).cos()
 }
 
+/// `v.floor()` without a libm call (baseline x86-64 has no rounding instruction): exact
+/// for |x| < 2^53; beyond, and for NaN, whatever `as` gives (the callers clamp).
+#[inline]
+fn floor2(v: DVec2) -> DVec2 {
+    let f = |x: f64| {
+        if x.abs() < 9.0e15 {
+            let t = x as i64 as f64;
+            if t > x {
+                t - 1.0
+            } else {
+                t
+            }
+        } else {
+            x.floor()
+        }
+    };
+    DVec2::new(f(v.x), f(v.y))
+}
+
 /// One layer's spots over a domain of `extent` world units.
 #[derive(Clone, Debug)]
 pub struct SpotArray {
@@ -139,8 +158,8 @@ impl SpotArray {
         let prm = &self.params;
         let r = prm.truncate * prm.sigma;
         let reach = r + prm.spacing; // a centre lies within its cell ± half a spacing
-        let lo = ((p - self.origin - DVec2::splat(reach)) / prm.spacing).floor();
-        let hi = ((p - self.origin + DVec2::splat(reach)) / prm.spacing).floor();
+        let lo = floor2((p - self.origin - DVec2::splat(reach)) / prm.spacing);
+        let hi = floor2((p - self.origin + DVec2::splat(reach)) / prm.spacing);
         let (nx, ny) = (self.cells.0 as i64, self.cells.1 as i64);
         let x0 = (lo.x as i64).clamp(0, nx - 1);
         let x1 = (hi.x as i64).clamp(0, nx - 1);

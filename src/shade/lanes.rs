@@ -33,7 +33,8 @@ pub fn normalize<const L: usize>(v: &Lanes3<L>) -> Lanes3<L> {
 /// arithmetic costs a hundred cycles) and no lane needs a test per squaring; else `powf`.
 #[inline(always)]
 pub fn specular_power_lanes<const L: usize>(x: [f32; L], n: f32) -> [f32; L] {
-    if !(n == n.trunc() && (0.0..=4096.0).contains(&n)) {
+    // a whole number up to 4096 (no libm trunc: the range is checked first)
+    if !((0.0..=4096.0).contains(&n) && n == n as u32 as f32) {
         return x.map(|x| x.powf(n));
     }
     let cut = specular_cut(n);

@@ -182,8 +182,10 @@ impl NormalField {
         if !(x >= 0.0 && y >= 0.0 && x <= (self.width - 1) as f32 && y <= (self.height - 1) as f32) {
             return None;
         }
-        let i0 = (x.floor() as usize).min(self.width - 2);
-        let j0 = (y.floor() as usize).min(self.height - 2);
+        // 0 <= x, y (checked above), grids under 2^31 a side: truncation is floor,
+        // without a libm call
+        let i0 = (x as i32 as usize).min(self.width - 2);
+        let j0 = (y as i32 as usize).min(self.height - 2);
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
         let k = [
             j0 * self.width + i0,

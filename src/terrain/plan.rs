@@ -97,8 +97,9 @@ impl<'a> PlanView<'a> {
         if !(fx >= 0.0 && fy >= 0.0 && fx <= (w - 1) as f32 && fy <= (h - 1) as f32) || w < 2 || h < 2 {
             return false;
         }
-        let i = (fx.floor() as usize).min(w - 2);
-        let j = (fy.floor() as usize).min(h - 2);
+        // 0 <= f < 2^31 (checked above): truncation is floor
+        let i = (fx as i32 as usize).min(w - 2);
+        let j = (fy as i32 as usize).min(h - 2);
         let (lx, ly) = (fx - i as f32, fy - j as f32);
         let ok = |i: usize, j: usize| hf.z(i, j).is_finite();
         match (ok(i, j), ok(i + 1, j), ok(i, j + 1), ok(i + 1, j + 1)) {
@@ -367,7 +368,12 @@ impl PlanView<'_> {
         }
         let uv = |s: usize| Vec2::new(((fx[s] + 0.5) * rw) as f32, ((fy[s] + 0.5) * rh) as f32);
         // 2. shaded LANES samples at a time, 3. summed per pixel in sample order
-        let mut sums = vec![SampleSum::default(); out.len()];
+        // one sample a pixel: each pixel resolved as it is shaded, no sums kept
+        let direct = per_px == 1;
+        let mut sums = vec![SampleSum::default(); if direct { 0 } else { out.len() }];
+        if direct {
+            out.fill(SampleSum::default().resolve(1, opts.aov));
+        }
         for start in (0..total).step_by(LANES) {
             let lanes = start..start + LANES;
             let hit: [bool; LANES] = hit[lanes.clone()].try_into().expect("a chunk");
@@ -405,7 +411,14 @@ impl PlanView<'_> {
             let (n, c) = heightfield_point(&gx, &gy, self.hf.exaggeration, &tn, &v, &od, material, &view.lighting);
             let value = if opts.aov == Aov::Normal { n } else { c };
             for lane in (0..LANES).filter(|&l| hit[l]) {
-                sums[(start + lane) / per_px].add(Vec3::new(value[0][lane], value[1][lane], value[2][lane]));
+                let v = Vec3::new(value[0][lane], value[1][lane], value[2][lane]);
+                if direct {
+                    let mut one = SampleSum::default();
+                    one.add(v);
+                    out[start + lane] = one.resolve(1, opts.aov);
+                } else {
+                    sums[(start + lane) / per_px].add(v);
+                }
             }
         }
         for (px, s) in out.iter_mut().zip(sums) {
