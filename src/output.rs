@@ -150,7 +150,7 @@ pub fn write_rgba8_bands<T>(
     width: u32,
     height: u32,
     geo: Option<&crate::raster::tiff_writer::GeoTags>,
-    produce: impl FnOnce(u32, &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<T>,
+    produce: impl FnOnce(u32, &mut (dyn FnMut(&[u8]) -> Result<()> + Send)) -> Result<T>,
 ) -> Result<T> {
     use crate::png_bands::PngBands;
     use crate::raster::tiff_writer::{SampleType, StripWriter};

@@ -255,9 +255,10 @@ pub struct Rendered8 {
 }
 
 /// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band of
-/// `band_rows` rows, each band handed to `sink` as soon as it is shaded, so neither the
-/// float image (16 bytes a pixel) nor the 8-bit one exists whole: what `drape render -o
-/// OUT.png|OUT.tif` uses for DEMs. `None` when those renderers do not apply (`selection`
+/// `band_rows` rows, each band handed to `sink` while the next is shaded (two band
+/// buffers, both on the same pool: the "render" and "write" timings overlap, so they add
+/// up to more than the wall time), so neither the float image (16 bytes a pixel) nor the
+/// 8-bit one exists whole: what `drape render -o OUT.png|OUT.tif` uses for DEMs. `None` when those renderers do not apply (`selection`
 /// chose the GPU, a mesh, Mitsuba frames, `--dem-renderer triangles`): render with
 /// [`render_with`] then.
 pub fn render_rgba8_bands(
@@ -265,7 +266,7 @@ pub fn render_rgba8_bands(
     selection: &Selection,
     rows: Option<&indicatif::ProgressBar>,
     band_rows: u32,
-    mut sink: impl FnMut(&[u8]) -> Result<()>,
+    mut sink: impl FnMut(&[u8]) -> Result<()> + Send,
 ) -> Option<Result<Rendered8>> {
     if !renders_rgba8_bands(p, selection) {
         return None;
@@ -274,30 +275,50 @@ pub fn render_rgba8_bands(
     let r = heightfield_renderer(p, &mut timings)?;
     let (w, h) = (p.camera.width, p.camera.height);
     let band = band_rows.clamp(1, h.max(1));
-    let mut rgba = vec![0u8; w as usize * band as usize * 4];
+    let band_bytes = w as usize * band as usize * 4;
+    // two band buffers: band k is handed to `sink` (compressed and written) while band
+    // k + 1 is shaded, both on the same pool, so neither waits on the other's last task
+    let (mut ready, mut next) = (vec![0u8; band_bytes], vec![0u8; band_bytes]);
     let (mut shading, mut writing) = (Duration::ZERO, Duration::ZERO);
-    let mut y = 0;
-    while y < h {
-        let end = (y + band).min(h);
-        let out = &mut rgba[..(end - y) as usize * w as usize * 4];
+    let progress = rows;
+    let shade = |rows: std::ops::Range<u32>, out: &mut [u8]| {
         let t = Instant::now();
+        let out = &mut out[..rows.len() * w as usize * 4];
         crate::terrain::render_rgba8(
             &r.shader(),
             &p.camera,
             &p.stack,
             &p.shading,
             p.options,
-            y..end,
             rows,
+            progress,
             out,
         );
-        shading += t.elapsed();
-        let t = Instant::now();
-        if let Err(e) = sink(out) {
-            return Some(Err(e));
+        t.elapsed()
+    };
+    let band_at = |y: u32| y..(y + band).min(h);
+    if h > 0 {
+        shading += shade(band_at(0), &mut ready);
+    }
+    let mut y = 0;
+    while y < h {
+        let here = band_at(y);
+        let after = band_at(here.end);
+        let bytes = here.len() * w as usize * 4;
+        let (shaded, written) = rayon::join(
+            || (!after.is_empty()).then(|| shade(after.clone(), &mut next)),
+            || {
+                let t = Instant::now();
+                sink(&ready[..bytes]).map(|_| t.elapsed())
+            },
+        );
+        match written {
+            Ok(t) => writing += t,
+            Err(e) => return Some(Err(e)),
         }
-        writing += t.elapsed();
-        y = end;
+        shading += shaded.unwrap_or_default();
+        std::mem::swap(&mut ready, &mut next);
+        y = here.end;
     }
     timings.push(("render", shading));
     timings.push(("write", writing));

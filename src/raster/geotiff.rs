@@ -85,6 +85,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     };
     let holes = Holes::new(nodata).and(opts.nodata);
     let hole = |v: f32| holes.is_hole(v);
+    let mask = |cells: &mut [f32]| holes.mask(cells);
     // The file's own reduced-resolution images (overviews), coarsest first that is no
     // coarser than the level asked for.
     let overview = if factor > 1 {
@@ -103,12 +104,12 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     let windowed = opts.window.is_some();
     let decode = |l: &ChunkLayout, f: usize, scale: usize| -> std::result::Result<_, String> {
         if !windowed {
-            return tiff_chunks::decode(src, l, &hole, f).map(|d| (d, (0, 0)));
+            return tiff_chunks::decode(src, l, &mask, f).map(|d| (d, (0, 0)));
         }
         let c = cols.start / scale..cols.end.div_ceil(scale);
         let r = rows.start / scale..rows.end.div_ceil(scale);
         let (sub, (x0, y0)) = l.window(c, r, f).ok_or("the window misses the image")?;
-        tiff_chunks::decode(src, &sub, &hole, f).map(|d| (d, (x0 * scale, y0 * scale)))
+        tiff_chunks::decode(src, &sub, &mask, f).map(|d| (d, (x0 * scale, y0 * scale)))
     };
     let (decoded, origin) = match overview {
         Some((ov_layout, ov_factor)) => decode(&ov_layout, factor / ov_factor, ov_factor)
@@ -429,7 +430,7 @@ pub fn decode_with_chunk_reader(path: &Path, bytes: &[u8]) -> Result<Vec<f32>> {
     let (w, h) = dec.dimensions().map_err(tiff_err)?;
     check_size(path, w as usize, h as usize, &ReadOptions::default())?;
     let layout = chunk_layout(&mut dec, w as usize, h as usize).map_err(tiff_err)?;
-    tiff_chunks::decode(&ChunkSource::Memory(bytes), &layout, &|_| false, 1)
+    tiff_chunks::decode(&ChunkSource::Memory(bytes), &layout, &|_: &mut [f32]| {}, 1)
         .map(|d| d.values)
         .map_err(|m| Error::input(path, m))
 }

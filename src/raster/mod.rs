@@ -335,11 +335,7 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
 /// asks for.
 fn masked_and_reduced(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Result<Raster> {
     let holes = Holes::new(opts.nodata);
-    raster.values.par_iter_mut().for_each(|v| {
-        if holes.is_hole(*v) {
-            *v = f32::NAN;
-        }
-    });
+    raster.values.par_chunks_mut(1 << 16).for_each(|c| holes.mask(c));
     if let Some(w) = opts.window {
         let (cols, rows) = pixel_window(path, raster.georef.as_ref(), (raster.width, raster.height), w)?;
         raster.values = crop(&raster.values, raster.width, cols.clone(), rows.clone());
@@ -390,9 +386,31 @@ impl Holes {
     #[inline]
     pub fn is_hole(&self, v: f32) -> bool {
         !v.is_finite()
-            || self.nodata.iter().any(|&nd| {
-                v == nd as f32 || (nd.is_finite() && nd.abs() > 1e30 && ((v as f64) - nd).abs() <= 1e-6 * nd.abs())
-            })
+            || self
+                .nodata
+                .iter()
+                .any(|&nd| v == nd as f32 || (Holes::is_sentinel(nd) && ((v as f64) - nd).abs() <= 1e-6 * nd.abs()))
+    }
+
+    /// A huge finite nodata value, matched within 1e-6 relative.
+    fn is_sentinel(nd: f64) -> bool {
+        nd.is_finite() && nd.abs() > 1e30
+    }
+
+    /// Sets every hole of `cells` ([`Holes::is_hole`]) to NaN: in loops the compiler
+    /// vectorises for no nodata value or one compared exactly (the usual cases).
+    pub fn mask(&self, cells: &mut [f32]) {
+        let hole_to_nan = |v: &mut f32, hole: bool| *v = if hole { f32::NAN } else { *v };
+        match self.nodata.as_slice() {
+            [] => cells.iter_mut().for_each(|v| hole_to_nan(v, !v.is_finite())),
+            &[nd] if !Holes::is_sentinel(nd) => {
+                let nd = nd as f32;
+                cells
+                    .iter_mut()
+                    .for_each(|v| hole_to_nan(v, !v.is_finite() || *v == nd));
+            }
+            _ => cells.iter_mut().for_each(|v| hole_to_nan(v, self.is_hole(*v))),
+        }
     }
 }
 

@@ -172,8 +172,8 @@ pub struct Decoded {
     pub values: Vec<f32>,
 }
 
-/// Decodes the first sample of every pixel of `layout` into `f32` cells, holes (cells for
-/// which `hole` is true) as NaN, reduced by `factor` (a power of two; 1 keeps full
+/// Decodes the first sample of every pixel of `layout` into `f32` cells, holes set to NaN
+/// by `mask` (given each decoded band of cells), reduced by `factor` (a power of two; 1 keeps full
 /// resolution): each output cell is the mean of the valid cells of its `factor x factor`
 /// block ([`super::level`]). Chunks are decoded band by band on every core, each band
 /// reduced as soon as it is decoded, so only the output and one band per core are ever
@@ -181,7 +181,7 @@ pub struct Decoded {
 pub fn decode(
     src: &ChunkSource,
     layout: &ChunkLayout,
-    hole: &(impl Fn(f32) -> bool + Sync),
+    mask: &(impl Fn(&mut [f32]) + Sync),
     factor: usize,
 ) -> Result<Decoded, String> {
     let l = layout;
@@ -239,11 +239,7 @@ pub fn decode(
                         decode_chunk(src, l, cy * across + cx, cx, cy, spp, bps, band)?;
                     }
                 }
-                for v in cells.iter_mut() {
-                    if hole(*v) {
-                        *v = f32::NAN;
-                    }
-                }
+                mask(cells);
                 Ok(())
             };
             if f == 1 {

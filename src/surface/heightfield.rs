@@ -52,9 +52,11 @@ fn finite_range(row: &[f32]) -> (f32, f32, usize) {
     let rest = chunks.remainder();
     for c in chunks {
         for k in 0..L {
-            let (z, ok) = (c[k], c[k].is_finite());
-            lo[k] = if ok && z < lo[k] { z } else { lo[k] };
-            hi[k] = if ok && z > hi[k] { z } else { hi[k] };
+            // non-finite values become NaN, which min and max pass over
+            let ok = c[k].is_finite();
+            let z = if ok { c[k] } else { f32::NAN };
+            lo[k] = lo[k].min(z);
+            hi[k] = hi[k].max(z);
             n[k] += ok as u32;
         }
     }
