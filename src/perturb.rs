@@ -251,13 +251,13 @@ impl LayerStack {
                 let i1 = (i0[i] + 1).min(w - 1);
                 let j1 = (j0[i] + 1).min(h - 1);
                 let index = [j0[i] * w + i0[i], j0[i] * w + i1, j1 * w + i0[i], j1 * w + i1];
+                // the three channels at once (glam's Vec4 is one SIMD register; each
+                // component is the scalar sum, in the same order)
+                let mut acc = glam::Vec4::ZERO;
                 for k in 0..4 {
-                    let wk = weight[k][i];
-                    let t = texels[index[k]];
-                    dx[i] += t[0] * wk;
-                    dy[i] += t[1] * wk;
-                    f[i] += t[2] * wk;
+                    acc += glam::Vec4::from_array(texels[index[k]]) * weight[k][i];
                 }
+                (dx[i], dy[i], f[i]) = (acc.x, acc.y, acc.z);
             }
             for i in 0..L {
                 let g = layer.gain * f[i];
