@@ -144,6 +144,38 @@ impl<'a> GradientRows<'a> {
     }
 }
 
+/// One image row's per-sample working rows, allocated once per block of rows.
+struct RowScratch {
+    /// The sub-pixel offsets of [`sample_position`], one per sample of a pixel.
+    offsets: Vec<Vec2>,
+    /// Raster cell coordinates of each sample (f64, as the affine map gives them).
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    /// Each sample's true-elevation gradient (0 where it misses).
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    /// True where the sample lies on the terrain.
+    hit: Vec<bool>,
+}
+
+impl RowScratch {
+    /// Rows for `samples` samples (`ss` x `ss` a pixel), padded to whole chunks of
+    /// [`LANES`]; the padding is never written, so it stays a miss.
+    fn new(samples: usize, ss: u32) -> RowScratch {
+        let padded = samples.div_ceil(LANES) * LANES;
+        RowScratch {
+            offsets: (0..ss * ss)
+                .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
+                .collect(),
+            fx: vec![f64::NAN; padded],
+            fy: vec![f64::NAN; padded],
+            gx: vec![0.0; padded],
+            gy: vec![0.0; padded],
+            hit: vec![false; padded],
+        }
+    }
+}
+
 /// Most cell rows one image row may need for its rows to be computed per image row; a
 /// view that needs more (turned away from north up) uses the whole grid.
 const MAX_ROWS_PER_IMAGE_ROW: usize = 16;
@@ -320,16 +352,26 @@ impl PlanView<'_> {
     #[inline(always)]
     fn shade_rows_lanes(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
         let w = view.camera.width as usize;
-        let gradients = self.gradient_rows(rows.clone(), opts.supersample.max(1), w);
+        let ss = opts.supersample.max(1);
+        let gradients = self.gradient_rows(rows.clone(), ss, w);
+        let mut scratch = RowScratch::new(w * (ss * ss) as usize, ss);
         for (y, row) in rows.zip(out.chunks_mut(w.max(1))) {
-            self.shade_row_lanes(view, opts, y, row, &gradients);
+            self.shade_row_lanes(view, opts, y, row, &gradients, &mut scratch);
         }
     }
 
     /// Image row `y` of the plan view into `out`, reading `rows` (which hold every cell
     /// row it needs).
     #[inline(always)]
-    fn shade_row_lanes(&self, view: &View, opts: RenderOptions, y: u32, out: &mut [Vec4], rows: &GradientRows) {
+    fn shade_row_lanes(
+        &self,
+        view: &View,
+        opts: RenderOptions,
+        y: u32,
+        out: &mut [Vec4],
+        rows: &GradientRows,
+        scratch: &mut RowScratch,
+    ) {
         let ss = opts.supersample.max(1);
         let per_px = (ss * ss) as usize;
         let total = out.len() * per_px;
@@ -342,14 +384,18 @@ impl PlanView<'_> {
         let perturbed = !view.stack.is_empty();
         let coloured = view.shading.color.is_some();
         let needs_uv = perturbed || coloured;
-        // the sub-pixel offsets of sample_position
-        let offsets: Vec<Vec2> = (0..ss * ss)
-            .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
-            .collect();
         // 1. every sample's raster cell coordinates (sample s of pixel s / per_px), then
-        // its gradient; padded to whole chunks of LANES
-        let padded = total.div_ceil(LANES) * LANES;
-        let (mut fx, mut fy) = (vec![f64::NAN; padded], vec![f64::NAN; padded]);
+        // its gradient, into the block's scratch rows (padded to whole chunks of LANES;
+        // every entry up to `total` is written for each row, the padding stays a miss)
+        let RowScratch {
+            offsets,
+            fx,
+            fy,
+            gx,
+            gy,
+            hit,
+        } = scratch;
+        debug_assert!(fx.len() >= total);
         let yf = y as f32;
         for (k, o) in offsets.iter().enumerate() {
             let py = (yf + o.y) as f64;
@@ -359,13 +405,13 @@ impl PlanView<'_> {
                 (fx[s], fy[s]) = (x0 + xpx * p + xpy * py, y0 + ypx * p + ypy * py);
             }
         }
-        let (mut gx, mut gy) = (vec![0.0f32; padded], vec![0.0f32; padded]);
-        let mut hit = vec![false; padded];
         for s in 0..total {
-            if let Some(g) = self.gradient_cell(fx[s] as f32, fy[s] as f32, rows) {
-                (gx[s], gy[s], hit[s]) = (g.x, g.y, true);
-            }
+            (gx[s], gy[s], hit[s]) = match self.gradient_cell(fx[s] as f32, fy[s] as f32, rows) {
+                Some(g) => (g.x, g.y, true),
+                None => (0.0, 0.0, false),
+            };
         }
+        let (fx, fy, gx, gy, hit) = (&*fx, &*fy, &*gx, &*gy, &*hit);
         let uv = |s: usize| Vec2::new(((fx[s] + 0.5) * rw) as f32, ((fy[s] + 0.5) * rh) as f32);
         // 2. shaded LANES samples at a time, 3. summed per pixel in sample order
         // one sample a pixel: each pixel resolved as it is shaded, no sums kept
