@@ -460,3 +460,59 @@ fn a_render_over_the_memory_budget_is_refused_before_allocating() {
     let o = drape(dir.path(), &["render", "--max-memory", "lots"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Numbers checked where they enter, and inputs never overwritten: a NaN or infinite
+/// camera number, an exaggeration that no f32 geometry survives, and an output path that
+/// names an input are refused with the key or the file, and nothing is written or changed.
+#[test]
+fn nonsense_numbers_and_overwriting_an_input_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("flat.png"), image_bytes()).unwrap();
+    for (name, camera, needle) in [
+        ("azimuth.toml", "azimuth = nan", "camera.azimuth"),
+        ("elevation.toml", "elevation = inf", "camera.elevation"),
+        ("margin.toml", "margin = -1.0", "camera.margin"),
+        (
+            "eye.toml",
+            "eye = [1.0, 2.0, inf]\ntarget = [0.0, 0.0, 0.0]",
+            "camera.eye",
+        ),
+        ("height.toml", "view_height = nan", "camera.view_height"),
+    ] {
+        std::fs::write(
+            d.join(name),
+            format!("[surface]\ndem = \"flat.png\"\n[camera]\n{camera}\n"),
+        )
+        .unwrap();
+        assert_input_error(d, &["render", name, "-o", "o.png"], needle);
+    }
+    assert_input_error(
+        d,
+        &["render", "--dem", "flat.png", "--exaggeration", "1e300", "-o", "o.png"],
+        "surface.exaggeration",
+    );
+    // the output naming the DEM (directly, by another path, or through a scene): usage
+    // error, the input untouched (a scene cannot be overwritten: outputs are images)
+    std::fs::write(d.join("ok.toml"), "[surface]\ndem = \"flat.png\"\n").unwrap();
+    let before = std::fs::read(d.join("flat.png")).unwrap();
+    for (args, input) in [
+        (vec!["render", "--dem", "flat.png", "-o", "flat.png"], "flat.png"),
+        (
+            vec!["render", "--dem", "flat.png", "-o", "./sub/../flat.png"],
+            "flat.png",
+        ),
+        (vec!["render", "ok.toml", "-o", "flat.png"], "flat.png"),
+    ] {
+        std::fs::create_dir_all(d.join("sub")).unwrap();
+        let o = drape(d, &args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains("would overwrite the input") && e.contains(input), "{e}");
+    }
+    assert_eq!(
+        std::fs::read(d.join("flat.png")).unwrap(),
+        before,
+        "the DEM is unchanged"
+    );
+}

@@ -37,6 +37,33 @@ pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3), m
         ));
     }
     let margin = c.margin.unwrap_or(0.02);
+    // every number as it enters: a NaN or infinite one would give an empty or NaN image
+    let finite = |name: &'static str, v: f32, range: std::ops::RangeInclusive<f32>, what: &str| {
+        if v.is_finite() && range.contains(&v) {
+            Ok(())
+        } else {
+            Err(scene.error_at(&key!["camera", name], format!("must be {what}, got {v}")))
+        }
+    };
+    finite("azimuth", azimuth, -1e6..=1e6, "a finite angle in degrees")?;
+    finite("elevation", elevation, -90.0..=90.0, "within -90..90 degrees")?;
+    finite(
+        "margin",
+        margin,
+        0.0..=10.0,
+        "a fraction of the framed size within 0..10",
+    )?;
+    if let Some(vh) = c.view_height {
+        finite("view_height", vh, f32::MIN_POSITIVE..=1e30, "a positive finite height")?;
+    }
+    for (name, v) in [("eye", c.eye), ("target", c.target), ("up", c.up)] {
+        if let Some(v) = v.filter(|v| !v.iter().all(|x| x.is_finite() && x.abs() <= 1e30)) {
+            return Err(scene.error_at(
+                &key!["camera", name],
+                format!("must be three finite numbers, got {v:?}"),
+            ));
+        }
+    }
     let explicit = c.eye.zip(c.target);
     let fixed_aspect = explicit.is_some() || perspective;
     let (w, h) = image_size(scene, ov, || {

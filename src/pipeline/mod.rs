@@ -167,5 +167,34 @@ fn output_path(scene: &LoadedScene, ov: &Overrides, aov: Aov) -> Result<PathBuf>
         PathBuf::from("out").join(format!("{}{suffix}", scene.name))
     });
     crate::output::kind_for(&output)?;
+    refuse_overwriting_an_input(scene, ov, &output)?;
     Ok(output)
+}
+
+/// Refuses an output path that names one of the run's input files (the scene, its DEM or
+/// mesh, a layer's or the colour's raster): writing it would destroy what was read.
+pub fn refuse_overwriting_an_input(scene: &LoadedScene, ov: &Overrides, output: &std::path::Path) -> Result<()> {
+    let Ok(out) = output.canonicalize() else {
+        // nothing there yet: it cannot be an input
+        return Ok(());
+    };
+    let spec = &scene.spec;
+    let mut inputs: Vec<PathBuf> = [ov.dem.clone(), ov.mesh.clone()].into_iter().flatten().collect();
+    if matches!(scene.origin, crate::scene::SceneOrigin::File { .. }) {
+        inputs.push(scene.path.clone());
+    }
+    let written = [spec.surface.dem.as_ref(), spec.surface.mesh.as_ref()]
+        .into_iter()
+        .chain(spec.layers.iter().map(|l| l.path.as_ref()))
+        .chain(spec.material.color.iter().map(|c| c.path.as_ref()))
+        .flatten();
+    inputs.extend(written.map(|p| scene.resolve(p)));
+    match inputs.iter().find(|p| p.canonicalize().is_ok_and(|p| p == out)) {
+        Some(p) => Err(crate::Error::Usage(format!(
+            "{}: the output would overwrite the input {}; write somewhere else",
+            output.display(),
+            p.display()
+        ))),
+        None => Ok(()),
+    }
 }

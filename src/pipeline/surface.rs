@@ -85,6 +85,9 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
     }
 }
 
+/// Largest vertical exaggeration accepted.
+pub const MAX_EXAGGERATION: f64 = 1e4;
+
 /// Loads the DEM at `path` (or its embedded bytes) as a heightfield, with the scene's
 /// and the overrides' cell size, nodata, PNG scale and exaggeration.
 fn load_dem(
@@ -133,10 +136,12 @@ fn load_dem(
         ));
     }
     let exaggeration = ov.exaggeration.or(surf.exaggeration).unwrap_or(1.0);
-    if !exaggeration.is_finite() || exaggeration < 0.0 {
+    // past 1e4 the exaggerated relief of any real DEM dwarfs its extent by orders of
+    // magnitude, and f32 geometry (and the tracer's boxes) degenerate
+    if !(0.0..=MAX_EXAGGERATION).contains(&exaggeration) {
         return Err(scene.error_at(
             &key!["surface", "exaggeration"],
-            format!("must be a finite number >= 0, got {exaggeration}"),
+            format!("must be a number within 0..{MAX_EXAGGERATION}, got {exaggeration:e}"),
         ));
     }
     let full = raster.full_size;
