@@ -331,14 +331,10 @@ impl Mapping {
 
 /// Samples `field` at every texel centre of a `width x height` grid.
 pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize) -> Grid<f32> {
-    // A DEM-derived field reads four cells' gradients a texel: where that is more than
-    // the DEM has cells, computing every cell's once is cheaper (else each is computed
-    // where it is read, and the grid is never built).
+    // a DEM-derived field other than elevation reads gradients at every texel
     let reads_gradients = field.needs_heightfield() && !matches!(field, Field::Elevation);
     if let (true, Source::HeightField(hf)) = (reads_gradients, &surface.source) {
-        if (width * height).saturating_mul(4) >= hf.width * hf.height {
-            let _ = hf.gradients();
-        }
+        hf.prepare_gradients_for(width * height);
     }
     let mut data = vec![0.0f32; width * height];
     data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {

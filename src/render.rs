@@ -258,9 +258,9 @@ pub struct Rendered8 {
 /// `band_rows` rows, each band handed to `sink` while the next is shaded (two band
 /// buffers, both on the same pool: the "render" and "write" timings overlap, so they add
 /// up to more than the wall time), so neither the float image (16 bytes a pixel) nor the
-/// 8-bit one exists whole: what `drape render -o OUT.png|OUT.tif` uses for DEMs. `None` when those renderers do not apply (`selection`
-/// chose the GPU, a mesh, Mitsuba frames, `--dem-renderer triangles`): render with
-/// [`render_with`] then.
+/// 8-bit one exists whole: what `drape render -o OUT.png|OUT.tif` uses for DEMs. `None`
+/// when those renderers do not apply (`selection` chose the GPU, a mesh, Mitsuba frames,
+/// `--dem-renderer triangles`): render with [`render_with`] then.
 pub fn render_rgba8_bands(
     p: &Prepared,
     selection: &Selection,

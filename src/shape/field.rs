@@ -109,11 +109,7 @@ impl NormalField {
         match &surface.source {
             Source::HeightField(hf) => {
                 let ext = hf.extent();
-                // four cells' gradients a texel: where that is more than the DEM has cells,
-                // every cell's computed once is cheaper
-                if (width * height).saturating_mul(4) >= hf.width * hf.height {
-                    let _ = hf.gradients();
-                }
+                hf.prepare_gradients_for(width * height);
                 Self::collect(width, height, |i, j| {
                     let uv = uv_of(i, j);
                     let z = hf.elevation_at_uv(uv);

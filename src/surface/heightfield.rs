@@ -114,6 +114,16 @@ impl HeightField {
         })
     }
 
+    /// Computes every cell's gradient now ([`HeightField::gradients`]) when something is
+    /// about to read the bilinear gradient at `points` points (four cells each) and that
+    /// is at least as many cells as the DEM has; fewer reads compute each cell's where it
+    /// is read ([`HeightField::gradient`]), and the grid is never built.
+    pub fn prepare_gradients_for(&self, points: usize) {
+        if points.saturating_mul(4) >= self.width * self.height {
+            let _ = self.gradients();
+        }
+    }
+
     /// The gradients when [`HeightField::gradients`] has computed them already.
     pub fn gradients_if_computed(&self) -> Option<&[[f32; 2]]> {
         self.gradients.get().map(|g| &g[..])

@@ -7,12 +7,12 @@
 pub mod plan;
 pub mod tracer;
 
+use std::ops::Range;
+
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::camera::{Camera, CameraRay};
-use std::ops::Range;
-
 use crate::cpu::shade_row;
 use crate::image::{Image, RenderOptions};
 use crate::perturb::LayerStack;

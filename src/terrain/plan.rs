@@ -102,14 +102,23 @@ impl<'a> PlanView<'a> {
         let j = (fy as i32 as usize).min(h - 2);
         let (lx, ly) = (fx - i as f32, fy - j as f32);
         let ok = |i: usize, j: usize| hf.z(i, j).is_finite();
-        match (ok(i, j), ok(i + 1, j), ok(i, j + 1), ok(i + 1, j + 1)) {
-            (true, true, true, true) => true,
-            (false, true, true, true) => lx + ly >= 1.0,
-            (true, false, true, true) => ly >= lx,
-            (true, true, false, true) => lx >= ly,
-            (true, true, true, false) => lx + ly <= 1.0,
-            _ => false,
-        }
+        quad_covers([ok(i, j), ok(i + 1, j), ok(i, j + 1), ok(i + 1, j + 1)], lx, ly)
+    }
+}
+
+/// True when the point at `(lx, ly)` (0..1 within a cell-centre quad) lies on the terrain
+/// mesh, given which of the quad's corners (top-left, top-right, bottom-left,
+/// bottom-right) are valid: every point of a quad with four, the triangle three keep
+/// ([`HeightField::to_mesh`]'s rule), none otherwise.
+#[inline(always)]
+fn quad_covers(ok: [bool; 4], lx: f32, ly: f32) -> bool {
+    match ok {
+        [true, true, true, true] => true,
+        [false, true, true, true] => lx + ly >= 1.0,
+        [true, false, true, true] => ly >= lx,
+        [true, true, false, true] => lx >= ly,
+        [true, true, true, false] => lx + ly <= 1.0,
+        _ => false,
     }
 }
 
@@ -222,15 +231,10 @@ impl PlanView<'_> {
             return Some(sum4());
         }
         let ok = corners.map(|c| !c[0].is_nan());
-        let covered = match ok {
-            [true, true, true, true] => return Some(sum4()),
-            [false, true, true, true] => lx + ly >= 1.0,
-            [true, false, true, true] => ly >= lx,
-            [true, true, false, true] => lx >= ly,
-            [true, true, true, false] => lx + ly <= 1.0,
-            _ => false,
-        };
-        if !covered {
+        if ok == [true; 4] {
+            return Some(sum4());
+        }
+        if !quad_covers(ok, lx, ly) {
             return None;
         }
         let (mut sum, mut wsum) = (Vec2::ZERO, 0.0);
