@@ -3,6 +3,12 @@
 //!
 //! Coordinates here are *surface coordinates* `s = (u * L_u, v * L_v)` in world units
 //! (metres on terrain), x along +u and y along +v (down the image).
+//!
+//! Spots are placed in world units by a global hash: the grid of spacing `s` is anchored
+//! at the world origin, cell `(gx, gy)` covers `[gx s, (gx + 1) s) x [gy s, (gy + 1) s)`
+//! and its jitter is a hash of the seed and `(gx, gy)` alone. A surface says where it lies
+//! in that frame ([`SpotFrame::anchor`]), so any window of a DEM gets exactly the spots the
+//! whole DEM has there, including those just outside it whose Gaussians reach in.
 
 use glam::{DVec2, Vec2};
 
@@ -91,6 +97,29 @@ fn floor2(v: DVec2) -> DVec2 {
     DVec2::new(f(v.x), f(v.y))
 }
 
+/// Where a surface lies in the world frame spots are placed in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotFrame {
+    /// World position (world units: metres on terrain; x east or +u, y south or +v) of
+    /// surface point (0, 0). A georeferenced DEM's is its north-west corner in CRS units
+    /// times metres per unit; a mesh's UV domain and an unreferenced DEM's is (0, 0).
+    pub anchor: DVec2,
+    /// Extent of the whole surface this one is cut from, world units (a window's DEM's;
+    /// else the surface's own): the default layers' sigmas scale with it, so a window
+    /// gets the whole DEM's layers.
+    pub whole_extent: Vec2,
+}
+
+impl SpotFrame {
+    /// The frame of a surface of `extent` that is cut from nothing, anchored at (0, 0).
+    pub fn at_origin(extent: Vec2) -> SpotFrame {
+        SpotFrame {
+            anchor: DVec2::ZERO,
+            whole_extent: extent,
+        }
+    }
+}
+
 /// One layer's spots over a domain of `extent` world units.
 #[derive(Clone, Debug)]
 pub struct SpotArray {
@@ -98,17 +127,27 @@ pub struct SpotArray {
     pub params: SpotParams,
     /// Domain size (L_u, L_v), world units.
     pub extent: DVec2,
-    /// Grid cells across and down.
+    /// Grid cells across and down: every cell whose spot can reach the domain.
     pub cells: (usize, usize),
-    /// Surface coordinates of cell (0,0)'s corner (the grid is centred on the domain).
+    /// Global index `(gx, gy)` of the first cell (the placement hash's key).
+    pub first_cell: (i64, i64),
+    /// Surface coordinates of the first cell's corner.
     pub origin: DVec2,
     /// Spot centres, one per cell, row-major, surface coordinates.
     pub centres: Vec<DVec2>,
 }
 
 impl SpotArray {
-    /// Places one jittered spot per grid cell over `[0, L_u] x [0, L_v]`.
+    /// Places one jittered spot per grid cell over `[0, L_u] x [0, L_v]`, the grid
+    /// anchored at surface point (0, 0) ([`SpotArray::anchored`] with anchor zero).
     pub fn new(params: SpotParams, extent: Vec2) -> Result<SpotArray, String> {
+        Self::anchored(params, extent, DVec2::ZERO)
+    }
+
+    /// Places the world's spots over `[0, L_u] x [0, L_v]` for a surface whose point
+    /// (0, 0) lies at `anchor` in the world frame (world units): every spot whose
+    /// truncated Gaussian reaches the domain, each where the global hash puts it.
+    pub fn anchored(params: SpotParams, extent: Vec2, anchor: DVec2) -> Result<SpotArray, String> {
         let p = params;
         if !(p.sigma.is_finite() && p.sigma > 0.0) {
             return Err(format!("sigma must be positive, got {}", p.sigma));
@@ -122,9 +161,22 @@ impl SpotArray {
         if !(p.truncate.is_finite() && p.truncate >= 1.0) {
             return Err(format!("truncate must be at least 1 sigma, got {}", p.truncate));
         }
+        if !anchor.is_finite() {
+            return Err(format!("the surface's anchor must be finite, got {anchor}"));
+        }
         let extent = extent.as_dvec2();
-        let nx = (extent.x / p.spacing).ceil().max(1.0);
-        let ny = (extent.y / p.spacing).ceil().max(1.0);
+        // cells whose spot (within its cell +- jitter/2) comes within the truncation
+        // radius of the domain: [anchor - r, anchor + extent + r] in world units
+        let r = p.truncate * p.sigma;
+        let lo = ((anchor - DVec2::splat(r)) / p.spacing).floor();
+        let hi = ((anchor + extent + DVec2::splat(r)) / p.spacing).floor();
+        let (nx, ny) = (hi.x - lo.x + 1.0, hi.y - lo.y + 1.0);
+        if !(lo.abs().max_element() < 4.0e18 && hi.abs().max_element() < 4.0e18) {
+            return Err(format!(
+                "spacing {} is too small for a surface anchored at {anchor} (the grid index would overflow)",
+                p.spacing
+            ));
+        }
         if nx * ny > MAX_SPOTS as f64 {
             return Err(format!(
                 "sigma {} with spacing {} gives {:.0} spots over a {:.6} x {:.6} surface (limit {MAX_SPOTS}); use a larger sigma",
@@ -132,22 +184,27 @@ impl SpotArray {
             ));
         }
         let (nx, ny) = (nx as usize, ny as usize);
-        let origin = (extent - DVec2::new(nx as f64, ny as f64) * p.spacing) * 0.5;
+        let first_cell = (lo.x as i64, lo.y as i64);
         let mut centres = Vec::with_capacity(nx * ny);
         let base = splitmix64(p.seed ^ 0xD1B5_4A32_D192_ED03);
         for cy in 0..ny {
+            let gy = first_cell.1 + cy as i64;
             for cx in 0..nx {
-                let h = splitmix64(base ^ splitmix64(((cy as u64) << 32) | cx as u64));
+                let gx = first_cell.0 + cx as i64;
+                let h = splitmix64(base ^ splitmix64(splitmix64(gx as u64) ^ gy as u64));
                 let jx = (unit(h) - 0.5) * p.jitter;
                 let jy = (unit(splitmix64(h)) - 0.5) * p.jitter;
-                centres.push(origin + (DVec2::new(cx as f64 + 0.5 + jx, cy as f64 + 0.5 + jy)) * p.spacing);
+                // world position, then surface coordinates (f64: exact to ~1e-9 m at 1e7 m)
+                let world = DVec2::new(gx as f64 + 0.5 + jx, gy as f64 + 0.5 + jy) * p.spacing;
+                centres.push(world - anchor);
             }
         }
         Ok(SpotArray {
             params,
             extent,
             cells: (nx, ny),
-            origin,
+            first_cell,
+            origin: lo * p.spacing - anchor,
             centres,
         })
     }
@@ -215,6 +272,38 @@ mod tests {
             let nominal = a.origin + cell * p.spacing;
             let off = (*c - nominal).abs();
             assert!(off.max_element() <= p.jitter * p.spacing / 2.0 + 1e-9);
+        }
+    }
+
+    #[test]
+    fn a_window_has_the_spots_the_whole_surface_has_there() {
+        let p = SpotParams::with_sigma(3.0);
+        let anchor = DVec2::new(5.123e5, -4.4e6); // a UTM corner, metres
+        let whole = SpotArray::anchored(p, Vec2::new(900.0, 700.0), anchor).unwrap();
+        let reach = p.truncate * p.sigma;
+        for off in [DVec2::new(0.0, 0.0), DVec2::new(131.5, 47.25), DVec2::new(600.0, 512.0)] {
+            let ext = Vec2::new(250.0, 180.0);
+            let win = SpotArray::anchored(p, ext, anchor + off).unwrap();
+            let near = |c: DVec2| {
+                let q = c.clamp(DVec2::ZERO, ext.as_dvec2());
+                (c - q).length() <= reach
+            };
+            // every spot that reaches the window, in both, at the same world position
+            let mut a: Vec<DVec2> = whole.centres.iter().map(|c| *c - off).filter(|c| near(*c)).collect();
+            let mut b: Vec<DVec2> = win.centres.iter().copied().filter(|c| near(*c)).collect();
+            let key = |v: &DVec2| ((v.y * 1e3).round() as i64, (v.x * 1e3).round() as i64);
+            a.sort_by_key(key);
+            b.sort_by_key(key);
+            assert_eq!(a.len(), b.len(), "window at {off}");
+            assert!(a.len() > 100);
+            for (x, y) in a.iter().zip(&b) {
+                assert!((*x - *y).length() < 1e-6, "{x} vs {y}");
+            }
+            // and the field itself, at points across the window
+            for q in [DVec2::new(1.0, 1.0), DVec2::new(125.0, 90.0), DVec2::new(249.0, 179.0)] {
+                let (gw, gh) = (win.gradient(q), whole.gradient(q + off));
+                assert!((gw - gh).length() < 1e-9, "{gw} vs {gh}");
+            }
         }
     }
 

@@ -333,3 +333,84 @@ fn a_window_renders_its_part_of_the_dem_georeferenced_or_is_refused_clearly() {
         "{e}"
     );
 }
+
+/// Spots are placed in world units by a global hash (docs/design.md §4): a window of a
+/// DEM gets the default layers of the whole DEM (their sigmas scale with the whole file)
+/// and the spots the whole DEM has there, so each layer's perturbation at a ground point
+/// is the whole DEM's, to within the two texel grids' bilinear sampling (the window's
+/// maps are its own grid over its own extent), here at 24 texels per sigma: spots
+/// placed anywhere else would differ by tens of degrees.
+#[test]
+fn a_window_is_draped_with_the_whole_dems_spots() {
+    use drape::pipeline::{prepare, Overrides};
+    use drape::scene::LoadedScene;
+    for dem in ["scenes/data/jacksboro.tif", "tests/data/webmercator.tif"] {
+        let path = repo().join(dem);
+        let full = read_at(&path, 0);
+        let g = full.georef.unwrap();
+        let (w, h) = (full.width as f64, full.height as f64);
+        // a window of whole cells, off-centre, and its cells' edges
+        let (c0, c1, r0, r1) = (
+            (w * 0.3).floor(),
+            (w * 0.8).floor(),
+            (h * 0.2).floor(),
+            (h * 0.6).floor(),
+        );
+        let window = [
+            g.west + g.dx * (c0 + 0.25),
+            g.north - g.dy * (r1 - 0.25),
+            g.west + g.dx * (c1 - 0.25),
+            g.north - g.dy * (r0 + 0.25),
+        ];
+        let ov = |window| Overrides {
+            dem: Some(path.clone()),
+            dem_level: Some(level::DemLevel::Level(0)),
+            window,
+            ..Overrides::default()
+        };
+        let mut scene = LoadedScene::empty("w");
+        scene.spec.perturbation.texels_per_sigma = 24.0;
+        let whole = prepare(&scene, &ov(None)).unwrap();
+        let part = prepare(&scene, &ov(Some(window))).unwrap();
+        let sigmas = |p: &drape::pipeline::Prepared| p.specs.iter().map(|s| s.sigma).collect::<Vec<_>>();
+        assert_eq!(sigmas(&whole), sigmas(&part), "{dem}: the default layers' sigmas");
+        let (fw, fp) = (whole.surface.spot_frame, part.surface.spot_frame);
+        let (lw, lp) = (whole.surface.uv_extent.as_dvec2(), part.surface.uv_extent.as_dvec2());
+        // the window's corner is c0 x r0 cells into the whole DEM
+        let cell = lw / glam::DVec2::new(w, h);
+        let off = fp.anchor - fw.anchor;
+        assert!(
+            (off - glam::DVec2::new(c0, r0) * cell).abs().max_element() < 1e-6 * lw.max_element(),
+            "{dem}: {off}"
+        );
+        let mut worst = 0.0f64;
+        let mut errs = Vec::new();
+        let n = 60;
+        for (lw_maps, lp_maps) in whole.stack.layers().iter().zip(part.stack.layers()) {
+            assert_eq!(lw_maps.sigma, lp_maps.sigma);
+            for j in 0..n {
+                for i in 0..n {
+                    // ground points inside the window, two cells off its edges
+                    let q = glam::DVec2::new(
+                        2.0 * cell.x + (lp.x - 4.0 * cell.x) * i as f64 / (n - 1) as f64,
+                        2.0 * cell.y + (lp.y - 4.0 * cell.y) * j as f64 / (n - 1) as f64,
+                    );
+                    let uv_p = (q / lp).as_vec2();
+                    let uv_w = ((q + off) / lw).as_vec2();
+                    let (_, dp) = lp_maps.sample(uv_p);
+                    let (_, dw) = lw_maps.sample(uv_w);
+                    let nrm = |d: glam::Vec2| glam::Vec3::new(d.x, d.y, (1.0 - d.length_squared()).max(0.0).sqrt());
+                    let e = crate::util::angle_deg(nrm(dp), nrm(dw));
+                    worst = worst.max(e);
+                    errs.push(e);
+                }
+            }
+        }
+        errs.sort_by(f64::total_cmp);
+        let p99 = errs[errs.len() * 99 / 100];
+        eprintln!(
+            "{dem}: window {c0}..{c1} x {r0}..{r1}: perturbation differs by p99 {p99:.3} deg, max {worst:.3} deg"
+        );
+        assert!(p99 < 0.1 && worst < 0.3, "{dem}: p99 {p99} max {worst} degrees");
+    }
+}

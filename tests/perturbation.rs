@@ -8,18 +8,20 @@ use glam::{DVec2, Vec2, Vec3};
 
 use crate::util::angle_deg;
 
-/// One isolated spot in the middle of a 20 sigma square, no truncation to speak of.
+/// One isolated spot in the middle of a 20 sigma square, no truncation to speak of: the
+/// world's grid of 60 sigma cells, the square placed so that one cell's centre is its
+/// centre and no other spot comes within 12 sigma of it.
 fn single_spot(sigma: f64) -> SpotArray {
     let extent = 20.0 * sigma;
     let params = SpotParams {
         sigma,
-        spacing: extent,
+        spacing: 60.0 * sigma,
         jitter: 0.0,
         relief: 1.0,
         seed: 1,
         truncate: 12.0,
     };
-    let a = SpotArray::new(params, Vec2::splat(extent as f32)).unwrap();
+    let a = SpotArray::anchored(params, Vec2::splat(extent as f32), DVec2::splat(20.0 * sigma)).unwrap();
     assert_eq!(a.centres.len(), 1);
     a
 }

@@ -95,9 +95,22 @@ fn analytic_surfaces_give_their_shape_index_and_curvedness() {
 /// One layer of spots (sigma 1, `spacing` sigmas apart, no jitter) over a square of
 /// `extent` world units, `texels` a side, modulated by `data(u, v)`.
 fn layer(spacing: f64, jitter: f64, extent: f32, texels: usize, data: impl Fn(f32, f32) -> f32) -> LayerStack {
+    seeded_layer(1, spacing, jitter, extent, texels, data)
+}
+
+/// [`layer`] with the placement seed `seed`.
+fn seeded_layer(
+    seed: u64,
+    spacing: f64,
+    jitter: f64,
+    extent: f32,
+    texels: usize,
+    data: impl Fn(f32, f32) -> f32,
+) -> LayerStack {
     let sp = SpotParams {
         spacing,
         jitter,
+        seed,
         ..SpotParams::with_sigma(1.0)
     };
     let spots = SpotArray::new(sp, Vec2::splat(extent)).unwrap();
@@ -221,25 +234,31 @@ fn gauss(i: usize, j: usize, seed: u64) -> f32 {
 fn a_sharp_data_step_is_marked_in_the_shape_index() {
     // the seed's SEM boundaries: data 0.25 left of u = 0.5, 1.0 right of it
     let (n, extent) = (256, 32.0);
-    let stack = layer(4.0, 0.5, extent, n, |u, _| if u < 0.5 { 0.25 } else { 1.0 });
+    // pooled over 8 placements: one placement's 64 spots may happen to sit on the step
+    // or beside it, which moves these fractions by +-10 points
+    let stacks: Vec<LayerStack> = (1..=8)
+        .map(|seed| seeded_layer(seed, 4.0, 0.5, extent, n, |u, _| if u < 0.5 { 0.25 } else { 1.0 }))
+        .collect();
     for est in ESTIMATORS {
-        let maps = analyse(&field_of(&stack, n, extent), &params(est));
         let (mut on, mut off) = (Vec::new(), Vec::new());
         let (mut c_on, mut c_off) = (Vec::new(), Vec::new());
-        for j in 0..n {
-            for i in 0..n {
-                let k = j * n + i;
-                let s = maps.shape_index[k];
-                if s.is_nan() {
-                    continue;
-                }
-                // texels 127 and 128 straddle the step; "away" is more than 2 sigma from it
-                if i == 127 || i == 128 {
-                    on.push(s);
-                    c_on.push(maps.curvedness[k]);
-                } else if (i as f32 - 127.5).abs() > 16.0 {
-                    off.push(s);
-                    c_off.push(maps.curvedness[k]);
+        for stack in &stacks {
+            let maps = analyse(&field_of(stack, n, extent), &params(est));
+            for j in 0..n {
+                for i in 0..n {
+                    let k = j * n + i;
+                    let s = maps.shape_index[k];
+                    if s.is_nan() {
+                        continue;
+                    }
+                    // texels 127 and 128 straddle the step; "away" is more than 2 sigma from it
+                    if i == 127 || i == 128 {
+                        on.push(s);
+                        c_on.push(maps.curvedness[k]);
+                    } else if (i as f32 - 127.5).abs() > 16.0 {
+                        off.push(s);
+                        c_off.push(maps.curvedness[k]);
+                    }
                 }
             }
         }

@@ -321,9 +321,10 @@ fn the_plan_kernel_lanes_and_blocks_agree_with_its_scalar_shading_per_sample() {
             );
             // the kernel's samples sit where the affine image-to-cell map puts them, the
             // scalar path's where each camera ray meets the mid elevation: the same points
-            // but for f32 rounding (0.05 degrees on the steepest fixture)
+            // but for f32 rounding (0.07 degrees on the steepest fixture, whose spots
+            // are smallest in texels)
             assert!(worst <= 1, "{name} {aov:?} ss {ss}: {worst}/255");
-            assert!(deg <= 0.06, "{name} {aov:?} ss {ss}: normals differ by {deg} degrees");
+            assert!(deg <= 0.1, "{name} {aov:?} ss {ss}: normals differ by {deg} degrees");
             assert_eq!(coverage, 0, "{name} {aov:?} ss {ss}: coverage differs");
             assert!(lanes.pixels.iter().any(|p| p.w > 0.0), "{name}: the terrain is in view");
             n += 1;

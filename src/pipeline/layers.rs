@@ -121,7 +121,7 @@ pub fn build_layers(
     let mut layers = Vec::new();
     for (i, s) in specs.iter().enumerate() {
         let name = s.name.clone().unwrap_or_else(|| format!("layer{i}"));
-        let spots = SpotArray::new(spot_params(s), surface.uv_extent)
+        let spots = SpotArray::anchored(spot_params(s), surface.uv_extent, surface.spot_frame.anchor)
             .map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
         let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
         let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;

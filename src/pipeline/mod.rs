@@ -153,7 +153,7 @@ fn layer_specs(scene: &LoadedScene, ov: &Overrides, surface: &Surface) -> Vec<La
         && scene.spec.layers.is_empty()
         && scene.origin == SceneOrigin::CommandLine
     {
-        default_layers(surface.uv_extent)
+        default_layers(surface.spot_frame.whole_extent)
     } else {
         scene.spec.layers.clone()
     }

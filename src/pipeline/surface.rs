@@ -13,10 +13,12 @@ use crate::key;
 use crate::raster::level::{DemLevel, LevelChoice};
 use crate::raster::{read_raster, read_raster_bytes, ReadOptions};
 use crate::scene::{LoadedScene, ProjectionKind, SceneOrigin, ShapeKind, DEFAULT_SCENE_DEM, DEFAULT_SCENE_DEM_PATH};
+use crate::spots::SpotFrame;
 use crate::surface::mesh_io::read_mesh;
 use crate::surface::procedural::{tessellate, Sphere, Torus};
 use crate::surface::tangent::{self, FrameMethod, TangentReport};
 use crate::surface::{normals, uv, HeightField, Mesh, Surface};
+use glam::{DVec2, Vec2};
 
 /// Default cap on the mesh's vertices along its longer side (about 8 million triangles,
 /// 2 GiB with the BVH): shading normals and perturbation maps keep full resolution, so
@@ -96,7 +98,7 @@ fn load_dem(
     path: &Path,
     embedded: Option<&'static [u8]>,
     level: LevelChoice,
-) -> Result<(HeightField, (usize, usize))> {
+) -> Result<(HeightField, (usize, usize), SpotFrame)> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
         nodata: surf.nodata,
@@ -110,31 +112,48 @@ fn load_dem(
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,
         None => read_raster(path, &opts)?,
     };
-    let (dx, dy) = match (
-        ov.cell_size.map(|c| (c, c)),
-        surf.cell_size.map(|c| c.pair()),
-        raster.georef,
-    ) {
-        (Some(c), _, _) | (None, Some(c), _) => {
-            // given for the file's full-resolution cells
-            let (fw, fh) = raster.full_size;
-            (
-                c.0 * fw as f64 / raster.width as f64,
-                c.1 * fh as f64 / raster.height as f64,
-            )
-        }
-        (None, None, Some(g)) => g.cell_size_m(raster.height),
-        (None, None, None) => {
-            let (fw, fh) = raster.full_size;
-            (fw as f64 / raster.width as f64, fh as f64 / raster.height as f64)
-        }
+    // full-resolution cells of the whole file, metres: its own (the georeference at the
+    // file's centre latitude), or the one given, or 1
+    let (fw, fh) = raster.full_size;
+    let given = ov.cell_size.map(|c| (c, c)).or(surf.cell_size.map(|c| c.pair()));
+    let full_cell = match (given, raster.file_georef) {
+        (Some(c), _) => c,
+        (None, Some(g)) => g.cell_size_m(raster.file_size.1),
+        (None, None) => (1.0, 1.0),
     };
-    if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite()) {
+    if !(full_cell.0 > 0.0 && full_cell.1 > 0.0 && full_cell.0.is_finite() && full_cell.1.is_finite()) {
         return Err(scene.error_at(
             &key!["surface", "cell_size"],
-            format!("cell size must be positive, got {dx} x {dy}"),
+            format!("cell size must be positive, got {} x {}", full_cell.0, full_cell.1),
         ));
     }
+    // this raster's cells (a level's are larger), and where its corner lies in the world
+    // frame spots are placed in: CRS units times the file's metres per unit
+    let (dx, dy, anchor) = match (raster.georef, raster.file_georef) {
+        (Some(g), Some(file)) => {
+            let per_unit = (full_cell.0 / file.dx, full_cell.1 / file.dy);
+            let anchor = DVec2::new(g.west * per_unit.0, -g.north * per_unit.1);
+            (g.dx * per_unit.0, g.dy * per_unit.1, anchor)
+        }
+        _ => (
+            full_cell.0 * fw as f64 / raster.width as f64,
+            full_cell.1 * fh as f64 / raster.height as f64,
+            DVec2::ZERO,
+        ),
+    };
+    if !(dx > 0.0 && dy > 0.0 && dx.is_finite() && dy.is_finite() && anchor.is_finite()) {
+        return Err(Error::input(
+            path,
+            format!("cell size {dx} x {dy} m (or the corner {anchor}) is not a positive finite number"),
+        ));
+    }
+    let frame = SpotFrame {
+        anchor,
+        whole_extent: Vec2::new(
+            (raster.file_size.0 as f64 * full_cell.0) as f32,
+            (raster.file_size.1 as f64 * full_cell.1) as f32,
+        ),
+    };
     let exaggeration = ov.exaggeration.or(surf.exaggeration).unwrap_or(1.0);
     // past 1e4 the exaggerated relief of any real DEM dwarfs its extent by orders of
     // magnitude, and f32 geometry (and the tracer's boxes) degenerate
@@ -145,7 +164,7 @@ fn load_dem(
         ));
     }
     let full = raster.full_size;
-    Ok((HeightField::from_raster(raster, dx, dy, exaggeration), full))
+    Ok((HeightField::from_raster(raster, dx, dy, exaggeration), full, frame))
 }
 
 /// The level of the DEM a scene's view needs ([`DemLevel`]): a fixed level when the
@@ -363,7 +382,7 @@ fn dem_surface(
     notes: &mut Vec<String>,
 ) -> Result<BuiltSurface> {
     let t0 = Instant::now();
-    let (hf, full) = load_dem(scene, ov, path, embedded, dem_level_choice(scene, ov, supersample))?;
+    let (hf, full, spot_frame) = load_dem(scene, ov, path, embedded, dem_level_choice(scene, ov, supersample))?;
     timings.push(("load", t0.elapsed()));
     if full != (hf.width, hf.height) {
         notes.push(format!(
@@ -401,6 +420,7 @@ fn dem_surface(
         ));
     }
     let mut surface = Surface::from_heightfield(hf, max_side);
+    surface.spot_frame = spot_frame;
     match ov.frames.or(scene.spec.surface.frames) {
         Some(FrameMethod::Mitsuba) => surface.use_mitsuba_frames(),
         Some(FrameMethod::Mikktspace) => {

@@ -100,20 +100,23 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
                 && dy < 0.1
         }
     };
+    let georef = GeoRef {
+        west,
+        north,
+        dx,
+        dy,
+        geographic,
+        ground_scale: 1.0,
+    };
     Ok(Raster {
         width,
         height,
         values,
-        georef: Some(GeoRef {
-            west,
-            north,
-            dx,
-            dy,
-            geographic,
-            ground_scale: 1.0,
-        }),
+        georef: Some(georef),
         geokeys: None,
         factor: 1,
         full_size: (width, height),
+        file_size: (width, height),
+        file_georef: Some(georef),
     })
 }

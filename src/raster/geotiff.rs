@@ -172,6 +172,8 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     };
     let (level_w, level_h) = level::size(width, height, factor);
     Ok(Raster {
+        file_size: (width, height),
+        file_georef: georef,
         georef: georef.map(|g| {
             let l = g.for_level(width, height, level_w, level_h);
             GeoRef {

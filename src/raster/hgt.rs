@@ -67,18 +67,19 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         })
         .collect();
     // Samples sit on whole-degree lines (pixel-is-point): edges are half a cell outside.
+    let georef = GeoRef {
+        west: lon - cell / 2.0,
+        north: lat + 1.0 + cell / 2.0,
+        dx: cell,
+        dy: cell,
+        geographic: true,
+        ground_scale: 1.0,
+    };
     Ok(Raster {
         width: n,
         height: n,
         values,
-        georef: Some(GeoRef {
-            west: lon - cell / 2.0,
-            north: lat + 1.0 + cell / 2.0,
-            dx: cell,
-            dy: cell,
-            geographic: true,
-            ground_scale: 1.0,
-        }),
+        georef: Some(georef),
         // SRTM tiles are WGS 84 geographic
         geokeys: Some(super::GeoKeys {
             directory: vec![1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 1, 2048, 0, 1, 4326],
@@ -88,5 +89,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         }),
         factor: 1,
         full_size: (n, n),
+        file_size: (n, n),
+        file_georef: Some(georef),
     })
 }

@@ -102,8 +102,15 @@ pub struct Raster {
     /// Full-resolution cells per cell of this raster along each axis (1, or `2^level`
     /// when a reduced level was read: [`ReadOptions::level`]).
     pub factor: usize,
-    /// The file's full-resolution size (columns, rows).
+    /// Full-resolution cells (columns, rows) this raster covers: the file's, or a
+    /// window's.
     pub full_size: (usize, usize),
+    /// The whole file's full-resolution size (columns, rows), whatever window was read.
+    pub file_size: (usize, usize),
+    /// The whole file's georeference at full resolution, whatever window and level were
+    /// read: metres per CRS unit, and the default layers' scale, come from it, so that a
+    /// window of a file is measured like the whole file.
+    pub file_georef: Option<GeoRef>,
 }
 
 /// A GeoTIFF's coordinate reference system as its keys: GeoKeyDirectory, GeoDoubleParams

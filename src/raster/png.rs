@@ -52,6 +52,8 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         geokeys: None,
         factor: 1,
         full_size: (w as usize, h as usize),
+        file_size: (w as usize, h as usize),
+        file_georef: None,
     })
 }
 

@@ -73,6 +73,9 @@ pub struct Surface {
     pub source: Source,
     /// World length (metres) spanned by u in [0,1] and by v in [0,1].
     pub uv_extent: Vec2,
+    /// Where the surface lies in the world frame spots are placed in (a DEM window's
+    /// corner, the whole DEM's extent); at the origin unless the loader says.
+    pub spot_frame: crate::spots::SpotFrame,
     /// Which tangent frames shading uses.
     pub frames: FrameMethod,
     /// Per-triangle dp/du, for [`FrameMethod::Mitsuba`] (empty otherwise).
@@ -115,6 +118,7 @@ impl Surface {
             mesh_stride: stride,
             source: Source::HeightField(hf),
             uv_extent,
+            spot_frame: crate::spots::SpotFrame::at_origin(uv_extent),
             frames: FrameMethod::Analytic,
             dpdu: Vec::new(),
             report: TangentReport::default(),
@@ -143,6 +147,7 @@ impl Surface {
             mesh_stride: 1,
             source: Source::Mesh(bake),
             uv_extent,
+            spot_frame: crate::spots::SpotFrame::at_origin(uv_extent),
             frames,
             dpdu,
             report,
