@@ -108,21 +108,147 @@ pub struct LayerMaps {
     pub modulation: Grid<f32>,
 }
 
+/// Where a layer's bilinear filter reads on a `w x h` texel-centred grid at `(u, v)`
+/// (clamp to edge, [`crate::grid::footprint`]'s coordinates): columns `i0, i1` with the
+/// weight `fx` of `i1`, rows `j0, j1` with the weight `fy` of `j1`.
+#[derive(Clone, Copy, Debug)]
+struct Taps {
+    i0: usize,
+    i1: usize,
+    fx: f32,
+    j0: usize,
+    j1: usize,
+    fy: f32,
+}
+
+/// The column half of [`Taps`]: `(i0, i1, fx)` for `u` on a grid `w` texels wide.
+#[inline(always)]
+fn column_taps(u: f32, w: usize) -> (usize, usize, f32) {
+    let x = (u * w as f32 - 0.5).clamp(0.0, (w - 1) as f32);
+    // 0 <= x <= w - 1 < 2^31 (NaN gives 0 either way): truncation to i32 is floor
+    let i0 = x as i32 as usize;
+    (i0, (i0 + 1).min(w - 1), x - i0 as f32)
+}
+
+/// [`column_taps`] for `L` lanes at once, as arrays the compiler vectorises: `(i0, i1, fx)`.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn column_taps_lanes<const L: usize>(u: &[f32; L], w: usize) -> ([usize; L], [usize; L], [f32; L]) {
+    let x: [f32; L] = std::array::from_fn(|i| (u[i] * w as f32 - 0.5).clamp(0.0, (w - 1) as f32));
+    let i0: [usize; L] = x.map(|x| x as i32 as usize);
+    let i1: [usize; L] = i0.map(|i| (i + 1).min(w - 1));
+    let fx: [f32; L] = std::array::from_fn(|i| x[i] - i0[i] as f32);
+    (i0, i1, fx)
+}
+
+impl Taps {
+    #[inline(always)]
+    fn at(u: f32, v: f32, w: usize, h: usize) -> Taps {
+        let (i0, i1, fx) = column_taps(u, w);
+        let (j0, j1, fy) = column_taps(v, h);
+        Taps { i0, i1, fx, j0, j1, fy }
+    }
+}
+
+/// The bilinear filter in its separable order, the one every sampler of the layers uses
+/// so they give the same bits: down each column first (`top (1 - fy) + bottom fy`), then
+/// across (`left (1 - fx) + right fx`). `T` is a texel: f32, or `[dx, dy, F, 0]` as a Vec4.
+#[inline(always)]
+fn lerp_down<T>(top: T, bottom: T, fy: f32) -> T
+where
+    T: std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
+    top * (1.0 - fy) + bottom * fy
+}
+
 impl LayerMaps {
-    /// `(g * F(uv), d(uv))`, each bilinearly filtered from its own map.
+    /// `(g * F(uv), d(uv))`, each bilinearly filtered from its own map (separable order,
+    /// [`lerp_down`]).
     #[inline]
     pub fn sample(&self, uv: Vec2) -> (f32, Vec2) {
-        let fp = self.perturbation.footprint(uv);
-        let mut f = 0.0;
-        let mut d = Vec2::ZERO;
-        for k in 0..4 {
-            let w = fp.weight[k];
-            let p = self.perturbation.data[fp.index[k]];
-            d += Vec2::new(p[0], p[1]) * w;
-            f += self.modulation.data[fp.index[k]] * w;
-        }
-        (self.gain * f, d)
+        let (w, h) = (self.perturbation.width, self.perturbation.height);
+        let t = Taps::at(uv.x, uv.y, w, h);
+        let texel = |i: usize, j: usize| {
+            let p = self.perturbation.data[j * w + i];
+            glam::Vec3::new(p[0], p[1], self.modulation.data[j * w + i])
+        };
+        let left = lerp_down(texel(t.i0, t.j0), texel(t.i0, t.j1), t.fy);
+        let right = lerp_down(texel(t.i1, t.j0), texel(t.i1, t.j1), t.fy);
+        let s = lerp_down(left, right, t.fx);
+        (self.gain * s.z, Vec2::new(s.x, s.y))
     }
+}
+
+/// Per layer, its texels filtered down to one `v` (rows `j0, j1` lerped by `fy`) over the
+/// columns samples have asked for so far: samples along a line of constant `v` (a
+/// north-up plan view's image row) then read two texels each instead of four, with the
+/// same operations in the same order as [`LayerStack::tangent_normal`] (the same bits).
+#[derive(Clone, Debug, Default)]
+pub struct RowFilter {
+    layers: Vec<FilteredRow>,
+}
+
+/// Adds layer terms `g F (dx, dy)` to the sums, lane by lane (`s[i]` is `[dx, dy, F, _]`).
+#[inline(always)]
+fn compose<const L: usize>(gain: f32, s: &[glam::Vec4; L], sx: &mut [f32; L], sy: &mut [f32; L]) {
+    for i in 0..L {
+        let g = gain * s[i].z;
+        sx[i] += g * s[i].x;
+        sy[i] += g * s[i].y;
+    }
+}
+
+/// [`modulated_normal`] lane by lane: `(sx, sy, 1)` times `1 / |.|` (glam's normalize, its
+/// dot's order).
+#[inline(always)]
+fn normalized<const L: usize>(sx: &[f32; L], sy: &[f32; L]) -> [[f32; L]; 3] {
+    let rcp: [f32; L] = std::array::from_fn(|i| 1.0 / ((sx[i] * sx[i] + sy[i] * sy[i]) + 1.0 * 1.0).sqrt());
+    [
+        std::array::from_fn(|i| sx[i] * rcp[i]),
+        std::array::from_fn(|i| sy[i] * rcp[i]),
+        std::array::from_fn(|i| 1.0 * rcp[i]),
+    ]
+}
+
+impl FilteredRow {
+    /// Makes columns `cols` of the layer's `w x h` `texels` hold their filtering to `v`,
+    /// keeping what is already filtered to it (rows are read left to right, so each call
+    /// adds a few columns).
+    #[inline(always)]
+    fn filter(&mut self, texels: &[[f32; 4]], w: usize, h: usize, v: f32, cols: std::ops::Range<usize>) {
+        if self.v != Some(v) || self.texels.len() != w {
+            self.v = Some(v);
+            self.filled = (0, 0);
+            self.texels.resize(w, glam::Vec4::ZERO);
+        }
+        let (j0, j1, fy) = column_taps(v, h);
+        let (top, bottom) = (&texels[j0 * w..(j0 + 1) * w], &texels[j1 * w..(j1 + 1) * w]);
+        let mut fill = |range: std::ops::Range<usize>| {
+            for i in range {
+                self.texels[i] = lerp_down(glam::Vec4::from_array(top[i]), glam::Vec4::from_array(bottom[i]), fy);
+            }
+        };
+        let (a, b) = self.filled;
+        if a == b {
+            fill(cols.clone());
+            self.filled = (cols.start, cols.end);
+        } else {
+            // both sides joined to what is filled (empty ranges when inside it)
+            fill(cols.start..a);
+            fill(b..cols.end);
+            self.filled = (a.min(cols.start), b.max(cols.end));
+        }
+    }
+}
+
+/// One layer's row of [`RowFilter`].
+#[derive(Clone, Debug, Default)]
+struct FilteredRow {
+    /// The `v` it is filtered to (`None`: nothing yet).
+    v: Option<f32>,
+    /// Columns `filled.0..filled.1` hold `[dx, dy, F, 0]` filtered to `v`.
+    filled: (usize, usize),
+    texels: Vec<glam::Vec4>,
 }
 
 /// All layers of a scene, kept in a canonical order (descending sigma) so the sum, and
@@ -231,47 +357,54 @@ impl LayerStack {
         let (mut sx, mut sy) = ([0.0f32; L], [0.0f32; L]);
         for (layer, texels) in self.layers.iter().zip(&self.packed) {
             let (w, h) = (layer.perturbation.width, layer.perturbation.height);
-            // crate::grid::footprint, lane by lane
-            let x: [f32; L] = std::array::from_fn(|i| (u[i] * w as f32 - 0.5).clamp(0.0, (w - 1) as f32));
-            let y: [f32; L] = std::array::from_fn(|i| (v[i] * h as f32 - 0.5).clamp(0.0, (h - 1) as f32));
-            // 0 <= x <= w - 1 < 2^31 (NaN gives 0 either way): truncation to i32 is floor
-            let i0: [usize; L] = x.map(|x| x as i32 as usize);
-            let j0: [usize; L] = y.map(|y| y as i32 as usize);
-            let fx: [f32; L] = std::array::from_fn(|i| x[i] - i0[i] as f32);
-            let fy: [f32; L] = std::array::from_fn(|i| y[i] - j0[i] as f32);
-            let weight: [[f32; L]; 4] = [
-                std::array::from_fn(|i| (1.0 - fx[i]) * (1.0 - fy[i])),
-                std::array::from_fn(|i| fx[i] * (1.0 - fy[i])),
-                std::array::from_fn(|i| (1.0 - fx[i]) * fy[i]),
-                std::array::from_fn(|i| fx[i] * fy[i]),
-            ];
-            // LayerMaps::sample, lane by lane
-            let (mut f, mut dx, mut dy) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
+            let (i0, i1, fx) = column_taps_lanes(u, w);
+            let (j0, j1, fy) = column_taps_lanes(v, h);
+            // LayerMaps::sample, lane by lane, the three channels at once (glam's Vec4
+            // is one SIMD register; each component is the scalar expression)
+            let mut s = [glam::Vec4::ZERO; L];
             for i in 0..L {
-                let i1 = (i0[i] + 1).min(w - 1);
-                let j1 = (j0[i] + 1).min(h - 1);
-                let index = [j0[i] * w + i0[i], j0[i] * w + i1, j1 * w + i0[i], j1 * w + i1];
-                // the three channels at once (glam's Vec4 is one SIMD register; each
-                // component is the scalar sum, in the same order)
-                let mut acc = glam::Vec4::ZERO;
-                for k in 0..4 {
-                    acc += glam::Vec4::from_array(texels[index[k]]) * weight[k][i];
-                }
-                (dx[i], dy[i], f[i]) = (acc.x, acc.y, acc.z);
+                let texel = |c: usize, r: usize| glam::Vec4::from_array(texels[r * w + c]);
+                let left = lerp_down(texel(i0[i], j0[i]), texel(i0[i], j1[i]), fy[i]);
+                let right = lerp_down(texel(i1[i], j0[i]), texel(i1[i], j1[i]), fy[i]);
+                s[i] = lerp_down(left, right, fx[i]);
             }
-            for i in 0..L {
-                let g = layer.gain * f[i];
-                sx[i] += g * dx[i];
-                sy[i] += g * dy[i];
-            }
+            compose(layer.gain, &s, &mut sx, &mut sy);
         }
-        // modulated_normal: (sx, sy, 1) times 1 / |.| (glam's normalize, its dot's order)
-        let rcp: [f32; L] = std::array::from_fn(|i| 1.0 / ((sx[i] * sx[i] + sy[i] * sy[i]) + 1.0 * 1.0).sqrt());
-        Some([
-            std::array::from_fn(|i| sx[i] * rcp[i]),
-            std::array::from_fn(|i| sy[i] * rcp[i]),
-            std::array::from_fn(|i| 1.0 * rcp[i]),
-        ])
+        Some(normalized(&sx, &sy))
+    }
+
+    /// [`LayerStack::tangent_normal_lanes`] for points that share one `v` (all `v[i]`
+    /// equal, as along a north-up plan view's image row), reading each layer's texels
+    /// filtered down to that `v` once ([`RowFilter`]): two texels a point instead of
+    /// four, the same bits. Points that do not share a `v` take the general path.
+    #[inline(always)]
+    pub fn tangent_normal_lanes_along_row<const L: usize>(
+        &self,
+        u: &[f32; L],
+        v: &[f32; L],
+        rows: &mut RowFilter,
+    ) -> Option<[[f32; L]; 3]> {
+        if self.layers.is_empty() || self.baked.is_some() {
+            return None;
+        }
+        if !v.iter().all(|&x| x == v[0]) {
+            return self.tangent_normal_lanes(u, v);
+        }
+        rows.layers.resize_with(self.layers.len(), FilteredRow::default);
+        let (mut sx, mut sy) = ([0.0f32; L], [0.0f32; L]);
+        for ((layer, texels), row) in self.layers.iter().zip(&self.packed).zip(&mut rows.layers) {
+            let (w, h) = (layer.perturbation.width, layer.perturbation.height);
+            let (i0, i1, fx) = column_taps_lanes(u, w);
+            let lo = i0.iter().copied().min().unwrap_or(0);
+            let hi = i1.iter().copied().max().unwrap_or(0) + 1;
+            row.filter(texels, w, h, v[0], lo..hi);
+            let mut s = [glam::Vec4::ZERO; L];
+            for i in 0..L {
+                s[i] = lerp_down(row.texels[i0[i]], row.texels[i1[i]], fx[i]);
+            }
+            compose(layer.gain, &s, &mut sx, &mut sy);
+        }
+        Some(normalized(&sx, &sy))
     }
 
     /// The composed map baked on a `width x height` grid (unit tangent-space normals).
@@ -349,6 +482,25 @@ mod tests {
             }
         }
         assert!(LayerStack::default().tangent_normal_lanes(&[0.5], &[0.5]).is_none());
+        // along rows of one v: columns in any order, rows revisited, NaN
+        let mut rows = RowFilter::default();
+        for round in 0..500 {
+            let v = if round % 11 == 0 { f32::NAN } else { 1.4 * rng() - 0.2 };
+            for _ in 0..3 {
+                let u: [f32; 8] = std::array::from_fn(|_| 1.4 * rng() - 0.2);
+                let lanes = stack.tangent_normal_lanes_along_row(&u, &[v; 8], &mut rows).unwrap();
+                for i in 0..8 {
+                    let want = stack.tangent_normal(Vec2::new(u[i], v));
+                    let got = Vec3::new(lanes[0][i], lanes[1][i], lanes[2][i]);
+                    let same = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
+                    assert!(
+                        (0..3).all(|k| same(got[k], want[k])),
+                        "row lane {i} at ({}, {v}): {got} vs {want}",
+                        u[i]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

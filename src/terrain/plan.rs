@@ -13,6 +13,7 @@ use glam::{Vec2, Vec3, Vec4};
 use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
 use crate::image::{sample_position, Aov, RenderOptions, SampleSum};
+use crate::perturb::RowFilter;
 use crate::shade::lanes::heightfield_point;
 use crate::shade::shade_point;
 use crate::surface::tangent::FrameMethod;
@@ -22,6 +23,10 @@ use crate::surface::{Frame, HeightField, Source, Surface};
 /// the point straight below the sample, over the terrain's elevation range, for a view to
 /// count as a plan view.
 pub const MAX_DRIFT_CELLS: f32 = 1e-3;
+
+/// Largest turn (radians) of a plan view's image axes off the raster's that counts as
+/// rounding, not rotation: f32 camera bases are off by ~1e-7.
+const AXIS_SNAP: f64 = 1e-6;
 
 /// A heightfield seen in plan view: what the kernel needs to map samples to UV.
 pub struct PlanView<'a> {
@@ -73,7 +78,20 @@ impl<'a> PlanView<'a> {
         let at = |p: Vec2| view.uv(&camera.ray(p)).as_dvec2() * glam::DVec2::new(hf.width as f64, hf.height as f64);
         let (c0, cx, cy) = (at(Vec2::ZERO), at(Vec2::new(w, 0.0)), at(Vec2::new(0.0, h)));
         let (px, py) = ((cx - c0) / w as f64, (cy - c0) / h as f64);
-        view.to_cell = [c0.x - 0.5, px.x, py.x, c0.y - 0.5, px.y, py.y];
+        // a camera meant north up (or turned by a right angle) has its image axes off
+        // the grid's by f32 rounding of its basis (~1e-7 rad): snap those to the grid, so
+        // each image row is a line of constant v (one filtered row of the layers,
+        // LayerStack::tangent_normal_lanes_along_row); a real rotation keeps its map
+        let snap = |cross: f64, along: f64| {
+            if cross.abs() <= AXIS_SNAP * along.abs() {
+                0.0
+            } else {
+                cross
+            }
+        };
+        let (xpy, ypx) = (snap(py.x, py.y), snap(px.y, px.x));
+        let (ypy, xpx) = (snap(py.y, py.x), snap(px.x, px.y));
+        view.to_cell = [c0.x - 0.5, xpx, xpy, c0.y - 0.5, ypx, ypy];
         Some(view)
     }
 
@@ -165,6 +183,8 @@ struct RowScratch {
     gy: Vec<f32>,
     /// True where the sample lies on the terrain.
     hit: Vec<bool>,
+    /// The layers' texels filtered to the row's v (a north-up row has one).
+    layer_rows: RowFilter,
 }
 
 impl RowScratch {
@@ -181,6 +201,7 @@ impl RowScratch {
             gx: vec![0.0; padded],
             gy: vec![0.0; padded],
             hit: vec![false; padded],
+            layer_rows: RowFilter::default(),
         }
     }
 }
@@ -398,6 +419,7 @@ impl PlanView<'_> {
             gx,
             gy,
             hit,
+            layer_rows,
         } = scratch;
         debug_assert!(fx.len() >= total);
         let yf = y as f32;
@@ -440,7 +462,7 @@ impl PlanView<'_> {
                 let lane_normals = if perturbed {
                     let u = uvs.map(|t| t.x);
                     let v = uvs.map(|t| t.y);
-                    view.stack.tangent_normal_lanes(&u, &v)
+                    view.stack.tangent_normal_lanes_along_row(&u, &v, layer_rows)
                 } else {
                     None
                 };
