@@ -35,6 +35,19 @@ pub fn budget(max_gb: Option<f64>) -> u64 {
     }
 }
 
+/// This process's peak resident memory so far, bytes (Linux `VmHWM`; `None` elsewhere).
+pub fn peak_resident() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 = s
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
 /// Gigabytes, for messages.
 pub fn gb(bytes: u64) -> f64 {
     bytes as f64 / 1e9

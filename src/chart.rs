@@ -165,3 +165,134 @@ pub fn color_bar(
     }
     image::RgbImage::from_raw(width, h, buf).ok_or_else(|| Error::msg("colour bar buffer size"))
 }
+
+/// Writes an error-against-time chart (log axes) at `path`, PNG or SVG by its extension:
+/// one colour per series (points joined in drawing order; a series flagged `true` is a
+/// peer's, drawn as large crosses), and `front` (a Pareto front, ascending x) as a thick
+/// grey step line under them.
+pub fn pareto_chart(
+    path: &Path,
+    size: (u32, u32),
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(Series, bool)],
+    front: &[(f64, f64)],
+) -> Result<()> {
+    ensure_font();
+    let svg = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+    if svg {
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+            draw_pareto(root, title, x_label, y_label, series, front)?;
+        }
+        return crate::output::write_atomic(path, |tmp| std::fs::write(tmp, &text).map_err(|e| Error::io(tmp, e)));
+    }
+    let (w, h) = size;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw_pareto(root, title, x_label, y_label, series, front)?;
+    }
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| Error::msg("chart buffer size"))?;
+    crate::output::write_atomic(path, |tmp| {
+        img.save_with_format(tmp, image::ImageFormat::Png)
+            .map_err(|e| Error::msg(format!("{}: {e}", path.display())))
+    })
+}
+
+/// The log-log range covering every positive finite value, widened to whole decades'
+/// halves so that single points are not on the frame.
+fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite() && *v > 0.0) {
+        (lo, hi) = (lo.min(v), hi.max(v));
+    }
+    if lo > hi {
+        return 0.1..10.0;
+    }
+    (lo / 2.0)..(hi * 2.0)
+}
+
+fn draw_pareto<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(Series, bool)],
+    front: &[(f64, f64)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| plot_error(title, e);
+    root.fill(&WHITE).map_err(err)?;
+    let all = || series.iter().flat_map(|s| s.0.points.iter().copied());
+    let xr = log_range(all().map(|p| p.0));
+    let yr = log_range(all().map(|p| p.1));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(70)
+        .build_cartesian_2d(xr.log_scale(), yr.log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 14))
+        .x_label_formatter(&|v| format!("{v:.0e}"))
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .draw()
+        .map_err(err)?;
+    if front.len() > 1 {
+        let mut steps = Vec::new();
+        for w in front.windows(2) {
+            steps.push(w[0]);
+            steps.push((w[1].0, w[0].1));
+        }
+        steps.extend(front.last());
+        chart
+            .draw_series(LineSeries::new(steps, RGBColor(170, 170, 170).stroke_width(6)))
+            .map_err(err)?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(170, 170, 170).stroke_width(6)));
+    }
+    for (k, (s, peer)) in series.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite() && p.0 > 0.0 && p.1 > 0.0)
+            .collect();
+        if *peer {
+            chart
+                .draw_series(pts.into_iter().map(|p| Cross::new(p, 9, color.stroke_width(3))))
+                .map_err(err)?
+                .label(format!("{} (peer)", s.name))
+                .legend(move |(x, y)| Cross::new((x + 10, y), 6, color.stroke_width(3)));
+            continue;
+        }
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(err)?
+            .label(s.name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart
+            .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}

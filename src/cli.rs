@@ -299,6 +299,26 @@ pub struct BenchArgs {
     /// CPU frames to time.
     #[arg(long, default_value_t = 3)]
     pub cpu_frames: usize,
+    /// Run the speed/accuracy suite instead (every method family against its reference
+    /// and peer: results.csv, a chart per family, a table); ignores the scene.
+    #[arg(long)]
+    pub suite: bool,
+    /// With --suite: smaller problems and fewer settings (a few minutes).
+    #[arg(long, requires = "suite")]
+    pub quick: bool,
+    /// With --suite: only these families (comma-separated: perturbation, rendering,
+    /// frames, shape, scaling).
+    #[arg(long, value_delimiter = ',', value_name = "NAME,...", requires = "suite")]
+    pub family: Vec<String>,
+    /// With --suite: the directory for results.csv and the charts.
+    #[arg(
+        short = 'o',
+        long = "output",
+        value_name = "DIR",
+        default_value = "out/suite",
+        requires = "suite"
+    )]
+    pub suite_dir: PathBuf,
 }
 
 /// Which renderer to use.

@@ -33,6 +33,7 @@ pub mod scene;
 pub mod shade;
 pub mod shape;
 pub mod spots;
+pub mod suite;
 pub mod surface;
 pub mod terrain;
 pub mod viewer;

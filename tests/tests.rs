@@ -18,5 +18,6 @@ mod perturbation;
 mod render;
 mod shape;
 mod structure;
+mod suite;
 mod terrain;
 mod viewer;

@@ -75,6 +75,9 @@ fn print_timings(timings: &[(&str, Duration)], total: Option<Duration>) {
     if let Some(t) = total {
         eprintln!("time   total: {:8.3} s", t.as_secs_f64());
     }
+    if let Some(b) = drape::budget::peak_resident() {
+        eprintln!("peak  memory: {:8.1} MB", b as f64 / 1e6);
+    }
 }
 
 fn cmd_render(args: RenderArgs) -> Result<()> {
@@ -171,6 +174,24 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
 
 /// `drape bench`: frame times of the GPU and CPU renderers on one scene, same run.
 fn cmd_bench(args: BenchArgs) -> Result<()> {
+    if args.suite {
+        let opts = drape::suite::SuiteOptions {
+            quick: args.quick,
+            out: args.suite_dir.clone(),
+            only: args.family.clone(),
+        };
+        let t = Instant::now();
+        let families = drape::suite::run(&opts)?;
+        for line in drape::suite::table(&families) {
+            println!("{line}");
+        }
+        println!(
+            "wrote {}/results.csv and a chart per family (.png, .svg) in {:.0} s",
+            opts.out.display(),
+            t.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
     let scene = args.surface.load_scene()?;
     let ov = Overrides {
         size: Some(args.size),
