@@ -39,9 +39,91 @@ pub fn kind_for(path: &Path) -> Result<ImageKind> {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then rename.
-/// Creates the folder if needed.
+/// Temporary files written and not yet renamed into place or removed: what
+/// [`remove_pending`] deletes when the process is interrupted.
+static PENDING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// While a [`Staged`] guard lives, the renames [`write_atomic`] defers: (temporary, final).
+static DEFERRED: std::sync::Mutex<Option<Vec<(PathBuf, PathBuf)>>> = std::sync::Mutex::new(None);
+
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn unregister(tmp: &Path) {
+    lock(&PENDING).retain(|p| p != tmp);
+}
+
+/// Deletes every temporary output file this process has not finished (for an interrupt
+/// handler: an interrupted run leaves nothing behind).
+pub fn remove_pending() {
+    for p in lock(&PENDING).drain(..) {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+/// Several outputs made as one (a glTF with its buffer and textures, a Mitsuba scene
+/// folder, the shape maps): while the guard from [`stage_outputs`] lives, every
+/// [`write_atomic`] writes its temporary file and defers the rename; [`Staged::commit`]
+/// renames them all, and a guard dropped without it (an error on the way) removes them,
+/// so the outputs appear together or not at all.
+#[must_use = "dropping the guard removes what was written: call commit()"]
+pub struct Staged(());
+
+/// Starts a [`Staged`] set of outputs.
+pub fn stage_outputs() -> Staged {
+    *lock(&DEFERRED) = Some(Vec::new());
+    Staged(())
+}
+
+impl Staged {
+    /// Renames every staged output into place (on a failure, removes the ones left).
+    pub fn commit(self) -> Result<()> {
+        let staged = lock(&DEFERRED).take().unwrap_or_default();
+        let mut result = Ok(());
+        for (tmp, path) in staged {
+            if result.is_ok() {
+                result = std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e));
+            }
+            if result.is_err() {
+                let _ = std::fs::remove_file(&tmp);
+            }
+            unregister(&tmp);
+        }
+        result
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for (tmp, _) in lock(&DEFERRED).take().unwrap_or_default() {
+            let _ = std::fs::remove_file(&tmp);
+            unregister(&tmp);
+        }
+    }
+}
+
+/// The temporary name beside `path`'s file name `name` in `dir`: `.NAME.tmp-PID`, or for a
+/// name too long to take the suffix (file names stop at 255 bytes), `.drape-PID-N.tmp`.
+fn temp_path(dir: &Path, name: &str) -> PathBuf {
+    static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let pid = std::process::id();
+    if name.len() <= 200 {
+        dir.join(format!(".{name}.tmp-{pid}"))
+    } else {
+        let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        dir.join(format!(".drape-{pid}-{n}.tmp"))
+    }
+}
+
+/// Writes `path` atomically: `write` makes a temporary file in the same folder, then it
+/// is renamed into place (deferred while outputs are [`Staged`]). Creates the folder if
+/// needed; refuses a path that is a directory before writing anything; on an error or an
+/// interrupt the temporary file is removed.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::input(path, "is a directory: give a file name to write"));
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -51,12 +133,29 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    let tmp = temp_path(&dir, &name);
+    lock(&PENDING).push(tmp.clone());
+    let result = write(&tmp).and_then(|_| {
+        if let Some(staged) = lock(&DEFERRED).as_mut() {
+            staged.push((tmp.clone(), path.to_path_buf()));
+            return Ok(true);
+        }
+        std::fs::rename(&tmp, path)
+            .map(|_| false)
+            .map_err(|e| Error::io(path, e))
+    });
+    match result {
+        Ok(true) => Ok(()),
+        Ok(false) => {
+            unregister(&tmp);
+            Ok(())
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            unregister(&tmp);
+            Err(e)
+        }
     }
-    result
 }
 
 /// PNG bytes-per-pixel values for one pixel: shading is sRGB-encoded from straight

@@ -516,3 +516,136 @@ fn nonsense_numbers_and_overwriting_an_input_are_refused() {
         "the DEM is unchanged"
     );
 }
+
+/// An ESRI ASCII grid of `rows` over `cell` m cells (lower-left corner `(x, y)`).
+fn asc(path: &Path, rows: &[&[f32]], cell: f64, (x, y): (f64, f64)) {
+    let mut s = format!(
+        "ncols {}\nnrows {}\nxllcorner {x}\nyllcorner {y}\ncellsize {cell}\n",
+        rows[0].len(),
+        rows.len()
+    );
+    for r in rows {
+        s.push_str(&r.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" "));
+        s.push('\n');
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn impossible_georeferences_are_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let z: &[&[f32]] = &[
+        &[0.0, 10.0, 20.0, 30.0],
+        &[5.0, 15.0, 25.0, 35.0],
+        &[9.0, 19.0, 29.0, 39.0],
+    ];
+    // cells of 1e30 m; cells of 1e-5 m under 39 m of relief (a unit mistake)
+    asc(&d.join("huge.asc"), z, 1e30, (5e5, 4e6));
+    assert_input_error(d, &["render", "--dem", "huge.asc", "-o", "o.png"], "huge.asc: cells of");
+    asc(&d.join("tiny.asc"), z, 1e-5, (5e5, 4e6));
+    assert_input_error(
+        d,
+        &["render", "--dem", "tiny.asc", "-o", "o.png"],
+        "tiny.asc: elevations span",
+    );
+    // --cell-size is checked the same way, naming where the size came from
+    std::fs::write(d.join("flat.png"), image_bytes()).unwrap();
+    assert_input_error(
+        d,
+        &["render", "--dem", "flat.png", "--cell-size", "1e9", "-o", "o.png"],
+        "from the cell size given",
+    );
+    // a geographic raster whose rows run past the pole (GDAL writes the GeoTIFF)
+    let src = repo().join("scenes/data/jacksboro.tif");
+    let pole = d.join("pole.tif");
+    match Command::new("gdal_translate")
+        .args([
+            "-q",
+            "-a_ullr",
+            "-84",
+            "95",
+            "-83",
+            "94",
+            src.to_str().unwrap(),
+            pole.to_str().unwrap(),
+        ])
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            let _ = std::fs::remove_file(d.join("pole.tif.aux.xml"));
+            assert_input_error(
+                d,
+                &["render", "--dem", "pole.tif", "-o", "o.png"],
+                "pole.tif: georeference",
+            );
+        }
+        _ => crate::util::skip(
+            "GDAL",
+            "gdal_translate (Debian gdal-bin) is needed to write the past-the-pole GeoTIFF",
+        ),
+    }
+}
+
+#[test]
+fn outputs_appear_together_or_not_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // a glTF whose name is a folder: neither its .bin nor its textures are left
+    std::fs::create_dir(d.join("x.gltf")).unwrap();
+    assert_input_error(
+        d,
+        &["export", "gltf", "-o", "x.gltf", "--max-texture-side", "64"],
+        "x.gltf: is a directory",
+    );
+    // the shape maps with their last file blocked: none of them appears
+    std::fs::create_dir_all(d.join("sh/curvedness.exr")).unwrap();
+    assert_input_error(
+        d,
+        &["shape", "--max-side", "64", "-o", "sh"],
+        "curvedness.exr: is a directory",
+    );
+    // a Mitsuba scene folder whose scene.xml is blocked: no mesh, no maps
+    std::fs::create_dir_all(d.join("mi/scene.xml")).unwrap();
+    assert_input_error(
+        d,
+        &[
+            "export",
+            "mitsuba",
+            "--size",
+            "32x0",
+            "--max-texture-side",
+            "64",
+            "-o",
+            "mi",
+        ],
+        "scene.xml: is a directory",
+    );
+    // a 250-character file name: the temporary name still fits the file system
+    let long = format!("{}.png", "a".repeat(246));
+    let o = drape(d, &["render", "--size", "32x0", "-o", &long]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.join(&long).exists());
+    // interrupted mid-render (SIGINT): exit 130 and no temporary left; or, if it was
+    // done first, the whole image
+    let child = Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(["render", "--size", "6000x0", "--supersample", "2", "-o", "big.png"])
+        .current_dir(d)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    let temps: Vec<PathBuf> = files(d)
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp")))
+        .collect();
+    assert!(temps.is_empty(), "left behind: {temps:?}");
+    match out.status.code() {
+        Some(130) => assert!(!d.join("big.png").exists(), "an interrupted render wrote its image"),
+        Some(0) => assert!(image::open(d.join("big.png")).is_ok()),
+        other => panic!("interrupted render exited {other:?}"),
+    }
+}

@@ -17,6 +17,12 @@ use drape::{Error, Result};
 
 fn main() -> ExitCode {
     let cli = Cli::parse(); // bad usage: clap prints it and exits 2
+                            // interrupted (Ctrl-C, SIGTERM): remove the outputs not yet finished, exit 130
+    let _ = ctrlc::set_handler(|| {
+        drape::output::remove_pending();
+        eprintln!("interrupted: nothing was left half-written");
+        std::process::exit(130);
+    });
     match std::panic::catch_unwind(|| run(cli)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
@@ -245,7 +251,10 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     });
     let t_analyse = t.elapsed();
     let t = Instant::now();
+    // the four maps appear together or not at all
+    let staged = drape::output::stage_outputs();
     let written = drape::shape::write_outputs(&maps, &args.output, args.shape.c_range)?;
+    staged.commit()?;
     let t_write = t.elapsed();
     let classes = drape::shape::ShapeClasses::of(&maps);
     println!(
@@ -309,7 +318,10 @@ fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
     });
     let t_bake = t.elapsed();
     let t = Instant::now();
+    // the .gltf, its .bin and its textures appear together or not at all
+    let staged = drape::output::stage_outputs();
     let report = drape::export::gltf::write(&prepared, &scene, &content, &out)?;
+    staged.commit()?;
     let t_write = t.elapsed();
     if args.timings {
         eprintln!("time prepare: {:8.3} s", t_prep.as_secs_f64());
@@ -364,9 +376,9 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
     let content = with_spinner("baking the normal map against Mitsuba's frames", || {
         drape::export::mitsuba::content(&prepared, &opts)
     });
-    for f in drape::export::mitsuba::write(&prepared, &scene, &content, &dir, &opts)? {
-        println!("wrote {}", f.display());
-    }
+    // the scene folder's files (and drape's references) appear together or not at all
+    let staged = drape::output::stage_outputs();
+    let written = drape::export::mitsuba::write(&prepared, &scene, &content, &dir, &opts)?;
     println!(
         "exported {} vertices, {} triangles, normal map {} x {} for a {} x {} view in {:.2} s",
         content.mesh.mesh.positions.len(),
@@ -378,6 +390,10 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
         started.elapsed().as_secs_f64()
     );
     if !args.reference {
+        staged.commit()?;
+        for f in written {
+            println!("wrote {}", f.display());
+        }
         return Ok(());
     }
     // drape's default frames on a mesh (MikkTSpace), for comparison with Mitsuba's
@@ -389,6 +405,10 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
         default_frames,
         &dir.join("drape"),
     )?;
+    staged.commit()?;
+    for f in written {
+        println!("wrote {}", f.display());
+    }
     for note in &report.notes {
         println!("{note}");
     }

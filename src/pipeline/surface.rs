@@ -87,6 +87,14 @@ fn scene_dem(scene: &LoadedScene, ov: &Overrides) -> Result<Option<DemSource>> {
     }
 }
 
+/// The cell sizes a DEM may have, metres.
+pub const CELL_RANGE_M: (f64, f64) = (1e-6, 1e7);
+
+/// Largest true relief (highest minus lowest valid elevation) per metre of the DEM's
+/// narrower side: 1e4 lets a DEM stored in millimetres through (a 1 km cliff over 1 km is
+/// 1e3 then) and stops cells a unit mistake made micrometres.
+pub const MAX_RELIEF_PER_WIDTH: f64 = 1e4;
+
 /// Largest vertical exaggeration accepted.
 pub const MAX_EXAGGERATION: f64 = 1e4;
 
@@ -147,6 +155,24 @@ fn load_dem(
             format!("cell size {dx} x {dy} m (or the corner {anchor}) is not a positive finite number"),
         ));
     }
+    // a cell outside 1 micrometre .. 10000 km is a wrong geotransform or --cell-size, not
+    // a terrain: refused before anything is sized by it
+    if !(CELL_RANGE_M.0..=CELL_RANGE_M.1).contains(&full_cell.0)
+        || !(CELL_RANGE_M.0..=CELL_RANGE_M.1).contains(&full_cell.1)
+    {
+        let from = if given.is_some() {
+            "the cell size given"
+        } else {
+            "its georeference"
+        };
+        return Err(Error::input(
+            path,
+            format!(
+                "cells of {:e} x {:e} m (from {from}) are outside {:e} .. {:e} m: check the geotransform, the CRS or --cell-size",
+                full_cell.0, full_cell.1, CELL_RANGE_M.0, CELL_RANGE_M.1
+            ),
+        ));
+    }
     let frame = SpotFrame {
         anchor,
         whole_extent: Vec2::new(
@@ -164,7 +190,22 @@ fn load_dem(
         ));
     }
     let full = raster.full_size;
-    Ok((HeightField::from_raster(raster, dx, dy, exaggeration), full, frame))
+    let hf = HeightField::from_raster(raster, dx, dy, exaggeration);
+    // a true relief ten thousand times the DEM's width is no terrain: cells far too small
+    // or elevations in the wrong unit
+    if let Some((lo, hi)) = hf.z_range() {
+        let width = hf.extent().min_element() as f64;
+        let relief = (hi - lo) as f64;
+        if relief > MAX_RELIEF_PER_WIDTH * width {
+            return Err(Error::input(
+                path,
+                format!(
+                    "elevations span {relief:.6e} m over a {width:.6e} m wide surface (more than {MAX_RELIEF_PER_WIDTH}x): the elevation unit (--elevation-scale), the cell size or the georeference is wrong"
+                ),
+            ));
+        }
+    }
+    Ok((hf, full, frame))
 }
 
 /// The level of the DEM a scene's view needs ([`DemLevel`]): a fixed level when the

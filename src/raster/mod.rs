@@ -358,12 +358,35 @@ fn masked_and_reduced(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Re
     Ok(raster.reduced(1 << level))
 }
 
-/// `raster`, or an error when it has no valid cell.
+/// `raster`, or an error when it has no valid cell or its georeference cannot be.
 fn with_a_valid_cell(path: &Path, raster: Raster) -> Result<Raster> {
+    if let Some(g) = raster.file_georef {
+        check_georef(&g, raster.file_size).map_err(|m| Error::input(path, format!("georeference: {m}")))?;
+    }
     if !raster.values.par_iter().any(|v| v.is_finite()) {
         return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
     }
     Ok(raster)
+}
+
+/// Why a file's georeference (`size` cells) cannot be right, if it cannot: corners not
+/// finite, cells not positive, or (geographic) rows past a pole, more than a cell beyond
+/// latitude 90 (a pixel-is-point global grid reaches half a cell past it).
+pub fn check_georef(g: &GeoRef, (w, h): (usize, usize)) -> std::result::Result<(), String> {
+    let (east, south) = (g.west + g.dx * w as f64, g.north - g.dy * h as f64);
+    if !([g.west, g.north, east, south].iter().all(|v| v.is_finite()) && g.dx > 0.0 && g.dy > 0.0) {
+        return Err(format!(
+            "corner ({}, {}) with cells of {} x {} CRS units is not a finite extent of positive cells",
+            g.west, g.north, g.dx, g.dy
+        ));
+    }
+    if g.geographic && (g.north > 90.0 + g.dy || south < -90.0 - g.dy) {
+        return Err(format!(
+            "its rows run from latitude {} to {}, past a pole (+-90 degrees): the geotransform or the CRS is wrong",
+            g.north, south
+        ));
+    }
+    Ok(())
 }
 
 /// Which cell values are holes: non-finite values and the nodata values given.
