@@ -30,6 +30,7 @@ fn tangent_errors(shape: &dyn Parametric, sphere: bool) -> Vec<(FrameMethod, f32
         vertices_in: n,
         vertices_out: n,
         fallbacks: 0,
+        face_tangents: 0,
     };
     let mut out = Vec::new();
     for (method, mesh) in [

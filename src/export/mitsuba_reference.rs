@@ -26,6 +26,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         vertices_in: mesh.positions.len(),
         vertices_out: mesh.positions.len(),
         fallbacks: 0,
+        face_tangents: 0,
     };
     let surface = Surface::from_mesh(mesh, FrameMethod::Mitsuba, report);
     Prepared {

@@ -262,11 +262,13 @@ pub fn load_mesh_surface(
     }
     let surface = Surface::from_mesh(mesh, frames, report);
     notes.push(format!(
-        "frames: {:?}; {} vertices ({} after splitting at tangent seams), {} fallbacks to a frame from the normal (degenerate UVs); {:.4} x {:.4} world units per unit of u, v",
+        "frames: {:?}; {} vertices ({} after splitting at tangent seams), {} fallbacks to a frame from the normal (degenerate UVs), {} corners with their face's tangent (no MikkTSpace tangent: a vertex of {} faces or more); {:.4} x {:.4} world units per unit of u, v",
         surface.frames,
         surface.report.vertices_in,
         surface.report.vertices_out,
         surface.report.fallbacks,
+        surface.report.face_tangents,
+        crate::surface::tangent::MAX_MIKKTSPACE_VALENCE,
         surface.uv_extent.x,
         surface.uv_extent.y
     ));
@@ -309,6 +311,7 @@ fn generated_mesh(
             vertices_in: n,
             vertices_out: n,
             fallbacks: 0,
+            face_tangents: 0,
         },
     };
     Ok((mesh, frames, report))

@@ -50,7 +50,33 @@ pub fn generate(mesh: &mut RawMesh, crease_deg: f32) -> usize {
             around[keys[v as usize]].push((f, c));
         }
     }
-    let cos_crease = crease_deg.clamp(0.0, 180.0).to_radians().cos();
+    let crease = crease_deg.clamp(0.0, 180.0).to_radians();
+    let cos_crease = crease.cos();
+    // Per position, the angle-weighted sum of all its faces, and whether every pair of
+    // them lies within the crease angle (each within half of it of their mean
+    // direction): then every corner there takes that sum, and a vertex of valence k
+    // costs k, not k^2 (a fan of 300 000 triangles around one vertex).
+    let smooth: Vec<Option<Vec3>> = around
+        .iter()
+        .map(|fs| {
+            let mut sum = Vec3::ZERO;
+            let mut mean = Vec3::ZERO;
+            for &(g, gc) in fs {
+                if let Some((n, angles)) = faces[g] {
+                    sum += n * angles[gc];
+                    mean += n;
+                }
+            }
+            let mean = mean.try_normalize()?;
+            let spread = fs
+                .iter()
+                .filter_map(|&(g, _)| faces[g].map(|f| f.0.dot(mean).clamp(-1.0, 1.0).acos()))
+                .fold(0.0f32, f32::max);
+            // every face usable, and a margin for rounding in the pairwise test below
+            let all_faces = fs.iter().all(|&(g, _)| faces[g].is_some());
+            (all_faces && 2.0 * spread + 1e-4 <= crease).then_some(sum)
+        })
+        .collect();
     let mut new_positions = Vec::new();
     let mut new_normals = Vec::new();
     let mut new_uvs = mesh.uvs.as_ref().map(|_| Vec::new());
@@ -59,14 +85,20 @@ pub fn generate(mesh: &mut RawMesh, crease_deg: f32) -> usize {
     for (f, t) in mesh.triangles.iter().enumerate() {
         for (c, &v) in t.iter().enumerate() {
             let own = faces[f].map(|x| x.0);
-            let mut sum = Vec3::ZERO;
-            for &(g, gc) in &around[keys[v as usize]] {
-                if let Some((n, angles)) = faces[g] {
-                    if own.is_none_or(|o| o.dot(n) >= cos_crease) {
-                        sum += n * angles[gc];
+            let sum = match smooth[keys[v as usize]] {
+                Some(all) => all,
+                None => {
+                    let mut sum = Vec3::ZERO;
+                    for &(g, gc) in &around[keys[v as usize]] {
+                        if let Some((n, angles)) = faces[g] {
+                            if own.is_none_or(|o| o.dot(n) >= cos_crease) {
+                                sum += n * angles[gc];
+                            }
+                        }
                     }
+                    sum
                 }
-            }
+            };
             let n = sum.try_normalize().or(own).unwrap_or(Vec3::Y);
             let key = (v, n.to_array().map(f32::to_bits));
             let idx = *remap.entry(key).or_insert_with(|| {
@@ -120,6 +152,33 @@ pub fn repair(mesh: &mut RawMesh) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fan_of_300k_triangles_around_one_vertex_is_linear() {
+        // one vertex shared by every face: k^2 corner-face visits would be 9e10
+        let n = 300_000u32;
+        let mut positions = vec![Vec3::ZERO];
+        positions.extend((0..n).map(|k| {
+            let a = std::f32::consts::TAU * k as f32 / n as f32;
+            Vec3::new(a.cos(), 0.0, -a.sin())
+        }));
+        let triangles = (0..n).map(|k| [0, k + 1, (k + 1) % n + 1]).collect();
+        let mut mesh = RawMesh {
+            positions,
+            normals: None,
+            uvs: None,
+            triangles,
+        };
+        let t = std::time::Instant::now();
+        generate(&mut mesh, 180.0);
+        let normals = mesh.normals.unwrap();
+        assert!(
+            normals.iter().all(|n| n.abs_diff_eq(Vec3::Y, 1e-5)),
+            "a flat fan faces +Y"
+        );
+        // a hang guard, not a benchmark: quadratic took minutes
+        assert!(t.elapsed().as_secs() < 30, "{:?}", t.elapsed());
+    }
 
     fn cube_corner() -> RawMesh {
         // two faces of a cube meeting at a right angle along the x axis

@@ -36,6 +36,9 @@ pub struct TangentReport {
     /// Corners or triangles whose frame had to fall back to one built from the normal
     /// (degenerate UVs: zero area, collinear, duplicate vertices).
     pub fallbacks: usize,
+    /// Corners MikkTSpace gave no tangent (past [`MAX_MIKKTSPACE_VALENCE`], or refused by
+    /// it), which took their face's dp/du.
+    pub face_tangents: usize,
 }
 
 /// `(dp/du, dp/dv)` of a triangle from its positions and UVs; `None` when the UV
@@ -90,6 +93,10 @@ impl bevy_mikktspace::Geometry for Mikk<'_> {
     }
 }
 
+/// Highest vertex valence (faces around one vertex) MikkTSpace is run for; past it, each
+/// corner takes its face's tangent ([`mikktspace`]).
+pub const MAX_MIKKTSPACE_VALENCE: u32 = 4096;
+
 /// Replaces `mesh.tangents` with MikkTSpace tangents, splitting vertices whose corners got
 /// different tangents or handedness (mirrored-UV seams). Every tangent is unit,
 /// orthogonal to its normal within 1e-5, and has w = ±1.
@@ -99,7 +106,19 @@ pub fn mikktspace(mesh: &mut Mesh) -> TangentReport {
             mesh,
             out: vec![None; mesh.triangles.len() * 3],
         };
-        let _ = bevy_mikktspace::generate_tangents(&mut g);
+        // bevy_mikktspace groups a vertex's corners recursively and pairwise: a vertex of
+        // high valence (a fan of 300 000 triangles) overflows the stack, or runs for
+        // minutes. Such meshes (no modelled surface has a vertex of 4096 faces) get each
+        // corner's face tangent instead, counted as fallbacks in the report.
+        let mut valence = vec![0u32; g.mesh.positions.len()];
+        for t in &g.mesh.triangles {
+            for &v in t {
+                valence[v as usize] += 1;
+            }
+        }
+        if valence.iter().all(|&k| k < MAX_MIKKTSPACE_VALENCE) {
+            let _ = bevy_mikktspace::generate_tangents(&mut g);
+        }
         g.out
     };
     let mut report = TangentReport {
@@ -123,6 +142,7 @@ pub fn mikktspace(mesh: &mut Mesh) -> TangentReport {
                     (t, if e[3] < 0.0 { -1.0 } else { 1.0 }, fb)
                 }
                 _ => {
+                    report.face_tangents += 1;
                     let (t, fb) = orthonormal_tangent(n, face_dpdu.unwrap_or(Vec3::ZERO));
                     (t, 1.0, fb || face_dpdu.is_none())
                 }
@@ -152,6 +172,7 @@ pub fn mitsuba_dpdu(mesh: &Mesh) -> (Vec<Vec3>, TangentReport) {
         vertices_in: mesh.positions.len(),
         vertices_out: mesh.positions.len(),
         fallbacks: 0,
+        face_tangents: 0,
     };
     let dpdu = mesh
         .triangles
@@ -196,6 +217,29 @@ pub fn first_bad_frame(mesh: &Mesh, tol: f32) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_vertex_of_huge_valence_gets_face_tangents_not_a_stack_overflow() {
+        let n = 300_000u32;
+        let mut m = Mesh::default();
+        m.positions.push(Vec3::ZERO);
+        m.uvs.push(Vec2::splat(0.5));
+        for k in 0..n {
+            let a = std::f32::consts::TAU * k as f32 / n as f32;
+            m.positions.push(Vec3::new(a.cos(), 0.0, -a.sin()));
+            m.uvs.push(Vec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin()));
+        }
+        m.normals = vec![Vec3::Y; m.positions.len()];
+        m.tangents = vec![Vec4::ZERO; m.positions.len()];
+        m.triangles = (0..n).map(|k| [0, k + 1, (k + 1) % n + 1]).collect();
+        let report = mikktspace(&mut m);
+        assert_eq!(
+            report.face_tangents,
+            3 * n as usize,
+            "the fan's corners take their faces' tangents"
+        );
+        assert_eq!(first_bad_frame(&m, 1e-4), None);
+    }
 
     /// A unit quad in the xz plane facing +Y with the given corner UVs.
     fn quad(uvs: [Vec2; 4]) -> Mesh {
