@@ -649,3 +649,29 @@ fn outputs_appear_together_or_not_at_all() {
         other => panic!("interrupted render exited {other:?}"),
     }
 }
+
+#[test]
+fn meshes_without_a_drapeable_surface_are_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (name, obj, needle) in [
+        (
+            "far.obj",
+            "v 0 0 0\nv 1e38 0 0\nv 0 0 1e38\nf 1 2 3\n",
+            "far.obj: vertex 1",
+        ),
+        (
+            "same.obj",
+            "v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n",
+            "same.obj: every vertex",
+        ),
+        (
+            "tiny.obj",
+            "v 0 0 0\nv 1e-30 0 0\nv 0 0 1e-30\nf 1 2 3\n",
+            "tiny.obj: the mesh spans only",
+        ),
+    ] {
+        std::fs::write(d.join(name), obj).unwrap();
+        assert_input_error(d, &["render", "--mesh", name, "-o", "o.png"], needle);
+    }
+}

@@ -24,6 +24,13 @@ pub struct RawMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// Largest vertex coordinate accepted (its square and products stay finite in f32).
+pub const MAX_COORDINATE: f32 = 1e18;
+
+/// Smallest extent (the bounding box's longest side) a mesh may have: products of its
+/// edges stay normal f32 numbers.
+pub const MIN_EXTENT: f32 = 1e-18;
+
 impl RawMesh {
     /// Checks indices and values; names `path` in the error.
     pub fn validate(&self, path: &Path) -> Result<()> {
@@ -58,6 +65,42 @@ impl RawMesh {
             return Err(Error::input(
                 path,
                 format!("vertex {k} has a non-finite position {}", self.positions[k]),
+            ));
+        }
+        // squared lengths and cross products of f32 coordinates past 1e18 overflow, and a
+        // mesh whose used vertices all sit at one point has no surface to drape
+        if let Some(k) = self
+            .positions
+            .iter()
+            .position(|p| p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(Error::input(
+                path,
+                format!(
+                    "vertex {k} at {} lies beyond {MAX_COORDINATE:e} (in any unit): rescale the mesh",
+                    self.positions[k]
+                ),
+            ));
+        }
+        let (lo, hi) = self
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&i| self.positions[i as usize])
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p), hi.max(p))
+            });
+        let size = (hi - lo).max_element();
+        if size.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(Error::input(
+                path,
+                format!("every vertex the triangles use is at one point, {lo}"),
+            ));
+        }
+        if size < MIN_EXTENT {
+            return Err(Error::input(
+                path,
+                format!("the mesh spans only {size:e} (in any unit; at least {MIN_EXTENT:e} is needed for f32 areas): rescale it"),
             ));
         }
         for (what, len) in [
