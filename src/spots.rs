@@ -16,6 +16,9 @@ use glam::{DVec2, Vec2};
 /// for the surface).
 pub const MAX_SPOTS: usize = 16_000_000;
 
+/// Largest truncation radius, sigmas.
+pub const MAX_TRUNCATE: f64 = 16.0;
+
 /// Parameters of one layer's sampling array.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpotParams {
@@ -158,8 +161,11 @@ impl SpotArray {
         if !(0.0..=1.0).contains(&p.jitter) {
             return Err(format!("jitter must be within 0..1, got {}", p.jitter));
         }
-        if !(p.truncate.is_finite() && p.truncate >= 1.0) {
-            return Err(format!("truncate must be at least 1 sigma, got {}", p.truncate));
+        if !(p.truncate.is_finite() && (1.0..=MAX_TRUNCATE).contains(&p.truncate)) {
+            return Err(format!(
+                "truncate must be within 1..{MAX_TRUNCATE} sigma (past it exp(-r^2/2) is below 1e-55: nothing changes but the time), got {}",
+                p.truncate
+            ));
         }
         if !anchor.is_finite() {
             return Err(format!("the surface's anchor must be finite, got {anchor}"));

@@ -675,3 +675,24 @@ fn meshes_without_a_drapeable_surface_are_refused_naming_the_file() {
         assert_input_error(d, &["render", "--mesh", name, "-o", "o.png"], needle);
     }
 }
+
+#[test]
+fn layer_settings_past_any_use_are_refused_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("flat.png"), image_bytes()).unwrap();
+    // truncate = 1e6 ran for minutes; it is named, not blamed on sigma
+    std::fs::write(
+        d.join("trunc.toml"),
+        "[surface]\ndem = \"flat.png\"\n[[layers]]\nsource = \"slope\"\nsigma = 2.0\ntruncate = 1e6\n",
+    )
+    .unwrap();
+    assert_input_error(d, &["render", "trunc.toml", "-o", "o.png"], "layers[0].truncate");
+    // 17 layers: more sizes of spots than anyone can tell apart
+    let mut many = String::from("[surface]\ndem = \"flat.png\"\n");
+    for k in 0..17 {
+        many.push_str(&format!("[[layers]]\nsource = \"slope\"\nsigma = {}\n", 1.0 + k as f64));
+    }
+    std::fs::write(d.join("many.toml"), many).unwrap();
+    assert_input_error(d, &["render", "many.toml", "-o", "o.png"], "17 layers is more than 16");
+}

@@ -99,6 +99,9 @@ pub(super) fn build_field(
     })
 }
 
+/// Most layers a scene may have.
+pub const MAX_LAYERS: usize = 16;
+
 /// Texel grid size for a layer of `sigma` on a surface of `extent`.
 pub fn layer_grid_size(extent: Vec2, sigma: f64, texels_per_sigma: f64, max_texels: usize) -> (usize, usize) {
     let side = |len: f32| ((len as f64 * texels_per_sigma / sigma).ceil() as usize).clamp(4, max_texels.max(4));
@@ -117,12 +120,31 @@ pub fn build_layers(
     if !(pert.texels_per_sigma.is_finite() && pert.texels_per_sigma >= 1.0) {
         return Err(scene.error_at(&key!["perturbation", "texels_per_sigma"], "must be at least 1"));
     }
+    if specs.len() > MAX_LAYERS {
+        return Err(scene.error_at(
+            &key!["layers"],
+            format!(
+                "{} layers is more than {MAX_LAYERS}: spots of that many sizes cannot be told apart (and each layer costs its maps' time)",
+                specs.len()
+            ),
+        ));
+    }
     check_distinct_sigmas(scene, specs)?;
     let mut layers = Vec::new();
     for (i, s) in specs.iter().enumerate() {
         let name = s.name.clone().unwrap_or_else(|| format!("layer{i}"));
-        let spots = SpotArray::anchored(spot_params(s), surface.uv_extent, surface.spot_frame.anchor)
-            .map_err(|m| scene.error_at(&key!["layers", i, "sigma"], m))?;
+        let spots = SpotArray::anchored(spot_params(s), surface.uv_extent, surface.spot_frame.anchor).map_err(|m| {
+            let part = if m.starts_with("truncate") {
+                "truncate"
+            } else if m.starts_with("jitter") {
+                "jitter"
+            } else if m.starts_with("spacing") {
+                "spacing"
+            } else {
+                "sigma"
+            };
+            scene.error_at(&key!["layers", i, part], m)
+        })?;
         let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
         let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
         let raw = sample_grid(&field, surface, w, h);
