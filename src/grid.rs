@@ -70,18 +70,21 @@ impl<T: Copy> Grid<T> {
     }
 }
 
+/// One axis of the bilinear footprint: for coordinate `t` (0..1) on `n` texel-centred
+/// texels (clamp to edge), the texels `(i0, i1)` either side and the weight `f` of `i1`.
+#[inline(always)]
+pub fn axis_taps(t: f32, n: usize) -> (usize, usize, f32) {
+    let x = (t * n as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+    // clamped to 0..n-1 < 2^31 (NaN becomes 0): truncation is floor, without a libm call
+    let i0 = x as i32 as usize;
+    (i0, (i0 + 1).min(n - 1), x - i0 as f32)
+}
+
 /// Bilinear footprint of `uv` on a `width x height` texel-centred grid (clamp to edge).
 #[inline]
 pub fn footprint(width: usize, height: usize, uv: Vec2) -> Footprint {
-    let x = (uv.x * width as f32 - 0.5).clamp(0.0, (width - 1) as f32);
-    let y = (uv.y * height as f32 - 0.5).clamp(0.0, (height - 1) as f32);
-    // clamped to >= 0 (NaN becomes 0): truncation is floor, without a libm call
-    let i0 = x as usize;
-    let j0 = y as usize;
-    let i1 = (i0 + 1).min(width - 1);
-    let j1 = (j0 + 1).min(height - 1);
-    let fx = x - i0 as f32;
-    let fy = y - j0 as f32;
+    let (i0, i1, fx) = axis_taps(uv.x, width);
+    let (j0, j1, fy) = axis_taps(uv.y, height);
     Footprint {
         index: [j0 * width + i0, j0 * width + i1, j1 * width + i0, j1 * width + i1],
         weight: [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],

@@ -8,7 +8,7 @@
 use glam::{DVec2, Vec2, Vec3};
 use rayon::prelude::*;
 
-use crate::grid::Grid;
+use crate::grid::{axis_taps, Grid};
 use crate::spots::SpotArray;
 
 /// How the height field's derivatives are obtained.
@@ -108,29 +108,8 @@ pub struct LayerMaps {
     pub modulation: Grid<f32>,
 }
 
-/// Where a layer's bilinear filter reads on a `w x h` texel-centred grid at `(u, v)`
-/// (clamp to edge, [`crate::grid::footprint`]'s coordinates): columns `i0, i1` with the
-/// weight `fx` of `i1`, rows `j0, j1` with the weight `fy` of `j1`.
-#[derive(Clone, Copy, Debug)]
-struct Taps {
-    i0: usize,
-    i1: usize,
-    fx: f32,
-    j0: usize,
-    j1: usize,
-    fy: f32,
-}
-
-/// The column half of [`Taps`]: `(i0, i1, fx)` for `u` on a grid `w` texels wide.
-#[inline(always)]
-fn column_taps(u: f32, w: usize) -> (usize, usize, f32) {
-    let x = (u * w as f32 - 0.5).clamp(0.0, (w - 1) as f32);
-    // 0 <= x <= w - 1 < 2^31 (NaN gives 0 either way): truncation to i32 is floor
-    let i0 = x as i32 as usize;
-    (i0, (i0 + 1).min(w - 1), x - i0 as f32)
-}
-
-/// [`column_taps`] for `L` lanes at once, as arrays the compiler vectorises: `(i0, i1, fx)`.
+/// [`crate::grid::axis_taps`] for `L` lanes at once, as arrays the compiler vectorises:
+/// `(i0, i1, fx)`, the same operations.
 #[inline(always)]
 #[allow(clippy::type_complexity)]
 fn column_taps_lanes<const L: usize>(u: &[f32; L], w: usize) -> ([usize; L], [usize; L], [f32; L]) {
@@ -139,15 +118,6 @@ fn column_taps_lanes<const L: usize>(u: &[f32; L], w: usize) -> ([usize; L], [us
     let i1: [usize; L] = i0.map(|i| (i + 1).min(w - 1));
     let fx: [f32; L] = std::array::from_fn(|i| x[i] - i0[i] as f32);
     (i0, i1, fx)
-}
-
-impl Taps {
-    #[inline(always)]
-    fn at(u: f32, v: f32, w: usize, h: usize) -> Taps {
-        let (i0, i1, fx) = column_taps(u, w);
-        let (j0, j1, fy) = column_taps(v, h);
-        Taps { i0, i1, fx, j0, j1, fy }
-    }
 }
 
 /// The bilinear filter in its separable order, the one every sampler of the layers uses
@@ -167,14 +137,15 @@ impl LayerMaps {
     #[inline]
     pub fn sample(&self, uv: Vec2) -> (f32, Vec2) {
         let (w, h) = (self.perturbation.width, self.perturbation.height);
-        let t = Taps::at(uv.x, uv.y, w, h);
+        let (i0, i1, fx) = axis_taps(uv.x, w);
+        let (j0, j1, fy) = axis_taps(uv.y, h);
         let texel = |i: usize, j: usize| {
             let p = self.perturbation.data[j * w + i];
             glam::Vec3::new(p[0], p[1], self.modulation.data[j * w + i])
         };
-        let left = lerp_down(texel(t.i0, t.j0), texel(t.i0, t.j1), t.fy);
-        let right = lerp_down(texel(t.i1, t.j0), texel(t.i1, t.j1), t.fy);
-        let s = lerp_down(left, right, t.fx);
+        let left = lerp_down(texel(i0, j0), texel(i0, j1), fy);
+        let right = lerp_down(texel(i1, j0), texel(i1, j1), fy);
+        let s = lerp_down(left, right, fx);
         (self.gain * s.z, Vec2::new(s.x, s.y))
     }
 }
@@ -221,7 +192,7 @@ impl FilteredRow {
             self.filled = (0, 0);
             self.texels.resize(w, glam::Vec4::ZERO);
         }
-        let (j0, j1, fy) = column_taps(v, h);
+        let (j0, j1, fy) = axis_taps(v, h);
         let (top, bottom) = (&texels[j0 * w..(j0 + 1) * w], &texels[j1 * w..(j1 + 1) * w]);
         let mut fill = |range: std::ops::Range<usize>| {
             for i in range {

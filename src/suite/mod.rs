@@ -221,6 +221,14 @@ fn write_csv(path: &Path, families: &[Family]) -> Result<()> {
     })
 }
 
+/// The repository folder (the current one, else the one drape was built from) whose
+/// `files` all exist: where a peer's venv and scripts are.
+pub fn repository_with(files: &[&str]) -> Option<PathBuf> {
+    [PathBuf::from("."), PathBuf::from(env!("CARGO_MANIFEST_DIR"))]
+        .into_iter()
+        .find(|r| files.iter().all(|f| r.join(f).exists()))
+}
+
 /// The printed table: per family its reference, every point, the Pareto front marked.
 pub fn table(families: &[Family]) -> Vec<String> {
     let mut out = Vec::new();

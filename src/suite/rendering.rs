@@ -4,7 +4,7 @@
 //! DEM's pyramid level, the three CPU renderers (plan kernel, heightfield tracer,
 //! triangles), the GPU, and Mitsuba 3 rendering the exported scene as the peer.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glam::{Vec3, Vec4};
 
@@ -168,9 +168,7 @@ pub fn run(quick: bool) -> Result<Family> {
 /// Mitsuba 3 rendering the exported default scene (tests/mitsuba/run.sh, the repository's
 /// check): its render time and its shading normals.
 fn mitsuba_peer(side: u32) -> std::result::Result<(f64, Vec<Vec4>), String> {
-    let root = [PathBuf::from("."), PathBuf::from(env!("CARGO_MANIFEST_DIR"))]
-        .into_iter()
-        .find(|r| r.join("tests/mitsuba/.venv/bin/python").exists() && r.join("tests/mitsuba/run.sh").exists())
+    let root = super::repository_with(&["tests/mitsuba/.venv/bin/python", "tests/mitsuba/run.sh"])
         .ok_or("no tests/mitsuba/.venv here (run tests/mitsuba/run.sh once to make it)")?;
     let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
     let out = dir.path().join("scene");

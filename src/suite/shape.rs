@@ -121,14 +121,9 @@ pub fn run(quick: bool) -> Result<Family> {
 /// (its convention mapped to drape's on an unrotated cap and cylinder) and its time on an `n`² image, through the venv the
 /// shape tests use (`tests/shape/.venv`).
 fn skimage_peer(n: usize, rotations: usize) -> std::result::Result<(f64, f64), String> {
-    let python = [
-        std::path::PathBuf::from("."),
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")),
-    ]
-    .into_iter()
-    .map(|r| r.join("tests/shape/.venv/bin/python"))
-    .find(|p| p.exists())
-    .ok_or("no tests/shape/.venv (the shape tests make it)")?;
+    let python = super::repository_with(&["tests/shape/.venv/bin/python"])
+        .map(|r| r.join("tests/shape/.venv/bin/python"))
+        .ok_or("no tests/shape/.venv (the shape tests make it)")?;
     let script = format!(
         r#"
 import time, statistics, numpy as np
