@@ -32,6 +32,7 @@ pub mod render;
 pub mod scene;
 pub mod shade;
 pub mod shape;
+pub mod simd;
 pub mod spots;
 pub mod suite;
 pub mod surface;

@@ -214,7 +214,7 @@ fn perturbed_normal<const L: usize>(n: &Lanes3<L>, tn: &Lanes3<L>, flat: &[bool;
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use glam::{Vec2, Vec3};
 
     use super::*;
@@ -222,30 +222,47 @@ mod tests {
     use crate::surface::Frame;
 
     /// A small deterministic generator (xorshift), values in -1..1.
-    fn rng(seed: &mut u64) -> f32 {
+    pub(crate) fn rng(seed: &mut u64) -> f32 {
         *seed ^= *seed << 13;
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 40) as f32 / (1u64 << 23) as f32 - 1.0
     }
 
-    #[test]
-    fn eight_lanes_give_the_scalar_shading_of_each_point() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15;
-        let lighting = Lighting {
-            ambient: Vec3::new(1.0, 0.9, 0.8),
+    /// Two lights, one above and one to the side and behind: coloured (ambient and the
+    /// second light), or all grey (the defaults' kind, which [`phong_lanes`] computes one
+    /// channel of).
+    pub(crate) fn test_lighting(grey: bool) -> Lighting {
+        let colour = |c: Vec3| if grey { Vec3::splat(0.6) } else { c };
+        Lighting {
+            ambient: if grey { Vec3::ONE } else { Vec3::new(1.0, 0.9, 0.8) },
             lights: vec![
                 Light {
                     dir: Vec3::new(0.2, 0.9, 0.3).normalize(),
-                    intensity: Vec3::splat(0.55),
+                    intensity: colour(Vec3::splat(0.55)),
                 },
                 Light {
                     dir: Vec3::new(0.8, 0.3, -0.4).normalize(),
-                    intensity: Vec3::new(0.5, 0.55, 0.6),
+                    intensity: colour(Vec3::new(0.5, 0.55, 0.6)),
                 },
             ],
-        };
-        for n_exp in [50.0, 7.0, 12.5, 0.0] {
+        }
+    }
+
+    #[test]
+    fn eight_lanes_give_the_scalar_shading_of_each_point() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15;
+        let (coloured, grey) = (test_lighting(false), test_lighting(true));
+        let rounds = [
+            (50.0, &coloured),
+            (7.0, &coloured),
+            (12.5, &coloured),
+            (0.0, &coloured),
+            (50.0, &grey),
+        ];
+        for (n_exp, lighting) in rounds {
+            let all_grey = std::ptr::eq(lighting, &grey);
+            let lighting = lighting.clone();
             let shading = Shading {
                 material: Material {
                     n: n_exp,
@@ -270,7 +287,11 @@ mod tests {
                         Vec3::new(rng(&mut seed), rng(&mut seed), 1.0).normalize()
                     };
                     let vi = Vec3::new(rng(&mut seed), rng(&mut seed), rng(&mut seed)).normalize();
-                    let o = Vec3::new(rng(&mut seed).abs(), rng(&mut seed).abs(), 0.5);
+                    let o = if all_grey {
+                        Vec3::splat(0.7)
+                    } else {
+                        Vec3::new(rng(&mut seed).abs(), rng(&mut seed).abs(), 0.5)
+                    };
                     for k in 0..3 {
                         tn[k][i] = t[k];
                         v[k][i] = vi[k];
@@ -291,12 +312,19 @@ mod tests {
                     };
                     want.push((world, crate::shade::phong(world, vi, o, &shading.material, &lighting)));
                 }
-                let (n, c) = heightfield_point(&gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
-                for (i, (wn, wc)) in want.iter().enumerate() {
-                    let got_n = Vec3::new(n[0][i], n[1][i], n[2][i]);
-                    let got_c = Vec3::new(c[0][i], c[1][i], c[2][i]);
-                    assert_eq!(got_n, *wn, "normal, lane {i}");
-                    assert_eq!(got_c, *wc, "radiance, lane {i}, n = {n_exp}");
+                let plain = heightfield_point(&gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
+                // and what the plan kernel runs: in AVX registers where the CPU has them
+                let simd = crate::simd::Avx::detect();
+                let fast =
+                    crate::shade::heightfield_point8(simd, &gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
+                let kinds = [("lanes", plain), (if simd.is_some() { "avx" } else { "lanes8" }, fast)];
+                for (kind, (n, c)) in kinds {
+                    for (i, (wn, wc)) in want.iter().enumerate() {
+                        let got_n = Vec3::new(n[0][i], n[1][i], n[2][i]);
+                        let got_c = Vec3::new(c[0][i], c[1][i], c[2][i]);
+                        assert_eq!(got_n, *wn, "{kind}: normal, lane {i}");
+                        assert_eq!(got_c, *wc, "{kind}: radiance, lane {i}, n = {n_exp}");
+                    }
                 }
             }
         }

@@ -4,6 +4,8 @@
 //! ([`world_shading_normal`]) and the evaluation at a surface point ([`shade_point`]).
 //! `shaders/drape.wgsl` mirrors these functions under the same names.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx;
 pub mod lanes;
 mod phong;
 
@@ -79,6 +81,29 @@ impl Shading {
 #[inline]
 pub fn world_shading_normal(frame: &Frame, tangent_normal: Vec3) -> Vec3 {
     frame.to_world(tangent_normal).normalize()
+}
+
+/// [`lanes::heightfield_point`] for eight points, in AVX registers when `simd` says the CPU has
+/// them ([`avx`]: the same bits), else the lane loops.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn heightfield_point8(
+    simd: Option<crate::simd::Avx>,
+    gx: &[f32; 8],
+    gy: &[f32; 8],
+    e: f32,
+    tn: &lanes::Lanes3<8>,
+    v: &lanes::Lanes3<8>,
+    od: &lanes::Lanes3<8>,
+    m: &Material,
+    lighting: &Lighting,
+) -> (lanes::Lanes3<8>, lanes::Lanes3<8>) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(a) = simd {
+        return avx::heightfield_point(a, gx, gy, e, tn, v, od, m, lighting);
+    }
+    let _ = simd;
+    lanes::heightfield_point(gx, gy, e, tn, v, od, m, lighting)
 }
 
 /// The shading normal and linear Phong colour at a surface point: `frame` and `uv` of the

@@ -14,8 +14,9 @@ use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
 use crate::image::{sample_position, Aov, RenderOptions, SampleSum};
 use crate::perturb::RowFilter;
-use crate::shade::lanes::heightfield_point;
+use crate::shade::heightfield_point8;
 use crate::shade::shade_point;
+use crate::simd::Avx;
 use crate::surface::tangent::FrameMethod;
 use crate::surface::{Frame, HeightField, Source, Surface};
 
@@ -352,44 +353,54 @@ impl TerrainShader for PlanView<'_> {
     /// [`TerrainShader::shade`] computes per sample.
     fn shade_rows(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if let Some(simd) = Avx::detect() {
             // SAFETY: the CPU has AVX2, checked just now
-            return unsafe { self.shade_rows_avx2(view, opts, rows, out) };
+            return unsafe { self.shade_rows_avx2(simd, view, opts, rows, out) };
         }
-        self.shade_rows_lanes(view, opts, rows, out)
+        self.shade_rows_lanes(None, view, opts, rows, out)
     }
 }
 
 impl PlanView<'_> {
-    /// [`PlanView::shade_rows_lanes`] compiled for AVX2 (eight f32 lanes an instruction,
-    /// no FMA, so each lane rounds as the scalar code does: the same bits).
+    /// [`PlanView::shade_rows_lanes`] compiled for AVX2, shading in AVX registers
+    /// ([`crate::shade::avx`]; eight f32 lanes an instruction, no FMA, so each lane rounds
+    /// as the scalar code does: the same bits).
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn shade_rows_avx2(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
-        self.shade_rows_lanes(view, opts, rows, out)
+    unsafe fn shade_rows_avx2(&self, simd: Avx, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
+        self.shade_rows_lanes(Some(simd), view, opts, rows, out)
     }
 
     /// The body of [`TerrainShader::shade_rows`] for plan views: the block's gradient
-    /// rows once, then each image row.
+    /// rows once, then each image row (shaded in AVX registers when `simd` is given).
     #[inline(always)]
-    fn shade_rows_lanes(&self, view: &View, opts: RenderOptions, rows: Range<u32>, out: &mut [Vec4]) {
+    fn shade_rows_lanes(
+        &self,
+        simd: Option<Avx>,
+        view: &View,
+        opts: RenderOptions,
+        rows: Range<u32>,
+        out: &mut [Vec4],
+    ) {
         let w = view.camera.width as usize;
         let ss = opts.supersample.max(1);
         let gradients = self.gradient_rows(rows.clone(), ss, w);
         let mut scratch = RowScratch::new(w * (ss * ss) as usize, ss);
         for (y, row) in rows.zip(out.chunks_mut(w.max(1))) {
-            self.shade_row_lanes(view, opts, y, row, &gradients, &mut scratch);
+            self.shade_row_lanes(simd, view, opts, y, row, &gradients, &mut scratch);
         }
     }
 
     /// Image row `y` of the plan view into `out`, reading `rows` (which hold every cell
     /// row it needs).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn shade_row_lanes(
         &self,
+        simd: Option<Avx>,
         view: &View,
         opts: RenderOptions,
         y: u32,
@@ -462,7 +473,7 @@ impl PlanView<'_> {
                 let lane_normals = if perturbed {
                     let u = uvs.map(|t| t.x);
                     let v = uvs.map(|t| t.y);
-                    view.stack.tangent_normal_lanes_along_row(&u, &v, layer_rows)
+                    view.stack.tangent_normal_along_row8(simd, &u, &v, layer_rows)
                 } else {
                     None
                 };
@@ -480,7 +491,17 @@ impl PlanView<'_> {
                     }
                 }
             }
-            let (n, c) = heightfield_point(&gx, &gy, self.hf.exaggeration, &tn, &v, &od, material, &view.lighting);
+            let (n, c) = heightfield_point8(
+                simd,
+                &gx,
+                &gy,
+                self.hf.exaggeration,
+                &tn,
+                &v,
+                &od,
+                material,
+                &view.lighting,
+            );
             let value = if opts.aov == Aov::Normal { n } else { c };
             for lane in (0..LANES).filter(|&l| hit[l]) {
                 let v = Vec3::new(value[0][lane], value[1][lane], value[2][lane]);

@@ -11,6 +11,9 @@ use rayon::prelude::*;
 use crate::grid::{axis_taps, Grid};
 use crate::spots::SpotArray;
 
+#[cfg(target_arch = "x86_64")]
+mod avx;
+
 /// How the height field's derivatives are obtained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -187,16 +190,25 @@ impl FilteredRow {
     /// adds a few columns).
     #[inline(always)]
     fn filter(&mut self, texels: &[[f32; 4]], w: usize, h: usize, v: f32, cols: std::ops::Range<usize>) {
+        // most calls ask for columns already filtered to this v
+        if self.v == Some(v) && self.filled.0 <= cols.start && cols.end <= self.filled.1 && self.texels.len() == w {
+            return;
+        }
         if self.v != Some(v) || self.texels.len() != w {
             self.v = Some(v);
             self.filled = (0, 0);
             self.texels.resize(w, glam::Vec4::ZERO);
+            for p in &mut self.planes {
+                p.resize(w + 8, 0.0);
+            }
         }
         let (j0, j1, fy) = axis_taps(v, h);
         let (top, bottom) = (&texels[j0 * w..(j0 + 1) * w], &texels[j1 * w..(j1 + 1) * w]);
         let mut fill = |range: std::ops::Range<usize>| {
             for i in range {
-                self.texels[i] = lerp_down(glam::Vec4::from_array(top[i]), glam::Vec4::from_array(bottom[i]), fy);
+                let t = lerp_down(glam::Vec4::from_array(top[i]), glam::Vec4::from_array(bottom[i]), fy);
+                self.texels[i] = t;
+                (self.planes[0][i], self.planes[1][i], self.planes[2][i]) = (t.x, t.y, t.z);
             }
         };
         let (a, b) = self.filled;
@@ -220,6 +232,9 @@ struct FilteredRow {
     /// Columns `filled.0..filled.1` hold `[dx, dy, F, 0]` filtered to `v`.
     filled: (usize, usize),
     texels: Vec<glam::Vec4>,
+    /// The same per channel (`planes[c][i]` is `texels[i][c]`), each padded by eight
+    /// past the last column so eight lanes can be loaded from any column.
+    planes: [Vec<f32>; 3],
 }
 
 /// All layers of a scene, kept in a canonical order (descending sigma) so the sum, and
@@ -378,6 +393,45 @@ impl LayerStack {
         Some(normalized(&sx, &sy))
     }
 
+    /// [`LayerStack::tangent_normal_lanes_along_row`] for eight points, in AVX registers
+    /// when `simd` says the CPU has them (`perturb::avx`: the same bits), else the lane
+    /// loops.
+    #[inline(always)]
+    pub fn tangent_normal_along_row8(
+        &self,
+        simd: Option<crate::simd::Avx>,
+        u: &[f32; 8],
+        v: &[f32; 8],
+        rows: &mut RowFilter,
+    ) -> Option<[[f32; 8]; 3]> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = simd {
+            if self.layers.is_empty() || self.baked.is_some() {
+                return None;
+            }
+            if !v.iter().all(|&x| x == v[0]) {
+                return self.tangent_normal_lanes(u, v);
+            }
+            rows.layers.resize_with(self.layers.len(), FilteredRow::default);
+            let (mut sx, mut sy) = (a.splat(0.0), a.splat(0.0));
+            for ((layer, texels), row) in self.layers.iter().zip(&self.packed).zip(&mut rows.layers) {
+                let (w, h) = (layer.perturbation.width, layer.perturbation.height);
+                let taps = avx::column_taps(a, u, w);
+                // taps lie in 0..w (clamped)
+                let lo = taps.0.iter().copied().min().unwrap_or(0) as usize;
+                let hi = taps.1.iter().copied().max().unwrap_or(0) as usize + 1;
+                row.filter(texels, w, h, v[0], lo..hi);
+                if !avx::add_layer_window(a, &row.planes, &taps, layer.gain, &mut sx, &mut sy) {
+                    let filtered: &[f32] = bytemuck::cast_slice(&row.texels);
+                    avx::add_layer(a, filtered, &taps, layer.gain, &mut sx, &mut sy);
+                }
+            }
+            return Some(avx::normalized(a, sx, sy));
+        }
+        let _ = simd;
+        self.tangent_normal_lanes_along_row(u, v, rows)
+    }
+
     /// The composed map baked on a `width x height` grid (unit tangent-space normals).
     pub fn bake(&self, width: usize, height: usize) -> Grid<Vec3> {
         let mut g = Grid::filled(width, height, Vec3::Z);
@@ -457,9 +511,28 @@ mod tests {
         let mut rows = RowFilter::default();
         for round in 0..500 {
             let v = if round % 11 == 0 { f32::NAN } else { 1.4 * rng() - 0.2 };
-            for _ in 0..3 {
-                let u: [f32; 8] = std::array::from_fn(|_| 1.4 * rng() - 0.2);
+            for k in 0..3 {
+                // scattered, or neighbours (a magnified row: the AVX window path)
+                let base = 1.4 * rng() - 0.2;
+                let mut u: [f32; 8] = if k == 1 {
+                    std::array::from_fn(|i| base + 0.02 * i as f32)
+                } else {
+                    std::array::from_fn(|_| 1.4 * rng() - 0.2)
+                };
+                if (round + k) % 13 == 0 {
+                    (u[2], u[5]) = (f32::NAN, 1.0);
+                }
                 let lanes = stack.tangent_normal_lanes_along_row(&u, &[v; 8], &mut rows).unwrap();
+                // and in AVX registers, where the CPU has them
+                let simd = crate::simd::Avx::detect();
+                let fast = stack.tangent_normal_along_row8(simd, &u, &[v; 8], &mut rows).unwrap();
+                let bits = |l: &[[f32; 8]; 3]| l.map(|c| c.map(f32::to_bits));
+                assert_eq!(
+                    bits(&fast),
+                    bits(&lanes),
+                    "row lanes at v = {v}, AVX: {}",
+                    simd.is_some()
+                );
                 for i in 0..8 {
                     let want = stack.tangent_normal(Vec2::new(u[i], v));
                     let got = Vec3::new(lanes[0][i], lanes[1][i], lanes[2][i]);
