@@ -10,6 +10,11 @@ pub const BYTES_PER_DEM_CELL: u64 = 20;
 /// Bytes a layer texel costs: perturbation (dx, dy) 8, modulation 4, the sampled data 4.
 pub const BYTES_PER_LAYER_TEXEL: u64 = 16;
 
+/// Bytes a mesh triangle costs while it is rendered on the CPU: its indices, its share
+/// of the vertices and their frames, and the BVH build (measured: a generated sphere of
+/// 8.4 M triangles peaks at 2.6 GB).
+pub const BYTES_PER_MESH_TRIANGLE: u64 = 320;
+
 /// Bytes a float image pixel costs (linear RGBA f32).
 pub const BYTES_PER_PIXEL: u64 = 16;
 

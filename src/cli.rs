@@ -435,6 +435,10 @@ pub struct SurfaceArgs {
     /// (default: 80 % of the memory available).
     #[arg(long, value_name = "GB", value_parser = parse_gb)]
     pub max_memory: Option<f64>,
+    /// Most samples (pixels x supersample²) a render may shade before it is refused as too
+    /// long (default 4294967296, over a minute here).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_samples: Option<u64>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -522,6 +526,7 @@ impl SurfaceArgs {
                 FramesArg::Analytic => FrameMethod::Analytic,
             }),
             max_memory: self.max_memory,
+            max_samples: self.max_samples,
             dem_level: self.dem_level,
             window: self.window,
             dem_renderer: self.dem_renderer.map(|d| match d {

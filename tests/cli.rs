@@ -459,6 +459,39 @@ fn a_render_over_the_memory_budget_is_refused_before_allocating() {
     // a budget that is not a number is bad usage
     let o = drape(dir.path(), &["render", "--max-memory", "lots"]);
     assert_eq!(o.status.code(), Some(2));
+    // memory to spare, but 8192² x 16² samples is most of an hour: refused up front with
+    // the count and the flag that allows it, and --max-samples lowers the limit
+    for (args, needle) in [
+        (
+            vec!["--max-memory", "100000", "--size", "8192x8192", "--supersample", "16"],
+            "17.18 G samples",
+        ),
+        (vec!["--size", "64x64", "--max-samples", "1000"], "--max-samples 4096"),
+    ] {
+        let mut all = vec!["render", "--backend", "cpu", "-o", "c.png"];
+        all.extend(args);
+        let o = drape(dir.path(), &all);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+    }
+    // a generated sphere of 134 M triangles is budgeted before one is made (it was
+    // killed for memory at 24 GB after 96 s)
+    std::fs::write(
+        dir.path().join("sphere.toml"),
+        "[surface]\nshape = \"sphere\"\nsegments = [8192, 8192]\n",
+    )
+    .unwrap();
+    let o = drape(
+        dir.path(),
+        &["render", "sphere.toml", "--max-memory", "20", "-o", "d.png"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("sphere.toml:3: surface.segments") && e.contains("134217728 triangles"),
+        "{e}"
+    );
+    assert!(!dir.path().join("d.png").exists(), "nothing written");
 }
 
 /// Numbers checked where they enter, and inputs never overwritten: a NaN or infinite

@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+use image::ImageEncoder;
+
 use drape::raster::tiff_writer::{encode, TiffCompression, TiffSample, TiffSpec};
 use drape::raster::{decode_with_chunk_reader, read_raster, GeoRef, ReadOptions, EARTH_RADIUS_M};
 
@@ -201,6 +203,44 @@ fn grayscale_png_8_and_16_bit() {
     rgb.save(&prgb).unwrap();
     let e = read_raster(&prgb, &ReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("not grayscale"), "{e}");
+    // transparent pixels are holes
+    let ga = image::GrayAlphaImage::from_fn(2, 1, |x, _| image::LumaA([7, if x == 0 { 0 } else { 255 }]));
+    let pa = dir.path().join("ha.png");
+    ga.save(&pa).unwrap();
+    let r = read_raster(&pa, &ReadOptions::default()).unwrap();
+    assert!(r.values[0].is_nan() && r.values[1] == 7.0, "{:?}", r.values);
+}
+
+/// A 16-bit PNG whose pixels take more than the image crate's default 512 MiB (16500² is
+/// 545 MB) is inside the memory budget, so it is read: the decoder's limit is the budget.
+#[test]
+fn a_png_past_the_image_crates_default_limit_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let side = 16500u32;
+    let g = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(side, side, |x, y| {
+        image::Luma([((x + y) % 65536) as u16])
+    });
+    let p = dir.path().join("big.png");
+    image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(std::fs::File::create(&p).unwrap()),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    )
+    .write_image(
+        g.as_raw()
+            .iter()
+            .flat_map(|v| v.to_ne_bytes())
+            .collect::<Vec<u8>>()
+            .as_slice(),
+        side,
+        side,
+        image::ExtendedColorType::L16,
+    )
+    .unwrap();
+    drop(g);
+    let r = read_raster(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((r.width, r.height), (side as usize, side as usize));
+    assert_eq!(r.values[side as usize * 3 + 5], 8.0);
 }
 
 #[test]

@@ -433,3 +433,67 @@ fn triangle_strips_and_fans_become_triangles() {
         }
     }
 }
+
+#[test]
+fn hostile_gltf_accessors_and_node_graphs_are_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = std::fs::read_to_string(write_gltf(d, "base", Some(5125), false, None)).unwrap();
+    let variant = |name: &str, from: &str, to: &str| {
+        assert!(base.contains(from), "{from}");
+        std::fs::write(d.join(format!("{name}.gltf")), base.replacen(from, to, 1)).unwrap();
+    };
+    // a stride smaller than a VEC3 of f32 (the gltf crate asserts on it)
+    variant(
+        "stride",
+        r#"{"buffer":0,"byteOffset":0,"byteLength":48}"#,
+        r#"{"buffer":0,"byteOffset":0,"byteLength":48,"byteStride":4}"#,
+    );
+    // elements past the end of their view
+    variant("overrun", r#""count":4,"type":"VEC3""#, r#""count":400,"type":"VEC3""#);
+    // a sparse accessor declaring a billion elements with no bytes behind them
+    variant(
+        "sparse",
+        r#"{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}"#,
+        r#"{"componentType":5126,"count":1000000000,"type":"VEC3","min":[0,0,0],"max":[1,1,0],"sparse":{"count":1,"indices":{"bufferView":1,"componentType":5125},"values":{"bufferView":0}}}"#,
+    );
+    let nodes = r#""nodes":[{"children":[1],"translation":[10,0,0]},{"mesh":0,"scale":[2,2,2]}]"#;
+    let no_scene = |s: String| s.replacen(r#""scene":0,"scenes":[{"nodes":[0]}],"#, "", 1);
+    std::fs::write(
+        d.join("cycle.gltf"),
+        no_scene(base.replacen(nodes, r#""nodes":[{"children":[1]},{"children":[0],"mesh":0}]"#, 1)),
+    )
+    .unwrap();
+    variant(
+        "shared",
+        nodes,
+        r#""nodes":[{"children":[1,2]},{"children":[2]},{"mesh":0}]"#,
+    );
+    for (file, needle) in [
+        ("stride.gltf", "byteStride 4, smaller than its 12-byte elements"),
+        ("overrun.gltf", "reaches byte"),
+        ("sparse.gltf", "more than the memory budget"),
+        ("cycle.gltf", "cycle"),
+        ("shared.gltf", "is a child of both"),
+    ] {
+        let o = cli(d, &["render", "--backend", "cpu", "--mesh", file, "-o", "out.png"]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{file}: {e}");
+        assert!(
+            e.contains(&format!("error: {file}")) && e.contains(needle),
+            "{file}: expected {needle:?} in {e}"
+        );
+        assert!(!d.join("out.png").exists());
+    }
+    // a 300 000-node chain with no scene: the roots are found in one pass (the search
+    // was quadratic: past two minutes), and the chain is walked without recursion
+    let n = 300_000;
+    let mut chain = String::from(r#""nodes":["#);
+    for i in 0..n - 1 {
+        chain.push_str(&format!(r#"{{"children":[{}]}},"#, i + 1));
+    }
+    chain.push_str(r#"{"mesh":0}]"#);
+    std::fs::write(d.join("chain.gltf"), no_scene(base.replacen(nodes, &chain, 1))).unwrap();
+    let m = read_mesh(&d.join("chain.gltf")).unwrap();
+    assert_eq!(m.triangles.len(), 2);
+}

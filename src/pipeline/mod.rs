@@ -82,6 +82,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let t = Instant::now();
     let specs = layer_specs(scene, ov, &surface);
     check_memory(scene, ov, &surface, &built.camera, &specs, supersample)?;
+    check_work(scene, ov, &built.camera, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
     let stack = build_layers(scene, &specs, &surface, derivative, &mut notes)?;
     let shading = build_shading(scene, &specs, &surface, built.color_grid)?;
@@ -117,10 +118,10 @@ fn check_memory(
     specs: &[LayerSpec],
     supersample: u32,
 ) -> Result<()> {
-    use crate::budget::{BYTES_PER_DEM_CELL, BYTES_PER_LAYER_TEXEL, BYTES_PER_PIXEL};
-    let cells = match &surface.source {
-        crate::surface::Source::HeightField(hf) => (hf.width * hf.height) as u64,
-        crate::surface::Source::Mesh(_) => 0,
+    use crate::budget::{BYTES_PER_DEM_CELL, BYTES_PER_LAYER_TEXEL, BYTES_PER_MESH_TRIANGLE, BYTES_PER_PIXEL};
+    let (cells, triangles) = match &surface.source {
+        crate::surface::Source::HeightField(hf) => ((hf.width * hf.height) as u64, 0),
+        crate::surface::Source::Mesh(_) => (0, surface.mesh().triangles.len() as u64),
     };
     let pert = &scene.spec.perturbation;
     let texels: u64 = specs
@@ -135,6 +136,7 @@ fn check_memory(
     let ss = (supersample as u64).pow(2);
     let parts = [
         ("DEM", cells.saturating_mul(BYTES_PER_DEM_CELL)),
+        ("mesh", triangles.saturating_mul(BYTES_PER_MESH_TRIANGLE)),
         ("layer maps", texels.saturating_mul(BYTES_PER_LAYER_TEXEL)),
         // a GPU render holds its samples too
         ("image", pixels.saturating_mul(BYTES_PER_PIXEL).saturating_mul(1 + ss)),
@@ -142,6 +144,32 @@ fn check_memory(
     let named = ov.dem.clone().or(ov.mesh.clone()).unwrap_or_else(|| scene.path.clone());
     crate::budget::check(&parts, crate::budget::budget(ov.max_memory), ov.max_memory.is_some())
         .map_err(|m| crate::error::Error::input(named, format!("a {} x {} render {m}", camera.width, camera.height)))
+}
+
+/// Most samples (pixels x supersample²) a render shades unless `--max-samples` allows
+/// more: 2^32, over a minute of the CPU kernels on a 2-core machine (16384² at one sample
+/// a pixel is 0.27 G; at 16 x 16, 69 G, most of an hour).
+pub const MAX_SAMPLES: u64 = 1 << 32;
+
+/// Refuses, before any work, a render whose samples (pixels x supersample²) pass
+/// [`MAX_SAMPLES`] or `--max-samples`: the count that drives its time.
+fn check_work(scene: &LoadedScene, ov: &Overrides, camera: &crate::camera::Camera, supersample: u32) -> Result<()> {
+    let samples = (camera.width as u64) * (camera.height as u64) * (supersample as u64).pow(2);
+    let limit = ov.max_samples.unwrap_or(MAX_SAMPLES);
+    if samples <= limit {
+        return Ok(());
+    }
+    let g = |n: u64| n as f64 / 1e9;
+    Err(scene.error_at(
+        &key!["output", "supersample"],
+        format!(
+            "a {} x {} image at {supersample} x {supersample} samples a pixel shades {:.2} G samples, past the limit of {:.2} G (about a minute's work on two cores); lower the size or the supersampling, or pass --max-samples {samples} to allow it",
+            camera.width,
+            camera.height,
+            g(samples),
+            g(limit)
+        ),
+    ))
 }
 
 /// The layers to build: none with `--no-layers`; the default layers (slope, northness)

@@ -35,6 +35,9 @@ pub struct Overrides {
     pub frames: Option<FrameMethod>,
     /// Memory budget, GB (default: 80 % of the memory available).
     pub max_memory: Option<f64>,
+    /// Most samples (pixels x supersample²) a render may shade (default
+    /// [`super::MAX_SAMPLES`]).
+    pub max_samples: Option<u64>,
     /// How the CPU renders a DEM.
     pub dem_renderer: Option<crate::image::DemRenderer>,
     /// The DEM level to read (default `auto`; exports default to full resolution).

@@ -254,7 +254,7 @@ pub fn load_mesh_surface(
     let mut notes = Vec::new();
     let frames = ov.frames.or(scene.spec.surface.frames);
     let (mesh, frames, report) = match choice {
-        SurfaceChoiceRef::Shape(kind) => generated_mesh(scene, *kind, frames, &mut notes)?,
+        SurfaceChoiceRef::Shape(kind) => generated_mesh(scene, *kind, frames, ov.max_memory, &mut notes)?,
         SurfaceChoiceRef::MeshFile(path) => file_mesh(scene, path, frames, &mut notes)?,
     };
     if let Some(v) = tangent::first_bad_frame(&mesh, 1e-5) {
@@ -283,6 +283,7 @@ fn generated_mesh(
     scene: &LoadedScene,
     kind: ShapeKind,
     frames: Option<FrameMethod>,
+    max_memory: Option<f64>,
     notes: &mut Vec<String>,
 ) -> Result<FramedMesh> {
     let s = &scene.spec.surface;
@@ -293,6 +294,23 @@ fn generated_mesh(
             "segments must be within 3..8192 around and 2..8192 along",
         ));
     }
+    // two triangles a quad, budgeted before any is made (8192 x 8192 is 134 M triangles,
+    // about 43 GB through the renderer)
+    let triangles = 2 * nu as u64 * nv as u64;
+    crate::budget::check(
+        &[(
+            "the mesh",
+            triangles.saturating_mul(crate::budget::BYTES_PER_MESH_TRIANGLE),
+        )],
+        crate::budget::budget(max_memory),
+        max_memory.is_some(),
+    )
+    .map_err(|m| {
+        scene.error_at(
+            &key!["surface", "segments"],
+            format!("{nu} x {nv} segments make {triangles} triangles, which {m}"),
+        )
+    })?;
     let r = s.radius.unwrap_or(1.0);
     let minor = s.minor_radius.unwrap_or(0.35);
     if !(r > 0.0 && r.is_finite() && minor > 0.0 && minor.is_finite()) {

@@ -137,7 +137,16 @@ pub fn read_mesh(path: &Path) -> Result<RawMesh> {
         .unwrap_or("")
         .to_ascii_lowercase();
     let mesh = if bytes.starts_with(b"glTF") || ext == "glb" || ext == "gltf" {
-        read_gltf(path, &bytes)?
+        // every accessor is checked before the gltf crate reads it; should the crate still
+        // panic on something unchecked, the file is named as the cause
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_gltf(path, &bytes))).map_err(|p| {
+            let why = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Error::input(path, format!("the glTF reader failed on this file ({why})"))
+        })??
     } else if ext == "obj" {
         read_obj(path, &bytes)?
     } else {
@@ -250,6 +259,116 @@ where
     })
 }
 
+/// Bytes a vertex costs once loaded and prepared (positions, normals, UVs, tangents,
+/// BVH share), for refusing an accessor whose count would not fit the memory budget.
+const BYTES_PER_LOADED_VERTEX: u64 = 64;
+
+/// Checks an accessor before the gltf crate reads it: its count fits the memory budget
+/// (a sparse accessor declares any count without bytes behind it), and its elements lie
+/// inside its buffer view and the view inside its buffer, with a stride no smaller than
+/// an element (the crate asserts that, and would panic).
+fn check_accessor(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data]) -> std::result::Result<(), String> {
+    let (count, elem) = (acc.count() as u64, acc.size() as u64);
+    let need = count.saturating_mul(BYTES_PER_LOADED_VERTEX);
+    let budget = crate::budget::budget(None);
+    if need > budget {
+        return Err(format!(
+            "accessor {} declares {count} elements, about {:.1} GB once loaded, more than the memory budget ({:.1} GB)",
+            acc.index(),
+            crate::budget::gb(need),
+            crate::budget::gb(budget)
+        ));
+    }
+    if let Some(sparse) = acc.sparse() {
+        if sparse.count() as u64 > count {
+            return Err(format!(
+                "accessor {}: its sparse count {} exceeds its count {count}",
+                acc.index(),
+                sparse.count()
+            ));
+        }
+    }
+    let Some(view) = acc.view() else { return Ok(()) };
+    let stride = view.stride().map_or(elem, |s| s as u64);
+    if stride < elem {
+        return Err(format!(
+            "accessor {}: buffer view {} has byteStride {stride}, smaller than its {elem}-byte elements",
+            acc.index(),
+            view.index()
+        ));
+    }
+    let end = if count == 0 {
+        0
+    } else {
+        (acc.offset() as u64)
+            .saturating_add((count - 1).saturating_mul(stride))
+            .saturating_add(elem)
+    };
+    if end > view.length() as u64 {
+        return Err(format!(
+            "accessor {} reaches byte {end} of buffer view {}, which has {} bytes",
+            acc.index(),
+            view.index(),
+            view.length()
+        ));
+    }
+    let have = buffers.get(view.buffer().index()).map_or(0, |b| b.0.len() as u64);
+    if (view.offset() as u64).saturating_add(view.length() as u64) > have {
+        return Err(format!(
+            "buffer view {} ends at byte {}, past the {have} bytes of buffer {}",
+            view.index(),
+            view.offset() + view.length(),
+            view.buffer().index()
+        ));
+    }
+    Ok(())
+}
+
+/// The nodes a walk starts from when a glTF has no scene: those no node lists as a
+/// child (one pass). Refused when a node is listed as a child twice (glTF node graphs
+/// are trees) or when nodes lie on a cycle (they have a parent, yet no root reaches them).
+fn root_nodes(doc: &gltf::Document) -> std::result::Result<Vec<usize>, String> {
+    let n = doc.nodes().len();
+    let mut parent: Vec<Option<usize>> = vec![None; n];
+    for node in doc.nodes() {
+        for c in node.children() {
+            if let Some(p) = parent[c.index()].replace(node.index()) {
+                return Err(format!(
+                    "node {} is a child of both node {p} and node {} (a glTF node graph is a tree)",
+                    c.index(),
+                    node.index()
+                ));
+            }
+        }
+    }
+    // every node with a parent must lead up to a root; with one parent each, a node
+    // whose chain of parents comes back to itself lies on a cycle
+    let mut settled = vec![false; n];
+    for start in 0..n {
+        let (mut at, mut steps) = (start, 0usize);
+        while let Some(p) = parent[at] {
+            if settled[at] {
+                break;
+            }
+            steps += 1;
+            if p == start || steps > n {
+                return Err(format!("node {start} is its own ancestor (the node graph has a cycle)"));
+            }
+            at = p;
+        }
+        // everything on this chain leads to a root
+        let mut at = start;
+        while !settled[at] {
+            settled[at] = true;
+            match parent[at] {
+                Some(p) => at = p,
+                None => break,
+            }
+        }
+    }
+    Ok((0..n).filter(|&i| parent[i].is_none()).collect())
+}
+
 /// glTF 2.0 (`.gltf` with external or data-URI buffers, or `.glb`): every mesh primitive
 /// of the default scene (else of every node), node transforms applied.
 fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
@@ -296,19 +415,24 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let mut out = RawMesh::default();
     let (mut normals, mut uvs) = (Vec::new(), Vec::new());
     let (mut all_normals, mut all_uvs) = (true, true);
+    // the node graph checked as a tree first (one parent a node, no cycle), so the walk
+    // below visits each node once
+    let tree_roots = root_nodes(&doc).map_err(bad)?;
     let roots: Vec<gltf::Node> = match doc.default_scene().or_else(|| doc.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
-        None => doc
-            .nodes()
-            .filter(|n| !doc.nodes().any(|p| p.children().any(|c| c.index() == n.index())))
-            .collect(),
+        None => {
+            let nodes: Vec<gltf::Node> = doc.nodes().collect();
+            tree_roots.iter().map(|&i| nodes[i].clone()).collect()
+        }
     };
     let mut stack: Vec<(gltf::Node, Mat4)> = roots.into_iter().map(|n| (n, Mat4::IDENTITY)).collect();
-    let mut visited = 0usize;
+    let mut seen = vec![false; doc.nodes().len()];
     while let Some((node, m)) = stack.pop() {
-        visited += 1;
-        if visited > 1_000_000 {
-            return Err(bad("node hierarchy is too deep or cyclic".into()));
+        if std::mem::replace(&mut seen[node.index()], true) {
+            return Err(bad(format!(
+                "node {} is reached twice (listed twice in the scene, or under a listed node)",
+                node.index()
+            )));
         }
         let parent = m;
         let m = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
@@ -323,6 +447,16 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
             let mode = prim.mode();
             if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
                 continue; // points and lines are not surfaces to drape on
+            }
+            // the accessors read below (others are ignored, so not held to anything)
+            let read = [
+                ("POSITION", prim.get(&gltf::Semantic::Positions)),
+                ("NORMAL", prim.get(&gltf::Semantic::Normals)),
+                ("TEXCOORD_0", prim.get(&gltf::Semantic::TexCoords(0))),
+                ("indices", prim.indices()),
+            ];
+            for (name, acc) in read.iter().filter_map(|(n, a)| a.as_ref().map(|a| (n, a))) {
+                check_accessor(acc, &buffers).map_err(|m| what(&format!("{name}: {m}")))?;
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
