@@ -77,6 +77,21 @@ pub fn generate(mesh: &mut RawMesh, crease_deg: f32) -> usize {
             (all_faces && 2.0 * spread + 1e-4 <= crease).then_some(sum)
         })
         .collect();
+    // positions of high valence where the faces are not all within the crease of each
+    // other: a tree over their normals answers each corner's crease query in about
+    // sqrt(k) steps instead of k (a wavy fan of 300 000 triangles ran for minutes)
+    let trees: HashMap<usize, NormalTree> = around
+        .iter()
+        .enumerate()
+        .filter(|&(k, fs)| fs.len() > TREE_VALENCE && smooth[k].is_none())
+        .map(|(k, fs)| {
+            let items = fs
+                .iter()
+                .filter_map(|&(g, gc)| faces[g].map(|(n, angles)| (n, n * angles[gc])))
+                .collect();
+            (k, NormalTree::new(items))
+        })
+        .collect();
     let mut new_positions = Vec::new();
     let mut new_normals = Vec::new();
     let mut new_uvs = mesh.uvs.as_ref().map(|_| Vec::new());
@@ -85,9 +100,14 @@ pub fn generate(mesh: &mut RawMesh, crease_deg: f32) -> usize {
     for (f, t) in mesh.triangles.iter().enumerate() {
         for (c, &v) in t.iter().enumerate() {
             let own = faces[f].map(|x| x.0);
-            let sum = match smooth[keys[v as usize]] {
-                Some(all) => all,
-                None => {
+            let at = keys[v as usize];
+            let sum = match (smooth[at], trees.get(&at)) {
+                (Some(all), _) => all,
+                (None, Some(tree)) => match own {
+                    Some(o) => tree.sum_within(o, cos_crease),
+                    None => tree.total(),
+                },
+                (None, None) => {
                     let mut sum = Vec3::ZERO;
                     for &(g, gc) in &around[keys[v as usize]] {
                         if let Some((n, angles)) = faces[g] {
@@ -118,6 +138,115 @@ pub fn generate(mesh: &mut RawMesh, crease_deg: f32) -> usize {
     mesh.uvs = new_uvs;
     mesh.triangles = triangles;
     split
+}
+
+/// Valence past which a position's crease queries go through a [`NormalTree`].
+const TREE_VALENCE: usize = 512;
+
+/// Faces around one position, as (unit normal, angle-weighted normal), in a k-d tree
+/// over the normals whose nodes keep their box and the sum of their weighted normals:
+/// the sum over the faces within a crease of a direction adds whole nodes that lie
+/// inside the crease and skips those outside, looking at single faces only along the
+/// crease's boundary.
+struct NormalTree {
+    /// Items in tree order: each node covers a contiguous range.
+    items: Vec<(Vec3, Vec3)>,
+    /// Nodes, the root first: box of the normals, sum of the weighted normals, the
+    /// item range, and the two children (None at a leaf).
+    nodes: Vec<TreeNode>,
+}
+
+struct TreeNode {
+    lo: Vec3,
+    hi: Vec3,
+    sum: Vec3,
+    range: std::ops::Range<usize>,
+    children: Option<(usize, usize)>,
+}
+
+/// Items a leaf holds at most.
+const TREE_LEAF: usize = 8;
+
+impl NormalTree {
+    fn new(mut items: Vec<(Vec3, Vec3)>) -> NormalTree {
+        let mut nodes = Vec::new();
+        // built iteratively: (node index to fill, range)
+        let mut todo: Vec<std::ops::Range<usize>> = Vec::new();
+        todo.push(0..items.len());
+        let mut slots = vec![usize::MAX];
+        while let Some(range) = todo.pop() {
+            let slot = slots.pop().expect("a slot per range");
+            let part = &mut items[range.clone()];
+            let (mut lo, mut hi, mut sum) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), Vec3::ZERO);
+            for (n, w) in part.iter() {
+                (lo, hi, sum) = (lo.min(*n), hi.max(*n), sum + *w);
+            }
+            let index = nodes.len();
+            nodes.push(TreeNode {
+                lo,
+                hi,
+                sum,
+                range: range.clone(),
+                children: None,
+            });
+            if slot != usize::MAX {
+                // the parent's children are pushed in order: left then right
+                let parent: &mut TreeNode = &mut nodes[slot];
+                parent.children = Some(match parent.children {
+                    None => (index, usize::MAX),
+                    Some((l, _)) => (l, index),
+                });
+            }
+            if part.len() > TREE_LEAF {
+                let axis = (hi - lo).max_position();
+                let mid = part.len() / 2;
+                part.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
+                let split = range.start + mid;
+                // right first onto the stack, so the left is built (and linked) first
+                todo.push(split..range.end);
+                slots.push(index);
+                todo.push(range.start..split);
+                slots.push(index);
+            }
+        }
+        NormalTree { items, nodes }
+    }
+
+    /// The sum of every weighted normal.
+    fn total(&self) -> Vec3 {
+        self.nodes.first().map_or(Vec3::ZERO, |n| n.sum)
+    }
+
+    /// The sum of the weighted normals of the faces whose normal `n` has
+    /// `n . dir >= cos_crease`.
+    fn sum_within(&self, dir: Vec3, cos_crease: f32) -> Vec3 {
+        let mut sum = Vec3::ZERO;
+        let mut stack = vec![0usize];
+        while let Some(i) = stack.pop() {
+            let Some(node) = self.nodes.get(i) else { continue };
+            // the least and most n . dir over the node's box
+            let (a, b) = (node.lo * dir, node.hi * dir);
+            let (least, most) = (a.min(b).element_sum(), a.max(b).element_sum());
+            if most < cos_crease {
+                continue;
+            }
+            if least >= cos_crease {
+                sum += node.sum;
+                continue;
+            }
+            match node.children {
+                Some((l, r)) => stack.extend([l, r]),
+                None => {
+                    for (n, w) in &self.items[node.range.clone()] {
+                        if n.dot(dir) >= cos_crease {
+                            sum += *w;
+                        }
+                    }
+                }
+            }
+        }
+        sum
+    }
 }
 
 /// Replaces zero-length or non-finite normals of `mesh` (e.g. from a file) by generated
@@ -178,6 +307,65 @@ mod tests {
         );
         // a hang guard, not a benchmark: quadratic took minutes
         assert!(t.elapsed().as_secs() < 30, "{:?}", t.elapsed());
+    }
+
+    /// A fan around the origin whose rim waves up and down, so its faces are not all
+    /// within the crease of each other: the centre's corners take the tree's sums.
+    fn wavy_fan(n: u32) -> RawMesh {
+        let mut positions = vec![Vec3::ZERO];
+        positions.extend((0..n).map(|k| {
+            let a = std::f32::consts::TAU * k as f32 / n as f32;
+            Vec3::new(a.cos(), 0.6 * (7.0 * a).sin(), -a.sin())
+        }));
+        RawMesh {
+            positions,
+            normals: None,
+            uvs: None,
+            triangles: (0..n).map(|k| [0, k + 1, (k + 1) % n + 1]).collect(),
+        }
+    }
+
+    #[test]
+    fn a_wavy_fan_gets_the_pairwise_crease_sums() {
+        let crease = 60.0f32;
+        let mut mesh = wavy_fan(6000);
+        let faces: Vec<(Vec3, [f32; 3])> = mesh
+            .triangles
+            .iter()
+            .map(|t| face(t.map(|i| mesh.positions[i as usize])).unwrap())
+            .collect();
+        let spread = faces
+            .iter()
+            .map(|f| f.0.angle_between(faces[0].0))
+            .fold(0.0f32, f32::max);
+        assert!(
+            spread.to_degrees() > crease,
+            "the fan must not be all within the crease"
+        );
+        let original = mesh.triangles.clone();
+        generate(&mut mesh, crease);
+        let normals = mesh.normals.as_ref().unwrap();
+        let cos = crease.to_radians().cos();
+        for (f, t) in mesh.triangles.iter().enumerate() {
+            assert_eq!(mesh.positions[t[0] as usize], Vec3::ZERO);
+            // the centre corner, by the definition: every face within the crease
+            let own = faces[f].0;
+            let want: Vec3 = faces
+                .iter()
+                .zip(&original)
+                .filter(|(g, _)| own.dot(g.0) >= cos)
+                .map(|(g, _)| g.0 * g.1[0])
+                .sum::<Vec3>()
+                .normalize();
+            let got = normals[t[0] as usize];
+            assert!(got.abs_diff_eq(want, 1e-5), "face {f}: {got} vs {want}");
+        }
+        // and the 300 000-triangle version ends (pairwise, it ran for minutes)
+        let t = std::time::Instant::now();
+        let mut big = wavy_fan(300_000);
+        generate(&mut big, crease);
+        assert!(big.normals.unwrap().iter().all(|n| n.is_finite()));
+        assert!(t.elapsed().as_secs() < 30, "a hang guard: {:?}", t.elapsed());
     }
 
     fn cube_corner() -> RawMesh {
