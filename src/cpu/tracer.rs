@@ -24,6 +24,57 @@ pub struct Hit {
     pub t: f32,
 }
 
+/// Ratio of the triangles' summed box half-areas to their summed areas past which a mesh
+/// counts as made of slivers: about 2 for ordinary meshes; a fan of long thin triangles
+/// around one vertex, whose boxes all reach it, is in the hundreds.
+const SLIVER_RATIO: f32 = 16.0;
+
+/// True when the triangles' boxes are much larger than the triangles ([`SLIVER_RATIO`]).
+fn sliver_heavy(tris: &[PaddedTriangle]) -> bool {
+    let (mut boxes, mut areas) = (0.0f64, 0.0f64);
+    for t in tris {
+        let t = &t.0;
+        boxes += t.aabb().half_area() as f64;
+        areas += 0.5 * (t.v1 - t.v0).cross(t.v2 - t.v0).length() as f64;
+    }
+    boxes > SLIVER_RATIO as f64 * areas
+}
+
+/// obvhs' fast build after splitting the boxes of triangles that fit them badly into
+/// tighter ones along their longest axis (`split_aabbs_precise`, a split kept only when
+/// the halves' area is well under the whole's), so a ray near the shared vertex of a
+/// fan meets a few boxes, not thousands. Each piece refers to its triangle.
+fn build_split(tris: &[PaddedTriangle]) -> Bvh2 {
+    let plain: Vec<Triangle> = tris.iter().map(|t| t.0).collect();
+    let mut aabbs: Vec<Aabb> = plain.iter().map(|t| t.aabb()).collect();
+    let mut indices: Vec<u32> = (0..plain.len() as u32).collect();
+    let avg = aabbs.iter().map(|a| a.half_area() as f64).sum::<f64>() / aabbs.len() as f64;
+    // every box at least a tenth of the mean is a candidate; a split is kept when the
+    // halves' area times 1.8 is under the whole's; at most 6 rounds (64 pieces)
+    obvhs::splits::split_aabbs_precise(&mut aabbs, &mut indices, &plain, 0.1 * avg as f32, 0.0, 1.8, 1.8, 6, 8);
+    // pieces meet at their split planes: widened a little, a ray crossing a plane between
+    // them cannot slip through the rounding of the slab tests
+    // (and as PaddedTriangle pads its box, for rays starting on a face)
+    for a in &mut aabbs {
+        let scale = a.max.abs().max(a.min.abs()).max_element();
+        let pad = 1e-4 * (a.max - a.min).max_element() + 1e-6 * scale + f32::MIN_POSITIVE;
+        (a.min, a.max) = (a.min - Vec3A::splat(pad), a.max + Vec3A::splat(pad));
+    }
+    let p = BvhBuildParams::fast_build();
+    let mut bvh = obvhs::ploc::PlocBuilder::with_capacity(aabbs.len()).build(
+        p.ploc_search_distance,
+        &aabbs,
+        indices,
+        p.sort_precision,
+        p.search_depth_threshold,
+    );
+    bvh.uses_spatial_splits = true;
+    let mut reinsertion = obvhs::bvh2::reinsertion::ReinsertionOptimizer::default();
+    reinsertion.run(&mut bvh, p.reinsertion_batch_ratio, None);
+    obvhs::bvh2::leaf_collapser::collapse(&mut bvh, p.max_prims_per_leaf.clamp(1, 255), p.collapse_traversal_cost);
+    bvh
+}
+
 /// A BVH over a mesh's triangles.
 pub struct Tracer {
     bvh: Bvh2,
@@ -34,16 +85,10 @@ pub struct Tracer {
 }
 
 impl Tracer {
-    /// Builds the BVH (obvhs' fast preset). An empty mesh gives a tracer that never hits.
+    /// Builds the BVH (obvhs' fast preset; boxes split first for a mesh of slivers). An
+    /// empty mesh gives a tracer that never hits.
     pub fn new(mesh: &Mesh) -> Tracer {
-        let padded: Vec<PaddedTriangle> = mesh
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
-                PaddedTriangle(Triangle { v0: a, v1: b, v2: c })
-            })
-            .collect();
+        let padded = padded_triangles(mesh);
         if padded.is_empty() {
             return Tracer {
                 bvh: Bvh2::default(),
@@ -51,7 +96,11 @@ impl Tracer {
                 original: Vec::new(),
             };
         }
-        let bvh = build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default());
+        let bvh = if sliver_heavy(&padded) {
+            build_split(&padded)
+        } else {
+            build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default())
+        };
         let rt = bvh
             .primitive_indices
             .iter()
@@ -88,6 +137,17 @@ impl Tracer {
             t: hit.t,
         })
     }
+}
+
+/// The mesh's triangles, in its order, for the BVH.
+fn padded_triangles(mesh: &Mesh) -> Vec<PaddedTriangle> {
+    mesh.triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
+            PaddedTriangle(Triangle { v0: a, v1: b, v2: c })
+        })
+        .collect()
 }
 
 /// A triangle whose bounding box is padded a little. A ray with a zero direction
@@ -157,6 +217,46 @@ mod tests {
         let p = mesh.positions[0] * hit.bary.x + mesh.positions[1] * hit.bary.y + mesh.positions[2] * hit.bary.z;
         assert!((p - Vec3::new(0.5, 0.0, 1.0)).length() < 1e-5, "{p} from {}", hit.bary);
         assert!(tracer.intersect(Vec3::new(5.0, 3.0, 5.0), Vec3::NEG_Y).is_none());
+    }
+
+    #[test]
+    fn a_fan_of_slivers_gets_split_boxes_and_the_hits_of_every_triangle() {
+        // 20 000 slivers around one vertex, the rim waving: every box reaches the centre
+        let n = 20_000u32;
+        let mut mesh = Mesh::default();
+        let mut push = |p: Vec3| {
+            mesh.positions.push(p);
+            mesh.normals.push(Vec3::Y);
+            mesh.uvs.push(Vec2::ZERO);
+            mesh.tangents.push(Vec4::X);
+        };
+        push(Vec3::ZERO);
+        for k in 0..n {
+            let a = std::f32::consts::TAU * k as f32 / n as f32;
+            push(Vec3::new(a.cos(), 0.1 * (7.0 * a).sin(), -a.sin()));
+        }
+        mesh.triangles = (0..n).map(|k| [0, k + 1, (k + 1) % n + 1]).collect();
+        let padded = padded_triangles(&mesh);
+        assert!(sliver_heavy(&padded), "a fan of slivers");
+        let tracer = Tracer::new(&mesh);
+        assert!(tracer.tris.len() > mesh.triangles.len(), "boxes were split");
+        // rays straight down over the fan and its rim: the closest hit of every triangle
+        let all: Vec<RtTriangle> = padded.iter().map(|p| RtTriangle::from(&p.0)).collect();
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rng = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+        };
+        for _ in 0..2000 {
+            let origin = Vec3::new(1.1 * rng(), 2.0, 1.1 * rng());
+            let dir = Vec3::new(0.2 * rng(), -1.0, 0.2 * rng()).normalize();
+            let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
+            let want = all.iter().map(|t| intersect(t, &ray).0).fold(f32::INFINITY, f32::min);
+            let got = tracer.intersect(origin, dir).map_or(f32::INFINITY, |h| h.t);
+            assert_eq!(got, want, "ray from {origin} along {dir}");
+        }
     }
 
     #[test]
