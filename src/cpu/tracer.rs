@@ -25,8 +25,8 @@ pub struct Hit {
 }
 
 /// Ratio of the triangles' summed box half-areas to their summed areas past which a mesh
-/// counts as made of slivers: about 2 for ordinary meshes; a fan of long thin triangles
-/// around one vertex, whose boxes all reach it, is in the hundreds.
+/// counts as made of slivers: 3.9 for bunny.obj, 4.3 for teapot.obj; a fan of long thin
+/// triangles around one vertex, whose boxes all reach it, is in the hundreds.
 const SLIVER_RATIO: f32 = 16.0;
 
 /// True when the triangles' boxes are much larger than the triangles ([`SLIVER_RATIO`]).
