@@ -267,10 +267,13 @@ const BYTES_PER_LOADED_VERTEX: u64 = 64;
 /// (a sparse accessor declares any count without bytes behind it), and its elements lie
 /// inside its buffer view and the view inside its buffer, with a stride no smaller than
 /// an element (the crate asserts that, and would panic).
-fn check_accessor(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data]) -> std::result::Result<(), String> {
+fn check_accessor(
+    acc: &gltf::Accessor,
+    buffers: &[gltf::buffer::Data],
+    budget: u64,
+) -> std::result::Result<(), String> {
     let (count, elem) = (acc.count() as u64, acc.size() as u64);
     let need = count.saturating_mul(BYTES_PER_LOADED_VERTEX);
-    let budget = crate::budget::budget(None);
     if need > budget {
         return Err(format!(
             "accessor {} declares {count} elements, about {:.1} GB once loaded, more than the memory budget ({:.1} GB)",
@@ -412,6 +415,8 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let buffers =
         gltf::import_buffers(&doc, Some(base), blob).map_err(|e| bad(format!("cannot load glTF buffers: {e}")))?;
 
+    // read once (it reads /proc/meminfo), not per accessor
+    let budget = crate::budget::budget(None);
     let mut out = RawMesh::default();
     let (mut normals, mut uvs) = (Vec::new(), Vec::new());
     let (mut all_normals, mut all_uvs) = (true, true);
@@ -456,7 +461,7 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                 ("indices", prim.indices()),
             ];
             for (name, acc) in read.iter().filter_map(|(n, a)| a.as_ref().map(|a| (n, a))) {
-                check_accessor(acc, &buffers).map_err(|m| what(&format!("{name}: {m}")))?;
+                check_accessor(acc, &buffers, budget).map_err(|m| what(&format!("{name}: {m}")))?;
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
