@@ -279,6 +279,32 @@ pub fn write_rgba8_bands<T>(
     Ok(made.expect("written"))
 }
 
+/// Writes the palette image `indices` (`width x height`, one index a pixel into
+/// `palette`, `alpha` the entries' opacities as [`PngBands::new_indexed`] takes them) to
+/// `path` as a PNG, atomically, deflated on every core.
+///
+/// [`PngBands::new_indexed`]: crate::png_bands::PngBands::new_indexed
+pub fn write_indexed8(
+    path: &Path,
+    indices: &[u8],
+    (width, height): (u32, u32),
+    palette: &[[u8; 3]],
+    alpha: &[u8],
+) -> Result<()> {
+    write_atomic(path, |tmp| {
+        let io = |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
+        let file =
+            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+        let mut png = crate::png_bands::PngBands::new_indexed(file, width, height, palette, alpha).map_err(io)?;
+        let band = (band_rows(width, 1) as usize * 4 * width as usize).max(1);
+        for rows in indices.chunks(band) {
+            png.write_rows(rows).map_err(io)?;
+        }
+        png.finish().map_err(io)?;
+        Ok(())
+    })
+}
+
 /// Writes the whole 8-bit RGBA image `rgba` (`width x height`, [`png_pixel`]'s
 /// encoding) to `path` atomically through [`write_rgba8_bands`]: a PNG, or with `geo` a
 /// georeferenced GeoTIFF.

@@ -13,6 +13,8 @@ pub struct PngBands<W: Write> {
     out: W,
     width: usize,
     height: usize,
+    /// Bytes per pixel: 4 (RGBA) or 1 (palette index).
+    bytes_per_pixel: usize,
     /// The last row written (the Up filter's reference for the next band).
     prev: Vec<u8>,
     adler: u32,
@@ -21,28 +23,68 @@ pub struct PngBands<W: Write> {
 
 impl<W: Write> PngBands<W> {
     /// Starts a `width x height` RGBA8 PNG on `out` (signature, IHDR, zlib header).
-    pub fn new(mut out: W, width: u32, height: u32) -> std::io::Result<PngBands<W>> {
+    pub fn new(out: W, width: u32, height: u32) -> std::io::Result<PngBands<W>> {
+        // 8 bits, colour type 6 (RGBA)
+        Self::start(out, width, height, 6, &[])
+    }
+
+    /// Starts a `width x height` palette PNG on `out` whose rows hold one index a pixel
+    /// into `palette` (at most 256 sRGB8 colours), with `alpha[k]` the opacity of entry k
+    /// (entries past `alpha`'s end are opaque).
+    pub fn new_indexed(
+        out: W,
+        width: u32,
+        height: u32,
+        palette: &[[u8; 3]],
+        alpha: &[u8],
+    ) -> std::io::Result<PngBands<W>> {
+        if palette.is_empty() || palette.len() > 256 || alpha.len() > palette.len() {
+            return Err(std::io::Error::other(format!(
+                "a palette of {} colours and {} opacities",
+                palette.len(),
+                alpha.len()
+            )));
+        }
+        let plte: Vec<u8> = palette.iter().flatten().copied().collect();
+        Self::start(out, width, height, 3, &[(b"PLTE", &plte), (b"tRNS", alpha)])
+    }
+
+    /// Signature, IHDR of `colour_type` at 8 bits, the non-empty `extra` chunks, the zlib
+    /// header.
+    fn start(
+        mut out: W,
+        width: u32,
+        height: u32,
+        colour_type: u8,
+        extra: &[(&[u8; 4], &[u8])],
+    ) -> std::io::Result<PngBands<W>> {
         out.write_all(b"\x89PNG\r\n\x1a\n")?;
         let mut ihdr = Vec::with_capacity(13);
         ihdr.extend_from_slice(&width.to_be_bytes());
         ihdr.extend_from_slice(&height.to_be_bytes());
-        // 8 bits, colour type 6 (RGBA), deflate, adaptive filtering, no interlace
-        ihdr.extend_from_slice(&[8, 6, 0, 0, 0]);
+        // 8 bits, the colour type, deflate, adaptive filtering, no interlace
+        ihdr.extend_from_slice(&[8, colour_type, 0, 0, 0]);
         chunk(&mut out, b"IHDR", &[&ihdr])?;
+        for (name, data) in extra.iter().filter(|(_, d)| !d.is_empty()) {
+            chunk(&mut out, name, &[data])?;
+        }
         chunk(&mut out, b"IDAT", &[&ZLIB_HEADER])?;
+        let bytes_per_pixel = if colour_type == 3 { 1 } else { 4 };
         Ok(PngBands {
             out,
             width: width as usize,
             height: height as usize,
-            prev: vec![0; width as usize * 4],
+            bytes_per_pixel,
+            prev: vec![0; width as usize * bytes_per_pixel],
             adler: 1,
             rows: 0,
         })
     }
 
-    /// Filters, compresses and writes the next rows (`width * 4` bytes each).
+    /// Filters, compresses and writes the next rows (`width * 4` bytes each, or `width`
+    /// indices for a palette image).
     pub fn write_rows(&mut self, rgba: &[u8]) -> std::io::Result<()> {
-        let row = self.width * 4;
+        let row = self.width * self.bytes_per_pixel;
         let rows = rgba.len() / row.max(1);
         if rgba.len() != rows * row || self.rows + rows > self.height {
             return Err(std::io::Error::other(format!(
@@ -170,6 +212,27 @@ fn chunk(out: &mut impl Write, kind: &[u8; 4], parts: &[&[u8]]) -> std::io::Resu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_palette_png_decodes_to_its_colours_and_opacities() {
+        let (w, h) = (29u32, 41u32);
+        let palette: Vec<[u8; 3]> = (0..200u32).map(|k| [k as u8, (k * 3) as u8, 255 - k as u8]).collect();
+        let alpha = [0u8, 128];
+        let idx: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 200) as u8).collect();
+        let mut png = PngBands::new_indexed(Vec::new(), w, h, &palette, &alpha).unwrap();
+        for rows in idx.chunks(7 * w as usize) {
+            png.write_rows(rows).unwrap();
+        }
+        let img = image::load_from_memory_with_format(&png.finish().unwrap(), image::ImageFormat::Png)
+            .unwrap()
+            .to_rgba8();
+        for (p, &k) in img.pixels().zip(&idx) {
+            let [r, g, b] = palette[k as usize];
+            let a = alpha.get(k as usize).copied().unwrap_or(255);
+            assert_eq!(p.0, [r, g, b, a]);
+        }
+        assert!(PngBands::new_indexed(Vec::new(), w, h, &[[0; 3]; 257], &[]).is_err());
+    }
 
     #[test]
     fn bands_make_a_png_that_decodes_to_the_same_pixels() {

@@ -11,7 +11,7 @@
 //! lane loops ([`crate::shade::lanes`]) everywhere else.
 
 #[cfg(target_arch = "x86_64")]
-pub use x86::{Avx, F8, M8};
+pub use x86::{Avx, F8, M8, V3};
 
 /// Elsewhere there is no AVX: [`Avx::detect`] is always `None`.
 #[cfg(not(target_arch = "x86_64"))]
@@ -118,6 +118,17 @@ mod x86 {
             }
         };
     }
+    /// A lane comparison giving a mask.
+    macro_rules! compare {
+        ($(#[$doc:meta])* $name:ident, $pred:ident) => {
+            $(#[$doc])*
+            #[inline(always)]
+            pub fn $name(self, b: F8) -> M8 {
+                M8(unsafe { _mm256_cmp_ps::<$pred>(self.0, b.0) })
+            }
+        };
+    }
+
     binary!(Add, add, _mm256_add_ps);
     binary!(Sub, sub, _mm256_sub_ps);
     binary!(Mul, mul, _mm256_mul_ps);
@@ -176,23 +187,31 @@ mod x86 {
             F8(unsafe { _mm256_permutevar8x32_ps(self.0, _mm256_loadu_si256(idx.as_ptr().cast())) })
         }
 
-        /// `self < b` per lane (false with NaN).
-        #[inline(always)]
-        pub fn lt(self, b: F8) -> M8 {
-            M8(unsafe { _mm256_cmp_ps::<_CMP_LT_OQ>(self.0, b.0) })
-        }
-
-        /// `self > b` per lane (false with NaN).
-        #[inline(always)]
-        pub fn gt(self, b: F8) -> M8 {
-            M8(unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, b.0) })
-        }
-
-        /// `self == b` per lane (false with NaN).
-        #[inline(always)]
-        pub fn equals(self, b: F8) -> M8 {
-            M8(unsafe { _mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, b.0) })
-        }
+        compare!(
+            /// `self < b` per lane (false with NaN).
+            lt,
+            _CMP_LT_OQ
+        );
+        compare!(
+            /// `self > b` per lane (false with NaN).
+            gt,
+            _CMP_GT_OQ
+        );
+        compare!(
+            /// `self >= b` per lane (false with NaN).
+            ge,
+            _CMP_GE_OQ
+        );
+        compare!(
+            /// `self <= b` per lane (false with NaN).
+            le,
+            _CMP_LE_OQ
+        );
+        compare!(
+            /// `self == b` per lane (false with NaN).
+            equals,
+            _CMP_EQ_OQ
+        );
     }
 
     impl M8 {
@@ -239,6 +258,149 @@ mod x86 {
         #[inline(always)]
         fn bitor(self, b: M8) -> M8 {
             M8(unsafe { _mm256_or_ps(self.0, b.0) })
+        }
+    }
+
+    /// Three coordinates of eight vectors, with glam's `Vec3` operations term for term
+    /// (so the same roundings as the scalar code on every lane).
+    #[derive(Clone, Copy, Debug)]
+    pub struct V3 {
+        /// x of each lane.
+        pub x: F8,
+        /// y of each lane.
+        pub y: F8,
+        /// z of each lane.
+        pub z: F8,
+    }
+
+    impl V3 {
+        /// The vectors `(v[0][l], v[1][l], v[2][l])`.
+        #[inline(always)]
+        pub fn load(a: Avx, v: &[[f32; 8]; 3]) -> V3 {
+            V3 {
+                x: a.load(&v[0]),
+                y: a.load(&v[1]),
+                z: a.load(&v[2]),
+            }
+        }
+
+        /// The coordinates as three lane arrays.
+        #[inline(always)]
+        pub fn to_lanes(self) -> [[f32; 8]; 3] {
+            [self.x.to_array(), self.y.to_array(), self.z.to_array()]
+        }
+
+        /// `self * s`.
+        #[inline(always)]
+        pub fn scale(self, s: F8) -> V3 {
+            V3 {
+                x: self.x * s,
+                y: self.y * s,
+                z: self.z * s,
+            }
+        }
+
+        /// `(x*bx + y*by) + z*bz`, glam's order.
+        #[inline(always)]
+        pub fn dot(self, b: V3) -> F8 {
+            self.x * b.x + self.y * b.y + self.z * b.z
+        }
+
+        /// glam's cross product.
+        #[inline(always)]
+        pub fn cross(self, b: V3) -> V3 {
+            V3 {
+                x: self.y * b.z - b.y * self.z,
+                y: self.z * b.x - b.z * self.x,
+                z: self.x * b.y - b.x * self.y,
+            }
+        }
+
+        /// `v * (1 / |v|)`, glam's `normalize`.
+        #[inline(always)]
+        pub fn normalize(self, a: Avx) -> V3 {
+            self.scale(a.splat(1.0) / self.dot(self).sqrt())
+        }
+
+        /// glam's `normalize_or_zero` (`v * (1 / |v|)` where that reciprocal is finite
+        /// and positive, else zero), and the mask of the lanes where it is.
+        #[inline(always)]
+        pub fn normalize_or_zero(self, a: Avx) -> (V3, M8) {
+            let rcp = a.splat(1.0) / self.dot(self).sqrt();
+            let ok = rcp.gt(a.splat(0.0)) & rcp.lt(a.splat(f32::INFINITY));
+            (V3::select(ok, self.scale(rcp), V3::splat(a, 0.0)), ok)
+        }
+
+        /// Every lane `(v, v, v)`.
+        #[inline(always)]
+        pub fn splat(a: Avx, v: f32) -> V3 {
+            V3 {
+                x: a.splat(v),
+                y: a.splat(v),
+                z: a.splat(v),
+            }
+        }
+
+        /// `p` where `m` is set, else `q`, per lane.
+        #[inline(always)]
+        pub fn select(m: M8, p: V3, q: V3) -> V3 {
+            V3 {
+                x: m.select(p.x, q.x),
+                y: m.select(p.y, q.y),
+                z: m.select(p.z, q.z),
+            }
+        }
+    }
+
+    impl Add for V3 {
+        type Output = V3;
+        /// Per coordinate.
+        #[inline(always)]
+        fn add(self, b: V3) -> V3 {
+            V3 {
+                x: self.x + b.x,
+                y: self.y + b.y,
+                z: self.z + b.z,
+            }
+        }
+    }
+
+    impl Sub for V3 {
+        type Output = V3;
+        /// Per coordinate.
+        #[inline(always)]
+        fn sub(self, b: V3) -> V3 {
+            V3 {
+                x: self.x - b.x,
+                y: self.y - b.y,
+                z: self.z - b.z,
+            }
+        }
+    }
+
+    impl Div<F8> for V3 {
+        type Output = V3;
+        /// Each coordinate divided by `s`.
+        #[inline(always)]
+        fn div(self, s: F8) -> V3 {
+            V3 {
+                x: self.x / s,
+                y: self.y / s,
+                z: self.z / s,
+            }
+        }
+    }
+
+    impl Neg for V3 {
+        type Output = V3;
+        /// Each coordinate's sign flipped.
+        #[inline(always)]
+        fn neg(self) -> V3 {
+            V3 {
+                x: -self.x,
+                y: -self.y,
+                z: -self.z,
+            }
         }
     }
 }

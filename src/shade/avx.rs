@@ -5,61 +5,7 @@
 
 use super::lanes::{specular_cut, Lanes3};
 use super::phong::{Lighting, Material};
-use crate::simd::{Avx, F8, M8};
-
-/// Three coordinates of eight vectors.
-#[derive(Clone, Copy)]
-struct V3 {
-    x: F8,
-    y: F8,
-    z: F8,
-}
-
-impl V3 {
-    #[inline(always)]
-    fn load(a: Avx, v: &Lanes3<8>) -> V3 {
-        V3 {
-            x: a.load(&v[0]),
-            y: a.load(&v[1]),
-            z: a.load(&v[2]),
-        }
-    }
-
-    #[inline(always)]
-    fn to_lanes(self) -> Lanes3<8> {
-        [self.x.to_array(), self.y.to_array(), self.z.to_array()]
-    }
-
-    /// `(x*bx + y*by) + z*bz`, glam's order.
-    #[inline(always)]
-    fn dot(self, b: V3) -> F8 {
-        self.x * b.x + self.y * b.y + self.z * b.z
-    }
-
-    #[inline(always)]
-    fn scale(self, s: F8) -> V3 {
-        V3 {
-            x: self.x * s,
-            y: self.y * s,
-            z: self.z * s,
-        }
-    }
-
-    /// `v * (1 / |v|)`, glam's normalize.
-    #[inline(always)]
-    fn normalize(self, a: Avx) -> V3 {
-        self.scale(a.splat(1.0) / self.dot(self).sqrt())
-    }
-
-    #[inline(always)]
-    fn select(m: M8, p: V3, q: V3) -> V3 {
-        V3 {
-            x: m.select(p.x, q.x),
-            y: m.select(p.y, q.y),
-            z: m.select(p.z, q.z),
-        }
-    }
-}
+use crate::simd::{Avx, F8, M8, V3};
 
 /// [`super::lanes::heightfield_point`] with `L = 8` on AVX (the arguments and results
 /// are the same).

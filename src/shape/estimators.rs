@@ -79,26 +79,35 @@ fn local(
     }
     let p_i = axis_derivative(field.positions[k], along_i, step, |p, _| p)?;
     let p_j = axis_derivative(field.positions[k], along_j, step, |p, _| p)?;
-    let n = field.normals[k];
-    let mut ng = p_i.cross(p_j).normalize_or_zero();
-    if ng == Vec3::ZERO {
-        return None;
+    Local::new(field.positions[k], field.normals[k], p_i, p_j)
+}
+
+impl Local {
+    /// The geometry at a texel at `p` with shading normal `n` and position derivatives
+    /// `p_i`, `p_j`: the tangent basis from the geometric normal turned to `n`'s side;
+    /// `None` where the derivatives are parallel.
+    #[inline(always)]
+    fn new(p: Vec3, n: Vec3, p_i: Vec3, p_j: Vec3) -> Option<Local> {
+        let mut ng = p_i.cross(p_j).normalize_or_zero();
+        if ng == Vec3::ZERO {
+            return None;
+        }
+        if ng.dot(n) < 0.0 {
+            ng = -ng;
+        }
+        let e1 = (p_i - ng * ng.dot(p_i)).normalize_or_zero();
+        if e1 == Vec3::ZERO {
+            return None;
+        }
+        Some(Local {
+            p,
+            n,
+            p_i,
+            p_j,
+            e1,
+            e2: ng.cross(e1),
+        })
     }
-    if ng.dot(n) < 0.0 {
-        ng = -ng;
-    }
-    let e1 = (p_i - ng * ng.dot(p_i)).normalize_or_zero();
-    if e1 == Vec3::ZERO {
-        return None;
-    }
-    Some(Local {
-        p: field.positions[k],
-        n,
-        p_i,
-        p_j,
-        e1,
-        e2: ng.cross(e1),
-    })
 }
 
 /// [`local`] with its neighbours looked up, and them.
@@ -110,6 +119,29 @@ fn local_at(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(Local
         neighbours(field, i, j, (0.0, 1.0), s),
     );
     local(field, i, j, step, along_i, along_j).map(|l| (l, along_i, along_j))
+}
+
+/// [`local_at`]'s common case, without the general lookups: a whole step, all four
+/// neighbours inside the grid and on the surface, so both derivatives are central. The
+/// same operations as [`local`], hence the same values; also the neighbours' indices
+/// (before and after along i, then along j). `None` sends the texel down the general path.
+#[inline]
+fn local_interior(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(Local, [usize; 4])> {
+    let (w, h) = (field.width, field.height);
+    let s = step as usize;
+    if s as f32 != step || s == 0 || i < s || j < s || i + s >= w || j + s >= h {
+        return None;
+    }
+    let k = j * w + i;
+    let idx = [k - s, k + s, k - s * w, k + s * w];
+    let (ps, ns) = (&field.positions, &field.normals);
+    if !field.valid(k) || idx.iter().any(|&q| !field.valid(q)) {
+        return None;
+    }
+    let p_i = (ps[idx[1]] - ps[idx[0]]) / (2.0 * step);
+    let p_j = (ps[idx[3]] - ps[idx[2]]) / (2.0 * step);
+    let l = Local::new(ps[k], ns[k], p_i, p_j)?;
+    Some((l, idx))
 }
 
 /// Normal curvature from a walk of `dp` (world) during which the normal changed by `dn`:
@@ -163,7 +195,10 @@ pub fn walking_with(
     step: f32,
     walk: Walk,
 ) -> Option<(f32, f32, f32)> {
-    let (l, _, _) = local_at(field, i, j, step)?;
+    let l = match local_interior(field, i, j, step) {
+        Some((l, _)) => l,
+        None => local_at(field, i, j, step)?.0,
+    };
     // world length of one step: the geometric mean of the texel's sides
     let h = step * l.p_i.cross(l.p_j).length().sqrt();
     // (a, b) texel offsets with a P_i + b P_j = h w, by the 2 x 2 normal equations
@@ -173,12 +208,16 @@ pub fn walking_with(
         return None;
     }
     let (x, y) = (i as f32, j as f32);
+    // w = h (c e1 + s e2) is linear in (c, s), so its texel offsets are too:
+    // (a, b) = h (c (a1, b1) + s (a2, b2)) with (a_k, b_k) the offsets of e_k
+    let offsets = |e: Vec3| {
+        let (r1, r2) = (l.p_i.dot(e), l.p_j.dot(e));
+        ((g22 * r1 - g12 * r2) / det * h, (g11 * r2 - g12 * r1) / det * h)
+    };
+    let ((a1, b1), (a2, b2)) = (offsets(l.e1), offsets(l.e2));
     let (mut k1, mut k2, mut used) = (f32::NEG_INFINITY, f32::INFINITY, 0);
     for &(c, s) in table {
-        let w = (l.e1 * c + l.e2 * s) * h;
-        let (r1, r2) = (l.p_i.dot(w), l.p_j.dot(w));
-        let a = (g22 * r1 - g12 * r2) / det;
-        let b = (g11 * r2 - g12 * r1) / det;
+        let (a, b) = (c * a1 + s * a2, c * b1 + s * b2);
         let fwd = field.sample(x + a, y + b);
         let back = || field.sample(x - a, y - b);
         let k = match (walk, fwd) {
@@ -203,9 +242,19 @@ pub fn walking_with(
 /// (one-sided at edges), and the eigenvalues of its symmetric part. Returns
 /// `(k1, k2, h)` as [`walking`] does.
 pub fn shape_operator(field: &NormalField, i: usize, j: usize, step: f32) -> Option<(f32, f32, f32)> {
-    let (l, along_i, along_j) = local_at(field, i, j, step)?;
-    let n_i = axis_derivative(l.n, along_i, step, |_, n| n)?;
-    let n_j = axis_derivative(l.n, along_j, step, |_, n| n)?;
+    let (l, n_i, n_j) = match local_interior(field, i, j, step) {
+        Some((l, [b_i, f_i, b_j, f_j])) => {
+            let ns = &field.normals;
+            let (n_i, n_j) = ((ns[f_i] - ns[b_i]) / (2.0 * step), (ns[f_j] - ns[b_j]) / (2.0 * step));
+            (l, n_i, n_j)
+        }
+        None => {
+            let (l, along_i, along_j) = local_at(field, i, j, step)?;
+            let n_i = axis_derivative(l.n, along_i, step, |_, n| n)?;
+            let n_j = axis_derivative(l.n, along_j, step, |_, n| n)?;
+            (l, n_i, n_j)
+        }
+    };
     // A = [e . P_i, e . P_j] (2 x 2), D likewise for the normal; S = D A^-1
     let (a11, a12, a21, a22) = (l.e1.dot(l.p_i), l.e1.dot(l.p_j), l.e2.dot(l.p_i), l.e2.dot(l.p_j));
     let (d11, d12, d21, d22) = (l.e1.dot(n_i), l.e1.dot(n_j), l.e2.dot(n_i), l.e2.dot(n_j));

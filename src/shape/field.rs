@@ -110,6 +110,21 @@ impl NormalField {
             Source::HeightField(hf) => {
                 let ext = hf.extent();
                 hf.prepare_gradients_for(width * height);
+                let bare = stack.layers().is_empty();
+                if (width, height) == (hf.width, hf.height) {
+                    // the DEM's own grid: texel centres are cell centres, so each texel is
+                    // its cell (a hole is off the surface), with no bilinear lookups
+                    return Self::collect(width, height, |i, j| {
+                        let uv = uv_of(i, j);
+                        let n = hf.normal(i, j)?;
+                        let p = Vec3::new((uv.x - 0.5) * ext.x, hf.z(i, j) * hf.exaggeration, (uv.y - 0.5) * ext.y);
+                        if bare {
+                            return Some((p, n));
+                        }
+                        let frame = Frame::for_heightfield_normal(n);
+                        Some((p, world_shading_normal(&frame, stack.tangent_normal(uv))))
+                    });
+                }
                 Self::collect(width, height, |i, j| {
                     let uv = uv_of(i, j);
                     let z = hf.elevation_at_uv(uv);
@@ -183,6 +198,17 @@ impl NormalField {
         let i0 = (x as i32 as usize).min(self.width - 2);
         let j0 = (y as i32 as usize).min(self.height - 2);
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
+        let k00 = j0 * self.width + i0;
+        let (k01, k10, k11) = (k00 + 1, k00 + self.width, k00 + self.width + 1);
+        let (ps, ns) = (&self.positions, &self.normals);
+        // the common case, four corners on the surface: no per-corner tests
+        if !(ns[k00].x.is_nan() || ns[k01].x.is_nan() || ns[k10].x.is_nan() || ns[k11].x.is_nan()) {
+            let (gx, gy) = (1.0 - fx, 1.0 - fy);
+            let (w00, w01, w10, w11) = (gx * gy, fx * gy, gx * fy, fx * fy);
+            let p = ps[k00] * w00 + ps[k01] * w01 + ps[k10] * w10 + ps[k11] * w11;
+            let n = ns[k00] * w00 + ns[k01] * w01 + ns[k10] * w10 + ns[k11] * w11;
+            return Some((p, n.normalize_or_zero()));
+        }
         let k = [
             j0 * self.width + i0,
             j0 * self.width + i0 + 1,

@@ -10,6 +10,8 @@
 //! direction (convex, the top of a bump), negative where it falls back (concave, a dimple).
 
 mod analysis;
+#[cfg(target_arch = "x86_64")]
+mod avx;
 mod estimators;
 mod field;
 mod maps;

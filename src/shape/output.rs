@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use glam::Vec3;
 
 use super::maps::ShapeMaps;
@@ -22,17 +24,87 @@ pub struct ShapeImages {
 /// The 1st and 99th percentiles of the finite curvedness values (a range that ignores
 /// the few needle points), or `None` when every point is flat or off the surface.
 pub fn curvedness_range(maps: &ShapeMaps) -> Option<(f32, f32)> {
-    let mut c: Vec<f32> = maps.curvedness.iter().copied().filter(|v| v.is_finite()).collect();
-    if c.is_empty() {
+    let c = &maps.curvedness;
+    let n = c.par_iter().filter(|v| v.is_finite()).count();
+    if n == 0 {
         return None;
     }
-    // the two order statistics by selection (linear time), not a full sort
-    let mut at = |q: f64| {
-        let k = ((c.len() - 1) as f64 * q).round() as usize;
-        *c.select_nth_unstable_by(k, f32::total_cmp).1
-    };
-    let (lo, hi) = (at(0.01), at(0.99));
+    let rank = |q: f64| ((n - 1) as f64 * q).round() as usize;
+    let [lo, hi] = order_statistics(c, [rank(0.01), rank(0.99)]);
     Some(if hi > lo { (lo, hi) } else { (lo - 0.5, lo + 0.5) })
+}
+
+/// An f32's position in the total order of the values, as a u32 (order-preserving).
+#[inline]
+fn order_key(v: f32) -> u32 {
+    let b = v.to_bits();
+    if b >> 31 == 1 {
+        !b
+    } else {
+        b | 1 << 31
+    }
+}
+
+/// The `ranks[q]`-th smallest (from 0) of the finite values of `values`, which has more
+/// than each rank: one histogram of the values' top 16 key bits on every core finds the
+/// bucket each lies in, then a selection among that bucket's values alone (exact: what a
+/// selection over all of them gives, without copying or sorting them).
+fn order_statistics<const Q: usize>(values: &[f32], ranks: [usize; Q]) -> [f32; Q] {
+    const BUCKETS: usize = 1 << 16;
+    // one histogram a piece, a few pieces a core, summed; four interleaved counters per
+    // bucket, so runs of equal values do not wait on one counter
+    let piece = values.len().div_ceil(2 * rayon::current_num_threads()).max(1);
+    let histograms: Vec<Vec<u32>> = values
+        .par_chunks(piece)
+        .map(|chunk| {
+            let mut h = vec![0u32; 4 * BUCKETS];
+            for (q, v) in chunk.iter().enumerate().filter(|(_, v)| v.is_finite()) {
+                h[((order_key(*v) >> 16) as usize) << 2 | (q & 3)] += 1;
+            }
+            h
+        })
+        .collect();
+    let count = |b: usize| -> usize {
+        histograms
+            .iter()
+            .map(|h| h[b << 2..(b + 1) << 2].iter().sum::<u32>() as usize)
+            .sum()
+    };
+    let mut found = [(0usize, 0usize); Q];
+    let (mut below, mut bucket) = (0usize, 0usize);
+    for (q, &k) in ranks.iter().enumerate() {
+        // ranks in any order: restart the walk when one is below the last
+        if k < below {
+            (below, bucket) = (0, 0);
+        }
+        let mut c = count(bucket);
+        while below + c <= k {
+            below += c;
+            bucket += 1;
+            c = count(bucket);
+        }
+        found[q] = (bucket, k - below);
+    }
+    let mut inside: Vec<Vec<f32>> = vec![Vec::new(); Q];
+    let picked: Vec<(usize, f32)> = values
+        .par_iter()
+        .filter(|v| v.is_finite())
+        .filter_map(|v| {
+            let b = (order_key(*v) >> 16) as usize;
+            found.iter().position(|f| f.0 == b).map(|q| (q, *v))
+        })
+        .collect();
+    for (q, v) in picked {
+        inside[q].push(v);
+    }
+    let mut out = [0.0f32; Q];
+    for q in 0..Q {
+        // two ranks in one bucket: the values went to the first of them
+        let src = found.iter().position(|f| f.0 == found[q].0).unwrap_or(q);
+        let mut vals = inside[src].clone();
+        out[q] = *vals.select_nth_unstable_by(found[q].1, f32::total_cmp).1;
+    }
+    out
 }
 
 /// Linear colour of shape index `s` (black for NaN: flat points have no shape).
@@ -60,7 +132,9 @@ fn write_exr(path: &Path, width: usize, height: usize, values: &[f32], name: &st
         let layer = Layer::new(
             (width, height),
             LayerAttributes::named(name),
-            Encoding::FAST_LOSSLESS,
+            // uncompressed: run-length coding saves nothing on float maps (64.998 MB of
+            // 67.1 MB at 4096²) and costs a pass over them
+            Encoding::UNCOMPRESSED,
             AnyChannels::sort(SmallVec::from_vec(vec![channel])),
         );
         Image::from_layer(layer)
@@ -70,46 +144,99 @@ fn write_exr(path: &Path, width: usize, height: usize, values: &[f32], name: &st
     })
 }
 
-/// Stacks the colour-mapped field (`color(texel index)`; `None`, off the surface, is
-/// transparent) over a colour bar and writes it as PNG. Grids narrower than the bar are enlarged by a whole factor (nearest
-/// texel), so a small DEM's map is not a postage stamp; the EXRs keep the grid.
+/// The palette of a colour-mapped PNG: entry 0 transparent (off the surface), then
+/// [`MapPalette::GREYS`] greys from black (flat points, the colour bar's frame and text)
+/// to white, then the colour map at [`MapPalette::RAMP`] evenly spaced points of 0..1.
+/// One byte a texel instead of four: a quarter of the bytes to deflate, and a quarter of
+/// the file; the map's steps (1/238 of its range) are finer than its colours change.
+struct MapPalette {
+    colors: Vec<[u8; 3]>,
+}
+
+impl MapPalette {
+    /// Greys, black to white.
+    const GREYS: usize = 16;
+    /// The first colour-map entry.
+    const RAMP0: usize = 1 + Self::GREYS;
+    /// Colour-map entries.
+    const RAMP: usize = 256 - Self::RAMP0;
+    /// The index of black.
+    const BLACK: u8 = 1;
+
+    fn new(map: &ColorMap) -> MapPalette {
+        let srgb = crate::colormap::Srgb8::get();
+        let mut colors = vec![[0u8; 3]];
+        colors.extend((0..Self::GREYS).map(|g| [(g * 255 / (Self::GREYS - 1)) as u8; 3]));
+        colors.extend((0..Self::RAMP).map(|q| {
+            let c = map.eval(q as f32 / (Self::RAMP - 1) as f32);
+            [srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z)]
+        }));
+        MapPalette { colors }
+    }
+
+    /// The entry of the map's colour at `t` (clamped to 0..1; the nearest entry).
+    #[inline]
+    fn at(&self, t: f32) -> u8 {
+        (Self::RAMP0 + (t.clamp(0.0, 1.0) * (Self::RAMP - 1) as f32 + 0.5) as usize) as u8
+    }
+
+    /// The entry nearest an sRGB8 colour of the colour bar: the nearest grey for greys,
+    /// else the nearest colour-map entry.
+    fn nearest(&self, [r, g, b]: [u8; 3]) -> u8 {
+        if r == g && g == b {
+            let step = 255.0 / (Self::GREYS - 1) as f32;
+            return 1 + (r as f32 / step).round() as u8;
+        }
+        let d = |c: &[u8; 3]| {
+            let (dr, dg, db) = (c[0] as i32 - r as i32, c[1] as i32 - g as i32, c[2] as i32 - b as i32);
+            dr * dr + dg * dg + db * db
+        };
+        let ramp = &self.colors[Self::RAMP0..];
+        let best = (0..ramp.len()).min_by_key(|&q| d(&ramp[q])).unwrap_or(0);
+        (Self::RAMP0 + best) as u8
+    }
+}
+
+/// Stacks the colour-mapped field (`entry(texel index)`, a [`MapPalette`] index; 0, off
+/// the surface, is transparent) over a colour bar and writes it as a palette PNG. Grids
+/// narrower than the bar are enlarged by a whole factor (nearest texel), so a small DEM's
+/// map is not a postage stamp; the EXRs keep the grid.
 fn write_png_with_bar(
     path: &Path,
     maps: &ShapeMaps,
-    color: impl Fn(usize) -> Option<Vec3> + Sync,
+    palette: &MapPalette,
+    entry: impl Fn(usize) -> u8 + Sync,
     bar: image::RgbImage,
 ) -> Result<()> {
-    use rayon::prelude::*;
     let zoom = bar.width().div_ceil(maps.width as u32).clamp(1, 16);
     let (w, h) = (maps.width as u32 * zoom, maps.height as u32 * zoom);
     let cw = w.max(bar.width());
     let total_h = h + bar.height();
+    let white = (MapPalette::BLACK as usize + MapPalette::GREYS - 1) as u8;
+    // the bar's colours to entries, once each
+    let mut bar_entries = std::collections::HashMap::new();
+    let bar_idx: Vec<u8> = bar
+        .pixels()
+        .map(|p| *bar_entries.entry(p.0).or_insert_with(|| palette.nearest(p.0)))
+        .collect();
     // white, then the map's rows and the bar's, row by row on every core
-    let mut canvas = vec![255u8; cw as usize * total_h as usize * 4];
+    let mut canvas = vec![white; cw as usize * total_h as usize];
     let x_off = (cw - w) / 2;
     let bx = (cw - bar.width()) / 2;
-    let srgb = crate::colormap::Srgb8::get();
-    canvas.par_chunks_mut(cw as usize * 4).enumerate().for_each(|(y, row)| {
+    canvas.par_chunks_mut(cw as usize).enumerate().for_each(|(y, row)| {
         let y = y as u32;
         if y < h {
-            for i in 0..w {
-                let k = (y / zoom) as usize * maps.width + (i / zoom) as usize;
-                let px = match color(k) {
-                    Some(c) => [srgb.encode(c.x), srgb.encode(c.y), srgb.encode(c.z), 255],
-                    None => [0, 0, 0, 0],
-                };
-                let at = (i + x_off) as usize * 4;
-                row[at..at + 4].copy_from_slice(&px);
+            let base = (y / zoom) as usize * maps.width;
+            for (i, px) in row[x_off as usize..(x_off + w) as usize].iter_mut().enumerate() {
+                *px = entry(base + i / zoom as usize);
             }
         } else {
-            for x in 0..bar.width() {
-                let p = bar.get_pixel(x, y - h);
-                let at = (x + bx) as usize * 4;
-                row[at..at + 4].copy_from_slice(&[p[0], p[1], p[2], 255]);
-            }
+            let bw = bar.width() as usize;
+            let src = &bar_idx[(y - h) as usize * bw..][..bw];
+            row[bx as usize..bx as usize + bw].copy_from_slice(src);
         }
     });
-    crate::output::write_rgba8(path, &canvas, cw, total_h, None)
+    crate::output::write_indexed8(path, &canvas, (cw, total_h), &palette.colors, &[0])
 }
 
 /// Writes `shape_index.png`, `curvedness.png` (colour maps with colour bars; C mapped
@@ -160,23 +287,26 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
     ];
     // off the surface (transparent) both are NaN; a flat point has S NaN but C -inf
     let on_surface = |k: usize| !maps.curvedness[k].is_nan();
+    let (s_pal, c_pal) = (MapPalette::new(&s_map), MapPalette::new(&c_map));
+    // transparent off the surface; black on flat points, as shape_index_color and
+    // curvedness_color give them
+    let s_entry = |k: usize| match maps.shape_index[k] {
+        _ if !on_surface(k) => 0,
+        s if s.is_nan() => MapPalette::BLACK,
+        s => s_pal.at(0.5 * (s + 1.0)),
+    };
+    let c_entry = |k: usize| match maps.curvedness[k] {
+        _ if !on_surface(k) => 0,
+        f32::NEG_INFINITY => MapPalette::BLACK,
+        c => c_pal.at((c - c_range.0) / (c_range.1 - c_range.0)),
+    };
     // the PNGs (each deflated on every core) beside the EXRs
     let (pngs, exrs) = rayon::join(
-        || {
-            write_png_with_bar(
-                &files[0],
-                maps,
-                |k| on_surface(k).then(|| shape_index_color(&s_map, maps.shape_index[k])),
-                s_bar,
-            )?;
-            write_png_with_bar(
-                &files[1],
-                maps,
-                |k| on_surface(k).then(|| curvedness_color(&c_map, maps.curvedness[k], c_range)),
-                c_bar,
-            )
+        || -> Result<()> {
+            write_png_with_bar(&files[0], maps, &s_pal, s_entry, s_bar)?;
+            write_png_with_bar(&files[1], maps, &c_pal, c_entry, c_bar)
         },
-        || {
+        || -> Result<()> {
             write_exr(&files[2], maps.width, maps.height, &maps.shape_index, "shape_index")?;
             write_exr(&files[3], maps.width, maps.height, &maps.curvedness, "curvedness")
         },
@@ -184,4 +314,27 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
     pngs?;
     exrs?;
     Ok(ShapeImages { c_range, files })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn order_statistics_are_those_of_a_sort() {
+        let mut values: Vec<f32> = (0..200_003u32)
+            .map(|i| ((i.wrapping_mul(2_654_435_761) >> 8) as f32 / 65536.0 - 128.0) * 1e-3)
+            .collect();
+        // flats, holes and repeats, which the statistics skip or count
+        values[5] = f32::NEG_INFINITY;
+        values[77] = f32::NAN;
+        values[9..300].fill(0.25);
+        let mut sorted: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        sorted.sort_by(f32::total_cmp);
+        let ranks = [2000, 0, 1, 100_000, 100_001, sorted.len() - 1];
+        let got = order_statistics(&values, ranks);
+        for (k, v) in ranks.iter().zip(got) {
+            assert_eq!(v.to_bits(), sorted[*k].to_bits(), "rank {k}");
+        }
+    }
 }
