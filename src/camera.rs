@@ -75,6 +75,12 @@ impl Camera {
         self.right * v.x + self.up * v.y - self.forward * v.z
     }
 
+    /// View-space direction of a world vector (the inverse of [`Camera::view_to_world`]).
+    #[inline]
+    pub fn world_to_view(&self, w: Vec3) -> Vec3 {
+        Vec3::new(w.dot(self.right), w.dot(self.up), -w.dot(self.forward))
+    }
+
     /// The ray through image position `p` (pixels; pixel centres at +0.5).
     #[inline]
     pub fn ray(&self, p: Vec2) -> CameraRay {

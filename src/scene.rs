@@ -224,12 +224,18 @@ pub struct MaterialSpec {
     pub color: Option<ColorSpec>,
 }
 
-/// One `[[lights.directional]]` light at infinity.
+/// One `[[lights.directional]]` light at infinity: a `direction` in view space, or a sun
+/// fixed to the ground at `azimuth` and `altitude` (as gdaldem's `-az` and `-alt`).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LightSpec {
     /// Direction toward the light in view space (x right, y up, z toward the viewer).
-    pub direction: [f32; 3],
+    pub direction: Option<[f32; 3]>,
+    /// The sun's compass azimuth, degrees clockwise from north (world space: north is -Z,
+    /// east +X; with `altitude`, instead of `direction`).
+    pub azimuth: Option<f32>,
+    /// The sun's altitude above the horizon, degrees (-90..90; with `azimuth`).
+    pub altitude: Option<f32>,
     /// Intensity Ip, linear RGB (default [0.55, 0.55, 0.55]).
     pub intensity: Option<[f32; 3]>,
 }

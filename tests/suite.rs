@@ -76,3 +76,44 @@ fn the_suite_writes_its_table_csv_and_charts() {
         "{e}"
     );
 }
+
+#[test]
+fn drape_set_to_gdaldems_model_gives_gdaldems_hillshade() {
+    // gdaldem has no --version (it prints its usage and fails); that it starts is enough
+    let has_gdaldem = Command::new("gdaldem").output().is_ok();
+    if !has_gdaldem {
+        return crate::util::skip("GDAL", "gdaldem (Debian gdal-bin) is needed for the terrain family");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("suite");
+    let o = Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(["bench", "--suite", "--quick", "--family", "terrain", "-o"])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let y = |method: &str| -> f64 {
+        csv.lines()
+            .map(fields)
+            .find(|f| f[0] == "terrain" && f[1] == method)
+            .unwrap_or_else(|| panic!("no {method} in {csv}"))[3]
+            .parse()
+            .unwrap()
+    };
+    // drape's float shade is the exact Lambert cosine to f32 rounding; gdaldem's
+    // ZevenbergenThorne is the same to its 8-bit rounding (half a level), Horn's 3x3
+    // gradient is a different, smoother one
+    assert!(y("drape plan kernel, Lambert (exr written)") < 0.01, "{csv}");
+    assert!(y("drape plan kernel, Lambert (tif written)") < 1.5, "{csv}");
+    assert!(y("gdaldem hillshade, ZevenbergenThorne") <= 0.5 + 1e-9, "{csv}");
+    assert!(y("gdaldem hillshade, Horn (default)") > 1.0, "{csv}");
+    assert!(
+        stdout.contains("drape against gdaldem ZevenbergenThorne") && stdout.contains("within 1 level 100.00 %"),
+        "{stdout}"
+    );
+    assert!(out.join("terrain.png").exists() && out.join("terrain.svg").exists());
+}

@@ -85,7 +85,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     check_work(scene, ov, &built.camera, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
     let stack = build_layers(scene, &specs, &surface, derivative, &mut notes)?;
-    let shading = build_shading(scene, &specs, &surface, built.color_grid)?;
+    let shading = build_shading(scene, &specs, &surface, built.color_grid, &built.camera)?;
     timings.push(("layers", t.elapsed()));
 
     let aov = ov.aov.unwrap_or(match scene.spec.output.aov {

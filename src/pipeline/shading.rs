@@ -18,16 +18,17 @@ fn vec3(a: Option<[f32; 3]>, default: Vec3) -> Vec3 {
 }
 
 /// Material, lights and data-driven colour from the scene; the colour grid is `color_grid`
-/// texels.
+/// texels; `camera` turns suns (lights fixed to the ground) into view space.
 pub fn build_shading(
     scene: &LoadedScene,
     specs: &[LayerSpec],
     surface: &Surface,
     color_grid: (usize, usize),
+    camera: &crate::camera::Camera,
 ) -> Result<Shading> {
     Ok(Shading {
         material: build_material(scene)?,
-        lighting_view: build_lighting(scene)?,
+        lighting_view: build_lighting(scene, camera)?,
         color: match &scene.spec.material.color {
             None => None,
             Some(c) => Some(build_color(scene, c, specs, surface, color_grid)?),
@@ -53,24 +54,64 @@ fn build_material(scene: &LoadedScene) -> Result<Material> {
     Ok(material)
 }
 
-/// Ambient and directional lights in view space (default: above and right of the viewer).
-fn build_lighting(scene: &LoadedScene) -> Result<Lighting> {
+/// World direction toward a sun at compass `azimuth` (degrees clockwise from north) and
+/// `altitude` (degrees above the horizon): north is -Z, east +X, up +Y (docs/design.md §2).
+pub fn sun_direction(azimuth: f32, altitude: f32) -> Vec3 {
+    let (sa, ca) = (azimuth as f64).to_radians().sin_cos();
+    let (se, ce) = (altitude as f64).to_radians().sin_cos();
+    glam::DVec3::new(sa * ce, se, -ca * ce).as_vec3()
+}
+
+/// Ambient and directional lights in view space (default: above and right of the viewer);
+/// a sun's ground-fixed direction is turned into `camera`'s view space.
+fn build_lighting(scene: &LoadedScene, camera: &crate::camera::Camera) -> Result<Lighting> {
     let l = &scene.spec.lights;
     let lights = match &l.directional {
         Some(list) => list
             .iter()
             .enumerate()
             .map(|(i, s)| {
-                let dir = Vec3::from(s.direction);
+                let at = |k: &str| key!["lights", "directional", i, k];
+                let dir = match (s.direction, s.azimuth, s.altitude) {
+                    (Some(d), None, None) => Vec3::from(d),
+                    (None, Some(az), Some(alt)) => {
+                        if !az.is_finite() {
+                            return Err(scene.error_at(&at("azimuth"), "must be a finite number of degrees"));
+                        }
+                        if !(alt.is_finite() && (-90.0..=90.0).contains(&alt)) {
+                            return Err(scene.error_at(&at("altitude"), "must be degrees in -90..90"));
+                        }
+                        camera.world_to_view(sun_direction(az, alt))
+                    }
+                    (None, None, None) => {
+                        return Err(scene.error_at(
+                            &key!["lights", "directional", i],
+                            "needs a direction, or an azimuth and an altitude",
+                        ))
+                    }
+                    (Some(_), _, _) => {
+                        return Err(scene.error_at(
+                            &at("direction"),
+                            "give a direction or an azimuth and altitude, not both",
+                        ))
+                    }
+                    (None, _, _) => {
+                        return Err(scene.error_at(
+                            &key!["lights", "directional", i],
+                            "a sun needs both an azimuth and an altitude",
+                        ))
+                    }
+                };
                 if !dir.is_finite() || dir.length_squared() == 0.0 {
-                    return Err(scene.error_at(
-                        &key!["lights", "directional", i, "direction"],
-                        "must be a non-zero vector",
-                    ));
+                    return Err(scene.error_at(&at("direction"), "must be a non-zero vector"));
+                }
+                let intensity = vec3(s.intensity, Vec3::splat(DEFAULT_LIGHT_INTENSITY));
+                if !(intensity.is_finite() && intensity.min_element() >= 0.0) {
+                    return Err(scene.error_at(&at("intensity"), "must be three finite numbers >= 0"));
                 }
                 Ok(Light {
                     dir: dir.normalize(),
-                    intensity: vec3(s.intensity, Vec3::splat(DEFAULT_LIGHT_INTENSITY)),
+                    intensity,
                 })
             })
             .collect::<Result<Vec<_>>>()?,
@@ -169,4 +210,49 @@ fn build_color(
         },
         map,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::{prepare, Overrides};
+    use crate::scene::SceneOrigin;
+
+    fn scene(lights: &str) -> LoadedScene {
+        let text = format!("[surface]\nshape = \"sphere\"\n[lights]\n{lights}\n");
+        LoadedScene::parse(text, "sun.toml".into(), SceneOrigin::CommandLine).unwrap()
+    }
+
+    #[test]
+    fn a_sun_is_fixed_to_the_ground_and_checked_where_it_enters() {
+        // north-west at 45 degrees: west (-X), up (+Y), north (-Z)
+        let d = sun_direction(315.0, 45.0);
+        assert!(
+            (d - Vec3::new(-0.5, std::f32::consts::FRAC_1_SQRT_2, -0.5)).length() < 1e-6,
+            "{d}"
+        );
+        assert!((sun_direction(90.0, 0.0) - Vec3::X).length() < 1e-6);
+        let ov = Overrides {
+            size: Some((32, 32)),
+            ..Overrides::default()
+        };
+        let p = prepare(&scene("[[lights.directional]]\nazimuth = 315.0\naltitude = 45.0"), &ov).unwrap();
+        // whatever the camera, the world direction is the sun's
+        let world = p.shading.lighting_world(&p.camera).lights[0].dir;
+        assert!((world - d).length() < 1e-5, "{world} vs {d}");
+        for (bad, says) in [
+            ("azimuth = 315.0", "both an azimuth and an altitude"),
+            ("altitude = 95.0\nazimuth = 0.0", "-90..90"),
+            ("azimuth = nan\naltitude = 10.0", "finite"),
+            ("direction = [0.0, 1.0, 0.0]\nazimuth = 1.0\naltitude = 2.0", "not both"),
+            ("intensity = [1.0, 1.0, 1.0]", "needs a direction"),
+            ("direction = [0.0, 1.0, 0.0]\nintensity = [1.0, -1.0, 1.0]", ">= 0"),
+        ] {
+            let e = prepare(&scene(&format!("[[lights.directional]]\n{bad}")), &ov)
+                .err()
+                .unwrap_or_else(|| panic!("{bad} was accepted"))
+                .to_string();
+            assert!(e.contains(says) && e.contains("lights.directional"), "{bad}: {e}");
+        }
+    }
 }

@@ -9,6 +9,7 @@ mod perturbation;
 mod rendering;
 mod scaling;
 mod shape;
+mod terrain;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -23,7 +24,8 @@ pub struct SuiteOptions {
     pub quick: bool,
     /// Directory for `results.csv` and the charts.
     pub out: PathBuf,
-    /// Only these families (perturbation, rendering, frames, shape, scaling); all when empty.
+    /// Only these families (perturbation, rendering, terrain, frames, shape, scaling); all
+    /// when empty.
     pub only: Vec<String>,
 }
 
@@ -31,7 +33,7 @@ pub struct SuiteOptions {
 type FamilyRun = dyn Fn(bool) -> Result<Vec<Family>>;
 
 /// The families, in the order they run.
-pub const FAMILIES: [&str; 5] = ["perturbation", "rendering", "frames", "shape", "scaling"];
+pub const FAMILIES: [&str; 6] = ["perturbation", "rendering", "terrain", "frames", "shape", "scaling"];
 
 /// One measured setting of one method.
 #[derive(Clone, Debug)]
@@ -124,9 +126,10 @@ pub fn run(opts: &SuiteOptions) -> Result<Vec<Family>> {
     let q = opts.quick;
     let mut families = Vec::new();
     let one = |f: fn(bool) -> Result<Family>| move |q| f(q).map(|f| vec![f]);
-    let runs: [(&str, Box<FamilyRun>); 5] = [
+    let runs: [(&str, Box<FamilyRun>); 6] = [
         ("perturbation", Box::new(one(perturbation::run))),
         ("rendering", Box::new(one(rendering::run))),
+        ("terrain", Box::new(one(terrain::run))),
         ("frames", Box::new(one(frames::run))),
         ("shape", Box::new(one(shape::run))),
         ("scaling", Box::new(scaling::run)),
