@@ -32,8 +32,9 @@ fn flat_plane_without_layers_is_uniform_and_matches_hand_computed_phong() {
         "[surface]\ndem = \"flat.png\"\ncell_size = 2.0\n[output]\nsize = [96, 0]\n",
     );
     let img = render_scene(&scene, &Overrides::default());
-    // the mesh spans cell centres: 62 x 46 m, so 96 pixels wide gives 71 rows
-    assert_eq!((img.width, img.height), (96, 71));
+    // the plan view frames the raster's cell edges: 64 x 48 m, so 96 pixels wide gives
+    // 72 rows, 1.5 pixels a cell
+    assert_eq!((img.width, img.height), (96, 72));
     // Plan view: N = V = +Y; lights (0,1,1) and (1,0,1) in view space are 45 degrees off N,
     // so N.L = 1/sqrt2 and R.V = 1/sqrt2 for both. Defaults: Ia = 1, ka = 0.15, kd = 0.7,
     // ks = 0.3, Od = 0.7, Os = 1, Ip = 0.55, n = 50.

@@ -195,7 +195,12 @@ fn plan_camera(p: &Prepared) -> drape::camera::Camera {
         perspective: None,
         margin: 0.02,
     };
-    drape::camera::auto_frame((lo, hi), &framing, p.camera.width, p.camera.height)
+    // the mesh's own aspect and a margin, so that no sample lies on the mesh's edge,
+    // where rounding alone decides coverage (the scene's default plan view frames the
+    // raster's cell-edge extent, whose outer samples do)
+    let aspect = drape::camera::framed_aspect((lo, hi), 180.0, 90.0);
+    let h = ((p.camera.width as f32 / aspect).round() as u32).max(1);
+    drape::camera::auto_frame((lo, hi), &framing, p.camera.width, h)
 }
 
 #[test]

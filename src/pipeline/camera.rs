@@ -36,7 +36,11 @@ pub fn build_camera(scene: &LoadedScene, ov: &Overrides, bounds: (Vec3, Vec3), m
             format!("field of view must be within 0..179 degrees, got {fov}"),
         ));
     }
-    let margin = c.margin.unwrap_or(0.02);
+    // a DEM seen straight down is a map: its extent fills the image (gdaldem's and every
+    // GIS's convention), so W x H pixels of a W x H DEM are its cells; other views keep a
+    // little space around the surface
+    let plan = !mesh && !perspective && elevation.abs() > 89.0;
+    let margin = c.margin.unwrap_or(if plan { 0.0 } else { 0.02 });
     // every number as it enters: a NaN or infinite one would give an empty or NaN image
     let finite = |name: &'static str, v: f32, range: std::ops::RangeInclusive<f32>, what: &str| {
         if v.is_finite() && range.contains(&v) {

@@ -465,7 +465,11 @@ fn dem_surface(
         100.0 * hf.valid_cells() as f64 / hf.elevation.len() as f64,
         hf.exaggeration
     ));
-    let camera = build_camera(scene, ov, hf.bounds(), false)?;
+    // framed on the raster's cell-edge extent (the valid cells' centres half a cell out):
+    // a plan view of W x H pixels is then the W x H cells, pixel for cell, at any level
+    let (lo, hi) = hf.bounds();
+    let half = glam::Vec3::new(0.5 * hf.dx, 0.0, 0.5 * hf.dy);
+    let camera = build_camera(scene, ov, (lo - half, hi + half), false)?;
     let max_side = scene
         .spec
         .surface

@@ -1,6 +1,6 @@
 //! Family 3: terrain shading against `gdaldem hillshade`. drape's plan view set to
 //! gdaldem's light and model (one sun at azimuth 315, altitude 45; Lambert only: ka = ks
-//! = 0, kd = 1, white, no ambient; one pixel a cell) and gdaldem's two gradients on the
+//! = 0, kd = 1, white, no ambient; the default plan view, one pixel a cell) and gdaldem's two gradients on the
 //! same projected float32 GeoTIFF (the Jacksboro DEM upsampled, 30 m cells). Reference:
 //! the Lambert cosine of each cell's central-difference normal, in f64 (what gdaldem's
 //! `-alg ZevenbergenThorne` computes, and drape's plan kernel). Error: p99.9 absolute
@@ -44,16 +44,15 @@ fn median_run(mut make: impl FnMut() -> Command) -> std::result::Result<f64, Str
     Ok(crate::bench::median(t))
 }
 
-/// The scene: drape set to gdaldem's light and model over `dem`, framed cell for cell.
-fn scene_text(dem: &Path, side: usize) -> String {
+/// The scene: drape set to gdaldem's light and model over `dem` (the default plan view
+/// frames the DEM pixel for cell at its own size).
+fn scene_text(dem: &Path) -> String {
     format!(
         "[surface]\ndem = {:?}\nexaggeration = 1.0\n\
          [material]\nka = 0.0\nkd = 1.0\nks = 0.0\nod = [1.0, 1.0, 1.0]\n\
          [lights]\nambient = [0.0, 0.0, 0.0]\n\
-         [[lights.directional]]\nazimuth = {AZIMUTH:.1}\naltitude = {ALTITUDE:.1}\nintensity = [1.0, 1.0, 1.0]\n\
-         [camera]\nmargin = 0.0\nview_height = {:.1}\n",
+         [[lights.directional]]\nazimuth = {AZIMUTH:.1}\naltitude = {ALTITUDE:.1}\nintensity = [1.0, 1.0, 1.0]\n",
         dem.display().to_string(),
-        side as f64 * CELL
     )
 }
 
@@ -174,7 +173,7 @@ pub fn run(quick: bool) -> Result<Family> {
     let truth = reference(&z, side);
     // drape: pixels in process, time as a whole `drape render` writing EXR and GeoTIFF
     let scene_path = dir.path().join("hillshade.toml");
-    let text = scene_text(&dem, side);
+    let text = scene_text(&dem);
     std::fs::write(&scene_path, &text).map_err(|e| Error::io(&scene_path, e))?;
     let scene = LoadedScene::parse(text, scene_path.clone(), SceneOrigin::CommandLine)?;
     let ov = Overrides {
