@@ -391,6 +391,11 @@ pub struct SurfaceArgs {
     #[arg(value_name = "SCENE.toml")]
     pub scene: Option<PathBuf>,
     /// DEM to drape on (GeoTIFF, .asc, .hgt, grayscale .png); default layers unless a scene gives some.
+    /// Pick the settings (texels per sigma, truncation, supersampling, DEM level) for a
+    /// p99.9 normal-error budget: draft 2 deg, balanced 0.5, exact 0.05 (-v says what was
+    /// picked and the error expected); settings given explicitly are kept.
+    #[arg(long, value_enum, value_name = "LEVEL")]
+    pub quality: Option<crate::pipeline::quality::Quality>,
     #[arg(long, value_name = "FILE", conflicts_with = "mesh")]
     pub dem: Option<PathBuf>,
     /// Mesh to drape on (OBJ, glTF).
@@ -527,6 +532,7 @@ impl SurfaceArgs {
             }),
             max_memory: self.max_memory,
             max_samples: self.max_samples,
+            quality: self.quality,
             dem_level: self.dem_level,
             window: self.window,
             dem_renderer: self.dem_renderer.map(|d| match d {

@@ -165,23 +165,54 @@ pub struct LayerSpec {
     pub map: Mapping,
 }
 
+/// How exact a render should be (`quality`, `--quality`; what each level picks:
+/// `crate::pipeline::quality`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Quality {
+    /// p99.9 normal error at most 2 degrees.
+    Draft,
+    /// At most 0.5 degrees.
+    Balanced,
+    /// At most 0.05 degrees.
+    Exact,
+}
+
+impl Quality {
+    /// The p99.9 normal-error budget, degrees.
+    pub fn budget_deg(self) -> f64 {
+        match self {
+            Quality::Draft => 2.0,
+            Quality::Balanced => 0.5,
+            Quality::Exact => 0.05,
+        }
+    }
+}
+
 /// `[perturbation]`: how the maps are made.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PerturbationSpec {
     /// `analytic` (default), `central` or `sobel`.
     pub derivative: Derivative,
-    /// Texels per sigma of each layer's maps (default 6).
-    pub texels_per_sigma: f64,
+    /// Texels per sigma of each layer's maps (default 6, or what `quality` picks).
+    pub texels_per_sigma: Option<f64>,
     /// Largest map side, texels (default 4096).
     pub max_texels: usize,
+}
+
+impl PerturbationSpec {
+    /// Texels per sigma: the scene's, else 6.
+    pub fn texels(&self) -> f64 {
+        self.texels_per_sigma.unwrap_or(6.0)
+    }
 }
 
 impl Default for PerturbationSpec {
     fn default() -> Self {
         PerturbationSpec {
             derivative: Derivative::Analytic,
-            texels_per_sigma: 6.0,
+            texels_per_sigma: None,
             max_texels: 4096,
         }
     }
@@ -339,6 +370,10 @@ pub struct SceneSpec {
     /// Output.
     #[serde(default)]
     pub output: OutputSpec,
+    /// `draft`, `balanced` or `exact`: settings picked for an error budget
+    /// (`crate::pipeline::quality`); none: the fixed defaults.
+    #[serde(default)]
+    pub quality: Option<Quality>,
 }
 
 /// Where a scene came from, which decides how its relative paths resolve and whether

@@ -369,7 +369,7 @@ fn a_window_is_draped_with_the_whole_dems_spots() {
             ..Overrides::default()
         };
         let mut scene = LoadedScene::empty("w");
-        scene.spec.perturbation.texels_per_sigma = 24.0;
+        scene.spec.perturbation.texels_per_sigma = Some(24.0);
         let whole = prepare(&scene, &ov(None)).unwrap();
         let part = prepare(&scene, &ov(Some(window))).unwrap();
         let sigmas = |p: &drape::pipeline::Prepared| p.specs.iter().map(|s| s.sigma).collect::<Vec<_>>();

@@ -15,6 +15,7 @@ mod levels;
 mod meshes;
 mod mitsuba_check;
 mod perturbation;
+mod quality;
 mod render;
 mod shape;
 mod structure;

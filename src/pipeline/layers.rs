@@ -117,7 +117,7 @@ pub fn build_layers(
     notes: &mut Vec<String>,
 ) -> Result<LayerStack> {
     let pert = &scene.spec.perturbation;
-    if !(pert.texels_per_sigma.is_finite() && pert.texels_per_sigma >= 1.0) {
+    if !(pert.texels().is_finite() && pert.texels() >= 1.0) {
         return Err(scene.error_at(&key!["perturbation", "texels_per_sigma"], "must be at least 1"));
     }
     if specs.len() > MAX_LAYERS {
@@ -145,7 +145,7 @@ pub fn build_layers(
             };
             scene.error_at(&key!["layers", i, part], m)
         })?;
-        let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
+        let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels(), pert.max_texels);
         let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
         let raw = sample_grid(&field, surface, w, h);
         let (modulation, stats) = modulation_grid(&raw, &s.map, field.is_synthetic())

@@ -6,6 +6,7 @@
 pub mod camera;
 pub mod layers;
 pub mod overrides;
+pub mod quality;
 pub mod shading;
 pub mod surface;
 
@@ -58,14 +59,46 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let mut timings = Vec::new();
     let mut notes = Vec::new();
     let choice = surface::surface_choice(scene, ov)?;
-    let supersample = ov.supersample.or(scene.spec.output.supersample).unwrap_or(1);
+    let given_supersample = ov.supersample.or(scene.spec.output.supersample);
+    let mut supersample = given_supersample.unwrap_or(1);
     if !(1..=16).contains(&supersample) {
         return Err(scene.error_at(
             &key!["output", "supersample"],
             format!("must be within 1..16, got {supersample}"),
         ));
     }
-    let built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
+    let quality = ov.quality.or(scene.spec.quality);
+    // exact quality reads the DEM at full resolution unless a level is given
+    let level_given = ov.dem_level.is_some() || scene.spec.surface.level.is_some();
+    let exact_ov;
+    let ov = if quality == Some(quality::Quality::Exact) && !level_given {
+        exact_ov = Overrides {
+            dem_level: Some(crate::raster::level::DemLevel::Level(0)),
+            ..ov.clone()
+        };
+        &exact_ov
+    } else {
+        ov
+    };
+    let mut built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
+    // a quality level's picks; a DEM whose level follows the view is read again for the
+    // samples picked (its level is the one those samples need)
+    let plan = match quality {
+        Some(q) => {
+            let p = quality_plan(q, scene, ov, &built, given_supersample, level_given);
+            if p.supersample != supersample
+                && !level_given
+                && !matches!(built.surface.source, crate::surface::Source::Mesh(_))
+            {
+                supersample = p.supersample;
+                (timings, notes) = (Vec::new(), Vec::new());
+                built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
+            }
+            supersample = p.supersample;
+            Some(p)
+        }
+        None => None,
+    };
     let surface = built.surface;
     notes.push(match &surface.source {
         crate::surface::Source::Mesh(_) => format!(
@@ -80,7 +113,21 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     });
 
     let t = Instant::now();
-    let specs = layer_specs(scene, ov, &surface);
+    let mut specs = layer_specs(scene, ov, &surface);
+    for s in specs.iter_mut() {
+        s.truncate = s.truncate.or(plan.as_ref().map(|p| p.truncate));
+    }
+    let planned_scene;
+    let scene = match &plan {
+        Some(p) => {
+            notes.push(p.describe());
+            let mut s = scene.clone();
+            s.spec.perturbation.texels_per_sigma = Some(p.texels_per_sigma);
+            planned_scene = s;
+            &planned_scene
+        }
+        None => scene,
+    };
     check_memory(scene, ov, &surface, &built.camera, &specs, supersample)?;
     check_work(scene, ov, &built.camera, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
@@ -108,6 +155,38 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     })
 }
 
+/// The plan of quality level `q` for the surface and camera `built` (the layers the
+/// scene would get, what the scene and flags fix kept).
+fn quality_plan(
+    q: quality::Quality,
+    scene: &LoadedScene,
+    ov: &Overrides,
+    built: &surface::BuiltSurface,
+    given_supersample: Option<u32>,
+    level_given: bool,
+) -> quality::QualityPlan {
+    let surface = &built.surface;
+    let specs = layer_specs(scene, ov, surface);
+    let oblique = scene.spec.camera.elevation.is_some_and(|e| e < 89.0)
+        || matches!(built.camera.projection, crate::camera::Projection::Perspective { .. });
+    let shrink = match &surface.source {
+        crate::surface::Source::Mesh(_) => 0.5,
+        crate::surface::Source::HeightField(hf) => {
+            quality::steep_foreshortening(hf).min(if oblique { 0.5 } else { 1.0 })
+        }
+    };
+    let fixed = quality::Fixed {
+        texels_per_sigma: scene.spec.perturbation.texels_per_sigma,
+        supersample: given_supersample,
+        dem_level: level_given,
+    };
+    let bounds = match &surface.source {
+        crate::surface::Source::HeightField(hf) => hf.bounds(),
+        crate::surface::Source::Mesh(_) => surface.mesh().bounds(),
+    };
+    quality::plan(q, &specs, &built.camera, bounds, shrink, fixed)
+}
+
 /// Refuses a render whose DEM, layer maps and image would not fit the memory budget,
 /// before the layer maps and the image are allocated.
 fn check_memory(
@@ -128,7 +207,7 @@ fn check_memory(
         .iter()
         .filter(|s| s.sigma.is_finite() && s.sigma > 0.0)
         .map(|s| {
-            let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels_per_sigma, pert.max_texels);
+            let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels(), pert.max_texels);
             (w as u64).saturating_mul(h as u64)
         })
         .fold(0, u64::saturating_add);

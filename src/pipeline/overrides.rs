@@ -23,6 +23,8 @@ pub struct Overrides {
     pub aov: Option<Aov>,
     /// Sub-pixel samples per axis.
     pub supersample: Option<u32>,
+    /// `--quality`: settings picked for an error budget (over the scene's `quality`).
+    pub quality: Option<super::quality::Quality>,
     /// Derivative method of the perturbation maps.
     pub derivative: Option<Derivative>,
     /// Vertical exaggeration.

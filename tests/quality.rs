@@ -1,0 +1,160 @@
+//! `--quality`: on scenes the rules were not fitted to (a flat DEM with tiny spots, a
+//! steep volcano seen straight down, a mesh in perspective), the settings picked for
+//! draft and balanced meet their p99.9 normal-error budget against a reference (16 x 16
+//! samples a pixel, maps at 48 texels per sigma with truncation 6, the DEM at full
+//! resolution), and cost less than exact's. The data are continuous: data that jump
+//! (aspect-derived sources where the ground is flat, steps) move their jumps with the map
+//! grid, which no setting but the grid itself bounds (docs/design.md §15).
+
+use std::path::Path;
+
+use drape::image::Aov;
+use drape::pipeline::quality::Quality;
+use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::scene::LoadedScene;
+
+use crate::util::{angle_deg, repo};
+
+fn scene_in(dir: &Path, name: &str, toml: &str) -> LoadedScene {
+    let p = dir.join(name);
+    std::fs::write(&p, toml).unwrap();
+    LoadedScene::load(&p).unwrap()
+}
+
+/// The normals image of `scene` prepared with `ov` (normals AOV).
+fn normals(scene: &LoadedScene, ov: &Overrides) -> (Prepared, drape::image::Image) {
+    let ov = Overrides {
+        aov: Some(Aov::Normal),
+        ..ov.clone()
+    };
+    let p = prepare(scene, &ov).unwrap_or_else(|e| panic!("{e}"));
+    let img = crate::util::render(&p, drape::render::Backend::Cpu);
+    (p, img)
+}
+
+/// p99.9 angle between the two images' normals over the pixels whose 3 x 3
+/// neighbourhood both images cover fully (silhouettes are coverage, not normals).
+fn p999_deg(a: &drape::image::Image, b: &drape::image::Image) -> f64 {
+    let (w, h) = (a.width as usize, a.height as usize);
+    assert_eq!((w, h), (b.width as usize, b.height as usize));
+    let full = |img: &drape::image::Image, i: usize, j: usize| {
+        (j.saturating_sub(1)..(j + 2).min(h))
+            .all(|y| (i.saturating_sub(1)..(i + 2).min(w)).all(|x| img.pixels[y * w + x].w >= 1.0))
+    };
+    let mut d = Vec::new();
+    for j in 0..h {
+        for i in 0..w {
+            if full(a, i, j) && full(b, i, j) {
+                let (p, q) = (a.pixels[j * w + i], b.pixels[j * w + i]);
+                d.push(angle_deg(p.truncate(), q.truncate()));
+            }
+        }
+    }
+    assert!(d.len() > w * h / 5, "too few pixels compared: {}", d.len());
+    d.sort_by(f64::total_cmp);
+    d[((d.len() - 1) as f64 * 0.999).round() as usize]
+}
+
+/// Samples shaded times map texels: what a setting costs, in proportion.
+fn cost(p: &Prepared) -> f64 {
+    let ss = p.options.supersample as f64;
+    let texels: usize = p
+        .stack
+        .layers()
+        .iter()
+        .map(|l| l.perturbation.width * l.perturbation.height)
+        .sum();
+    (p.camera.width * p.camera.height) as f64 * ss * ss + texels as f64
+}
+
+#[test]
+fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    image::GrayImage::from_pixel(64, 64, image::Luma([9]))
+        .save(d.join("flat.png"))
+        .unwrap();
+    let volcano = repo().join("scenes/data/volcano.asc");
+    let scenes = [
+        (
+            "flat DEM, tiny spots",
+            scene_in(
+                d,
+                "flat.toml",
+                "[surface]\ndem = \"flat.png\"\ncell_size = 1.0\n\
+                 [[layers]]\nsource = \"gradient\"\nsigma = 1.1\n\
+                 [[layers]]\nsource = \"radial\"\nsigma = 2.3\n[output]\nsize = [128, 0]\n",
+            ),
+        ),
+        (
+            "steep volcano, straight down",
+            scene_in(
+                d,
+                "steep.toml",
+                &format!(
+                    "[surface]\ndem = {:?}\nexaggeration = 3.0\n\
+                     [[layers]]\nsource = \"slope\"\nsigma = 25.0\nmap = {{ mode = \"percentile\", lo = 2, hi = 98 }}\n\
+                     [[layers]]\nsource = \"elevation\"\nsigma = 9.0\nrelief = 3.0\n\
+                     map = {{ mode = \"minmax\" }}\n[output]\nsize = [150, 0]\n",
+                    volcano.display().to_string()
+                ),
+            ),
+        ),
+        (
+            "torus mesh, perspective",
+            scene_in(
+                d,
+                "torus.toml",
+                "[surface]\nshape = \"torus\"\n[[layers]]\nsource = \"gradient\"\nsigma = 0.04\n[output]\nsize = [140, 0]\n",
+            ),
+        ),
+    ];
+    for (name, scene) in &scenes {
+        let reference = Overrides {
+            supersample: Some(16),
+            dem_level: Some(drape::raster::level::DemLevel::Level(0)),
+            ..Overrides::default()
+        };
+        let mut ref_scene = scene.clone();
+        ref_scene.spec.perturbation.texels_per_sigma = Some(48.0);
+        for l in ref_scene.spec.layers.iter_mut() {
+            l.truncate = Some(6.0);
+        }
+        let (_, truth) = normals(&ref_scene, &reference);
+        let (exact, _) = normals(
+            scene,
+            &Overrides {
+                quality: Some(Quality::Exact),
+                ..Overrides::default()
+            },
+        );
+        for q in [Quality::Draft, Quality::Balanced] {
+            let (p, img) = normals(
+                scene,
+                &Overrides {
+                    quality: Some(q),
+                    ..Overrides::default()
+                },
+            );
+            let plan = p
+                .notes
+                .iter()
+                .find(|n| n.starts_with("quality"))
+                .cloned()
+                .unwrap_or_default();
+            let err = p999_deg(&img, &truth);
+            eprintln!("{name}, {q:?}: p99.9 {err:.3} deg (budget {}); {plan}", q.budget_deg());
+            assert!(
+                err <= q.budget_deg(),
+                "{name}, {q:?}: p99.9 {err:.3} deg over {}: {plan}",
+                q.budget_deg()
+            );
+            assert!(
+                cost(&p) < cost(&exact),
+                "{name}, {q:?} costs {} against exact's {}",
+                cost(&p),
+                cost(&exact)
+            );
+        }
+    }
+}
