@@ -14,6 +14,7 @@ mod gpu;
 mod levels;
 mod meshes;
 mod mitsuba_check;
+mod mutations;
 mod perturbation;
 mod quality;
 mod render;

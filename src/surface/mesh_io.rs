@@ -374,6 +374,26 @@ fn root_nodes(doc: &gltf::Document) -> std::result::Result<Vec<usize>, String> {
 
 /// glTF 2.0 (`.gltf` with external or data-URI buffers, or `.glb`): every mesh primitive
 /// of the default scene (else of every node), node transforms applied.
+/// Refuses a primitive whose attributes, indices or morph targets name an accessor the
+/// file does not have, before the crate's validation reads `accessors[i]` for them (it
+/// indexes without a check, and panics; found by tests/mutations.rs).
+fn check_primitive_references(root: &gltf::json::Root) -> std::result::Result<(), String> {
+    let n = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (k, prim) in mesh.primitives.iter().enumerate() {
+            let targets = prim.targets.iter().flatten();
+            let morphs = targets.flat_map(|t| [t.positions, t.normals, t.tangents]).flatten();
+            let refs = prim.attributes.values().copied().chain(prim.indices).chain(morphs);
+            if let Some(bad) = refs.map(|a| a.value()).find(|&a| a >= n) {
+                return Err(format!(
+                    "invalid glTF: meshes[{m}].primitives[{k}] names accessor {bad}, but the file has {n}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let bad = |m: String| Error::input(path, m);
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| bad(format!("invalid glTF: {e}")))?;
@@ -400,6 +420,7 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         )));
     }
     let _ = quantized;
+    check_primitive_references(&root).map_err(bad)?;
     let doc = gltf::Document::from_json(root).map_err(|e| bad(format!("invalid glTF: {e}")))?;
     for b in doc.buffers() {
         if let gltf::buffer::Source::Uri(uri) = b.source() {
