@@ -37,6 +37,8 @@ pub mod spots;
 pub mod suite;
 pub mod surface;
 pub mod terrain;
+#[cfg(test)]
+mod test_rng;
 pub mod viewer;
 
 pub use error::{Error, Result};

@@ -240,6 +240,20 @@ pub fn band_rows(width: u32, multiple_of: usize) -> u32 {
     (rows.div_ceil(m) * m) as u32
 }
 
+/// The buffered file an image for `path` is written to (`tmp`, [`write_atomic`]'s), and
+/// how a write error on it is reported (naming `path`).
+fn image_file<'a>(
+    path: &'a Path,
+    tmp: &Path,
+) -> Result<(
+    std::io::BufWriter<std::fs::File>,
+    impl Fn(std::io::Error) -> Error + Copy + 'a,
+)> {
+    let file = std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?;
+    let io = move |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
+    Ok((std::io::BufWriter::with_capacity(1 << 20, file), io))
+}
+
 /// Writes a `width x height` 8-bit RGBA image ([`png_pixel`]'s encoding) to `path`
 /// atomically, as it is made band by band: `produce` is given a sink for each band's
 /// rows, in order, and returns what it made. A PNG when `geo` is `None`, else a
@@ -255,9 +269,7 @@ pub fn write_rgba8_bands<T>(
     use crate::raster::tiff_writer::{SampleType, StripWriter};
     let mut made = None;
     write_atomic(path, |tmp| {
-        let io = |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
-        let file =
-            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+        let (file, io) = image_file(path, tmp)?;
         match geo {
             None => {
                 let mut png = PngBands::new(file, width, height).map_err(io)?;
@@ -292,9 +304,7 @@ pub fn write_indexed8(
     alpha: &[u8],
 ) -> Result<()> {
     write_atomic(path, |tmp| {
-        let io = |e: std::io::Error| Error::input(path, format!("cannot write image: {e}"));
-        let file =
-            std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+        let (file, io) = image_file(path, tmp)?;
         let mut png = crate::png_bands::PngBands::new_indexed(file, width, height, palette, alpha).map_err(io)?;
         let band = (band_rows(width, 1) as usize * 4 * width as usize).max(1);
         for rows in indices.chunks(band) {

@@ -187,6 +187,12 @@ impl Quality {
             Quality::Exact => 0.05,
         }
     }
+
+    /// True when the level reads the DEM at full resolution: exact, unless a level is
+    /// given (`level_given`).
+    pub fn full_resolution(self, level_given: bool) -> bool {
+        self == Quality::Exact && !level_given
+    }
 }
 
 /// `[perturbation]`: how the maps are made.

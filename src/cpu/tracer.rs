@@ -242,13 +242,9 @@ mod tests {
         assert!(tracer.tris.len() > mesh.triangles.len(), "boxes were split");
         // rays straight down over the fan and its rim: the closest hit of every triangle
         let all: Vec<RtTriangle> = padded.iter().map(|p| RtTriangle::from(&p.0)).collect();
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rng = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-        };
+        // in [-1, 1): twice a unit value, less one (exact: a power-of-two scale)
+        let mut unit = crate::test_rng::unit(0x9e37_79b9_7f4a_7c15u64);
+        let mut rng = || 2.0 * unit() - 1.0;
         for _ in 0..2000 {
             let origin = Vec3::new(1.1 * rng(), 2.0, 1.1 * rng());
             let dir = Vec3::new(0.2 * rng(), -1.0, 0.2 * rng()).normalize();

@@ -462,13 +462,7 @@ mod tests {
 
     #[test]
     fn lanes_give_each_point_the_scalar_tangent_normal() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rng = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::test_rng::unit(0x2545_f491_4f6c_dd1du64);
         let mut layer = |name: &str, sigma: f64, w: usize, h: usize| LayerMaps {
             name: name.into(),
             sigma,

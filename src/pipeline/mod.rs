@@ -71,7 +71,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     // exact quality reads the DEM at full resolution unless a level is given
     let level_given = ov.dem_level.is_some() || scene.spec.surface.level.is_some();
     let exact_ov;
-    let ov = if quality == Some(quality::Quality::Exact) && !level_given {
+    let ov = if quality.is_some_and(|q| q.full_resolution(level_given)) {
         exact_ov = Overrides {
             dem_level: Some(crate::raster::level::DemLevel::Level(0)),
             ..ov.clone()
@@ -90,9 +90,8 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
                 && !level_given
                 && !matches!(built.surface.source, crate::surface::Source::Mesh(_))
             {
-                supersample = p.supersample;
                 (timings, notes) = (Vec::new(), Vec::new());
-                built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
+                built = surface::build_surface(scene, ov, &choice, p.supersample, &mut timings, &mut notes)?;
             }
             supersample = p.supersample;
             Some(p)
@@ -169,20 +168,17 @@ fn quality_plan(
     let specs = layer_specs(scene, ov, surface);
     let oblique = scene.spec.camera.elevation.is_some_and(|e| e < 89.0)
         || matches!(built.camera.projection, crate::camera::Projection::Perspective { .. });
-    let shrink = match &surface.source {
-        crate::surface::Source::Mesh(_) => 0.5,
-        crate::surface::Source::HeightField(hf) => {
-            quality::steep_foreshortening(hf).min(if oblique { 0.5 } else { 1.0 })
-        }
+    let (shrink, bounds) = match &surface.source {
+        crate::surface::Source::Mesh(_) => (0.5, surface.mesh().bounds()),
+        crate::surface::Source::HeightField(hf) => (
+            quality::steep_foreshortening(hf).min(if oblique { 0.5 } else { 1.0 }),
+            hf.bounds(),
+        ),
     };
     let fixed = quality::Fixed {
         texels_per_sigma: scene.spec.perturbation.texels_per_sigma,
         supersample: given_supersample,
         dem_level: level_given,
-    };
-    let bounds = match &surface.source {
-        crate::surface::Source::HeightField(hf) => hf.bounds(),
-        crate::surface::Source::Mesh(_) => surface.mesh().bounds(),
     };
     quality::plan(q, &specs, &built.camera, bounds, shrink, fixed)
 }

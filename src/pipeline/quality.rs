@@ -118,17 +118,7 @@ pub fn pixel_world(camera: &Camera, bounds: (glam::Vec3, glam::Vec3)) -> f64 {
     match camera.projection {
         Projection::Orthographic { height } => height as f64 / camera.height as f64,
         Projection::Perspective { fov_y } => {
-            let (lo, hi) = bounds;
-            let far = (0..8)
-                .map(|k| {
-                    let c = glam::Vec3::new(
-                        if k & 1 == 0 { lo.x } else { hi.x },
-                        if k & 2 == 0 { lo.y } else { hi.y },
-                        if k & 4 == 0 { lo.z } else { hi.z },
-                    );
-                    (c - camera.eye).dot(camera.forward).max(0.0)
-                })
-                .fold(0.0f32, f32::max);
+            let far = camera.depth_extent(bounds).1.max(0.0);
             2.0 * far as f64 * (0.5 * fov_y as f64).to_radians().tan() / camera.height as f64
         }
     }
@@ -217,7 +207,7 @@ pub fn plan(
         texels_per_sigma,
         truncate,
         supersample,
-        full_resolution: quality == Quality::Exact && !fixed.dem_level,
+        full_resolution: quality.full_resolution(fixed.dem_level),
         map_deg,
         sampling_deg: sampling(supersample),
         sigma_px: if layers.is_empty() { f64::NAN } else { sigma_px },

@@ -38,12 +38,7 @@ pub fn heightfield_point(
     let behind = n.dot(v).lt(zero);
     if behind.any() {
         let twice = a.splat(2.0) * w.dot(n);
-        let mirrored = V3 {
-            x: w.x - twice * n.x,
-            y: w.y - twice * n.y,
-            z: w.z - twice * n.z,
-        };
-        w = V3::select(behind, mirrored, w);
+        w = V3::select(behind, w - n.scale(twice), w);
     }
     let c = phong(a, w, v, V3::load(a, od), m, lighting);
     (w.to_lanes(), c)
@@ -59,28 +54,18 @@ fn perturbed_normal(a: Avx, n: V3, tn: V3, flat: M8) -> V3 {
         y: -n.x,
         z: zero,
     };
-    let rcp = a.splat(1.0) / t0.dot(t0).sqrt();
-    // finite and positive (not NaN, not infinite)
-    let ok = rcp.gt(zero) & rcp.lt(a.splat(f32::INFINITY));
+    let (t0, ok) = t0.normalize_or_zero(a);
     let t = V3::select(
         ok,
-        t0.scale(rcp),
+        t0,
         V3 {
             x: a.splat(1.0),
             y: zero,
             z: zero,
         },
     );
-    let b = V3 {
-        x: n.y * t.z - t.y * n.z,
-        y: n.z * t.x - t.z * n.x,
-        z: n.x * t.y - t.x * n.y,
-    };
-    let w0 = V3 {
-        x: (t.x * tn.x + b.x * tn.y) + n.x * tn.z,
-        y: (t.y * tn.x + b.y * tn.y) + n.y * tn.z,
-        z: (t.z * tn.x + b.z * tn.y) + n.z * tn.z,
-    };
+    let b = n.cross(t);
+    let w0 = t.scale(tn.x) + b.scale(tn.y) + n.scale(tn.z);
     V3::select(flat, n, w0.normalize(a))
 }
 

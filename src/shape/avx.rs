@@ -6,6 +6,7 @@
 
 use glam::Vec3;
 
+use super::estimators::symmetric_part;
 use super::field::NormalField;
 use super::params::Walk;
 use crate::simd::{Avx, F8, M8, V3};
@@ -100,17 +101,9 @@ pub fn shape_operator8(a: Avx, field: &NormalField, k0: usize, step: f32) -> Opt
     let n_j = (l.nb[3] - l.nb[2]) / two_step;
     let (a11, a12, a21, a22) = (l.e1.dot(l.p_i), l.e1.dot(l.p_j), l.e2.dot(l.p_i), l.e2.dot(l.p_j));
     let (d11, d12, d21, d22) = (l.e1.dot(n_i), l.e1.dot(n_j), l.e2.dot(n_i), l.e2.dot(n_j));
-    let det = a11 * a22 - a12 * a21;
+    let (det, mean, disc2) = symmetric_part([a11, a12, a21, a22], [d11, d12, d21, d22], a.splat(0.5), a.splat(0.25));
     let ok = l.ok & (det.gt(a.splat(1e-30)) | det.lt(a.splat(-1e-30)));
-    let (i11, i12, i21, i22) = (a22 / det, -a12 / det, -a21 / det, a11 / det);
-    let s11 = d11 * i11 + d12 * i21;
-    let s12 = d11 * i12 + d12 * i22;
-    let s21 = d21 * i11 + d22 * i21;
-    let s22 = d21 * i12 + d22 * i22;
-    let half = a.splat(0.5);
-    let off = half * (s12 + s21);
-    let mean = half * (s11 + s22);
-    let disc = (a.splat(0.25) * (s11 - s22) * (s11 - s22) + off * off).sqrt();
+    let disc = disc2.sqrt();
     let h = a.splat(step) * l.area.sqrt();
     Some((
         (mean + disc).to_array(),

@@ -258,18 +258,39 @@ pub fn shape_operator(field: &NormalField, i: usize, j: usize, step: f32) -> Opt
     // A = [e . P_i, e . P_j] (2 x 2), D likewise for the normal; S = D A^-1
     let (a11, a12, a21, a22) = (l.e1.dot(l.p_i), l.e1.dot(l.p_j), l.e2.dot(l.p_i), l.e2.dot(l.p_j));
     let (d11, d12, d21, d22) = (l.e1.dot(n_i), l.e1.dot(n_j), l.e2.dot(n_i), l.e2.dot(n_j));
-    let det = a11 * a22 - a12 * a21;
+    let (det, mean, disc2) = symmetric_part([a11, a12, a21, a22], [d11, d12, d21, d22], 0.5, 0.25);
     if det.abs() <= 1e-30 {
         return None;
     }
+    let disc = disc2.sqrt();
+    let h = step * l.p_i.cross(l.p_j).length().sqrt();
+    Some((mean + disc, mean - disc, h))
+}
+
+/// The shape operator `S = D A^-1` of the 2 x 2 matrices `a` (dP) and `d` (dN), row-major,
+/// and its symmetric part's eigenvalues as `mean +- sqrt(disc2)`: returns `(det A, mean,
+/// disc2)` (a caller refuses a near-zero det; with it the others are not numbers).
+/// Generic so that the scalar estimator and its eight lanes (`super::avx`, with `half`
+/// and `quarter` as lanes of 0.5 and 0.25) run one sequence of operations: the same bits.
+#[inline(always)]
+pub(super) fn symmetric_part<T>(a: [T; 4], d: [T; 4], half: T, quarter: T) -> (T, T, T)
+where
+    T: Copy
+        + std::ops::Add<Output = T>
+        + std::ops::Sub<Output = T>
+        + std::ops::Mul<Output = T>
+        + std::ops::Div<Output = T>
+        + std::ops::Neg<Output = T>,
+{
+    let [a11, a12, a21, a22] = a;
+    let [d11, d12, d21, d22] = d;
+    let det = a11 * a22 - a12 * a21;
     let (i11, i12, i21, i22) = (a22 / det, -a12 / det, -a21 / det, a11 / det);
     let s11 = d11 * i11 + d12 * i21;
     let s12 = d11 * i12 + d12 * i22;
     let s21 = d21 * i11 + d22 * i21;
     let s22 = d21 * i12 + d22 * i22;
-    let off = 0.5 * (s12 + s21);
-    let mean = 0.5 * (s11 + s22);
-    let disc = (0.25 * (s11 - s22) * (s11 - s22) + off * off).sqrt();
-    let h = step * l.p_i.cross(l.p_j).length().sqrt();
-    Some((mean + disc, mean - disc, h))
+    let off = half * (s12 + s21);
+    let mean = half * (s11 + s22);
+    (det, mean, quarter * (s11 - s22) * (s11 - s22) + off * off)
 }

@@ -199,23 +199,16 @@ impl NormalField {
         let j0 = (y as i32 as usize).min(self.height - 2);
         let (fx, fy) = (x - i0 as f32, y - j0 as f32);
         let k00 = j0 * self.width + i0;
-        let (k01, k10, k11) = (k00 + 1, k00 + self.width, k00 + self.width + 1);
+        let k = [k00, k00 + 1, k00 + self.width, k00 + self.width + 1];
+        let (gx, gy) = (1.0 - fx, 1.0 - fy);
+        let wgt = [gx * gy, fx * gy, gx * fy, fx * fy];
         let (ps, ns) = (&self.positions, &self.normals);
         // the common case, four corners on the surface: no per-corner tests
-        if !(ns[k00].x.is_nan() || ns[k01].x.is_nan() || ns[k10].x.is_nan() || ns[k11].x.is_nan()) {
-            let (gx, gy) = (1.0 - fx, 1.0 - fy);
-            let (w00, w01, w10, w11) = (gx * gy, fx * gy, gx * fy, fx * fy);
-            let p = ps[k00] * w00 + ps[k01] * w01 + ps[k10] * w10 + ps[k11] * w11;
-            let n = ns[k00] * w00 + ns[k01] * w01 + ns[k10] * w10 + ns[k11] * w11;
+        if k.iter().all(|&q| self.valid(q)) {
+            let p = ps[k[0]] * wgt[0] + ps[k[1]] * wgt[1] + ps[k[2]] * wgt[2] + ps[k[3]] * wgt[3];
+            let n = ns[k[0]] * wgt[0] + ns[k[1]] * wgt[1] + ns[k[2]] * wgt[2] + ns[k[3]] * wgt[3];
             return Some((p, n.normalize_or_zero()));
         }
-        let k = [
-            j0 * self.width + i0,
-            j0 * self.width + i0 + 1,
-            (j0 + 1) * self.width + i0,
-            (j0 + 1) * self.width + i0 + 1,
-        ];
-        let wgt = [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy];
         let (mut p, mut n) = (Vec3::ZERO, Vec3::ZERO);
         for q in 0..4 {
             if wgt[q] == 0.0 {
@@ -224,8 +217,8 @@ impl NormalField {
             if !self.valid(k[q]) {
                 return None;
             }
-            p += self.positions[k[q]] * wgt[q];
-            n += self.normals[k[q]] * wgt[q];
+            p += ps[k[q]] * wgt[q];
+            n += ns[k[q]] * wgt[q];
         }
         Some((p, n.normalize_or_zero()))
     }

@@ -107,21 +107,19 @@ fn order_statistics<const Q: usize>(values: &[f32], ranks: [usize; Q]) -> [f32; 
     out
 }
 
-/// Linear colour of shape index `s` (black for NaN: flat points have no shape).
-pub fn shape_index_color(map: &ColorMap, s: f32) -> Vec3 {
-    if s.is_nan() {
-        Vec3::ZERO
-    } else {
-        map.eval(0.5 * (s + 1.0))
-    }
+/// Where shape index `s` falls on its colour map, 0..1: `0.5 (s + 1)`; NaN for a flat
+/// point (S NaN: no shape), drawn black.
+pub fn shape_index_position(s: f32) -> f32 {
+    0.5 * (s + 1.0)
 }
 
-/// Linear colour of curvedness `c` over `range` (black for -inf: flat).
-pub fn curvedness_color(map: &ColorMap, c: f32, range: (f32, f32)) -> Vec3 {
+/// Where curvedness `c` falls on its colour map over `range` (0 and 1 at its ends); NaN
+/// for a flat point (C -inf), drawn black.
+pub fn curvedness_position(c: f32, range: (f32, f32)) -> f32 {
     if c == f32::NEG_INFINITY {
-        Vec3::ZERO
+        f32::NAN
     } else {
-        map.eval((c - range.0) / (range.1 - range.0))
+        (c - range.0) / (range.1 - range.0)
     }
 }
 
@@ -162,6 +160,8 @@ impl MapPalette {
     const RAMP: usize = 256 - Self::RAMP0;
     /// The index of black.
     const BLACK: u8 = 1;
+    /// The index of white, the last grey.
+    const WHITE: u8 = Self::BLACK + Self::GREYS as u8 - 1;
 
     fn new(map: &ColorMap) -> MapPalette {
         let srgb = crate::colormap::Srgb8::get();
@@ -185,7 +185,7 @@ impl MapPalette {
     fn nearest(&self, [r, g, b]: [u8; 3]) -> u8 {
         if r == g && g == b {
             let step = 255.0 / (Self::GREYS - 1) as f32;
-            return 1 + (r as f32 / step).round() as u8;
+            return Self::BLACK + (r as f32 / step).round() as u8;
         }
         let d = |c: &[u8; 3]| {
             let (dr, dg, db) = (c[0] as i32 - r as i32, c[1] as i32 - g as i32, c[2] as i32 - b as i32);
@@ -212,7 +212,6 @@ fn write_png_with_bar(
     let (w, h) = (maps.width as u32 * zoom, maps.height as u32 * zoom);
     let cw = w.max(bar.width());
     let total_h = h + bar.height();
-    let white = (MapPalette::BLACK as usize + MapPalette::GREYS - 1) as u8;
     // the bar's colours to entries, once each
     let mut bar_entries = std::collections::HashMap::new();
     let bar_idx: Vec<u8> = bar
@@ -220,7 +219,7 @@ fn write_png_with_bar(
         .map(|p| *bar_entries.entry(p.0).or_insert_with(|| palette.nearest(p.0)))
         .collect();
     // white, then the map's rows and the bar's, row by row on every core
-    let mut canvas = vec![white; cw as usize * total_h as usize];
+    let mut canvas = vec![MapPalette::WHITE; cw as usize * total_h as usize];
     let x_off = (cw - w) / 2;
     let bx = (cw - bar.width()) / 2;
     canvas.par_chunks_mut(cw as usize).enumerate().for_each(|(y, row)| {
@@ -288,18 +287,14 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
     // off the surface (transparent) both are NaN; a flat point has S NaN but C -inf
     let on_surface = |k: usize| !maps.curvedness[k].is_nan();
     let (s_pal, c_pal) = (MapPalette::new(&s_map), MapPalette::new(&c_map));
-    // transparent off the surface; black on flat points, as shape_index_color and
-    // curvedness_color give them
-    let s_entry = |k: usize| match maps.shape_index[k] {
+    // transparent off the surface; black on flat points
+    let entry = |pal: &MapPalette, k: usize, t: f32| match t {
         _ if !on_surface(k) => 0,
-        s if s.is_nan() => MapPalette::BLACK,
-        s => s_pal.at(0.5 * (s + 1.0)),
+        t if t.is_nan() => MapPalette::BLACK,
+        t => pal.at(t),
     };
-    let c_entry = |k: usize| match maps.curvedness[k] {
-        _ if !on_surface(k) => 0,
-        f32::NEG_INFINITY => MapPalette::BLACK,
-        c => c_pal.at((c - c_range.0) / (c_range.1 - c_range.0)),
-    };
+    let s_entry = |k: usize| entry(&s_pal, k, shape_index_position(maps.shape_index[k]));
+    let c_entry = |k: usize| entry(&c_pal, k, curvedness_position(maps.curvedness[k], c_range));
     // the PNGs (each deflated on every core) beside the EXRs
     let (pngs, exrs) = rayon::join(
         || -> Result<()> {

@@ -4,6 +4,7 @@
 use glam::Vec3;
 
 use super::maps::ShapeMaps;
+use super::output::{curvedness_position, shape_index_position};
 use crate::colormap::ColorMap;
 use crate::grid::Grid;
 use crate::shade::{ColorField, Lighting, Material, Shading};
@@ -22,20 +23,14 @@ pub enum OverlayKind {
 pub fn overlay_shading(maps: &ShapeMaps, kind: OverlayKind, c_range: (f32, f32), base: &Shading) -> Shading {
     let (values, map): (Vec<f32>, &str) = match kind {
         OverlayKind::ShapeIndex => (
-            maps.shape_index.iter().map(|s| 0.5 * (s + 1.0)).collect(),
+            maps.shape_index.iter().map(|&s| shape_index_position(s)).collect(),
             "shape_index",
         ),
         OverlayKind::Curvedness => (
             maps.curvedness
                 .iter()
-                // -inf (flat) becomes NaN: the material's black
-                .map(|c| {
-                    if c.is_finite() {
-                        (c - c_range.0) / (c_range.1 - c_range.0)
-                    } else {
-                        f32::NAN
-                    }
-                })
+                // flat (NaN, as is a non-finite position) is the material's black
+                .map(|&c| curvedness_position(c, c_range))
                 .collect(),
             "curvedness",
         ),

@@ -10,9 +10,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
 
-use super::{quantile, Family, Point};
+use super::{median_time, quantile, Family, Point};
 use crate::pipeline::{prepare, Overrides};
 use crate::raster::{read_raster, ReadOptions};
 use crate::render::{render, Backend};
@@ -25,23 +24,25 @@ const CELL: f64 = 30.0;
 const AZIMUTH: f64 = 315.0;
 const ALTITUDE: f64 = 45.0;
 
-/// Runs `cmd`, returning its wall time, or why it could not run or failed.
-fn timed(cmd: &mut Command) -> std::result::Result<f64, String> {
-    let t = Instant::now();
+/// Runs `cmd` to its end, or says why it could not run or failed.
+fn run_ok(cmd: &mut Command) -> std::result::Result<(), String> {
     let o = cmd.output().map_err(|e| format!("{:?}: {e}", cmd.get_program()))?;
     if !o.status.success() {
         return Err(format!("{cmd:?} failed: {}", String::from_utf8_lossy(&o.stderr)));
     }
-    Ok(t.elapsed().as_secs_f64())
+    Ok(())
 }
 
-/// Median wall time of three runs of the command `make()` builds.
+/// Median wall time of three runs of the command `make()` builds ([`median_time`]), or
+/// why one of them failed.
 fn median_run(mut make: impl FnMut() -> Command) -> std::result::Result<f64, String> {
-    let mut t = Vec::new();
-    for _ in 0..3 {
-        t.push(timed(&mut make())?);
-    }
-    Ok(crate::bench::median(t))
+    let mut failed = None;
+    let (t, ()) = median_time(3, false, || {
+        if let Err(e) = run_ok(&mut make()) {
+            failed.get_or_insert(e);
+        }
+    });
+    failed.map_or(Ok(t), Err)
 }
 
 /// The scene: drape set to gdaldem's light and model over `dem` (the default plan view
@@ -133,7 +134,7 @@ pub fn run(quick: bool) -> Result<Family> {
     let dir = tempfile::tempdir().map_err(|e| Error::msg(format!("a temporary directory: {e}")))?;
     let dem = dir.path().join("dem.tif");
     let extent = format!("{}", side as f64 * CELL);
-    let made = timed(Command::new("gdal_translate").args([
+    let made = run_ok(Command::new("gdal_translate").args([
         "-q",
         "-ot",
         "Float32",

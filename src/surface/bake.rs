@@ -160,13 +160,7 @@ mod tests {
 
     #[test]
     fn row_scans_find_the_texels_a_full_box_test_finds() {
-        let mut seed = 0x1234_5678_9abc_def1u64;
-        let mut rng = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::test_rng::unit(0x1234_5678_9abc_def1u64);
         // random triangles (either winding), slivers, texel-aligned and off-map corners
         let mut uvs = Vec::new();
         for k in 0..300 {
