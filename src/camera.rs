@@ -108,6 +108,29 @@ impl Camera {
         }
     }
 
+    /// Image position (pixels, the inverse of [`Camera::ray`]) of world point `w`; `None`
+    /// behind a perspective eye.
+    pub fn to_pixel(&self, w: Vec3) -> Option<Vec2> {
+        let aspect = self.width as f32 / self.height as f32;
+        let d = w - self.eye;
+        let (x, y) = (d.dot(self.right), d.dot(self.up));
+        let ndc = match self.projection {
+            Projection::Orthographic { height } => Vec2::new(x / (0.5 * height * aspect), y / (0.5 * height)),
+            Projection::Perspective { fov_y } => {
+                let z = d.dot(self.forward);
+                if z <= 0.0 {
+                    return None;
+                }
+                let t = (0.5 * fov_y.to_radians()).tan();
+                Vec2::new(x / (z * t * aspect), y / (z * t))
+            }
+        };
+        Some(Vec2::new(
+            0.5 * (ndc.x + 1.0) * self.width as f32,
+            0.5 * (1.0 - ndc.y) * self.height as f32,
+        ))
+    }
+
     /// Unit direction from surface point `p` to the eye.
     #[inline]
     pub fn to_eye(&self, p: Vec3) -> Vec3 {

@@ -119,9 +119,11 @@ pub struct MitsubaArgs {
     /// Longest side of the normal map, texels.
     #[arg(long, value_name = "N", default_value_t = 4096, value_parser = clap::value_parser!(u32).range(16..=16384))]
     pub max_texture_side: u32,
-    /// Samples per pixel scene.xml asks for (1: each pixel centre once, noise-free per light).
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub spp: u32,
+    /// Samples per pixel scene.xml asks for (a non-jittered grid, noise-free per light).
+    /// Default: the render's, N x N for drape's N x N supersampling, so that Mitsuba
+    /// samples each pixel where drape does (1 with --quality fixed: each pixel centre).
+    #[arg(long, value_name = "N")]
+    pub spp: Option<u32>,
     /// Bake the normal map N times finer than the DEM or finest layer grid (per axis).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=8))]
     pub oversample: u32,
@@ -390,12 +392,14 @@ pub struct SurfaceArgs {
     /// Scene file (TOML). Without it and without --dem/--mesh: the embedded default scene.
     #[arg(value_name = "SCENE.toml")]
     pub scene: Option<PathBuf>,
-    /// DEM to drape on (GeoTIFF, .asc, .hgt, grayscale .png); default layers unless a scene gives some.
     /// Pick the settings (texels per sigma, truncation, supersampling, DEM level) for a
-    /// p99.9 normal-error budget: draft 2 deg, balanced 0.5, exact 0.05 (-v says what was
-    /// picked and the error expected); settings given explicitly are kept.
+    /// p99.9 normal-error budget: draft 2 deg, balanced 0.5 (the default), exact 0.05, or
+    /// fixed: no picks, the scene's settings or the fixed defaults (6 texels per sigma,
+    /// truncation 4, 1 sample a pixel). -v says what was picked and the error expected;
+    /// settings given explicitly are kept.
     #[arg(long, value_enum, value_name = "LEVEL")]
     pub quality: Option<crate::pipeline::quality::Quality>,
+    /// DEM to drape on (GeoTIFF, .asc, .hgt, grayscale .png); default layers unless a scene gives some.
     #[arg(long, value_name = "FILE", conflicts_with = "mesh")]
     pub dem: Option<PathBuf>,
     /// Mesh to drape on (OBJ, glTF).

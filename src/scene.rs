@@ -166,25 +166,31 @@ pub struct LayerSpec {
 }
 
 /// How exact a render should be (`quality`, `--quality`; what each level picks:
-/// `crate::pipeline::quality`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+/// `crate::pipeline::quality`). The default is [`Quality::Balanced`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Quality {
     /// p99.9 normal error at most 2 degrees.
     Draft,
-    /// At most 0.5 degrees.
+    /// At most 0.5 degrees (the default).
+    #[default]
     Balanced,
     /// At most 0.05 degrees.
     Exact,
+    /// No budget and no picks: the scene's settings or the fixed defaults (6 texels per
+    /// sigma, truncation 4, 1 sample a pixel at its centre, the DEM level the view
+    /// needs), what peers that shade pixel centres (gdaldem, Mitsuba) are compared at.
+    Fixed,
 }
 
 impl Quality {
-    /// The p99.9 normal-error budget, degrees.
+    /// The p99.9 normal-error budget, degrees (none for [`Quality::Fixed`]: infinite).
     pub fn budget_deg(self) -> f64 {
         match self {
             Quality::Draft => 2.0,
             Quality::Balanced => 0.5,
             Quality::Exact => 0.05,
+            Quality::Fixed => f64::INFINITY,
         }
     }
 
@@ -377,7 +383,8 @@ pub struct SceneSpec {
     #[serde(default)]
     pub output: OutputSpec,
     /// `draft`, `balanced` or `exact`: settings picked for an error budget
-    /// (`crate::pipeline::quality`); none: the fixed defaults.
+    /// (`crate::pipeline::quality`); `fixed`: the scene's settings or the fixed defaults,
+    /// no picks; none: `--quality`'s choice, else balanced.
     #[serde(default)]
     pub quality: Option<Quality>,
 }

@@ -474,6 +474,30 @@ fn a_render_over_the_memory_budget_is_refused_before_allocating() {
         assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{}", stderr(&o));
     }
+    // the samples the default quality picks stay within the limit (64 x 64 x 2 x 2 here,
+    // where the default scene's spots, a third of a pixel, would ask for 16 x 16)
+    let elsewhere = tempfile::tempdir().unwrap();
+    let o = drape(
+        elsewhere.path(),
+        &[
+            "render",
+            "--backend",
+            "cpu",
+            "--size",
+            "64x64",
+            "--max-samples",
+            "16384",
+            "-v",
+            "-o",
+            "d.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("quality Balanced") && stderr(&o).contains("2x2 samples a pixel"),
+        "{}",
+        stderr(&o)
+    );
     // a generated sphere of 134 M triangles is budgeted before one is made (it was
     // killed for memory at 24 GB after 96 s)
     std::fs::write(

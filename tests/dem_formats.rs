@@ -431,3 +431,19 @@ fn web_mercator_cells_are_scaled_to_ground_metres() {
         "{w} x {h}"
     );
 }
+
+/// Found by fuzzing (tools/fuzz.sh, the geotiff target's one slow unit): a 4 KB LZW
+/// GeoTIFF, 70 x 53 cells, that declares 16 385 planar samples a pixel (gdalinfo lists
+/// 16 385 bands). Band 1 is read; the other bands' tags cost work linear in their count,
+/// so the whole read stays bounded (0.7 s in the instrumented build; flagged as slow at
+/// 10 s only with the other core busy).
+#[test]
+fn a_tiff_declaring_16385_planar_bands_reads_band_one_in_bounded_time() {
+    let path = crate::util::repo().join("tests/data/fuzz/16385_planar_bands.tif");
+    let started = std::time::Instant::now();
+    let r = read_raster(&path, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((r.width, r.height), (70, 53));
+    assert!(r.values.iter().any(|v| v.is_finite()));
+    // a bound against a hang, not a speed claim: the release read takes about 0.1 s
+    assert!(started.elapsed().as_secs_f64() < 10.0, "{:?}", started.elapsed());
+}

@@ -318,8 +318,10 @@ fn three_js_in_chromium_renders_the_export_like_drape() {
     let tmp = tempfile::tempdir().unwrap();
     for (scene, size) in [(None, (256u32, 0u32)), (Some("suzanne.toml"), (256, 0))] {
         let out = tmp.path().join("model.glb");
+        // three.js samples each pixel centre once: drape does too (fixed quality)
         let ov = Overrides {
             size: Some(size),
+            quality: Some(drape::pipeline::quality::Quality::Fixed),
             ..Overrides::default()
         };
         let (mut p, _) = export(scene, ov, &GltfOptions::default(), &out);

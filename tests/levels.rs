@@ -117,9 +117,13 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let dem = repo().join("scenes/data/jacksboro.tif");
     let dem = dem.to_str().unwrap();
-    // stderr of `drape render --dem DEM ARGS -v -o OUT`
+    // stderr of `drape render --dem DEM ARGS -v -o OUT` (fixed quality unless ARGS give
+    // one: the samples a pixel are the flags')
     let run = |args: &str, out: &str| {
         let mut all = vec!["render", "--dem", dem, "-v", "-o", out];
+        if !args.contains("--quality") {
+            all.extend(["--quality", "fixed"]);
+        }
         all.extend(args.split_whitespace());
         if args.starts_with("export") {
             all = vec!["export", "gltf", "--dem", dem, "-v", "-o", out];
@@ -137,6 +141,10 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     // supersampling asks for a finer level
     let e = run("--size 96x0 --supersample 2", "b.png");
     assert!(e.contains("level 1 of the DEM"), "{e}");
+    // and so do the samples a quality level picks: the default layers' spots are half a
+    // pixel at 96 px, balanced takes 16 x 16 samples, and those need every cell
+    let e = run("--size 96x0 --quality balanced", "b2.png");
+    assert!(e.contains("16x16 samples") && !e.contains("of the DEM ("), "{e}");
     // a fixed level, and full resolution, as asked
     let e = run("--size 96x0 --dem-level 0", "c.png");
     assert!(!e.contains("of the DEM ("), "{e}");

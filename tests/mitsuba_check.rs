@@ -49,9 +49,16 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let scenes: [(&str, &[&str]); 3] = [
-        ("default", &["--size", "256x0"]),
-        ("fig2_23", &["scenes/fig2_23_gradient.toml", "--size", "256x0"]),
-        ("suzanne", &["scenes/suzanne.toml", "--size", "256x0"]),
+        // pixel centres, as Mitsuba's check renders them (one sample a pixel)
+        ("default", &["--size", "256x0", "--quality", "fixed"]),
+        (
+            "fig2_23",
+            &["scenes/fig2_23_gradient.toml", "--size", "256x0", "--quality", "fixed"],
+        ),
+        (
+            "suzanne",
+            &["scenes/suzanne.toml", "--size", "256x0", "--quality", "fixed"],
+        ),
     ];
     let mut failed = Vec::new();
     for (name, args) in scenes {

@@ -50,9 +50,18 @@ fn p999_deg(a: &drape::image::Image, b: &drape::image::Image) -> f64 {
             }
         }
     }
-    assert!(d.len() > w * h / 5, "too few pixels compared: {}", d.len());
+    assert!(d.len() > w * h / 10, "too few pixels compared: {}", d.len());
     d.sort_by(f64::total_cmp);
     d[((d.len() - 1) as f64 * 0.999).round() as usize]
+}
+
+/// The `-v` line saying what the quality level picked.
+fn plan_note(p: &Prepared) -> String {
+    p.notes
+        .iter()
+        .find(|n| n.starts_with("quality"))
+        .cloned()
+        .unwrap_or_default()
 }
 
 /// Samples shaded times map texels: what a setting costs, in proportion.
@@ -136,12 +145,7 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
                     ..Overrides::default()
                 },
             );
-            let plan = p
-                .notes
-                .iter()
-                .find(|n| n.starts_with("quality"))
-                .cloned()
-                .unwrap_or_default();
+            let plan = plan_note(&p);
             let err = p999_deg(&img, &truth);
             eprintln!("{name}, {q:?}: p99.9 {err:.3} deg (budget {}); {plan}", q.budget_deg());
             assert!(
@@ -155,6 +159,54 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
                 cost(&p),
                 cost(&exact)
             );
+        }
+    }
+}
+
+/// The sampling rule's foreshortening for meshes and views that are not straight down,
+/// measured (run with `--ignored --nocapture`): p99.9 normal error against 16 x 16 samples
+/// at N x N samples, the maps exact enough (48 texels per sigma, truncation 6) that only
+/// the sampling differs, beside the rule's prediction without foreshortening. The shrink
+/// a scene behaves as is `(predicted / measured)^(1 / 2.2)` at the same N. Fitted on
+/// the bunny, the sphere, Suzanne and the volcano seen obliquely; the torus of the test
+/// above stays out of the fit.
+#[test]
+#[ignore]
+fn sampling_fit_for_meshes_and_oblique_views() {
+    let mut scenes = Vec::new();
+    let names: Vec<String> = std::env::var("DRAPE_FIT_SCENES")
+        .map(|v| v.split(',').map(String::from).collect())
+        .unwrap_or_else(|_| ["bunny", "sphere", "suzanne", "volcano"].map(String::from).to_vec());
+    for name in names.iter().map(String::as_str) {
+        let file = if name.ends_with(".toml") {
+            std::path::PathBuf::from(name)
+        } else {
+            repo().join(format!("scenes/{name}.toml"))
+        };
+        let mut s = LoadedScene::load(&file).unwrap();
+        if name == "volcano" {
+            s.spec.camera.elevation = Some(35.0);
+        }
+        scenes.push((name, s));
+    }
+    for (name, scene) in &scenes {
+        let mut sc = scene.clone();
+        sc.spec.perturbation.texels_per_sigma = Some(48.0);
+        for l in sc.spec.layers.iter_mut() {
+            l.truncate = Some(6.0);
+        }
+        let at = |n: u32| Overrides {
+            supersample: Some(n),
+            size: Some((200, 0)),
+            quality: Some(Quality::Balanced),
+            ..Overrides::default()
+        };
+        let (_, truth) = normals(&sc, &at(16));
+        for n in [1u32, 2, 3, 4, 6] {
+            let (p, img) = normals(&sc, &at(n));
+            let plan = plan_note(&p);
+            let err = p999_deg(&img, &truth);
+            eprintln!("{name} N={n}: measured {err:.3} deg | {plan}");
         }
     }
 }

@@ -137,6 +137,8 @@ fn the_heightfield_tracer_matches_the_triangle_path_in_every_view() {
             let mut ov = ov.clone();
             ov.size = Some((200, 150));
             ov.aov = Some(if view == "oblique" { Aov::Normal } else { Aov::Shading });
+            // one ray a pixel: coverage is compared ray by ray
+            ov.supersample = Some(1);
             let mut p = prepare(&scene, &ov).unwrap();
             if p.surface.mesh_stride != 1 {
                 continue;

@@ -29,6 +29,8 @@ fn viewer_screenshot_equals_headless_render() {
             scene,
             "--size",
             "320x240",
+            "--quality",
+            "fixed",
             "--frames",
             "3",
             "--screenshot",
@@ -45,7 +47,7 @@ fn viewer_screenshot_equals_headless_render() {
     let o = Command::new(exe)
         .arg("render")
         .arg(scene)
-        .args(["--size", "320x240", "--backend", "gpu", "-o"])
+        .args(["--size", "320x240", "--quality", "fixed", "--backend", "gpu", "-o"])
         .arg(&headless)
         .env("XDG_RUNTIME_DIR", std::env::temp_dir())
         .output()

@@ -356,7 +356,7 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}_mitsuba", scene.name)));
-    if args.max_vertices < 4 || args.spp == 0 {
+    if args.max_vertices < 4 || args.spp == Some(0) {
         return Err(Error::Usage(
             "--max-vertices must be at least 4 and --spp at least 1".into(),
         ));
@@ -370,7 +370,9 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
     let opts = drape::export::mitsuba::MitsubaOptions {
         max_vertices: args.max_vertices,
         max_texture_side: args.max_texture_side as usize,
-        spp: args.spp,
+        spp: args
+            .spp
+            .unwrap_or(prepared.options.supersample * prepared.options.supersample),
         oversample: args.oversample as usize,
     };
     let content = with_spinner("baking the normal map against Mitsuba's frames", || {

@@ -67,11 +67,11 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
             format!("must be within 1..16, got {supersample}"),
         ));
     }
-    let quality = ov.quality.or(scene.spec.quality);
+    let quality = ov.quality.or(scene.spec.quality).unwrap_or_default();
     // exact quality reads the DEM at full resolution unless a level is given
     let level_given = ov.dem_level.is_some() || scene.spec.surface.level.is_some();
     let exact_ov;
-    let ov = if quality.is_some_and(|q| q.full_resolution(level_given)) {
+    let ov = if quality.full_resolution(level_given) {
         exact_ov = Overrides {
             dem_level: Some(crate::raster::level::DemLevel::Level(0)),
             ..ov.clone()
@@ -81,22 +81,23 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         ov
     };
     let mut built = surface::build_surface(scene, ov, &choice, supersample, &mut timings, &mut notes)?;
-    // a quality level's picks; a DEM whose level follows the view is read again for the
-    // samples picked (its level is the one those samples need)
+    // a quality level's picks; a DEM whose level follows the view is read again only when
+    // the samples picked need another level
     let plan = match quality {
-        Some(q) => {
+        quality::Quality::Fixed => None,
+        q => {
             let p = quality_plan(q, scene, ov, &built, given_supersample, level_given);
-            if p.supersample != supersample
-                && !level_given
-                && !matches!(built.surface.source, crate::surface::Source::Mesh(_))
-            {
-                (timings, notes) = (Vec::new(), Vec::new());
-                built = surface::build_surface(scene, ov, &choice, p.supersample, &mut timings, &mut notes)?;
+            if p.supersample != supersample {
+                if !level_given && built.dem_level_changes(scene, ov, p.supersample) {
+                    (timings, notes) = (Vec::new(), Vec::new());
+                    built = surface::build_surface(scene, ov, &choice, p.supersample, &mut timings, &mut notes)?;
+                } else {
+                    built.resample_mesh(scene, p.supersample);
+                }
             }
             supersample = p.supersample;
             Some(p)
         }
-        None => None,
     };
     let surface = built.surface;
     notes.push(match &surface.source {
@@ -166,21 +167,60 @@ fn quality_plan(
 ) -> quality::QualityPlan {
     let surface = &built.surface;
     let specs = layer_specs(scene, ov, surface);
-    let oblique = scene.spec.camera.elevation.is_some_and(|e| e < 89.0)
-        || matches!(built.camera.projection, crate::camera::Projection::Perspective { .. });
-    let (shrink, bounds) = match &surface.source {
-        crate::surface::Source::Mesh(_) => (0.5, surface.mesh().bounds()),
-        crate::surface::Source::HeightField(hf) => (
-            quality::steep_foreshortening(hf).min(if oblique { 0.5 } else { 1.0 }),
-            hf.bounds(),
-        ),
+    let camera = &built.camera;
+    let straight_down = scene.spec.camera.elevation.is_none_or(|e| e >= 89.0)
+        && matches!(camera.projection, crate::camera::Projection::Orthographic { .. });
+    let pixels_per_metre = match &surface.source {
+        // seen from above, a heightfield's spots are squeezed by its steep ground alone
+        crate::surface::Source::HeightField(hf) if straight_down => {
+            quality::steep_foreshortening(hf) / quality::pixel_world(camera, hf.bounds())
+        }
+        // any other view: measured on the surface's triangles (a DEM's on a coarse grid)
+        crate::surface::Source::HeightField(hf) => {
+            let step = ((hf.width * hf.height) as f64 / 262_144.0).sqrt().ceil().max(1.0) as usize;
+            let at = |i: usize, j: usize| {
+                let p = hf.position(i.min(hf.width - 1), j.min(hf.height - 1));
+                (p, glam::Vec2::new(p.x, p.z))
+            };
+            let cells = (0..hf.height.saturating_sub(1))
+                .step_by(step)
+                .flat_map(|j| (0..hf.width.saturating_sub(1)).step_by(step).map(move |i| (i, j)));
+            let triangles = cells.flat_map(|(i, j)| {
+                let c = [at(i, j), at(i, j + step), at(i + step, j + step), at(i + step, j)];
+                [[c[0], c[1], c[2]], [c[0], c[2], c[3]]]
+            });
+            quality::squeezed_pixels_per_metre(
+                triangles
+                    .filter(|t| t.iter().all(|v| v.0.is_finite()))
+                    .map(|t| (t.map(|v| v.0), t.map(|v| v.1))),
+                camera,
+            )
+            .unwrap_or_else(|| 1.0 / quality::pixel_world(camera, hf.bounds()))
+        }
+        crate::surface::Source::Mesh(_) => {
+            let mesh = surface.mesh();
+            let ext = surface.uv_extent;
+            quality::squeezed_pixels_per_metre(
+                mesh.triangles.iter().map(|t| {
+                    (
+                        t.map(|i| mesh.positions[i as usize]),
+                        t.map(|i| mesh.uvs[i as usize] * ext),
+                    )
+                }),
+                camera,
+            )
+            .unwrap_or_else(|| 1.0 / quality::pixel_world(camera, mesh.bounds()))
+        }
     };
+    let pixels = (built.camera.width as u64 * built.camera.height as u64).max(1);
+    let limit = ov.max_samples.unwrap_or(MAX_SAMPLES);
     let fixed = quality::Fixed {
         texels_per_sigma: scene.spec.perturbation.texels_per_sigma,
         supersample: given_supersample,
         dem_level: level_given,
+        max_supersample: ((limit / pixels) as f64).sqrt().floor().clamp(1.0, 16.0) as u32,
     };
-    quality::plan(q, &specs, &built.camera, bounds, shrink, fixed)
+    quality::plan(q, &specs, pixels_per_metre, fixed)
 }
 
 /// Refuses a render whose DEM, layer maps and image would not fit the memory budget,
@@ -234,17 +274,26 @@ fn check_work(scene: &LoadedScene, ov: &Overrides, camera: &crate::camera::Camer
     if samples <= limit {
         return Ok(());
     }
-    let g = |n: u64| n as f64 / 1e9;
     Err(scene.error_at(
         &key!["output", "supersample"],
         format!(
-            "a {} x {} image at {supersample} x {supersample} samples a pixel shades {:.2} G samples, past the limit of {:.2} G (about a minute's work on two cores); lower the size or the supersampling, or pass --max-samples {samples} to allow it",
+            "a {} x {} image at {supersample} x {supersample} samples a pixel shades {} samples, past the limit of {} (the default is about a minute's work on two cores); lower the size or the supersampling, or pass --max-samples {samples} to allow it",
             camera.width,
             camera.height,
-            g(samples),
-            g(limit)
+            count_text(samples),
+            count_text(limit)
         ),
     ))
+}
+
+/// `n` for a message: 17.18 G, 4.10 k, or the number itself under a thousand.
+fn count_text(n: u64) -> String {
+    match n {
+        0..1_000 => n.to_string(),
+        1_000..1_000_000 => format!("{:.2} k", n as f64 / 1e3),
+        1_000_000..1_000_000_000 => format!("{:.2} M", n as f64 / 1e6),
+        _ => format!("{:.2} G", n as f64 / 1e9),
+    }
 }
 
 /// The layers to build: none with `--no-layers`; the default layers (slope, northness)

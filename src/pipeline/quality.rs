@@ -77,8 +77,10 @@ impl QualityPlan {
             self.sampling_deg,
             if self.full_resolution { "at full resolution" } else { "at the level the view needs" },
             self.expected_deg(),
-            if self.expected_deg() > self.quality.budget_deg() {
-                " (over budget: the maps' or the samples' limit is reached)"
+            if self.sigma_px < 1.0 {
+                " (spots under a pixel: the most samples, as the rule's fit stops at a pixel)"
+            } else if self.expected_deg() > self.quality.budget_deg() {
+                " (over budget: the maps', the samples' or the work limit is reached)"
             } else {
                 ""
             }
@@ -124,6 +126,70 @@ pub fn pixel_world(camera: &Camera, bounds: (glam::Vec3, glam::Vec3)) -> f64 {
     }
 }
 
+/// The share of a view's surface pixels, taken from the most squeezed up, at whose
+/// squeeze the sampling rule sizes the spots ([`squeezed_pixels_per_metre`]): the median.
+/// Fitted on the bunny, the sphere, Suzanne and the volcano seen at 35 degrees, each at
+/// 1..6 samples against 16 x 16 (`tests/quality.rs`, ignored fit): the spot size their
+/// errors behave as is 1.14 (Suzanne) to 1.9 (the volcano) times the median's, and 5 to
+/// 13 times the 1 % quantile's: the p99.9 error comes from steep spots everywhere, not
+/// from the few pixels at silhouettes (docs/design.md §15).
+pub const SQUEEZED_SHARE: f64 = 0.5;
+
+/// Pixels per metre of spot space along the direction a view squeezes spots most, at the
+/// [`SQUEEZED_SHARE`] quantile of the visible surface's pixels: for each front-facing
+/// triangle (`positions`, world; `spot`, its corners in the spot plane, metres) the
+/// smaller singular value of the map from spot plane to image, weighted by the pixels
+/// the triangle covers. It folds in foreshortening, perspective and UV stretch; `None`
+/// when no triangle is in view.
+pub fn squeezed_pixels_per_metre(
+    triangles: impl Iterator<Item = ([glam::Vec3; 3], [glam::Vec2; 3])>,
+    camera: &Camera,
+) -> Option<f64> {
+    let (w, h) = (camera.width as f32, camera.height as f32);
+    let mut scales: Vec<(f64, f64)> = Vec::new();
+    for (p, s) in triangles {
+        let n = (p[1] - p[0]).cross(p[2] - p[0]);
+        let centre = (p[0] + p[1] + p[2]) / 3.0;
+        if n.dot(camera.to_eye(centre)) <= 0.0 {
+            continue;
+        }
+        let (Some(a), Some(b), Some(c)) = (camera.to_pixel(p[0]), camera.to_pixel(p[1]), camera.to_pixel(p[2])) else {
+            continue;
+        };
+        let mid = (a + b + c) / 3.0;
+        if !(0.0..w).contains(&mid.x) || !(0.0..h).contains(&mid.y) {
+            continue;
+        }
+        let screen = glam::DMat2::from_cols((b - a).as_dvec2(), (c - a).as_dvec2());
+        let plane = glam::DMat2::from_cols((s[1] - s[0]).as_dvec2(), (s[2] - s[0]).as_dvec2());
+        let pixels = 0.5 * screen.determinant().abs();
+        if plane.determinant().abs() < 1e-300 || pixels.is_nan() || pixels <= 0.0 {
+            continue;
+        }
+        // J = screen * plane^-1; its smaller singular value from J^T J's eigenvalues
+        let j = screen * plane.inverse();
+        let m = j.transpose() * j;
+        let (tr, det) = (m.x_axis.x + m.y_axis.y, m.determinant());
+        let small = (0.5 * tr - (0.25 * tr * tr - det).max(0.0).sqrt()).max(0.0).sqrt();
+        if small.is_finite() {
+            scales.push((small, pixels));
+        }
+    }
+    if scales.is_empty() {
+        return None;
+    }
+    scales.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let total: f64 = scales.iter().map(|s| s.1).sum();
+    let mut run = 0.0;
+    scales
+        .iter()
+        .find(|s| {
+            run += s.1;
+            run >= SQUEEZED_SHARE * total
+        })
+        .map(|s| s.0)
+}
+
 /// How much a heightfield's steep ground shrinks spots in a view from above: the cosine
 /// of the p99 slope (exaggerated) over up to a million evenly spread cells, 1 on flat
 /// ground. A spot on a slope of angle a is cos(a) as wide, seen straight down.
@@ -153,20 +219,15 @@ pub struct Fixed {
     pub supersample: Option<u32>,
     /// A DEM level given.
     pub dem_level: bool,
+    /// The most samples a pixel axis the work limit allows (`--max-samples` over the
+    /// image's pixels; 0: no limit): the plan picks no more.
+    pub max_supersample: u32,
 }
 
-/// The plan for `quality` over `layers` seen by `camera` (`bounds`: the surface's box;
-/// `shrink`: how much foreshortening shrinks the spots, 1 for none: a view not straight
-/// down is taken as halving them, steep ground seen from above by
-/// [`steep_foreshortening`]).
-pub fn plan(
-    quality: Quality,
-    layers: &[LayerSpec],
-    camera: &Camera,
-    bounds: (glam::Vec3, glam::Vec3),
-    shrink: f64,
-    fixed: Fixed,
-) -> QualityPlan {
+/// The plan for `quality` over `layers` whose spots are seen at `pixels_per_metre` where
+/// the view squeezes them most (a plan view: [`pixel_world`] and
+/// [`steep_foreshortening`]; any other view: [`squeezed_pixels_per_metre`]).
+pub fn plan(quality: Quality, layers: &[LayerSpec], pixels_per_metre: f64, fixed: Fixed) -> QualityPlan {
     let budget = quality.budget_deg();
     let truncate = if quality == Quality::Exact { 6.0 } else { 4.0 };
     // the cheapest texels per sigma (whole, at least 4) whose maps stay within 40 %
@@ -184,8 +245,10 @@ pub fn plan(
             .map(|l| map_error_deg(texels_per_sigma, l.truncate.unwrap_or(truncate)))
             .fold(0.0, f64::max)
     };
-    let px = pixel_world(camera, bounds) / shrink.clamp(1e-3, 1.0);
-    let sigma_px = layers.iter().map(|l| l.sigma / px).fold(f64::INFINITY, f64::min);
+    let sigma_px = layers
+        .iter()
+        .map(|l| l.sigma * pixels_per_metre)
+        .fold(f64::INFINITY, f64::min);
     let relief = layers
         .iter()
         .map(|l| l.relief.unwrap_or(2.0) * l.gain.unwrap_or(1.0).abs() as f64)
@@ -197,10 +260,20 @@ pub fn plan(
             sampling_error_deg(n, sigma_px, relief)
         }
     };
+    let most = match fixed.max_supersample {
+        0 => 16,
+        n => n.min(16),
+    };
+    // the fit holds for spots of a pixel and more; smaller ones alias erratically (a
+    // torus at 0.8 px: 4.1 deg at 6 x 6, 6.4 at 8 x 8, 2.1 at 10 x 10), so take the most
+    let sub_pixel = !layers.is_empty() && sigma_px < 1.0;
     let supersample = fixed.supersample.unwrap_or_else(|| {
-        (1..=16)
+        if sub_pixel {
+            return most;
+        }
+        (1..=most)
             .find(|&n| sampling(n) <= budget - map_deg.min(0.4 * budget))
-            .unwrap_or(16)
+            .unwrap_or(most)
     });
     QualityPlan {
         quality,
@@ -235,9 +308,41 @@ mod tests {
         );
         let layer: LayerSpec = toml::from_str("source = \"slope\"\nsigma = 3.0").expect("a layer");
         let bounds = (glam::Vec3::splat(-256.0), glam::Vec3::splat(256.0));
+        let per_metre = 1.0 / pixel_world(&cam, bounds);
+        // a flat square seen straight down: its spots are squeezed by nothing
+        let square = [
+            [
+                glam::Vec3::new(-200.0, 0.0, -200.0),
+                glam::Vec3::new(-200.0, 0.0, 200.0),
+                glam::Vec3::new(200.0, 0.0, 200.0),
+            ],
+            [
+                glam::Vec3::new(-200.0, 0.0, -200.0),
+                glam::Vec3::new(200.0, 0.0, 200.0),
+                glam::Vec3::new(200.0, 0.0, -200.0),
+            ],
+        ];
+        let on_plane = |p: [glam::Vec3; 3]| (p, p.map(|q| glam::Vec2::new(q.x, q.z)));
+        let squeezed = squeezed_pixels_per_metre(square.into_iter().map(on_plane), &cam).expect("in view");
+        assert!(
+            (squeezed - per_metre).abs() < 1e-6 * per_metre,
+            "{squeezed} vs {per_metre}"
+        );
+        // tilted 60 degrees about x: squeezed to half along z
+        let tilt = glam::Quat::from_rotation_x(60f32.to_radians());
+        let tilted = square.map(|t| t.map(|q| tilt * q));
+        let halved = squeezed_pixels_per_metre(
+            tilted
+                .into_iter()
+                .zip(square)
+                .map(|(t, f)| (t, f.map(|q| glam::Vec2::new(q.x, q.z)))),
+            &cam,
+        )
+        .expect("in view");
+        assert!((halved - 0.5 * per_metre).abs() < 1e-3 * per_metre, "{halved}");
         let plans: Vec<QualityPlan> = [Quality::Draft, Quality::Balanced, Quality::Exact]
             .iter()
-            .map(|&q| plan(q, std::slice::from_ref(&layer), &cam, bounds, 1.0, Fixed::default()))
+            .map(|&q| plan(q, std::slice::from_ref(&layer), per_metre, Fixed::default()))
             .collect();
         for p in &plans[..2] {
             assert!(p.expected_deg() <= p.quality.budget_deg(), "{}", p.describe());
@@ -248,18 +353,24 @@ mod tests {
         assert!(plans[2].full_resolution && !plans[1].full_resolution);
         // spots 3 px across need samples; without layers nothing aliases
         assert!(plans[1].supersample > 1);
-        assert_eq!(
-            plan(Quality::Exact, &[], &cam, bounds, 1.0, Fixed::default()).supersample,
-            1
-        );
+        assert_eq!(plan(Quality::Exact, &[], per_metre, Fixed::default()).supersample, 1);
         // what the flags fix is kept
         let fixed = Fixed {
             supersample: Some(2),
             texels_per_sigma: Some(6.0),
             dem_level: true,
+            max_supersample: 0,
         };
-        let p = plan(Quality::Exact, std::slice::from_ref(&layer), &cam, bounds, 1.0, fixed);
+        let p = plan(Quality::Exact, std::slice::from_ref(&layer), per_metre, fixed);
         assert_eq!((p.supersample, p.texels_per_sigma, p.full_resolution), (2, 6.0, false));
+        assert!(p.describe().contains("over budget"));
+        // the work limit caps the samples picked
+        let capped = Fixed {
+            max_supersample: 1,
+            ..Fixed::default()
+        };
+        let p = plan(Quality::Balanced, std::slice::from_ref(&layer), per_metre, capped);
+        assert_eq!(p.supersample, 1);
         assert!(p.describe().contains("over budget"));
     }
 }

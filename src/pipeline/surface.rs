@@ -106,7 +106,7 @@ fn load_dem(
     path: &Path,
     embedded: Option<&'static [u8]>,
     level: LevelChoice,
-) -> Result<(HeightField, (usize, usize), SpotFrame)> {
+) -> Result<(HeightField, DemRead, SpotFrame)> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
         nodata: surf.nodata,
@@ -189,7 +189,10 @@ fn load_dem(
             format!("must be a number within 0..{MAX_EXAGGERATION}, got {exaggeration:e}"),
         ));
     }
-    let full = raster.full_size;
+    let read = DemRead {
+        level: raster.factor.trailing_zeros(),
+        full_cells: raster.full_size,
+    };
     let hf = HeightField::from_raster(raster, dx, dy, exaggeration);
     // a true relief ten thousand times the DEM's width is no terrain: cells far too small
     // or elevations in the wrong unit
@@ -205,7 +208,7 @@ fn load_dem(
             ));
         }
     }
-    Ok((hf, full, frame))
+    Ok((hf, read, frame))
 }
 
 /// The level of the DEM a scene's view needs ([`DemLevel`]): a fixed level when the
@@ -214,7 +217,7 @@ fn load_dem(
 /// target or view height may zoom in: full resolution then). Oblique and perspective
 /// views ask for twice the samples, as their near ground is seen larger. An analysis
 /// (`ov.analysis_side`) asks for its grid's side instead.
-fn dem_level_choice(scene: &LoadedScene, ov: &Overrides, supersample: u32) -> LevelChoice {
+pub(super) fn dem_level_choice(scene: &LoadedScene, ov: &Overrides, supersample: u32) -> LevelChoice {
     let c = &scene.spec.camera;
     match ov.dem_level.or(scene.spec.surface.level).unwrap_or_default() {
         DemLevel::Level(l) => LevelChoice::Fixed(l),
@@ -402,6 +405,47 @@ pub struct BuiltSurface {
     pub camera: Camera,
     /// Texels of the data-colour grid.
     pub color_grid: (usize, usize),
+    /// The DEM's level as read, for a heightfield surface.
+    pub dem_read: Option<DemRead>,
+}
+
+/// Which level of a DEM was read, and of how many full-resolution cells (the file's or
+/// its window's: what [`LevelChoice::choose`] was given).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DemRead {
+    /// The level read (cells of `2^level` full-resolution cells a side).
+    pub level: u32,
+    /// Full-resolution cells (columns, rows) the level was chosen for.
+    pub full_cells: (usize, usize),
+}
+
+impl BuiltSurface {
+    /// True when a DEM whose level follows the view must be read again for
+    /// `supersample` samples a pixel: the level those samples need is not the one read.
+    pub fn dem_level_changes(&self, scene: &LoadedScene, ov: &Overrides, supersample: u32) -> bool {
+        self.dem_read
+            .is_some_and(|r| dem_level_choice(scene, ov, supersample).choose(r.full_cells.0, r.full_cells.1) != r.level)
+    }
+
+    /// Sets a DEM surface's triangle mesh (for the renderers that need one; built on first
+    /// use) to the resolution `supersample` samples a pixel need.
+    pub fn resample_mesh(&mut self, scene: &LoadedScene, supersample: u32) {
+        if let crate::surface::Source::HeightField(hf) = &self.surface.source {
+            let side = dem_mesh_side(scene, &self.camera, supersample);
+            self.surface.mesh_stride = crate::surface::heightfield::stride_for(hf.width, hf.height, side);
+        }
+    }
+}
+
+/// Largest side, in vertices, of a DEM's triangle mesh: the scene's `mesh_resolution`, or
+/// the image's samples along its longer side (within 256 .. the default cap).
+fn dem_mesh_side(scene: &LoadedScene, camera: &Camera, supersample: u32) -> usize {
+    scene
+        .spec
+        .surface
+        .mesh_resolution
+        .unwrap_or(((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP))
+        .max(2)
 }
 
 /// Loads or generates the surface `choice` names and builds its camera; `supersample`
@@ -430,6 +474,7 @@ pub fn build_surface(
         surface,
         camera,
         color_grid: (1024, 1024),
+        dem_read: None,
     })
 }
 
@@ -444,12 +489,13 @@ fn dem_surface(
     notes: &mut Vec<String>,
 ) -> Result<BuiltSurface> {
     let t0 = Instant::now();
-    let (hf, full, spot_frame) = load_dem(scene, ov, path, embedded, dem_level_choice(scene, ov, supersample))?;
+    let (hf, read, spot_frame) = load_dem(scene, ov, path, embedded, dem_level_choice(scene, ov, supersample))?;
     timings.push(("load", t0.elapsed()));
-    if full != (hf.width, hf.height) {
+    let full = read.full_cells;
+    if read.level > 0 {
         notes.push(format!(
             "surface: level {} of the DEM ({} x {} of its {} x {} cells): the view needs no finer (--dem-level 0 reads full resolution)",
-            (full.0 as f64 / hf.width as f64).log2().round(),
+            read.level,
             hf.width,
             hf.height,
             full.0,
@@ -470,12 +516,7 @@ fn dem_surface(
     let (lo, hi) = hf.bounds();
     let half = glam::Vec3::new(0.5 * hf.dx, 0.0, 0.5 * hf.dy);
     let camera = build_camera(scene, ov, (lo - half, hi + half), false)?;
-    let max_side = scene
-        .spec
-        .surface
-        .mesh_resolution
-        .unwrap_or(((camera.width.max(camera.height) * supersample) as usize).clamp(256, DEFAULT_MESH_CAP))
-        .max(2);
+    let max_side = dem_mesh_side(scene, &camera, supersample);
     let t1 = Instant::now();
     let max_t = scene.spec.perturbation.max_texels;
     let color_grid = (hf.width.min(max_t), hf.height.min(max_t));
@@ -502,5 +543,6 @@ fn dem_surface(
         surface,
         camera,
         color_grid,
+        dem_read: Some(read),
     })
 }

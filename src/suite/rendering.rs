@@ -28,6 +28,8 @@ fn prepared(side: u32, ss: u32, level: u32, camera: Option<&Camera>) -> Result<P
         aov: Some(Aov::Normal),
         supersample: Some(ss),
         dem_level: Some(DemLevel::Level(level)),
+        // each setting as given, nothing picked for a budget
+        quality: Some(crate::pipeline::quality::Quality::Fixed),
         ..Overrides::default()
     };
     let mut p = prepare(&LoadedScene::embedded_default(), &ov)?;

@@ -81,8 +81,10 @@ fn scene(dem: Option<&Path>, layers: usize, segments: usize) -> Result<LoadedSce
 
 /// Median in-process time to prepare and render `scene` at `size` on the CPU.
 fn time_render(scene: &LoadedScene, size: (u32, u32), runs: usize) -> Result<f64> {
+    // one fixed configuration at every size (a quality level would pick per size)
     let ov = Overrides {
         size: Some(size),
+        quality: Some(crate::pipeline::quality::Quality::Fixed),
         ..Overrides::default()
     };
     let (t, r) = median_time(runs, true, || -> Result<()> {

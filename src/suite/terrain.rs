@@ -177,8 +177,10 @@ pub fn run(quick: bool) -> Result<Family> {
     let text = scene_text(&dem);
     std::fs::write(&scene_path, &text).map_err(|e| Error::io(&scene_path, e))?;
     let scene = LoadedScene::parse(text, scene_path.clone(), SceneOrigin::CommandLine)?;
+    // gdaldem shades each cell centre once: so does drape here
     let ov = Overrides {
         size: Some((side as u32, side as u32)),
+        quality: Some(crate::pipeline::quality::Quality::Fixed),
         ..Overrides::default()
     };
     let img = render(&prepare(&scene, &ov)?, Backend::Cpu)?.image;
