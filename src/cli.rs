@@ -206,9 +206,10 @@ pub struct ShapeArgs {
     /// How the walking estimator walks.
     #[arg(long, value_enum, default_value_t = WalkArg::Forward)]
     pub walk: WalkArg,
-    /// Number of walking directions.
-    #[arg(long, value_name = "M", default_value_t = 16, value_parser = clap::value_parser!(u32).range(4..=360))]
-    pub directions: u32,
+    /// Number of walking directions (default: what --quality picks for the walk: draft
+    /// 8 forward / 4 central, balanced 16 / 8, exact 49 / 25; fixed 16).
+    #[arg(long, value_name = "M", value_parser = clap::value_parser!(u32).range(4..=360))]
+    pub directions: Option<u32>,
     /// Step in texels (walking distance; half-baseline of the shape operator's differences).
     #[arg(long, value_name = "TEXELS", default_value_t = 1.0)]
     pub step: f32,
@@ -226,8 +227,12 @@ pub struct ShapeArgs {
 impl ShapeArgs {
     /// The analysis parameters these arguments ask for.
     /// The analysis parameters, checked: a step in (0, 64] texels, a flat epsilon >= 0,
-    /// a maximum side in 8..=16384 (bad usage otherwise).
-    pub fn checked_params(&self) -> crate::Result<crate::shape::ShapeParams> {
+    /// a maximum side in 8..=16384 (bad usage otherwise); walking directions as given or
+    /// as `quality` picks them.
+    pub fn checked_params(
+        &self,
+        quality: crate::pipeline::quality::Quality,
+    ) -> crate::Result<crate::shape::ShapeParams> {
         use crate::Error;
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
             return Err(Error::Usage(format!("--step {}: must be in (0, 64] texels", self.step)));
@@ -244,21 +249,26 @@ impl ShapeArgs {
                 self.max_side
             )));
         }
-        Ok(self.params())
+        Ok(self.params(quality))
     }
 
-    /// The analysis parameters as given (unchecked).
-    pub fn params(&self) -> crate::shape::ShapeParams {
+    /// The analysis parameters as given (unchecked), walking directions as given or as
+    /// `quality` picks them ([`crate::pipeline::quality::walking_directions`]).
+    pub fn params(&self, quality: crate::pipeline::quality::Quality) -> crate::shape::ShapeParams {
+        let walk = match self.walk {
+            WalkArg::Forward => crate::shape::Walk::Forward,
+            WalkArg::Central => crate::shape::Walk::Central,
+        };
         crate::shape::ShapeParams {
             estimator: match self.estimator {
                 EstimatorArg::Walking => crate::shape::Estimator::Walking,
                 EstimatorArg::ShapeOperator => crate::shape::Estimator::ShapeOperator,
             },
-            walk: match self.walk {
-                WalkArg::Forward => crate::shape::Walk::Forward,
-                WalkArg::Central => crate::shape::Walk::Central,
-            },
-            directions: self.directions as usize,
+            walk,
+            directions: self
+                .directions
+                .map(|d| d as usize)
+                .unwrap_or_else(|| crate::pipeline::quality::walking_directions(quality, walk)),
             step: self.step,
             flat_epsilon: self.flat_epsilon,
         }

@@ -318,6 +318,32 @@ fn shape_rejects_bad_settings() {
 }
 
 #[test]
+fn shape_takes_its_walking_directions_from_the_quality_level_unless_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (args, needle) in [
+        (
+            &["--quality", "draft"][..],
+            "quality Draft: 8 walking directions (Forward walk",
+        ),
+        (&[][..], "quality Balanced: 16 walking directions"),
+        (
+            &["--quality", "exact", "--walk", "central"][..],
+            "quality Exact: 25 walking directions (Central walk",
+        ),
+        (
+            &["--quality", "exact", "--directions", "6"][..],
+            "quality Exact: 6 walking directions",
+        ),
+    ] {
+        let mut all = vec!["shape", "--max-side", "64", "-v", "-o", "s"];
+        all.extend(args);
+        let o = drape(tmp.path(), &all);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
 fn export_gltf_writes_glb_or_gltf_and_refuses_bad_outputs() {
     let tmp = tempfile::tempdir().unwrap();
     let o = drape(tmp.path(), &["export", "gltf"]);

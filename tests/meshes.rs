@@ -257,6 +257,29 @@ fn bad_meshes_exit_1_with_a_clear_message() {
     write_gltf(d, "absolute", Some(5125), true, Some("/etc/passwd"));
     write_gltf(d, "scheme", Some(5125), true, Some("file:///etc/passwd"));
     std::fs::copy(repo("tests/data/suzanne_draco.glb"), d.join("draco.glb")).unwrap();
+    // found by tools/fuzz.sh (overflows inside tobj and the gltf crate)
+    std::fs::copy(
+        repo("tests/data/fuzz/obj_relative_texture_index_overflow.obj"),
+        d.join("fuzzed.obj"),
+    )
+    .unwrap();
+    std::fs::copy(repo("tests/data/fuzz/glb_header_length_2.glb"), d.join("fuzzed.glb")).unwrap();
+    std::fs::copy(repo("tests/data/fuzz/glb_vec2_position.glb"), d.join("vec2.glb")).unwrap();
+    std::fs::copy(repo("tests/data/fuzz/gltf_count_0.gltf"), d.join("count0.gltf")).unwrap();
+    // the same UV-covering quad 70 times (duplicated faces): rasterising its UVs would
+    // cost 70 grids (2.5 M copies ran for hours); 60 copies are accepted
+    let stacked = |copies: usize| {
+        let mut s = String::from("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n");
+        s += &"f 1/1 2/2 3/3 4/4\n".repeat(copies);
+        s
+    };
+    std::fs::write(d.join("stacked.obj"), stacked(70)).unwrap();
+    std::fs::write(d.join("stacked_ok.obj"), stacked(60)).unwrap();
+    let o = cli(
+        d,
+        &["render", "--mesh", "stacked_ok.obj", "--size", "32x32", "-o", "ok.png"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for (file, needle) in [
         ("range.obj", "vertex"),
         ("nan.obj", "non-finite"),
@@ -270,6 +293,17 @@ fn bad_meshes_exit_1_with_a_clear_message() {
         ("scheme.gltf", "leaves the file's folder"),
         ("draco.glb", "KHR_draco_mesh_compression"),
         ("missing.obj", "missing.obj"),
+        ("stacked.obj", "cover the UV square 70 times over"),
+        (
+            "fuzzed.obj",
+            "line 13: texture coordinate index -4 refers to no texture coordinate",
+        ),
+        ("fuzzed.glb", "the GLB header declares 2 bytes"),
+        (
+            "vec2.glb",
+            "POSITION: accessor 0 holds Vec2 elements; glTF requires Vec3",
+        ),
+        ("count0.gltf", "POSITION: accessor 0 has count 0"),
     ] {
         let o = cli(d, &["render", "--mesh", file, "-o", "out.png"]);
         let e = String::from_utf8_lossy(&o.stderr);

@@ -25,6 +25,9 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 echo "== building the fuzz targets (stable $(rustc --version | cut -d' ' -f2), no sanitizer)"
 profile="${FUZZ_PROFILE:-release}"
+# a unit's time limit: unoptimised code parses a pathological header 10x slower
+timeout=10
+[ "$profile" = dev ] && timeout=60
 case "$profile" in
   release) (cd fuzz && cargo fuzz build -s none -O) ;;
   dev) (cd fuzz && cargo fuzz build -s none --dev) ;;
@@ -43,10 +46,10 @@ for t in "${targets[@]}"; do
   set +e
   "$bin/$t" "fuzz/corpus/$t" "fuzz/seeds/$t" -artifact_prefix="fuzz/artifacts/$t/" \
     -runs="$runs" -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=2048 \
-    -timeout=10 -max_len=65536 -print_final_stats=1 >"$log" 2>&1
+    -timeout="$timeout" -max_len=65536 -print_final_stats=1 >"$log" 2>&1
   rc=$?
   set -e
-  last=$(grep -E '^#[0-9]+' "$log" | tail -1)
+  last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)
   execs=$(grep -oP 'stat::number_of_executed_units:\s*\K[0-9]+' "$log" || echo "?")
   cov=$(grep -oP 'cov: \K[0-9]+' <<<"$last" || echo "?")
   ft=$(grep -oP 'ft: \K[0-9]+' <<<"$last" || echo "?")

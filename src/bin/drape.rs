@@ -94,7 +94,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let mut prepared = prepare_verbose(&scene, &args.overrides(), args.surface.verbose)?;
     if let Some(kind) = args.overlay {
         let t = Instant::now();
-        let params = args.shape.checked_params()?;
+        let quality = args.surface.quality.or(scene.spec.quality).unwrap_or_default();
+        let params = args.shape.checked_params(quality)?;
         let maps = with_spinner("shape analysis", || {
             drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side)
         });
@@ -236,8 +237,18 @@ fn cmd_view(args: ViewArgs) -> Result<()> {
 /// `drape shape`: S and C of the final shading normals, written as PNG and EXR.
 fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     let started = Instant::now();
-    let params = args.shape.checked_params()?;
     let scene = args.surface.load_scene()?;
+    let quality = args.surface.quality.or(scene.spec.quality).unwrap_or_default();
+    let params = args.shape.checked_params(quality)?;
+    if args.surface.verbose && params.estimator == drape::shape::Estimator::Walking {
+        eprintln!(
+            "shape: quality {quality:?}: {} walking directions ({:?} walk; expected worst |S| error {:.4} on the analytic fields, budget {})",
+            params.directions,
+            params.walk,
+            drape::pipeline::quality::walking_error(params.directions, params.walk),
+            drape::pipeline::quality::shape_budget(quality)
+        );
+    }
     // the DEM level the analysis grid needs (at most --max-side cells a side)
     let ov = Overrides {
         analysis_side: Some(args.shape.max_side),

@@ -35,6 +35,40 @@ const SAMPLING_DEG_1: f64 = 13.4;
 const SIGMA_PX_1: f64 = 2.8;
 const SAMPLING_EXPONENT: f64 = 2.2;
 
+/// The shape family's walking estimator: the worst |S - S_true| on the rotated cylinder
+/// and saddle at 16 directions, forward and central walks (docs/suite/results.csv),
+/// falling as directions^-2 (8: 0.098 / 0.023, 32: 0.0056 / 0.0014 measured).
+const WALK_S_ERROR_16: [f64; 2] = [0.0230, 0.00565];
+
+/// The worst shape-index error a level allows the walking estimator: draft 0.1, balanced
+/// 0.025, exact 0.0025 (`fixed`: none, the 16 directions of old).
+pub fn shape_budget(quality: Quality) -> f64 {
+    match quality {
+        Quality::Draft => 0.1,
+        Quality::Balanced => 0.025,
+        Quality::Exact => 0.0025,
+        Quality::Fixed => f64::INFINITY,
+    }
+}
+
+/// The expected worst |S| error of `directions` walking directions.
+pub fn walking_error(directions: usize, walk: crate::shape::Walk) -> f64 {
+    let e16 = WALK_S_ERROR_16[usize::from(walk == crate::shape::Walk::Central)];
+    e16 * (16.0 / directions.max(1) as f64).powi(2)
+}
+
+/// The fewest walking directions (at least 4) whose expected worst |S| error is within
+/// `quality`'s [`shape_budget`]: forward 8 / 16 / 49, central 4 / 8 / 25 (draft / balanced
+/// / exact); `fixed`: 16.
+pub fn walking_directions(quality: Quality, walk: crate::shape::Walk) -> usize {
+    if quality == Quality::Fixed {
+        return 16;
+    }
+    (4..=360)
+        .find(|&d| walking_error(d, walk) <= shape_budget(quality))
+        .unwrap_or(360)
+}
+
 /// What a quality level picked, and the error it expects.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QualityPlan {
@@ -364,6 +398,22 @@ mod tests {
         let p = plan(Quality::Exact, std::slice::from_ref(&layer), per_metre, fixed);
         assert_eq!((p.supersample, p.texels_per_sigma, p.full_resolution), (2, 6.0, false));
         assert!(p.describe().contains("over budget"));
+        // walking directions: today's 16 is balanced's pick for the forward walk
+        use crate::shape::Walk;
+        let picks: Vec<usize> = [Quality::Draft, Quality::Balanced, Quality::Exact, Quality::Fixed]
+            .iter()
+            .flat_map(|&q| {
+                [
+                    walking_directions(q, Walk::Forward),
+                    walking_directions(q, Walk::Central),
+                ]
+            })
+            .collect();
+        assert_eq!(picks, [8, 4, 16, 8, 49, 25, 16, 16]);
+        assert!(
+            (walking_error(8, Walk::Forward) - 0.092).abs() < 0.01,
+            "the suite measured 0.098"
+        );
         // the work limit caps the samples picked
         let capped = Fixed {
             max_supersample: 1,

@@ -260,6 +260,20 @@ pub fn load_mesh_surface(
         SurfaceChoiceRef::Shape(kind) => generated_mesh(scene, *kind, frames, ov.max_memory, &mut notes)?,
         SurfaceChoiceRef::MeshFile(path) => file_mesh(scene, path, frames, &mut notes)?,
     };
+    // overlapping UVs (duplicated faces, say) make every UV raster cost a grid per layer
+    // of overlap: 2.5 M copies of one face would take hours
+    if let SurfaceChoiceRef::MeshFile(path) = choice {
+        let cover = crate::surface::uv_cover(&mesh);
+        if cover > crate::surface::MAX_UV_COVER {
+            return Err(Error::input(
+                path,
+                format!(
+                    "the triangles' UVs cover the UV square {cover:.0} times over (at most {} is accepted): duplicated or stacked faces; remove them, or give the mesh UVs that do not overlap",
+                    crate::surface::MAX_UV_COVER
+                ),
+            ));
+        }
+    }
     if let Some(v) = tangent::first_bad_frame(&mesh, 1e-5) {
         return Err(Error::Internal(format!("vertex {v} has an unusable tangent frame")));
     }

@@ -58,6 +58,32 @@ impl UvBake {
     }
 }
 
+/// Most times over the UV square a file's triangles may cover ([`uv_cover`]): an atlas
+/// covers it once, mirrored or stacked charts a few times; rasterising UVs (the mesh's
+/// own bake, a normal-map export, shape analysis) costs texels in proportion.
+pub const MAX_UV_COVER: f64 = 64.0;
+
+/// How many times over the triangles' UVs cover the UV square [0,1]²: the sum of their
+/// UV areas, each clipped to its bounding box's part inside the square. What
+/// [`locate_uv_texels`] costs, in grids of texels.
+pub fn uv_cover(mesh: &Mesh) -> f64 {
+    mesh.triangles
+        .iter()
+        .map(|t| {
+            let q = t.map(|i| mesh.uvs[i as usize].as_dvec2());
+            let area = 0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs();
+            let lo = q[0].min(q[1]).min(q[2]).clamp(glam::DVec2::ZERO, glam::DVec2::ONE);
+            let hi = q[0].max(q[1]).max(q[2]).clamp(glam::DVec2::ZERO, glam::DVec2::ONE);
+            let inside = (hi - lo).max(glam::DVec2::ZERO);
+            if area.is_finite() {
+                area.min(inside.x * inside.y)
+            } else {
+                0.0
+            }
+        })
+        .sum()
+}
+
 /// For each texel of a `w x h` grid over UV [0,1]² (row-major, texel centres), the
 /// triangle covering it and the barycentric weights of its three vertices there; `None`
 /// where no triangle covers it. Where UVs overlap, the last triangle wins; triangles with

@@ -165,6 +165,7 @@ fn read_obj(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
         ignore_points: true,
         ignore_lines: true,
     };
+    check_obj_indices(bytes).map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
     let mut reader = std::io::BufReader::new(bytes);
     // Materials are not used: never open .mtl files.
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
@@ -273,6 +274,13 @@ fn check_accessor(
     budget: u64,
 ) -> std::result::Result<(), String> {
     let (count, elem) = (acc.count() as u64, acc.size() as u64);
+    // the spec's minimum; the crate computes `count - 1` unchecked (fuzzing found it)
+    if count == 0 {
+        return Err(format!(
+            "accessor {} has count 0 (glTF requires at least 1)",
+            acc.index()
+        ));
+    }
     let need = count.saturating_mul(BYTES_PER_LOADED_VERTEX);
     if need > budget {
         return Err(format!(
@@ -394,8 +402,67 @@ fn check_primitive_references(root: &gltf::json::Root) -> std::result::Result<()
     Ok(())
 }
 
+/// A GLB's header length checked before the gltf crate subtracts the header from it
+/// (a length under 12 bytes overflows there; fuzzing found it).
+fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let Some(len) = bytes.get(8..12) else {
+        return Err(format!("a GLB header is 12 bytes; the file has {}", bytes.len()));
+    };
+    let declared = u32::from_le_bytes([len[0], len[1], len[2], len[3]]) as usize;
+    if declared < 12 || declared > bytes.len() {
+        return Err(format!(
+            "the GLB header declares {declared} bytes, but the file has {} (and the header alone is 12)",
+            bytes.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The face indices of an OBJ checked as tobj will resolve them, before it does: 0 is no
+/// index, a relative (negative) index may not reach before the first element read so
+/// far, and none may be past 2^31 (tobj multiplies indices by 3 unchecked: fuzzing found
+/// a relative texture index that overflowed there). `Err` names the line.
+fn check_obj_indices(bytes: &[u8]) -> std::result::Result<(), String> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut counts = [0usize; 3];
+    for (line_no, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f") | Some("l") | Some("p") => {
+                for corner in words {
+                    for (k, part) in corner.split('/').enumerate().take(3) {
+                        let Ok(i) = part.parse::<i64>() else { continue };
+                        let what = ["vertex", "texture coordinate", "normal"][k];
+                        let fine = match i {
+                            0 => false,
+                            i if i < 0 => i.unsigned_abs() as usize <= counts[k],
+                            i => i <= 1 << 31,
+                        };
+                        if !fine {
+                            return Err(format!(
+                                "line {}: {what} index {i} refers to no {what} ({} read so far; OBJ indices start at 1, negative ones count back)",
+                                line_no + 1,
+                                counts[k]
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let bad = |m: String| Error::input(path, m);
+    check_glb_header(bytes).map_err(|m| bad(format!("invalid glTF: {m}")))?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| bad(format!("invalid glTF: {e}")))?;
     let blob = gltf.blob.clone();
     let mut root = gltf.document.into_json();
@@ -483,6 +550,21 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
             ];
             for (name, acc) in read.iter().filter_map(|(n, a)| a.as_ref().map(|a| (n, a))) {
                 check_accessor(acc, &buffers, budget).map_err(|m| what(&format!("{name}: {m}")))?;
+                // the element type the spec requires (the crate reads items of the size
+                // asked for, whatever the accessor says: fuzzing found a VEC2 POSITION)
+                use gltf::accessor::Dimensions;
+                let want = match *name {
+                    "POSITION" | "NORMAL" => Dimensions::Vec3,
+                    "TEXCOORD_0" => Dimensions::Vec2,
+                    _ => Dimensions::Scalar,
+                };
+                if acc.dimensions() != want {
+                    return Err(what(&format!(
+                        "{name}: accessor {} holds {:?} elements; glTF requires {want:?}",
+                        acc.index(),
+                        acc.dimensions()
+                    )));
+                }
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)

@@ -15,7 +15,7 @@ pub mod uv;
 
 use glam::{Vec2, Vec3};
 
-pub use bake::{locate_uv_texels, UvBake};
+pub use bake::{locate_uv_texels, uv_cover, UvBake, MAX_UV_COVER};
 pub use heightfield::HeightField;
 pub use mesh::Mesh;
 
