@@ -194,6 +194,12 @@ impl Quality {
         }
     }
 
+    /// The level in force: `flag` (`--quality`), else the scene's `quality`, else
+    /// [`Quality::Balanced`].
+    pub fn chosen(flag: Option<Quality>, scene: &SceneSpec) -> Quality {
+        flag.or(scene.quality).unwrap_or_default()
+    }
+
     /// True when the level reads the DEM at full resolution: exact, unless a level is
     /// given (`level_given`).
     pub fn full_resolution(self, level_given: bool) -> bool {

@@ -33,8 +33,9 @@ fn normals(scene: &LoadedScene, ov: &Overrides) -> (Prepared, drape::image::Imag
 }
 
 /// p99.9 angle between the two images' normals over the pixels whose 3 x 3
-/// neighbourhood both images cover fully (silhouettes are coverage, not normals).
-fn p999_deg(a: &drape::image::Image, b: &drape::image::Image) -> f64 {
+/// neighbourhood both images cover fully (silhouettes are coverage, not normals), of
+/// which there must be more than `1 / min_share_inv` of the image.
+fn p999_deg(a: &drape::image::Image, b: &drape::image::Image, min_share_inv: usize) -> f64 {
     let (w, h) = (a.width as usize, a.height as usize);
     assert_eq!((w, h), (b.width as usize, b.height as usize));
     let full = |img: &drape::image::Image, i: usize, j: usize| {
@@ -50,7 +51,7 @@ fn p999_deg(a: &drape::image::Image, b: &drape::image::Image) -> f64 {
             }
         }
     }
-    assert!(d.len() > w * h / 10, "too few pixels compared: {}", d.len());
+    assert!(d.len() > w * h / min_share_inv, "too few pixels compared: {}", d.len());
     d.sort_by(f64::total_cmp);
     d[((d.len() - 1) as f64 * 0.999).round() as usize]
 }
@@ -62,6 +63,17 @@ fn plan_note(p: &Prepared) -> String {
         .find(|n| n.starts_with("quality"))
         .cloned()
         .unwrap_or_default()
+}
+
+/// `scene` with maps exact enough that only the sampling differs: 48 texels per sigma,
+/// truncation 6.
+fn with_exact_maps(scene: &LoadedScene) -> LoadedScene {
+    let mut s = scene.clone();
+    s.spec.perturbation.texels_per_sigma = Some(48.0);
+    for l in s.spec.layers.iter_mut() {
+        l.truncate = Some(6.0);
+    }
+    s
 }
 
 /// Samples shaded times map texels: what a setting costs, in proportion.
@@ -124,12 +136,7 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
             dem_level: Some(drape::raster::level::DemLevel::Level(0)),
             ..Overrides::default()
         };
-        let mut ref_scene = scene.clone();
-        ref_scene.spec.perturbation.texels_per_sigma = Some(48.0);
-        for l in ref_scene.spec.layers.iter_mut() {
-            l.truncate = Some(6.0);
-        }
-        let (_, truth) = normals(&ref_scene, &reference);
+        let (_, truth) = normals(&with_exact_maps(scene), &reference);
         let (exact, _) = normals(
             scene,
             &Overrides {
@@ -146,7 +153,7 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
                 },
             );
             let plan = plan_note(&p);
-            let err = p999_deg(&img, &truth);
+            let err = p999_deg(&img, &truth, 5);
             eprintln!("{name}, {q:?}: p99.9 {err:.3} deg (budget {}); {plan}", q.budget_deg());
             assert!(
                 err <= q.budget_deg(),
@@ -163,20 +170,25 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
     }
 }
 
-/// The sampling rule's foreshortening for meshes and views that are not straight down,
+/// The sampling rule's spot size for meshes and views that are not straight down,
 /// measured (run with `--ignored --nocapture`): p99.9 normal error against 16 x 16 samples
-/// at N x N samples, the maps exact enough (48 texels per sigma, truncation 6) that only
-/// the sampling differs, beside the rule's prediction without foreshortening. The shrink
-/// a scene behaves as is `(predicted / measured)^(1 / 2.2)` at the same N. Fitted on
-/// the bunny, the sphere, Suzanne and the volcano seen obliquely; the torus of the test
-/// above stays out of the fit.
+/// at N x N samples, the maps exact enough that only the sampling differs, beside the
+/// rule's prediction at the median squeeze (`quality::SQUEEZED_SHARE`). The spot size a
+/// scene behaves as is `2.8 px / N * (13.4 deg / measured)^(1 / 2.2)`. Fitted on the
+/// bunny, the sphere, Suzanne, `scenes/torus.toml` and the volcano seen at 35 degrees;
+/// `DRAPE_FIT_SCENES=a,b` (scene names or .toml paths) runs others. The torus of the test
+/// above has other layers and size but the same geometry as `scenes/torus.toml`.
 #[test]
 #[ignore]
 fn sampling_fit_for_meshes_and_oblique_views() {
     let mut scenes = Vec::new();
     let names: Vec<String> = std::env::var("DRAPE_FIT_SCENES")
         .map(|v| v.split(',').map(String::from).collect())
-        .unwrap_or_else(|_| ["bunny", "sphere", "suzanne", "volcano"].map(String::from).to_vec());
+        .unwrap_or_else(|_| {
+            ["bunny", "sphere", "suzanne", "torus", "volcano"]
+                .map(String::from)
+                .to_vec()
+        });
     for name in names.iter().map(String::as_str) {
         let file = if name.ends_with(".toml") {
             std::path::PathBuf::from(name)
@@ -190,11 +202,7 @@ fn sampling_fit_for_meshes_and_oblique_views() {
         scenes.push((name, s));
     }
     for (name, scene) in &scenes {
-        let mut sc = scene.clone();
-        sc.spec.perturbation.texels_per_sigma = Some(48.0);
-        for l in sc.spec.layers.iter_mut() {
-            l.truncate = Some(6.0);
-        }
+        let sc = with_exact_maps(scene);
         let at = |n: u32| Overrides {
             supersample: Some(n),
             size: Some((200, 0)),
@@ -205,7 +213,8 @@ fn sampling_fit_for_meshes_and_oblique_views() {
         for n in [1u32, 2, 3, 4, 6] {
             let (p, img) = normals(&sc, &at(n));
             let plan = plan_note(&p);
-            let err = p999_deg(&img, &truth);
+            // meshes such as the bunny cover less of a 200 px view than the DEMs above
+            let err = p999_deg(&img, &truth, 10);
             eprintln!("{name} N={n}: measured {err:.3} deg | {plan}");
         }
     }

@@ -37,6 +37,11 @@ bin="fuzz/target/x86_64-unknown-linux-gnu/${profile/dev/debug}"
 
 # one thread: the readers' rayon pools would otherwise spread one input over both cores
 export RAYON_NUM_THREADS=1
+# the mesh and GeoTIFF targets write each input to a scratch file: in memory, and gone
+# when this script ends
+DRAPE_FUZZ_SCRATCH=$(mktemp -d -p /dev/shm drape-fuzz.XXXXXX 2>/dev/null || mktemp -d)
+export DRAPE_FUZZ_SCRATCH
+trap 'rm -rf "$DRAPE_FUZZ_SCRATCH"' EXIT
 summary=()
 failed=0
 for t in "${targets[@]}"; do

@@ -18,13 +18,14 @@ pub fn assert_names_file(path: &Path, error: &drape::Error) {
     assert!(text.contains(name.as_ref()), "the error does not name {name}: {text}");
 }
 
-/// A scratch file of this process (in /dev/shm where it exists), for the readers that
-/// take a path; `name` gives the extension or tile name the reader dispatches on.
+/// A scratch file of this process, for the readers that take a path; `name` gives the
+/// extension or tile name the reader dispatches on. Under `DRAPE_FUZZ_SCRATCH` (which
+/// tools/fuzz.sh makes and removes), else /dev/shm where it exists, else the temp dir.
 pub fn scratch_file(name: &str, bytes: &[u8]) -> PathBuf {
-    let base = if Path::new("/dev/shm").is_dir() {
-        PathBuf::from("/dev/shm")
-    } else {
-        std::env::temp_dir()
+    let base = match std::env::var_os("DRAPE_FUZZ_SCRATCH") {
+        Some(d) => PathBuf::from(d),
+        None if Path::new("/dev/shm").is_dir() => PathBuf::from("/dev/shm"),
+        None => std::env::temp_dir(),
     };
     let dir = base.join(format!("drape-fuzz-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -94,7 +94,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let mut prepared = prepare_verbose(&scene, &args.overrides(), args.surface.verbose)?;
     if let Some(kind) = args.overlay {
         let t = Instant::now();
-        let quality = args.surface.quality.or(scene.spec.quality).unwrap_or_default();
+        let quality = drape::pipeline::quality::Quality::chosen(args.surface.quality, &scene.spec);
         let params = args.shape.checked_params(quality)?;
         let maps = with_spinner("shape analysis", || {
             drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side)
@@ -238,7 +238,7 @@ fn cmd_view(args: ViewArgs) -> Result<()> {
 fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     let started = Instant::now();
     let scene = args.surface.load_scene()?;
-    let quality = args.surface.quality.or(scene.spec.quality).unwrap_or_default();
+    let quality = drape::pipeline::quality::Quality::chosen(args.surface.quality, &scene.spec);
     let params = args.shape.checked_params(quality)?;
     if args.surface.verbose && params.estimator == drape::shape::Estimator::Walking {
         eprintln!(

@@ -67,7 +67,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
             format!("must be within 1..16, got {supersample}"),
         ));
     }
-    let quality = ov.quality.or(scene.spec.quality).unwrap_or_default();
+    let quality = quality::Quality::chosen(ov.quality, &scene.spec);
     // exact quality reads the DEM at full resolution unless a level is given
     let level_given = ov.dem_level.is_some() || scene.spec.surface.level.is_some();
     let exact_ov;
@@ -175,44 +175,14 @@ fn quality_plan(
         crate::surface::Source::HeightField(hf) if straight_down => {
             quality::steep_foreshortening(hf) / quality::pixel_world(camera, hf.bounds())
         }
-        // any other view: measured on the surface's triangles (a DEM's on a coarse grid)
+        // any other view: measured on the surface's triangles (a DEM's at most 512² cells)
         crate::surface::Source::HeightField(hf) => {
             let step = ((hf.width * hf.height) as f64 / 262_144.0).sqrt().ceil().max(1.0) as usize;
-            let at = |i: usize, j: usize| {
-                let p = hf.position(i.min(hf.width - 1), j.min(hf.height - 1));
-                (p, glam::Vec2::new(p.x, p.z))
-            };
-            let cells = (0..hf.height.saturating_sub(1))
-                .step_by(step)
-                .flat_map(|j| (0..hf.width.saturating_sub(1)).step_by(step).map(move |i| (i, j)));
-            let triangles = cells.flat_map(|(i, j)| {
-                let c = [at(i, j), at(i, j + step), at(i + step, j + step), at(i + step, j)];
-                [[c[0], c[1], c[2]], [c[0], c[2], c[3]]]
-            });
-            quality::squeezed_pixels_per_metre(
-                triangles
-                    .filter(|t| t.iter().all(|v| v.0.is_finite()))
-                    .map(|t| (t.map(|v| v.0), t.map(|v| v.1))),
-                camera,
-            )
-            .unwrap_or_else(|| 1.0 / quality::pixel_world(camera, hf.bounds()))
+            quality::mesh_pixels_per_metre(&hf.to_mesh(step), surface.uv_extent, camera)
         }
-        crate::surface::Source::Mesh(_) => {
-            let mesh = surface.mesh();
-            let ext = surface.uv_extent;
-            quality::squeezed_pixels_per_metre(
-                mesh.triangles.iter().map(|t| {
-                    (
-                        t.map(|i| mesh.positions[i as usize]),
-                        t.map(|i| mesh.uvs[i as usize] * ext),
-                    )
-                }),
-                camera,
-            )
-            .unwrap_or_else(|| 1.0 / quality::pixel_world(camera, mesh.bounds()))
-        }
+        crate::surface::Source::Mesh(_) => quality::mesh_pixels_per_metre(surface.mesh(), surface.uv_extent, camera),
     };
-    let pixels = (built.camera.width as u64 * built.camera.height as u64).max(1);
+    let pixels = (camera.width as u64 * camera.height as u64).max(1);
     let limit = ov.max_samples.unwrap_or(MAX_SAMPLES);
     let fixed = quality::Fixed {
         texels_per_sigma: scene.spec.perturbation.texels_per_sigma,

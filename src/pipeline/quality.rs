@@ -224,6 +224,19 @@ pub fn squeezed_pixels_per_metre(
         .map(|s| s.0)
 }
 
+/// [`squeezed_pixels_per_metre`] over `mesh`'s triangles, their spot-plane corners its UVs
+/// times `uv_extent` (metres per unit of u and v); with no triangle in view, one over the
+/// pixel's world size.
+pub fn mesh_pixels_per_metre(mesh: &crate::surface::Mesh, uv_extent: glam::Vec2, camera: &Camera) -> f64 {
+    let triangles = mesh.triangles.iter().map(|t| {
+        (
+            t.map(|i| mesh.positions[i as usize]),
+            t.map(|i| mesh.uvs[i as usize] * uv_extent),
+        )
+    });
+    squeezed_pixels_per_metre(triangles, camera).unwrap_or_else(|| 1.0 / pixel_world(camera, mesh.bounds()))
+}
+
 /// How much a heightfield's steep ground shrinks spots in a view from above: the cosine
 /// of the p99 slope (exaggerated) over up to a million evenly spread cells, 1 on flat
 /// ground. A spot on a slope of angle a is cos(a) as wide, seen straight down.

@@ -264,17 +264,27 @@ where
 /// BVH share), for refusing an accessor whose count would not fit the memory budget.
 const BYTES_PER_LOADED_VERTEX: u64 = 64;
 
-/// Checks an accessor before the gltf crate reads it: its count fits the memory budget
-/// (a sparse accessor declares any count without bytes behind it), and its elements lie
-/// inside its buffer view and the view inside its buffer, with a stride no smaller than
-/// an element (the crate asserts that, and would panic).
+/// Checks an accessor before the gltf crate reads it: its elements are `want` (the
+/// crate reads items of the size asked for, whatever the accessor says: fuzzing found a
+/// VEC2 POSITION), it has at least one (the crate computes `count - 1` unchecked), its
+/// count fits the memory budget (a sparse accessor declares any count without bytes
+/// behind it), and its elements lie inside its buffer view and the view inside its
+/// buffer, with a stride no smaller than an element (the crate asserts that, and would
+/// panic).
 fn check_accessor(
     acc: &gltf::Accessor,
+    want: gltf::accessor::Dimensions,
     buffers: &[gltf::buffer::Data],
     budget: u64,
 ) -> std::result::Result<(), String> {
+    if acc.dimensions() != want {
+        return Err(format!(
+            "accessor {} holds {:?} elements; glTF requires {want:?}",
+            acc.index(),
+            acc.dimensions()
+        ));
+    }
     let (count, elem) = (acc.count() as u64, acc.size() as u64);
-    // the spec's minimum; the crate computes `count - 1` unchecked (fuzzing found it)
     if count == 0 {
         return Err(format!(
             "accessor {} has count 0 (glTF requires at least 1)",
@@ -308,13 +318,9 @@ fn check_accessor(
             view.index()
         ));
     }
-    let end = if count == 0 {
-        0
-    } else {
-        (acc.offset() as u64)
-            .saturating_add((count - 1).saturating_mul(stride))
-            .saturating_add(elem)
-    };
+    let end = (acc.offset() as u64)
+        .saturating_add((count - 1).saturating_mul(stride))
+        .saturating_add(elem);
     if end > view.length() as u64 {
         return Err(format!(
             "accessor {} reaches byte {end} of buffer view {}, which has {} bytes",
@@ -549,22 +555,13 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
                 ("indices", prim.indices()),
             ];
             for (name, acc) in read.iter().filter_map(|(n, a)| a.as_ref().map(|a| (n, a))) {
-                check_accessor(acc, &buffers, budget).map_err(|m| what(&format!("{name}: {m}")))?;
-                // the element type the spec requires (the crate reads items of the size
-                // asked for, whatever the accessor says: fuzzing found a VEC2 POSITION)
                 use gltf::accessor::Dimensions;
                 let want = match *name {
                     "POSITION" | "NORMAL" => Dimensions::Vec3,
                     "TEXCOORD_0" => Dimensions::Vec2,
                     _ => Dimensions::Scalar,
                 };
-                if acc.dimensions() != want {
-                    return Err(what(&format!(
-                        "{name}: accessor {} holds {:?} elements; glTF requires {want:?}",
-                        acc.index(),
-                        acc.dimensions()
-                    )));
-                }
+                check_accessor(acc, want, &buffers, budget).map_err(|m| what(&format!("{name}: {m}")))?;
             }
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
