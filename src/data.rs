@@ -343,8 +343,32 @@ pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize
             *out = field.sample(surface, uv);
         }
     });
-    Grid { width, height, data }
+    let mut grid = Grid { width, height, data };
+    if let Source::Mesh(bake) = &surface.source {
+        // texels in no UV chart take their neighbours' data, so that a sample at a chart's
+        // edge (a box projection's seam, a cube's edge) does not blend toward flat
+        let mut known: Vec<bool> = (0..width * height)
+            .map(|k| {
+                let uv = Vec2::new(
+                    ((k % width) as f32 + 0.5) / width as f32,
+                    ((k / width) as f32 + 0.5) / height as f32,
+                );
+                bake.at(uv).is_some()
+            })
+            .collect();
+        grid.fill_gutter(&mut known, GUTTER_TEXELS, |around| {
+            let valid = around.iter().filter(|v| !v.is_nan());
+            let (sum, count) = valid.fold((0.0f64, 0usize), |(s, c), &v| (s + f64::from(v), c + 1));
+            (count > 0).then(|| (sum / count as f64) as f32)
+        });
+    }
+    grid
 }
+
+/// Rings of texels past a mesh's UV charts that take their data from the chart: the
+/// bilinear footprint needs one; two more keep a chart's edge from the flat default at
+/// any sampling of the maps.
+pub const GUTTER_TEXELS: usize = 3;
 
 /// Maps a raw grid to modulation F with `mapping`; returns F and the bounds used.
 pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool) -> Result<(Grid<f32>, MapStats), String> {

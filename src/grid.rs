@@ -17,6 +17,44 @@ pub struct Grid<T> {
     pub data: Vec<T>,
 }
 
+impl<T: Copy> Grid<T> {
+    /// Fills the texels `known` marks false from their known 8-neighbours (`combine` of
+    /// their values; `None` leaves the texel unknown), ring by ring, at most `passes`
+    /// rings: the gutter a texture needs past its charts so that bilinear sampling at a
+    /// chart's edge does not blend in texels that belong to nothing.
+    pub fn fill_gutter(&mut self, known: &mut [bool], passes: usize, combine: impl Fn(&[T]) -> Option<T>) {
+        let (w, h) = (self.width, self.height);
+        let mut around: Vec<T> = Vec::with_capacity(8);
+        for _ in 0..passes {
+            let was = known.to_vec();
+            let mut changed = false;
+            for j in 0..h {
+                for i in 0..w {
+                    if was[j * w + i] {
+                        continue;
+                    }
+                    around.clear();
+                    for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                        let (x, y) = (i as isize + di, j as isize + dj);
+                        if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && was[y as usize * w + x as usize]
+                        {
+                            around.push(self.data[y as usize * w + x as usize]);
+                        }
+                    }
+                    if let Some(v) = combine(&around) {
+                        self.data[j * w + i] = v;
+                        known[j * w + i] = true;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+}
+
 /// Bilinear weights and the four texel indices around a UV position.
 #[derive(Clone, Copy, Debug)]
 pub struct Footprint {

@@ -1,8 +1,9 @@
 //! `--quality`: on scenes the rules were not fitted to (a flat DEM with tiny spots, a
-//! steep volcano seen straight down, a mesh in perspective), the settings picked for
-//! draft and balanced meet their p99.9 normal-error budget against a reference (16 x 16
-//! samples a pixel, maps at 48 texels per sigma with truncation 6, the DEM at full
-//! resolution), and cost less than exact's. The data are continuous: data that jump
+//! steep volcano seen straight down, a cube whose edges are creases, a mesh in
+//! perspective), the settings picked for draft and balanced meet their p99.9
+//! normal-error budget against a reference (16 x 16 samples a pixel, 48 x 48 for the
+//! cube; maps at 48 texels per sigma with truncation 6, the DEM at full resolution), or
+//! say they cannot and meet the error they expect, and cost less than exact's. The data are continuous: data that jump
 //! (aspect-derived sources where the ground is flat, steps) move their jumps with the map
 //! grid, which no setting but the grid itself bounds (docs/design.md §15).
 
@@ -56,6 +57,54 @@ fn p999_deg(a: &drape::image::Image, b: &drape::image::Image, min_share_inv: usi
     d[((d.len() - 1) as f64 * 0.999).round() as usize]
 }
 
+/// The normals image of `scene` with `base` at `n` x `n` samples a pixel (past the
+/// flag's limit of 16 by setting the prepared render's options) with the DEM at full
+/// resolution.
+fn reference_normals(scene: &LoadedScene, base: &Overrides, n: u32) -> drape::image::Image {
+    let ov = Overrides {
+        aov: Some(Aov::Normal),
+        supersample: Some(16),
+        dem_level: Some(drape::raster::level::DemLevel::Level(0)),
+        ..base.clone()
+    };
+    let mut p = prepare(scene, &ov).unwrap_or_else(|e| panic!("{e}"));
+    p.options.supersample = n;
+    crate::util::render(&p, drape::render::Backend::Cpu)
+}
+
+/// An OBJ cube of side 2, each face `n` x `n` quads, without normals or UVs: its edges
+/// are 90 degree creases once normals are generated.
+fn subdivided_cube(n: usize) -> String {
+    let mut obj = String::from("# subdivided cube\n");
+    let faces: [([f32; 3], [f32; 3], [f32; 3]); 6] = [
+        ([-1.0, -1.0, 1.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]),
+        ([1.0, -1.0, -1.0], [-2.0, 0.0, 0.0], [0.0, 2.0, 0.0]),
+        ([1.0, -1.0, 1.0], [0.0, 0.0, -2.0], [0.0, 2.0, 0.0]),
+        ([-1.0, -1.0, -1.0], [0.0, 0.0, 2.0], [0.0, 2.0, 0.0]),
+        ([-1.0, 1.0, 1.0], [2.0, 0.0, 0.0], [0.0, 0.0, -2.0]),
+        ([-1.0, -1.0, -1.0], [2.0, 0.0, 0.0], [0.0, 0.0, 2.0]),
+    ];
+    let mut base = 1;
+    for (o, u, v) in faces {
+        for j in 0..=n {
+            for i in 0..=n {
+                let (a, b) = (i as f32 / n as f32, j as f32 / n as f32);
+                let p: Vec<String> = (0..3).map(|k| (o[k] + u[k] * a + v[k] * b).to_string()).collect();
+                obj += &format!("v {}\n", p.join(" "));
+            }
+        }
+        for j in 0..n {
+            for i in 0..n {
+                let a = base + j * (n + 1) + i;
+                let (b, c, dd) = (a + 1, a + n + 2, a + n + 1);
+                obj += &format!("f {a} {b} {c}\nf {a} {c} {dd}\n");
+            }
+        }
+        base += (n + 1) * (n + 1);
+    }
+    obj
+}
+
 /// The `-v` line saying what the quality level picked.
 fn plan_note(p: &Prepared) -> String {
     p.notes
@@ -95,6 +144,7 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
     image::GrayImage::from_pixel(64, 64, image::Luma([9]))
         .save(d.join("flat.png"))
         .unwrap();
+    std::fs::write(d.join("cube.obj"), subdivided_cube(8)).unwrap();
     let volcano = repo().join("scenes/data/volcano.asc");
     let scenes = [
         (
@@ -122,6 +172,16 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
             ),
         ),
         (
+            "creased cube, perspective",
+            scene_in(
+                d,
+                "cube.toml",
+                "[surface]\nmesh = \"cube.obj\"\nprojection = \"box\"\ncrease_angle = 60\n\
+                 [[layers]]\nsource = \"elevation\"\nsigma = 0.25\nmap = { mode = \"minmax\" }\n\
+                 [camera]\nprojection = \"perspective\"\nazimuth = 35\nelevation = 30\n[output]\nsize = [200, 0]\n",
+            ),
+        ),
+        (
             "torus mesh, perspective",
             scene_in(
                 d,
@@ -131,12 +191,12 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
         ),
     ];
     for (name, scene) in &scenes {
-        let reference = Overrides {
-            supersample: Some(16),
-            dem_level: Some(drape::raster::level::DemLevel::Level(0)),
-            ..Overrides::default()
-        };
-        let (_, truth) = normals(&with_exact_maps(scene), &reference);
+        // the cube's creases need more samples than 16 x 16 can check
+        let truth = reference_normals(
+            &with_exact_maps(scene),
+            &Overrides::default(),
+            if name.contains("cube") { 48 } else { 16 },
+        );
         let (exact, _) = normals(
             scene,
             &Overrides {
@@ -155,11 +215,21 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
             let plan = plan_note(&p);
             let err = p999_deg(&img, &truth, 5);
             eprintln!("{name}, {q:?}: p99.9 {err:.3} deg (budget {}); {plan}", q.budget_deg());
-            assert!(
-                err <= q.budget_deg(),
-                "{name}, {q:?}: p99.9 {err:.3} deg over {}: {plan}",
+            // where the most samples cannot meet the budget (the cube's creases at 0.5
+            // deg), the plan must say so, and its expected error must hold
+            let expected: f64 = plan
+                .split("expected p99.9 ")
+                .nth(1)
+                .and_then(|t| t.split(' ').next())
+                .and_then(|t| t.parse().ok())
+                .expect("the plan's expected error");
+            let bound = if expected > q.budget_deg() && !plan.contains("spots under a pixel") {
+                assert!(plan.contains("over budget"), "{plan}");
+                expected
+            } else {
                 q.budget_deg()
-            );
+            };
+            assert!(err <= bound, "{name}, {q:?}: p99.9 {err:.3} deg over {bound}: {plan}");
             assert!(
                 cost(&p) < cost(&exact),
                 "{name}, {q:?} costs {} against exact's {}",
@@ -199,8 +269,16 @@ fn sampling_fit_for_meshes_and_oblique_views() {
         if name == "volcano" {
             s.spec.camera.elevation = Some(35.0);
         }
+        if let Ok(g) = std::env::var("DRAPE_FIT_GAIN") {
+            let g: f32 = g.parse().expect("DRAPE_FIT_GAIN: a number");
+            for l in s.spec.layers.iter_mut() {
+                l.gain = Some(l.gain.unwrap_or(1.0) * g);
+            }
+        }
         scenes.push((name, s));
     }
+    // DRAPE_FIT_REFERENCE=32: a finer reference, and N up to 16
+    let reference: u32 = std::env::var("DRAPE_FIT_REFERENCE").map_or(16, |v| v.parse().expect("a number"));
     for (name, scene) in &scenes {
         let sc = with_exact_maps(scene);
         let at = |n: u32| Overrides {
@@ -209,8 +287,15 @@ fn sampling_fit_for_meshes_and_oblique_views() {
             quality: Some(Quality::Balanced),
             ..Overrides::default()
         };
-        let (_, truth) = normals(&sc, &at(16));
-        for n in [1u32, 2, 3, 4, 6] {
+        let truth = if reference > 16 {
+            reference_normals(&sc, &at(16), reference)
+        } else {
+            normals(&sc, &at(reference)).1
+        };
+        for n in [1u32, 2, 3, 4, 6, 8, 12, 16]
+            .into_iter()
+            .filter(|&n| 2 * n <= reference)
+        {
             let (p, img) = normals(&sc, &at(n));
             let plan = plan_note(&p);
             // meshes such as the bunny cover less of a 200 px view than the DEMs above

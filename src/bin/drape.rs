@@ -66,6 +66,9 @@ fn with_spinner<T>(msg: &'static str, f: impl FnOnce() -> T) -> T {
 /// Prepares the scene behind a spinner; with `verbose`, prints what was built.
 fn prepare_verbose(scene: &LoadedScene, ov: &Overrides, verbose: bool) -> Result<Prepared> {
     let prepared = with_spinner("preparing surface and layers", || prepare(scene, ov))?;
+    for w in &prepared.warnings {
+        eprintln!("warning: {w}");
+    }
     if verbose {
         for n in &prepared.notes {
             eprintln!("{n}");

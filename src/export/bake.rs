@@ -122,46 +122,17 @@ pub fn bake_normal_map(
         height: h,
         data,
     };
-    dilate(&mut g, 4);
+    let mut known: Vec<bool> = g.data.iter().map(|v| !v.is_nan()).collect();
+    g.fill_gutter(&mut known, 4, |around| {
+        let sum: Vec3 = around.iter().sum();
+        (sum != Vec3::ZERO).then(|| sum.normalize())
+    });
     for v in &mut g.data {
         if v.is_nan() {
             *v = Vec3::Z;
         }
     }
     g
-}
-
-/// Fills NaN texels with the mean of their valid 8-neighbours, `passes` times.
-fn dilate(g: &mut Grid<Vec3>, passes: usize) {
-    let (w, h) = (g.width, g.height);
-    for _ in 0..passes {
-        let src = g.data.clone();
-        let mut changed = false;
-        for j in 0..h {
-            for i in 0..w {
-                if !src[j * w + i].is_nan() {
-                    continue;
-                }
-                let mut sum = Vec3::ZERO;
-                for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-                    let (x, y) = (i as isize + di, j as isize + dj);
-                    if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
-                        let v = src[y as usize * w + x as usize];
-                        if !v.is_nan() {
-                            sum += v;
-                        }
-                    }
-                }
-                if sum != Vec3::ZERO {
-                    g.data[j * w + i] = sum.normalize();
-                    changed = true;
-                }
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
 }
 
 /// Near and far clip distances along the view direction that enclose `mesh`'s bounds

@@ -37,6 +37,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         options: p.options,
         output: p.output.clone(),
         notes: Vec::new(),
+        warnings: Vec::new(),
         timings: Vec::new(),
         specs: p.specs.clone(),
         derivative: p.derivative,

@@ -4,6 +4,7 @@
 //! analysis or an exporter needs; [`crate::render::render`] renders the result.
 
 pub mod camera;
+pub mod edge_aliasing;
 pub mod layers;
 pub mod overrides;
 pub mod quality;
@@ -44,6 +45,9 @@ pub struct Prepared {
     pub output: PathBuf,
     /// Human-readable facts about what was built.
     pub notes: Vec<String>,
+    /// What a user should hear even without `--verbose`: a quality level that cannot meet
+    /// its budget here, and why.
+    pub warnings: Vec<String>,
     /// (stage, time) pairs.
     pub timings: Vec<(&'static str, Duration)>,
     /// The layer specifications the stack was built from (for rebuilding one).
@@ -58,6 +62,7 @@ pub struct Prepared {
 pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let mut timings = Vec::new();
     let mut notes = Vec::new();
+    let mut warnings = Vec::new();
     let choice = surface::surface_choice(scene, ov)?;
     let given_supersample = ov.supersample.or(scene.spec.output.supersample);
     let mut supersample = given_supersample.unwrap_or(1);
@@ -121,6 +126,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let scene = match &plan {
         Some(p) => {
             notes.push(p.describe());
+            warnings.extend(p.warning());
             let mut s = scene.clone();
             s.spec.perturbation.texels_per_sigma = Some(p.texels_per_sigma);
             planned_scene = s;
@@ -141,6 +147,7 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     });
     let output = output_path(scene, ov, aov)?;
     Ok(Prepared {
+        warnings,
         surface,
         stack,
         shading,
@@ -170,17 +177,26 @@ fn quality_plan(
     let camera = &built.camera;
     let straight_down = scene.spec.camera.elevation.is_none_or(|e| e >= 89.0)
         && matches!(camera.projection, crate::camera::Projection::Orthographic { .. });
-    let pixels_per_metre = match &surface.source {
-        // seen from above, a heightfield's spots are squeezed by its steep ground alone
-        crate::surface::Source::HeightField(hf) if straight_down => {
-            quality::steep_foreshortening(hf) / quality::pixel_world(camera, hf.bounds())
-        }
+    let (pixels_per_metre, edges) = match &surface.source {
+        // seen from above, a heightfield's spots are squeezed by its steep ground alone,
+        // and nothing occludes
+        crate::surface::Source::HeightField(hf) if straight_down => (
+            quality::steep_foreshortening(hf) / quality::pixel_world(camera, hf.bounds()),
+            None,
+        ),
         // any other view: measured on the surface's triangles (a DEM's at most 512² cells)
         crate::surface::Source::HeightField(hf) => {
             let step = ((hf.width * hf.height) as f64 / 262_144.0).sqrt().ceil().max(1.0) as usize;
-            quality::mesh_pixels_per_metre(&hf.to_mesh(step), surface.uv_extent, camera)
+            let mesh = hf.to_mesh(step);
+            (
+                quality::mesh_pixels_per_metre(&mesh, surface.uv_extent, camera),
+                Some(edge_aliasing::census(&mesh, camera)),
+            )
         }
-        crate::surface::Source::Mesh(_) => quality::mesh_pixels_per_metre(surface.mesh(), surface.uv_extent, camera),
+        crate::surface::Source::Mesh(_) => (
+            quality::mesh_pixels_per_metre(surface.mesh(), surface.uv_extent, camera),
+            Some(edge_aliasing::census(surface.mesh(), camera)),
+        ),
     };
     let pixels = (camera.width as u64 * camera.height as u64).max(1);
     let limit = ov.max_samples.unwrap_or(MAX_SAMPLES);
@@ -190,7 +206,15 @@ fn quality_plan(
         dem_level: level_given,
         max_supersample: ((limit / pixels) as f64).sqrt().floor().clamp(1.0, 16.0) as u32,
     };
-    quality::plan(q, &specs, pixels_per_metre, fixed)
+    let plan_kernel = straight_down && matches!(surface.source, crate::surface::Source::HeightField(_));
+    let view = quality::ViewMeasure {
+        pixels_per_metre,
+        edges,
+        pixels: pixels as f64,
+        spot_area: f64::from(surface.uv_extent.x) * f64::from(surface.uv_extent.y),
+        texel_cost: if plan_kernel { 4.0 } else { 1.0 },
+    };
+    quality::plan(q, &specs, &view, fixed)
 }
 
 /// Refuses a render whose DEM, layer maps and image would not fit the memory budget,

@@ -84,8 +84,13 @@ pub struct QualityPlan {
     pub full_resolution: bool,
     /// The maps' expected p99.9 error, degrees.
     pub map_deg: f64,
-    /// The sampling's expected p99.9 error, degrees.
+    /// The sampling's expected p99.9 error on the bumps, degrees.
     pub sampling_deg: f64,
+    /// The sampling's expected p99.9 error at the mesh's own creases and contours,
+    /// degrees ([`crate::pipeline::edge_aliasing`]; 0 for a DEM seen straight down).
+    pub edge_deg: f64,
+    /// The share of the surface's pixels crossed by creases and contours, when measured.
+    pub edge_share: Option<f64>,
     /// The smallest spot's sigma in pixels the rule used.
     pub sigma_px: f64,
 }
@@ -93,13 +98,13 @@ pub struct QualityPlan {
 impl QualityPlan {
     /// The expected p99.9 normal error, degrees (the two errors added).
     pub fn expected_deg(&self) -> f64 {
-        self.map_deg + self.sampling_deg
+        self.map_deg + self.sampling_deg + self.edge_deg
     }
 
     /// One line for `-v`.
     pub fn describe(&self) -> String {
         format!(
-            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px: expected {:.3} deg), DEM {}; expected p99.9 {:.3} deg{}",
+            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px: expected {:.3} deg; {}), DEM {}; expected p99.9 {:.3} deg{}",
             self.quality,
             self.quality.budget_deg(),
             self.texels_per_sigma,
@@ -109,16 +114,63 @@ impl QualityPlan {
             self.supersample,
             self.sigma_px,
             self.sampling_deg,
+            match self.edge_share {
+                Some(share) => format!(
+                    "creases and contours cross {:.2} % of the pixels: expected {:.3} deg",
+                    100.0 * share,
+                    self.edge_deg
+                ),
+                None => "no creases or contours measured".to_string(),
+            },
             if self.full_resolution { "at full resolution" } else { "at the level the view needs" },
             self.expected_deg(),
             if self.sigma_px < 1.0 {
                 " (spots under a pixel: the most samples, as the rule's fit stops at a pixel)"
-            } else if self.expected_deg() > self.quality.budget_deg() {
+            } else if self.over_budget() {
                 " (over budget: the maps', the samples' or the work limit is reached)"
             } else {
                 ""
             }
         )
+    }
+
+    /// True when the expected error is over the level's budget (spots under a pixel,
+    /// where the rule's fit stops, aside).
+    pub fn over_budget(&self) -> bool {
+        (self.sigma_px >= 1.0 || self.sigma_px.is_nan()) && self.expected_deg() > self.quality.budget_deg()
+    }
+
+    /// What to tell a user when the picks cannot meet the budget: which error is over,
+    /// and what would lower it.
+    pub fn warning(&self) -> Option<String> {
+        if !self.over_budget() {
+            return None;
+        }
+        let cause = if self.edge_deg >= self.sampling_deg.max(self.map_deg) {
+            format!(
+                "the mesh's creases and contours cross {:.1} % of the pixels and alias {:.2} deg there at {}x{} samples, the most allowed (the error is at those pixels alone; a larger image lowers their share)",
+                100.0 * self.edge_share.unwrap_or(0.0),
+                self.edge_deg,
+                self.supersample,
+                self.supersample
+            )
+        } else if self.sampling_deg >= self.map_deg {
+            format!(
+                "spots of {:.1} px alias {:.2} deg at {}x{} samples; --max-samples, larger spots or a larger image lower it",
+                self.sigma_px, self.sampling_deg, self.supersample, self.supersample
+            )
+        } else {
+            format!(
+                "the maps at {} texels per sigma err {:.2} deg; a larger texels_per_sigma lowers it",
+                self.texels_per_sigma, self.map_deg
+            )
+        };
+        Some(format!(
+            "quality {} expects a p99.9 normal error of {:.2} deg here, over its {} deg budget: {cause}",
+            format!("{:?}", self.quality).to_lowercase(),
+            self.expected_deg(),
+            self.quality.budget_deg()
+        ))
     }
 }
 
@@ -271,30 +323,42 @@ pub struct Fixed {
     pub max_supersample: u32,
 }
 
-/// The plan for `quality` over `layers` whose spots are seen at `pixels_per_metre` where
-/// the view squeezes them most (a plan view: [`pixel_world`] and
-/// [`steep_foreshortening`]; any other view: [`squeezed_pixels_per_metre`]).
-pub fn plan(quality: Quality, layers: &[LayerSpec], pixels_per_metre: f64, fixed: Fixed) -> QualityPlan {
+/// What a view makes of a scene's spots and work, measured before any map is built.
+#[derive(Clone, Debug)]
+pub struct ViewMeasure {
+    /// Pixels per metre of spot space where the view squeezes spots most (a plan view:
+    /// [`pixel_world`] and [`steep_foreshortening`]; any other view:
+    /// [`squeezed_pixels_per_metre`]).
+    pub pixels_per_metre: f64,
+    /// The mesh's creases and contours in view, where measured.
+    pub edges: Option<crate::pipeline::edge_aliasing::EdgeCensus>,
+    /// The image's pixels.
+    pub pixels: f64,
+    /// The spot plane's area the layer maps cover, square metres.
+    pub spot_area: f64,
+    /// What one map texel costs in samples shaded: about 4 for the plan kernel (the
+    /// default terrain at 1024 px: 6.4 M texels in 0.55 s, 17.8 M samples in 0.38 s),
+    /// about 1 for the ray tracer (the bunny at 768 px, 4 x 4: 7.7 M texels in 0.43 s,
+    /// 9.4 M samples in 0.68 s).
+    pub texel_cost: f64,
+}
+
+/// The plan for `quality` over `layers` in `view`: the (texels per sigma, samples a
+/// pixel) of least work, `texel_cost x texels + pixels x samples`, whose maps' and
+/// sampling's expected errors add up within the budget; what `fixed` gives is kept. Where
+/// no pair is within the budget, the most samples and maps within 40 % of it.
+pub fn plan(quality: Quality, layers: &[LayerSpec], view: &ViewMeasure, fixed: Fixed) -> QualityPlan {
     let budget = quality.budget_deg();
     let truncate = if quality == Quality::Exact { 6.0 } else { 4.0 };
-    // the cheapest texels per sigma (whole, at least 4) whose maps stay within 40 %
-    let texels_per_sigma = fixed.texels_per_sigma.unwrap_or_else(|| {
-        (4..=64)
-            .map(|t| t as f64)
-            .find(|&t| map_error_deg(t, truncate) <= 0.4 * budget)
-            .unwrap_or(64.0)
-    });
-    let map_deg = if layers.is_empty() {
-        0.0
-    } else {
+    let map_error = |t: f64| {
         layers
             .iter()
-            .map(|l| map_error_deg(texels_per_sigma, l.truncate.unwrap_or(truncate)))
+            .map(|l| map_error_deg(t, l.truncate.unwrap_or(truncate)))
             .fold(0.0, f64::max)
     };
     let sigma_px = layers
         .iter()
-        .map(|l| l.sigma * pixels_per_metre)
+        .map(|l| l.sigma * view.pixels_per_metre)
         .fold(f64::INFINITY, f64::min);
     let relief = layers
         .iter()
@@ -307,6 +371,7 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], pixels_per_metre: f64, fixed
             sampling_error_deg(n, sigma_px, relief)
         }
     };
+    let edge = |n: u32| view.edges.as_ref().map_or(0.0, |e| e.error_deg(n));
     let most = match fixed.max_supersample {
         0 => 16,
         n => n.min(16),
@@ -314,14 +379,43 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], pixels_per_metre: f64, fixed
     // the fit holds for spots of a pixel and more; smaller ones alias erratically (a
     // torus at 0.8 px: 4.1 deg at 6 x 6, 6.4 at 8 x 8, 2.1 at 10 x 10), so take the most
     let sub_pixel = !layers.is_empty() && sigma_px < 1.0;
-    let supersample = fixed.supersample.unwrap_or_else(|| {
-        if sub_pixel {
-            return most;
-        }
-        (1..=most)
-            .find(|&n| sampling(n) <= budget - map_deg.min(0.4 * budget))
-            .unwrap_or(most)
+    let sample_choices: Vec<u32> = match fixed.supersample {
+        Some(n) => vec![n],
+        None if sub_pixel => vec![most],
+        None => (1..=most).collect(),
+    };
+    let texel_choices: Vec<f64> = match fixed.texels_per_sigma {
+        Some(t) => vec![t],
+        None if layers.is_empty() => vec![4.0],
+        None => (4..=64).map(f64::from).collect(),
+    };
+    // texels at one texel per sigma, summed over the layers' maps
+    let texels_at_one: f64 = layers.iter().map(|l| view.spot_area / (l.sigma * l.sigma)).sum();
+    let work = |t: f64, n: u32| view.texel_cost * texels_at_one * t * t + view.pixels * f64::from(n * n);
+    let sampled: Vec<(u32, f64)> = sample_choices.iter().map(|&n| (n, sampling(n) + edge(n))).collect();
+    let cheapest = texel_choices
+        .iter()
+        .flat_map(|&t| {
+            let m = map_error(t);
+            sampled
+                .iter()
+                .filter(move |(_, e)| m + e <= budget)
+                .map(move |&(n, _)| (t, n))
+        })
+        .min_by(|a, b| work(a.0, a.1).total_cmp(&work(b.0, b.1)));
+    let (texels_per_sigma, supersample) = cheapest.unwrap_or_else(|| {
+        let t = texel_choices
+            .iter()
+            .copied()
+            .find(|&t| map_error(t) <= 0.4 * budget)
+            .unwrap_or_else(|| texel_choices.last().copied().unwrap_or(64.0));
+        (t, sample_choices.last().copied().unwrap_or(most))
     });
+    let map_deg = if layers.is_empty() {
+        0.0
+    } else {
+        map_error(texels_per_sigma)
+    };
     QualityPlan {
         quality,
         texels_per_sigma,
@@ -330,6 +424,8 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], pixels_per_metre: f64, fixed
         full_resolution: quality.full_resolution(fixed.dem_level),
         map_deg,
         sampling_deg: sampling(supersample),
+        edge_deg: edge(supersample),
+        edge_share: view.edges.as_ref().map(|e| e.share()),
         sigma_px: if layers.is_empty() { f64::NAN } else { sigma_px },
     }
 }
@@ -387,20 +483,45 @@ mod tests {
         )
         .expect("in view");
         assert!((halved - 0.5 * per_metre).abs() < 1e-3 * per_metre, "{halved}");
+        let view = ViewMeasure {
+            pixels_per_metre: per_metre,
+            edges: None,
+            pixels: 512.0 * 512.0,
+            spot_area: 512.0 * 512.0,
+            texel_cost: 4.0,
+        };
         let plans: Vec<QualityPlan> = [Quality::Draft, Quality::Balanced, Quality::Exact]
             .iter()
-            .map(|&q| plan(q, std::slice::from_ref(&layer), per_metre, Fixed::default()))
+            .map(|&q| plan(q, std::slice::from_ref(&layer), &view, Fixed::default()))
             .collect();
         for p in &plans[..2] {
             assert!(p.expected_deg() <= p.quality.budget_deg(), "{}", p.describe());
         }
-        assert!(plans
-            .windows(2)
-            .all(|w| w[0].supersample <= w[1].supersample && w[0].texels_per_sigma <= w[1].texels_per_sigma));
+        let work = |p: &QualityPlan| {
+            let t = p.texels_per_sigma / layer.sigma;
+            view.texel_cost * view.spot_area * t * t + view.pixels * f64::from(p.supersample.pow(2))
+        };
+        assert!(plans.windows(2).all(|w| work(&w[0]) < work(&w[1])), "{plans:?}");
+        // the joint search: no cheaper pair within the budget
+        let balanced = &plans[1];
+        for t in 4..=64 {
+            for n in 1..=16u32 {
+                let (m, e) = (
+                    map_error_deg(f64::from(t), 4.0),
+                    sampling_error_deg(n, balanced.sigma_px, 2.0),
+                );
+                let cost = view.texel_cost * view.spot_area * (f64::from(t) / layer.sigma).powi(2)
+                    + view.pixels * f64::from(n * n);
+                assert!(
+                    m + e > 0.5 || cost >= work(balanced),
+                    "{t} texels, {n} samples beat {balanced:?}"
+                );
+            }
+        }
         assert!(plans[2].full_resolution && !plans[1].full_resolution);
         // spots 3 px across need samples; without layers nothing aliases
         assert!(plans[1].supersample > 1);
-        assert_eq!(plan(Quality::Exact, &[], per_metre, Fixed::default()).supersample, 1);
+        assert_eq!(plan(Quality::Exact, &[], &view, Fixed::default()).supersample, 1);
         // what the flags fix is kept
         let fixed = Fixed {
             supersample: Some(2),
@@ -408,7 +529,7 @@ mod tests {
             dem_level: true,
             max_supersample: 0,
         };
-        let p = plan(Quality::Exact, std::slice::from_ref(&layer), per_metre, fixed);
+        let p = plan(Quality::Exact, std::slice::from_ref(&layer), &view, fixed);
         assert_eq!((p.supersample, p.texels_per_sigma, p.full_resolution), (2, 6.0, false));
         assert!(p.describe().contains("over budget"));
         // walking directions: today's 16 is balanced's pick for the forward walk
@@ -432,7 +553,7 @@ mod tests {
             max_supersample: 1,
             ..Fixed::default()
         };
-        let p = plan(Quality::Balanced, std::slice::from_ref(&layer), per_metre, capped);
+        let p = plan(Quality::Balanced, std::slice::from_ref(&layer), &view, capped);
         assert_eq!(p.supersample, 1);
         assert!(p.describe().contains("over budget"));
     }
