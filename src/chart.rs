@@ -12,7 +12,8 @@ use plotters::style::FontStyle;
 use crate::colormap::ColorMap;
 use crate::{Error, Result};
 
-fn ensure_font() {
+/// Registers the bundled font as `sans-serif` for plotters, once.
+pub(crate) fn ensure_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // the bundled font always parses; a failure would only drop the labels

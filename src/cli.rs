@@ -482,6 +482,11 @@ pub struct RenderArgs {
     /// What each pixel holds.
     #[arg(long, value_enum)]
     pub aov: Option<AovArg>,
+    /// The legend drawn into a PNG: per layer its name, units, spot size and sample spots
+    /// at low, middle and high values; a scale bar and north arrow on map views (default:
+    /// right for terrain, none for meshes).
+    #[arg(long, value_enum, value_name = "PLACE")]
+    pub legend: Option<crate::scene::LegendPlace>,
     /// N x N samples per pixel.
     #[arg(long, value_name = "N")]
     pub supersample: Option<u32>,
@@ -570,6 +575,7 @@ impl RenderArgs {
                 AovArg::Normal => Aov::Normal,
             }),
             supersample: self.supersample,
+            legend: self.legend,
             ..self.surface.overrides()
         }
     }

@@ -22,6 +22,7 @@ pub mod export;
 pub mod gpu;
 pub mod grid;
 pub mod image;
+pub mod legend;
 pub mod output;
 pub mod perturb;
 pub mod pipeline;

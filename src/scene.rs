@@ -393,6 +393,30 @@ pub struct SceneSpec {
     /// no picks; none: `--quality`'s choice, else balanced.
     #[serde(default)]
     pub quality: Option<Quality>,
+    /// `[legend]`: the key drawn into the output image.
+    #[serde(default)]
+    pub legend: LegendSpec,
+}
+
+/// Where the legend goes (`[legend] place`, `--legend`): beside the image, under it, or
+/// not at all. The default is `right` for terrain and `none` for meshes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LegendPlace {
+    /// A panel right of the image.
+    Right,
+    /// A panel under the image.
+    Bottom,
+    /// No legend.
+    None,
+}
+
+/// `[legend]`: the key drawn into a PNG output (docs/design.md §16).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegendSpec {
+    /// Where it goes (default: right for terrain, none for meshes).
+    pub place: Option<LegendPlace>,
 }
 
 /// Where a scene came from, which decides how its relative paths resolve and whether

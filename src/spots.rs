@@ -56,6 +56,21 @@ impl SpotParams {
     pub fn amplitude(&self) -> f64 {
         self.relief * self.sigma
     }
+
+    /// The height gradient (dh/dx, dh/dy, surface coordinates, dimensionless) of one spot
+    /// at offset `d` (world units) from its centre; zero past the truncation radius. The
+    /// same operations as [`SpotArray::gradient`] over an array whose only near spot it is.
+    pub fn one_spot_gradient(&self, d: DVec2) -> DVec2 {
+        let r = self.truncate * self.sigma;
+        if d.length_squared() > r * r {
+            return DVec2::ZERO;
+        }
+        let s2 = self.sigma * self.sigma;
+        let inv = 1.0 / (2.0 * s2);
+        let mut grad = DVec2::ZERO;
+        grad -= d / s2 * (-d.length_squared() * inv).exp();
+        grad * self.amplitude()
+    }
 }
 
 /// splitmix64: a tiny, fixed, well-known mixer. Placement must never change with a

@@ -43,7 +43,8 @@ fn default_scene_renders_from_any_folder() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("out/default.png"), "says where it wrote: {stdout}");
     let img = image::open(dir.path().join("out/default.png")).unwrap().to_rgba8();
-    assert_eq!(img.width(), 256);
+    // the render and, right of it, the legend terrain gets by default
+    assert_eq!(img.width(), 256 + drape::legend::BLOCK_WIDTH);
     let e = stderr(&o);
     assert!(
         e.contains("backend: cpu") || e.contains("backend: gpu"),

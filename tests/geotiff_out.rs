@@ -63,7 +63,13 @@ fn plan_views_written_as_geotiff_line_up_with_their_dem() {
             );
             assert!(o.status.success(), "{dem}: {}", String::from_utf8_lossy(&o.stderr));
         }
-        let o = drape(dir.path(), &["render", "--dem", s, "--size", "300x0", "-o", "out.png"]);
+        // the PNG without its legend: the same pixels as the GeoTIFF's
+        let o = drape(
+            dir.path(),
+            &[
+                "render", "--dem", s, "--size", "300x0", "--legend", "none", "-o", "out.png",
+            ],
+        );
         assert!(o.status.success());
         let (Some(info), Some(dem_info)) = (gdalinfo(&dir.path().join("out.tif")), gdalinfo(&src)) else {
             return;

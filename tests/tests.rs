@@ -11,6 +11,7 @@ mod export_gltf;
 mod fields;
 mod geotiff_out;
 mod gpu;
+mod legend;
 mod levels;
 mod meshes;
 mod mitsuba_check;

@@ -70,7 +70,7 @@ row() {
 ratio() { awk -v n="$1" -v a="$(cat "$WORK/$2.med")" -v b="$(cat "$WORK/$3.med")" 'BEGIN {printf "ratio %-44s %6.2f\n", n, a/b}'; }
 # one sample at each cell centre, as gdaldem shades (the default quality would supersample
 # the layers' spots)
-R="$DRAPE render --backend cpu --quality fixed --timings -v"
+R="$DRAPE render --backend cpu --quality fixed --legend none --timings -v"
 echo "DEM: $DEM (${SIDE} x ${SIDE} float32); medians of $RUNS runs; $(nproc) cores"
 row gdaldem gdaldem hillshade -q -s 111120 "$DEM" "$WORK/hillshade.tif"
 # the same output kind as drape's GeoTIFF: compressed (Deflate at its fastest level)

@@ -134,12 +134,33 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         kind == drape::output::ImageKind::Png || (geo.is_some() && prepared.options.aov == drape::image::Aov::Shading);
     // PNG (or RGBA GeoTIFF) of a DEM on the CPU: shaded band by band straight to 8 bits
     // and written as each band is done
+    // the legend goes into PNGs of shading (a GeoTIFF's pixels are the map, an EXR's data)
+    let (w, h) = (prepared.camera.width, prepared.camera.height);
+    let panel = match drape::legend::legend(&prepared) {
+        Some(l) if kind == drape::output::ImageKind::Png && prepared.options.aov == drape::image::Aov::Shading => {
+            Some((drape::legend::draw(&l, (w, h))?, l.place))
+        }
+        _ => None,
+    };
     let direct = if eight_bit && drape::render::renders_rgba8_bands(&prepared, &selection) {
-        let (w, h) = (prepared.camera.width, prepared.camera.height);
-        let made = drape::output::write_rgba8_bands(&prepared.output, w, h, geo.as_ref(), |band, sink| {
-            drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
-                .expect("renders_rgba8_bands said it applies")
-        });
+        let made = match &panel {
+            None => drape::output::write_rgba8_bands(&prepared.output, w, h, geo.as_ref(), |band, sink| {
+                drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
+                    .expect("renders_rgba8_bands said it applies")
+            }),
+            Some((panel, place)) => {
+                let mut composer = drape::legend::Composer::new((w, h), panel, *place);
+                let (cw, ch) = composer.size();
+                drape::output::write_rgba8_bands(&prepared.output, cw, ch, None, |band, sink| {
+                    let made = drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, |rows| {
+                        sink(&composer.rows(rows))
+                    })
+                    .expect("renders_rgba8_bands said it applies")?;
+                    sink(&composer.rest())?;
+                    Ok(made)
+                })
+            }
+        };
         rows.finish_and_clear();
         Some(made?)
     } else {
@@ -160,9 +181,18 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             prepared.timings.extend(rendered.timings.iter().copied());
             let t = Instant::now();
             let aov = prepared.options.aov;
-            match &geo {
-                Some(tags) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &prepared.output)?,
-                None => drape::output::write_image(&rendered.image, aov, &prepared.output)?,
+            match (&geo, &panel) {
+                (Some(tags), _) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &prepared.output)?,
+                (None, Some((panel, place))) => {
+                    let mut rgba = vec![0u8; rendered.image.pixels.len() * 4];
+                    drape::output::rgba8_into(&rendered.image.pixels, aov, &mut rgba);
+                    let mut composer = drape::legend::Composer::new((w, h), panel, *place);
+                    let mut canvas = composer.rows(&rgba);
+                    canvas.extend(composer.rest());
+                    let (cw, ch) = composer.size();
+                    drape::output::write_rgba8(&prepared.output, &canvas, cw, ch, None)?
+                }
+                (None, None) => drape::output::write_image(&rendered.image, aov, &prepared.output)?,
             }
             prepared.timings.push(("write", t.elapsed()));
             rendered.used

@@ -108,13 +108,41 @@ pub fn layer_grid_size(extent: Vec2, sigma: f64, texels_per_sigma: f64, max_texe
     (side(extent.x), side(extent.y))
 }
 
-/// Builds every layer's perturbation and modulation maps.
+/// What a legend says about one layer: how its data became bumps.
+#[derive(Clone, Debug)]
+pub struct LayerKey {
+    /// The layer's name.
+    pub name: String,
+    /// Where its data came from (which decides its units).
+    pub source: crate::scene::SourceKind,
+    /// Its spots' parameters (sigma, relief, truncation; world units).
+    pub spots: SpotParams,
+    /// Gain g multiplying the modulation F.
+    pub gain: f32,
+    /// The data-to-modulation mapping and the bounds it used (data units).
+    pub mapping: crate::data::Mapping,
+    /// The bounds the mapping found.
+    pub stats: crate::data::MapStats,
+    /// True for fields made up in UV (gradient, radial, step, constant).
+    pub synthetic: bool,
+}
+
+impl LayerKey {
+    /// The modulation F a data value `v` (data units) becomes.
+    pub fn modulation(&self, v: f64) -> f32 {
+        self.mapping.apply(v as f32, &self.stats, self.synthetic)
+    }
+}
+
+/// Builds every layer's perturbation and modulation maps; `keys` gets what a legend
+/// says about each.
 pub fn build_layers(
     scene: &LoadedScene,
     specs: &[LayerSpec],
     surface: &Surface,
     derivative: Derivative,
     notes: &mut Vec<String>,
+    keys: &mut Vec<LayerKey>,
 ) -> Result<LayerStack> {
     let pert = &scene.spec.perturbation;
     if !(pert.texels().is_finite() && pert.texels() >= 1.0) {
@@ -161,6 +189,15 @@ pub fn build_layers(
             stats.hi,
             100.0 * stats.valid_fraction
         ));
+        keys.push(LayerKey {
+            name: name.clone(),
+            source: s.source,
+            spots: spot_params(s),
+            gain: s.gain.unwrap_or(1.0),
+            mapping: s.map,
+            stats,
+            synthetic: field.is_synthetic(),
+        });
         layers.push(LayerMaps {
             name,
             sigma: s.sigma,

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 pub use camera::{build_camera, MAX_IMAGE_SIDE};
-pub use layers::{build_layers, default_layers, layer_grid_size};
+pub use layers::{build_layers, default_layers, layer_grid_size, LayerKey};
 pub use overrides::Overrides;
 pub use shading::build_shading;
 pub use surface::{drapes_a_mesh, load_mesh_surface, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP};
@@ -45,6 +45,13 @@ pub struct Prepared {
     pub output: PathBuf,
     /// Human-readable facts about what was built.
     pub notes: Vec<String>,
+    /// What a legend says about each layer.
+    pub keys: Vec<layers::LayerKey>,
+    /// Where the legend goes in a PNG output.
+    pub legend: crate::scene::LegendPlace,
+    /// True when the surface is a georeferenced DEM (a scale bar and north arrow mean
+    /// something).
+    pub georeferenced: bool,
     /// What a user should hear even without `--verbose`: a quality level that cannot meet
     /// its budget here, and why.
     pub warnings: Vec<String>,
@@ -137,7 +144,13 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     check_memory(scene, ov, &surface, &built.camera, &specs, supersample)?;
     check_work(scene, ov, &built.camera, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
-    let stack = build_layers(scene, &specs, &surface, derivative, &mut notes)?;
+    let mut keys = Vec::new();
+    let stack = build_layers(scene, &specs, &surface, derivative, &mut notes, &mut keys)?;
+    let georeferenced = matches!(&surface.source, crate::surface::Source::HeightField(hf) if hf.georef.is_some());
+    let legend = ov.legend.or(scene.spec.legend.place).unwrap_or(match surface.source {
+        crate::surface::Source::HeightField(_) => crate::scene::LegendPlace::Right,
+        crate::surface::Source::Mesh(_) => crate::scene::LegendPlace::None,
+    });
     let shading = build_shading(scene, &specs, &surface, built.color_grid, &built.camera)?;
     timings.push(("layers", t.elapsed()));
 
@@ -148,6 +161,9 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let output = output_path(scene, ov, aov)?;
     Ok(Prepared {
         warnings,
+        keys,
+        legend,
+        georeferenced,
         surface,
         stack,
         shading,

@@ -25,6 +25,8 @@ pub struct Overrides {
     pub supersample: Option<u32>,
     /// `--quality`: settings picked for an error budget (over the scene's `quality`).
     pub quality: Option<super::quality::Quality>,
+    /// `--legend`.
+    pub legend: Option<crate::scene::LegendPlace>,
     /// Derivative method of the perturbation maps.
     pub derivative: Option<Derivative>,
     /// Vertical exaggeration.

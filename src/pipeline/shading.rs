@@ -148,7 +148,7 @@ fn build_color(
             ),
         )
     })?;
-    let (field, mapping, (w, h)) = match (&c.layer, c.source) {
+    let (field, mapping, (w, h), name, source) = match (&c.layer, c.source) {
         (Some(layer), None) => {
             let (i, s) = specs
                 .iter()
@@ -161,11 +161,11 @@ fn build_color(
                     )
                 })?;
             let f = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
-            (f, s.map, color_grid)
+            (f, s.map, color_grid, layer.clone(), s.source)
         }
         (None, Some(src)) => {
             let f = build_field(scene, &key!["material", "color"], src, c.path.as_ref(), None)?;
-            (f, c.map, color_grid)
+            (f, c.map, color_grid, format!("{src:?}").to_lowercase(), src)
         }
         _ => {
             return Err(scene.error_at(
@@ -202,6 +202,15 @@ fn build_color(
             }
         })
         .collect();
+    // the data values at t = 0 and 1: the mapping's bounds, symmetric for `zero`
+    let range = if identity {
+        (-1.0, 1.0)
+    } else if mapping.range == Range::Zero {
+        let m = stats.lo.abs().max(stats.hi.abs());
+        (-m, m)
+    } else {
+        (stats.lo, stats.hi)
+    };
     Ok(ColorField {
         t: Grid {
             width: w,
@@ -209,6 +218,7 @@ fn build_color(
             data: t,
         },
         map,
+        key: Some(crate::shade::ColorKey { name, source, range }),
     })
 }
 

@@ -28,6 +28,20 @@ pub struct ColorField {
     pub t: Grid<f32>,
     /// The colour map.
     pub map: ColorMap,
+    /// What the colour shows, for the legend's colour bar: a name, the data's units,
+    /// and the data values at t = 0 and t = 1.
+    pub key: Option<ColorKey>,
+}
+
+/// What a data-driven colour shows: the legend's colour bar.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColorKey {
+    /// The layer's or source's name.
+    pub name: String,
+    /// Where its data came from (which decides its units).
+    pub source: crate::scene::SourceKind,
+    /// The data values at the colour map's two ends, data units.
+    pub range: (f64, f64),
 }
 
 /// Everything shading needs besides the geometry.

@@ -54,6 +54,7 @@ pub fn overlay_shading(maps: &ShapeMaps, kind: OverlayKind, c_range: (f32, f32),
                 data: values,
             },
             map: ColorMap::named(map).expect("built-in map"),
+            key: None,
         }),
     }
 }

@@ -86,12 +86,14 @@ impl App {
             }
         }
         let mut notes = Vec::new();
+        self.prepared.keys.clear();
         let stack = build_layers(
             &self.scene_file,
             &specs,
             &self.prepared.surface,
             self.prepared.derivative,
             &mut notes,
+            &mut self.prepared.keys,
         )?;
         self.prepared.specs = specs;
         self.prepared.stack = stack;
