@@ -203,40 +203,74 @@ pub fn north_on_image(camera: &Camera, depth: f32) -> Option<Vec2> {
     (d.length() > 1e-3 * (camera.width as f32)).then(|| d.normalize())
 }
 
+/// What a legend is drawn from: the view, the layers' keys and the shading.
+#[derive(Clone, Copy, Debug)]
+pub struct LegendInputs<'a> {
+    /// Where it goes.
+    pub place: LegendPlace,
+    /// The view.
+    pub camera: &'a Camera,
+    /// The surface's bounds (world units), for the image's scale at its centre.
+    pub bounds: (Vec3, Vec3),
+    /// Each layer's key.
+    pub keys: &'a [LayerKey],
+    /// Material, lights and data-driven colour.
+    pub shading: &'a Shading,
+    /// True on a georeferenced DEM: a scale bar and north arrow mean something.
+    pub georeferenced: bool,
+}
+
 /// The legend of `prepared`'s render, or `None` where it has none (`none`, or no
 /// layers and nothing to show).
 pub fn legend(prepared: &Prepared) -> Option<Legend> {
-    if prepared.legend == LegendPlace::None {
+    legend_of(LegendInputs {
+        place: prepared.legend,
+        camera: &prepared.camera,
+        bounds: surface_bounds(&prepared.surface),
+        keys: &prepared.keys,
+        shading: &prepared.shading,
+        georeferenced: prepared.georeferenced,
+    })
+}
+
+/// A surface's bounds, world units: its heightfield's or its mesh's.
+pub fn surface_bounds(surface: &crate::surface::Surface) -> (Vec3, Vec3) {
+    match &surface.source {
+        crate::surface::Source::HeightField(hf) => hf.bounds(),
+        crate::surface::Source::Mesh(_) => surface.mesh().bounds(),
+    }
+}
+
+/// The legend of `inputs`, or `None` where it has none.
+pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
+    if inputs.place == LegendPlace::None {
         return None;
     }
-    let camera = &prepared.camera;
-    let (lo, hi) = match &prepared.surface.source {
-        crate::surface::Source::HeightField(hf) => hf.bounds(),
-        crate::surface::Source::Mesh(_) => prepared.surface.mesh().bounds(),
-    };
+    let camera = inputs.camera;
+    let (lo, hi) = inputs.bounds;
     let depth = (0.5 * (lo + hi) - camera.eye).dot(camera.forward);
     let ppm = pixels_per_metre(camera, depth);
-    let layers: Vec<(LayerKey, Vec<SampleSpot>)> = prepared
+    let layers: Vec<(LayerKey, Vec<SampleSpot>)> = inputs
         .keys
         .iter()
         .map(|k| {
             let samples = sample_values(k)
                 .into_iter()
-                .map(|v| sample_spot(k, v, ppm, &prepared.shading))
+                .map(|v| sample_spot(k, v, ppm, inputs.shading))
                 .collect();
             (k.clone(), samples)
         })
         .collect();
     let straight_down = matches!(camera.projection, Projection::Orthographic { .. }) && camera.forward.y < -0.999;
-    let scale_bar = (prepared.georeferenced && straight_down)
+    let scale_bar = (inputs.georeferenced && straight_down)
         .then(|| scale_bar(camera.width, ppm))
         .flatten();
-    let north = if prepared.georeferenced {
+    let north = if inputs.georeferenced {
         north_on_image(camera, depth)
     } else {
         None
     };
-    let color = prepared
+    let color = inputs
         .shading
         .color
         .as_ref()
@@ -245,7 +279,7 @@ pub fn legend(prepared: &Prepared) -> Option<Legend> {
         return None;
     }
     Some(Legend {
-        place: prepared.legend,
+        place: inputs.place,
         pixels_per_metre: ppm,
         layers,
         scale_bar,

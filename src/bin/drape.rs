@@ -136,12 +136,16 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     // and written as each band is done
     // the legend goes into PNGs of shading (a GeoTIFF's pixels are the map, an EXR's data)
     let (w, h) = (prepared.camera.width, prepared.camera.height);
+    let t = Instant::now();
     let panel = match drape::legend::legend(&prepared) {
         Some(l) if kind == drape::output::ImageKind::Png && prepared.options.aov == drape::image::Aov::Shading => {
             Some((drape::legend::draw(&l, (w, h))?, l.place))
         }
         _ => None,
     };
+    if panel.is_some() {
+        prepared.timings.push(("legend", t.elapsed()));
+    }
     let direct = if eight_bit && drape::render::renders_rgba8_bands(&prepared, &selection) {
         let made = match &panel {
             None => drape::output::write_rgba8_bands(&prepared.output, w, h, geo.as_ref(), |band, sink| {

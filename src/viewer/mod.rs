@@ -52,6 +52,10 @@ struct App {
     cursor: Vec2,
     error: Option<Error>,
     egui: egui::Context,
+    /// The legend shown in the panel, and what it was drawn from (gains, sigmas, camera,
+    /// material and lights), so it is redrawn only when one changes.
+    legend: Option<(egui::TextureHandle, [usize; 2])>,
+    legend_of: String,
 }
 
 impl App {
@@ -117,18 +121,68 @@ impl App {
         Ok(path)
     }
 
+    /// Redraws the panel's legend (the PNG legend, `crate::legend`) when the gains,
+    /// sigmas, camera, material or lights it shows have changed.
+    fn update_legend(&mut self, camera: &Camera) -> Result<()> {
+        let p = &self.prepared;
+        let of = format!(
+            "{:?}{:?}{:?}{:?}{:?}",
+            self.panel.gains, self.panel.sigmas, camera, p.shading.material, p.shading.lighting_view
+        );
+        if of == self.legend_of {
+            return Ok(());
+        }
+        self.legend_of = of;
+        // the panel's gains, by layer name
+        let mut keys = p.keys.clone();
+        for key in keys.iter_mut() {
+            if let Some(k) = p.stack.layers().iter().position(|l| l.name == key.name) {
+                key.gain = self.panel.gains[k];
+            }
+        }
+        let inputs = crate::legend::LegendInputs {
+            place: crate::scene::LegendPlace::Right,
+            camera,
+            bounds: crate::legend::surface_bounds(&p.surface),
+            keys: &keys,
+            shading: &p.shading,
+            georeferenced: p.georeferenced,
+        };
+        self.legend = match crate::legend::legend_of(inputs) {
+            Some(l) => {
+                let panel = crate::legend::draw(&l, (0, 0))?;
+                let size = [panel.width as usize, panel.height as usize];
+                let image = egui::ColorImage::from_rgba_unmultiplied(size, &panel.rgba);
+                let tex = self.egui.load_texture("legend", image, egui::TextureOptions::NEAREST);
+                Some((tex, size))
+            }
+            None => None,
+        };
+        Ok(())
+    }
+
     fn frame(&mut self) -> Result<()> {
         if std::mem::take(&mut self.panel.rebuild) {
             self.rebuild_layers()?;
         }
         let camera = self.camera();
+        self.update_legend(&camera)?;
+        let legend = self.legend.clone();
         let gfx = self.gfx.as_mut().expect("initialised");
         let raw = gfx.egui_state.take_egui_input(&gfx.window);
         let names: Vec<String> = self.prepared.stack.layers().iter().map(|l| l.name.clone()).collect();
         let (panel, shading) = (&mut self.panel, &mut self.prepared.shading);
         let output = self.egui.run_ui(raw, |ui| {
             egui::Panel::right("controls").exact_size(300.0).show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| panel::controls(ui, panel, &names, shading));
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    panel::controls(ui, panel, &names, shading);
+                    if let Some((tex, size)) = &legend {
+                        ui.separator();
+                        ui.label("Legend");
+                        let size = egui::vec2(size[0] as f32, size[1] as f32);
+                        ui.image(egui::load::SizedTexture::new(tex.id(), size));
+                    }
+                });
             });
         });
         let shading = &self.prepared.shading;
@@ -267,6 +321,8 @@ pub fn run(prepared: Prepared, scene_file: LoadedScene, opts: ViewOptions) -> Re
         cursor: Vec2::ZERO,
         error: None,
         egui: egui::Context::default(),
+        legend: None,
+        legend_of: String::new(),
     };
     event_loop
         .run_app(&mut app)
