@@ -266,6 +266,7 @@ fn bad_meshes_exit_1_with_a_clear_message() {
     std::fs::copy(repo("tests/data/fuzz/glb_header_length_2.glb"), d.join("fuzzed.glb")).unwrap();
     std::fs::copy(repo("tests/data/fuzz/glb_vec2_position.glb"), d.join("vec2.glb")).unwrap();
     std::fs::copy(repo("tests/data/fuzz/gltf_count_0.gltf"), d.join("count0.gltf")).unwrap();
+    std::fs::copy(repo("tests/data/fuzz/gltf_data_uri_not_utf8.gltf"), d.join("uri.gltf")).unwrap();
     // the same UV-covering quad 70 times (duplicated faces): rasterising its UVs would
     // cost 70 grids (2.5 M copies ran for hours); 60 copies are accepted
     let stacked = |copies: usize| {
@@ -304,6 +305,7 @@ fn bad_meshes_exit_1_with_a_clear_message() {
             "POSITION: accessor 0 holds Vec2 elements; glTF requires Vec3",
         ),
         ("count0.gltf", "POSITION: accessor 0 has count 0"),
+        ("uri.gltf", "percent-escapes are not UTF-8"),
     ] {
         let o = cli(d, &["render", "--mesh", file, "-o", "out.png"]);
         let e = String::from_utf8_lossy(&o.stderr);

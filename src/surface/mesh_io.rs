@@ -497,6 +497,14 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let doc = gltf::Document::from_json(root).map_err(|e| bad(format!("invalid glTF: {e}")))?;
     for b in doc.buffers() {
         if let gltf::buffer::Source::Uri(uri) = b.source() {
+            // the gltf crate percent-decodes a URI and unwraps the result as UTF-8
+            // (gltf 1.4.1 import.rs:50): a %XX escape that is not UTF-8 would panic there
+            if urlencoding::decode(uri).is_err() {
+                return Err(bad(format!(
+                    "buffer {} has a URI whose percent-escapes are not UTF-8 text",
+                    b.index()
+                )));
+            }
             if !uri.starts_with("data:") && !safe_relative_uri(uri) {
                 return Err(bad(format!(
                     "buffer {} has URI {uri:?}, which leaves the file's folder or is absolute; drape only reads buffers beside the file",
