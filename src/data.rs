@@ -336,26 +336,23 @@ pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize
     if let (true, Source::HeightField(hf)) = (reads_gradients, &surface.source) {
         hf.prepare_gradients_for(width * height);
     }
+    let uv_at = |i: usize, j: usize| Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
     let mut data = vec![0.0f32; width * height];
     data.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
         for (i, out) in row.iter_mut().enumerate() {
-            let uv = Vec2::new((i as f32 + 0.5) / width as f32, (j as f32 + 0.5) / height as f32);
-            *out = field.sample(surface, uv);
+            *out = field.sample(surface, uv_at(i, j));
         }
     });
     let mut grid = Grid { width, height, data };
     if let Source::Mesh(bake) = &surface.source {
         // texels in no UV chart take their neighbours' data, so that a sample at a chart's
         // edge (a box projection's seam, a cube's edge) does not blend toward flat
-        let mut known: Vec<bool> = (0..width * height)
-            .map(|k| {
-                let uv = Vec2::new(
-                    ((k % width) as f32 + 0.5) / width as f32,
-                    ((k / width) as f32 + 0.5) / height as f32,
-                );
-                bake.at(uv).is_some()
-            })
-            .collect();
+        let mut known = vec![false; width * height];
+        known.par_chunks_mut(width).enumerate().for_each(|(j, row)| {
+            for (i, k) in row.iter_mut().enumerate() {
+                *k = bake.at(uv_at(i, j)).is_some();
+            }
+        });
         grid.fill_gutter(&mut known, GUTTER_TEXELS, |around| {
             let valid = around.iter().filter(|v| !v.is_nan());
             let (sum, count) = valid.fold((0.0f64, 0usize), |(s, c), &v| (s + f64::from(v), c + 1));

@@ -226,19 +226,11 @@ pub fn legend(prepared: &Prepared) -> Option<Legend> {
     legend_of(LegendInputs {
         place: prepared.legend,
         camera: &prepared.camera,
-        bounds: surface_bounds(&prepared.surface),
+        bounds: prepared.surface.bounds(),
         keys: &prepared.keys,
         shading: &prepared.shading,
-        georeferenced: prepared.georeferenced,
+        georeferenced: prepared.surface.georeferenced(),
     })
-}
-
-/// A surface's bounds, world units: its heightfield's or its mesh's.
-pub fn surface_bounds(surface: &crate::surface::Surface) -> (Vec3, Vec3) {
-    match &surface.source {
-        crate::surface::Source::HeightField(hf) => hf.bounds(),
-        crate::surface::Source::Mesh(_) => surface.mesh().bounds(),
-    }
 }
 
 /// The legend of `inputs`, or `None` where it has none.
@@ -461,6 +453,26 @@ pub fn canvas(image: (u32, u32), panel: &Panel, place: LegendPlace) -> ((u32, u3
         LegendPlace::Bottom => ((image.0.max(panel.width), image.1 + panel.height), (0, image.1)),
         _ => ((image.0 + panel.width, image.1.max(panel.height)), (image.0, 0)),
     }
+}
+
+/// Writes a PNG of an image of `image` pixels with `panel` at `place`, atomically, as it
+/// is made: `produce` hands the image's 8-bit rows ([`crate::output::png_pixel`]'s
+/// encoding), in order and whole, to the sink it is given, `band` rows at a time; they
+/// reach the file laid out on the canvas as they come.
+pub fn write_png_with_panel<T>(
+    path: &std::path::Path,
+    image: (u32, u32),
+    panel: &Panel,
+    place: LegendPlace,
+    produce: impl FnOnce(u32, &mut (dyn FnMut(&[u8]) -> Result<()> + Send)) -> Result<T>,
+) -> Result<T> {
+    let mut composer = Composer::new(image, panel, place);
+    let (width, height) = composer.size();
+    crate::output::write_rgba8_bands(path, width, height, None, |band, sink| {
+        let made = produce(band, &mut |rows| sink(&composer.rows(rows)))?;
+        sink(&composer.rest())?;
+        Ok(made)
+    })
 }
 
 /// Lays the image's 8-bit rows out on the canvas with the panel, row by row as they

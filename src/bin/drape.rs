@@ -153,15 +153,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
                     .expect("renders_rgba8_bands said it applies")
             }),
             Some((panel, place)) => {
-                let mut composer = drape::legend::Composer::new((w, h), panel, *place);
-                let (cw, ch) = composer.size();
-                drape::output::write_rgba8_bands(&prepared.output, cw, ch, None, |band, sink| {
-                    let made = drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, |rows| {
-                        sink(&composer.rows(rows))
-                    })
-                    .expect("renders_rgba8_bands said it applies")?;
-                    sink(&composer.rest())?;
-                    Ok(made)
+                drape::legend::write_png_with_panel(&prepared.output, (w, h), panel, *place, |band, sink| {
+                    drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
+                        .expect("renders_rgba8_bands said it applies")
                 })
             }
         };
@@ -188,13 +182,15 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             match (&geo, &panel) {
                 (Some(tags), _) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &prepared.output)?,
                 (None, Some((panel, place))) => {
-                    let mut rgba = vec![0u8; rendered.image.pixels.len() * 4];
-                    drape::output::rgba8_into(&rendered.image.pixels, aov, &mut rgba);
-                    let mut composer = drape::legend::Composer::new((w, h), panel, *place);
-                    let mut canvas = composer.rows(&rgba);
-                    canvas.extend(composer.rest());
-                    let (cw, ch) = composer.size();
-                    drape::output::write_rgba8(&prepared.output, &canvas, cw, ch, None)?
+                    drape::legend::write_png_with_panel(&prepared.output, (w, h), panel, *place, |band, sink| {
+                        let mut bytes = Vec::new();
+                        for rows in rendered.image.pixels.chunks((band.max(1) * w) as usize) {
+                            bytes.resize(rows.len() * 4, 0);
+                            drape::output::rgba8_into(rows, aov, &mut bytes);
+                            sink(&bytes)?;
+                        }
+                        Ok(())
+                    })?
                 }
                 (None, None) => drape::output::write_image(&rendered.image, aov, &prepared.output)?,
             }

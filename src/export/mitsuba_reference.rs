@@ -40,7 +40,6 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         warnings: Vec::new(),
         keys: Vec::new(),
         legend: crate::scene::LegendPlace::None,
-        georeferenced: false,
         timings: Vec::new(),
         specs: p.specs.clone(),
         derivative: p.derivative,

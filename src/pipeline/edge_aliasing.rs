@@ -41,20 +41,12 @@ const TAIL: f64 = 0.001;
 
 /// The discontinuities of a mesh in one view: the share of the surface's pixels that
 /// edges of each jump angle and image direction cross.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct EdgeCensus {
     /// Share of the surface's pixels crossed by edges of jump class `j` (degrees
     /// `(j + 0.5) * 5`) and direction class `d` (degrees `d..d + 1` from the nearer pixel
     /// axis), at `j * 45 + d`.
     pub shares: Vec<f64>,
-    /// Surface pixels in view (covered by any triangle).
-    pub surface_pixels: f64,
-    /// Length in view of the crease edges, pixels.
-    pub crease_px: f64,
-    /// Length in view of the contour and open-boundary edges with surface behind, pixels.
-    pub contour_px: f64,
-    /// False when the mesh was too large to scan ([`MAX_SCANNED_TRIANGLES`]).
-    pub scanned: bool,
 }
 
 impl EdgeCensus {
@@ -62,7 +54,6 @@ impl EdgeCensus {
     fn empty() -> EdgeCensus {
         EdgeCensus {
             shares: vec![0.0; JUMP_BINS * DIRECTION_BINS],
-            ..EdgeCensus::default()
         }
     }
 
@@ -72,7 +63,8 @@ impl EdgeCensus {
     }
 
     /// Adds an edge of `len` pixels on the image at `direction` (radians from the image's
-    /// x axis) across which the normal turns by `jump` degrees, over `surface` pixels.
+    /// x axis) across which the normal turns by `jump` degrees, as the pixels it crosses
+    /// (the census then divides by the surface's pixels).
     fn add(&mut self, len: f64, direction: f64, jump: f64) {
         let quarter = direction.rem_euclid(std::f64::consts::FRAC_PI_2);
         let folded = quarter.min(std::f64::consts::FRAC_PI_2 - quarter).to_degrees();
@@ -199,10 +191,11 @@ fn coverage_errors(n: u32) -> &'static [Vec<Line>] {
 /// angle. Vertices are welded by position, so seams of UVs or normals are found as
 /// edges; an edge is a crease where the two faces' normals at a shared corner differ by
 /// more than [`CREASE_MIN_DEG`], a contour where one face turns toward the eye and the
-/// other away, a boundary where it has one face.
-pub fn census(mesh: &Mesh, camera: &Camera) -> EdgeCensus {
+/// other away, a boundary where it has one face. `None` past [`MAX_SCANNED_TRIANGLES`]:
+/// not measured.
+pub fn census(mesh: &Mesh, camera: &Camera) -> Option<EdgeCensus> {
     if mesh.triangles.len() > MAX_SCANNED_TRIANGLES {
-        return EdgeCensus::empty();
+        return None;
     }
     let (w, h) = (camera.width as f32, camera.height as f32);
     let pixel = |p: Vec3| camera.to_pixel(p);
@@ -227,7 +220,6 @@ pub fn census(mesh: &Mesh, camera: &Camera) -> EdgeCensus {
         front[t] = n.dot(camera.to_eye((p[0] + p[1] + p[2]) / 3.0)) > 0.0;
     }
     let nearest = NearestNormals::of(mesh, camera);
-    let surface_pixels = nearest.covered_pixels();
     // half-edges keyed by their welded ends, smaller first
     let mut half: Vec<(u64, u32, u8)> = Vec::with_capacity(3 * mesh.triangles.len());
     for (t, tri) in mesh.triangles.iter().enumerate() {
@@ -239,19 +231,7 @@ pub fn census(mesh: &Mesh, camera: &Camera) -> EdgeCensus {
         }
     }
     half.sort_unstable();
-    let mut census = EdgeCensus {
-        surface_pixels,
-        scanned: true,
-        ..EdgeCensus::empty()
-    };
-    let mut add = |len: f64, direction: f64, jump: f64, contour: bool| {
-        census.add(len, direction, jump);
-        if contour {
-            census.contour_px += len;
-        } else {
-            census.crease_px += len;
-        }
-    };
+    let mut census = EdgeCensus::empty();
     let corner_normal = |t: u32, at: u32| {
         let tri = mesh.triangles[t as usize];
         tri.iter()
@@ -302,7 +282,7 @@ pub fn census(mesh: &Mesh, camera: &Camera) -> EdgeCensus {
                         .lerp(mesh.normals[corner(1)], f)
                         .normalize_or_zero();
                     let jump = f64::from(near.dot(behind).clamp(-1.0, 1.0)).acos().to_degrees();
-                    add(len / 3.0, direction, jump, true);
+                    census.add(len / 3.0, direction, jump);
                 }
             }
             continue;
@@ -316,14 +296,14 @@ pub fn census(mesh: &Mesh, camera: &Camera) -> EdgeCensus {
             })
             .fold(0.0, f64::max);
         if jump > CREASE_MIN_DEG {
-            add(len, direction, jump, false);
+            census.add(len, direction, jump);
         }
     }
-    let per_pixel = 1.0 / census.surface_pixels.max(1.0);
+    let per_pixel = 1.0 / nearest.covered_pixels().max(1.0);
     for s in &mut census.shares {
         *s *= per_pixel;
     }
-    census
+    Some(census)
 }
 
 /// The nearest surface's interpolated normal at each pixel centre of the view (zero where

@@ -49,9 +49,6 @@ pub struct Prepared {
     pub keys: Vec<layers::LayerKey>,
     /// Where the legend goes in a PNG output.
     pub legend: crate::scene::LegendPlace,
-    /// True when the surface is a georeferenced DEM (a scale bar and north arrow mean
-    /// something).
-    pub georeferenced: bool,
     /// What a user should hear even without `--verbose`: a quality level that cannot meet
     /// its budget here, and why.
     pub warnings: Vec<String>,
@@ -146,7 +143,6 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
     let mut keys = Vec::new();
     let stack = build_layers(scene, &specs, &surface, derivative, &mut notes, &mut keys)?;
-    let georeferenced = matches!(&surface.source, crate::surface::Source::HeightField(hf) if hf.georef.is_some());
     let legend = ov.legend.or(scene.spec.legend.place).unwrap_or(match surface.source {
         crate::surface::Source::HeightField(_) => crate::scene::LegendPlace::Right,
         crate::surface::Source::Mesh(_) => crate::scene::LegendPlace::None,
@@ -163,7 +159,6 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
         warnings,
         keys,
         legend,
-        georeferenced,
         surface,
         stack,
         shading,
@@ -206,12 +201,12 @@ fn quality_plan(
             let mesh = hf.to_mesh(step);
             (
                 quality::mesh_pixels_per_metre(&mesh, surface.uv_extent, camera),
-                Some(edge_aliasing::census(&mesh, camera)),
+                edge_aliasing::census(&mesh, camera),
             )
         }
         crate::surface::Source::Mesh(_) => (
             quality::mesh_pixels_per_metre(surface.mesh(), surface.uv_extent, camera),
-            Some(edge_aliasing::census(surface.mesh(), camera)),
+            edge_aliasing::census(surface.mesh(), camera),
         ),
     };
     let pixels = (camera.width as u64 * camera.height as u64).max(1);

@@ -392,15 +392,16 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], view: &ViewMeasure, fixed: F
     // texels at one texel per sigma, summed over the layers' maps
     let texels_at_one: f64 = layers.iter().map(|l| view.spot_area / (l.sigma * l.sigma)).sum();
     let work = |t: f64, n: u32| view.texel_cost * texels_at_one * t * t + view.pixels * f64::from(n * n);
-    let sampled: Vec<(u32, f64)> = sample_choices.iter().map(|&n| (n, sampling(n) + edge(n))).collect();
+    // (samples, the bumps' error, the edges' error) for each choice, each computed once
+    let sampled: Vec<(u32, f64, f64)> = sample_choices.iter().map(|&n| (n, sampling(n), edge(n))).collect();
     let cheapest = texel_choices
         .iter()
         .flat_map(|&t| {
             let m = map_error(t);
             sampled
                 .iter()
-                .filter(move |(_, e)| m + e <= budget)
-                .map(move |&(n, _)| (t, n))
+                .filter(move |(_, bumps, edges)| m + bumps + edges <= budget)
+                .map(move |&(n, _, _)| (t, n))
         })
         .min_by(|a, b| work(a.0, a.1).total_cmp(&work(b.0, b.1)));
     let (texels_per_sigma, supersample) = cheapest.unwrap_or_else(|| {
@@ -411,20 +412,21 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], view: &ViewMeasure, fixed: F
             .unwrap_or_else(|| texel_choices.last().copied().unwrap_or(64.0));
         (t, sample_choices.last().copied().unwrap_or(most))
     });
-    let map_deg = if layers.is_empty() {
-        0.0
-    } else {
-        map_error(texels_per_sigma)
-    };
+    let (_, sampling_deg, edge_deg) = sampled.iter().copied().find(|s| s.0 == supersample).unwrap_or((
+        supersample,
+        sampling(supersample),
+        edge(supersample),
+    ));
     QualityPlan {
         quality,
         texels_per_sigma,
         truncate,
         supersample,
         full_resolution: quality.full_resolution(fixed.dem_level),
-        map_deg,
-        sampling_deg: sampling(supersample),
-        edge_deg: edge(supersample),
+        // no layers: no maps, and map_error's fold is 0
+        map_deg: map_error(texels_per_sigma),
+        sampling_deg,
+        edge_deg,
         edge_share: view.edges.as_ref().map(|e| e.share()),
         sigma_px: if layers.is_empty() { f64::NAN } else { sigma_px },
     }

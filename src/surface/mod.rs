@@ -108,6 +108,20 @@ pub fn measure_uv_extent(mesh: &Mesh) -> Vec2 {
 }
 
 impl Surface {
+    /// True for a DEM with a georeference (a scale bar and north arrow mean something).
+    pub fn georeferenced(&self) -> bool {
+        matches!(&self.source, Source::HeightField(hf) if hf.georef.is_some())
+    }
+
+    /// Axis-aligned bounds (min, max), world units: the heightfield's, without building
+    /// its triangle mesh, or the mesh's.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        match &self.source {
+            Source::HeightField(hf) => hf.bounds(),
+            Source::Mesh(_) => self.mesh().bounds(),
+        }
+    }
+
     /// Builds a terrain surface from a heightfield, with a mesh whose vertex grid has at
     /// most `max_side` vertices along its longer side (the full grid when it fits).
     pub fn from_heightfield(hf: HeightField, max_side: usize) -> Surface {

@@ -143,10 +143,10 @@ impl App {
         let inputs = crate::legend::LegendInputs {
             place: crate::scene::LegendPlace::Right,
             camera,
-            bounds: crate::legend::surface_bounds(&p.surface),
+            bounds: p.surface.bounds(),
             keys: &keys,
             shading: &p.shading,
-            georeferenced: p.georeferenced,
+            georeferenced: p.surface.georeferenced(),
         };
         self.legend = match crate::legend::legend_of(inputs) {
             Some(l) => {
