@@ -7,6 +7,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Grid;
+use crate::raster::placement::{Placement, Side};
+pub use crate::raster::placement::{Resample, WarpMethod};
 use crate::raster::GeoRef;
 use crate::surface::{Source, Surface};
 
@@ -23,13 +25,15 @@ pub enum Field {
     Northness,
     /// sin(aspect): +1 facing east, -1 facing west, 0 on flats.
     Eastness,
-    /// A raster, resampled bilinearly by georeference when both it and the surface have
-    /// one in the same kind of CRS, else by UV.
+    /// A raster, placed on the surface by georeference (reprojected when its CRS is not
+    /// the DEM's) or, without one, stretched over the UV square.
     Raster {
-        /// The cells (row 0 north), NaN for nodata.
+        /// The cells (row 0 north), NaN for nodata; class values for categorical rasters.
         grid: Grid<f32>,
-        /// Its georeference, if any.
-        georef: Option<GeoRef>,
+        /// Surface UV to raster UV.
+        placement: Placement,
+        /// Bilinear (continuous data) or nearest (classes).
+        resample: Resample,
     },
     /// Linear gradient from -1 to +1 across the domain along `angle` (degrees, 0 = +u /
     /// east, 90 = up the image / north): the seed's Figure 2.23.
@@ -60,6 +64,31 @@ pub enum Field {
 }
 
 impl Field {
+    /// A raster in the DEM's CRS (or with no CRS): placed by georeference when both it
+    /// and `surface` have one, else stretched over the UV square; bilinear.
+    pub fn raster_by_georef(grid: Grid<f32>, georef: Option<GeoRef>, surface: &Surface) -> Field {
+        let placement = match (&surface.source, georef) {
+            (Source::HeightField(hf), Some(r)) if hf.georef.is_some() => Placement::affine(
+                &Side {
+                    georef: hf.georef.unwrap(),
+                    size: (hf.width, hf.height),
+                    to_native: 1.0,
+                },
+                &Side {
+                    georef: r,
+                    size: (grid.width, grid.height),
+                    to_native: 1.0,
+                },
+            ),
+            _ => Placement::Uv,
+        };
+        Field::Raster {
+            grid,
+            placement,
+            resample: Resample::Bilinear,
+        }
+    }
+
     /// True for synthetic fields, whose values are already in modulation units.
     pub fn is_synthetic(&self) -> bool {
         matches!(
@@ -80,10 +109,6 @@ impl Field {
     /// terrain variables are read from the geometry: elevation is world Y, slope the angle
     /// of the normal from +Y, aspect the compass direction its horizontal part points to.
     pub fn sample(&self, surface: &Surface, uv: Vec2) -> f32 {
-        let hf = match &surface.source {
-            Source::HeightField(hf) => Some(hf),
-            Source::Mesh(_) => None,
-        };
         // Elevation and the unexaggerated unit normal at uv.
         let geometry = || -> Option<(f32, Vec3)> {
             match &surface.source {
@@ -108,20 +133,19 @@ impl Field {
             }),
             Field::Northness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::cos)),
             Field::Eastness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::sin)),
-            Field::Raster { grid, georef } => {
-                let target = match (hf.and_then(|h| h.georef), georef) {
-                    (Some(s), Some(r)) if s.geographic == r.geographic => {
-                        let (w, h) = hf.map(|h| (h.width, h.height)).unwrap();
-                        let (x, y) = s.uv_to_crs(uv.x as f64, uv.y as f64, w, h);
-                        let (u, v) = r.crs_to_uv(x, y, grid.width, grid.height);
-                        Vec2::new(u as f32, v as f32)
-                    }
-                    _ => uv,
-                };
+            Field::Raster {
+                grid,
+                placement,
+                resample,
+            } => {
+                let target = placement.raster_uv(uv);
                 if !(0.0..=1.0).contains(&target.x) || !(0.0..=1.0).contains(&target.y) {
                     f32::NAN
                 } else {
-                    grid.sample_valid(target)
+                    match resample {
+                        Resample::Bilinear => grid.sample_valid(target),
+                        Resample::Nearest => grid.sample_nearest(target),
+                    }
                 }
             }
             Field::Gradient { angle } => along(*angle, uv, surface.uv_extent) as f32,

@@ -142,6 +142,14 @@ impl Grid<f32> {
     pub fn sample_valid(&self, uv: Vec2) -> f32 {
         sample_valid(self.width, self.height, &self.data, uv)
     }
+
+    /// The cell `uv` (0..1 over the cell edges) falls in: no blending, for classes.
+    #[inline]
+    pub fn sample_nearest(&self, uv: Vec2) -> f32 {
+        let i = ((uv.x * self.width as f32) as usize).min(self.width.saturating_sub(1));
+        let j = ((uv.y * self.height as f32) as usize).min(self.height.saturating_sub(1));
+        self.data[j * self.width + i]
+    }
 }
 
 /// [`Grid::sample_valid`] on a bare row-major `width x height` slice.

@@ -130,6 +130,10 @@ pub fn pixels_per_metre(camera: &Camera, depth: f32) -> f64 {
 /// The data values a layer's samples show: low, middle and high of the mapping's bounds
 /// (for a signed or zero-centred mapping, its negative end dimples).
 pub fn sample_values(key: &LayerKey) -> Vec<f64> {
+    if !key.classes.is_empty() {
+        // a categorical layer shows each class (its value is modulation already)
+        return key.classes.iter().take(MAX_CLASSES).map(|c| c.value).collect();
+    }
     let (lo, hi) = (key.stats.lo, key.stats.hi);
     match key.mapping.range {
         Range::Zero => {
@@ -280,10 +284,48 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
     })
 }
 
-/// Height of one layer's block for its tallest sample.
-fn block_height(samples: &[SampleSpot]) -> u32 {
-    let patch = samples.iter().map(|s| s.side).max().unwrap_or(MIN_PATCH);
-    44 + patch + 22
+/// Most classes a categorical layer's legend lists (the rest are counted).
+pub const MAX_CLASSES: usize = 12;
+
+/// Where each sample goes in its layer's block (pixels right of the block's text and
+/// below its title lines), rows wrapped at the block's width; and the rows' height.
+fn sample_layout(samples: &[SampleSpot], labels: &[String]) -> (Vec<(i32, i32)>, u32) {
+    let (mut x, mut y, mut row) = (0i32, 0i32, 0u32);
+    let mut at = Vec::with_capacity(samples.len());
+    for (s, label) in samples.iter().zip(labels) {
+        // 13 px text is about 7 px a character
+        let w = s.side.max(60).max(7 * label.chars().count() as u32) as i32;
+        if x > 0 && x + w > BLOCK_WIDTH as i32 - 24 {
+            (x, y) = (0, y + (row + 22) as i32);
+            row = 0;
+        }
+        at.push((x, y));
+        x += w + 14;
+        row = row.max(s.side);
+    }
+    (at, y as u32 + row.max(MIN_PATCH) + 22)
+}
+
+/// Each sample's label: its class's, or its value with a short unit.
+fn sample_labels(key: &LayerKey, samples: &[SampleSpot]) -> Vec<String> {
+    let short = match key.source {
+        SourceKind::Slope | SourceKind::Aspect => "°",
+        SourceKind::Elevation => " m",
+        _ => "",
+    };
+    samples
+        .iter()
+        .enumerate()
+        .map(|(n, s)| match key.classes.get(n) {
+            Some(c) => c.label.clone(),
+            None => format!("{}{short}", trim(s.value)),
+        })
+        .collect()
+}
+
+/// Height of one layer's block for its samples.
+fn block_height(key: &LayerKey, samples: &[SampleSpot]) -> u32 {
+    44 + sample_layout(samples, &sample_labels(key, samples)).1
 }
 
 /// Height of the scale bar and north arrow's block.
@@ -299,7 +341,7 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
     let mut blocks: Vec<(u32, u32)> = legend
         .layers
         .iter()
-        .map(|(_, s)| (BLOCK_WIDTH, block_height(s)))
+        .map(|(k, s)| (BLOCK_WIDTH, block_height(k, s)))
         .collect();
     if legend.color.is_some() {
         blocks.push((BLOCK_WIDTH, COLOR_BLOCK));
@@ -343,7 +385,11 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
         let text = |size: u32| ("sans-serif", size).into_font().color(&BLACK);
         for (k, (key, samples)) in legend.layers.iter().enumerate() {
             let (x0, y0) = (at[k].0 as i32 + 12, at[k].1 as i32);
-            let unit = units(key.source);
+            let unit = match key.classes.len() {
+                0 => units(key.source).to_string(),
+                n if n > MAX_CLASSES => format!("classes; {} more not shown", n - MAX_CLASSES),
+                _ => "classes".to_string(),
+            };
             let title = if unit.is_empty() {
                 key.name.clone()
             } else {
@@ -362,14 +408,10 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
                 }
             );
             root.draw(&Text::new(size, (x0, y0 + 20), text(13))).map_err(fail)?;
-            let mut x = x0;
-            let top = y0 + 40;
-            let short = match key.source {
-                SourceKind::Slope | SourceKind::Aspect => "°",
-                SourceKind::Elevation => " m",
-                _ => "",
-            };
-            for s in samples {
+            let labels = sample_labels(key, samples);
+            let layout = sample_layout(samples, &labels).0;
+            for (n, s) in samples.iter().enumerate() {
+                let (x, top) = (x0 + layout[n].0, y0 + 40 + layout[n].1);
                 for j in 0..s.side {
                     for i in 0..s.side {
                         let c = s.pixels[(j * s.side + i) as usize];
@@ -384,10 +426,8 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
                     let ring = Circle::new(centre, sigma_px.round() as i32, RGBColor(200, 60, 40).stroke_width(1));
                     root.draw(&ring).map_err(fail)?;
                 }
-                let label = format!("{}{short}", trim(s.value));
-                root.draw(&Text::new(label, (x, top + s.side as i32 + 4), text(13)))
+                root.draw(&Text::new(labels[n].clone(), (x, top + s.side as i32 + 4), text(13)))
                     .map_err(fail)?;
-                x += s.side.max(60) as i32 + 14;
             }
         }
         if let Some((key, map)) = &legend.color {

@@ -36,6 +36,9 @@ pub struct SurfaceSpec {
     pub elevation_offset: Option<f64>,
     /// Extra nodata value (file units) on top of the file's own.
     pub nodata: Option<f64>,
+    /// The DEM's CRS (`"EPSG:n"`, a proj string or WKT) when its file names none or names
+    /// it wrongly: raster layers in another CRS are reprojected onto it.
+    pub crs: Option<String>,
     /// A generated shape instead of a file: `sphere` or `torus`.
     pub shape: Option<ShapeKind>,
     /// Sphere radius or torus major radius, metres (default 1).
@@ -121,6 +124,38 @@ pub enum SourceKind {
     Constant,
 }
 
+/// One class of a categorical raster: its value, or its value and legend label.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ClassSpec {
+    /// The value the class's cells take (data units).
+    Value(f64),
+    /// The value and a label for the legend.
+    Labelled {
+        /// The value the class's cells take (data units).
+        value: f64,
+        /// What the legend calls the class (default: its code).
+        label: Option<String>,
+    },
+}
+
+impl ClassSpec {
+    /// The class's value.
+    pub fn value(&self) -> f64 {
+        match self {
+            ClassSpec::Value(v) | ClassSpec::Labelled { value: v, .. } => *v,
+        }
+    }
+
+    /// The class's label, if it has one.
+    pub fn label(&self) -> Option<&str> {
+        match self {
+            ClassSpec::Value(_) => None,
+            ClassSpec::Labelled { label, .. } => label.as_deref(),
+        }
+    }
+}
+
 /// `[[layers]]`: one data layer.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -131,6 +166,17 @@ pub struct LayerSpec {
     pub source: SourceKind,
     /// Raster file for `source = "raster"`, relative to the scene file.
     pub path: Option<PathBuf>,
+    /// The raster's CRS (`"EPSG:n"`, a proj string or WKT) when its file names none or
+    /// names it wrongly.
+    pub crs: Option<String>,
+    /// Categorical rasters: class code -> value (and legend label); cells are then
+    /// resampled by nearest neighbour and every class present must be listed.
+    pub classes: Option<std::collections::BTreeMap<String, ClassSpec>>,
+    /// Raster resampling: `bilinear` (default) or `nearest` (the default with `classes`).
+    pub resample: Option<crate::data::Resample>,
+    /// How surface points are carried into another CRS: `lattice` (default: exact at a
+    /// lattice refined until it is within 0.01 cells) or `exact` (every texel).
+    pub warp: Option<crate::data::WarpMethod>,
     /// Gradient/step direction, degrees (0 = +u/east, 90 = up the image/north).
     #[serde(default)]
     pub angle: f64,
@@ -246,6 +292,12 @@ pub struct ColorSpec {
     pub source: Option<SourceKind>,
     /// Raster file for `source = "raster"`.
     pub path: Option<PathBuf>,
+    /// The raster's CRS, as for layers.
+    pub crs: Option<String>,
+    /// Categorical rasters: class code -> value, as for layers.
+    pub classes: Option<std::collections::BTreeMap<String, ClassSpec>>,
+    /// Raster resampling, as for layers.
+    pub resample: Option<crate::data::Resample>,
     /// Mapping to 0..1 for the colour map (default percentile 2..98).
     #[serde(default)]
     pub map: Mapping,

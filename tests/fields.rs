@@ -64,14 +64,15 @@ fn rasters_resample_by_georeference() {
     else {
         unreachable!()
     };
-    let same = Field::Raster {
-        grid: Grid {
+    let same = Field::raster_by_georef(
+        Grid {
             width: 30,
             height: 20,
             data: hf.elevation.clone(),
         },
-        georef: Some(g),
-    };
+        Some(g),
+        &s,
+    );
     for k in 0..50 {
         let uv = Vec2::new((k as f32 * 0.618).fract(), (k as f32 * 0.377).fract());
         let (a, b) = (same.sample(&s, uv), Field::Elevation.sample(&s, uv));
@@ -86,19 +87,13 @@ fn rasters_resample_by_georeference() {
         geographic: false,
         ground_scale: 1.0,
     };
-    let half = Field::Raster {
-        grid: Grid::from_fn(8, 10, |i, _| i as f32),
-        georef: Some(west),
-    };
+    let half = Field::raster_by_georef(Grid::from_fn(8, 10, |i, _| i as f32), Some(west), &s);
     assert!(half.sample(&s, Vec2::new(0.9, 0.5)).is_nan());
     // at u = 0.25 (x = 1075 m) the coarse raster's column centres are at 1010, 1030, ...
     let v = half.sample(&s, Vec2::new(0.25, 0.5));
     assert!((v - (1075.0 - 1010.0) / 20.0).abs() < 1e-3, "{v}");
     // without a georeference: by UV
-    let by_uv = Field::Raster {
-        grid: Grid::from_fn(2, 1, |i, _| i as f32 * 10.0),
-        georef: None,
-    };
+    let by_uv = Field::raster_by_georef(Grid::from_fn(2, 1, |i, _| i as f32 * 10.0), None, &s);
     assert_eq!(by_uv.sample(&s, Vec2::new(0.75, 0.5)), 10.0);
 }
 

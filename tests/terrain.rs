@@ -57,6 +57,7 @@ fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
     let mut out = Vec::new();
     for name in [
         "default",
+        "jacksboro_two_layers",
         "bathymetry",
         "fig2_22_two_layers",
         "fig2_23_gradient",
@@ -160,7 +161,15 @@ fn the_heightfield_tracer_matches_the_triangle_path_in_every_view() {
             assert!(covered > 100, "{name} {view}: the terrain is in view");
             assert!(worst <= 1, "{name} {view}: {worst}/255");
             if max_slope_deg(&p) < 89.0 {
-                assert!(deg <= 0.05, "{name} {view}: normals differ by {deg} degrees");
+                // the two paths' hit points agree within a fixed fraction of a cell; the
+                // normal difference that follows grows with the spots' curvature, which
+                // is proportional to their relief (2 sigmas by default)
+                let relief = p.specs.iter().map(|s| s.relief.unwrap_or(2.0)).fold(2.0, f64::max);
+                let tolerance = 0.05 * relief / 2.0;
+                assert!(
+                    deg <= tolerance,
+                    "{name} {view}: normals differ by {deg} degrees (tolerance {tolerance})"
+                );
             }
             // rays through a shared edge or a silhouette may fall either way
             assert!(

@@ -19,6 +19,7 @@ mod mutations;
 mod perturbation;
 mod quality;
 mod render;
+mod reproject;
 mod shape;
 mod structure;
 mod suite;

@@ -18,7 +18,7 @@ seconds="${1:-30}"
 runs="${2:-1000000}"
 shift $(( $# > 2 ? 2 : $# ))
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(geotiff ascii_grid hgt png obj gltf scene)
+[ ${#targets[@]} -gt 0 ] || targets=(geotiff ascii_grid hgt png obj gltf scene crs)
 
 if ! cargo fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --locked --version 0.13.2

@@ -85,8 +85,13 @@ pub fn content(p: &Prepared, opts: &MitsubaOptions) -> MitsubaContent {
         frame(&mesh.mesh, &dpdu, t, b)
     });
     let kd = p.shading.material.kd;
+    // baked at the normal map's (oversampled) size, not the colour grid's: drape maps the
+    // interpolated data through the colour map, Mitsuba interpolates the baked colours,
+    // and the two agree only where texels are fine enough for the map to be linear
+    // between them (at the colour grid's own size the default scene's terrain colours
+    // measured RMSE 2.4e-3 against Mitsuba)
     let reflectance = p.shading.color.as_ref().map(|c| {
-        let (w, h) = (c.t.width, c.t.height);
+        let (w, h) = (size.0.max(c.t.width), size.1.max(c.t.height));
         Grid::from_fn(w, h, |i, j| {
             kd * p.shading.od_at(glam::Vec2::new(
                 (i as f32 + 0.5) / w as f32,
@@ -190,6 +195,13 @@ pub fn write(
     if let Some(r) = &c.reflectance {
         write_rgb_exr(&dir.join("reflectance.exr"), r.width, r.height, &r.data)?;
         files.push(dir.join("reflectance.exr"));
+    }
+    if let Some(color) = &p.shading.color {
+        // the check's exact colour: the data drape interpolates (t, NaN without data) and
+        // the colour map's table, applied after interpolation as drape does
+        let t: Vec<Vec3> = color.t.data.iter().map(|&t| Vec3::splat(t)).collect();
+        write_rgb_exr(&dir.join("color_data.exr"), color.t.width, color.t.height, &t)?;
+        files.push(dir.join("color_data.exr"));
     }
     put("scene.xml", scene_xml(p, scene, c, opts).as_bytes(), &mut files)?;
     let check = check_json(p, scene, c);
@@ -333,6 +345,11 @@ fn check_json(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent) -> serde_js
         "kd_od": (m.kd * m.od).to_array(),
         "ks_os": (m.ks * m.os).to_array(),
         "reflectance_texture": c.reflectance.as_ref().map(|_| "reflectance.exr"),
+        "color": p.shading.color.as_ref().map(|color| serde_json::json!({
+            "data": "color_data.exr",
+            "lut": color.map.lut.iter().map(|v| v.to_array()).collect::<Vec<_>>(),
+            "no_data_od": m.od.to_array(),
+        })),
         "lights": world.lights.iter().map(|l| serde_json::json!({
             "direction_to_light": l.dir.normalize().to_array(),
             "intensity": l.intensity.to_array(),

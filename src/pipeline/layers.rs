@@ -5,12 +5,11 @@ use std::path::PathBuf;
 
 use glam::Vec2;
 
+use super::raster_source::{raster_field, Class, RasterRequest};
 use crate::data::{modulation_grid, sample_grid, Field, MapMode, Mapping, Range};
 use crate::error::{Error, Result};
-use crate::grid::Grid;
 use crate::key;
 use crate::perturb::{perturbation_map, Derivative, LayerMaps, LayerStack};
-use crate::raster::{read_raster, ReadOptions};
 use crate::scene::{KeyPart, LayerSpec, LoadedScene, SourceKind};
 use crate::spots::{SpotArray, SpotParams};
 use crate::surface::Surface;
@@ -23,6 +22,10 @@ pub fn default_layers(extent: Vec2) -> Vec<LayerSpec> {
         name: Some(name.into()),
         source,
         path: None,
+        crs: None,
+        classes: None,
+        resample: None,
+        warp: None,
         angle: 0.0,
         center: None,
         at: 0.0,
@@ -55,13 +58,52 @@ pub fn default_layers(extent: Vec2) -> Vec<LayerSpec> {
     ]
 }
 
-/// Builds the data field a layer (or the colour) reads.
+/// What a raster source's spec says, from a layer or the colour.
+pub(super) struct RasterSpec<'a> {
+    /// The file (relative to the scene).
+    pub path: Option<&'a PathBuf>,
+    /// Its CRS as the scene gives it.
+    pub crs: Option<&'a str>,
+    /// Its class table.
+    pub classes: Option<&'a std::collections::BTreeMap<String, crate::scene::ClassSpec>>,
+    /// Its resampling.
+    pub resample: Option<crate::data::Resample>,
+    /// Its reprojection method.
+    pub warp: Option<crate::data::WarpMethod>,
+}
+
+impl<'a> RasterSpec<'a> {
+    /// A layer's raster spec.
+    pub fn of_layer(s: &'a LayerSpec) -> Self {
+        RasterSpec {
+            path: s.path.as_ref(),
+            crs: s.crs.as_deref(),
+            classes: s.classes.as_ref(),
+            resample: s.resample,
+            warp: s.warp,
+        }
+    }
+}
+
+/// What building a field reports: `-v` notes, warnings, and a categorical raster's classes.
+pub(super) struct FieldReport<'a> {
+    /// Lines for `-v`.
+    pub notes: &'a mut Vec<String>,
+    /// Lines printed without `-v`.
+    pub warnings: &'a mut Vec<String>,
+    /// A categorical raster's classes (left empty otherwise).
+    pub classes: Vec<Class>,
+}
+
+/// Builds the data field a layer (or the colour) reads on `surface`.
 pub(super) fn build_field(
     scene: &LoadedScene,
     at: &[KeyPart],
     source: SourceKind,
-    path: Option<&PathBuf>,
+    raster: &RasterSpec,
     spec: Option<&LayerSpec>,
+    surface: &Surface,
+    report: &mut FieldReport,
 ) -> Result<Field> {
     Ok(match source {
         SourceKind::Elevation => Field::Elevation,
@@ -72,16 +114,19 @@ pub(super) fn build_field(
         SourceKind::Raster => {
             let mut k = at.to_vec();
             k.push("path".into());
-            let p = path.ok_or_else(|| scene.error_at(&k, "source = \"raster\" needs a path"))?;
-            let r = read_raster(&scene.resolve(p), &ReadOptions::default())?;
-            Field::Raster {
-                grid: Grid {
-                    width: r.width,
-                    height: r.height,
-                    data: r.values,
-                },
-                georef: r.georef,
-            }
+            let p = raster
+                .path
+                .ok_or_else(|| scene.error_at(&k, "source = \"raster\" needs a path"))?;
+            let path = scene.resolve(p);
+            let req = RasterRequest {
+                at,
+                path: &path,
+                crs: raster.crs,
+                classes: raster.classes,
+                resample: raster.resample,
+                warp: raster.warp,
+            };
+            raster_field(scene, &req, surface, report.notes, report.warnings, &mut report.classes)?
         }
         SourceKind::Gradient => Field::Gradient {
             angle: spec.map_or(0.0, |s| s.angle),
@@ -97,6 +142,47 @@ pub(super) fn build_field(
         },
         SourceKind::Constant => Field::Constant(spec.and_then(|s| s.value).unwrap_or(1.0)),
     })
+}
+
+/// The data field of the scene's layer `index` placed on `surface`, and the warnings
+/// placing it gave: the values the renderer reads, for tools and tests that compare them
+/// with another resampler's (`tests/reproject.rs` with gdalwarp's).
+pub fn layer_field(scene: &LoadedScene, surface: &Surface, index: usize) -> Result<(Field, Vec<String>)> {
+    let s = scene
+        .spec
+        .layers
+        .get(index)
+        .ok_or_else(|| scene.error_at(&key!["layers"], format!("there is no layer {index}")))?;
+    let (mut notes, mut warnings) = (Vec::new(), Vec::new());
+    let (field, _) = layer_data(scene, index, s, surface, &mut notes, &mut warnings)?;
+    Ok((field, warnings))
+}
+
+/// The data field of layer `index` (spec `s`) on `surface`, and its classes when it is
+/// categorical.
+pub(super) fn layer_data(
+    scene: &LoadedScene,
+    index: usize,
+    s: &LayerSpec,
+    surface: &Surface,
+    notes: &mut Vec<String>,
+    warnings: &mut Vec<String>,
+) -> Result<(Field, Vec<Class>)> {
+    let mut report = FieldReport {
+        notes,
+        warnings,
+        classes: Vec::new(),
+    };
+    let field = build_field(
+        scene,
+        &key!["layers", index],
+        s.source,
+        &RasterSpec::of_layer(s),
+        Some(s),
+        surface,
+        &mut report,
+    )?;
+    Ok((field, report.classes))
 }
 
 /// Most layers a scene may have.
@@ -123,8 +209,11 @@ pub struct LayerKey {
     pub mapping: crate::data::Mapping,
     /// The bounds the mapping found.
     pub stats: crate::data::MapStats,
-    /// True for fields made up in UV (gradient, radial, step, constant).
+    /// True for fields made up in UV (gradient, radial, step, constant) and categorical
+    /// rasters: their values are modulation already unless a mapping says otherwise.
     pub synthetic: bool,
+    /// A categorical raster's classes (empty for continuous data).
+    pub classes: Vec<Class>,
 }
 
 impl LayerKey {
@@ -142,6 +231,7 @@ pub fn build_layers(
     surface: &Surface,
     derivative: Derivative,
     notes: &mut Vec<String>,
+    warnings: &mut Vec<String>,
     keys: &mut Vec<LayerKey>,
 ) -> Result<LayerStack> {
     let pert = &scene.spec.perturbation;
@@ -174,10 +264,11 @@ pub fn build_layers(
             scene.error_at(&key!["layers", i, part], m)
         })?;
         let (w, h) = layer_grid_size(surface.uv_extent, s.sigma, pert.texels(), pert.max_texels);
-        let field = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
+        let (field, classes) = layer_data(scene, i, s, surface, notes, warnings)?;
+        let synthetic = field.is_synthetic() || !classes.is_empty();
         let raw = sample_grid(&field, surface, w, h);
-        let (modulation, stats) = modulation_grid(&raw, &s.map, field.is_synthetic())
-            .map_err(|m| scene.error_at(&key!["layers", i, "map"], m))?;
+        let (modulation, stats) =
+            modulation_grid(&raw, &s.map, synthetic).map_err(|m| scene.error_at(&key!["layers", i, "map"], m))?;
         let perturbation = perturbation_map(&spots, w, h, derivative);
         notes.push(format!(
             "layer {name:?}: {:?}, sigma {} ({} spots), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
@@ -196,7 +287,8 @@ pub fn build_layers(
             gain: s.gain.unwrap_or(1.0),
             mapping: s.map,
             stats,
-            synthetic: field.is_synthetic(),
+            synthetic,
+            classes,
         });
         layers.push(LayerMaps {
             name,

@@ -8,6 +8,7 @@ pub mod edge_aliasing;
 pub mod layers;
 pub mod overrides;
 pub mod quality;
+mod raster_source;
 pub mod shading;
 pub mod surface;
 
@@ -15,8 +16,9 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 pub use camera::{build_camera, MAX_IMAGE_SIDE};
-pub use layers::{build_layers, default_layers, layer_grid_size, LayerKey};
+pub use layers::{build_layers, default_layers, layer_field, layer_grid_size, LayerKey};
 pub use overrides::Overrides;
+pub use raster_source::Class;
 pub use shading::build_shading;
 pub use surface::{drapes_a_mesh, load_mesh_surface, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP};
 
@@ -142,12 +144,28 @@ pub fn prepare(scene: &LoadedScene, ov: &Overrides) -> Result<Prepared> {
     check_work(scene, ov, &built.camera, supersample)?;
     let derivative = ov.derivative.unwrap_or(scene.spec.perturbation.derivative);
     let mut keys = Vec::new();
-    let stack = build_layers(scene, &specs, &surface, derivative, &mut notes, &mut keys)?;
+    let stack = build_layers(
+        scene,
+        &specs,
+        &surface,
+        derivative,
+        &mut notes,
+        &mut warnings,
+        &mut keys,
+    )?;
     let legend = ov.legend.or(scene.spec.legend.place).unwrap_or(match surface.source {
         crate::surface::Source::HeightField(_) => crate::scene::LegendPlace::Right,
         crate::surface::Source::Mesh(_) => crate::scene::LegendPlace::None,
     });
-    let shading = build_shading(scene, &specs, &surface, built.color_grid, &built.camera)?;
+    let shading = build_shading(
+        scene,
+        &specs,
+        &surface,
+        built.color_grid,
+        &built.camera,
+        &mut notes,
+        &mut warnings,
+    )?;
     timings.push(("layers", t.elapsed()));
 
     let aov = ov.aov.unwrap_or(match scene.spec.output.aov {

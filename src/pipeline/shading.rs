@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::layers::build_field;
+use super::layers::{build_field, layer_data, FieldReport, RasterSpec};
 use crate::colormap::ColorMap;
 use crate::data::{sample_grid, MapMode, Range};
 use crate::error::Result;
@@ -25,13 +25,15 @@ pub fn build_shading(
     surface: &Surface,
     color_grid: (usize, usize),
     camera: &crate::camera::Camera,
+    notes: &mut Vec<String>,
+    warnings: &mut Vec<String>,
 ) -> Result<Shading> {
     Ok(Shading {
         material: build_material(scene)?,
         lighting_view: build_lighting(scene, camera)?,
         color: match &scene.spec.material.color {
             None => None,
-            Some(c) => Some(build_color(scene, c, specs, surface, color_grid)?),
+            Some(c) => Some(build_color(scene, c, specs, surface, color_grid, notes, warnings)?),
         },
     })
 }
@@ -137,7 +139,14 @@ fn build_color(
     specs: &[LayerSpec],
     surface: &Surface,
     color_grid: (usize, usize),
+    notes: &mut Vec<String>,
+    warnings: &mut Vec<String>,
 ) -> Result<ColorField> {
+    let mut report = FieldReport {
+        notes,
+        warnings,
+        classes: Vec::new(),
+    };
     let name = c.colormap.clone().unwrap_or_else(|| "viridis".into());
     let map = ColorMap::named(&name).ok_or_else(|| {
         scene.error_at(
@@ -160,11 +169,27 @@ fn build_color(
                         format!("no layer is named {layer:?}"),
                     )
                 })?;
-            let f = build_field(scene, &key!["layers", i], s.source, s.path.as_ref(), Some(s))?;
+            let (f, classes) = layer_data(scene, i, s, surface, report.notes, report.warnings)?;
+            report.classes = classes;
             (f, s.map, color_grid, layer.clone(), s.source)
         }
         (None, Some(src)) => {
-            let f = build_field(scene, &key!["material", "color"], src, c.path.as_ref(), None)?;
+            let raster = RasterSpec {
+                path: c.path.as_ref(),
+                crs: c.crs.as_deref(),
+                classes: c.classes.as_ref(),
+                resample: c.resample,
+                warp: None,
+            };
+            let f = build_field(
+                scene,
+                &key!["material", "color"],
+                src,
+                &raster,
+                None,
+                surface,
+                &mut report,
+            )?;
             (f, c.map, color_grid, format!("{src:?}").to_lowercase(), src)
         }
         _ => {
@@ -175,7 +200,7 @@ fn build_color(
         }
     };
     let raw = sample_grid(&field, surface, w, h);
-    let synthetic = field.is_synthetic();
+    let synthetic = field.is_synthetic() || !report.classes.is_empty();
     let stats = mapping
         .bounds(&raw.data, synthetic)
         .map_err(|e| scene.error_at(&key!["material", "color", "map"], e))?;

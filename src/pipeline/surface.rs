@@ -193,7 +193,8 @@ fn load_dem(
         level: raster.factor.trailing_zeros(),
         full_cells: raster.full_size,
     };
-    let hf = HeightField::from_raster(raster, dx, dy, exaggeration);
+    let mut hf = HeightField::from_raster(raster, dx, dy, exaggeration);
+    hf.file.get_or_insert_with(Default::default).path = path.to_path_buf();
     // a true relief ten thousand times the DEM's width is no terrain: cells far too small
     // or elevations in the wrong unit
     if let Some((lo, hi)) = hf.z_range() {

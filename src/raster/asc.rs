@@ -118,5 +118,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         full_size: (width, height),
         file_size: (width, height),
         file_georef: Some(georef),
+        prj: None,
     })
 }

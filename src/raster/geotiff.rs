@@ -174,6 +174,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     Ok(Raster {
         file_size: (width, height),
         file_georef: georef,
+        prj: None,
         georef: georef.map(|g| {
             let l = g.for_level(width, height, level_w, level_h);
             GeoRef {

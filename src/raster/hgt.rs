@@ -91,5 +91,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         full_size: (n, n),
         file_size: (n, n),
         file_georef: Some(georef),
+        prj: None,
     })
 }

@@ -5,9 +5,11 @@
 //! nodata and non-finite cells as NaN, plus the georeference when the file has one.
 
 mod asc;
+pub mod crs;
 mod geotiff;
 mod hgt;
 pub mod level;
+pub mod placement;
 mod png;
 mod tiff_chunks;
 pub mod tiff_writer;
@@ -111,6 +113,8 @@ pub struct Raster {
     /// read: metres per CRS unit, and the default layers' scale, come from it, so that a
     /// window of a file is measured like the whole file.
     pub file_georef: Option<GeoRef>,
+    /// The WKT of a `.prj` file beside it, when there is one ([`read_raster`] only).
+    pub prj: Option<String>,
 }
 
 /// A GeoTIFF's coordinate reference system as its keys: GeoKeyDirectory, GeoDoubleParams
@@ -135,6 +139,20 @@ impl GeoKeys {
             .skip(1)
             .find(|k| k[0] == id && k[1] == 0)
             .map(|k| k[3])
+    }
+
+    /// The text of GeoKey `id` when it is stored in GeoAsciiParams, without its `|`
+    /// terminator.
+    pub fn ascii_key(&self, id: u16) -> Option<&str> {
+        let k = self
+            .directory
+            .chunks_exact(4)
+            .skip(1)
+            .find(|k| k[0] == id && k[1] == 34737)?;
+        let ascii = self.ascii.as_deref()?;
+        let (count, offset) = (k[2] as usize, k[3] as usize);
+        let text = ascii.get(offset..offset.checked_add(count)?.min(ascii.len()))?;
+        Some(text.trim_end_matches(['|', '\0']))
     }
 }
 
@@ -312,12 +330,34 @@ pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
         std::io::Seek::rewind(&mut f).map_err(|e| Error::io(path, e))?;
         n
     };
-    if detect_format(path, &head[..n])? == Format::GeoTiff {
-        return with_a_valid_cell(path, geotiff::read_file(path, &file, len, opts)?);
+    let prj = sidecar_prj(path)?;
+    let mut raster = if detect_format(path, &head[..n])? == Format::GeoTiff {
+        with_a_valid_cell(path, geotiff::read_file(path, &file, len, opts)?)?
+    } else {
+        drop(file);
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        read_raster_bytes(path, &bytes, opts)?
+    };
+    raster.prj = prj;
+    Ok(raster)
+}
+
+/// Largest `.prj` sidecar read, bytes (a WKT is a few kilobytes).
+const MAX_PRJ_BYTES: u64 = 1 << 20;
+
+/// The WKT in the `.prj` beside `path`, if there is one.
+fn sidecar_prj(path: &Path) -> Result<Option<String>> {
+    let prj = path.with_extension("prj");
+    if prj == path || !prj.is_file() {
+        return Ok(None);
     }
-    drop(file);
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    read_raster_bytes(path, &bytes, opts)
+    let len = std::fs::metadata(&prj).map_err(|e| Error::io(&prj, e))?.len();
+    if len > MAX_PRJ_BYTES {
+        return Err(Error::input(&prj, format!("{len} bytes is too long for a WKT CRS")));
+    }
+    let bytes = std::fs::read(&prj).map_err(|e| Error::io(&prj, e))?;
+    let text = String::from_utf8(bytes).map_err(|_| Error::input(&prj, "is not UTF-8 text (a WKT CRS)"))?;
+    Ok(Some(text))
 }
 
 /// Like [`read_raster`] for a file already in memory (`path` names it in errors and

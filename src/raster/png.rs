@@ -59,5 +59,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         full_size: (w as usize, h as usize),
         file_size: (w as usize, h as usize),
         file_georef: None,
+        prj: None,
     })
 }

@@ -8,6 +8,15 @@ use rayon::prelude::*;
 use crate::grid::footprint;
 use crate::raster::{GeoRef, Raster};
 
+/// The file a DEM came from, as its CRS needs it.
+#[derive(Clone, Debug, Default)]
+pub struct DemFile {
+    /// The DEM's file, named in messages about its CRS.
+    pub path: std::path::PathBuf,
+    /// The WKT of its `.prj` sidecar, when it has one.
+    pub prj: Option<String>,
+}
+
 /// A DEM on a regular grid of cell centres. Holes (nodata) are NaN.
 #[derive(Clone, Debug)]
 pub struct HeightField {
@@ -27,6 +36,9 @@ pub struct HeightField {
     pub georef: Option<GeoRef>,
     /// The raster's CRS keys (GeoTIFF and SRTM sources), for georeferenced outputs.
     pub geokeys: Option<crate::raster::GeoKeys>,
+    /// The file it was read from and its `.prj`, for its CRS (boxed: most heightfields
+    /// are moved around more often than this is read).
+    pub file: Option<Box<DemFile>>,
     /// Per-cell true-elevation gradient (dz/dX, dz/dZ), NaN in holes: computed on first
     /// use ([`HeightField::gradients`]) by whatever needs every cell's (data fields, the
     /// tracer's shading, the GPU); the plan kernel computes the rows it needs instead.
@@ -95,6 +107,7 @@ impl HeightField {
             exaggeration,
             georef,
             geokeys: None,
+            file: None,
             gradients: std::sync::OnceLock::new(),
             z_range: (valid > 0).then_some((lo, hi)),
             valid_cells: valid,
@@ -141,6 +154,10 @@ impl HeightField {
             r.georef,
         );
         hf.geokeys = r.geokeys;
+        hf.file = Some(Box::new(DemFile {
+            path: std::path::PathBuf::new(),
+            prj: r.prj,
+        }));
         hf
     }
 

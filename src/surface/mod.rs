@@ -16,7 +16,7 @@ pub mod uv;
 use glam::{Vec2, Vec3};
 
 pub use bake::{locate_uv_texels, uv_cover, UvBake, MAX_UV_COVER};
-pub use heightfield::HeightField;
+pub use heightfield::{DemFile, HeightField};
 pub use mesh::Mesh;
 
 use tangent::{mitsuba_dpdu, mitsuba_frame, triangle_derivatives, FrameMethod, TangentReport};

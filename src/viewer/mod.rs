@@ -97,6 +97,7 @@ impl App {
             &self.prepared.surface,
             self.prepared.derivative,
             &mut notes,
+            &mut Vec::new(),
             &mut self.prepared.keys,
         )?;
         self.prepared.specs = specs;

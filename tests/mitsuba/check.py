@@ -143,7 +143,54 @@ mi.register_bsdf("drape_phong", lambda props: DrapePhong(props))
 mi.register_integrator("drape_phong_direct", lambda props: PhongDirect(props))
 
 
+class ColorMapped(mi.Texture):
+    """drape's data-driven colour exactly: the data t interpolated bilinearly, then the
+    colour map's table (clamped, linear between entries), times `scale`; Od where t is
+    NaN (no data). Baked colours interpolated by a bitmap differ wherever the map bends
+    between texels."""
+
+    def __init__(self, props):
+        mi.Texture.__init__(self, props)
+        self.data = props["data"]
+        self.scale = props["scale"]
+
+    def setup(self, lut, no_data):
+        self.lut = lut
+        self.no_data = mi.Color3f(no_data)
+        self.lut_r = mi.Float([c[0] for c in lut])
+        self.lut_g = mi.Float([c[1] for c in lut])
+        self.lut_b = mi.Float([c[2] for c in lut])
+        return self
+
+    def eval(self, si, active=True):
+        t = self.data.eval_1(si, active)
+        n = len(self.lut)
+        x = dr.clip(t, 0.0, 1.0) * (n - 1)
+        i = dr.minimum(mi.UInt32(dr.floor(x)), n - 2)
+        f = x - mi.Float(i)
+        ch = lambda lut: dr.lerp(dr.gather(mi.Float, lut, i), dr.gather(mi.Float, lut, i + 1), f)
+        c = mi.Color3f(ch(self.lut_r), ch(self.lut_g), ch(self.lut_b))
+        return dr.select(dr.isnan(t), self.no_data, c) * self.scale
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return "ColorMapped[]"
+
+
+mi.register_texture("drape_colormapped", lambda props: ColorMapped(props))
+
+
 def texture(dirpath, info, name, constant):
+    if info.get("color"):
+        # the exact colour (see ColorMapped); Od = kd Od / kd, so both come scaled here
+        col = info["color"]
+        data = mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, col["data"]),
+                             "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
+        scale = info["phong"]["kd"] if name == "kd_od" else 1.0
+        t = mi.load_dict({"type": "drape_colormapped", "data": data, "scale": scale})
+        return t.setup(col["lut"], col["no_data_od"]), 1.0
     if info.get("reflectance_texture"):
         t = mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, info["reflectance_texture"]),
                           "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
