@@ -25,6 +25,9 @@ const FRAMES_MITSUBA_HEIGHTFIELD: u32 = 3u;
 // LayerInfo.kind
 const LAYER_MAPS: u32 = 0u;
 const LAYER_BAKED: u32 = 1u;
+// Params.brdf.x
+const BRDF_PHONG: f32 = 0.0;
+const BRDF_COOK_TORRANCE: f32 = 1.0;
 // Params.aov
 const AOV_SHADING: u32 = 0u;
 const AOV_NORMAL: u32 = 1u;
@@ -55,14 +58,18 @@ struct Params {
     frames: u32,           // one of FRAMES_*
     aov: u32,              // AOV_SHADING or AOV_NORMAL
     hf_size: vec4<u32>,    // heightfield width, height; colour grid width, height (0: none)
-    hf_cell: vec4<f32>,    // dx, dy (metres), exaggeration, unused
+    hf_cell: vec4<f32>,    // dx, dy (metres), exaggeration; 1 when material_t holds data, else 0
     layers: array<LayerInfo, MAX_LAYERS>,
+    vary_lo: vec4<f32>,    // ka, kd, ks, n at t = 0 (material_t; the constants where not driven)
+    vary_hi: vec4<f32>,    // ka, kd, ks, n at t = 1
+    brdf: vec4<f32>,       // x: BRDF_PHONG or BRDF_COOK_TORRANCE (coeffs.w, vary_*.w: n or roughness)
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var gradients: texture_2d<f32>;   // rg: (dz/dX, dz/dZ) per cell (r = HOLE in holes)
-@group(0) @binding(2) var color_t: texture_2d<f32>;     // r: 0..1 (HOLE: no data)
-@group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;
+@group(0) @binding(2) var color_t: texture_2d<f32>;     // r: Od's t, g: Os's t, 0..1 (HOLE: no data)
+@group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;  // Od's table, then Os's
+@group(0) @binding(12) var material_t: texture_2d<f32>; // ka, kd, ks, n t, 0..1 (HOLE: constant)
 // one texture per layer: r, g = (dx, dy), b = F
 @group(0) @binding(4) var layer0: texture_2d<f32>;
 @group(0) @binding(5) var layer1: texture_2d<f32>;
@@ -280,37 +287,75 @@ fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
 
 // ---- colour (src/shade/mod.rs, src/colormap.rs) ----
 
-fn od_at(uv: vec2<f32>) -> vec3<f32> {
+// Shading::od_at and the Os part of Shading::material_at: channel `c` of the colour
+// grid through the table at `lut0`, `fallback` without data.
+fn mapped_colour(uv: vec2<f32>, c: u32, lut0: u32, fallback: vec3<f32>) -> vec3<f32> {
     if (P.hf_size.z == 0u) {
-        return P.od.xyz;
+        return fallback;
     }
     let fp = footprint(P.hf_size.z, P.hf_size.w, uv);
     var sum = 0.0;
     var wsum = 0.0;
     for (var k = 0u; k < 4u; k = k + 1u) {
-        let t = textureLoad(color_t, corner(fp, k), 0).r;
+        let t = textureLoad(color_t, corner(fp, k), 0)[c];
         if (valid(t)) {
             sum = sum + t * fp.weight[k];
             wsum = wsum + fp.weight[k];
         }
     }
     if (wsum <= 0.0) {
-        return P.od.xyz;
+        return fallback;
     }
     let t = sum / wsum;
     let x = clamp(t, 0.0, 1.0) * f32(LUT_SIZE - 1u);
     let i = min(u32(floor(x)), LUT_SIZE - 2u);
     let frac = x - f32(i);
-    return mix(lut[i].xyz, lut[i + 1u].xyz, frac);
+    return mix(lut[lut0 + i].xyz, lut[lut0 + i + 1u].xyz, frac);
+}
+
+fn od_at(uv: vec2<f32>) -> vec3<f32> {
+    return mapped_colour(uv, 0u, 0u, P.od.xyz);
+}
+
+// Shading::material_at: (ka, kd, ks, n) and Os at uv, each from its data where driven.
+struct PointMaterial {
+    coeffs: vec4<f32>,
+    os: vec3<f32>,
+}
+
+fn material_at(uv: vec2<f32>) -> PointMaterial {
+    var m = PointMaterial(P.coeffs, P.os.xyz);
+    if (P.hf_size.z == 0u) {
+        return m;
+    }
+    let fp = footprint(P.hf_size.z, P.hf_size.w, uv);
+    // hf_cell.w: 1 when ka, kd, ks or n is driven (material_t is then of the colour grid's size)
+    for (var c = 0u; c < 4u && P.hf_cell.w > 0.5; c = c + 1u) {
+        var sum = 0.0;
+        var wsum = 0.0;
+        for (var k = 0u; k < 4u; k = k + 1u) {
+            let t = textureLoad(material_t, corner(fp, k), 0)[c];
+            if (valid(t)) {
+                sum = sum + t * fp.weight[k];
+                wsum = wsum + fp.weight[k];
+            }
+        }
+        if (wsum > 0.0) {
+            let t = clamp(sum / wsum, 0.0, 1.0);
+            m.coeffs[c] = P.vary_lo[c] + (P.vary_hi[c] - P.vary_lo[c]) * t;
+        }
+    }
+    m.os = mapped_colour(uv, 1u, LUT_SIZE, P.os.xyz);
+    return m;
 }
 
 // ---- shading (src/shade/phong.rs, src/shade/mod.rs) ----
 
-fn phong(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>) -> vec3<f32> {
-    let ka = P.coeffs.x;
-    let kd = P.coeffs.y;
-    let ks = P.coeffs.z;
-    let shininess = P.coeffs.w;
+fn phong(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>, m: PointMaterial) -> vec3<f32> {
+    let ka = m.coeffs.x;
+    let kd = m.coeffs.y;
+    let ks = m.coeffs.z;
+    let shininess = m.coeffs.w;
     var c = P.ambient.xyz * ka * od;
     for (var l = 0u; l < P.light_count; l = l + 1u) {
         let dir = P.lights[l].dir.xyz;
@@ -318,10 +363,46 @@ fn phong(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>) -> vec3<f32> {
         if (ndl > 0.0) {
             let r = 2.0 * ndl * n - dir;
             let rdv = max(dot(r, v), 0.0);
-            c = c + P.lights[l].intensity.xyz * (kd * od * ndl + ks * P.os.xyz * pow(rdv, shininess));
+            c = c + P.lights[l].intensity.xyz * (kd * od * ndl + ks * m.os * pow(rdv, shininess));
         }
     }
     return c;
+}
+
+// lanes::cook_torrance: Beckmann D (m = coeffs.w), V-cavity G, Schlick F with F0 = Os,
+// ks pi F D G / (4 N.V) per light, the diffuse and ambient terms as Phong's.
+fn cook_torrance(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>, m: PointMaterial) -> vec3<f32> {
+    let pi = 3.14159265358979;
+    var c = P.ambient.xyz * m.coeffs.x * od;
+    let ndv = dot(n, v);
+    let m2 = max(m.coeffs.w * m.coeffs.w, 1e-8);
+    for (var l = 0u; l < P.light_count; l = l + 1u) {
+        let dir = P.lights[l].dir.xyz;
+        let ndl = dot(n, dir);
+        if (ndl > 0.0) {
+            var add = m.coeffs.y * od * ndl;
+            if (ndv > 0.0) {
+                let h = normalize(dir + v);
+                let ndh = max(dot(n, h), 1e-6);
+                let vdh = max(dot(v, h), 1e-6);
+                let c2 = ndh * ndh;
+                let d = exp((c2 - 1.0) / (m2 * c2)) / (pi * m2 * c2 * c2);
+                let g = min(min(2.0 * ndh * ndv / vdh, 2.0 * ndh * ndl / vdh), 1.0);
+                let f = m.os + (vec3<f32>(1.0) - m.os) * pow(1.0 - vdh, 5.0);
+                add = add + m.coeffs.z * pi * f * (d * g / (4.0 * ndv));
+            }
+            c = c + P.lights[l].intensity.xyz * add;
+        }
+    }
+    return c;
+}
+
+// lanes::shade_brdf
+fn shade_brdf(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>, m: PointMaterial) -> vec3<f32> {
+    if (P.brdf.x == BRDF_COOK_TORRANCE) {
+        return cook_torrance(n, v, od, m);
+    }
+    return phong(n, v, od, m);
 }
 
 // shade::world_shading_normal: the tangent-space normal to world through the frame.
@@ -350,5 +431,5 @@ fn fs(v: VertexOut) -> @location(0) vec4<f32> {
     if (P.aov == AOV_NORMAL) {
         return vec4<f32>(n, 1.0);
     }
-    return vec4<f32>(phong(n, view, od_at(v.uv)), 1.0);
+    return vec4<f32>(shade_brdf(n, view, od_at(v.uv), material_at(v.uv)), 1.0);
 }

@@ -20,6 +20,7 @@ pub const NAMES: &[&str] = &[
     "red_blue",
     "shape_index",
     "curvedness",
+    "copper_gold",
 ];
 
 /// sRGB-encoded 8-bit component to linear.
@@ -186,6 +187,11 @@ const SHAPE_INDEX: [(f64, [f64; 3]); 5] = [
     (1.0, [0.0, 0.95, 1.0]),
 ];
 
+/// Copper's to gold's reflectance at normal incidence (F0, linear RGB, as in Hoffman's
+/// "Physics and Math of Shading" tables), for Cook–Torrance's Os blended by data (the
+/// seed's Figure 2.25); stored as sRGB stops like the other maps.
+const COPPER_GOLD_LINEAR: [[f64; 3]; 2] = [[0.955, 0.638, 0.538], [1.0, 0.766, 0.336]];
+
 /// The seed's curvedness map (a black-body-like scale): black, blue, cyan, white.
 const CURVEDNESS: [(f64, [f64; 3]); 4] = [
     (0.0, [0.0, 0.0, 0.0]),
@@ -210,6 +216,7 @@ impl ColorMap {
             "terrain" => None,
             "shape_index" => None,
             "curvedness" => None,
+            "copper_gold" => None,
             _ => return None,
         };
         let lut = (0..LUT_SIZE)
@@ -219,6 +226,16 @@ impl ColorMap {
                     Some(g) => {
                         let c = g.eval_continuous(t);
                         [c.r as f64 / 255.0, c.g as f64 / 255.0, c.b as f64 / 255.0]
+                    }
+                    None if name == "copper_gold" => {
+                        // linear blend of the two metals' F0 (not of their sRGB codes)
+                        let [a, b] = COPPER_GOLD_LINEAR;
+                        let l = |k: usize| a[k] + t * (b[k] - a[k]);
+                        [
+                            linear_to_srgb(l(0) as f32) as f64,
+                            linear_to_srgb(l(1) as f32) as f64,
+                            linear_to_srgb(l(2) as f32) as f64,
+                        ]
                     }
                     None => stops(
                         t,

@@ -83,6 +83,11 @@ pub struct Legend {
     pub north: Option<Vec2>,
     /// The data-driven colour's key and map, for a colour bar.
     pub color: Option<(crate::shade::ColorKey, crate::colormap::ColorMap)>,
+    /// The data-driven specular colour Os's key and map, for a second colour bar.
+    pub specular_color: Option<(crate::shade::ColorKey, crate::colormap::ColorMap)>,
+    /// Phong coefficients from data: name (ka, kd, ks, n), what drives it, and its values
+    /// at the data's two ends.
+    pub parameters: Vec<(&'static str, crate::shade::ColorKey, [f32; 2])>,
 }
 
 /// A number with at most three significant decimals and no trailing zeros.
@@ -271,7 +276,32 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
         .color
         .as_ref()
         .and_then(|c| c.key.clone().map(|k| (k, c.map.clone())));
-    if layers.is_empty() && scale_bar.is_none() && north.is_none() && color.is_none() {
+    let specular_color = inputs
+        .shading
+        .specular_color
+        .as_ref()
+        .and_then(|c| c.key.clone().map(|k| (k, c.map.clone())));
+    let parameters: Vec<(&'static str, crate::shade::ColorKey, [f32; 2])> = match &inputs.shading.vary {
+        Some(v) => (0..4)
+            .filter_map(|k| {
+                v.keys[k].clone().map(|key| {
+                    (
+                        crate::pipeline::shading::parameter_name(k, inputs.shading.material.brdf),
+                        key,
+                        [v.lo[k], v.hi[k]],
+                    )
+                })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    if layers.is_empty()
+        && scale_bar.is_none()
+        && north.is_none()
+        && color.is_none()
+        && specular_color.is_none()
+        && parameters.is_empty()
+    {
         return None;
     }
     Some(Legend {
@@ -281,6 +311,8 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
         scale_bar,
         north,
         color,
+        specular_color,
+        parameters,
     })
 }
 
@@ -343,8 +375,16 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
         .iter()
         .map(|(k, s)| (BLOCK_WIDTH, block_height(k, s)))
         .collect();
-    if legend.color.is_some() {
-        blocks.push((BLOCK_WIDTH, COLOR_BLOCK));
+    let bars: Vec<(&str, &(crate::shade::ColorKey, crate::colormap::ColorMap))> = [
+        ("colour", legend.color.as_ref()),
+        ("specular colour", legend.specular_color.as_ref()),
+    ]
+    .into_iter()
+    .filter_map(|(t, c)| c.map(|c| (t, c)))
+    .collect();
+    blocks.extend(bars.iter().map(|_| (BLOCK_WIDTH, COLOR_BLOCK)));
+    if !legend.parameters.is_empty() {
+        blocks.push((BLOCK_WIDTH, 30 + 18 * legend.parameters.len() as u32));
     }
     let map_block = legend.scale_bar.is_some() || legend.north.is_some();
     if map_block {
@@ -430,14 +470,14 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
                     .map_err(fail)?;
             }
         }
-        if let Some((key, map)) = &legend.color {
-            let (bx, by) = at[legend.layers.len()];
+        for (b, (what, (key, map))) in bars.iter().enumerate() {
+            let (bx, by) = at[legend.layers.len() + b];
             let (x0, y0) = (bx as i32 + 12, by as i32);
             let unit = units(key.source);
             let title = if unit.is_empty() {
-                format!("colour: {}", key.name)
+                format!("{what}: {}", key.name)
             } else {
-                format!("colour: {} ({unit})", key.name)
+                format!("{what}: {} ({unit})", key.name)
             };
             root.draw(&Text::new(title, (x0, y0), text(17))).map_err(fail)?;
             for i in 0..COLOR_BAR {
@@ -454,6 +494,25 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
             for (f, v) in [(0.0, lo), (0.5, 0.5 * (lo + hi)), (1.0, hi)] {
                 let x = x0 + (f * f64::from(COLOR_BAR)) as i32 - if f > 0.9 { 30 } else { 0 };
                 root.draw(&Text::new(trim(v), (x, y0 + 42), text(13))).map_err(fail)?;
+            }
+        }
+        if !legend.parameters.is_empty() {
+            let (bx, by) = at[legend.layers.len() + bars.len()];
+            let (x0, y0) = (bx as i32 + 12, by as i32);
+            root.draw(&Text::new("lighting from data", (x0, y0), text(17)))
+                .map_err(fail)?;
+            for (k, (name, key, [a, b])) in legend.parameters.iter().enumerate() {
+                let (lo, hi) = key.range;
+                let line = format!(
+                    "{name} {} .. {}: {} {} .. {}",
+                    trim(f64::from(*a)),
+                    trim(f64::from(*b)),
+                    key.name,
+                    trim(lo),
+                    trim(hi)
+                );
+                root.draw(&Text::new(line, (x0, y0 + 22 + 18 * k as i32), text(13)))
+                    .map_err(fail)?;
             }
         }
         if map_block {

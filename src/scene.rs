@@ -301,8 +301,11 @@ pub struct ColorSpec {
     /// Mapping to 0..1 for the colour map (default percentile 2..98).
     #[serde(default)]
     pub map: Mapping,
-    /// Colour map name (default `viridis`).
+    /// Colour map name (default `viridis`); `material.vary.os` too.
     pub colormap: Option<String>,
+    /// `material.vary.ka|kd|ks|n`: the parameter's values at the mapping's two ends
+    /// (t = 0 and t = 1).
+    pub range: Option<[f32; 2]>,
 }
 
 /// `[material]`: Phong parameters (seed Table 2.2).
@@ -321,8 +324,48 @@ pub struct MaterialSpec {
     pub od: Option<[f32; 3]>,
     /// Specular colour Os, linear RGB (default [1, 1, 1]).
     pub os: Option<[f32; 3]>,
+    /// The reflection model: `phong` (default) or `cook_torrance` (the seed's Figure
+    /// 2.25: Beckmann microfacets, V-cavity shadowing, Schlick's Fresnel with F0 = `os`).
+    pub brdf: Option<Brdf>,
+    /// Cook–Torrance: the Beckmann RMS slope m, 0 < m <= 1 (default 0.3).
+    pub roughness: Option<f32>,
     /// Data-driven Od.
     pub color: Option<ColorSpec>,
+    /// The other Phong parameters from data: ka, kd, ks, n (each a value range across
+    /// its data) and Os (a colour map).
+    pub vary: Option<VarySpec>,
+}
+
+/// The reflection model (`material.brdf`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Brdf {
+    /// Phong: `ks Os max(R.V, 0)^n` (the seed's eq. 2.5; the default).
+    #[default]
+    Phong,
+    /// Cook–Torrance (1982), the seed's Figure 2.25: `ks pi F D G / (4 N.V)` with
+    /// Beckmann D of roughness m, the V-cavity G, Schlick's F with F0 = Os.
+    CookTorrance,
+}
+
+/// `[material.vary]`: Phong parameters driven by data, each read like
+/// `[material.color]` (a layer's data or a source of its own, mapped to 0..1) and then
+/// spread over `range` (ka, kd, ks, n) or a colour map (Os).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VarySpec {
+    /// Ambient coefficient ka.
+    pub ka: Option<ColorSpec>,
+    /// Diffuse coefficient kd.
+    pub kd: Option<ColorSpec>,
+    /// Specular coefficient ks.
+    pub ks: Option<ColorSpec>,
+    /// Specular exponent n (Phong).
+    pub n: Option<ColorSpec>,
+    /// Beckmann roughness m (Cook–Torrance).
+    pub roughness: Option<ColorSpec>,
+    /// Specular colour Os (Cook–Torrance: F0).
+    pub os: Option<ColorSpec>,
 }
 
 /// One `[[lights.directional]]` light at infinity: a `direction` in view space, or a sun

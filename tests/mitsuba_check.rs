@@ -48,7 +48,7 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let scenes: [(&str, &[&str]); 3] = [
+    let scenes: [(&str, &[&str]); 5] = [
         // pixel centres, as Mitsuba's check renders them (one sample a pixel)
         ("default", &["--size", "256x0", "--quality", "fixed"]),
         (
@@ -58,6 +58,22 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         (
             "suzanne",
             &["scenes/suzanne.toml", "--size", "256x0", "--quality", "fixed"],
+        ),
+        // the seed's Figure 2.25 BRDF with its roughness and F0 from data
+        (
+            "cook_torrance",
+            &["scenes/cook_torrance.toml", "--size", "256x0", "--quality", "fixed"],
+        ),
+        // ka, kd, ks, n, Od and Os from data
+        (
+            "lighting_parameters",
+            &[
+                "scenes/lighting_parameters.toml",
+                "--size",
+                "256x0",
+                "--quality",
+                "fixed",
+            ],
         ),
     ];
     let mut failed = Vec::new();

@@ -58,6 +58,7 @@ fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
     for name in [
         "default",
         "jacksboro_two_layers",
+        "lighting_parameters",
         "bathymetry",
         "fig2_22_two_layers",
         "fig2_23_gradient",
@@ -286,7 +287,11 @@ fn the_plan_kernel_gives_the_same_image_from_its_own_gradient_rows_as_from_the_g
             let drape::surface::Source::HeightField(hf) = &p.surface.source else {
                 continue;
             };
-            // a fresh heightfield has no gradient grid: the kernel computes its rows
+            // a fresh heightfield has no gradient grid: the kernel computes its rows (unless
+            // a lighting parameter from slope or aspect computed it, sampling its data)
+            if p.shading.material_varies() && hf.gradients_if_computed().is_some() {
+                continue;
+            }
             assert!(hf.gradients_if_computed().is_none(), "{name}: no grid yet");
             let rows = render(&p, Backend::Cpu).unwrap();
             assert_eq!(rows.used, Used::CpuPlan);

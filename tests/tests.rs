@@ -13,6 +13,7 @@ mod geotiff_out;
 mod gpu;
 mod legend;
 mod levels;
+mod material_data;
 mod meshes;
 mod mitsuba_check;
 mod mutations;

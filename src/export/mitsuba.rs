@@ -84,19 +84,25 @@ pub fn content(p: &Prepared, opts: &MitsubaOptions) -> MitsubaContent {
     let normal_map = bake_normal_map(&p.surface, &p.stack, &mesh.mesh, size, |t, b| {
         frame(&mesh.mesh, &dpdu, t, b)
     });
-    let kd = p.shading.material.kd;
     // baked at the normal map's (oversampled) size, not the colour grid's: drape maps the
     // interpolated data through the colour map, Mitsuba interpolates the baked colours,
     // and the two agree only where texels are fine enough for the map to be linear
     // between them (at the colour grid's own size the default scene's terrain colours
-    // measured RMSE 2.4e-3 against Mitsuba)
-    let reflectance = p.shading.color.as_ref().map(|c| {
-        let (w, h) = (size.0.max(c.t.width), size.1.max(c.t.height));
+    // measured RMSE 2.4e-3 against Mitsuba). kd Od is a texture when Od or kd comes from
+    // data; ka, ks, n and Os from data have no place in the scene's diffuse BSDF
+    // (docs/design.md §18).
+    let kd_driven = p.shading.vary.as_ref().is_some_and(|v| v.keys[1].is_some());
+    let grid = p.shading.color.as_ref().map(|c| (c.t.width, c.t.height)).or(p
+        .shading
+        .vary
+        .as_ref()
+        .filter(|_| kd_driven)
+        .map(|v| (v.t.width, v.t.height)));
+    let reflectance = grid.map(|(tw, th)| {
+        let (w, h) = (size.0.max(tw), size.1.max(th));
         Grid::from_fn(w, h, |i, j| {
-            kd * p.shading.od_at(glam::Vec2::new(
-                (i as f32 + 0.5) / w as f32,
-                (j as f32 + 0.5) / h as f32,
-            ))
+            let uv = glam::Vec2::new((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
+            p.shading.material_at(uv).kd * p.shading.od_at(uv)
         })
     });
     MitsubaContent {
@@ -104,6 +110,20 @@ pub fn content(p: &Prepared, opts: &MitsubaOptions) -> MitsubaContent {
         normal_map,
         reflectance,
     }
+}
+
+/// Data t per texel as (t, 1, 0), or (0, 0, 0) without data: bilinear lookups of the two
+/// channels, divided, give drape's lookup over the texels with data ([`Grid::sample_valid`]).
+fn weighted(t: &[f32]) -> Vec<Vec3> {
+    t.iter()
+        .map(|&t| {
+            if t.is_finite() {
+                Vec3::new(t, 1.0, 0.0)
+            } else {
+                Vec3::ZERO
+            }
+        })
+        .collect()
 }
 
 fn ply_bytes(mesh: &crate::surface::Mesh) -> Vec<u8> {
@@ -199,9 +219,61 @@ pub fn write(
     if let Some(color) = &p.shading.color {
         // the check's exact colour: the data drape interpolates (t, NaN without data) and
         // the colour map's table, applied after interpolation as drape does
-        let t: Vec<Vec3> = color.t.data.iter().map(|&t| Vec3::splat(t)).collect();
-        write_rgb_exr(&dir.join("color_data.exr"), color.t.width, color.t.height, &t)?;
+        write_rgb_exr(
+            &dir.join("color_data.exr"),
+            color.t.width,
+            color.t.height,
+            &weighted(&color.t.data),
+        )?;
         files.push(dir.join("color_data.exr"));
+    }
+    if let Some(c) = &p.shading.specular_color {
+        write_rgb_exr(
+            &dir.join("specular_data.exr"),
+            c.t.width,
+            c.t.height,
+            &weighted(&c.t.data),
+        )?;
+        files.push(dir.join("specular_data.exr"));
+    }
+    if let Some(v) = &p.shading.vary {
+        // the parameters' values, linear in their t (so a bilinear lookup of values equals
+        // drape's lookup of t then mapping), times their texel's validity, and the
+        // validities: value = bilinear(value x valid) / bilinear(valid), as drape weighs
+        // only the texels with data
+        let value = |cell: &[f32; 4], k: usize| {
+            let t = cell[k];
+            if t.is_finite() {
+                v.lo[k] + (v.hi[k] - v.lo[k]) * t.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        let valid = |cell: &[f32; 4], k: usize| if cell[k].is_finite() { 1.0 } else { 0.0 };
+        let (w, h) = (v.t.width, v.t.height);
+        let abc: Vec<Vec3> =
+            v.t.data
+                .iter()
+                .map(|c| Vec3::new(value(c, 0), value(c, 1), value(c, 2)))
+                .collect();
+        let abc_valid: Vec<Vec3> =
+            v.t.data
+                .iter()
+                .map(|c| Vec3::new(valid(c, 0), valid(c, 1), valid(c, 2)))
+                .collect();
+        let fourth: Vec<Vec3> =
+            v.t.data
+                .iter()
+                .map(|c| Vec3::new(value(c, 3), valid(c, 3), 0.0))
+                .collect();
+        for (name, data) in [
+            ("material_abc.exr", &abc),
+            ("material_abc_valid.exr", &abc_valid),
+            ("material_fourth.exr", &fourth),
+        ] {
+            write_rgb_exr(&dir.join(name), w, h, data)?;
+            files.push(dir.join(name));
+        }
     }
     put("scene.xml", scene_xml(p, scene, c, opts).as_bytes(), &mut files)?;
     let check = check_json(p, scene, c);
@@ -345,6 +417,20 @@ fn check_json(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent) -> serde_js
         "kd_od": (m.kd * m.od).to_array(),
         "ks_os": (m.ks * m.os).to_array(),
         "reflectance_texture": c.reflectance.as_ref().map(|_| "reflectance.exr"),
+        "brdf": {
+            "model": match m.brdf { crate::shade::Brdf::Phong => "phong", crate::shade::Brdf::CookTorrance => "cook_torrance" },
+            "roughness": m.roughness,
+        },
+        "material_textures": p.shading.vary.as_ref().map(|_| serde_json::json!({
+            "abc": "material_abc.exr",
+            "abc_valid": "material_abc_valid.exr",
+            "fourth": "material_fourth.exr",
+        })),
+        "specular_color": p.shading.specular_color.as_ref().map(|c| serde_json::json!({
+            "data": "specular_data.exr",
+            "lut": c.map.lut.iter().map(|v| v.to_array()).collect::<Vec<_>>(),
+            "no_data_os": m.os.to_array(),
+        })),
         "color": p.shading.color.as_ref().map(|color| serde_json::json!({
             "data": "color_data.exr",
             "lut": color.map.lut.iter().map(|v| v.to_array()).collect::<Vec<_>>(),

@@ -62,6 +62,8 @@ pub const WGSL_CONSTANTS: &[(&str, WgslValue)] = &[
     ("LAYER_BAKED", WgslValue::U32(LAYER_BAKED)),
     ("AOV_SHADING", WgslValue::U32(AOV_SHADING)),
     ("AOV_NORMAL", WgslValue::U32(AOV_NORMAL)),
+    ("BRDF_PHONG", WgslValue::F32(BRDF_PHONG)),
+    ("BRDF_COOK_TORRANCE", WgslValue::F32(BRDF_COOK_TORRANCE)),
 ];
 
 /// One light: unit direction toward it (world) and intensity (`struct Light`).
@@ -118,11 +120,23 @@ pub struct GpuParams {
     pub aov: u32,
     /// Heightfield width, height; colour grid width, height (0: none).
     pub hf_size: [u32; 4],
-    /// dx, dy (metres), exaggeration, unused.
+    /// dx, dy (metres), exaggeration; 1 when `material_t` holds data, else 0.
     pub hf_cell: [f32; 4],
     /// Layer descriptors.
     pub layers: [LayerInfo; MAX_LAYERS],
+    /// ka, kd, ks, n at t = 0 of their data.
+    pub vary_lo: [f32; 4],
+    /// ka, kd, ks, n at t = 1 of their data.
+    pub vary_hi: [f32; 4],
+    /// x: [`BRDF_PHONG`] or [`BRDF_COOK_TORRANCE`] (then `coeffs.w` and `vary_*[3]` are
+    /// the roughness).
+    pub brdf: [f32; 4],
 }
+
+/// `Params.brdf.x` for Phong.
+pub const BRDF_PHONG: f32 = 0.0;
+/// `Params.brdf.x` for Cook–Torrance.
+pub const BRDF_COOK_TORRANCE: f32 = 1.0;
 
 /// One vertex as `struct VertexIn` reads it.
 #[repr(C)]
@@ -215,7 +229,10 @@ pub fn struct_layouts() -> Vec<(&'static str, StructLayout)> {
                     aov,
                     hf_size,
                     hf_cell,
-                    layers
+                    layers,
+                    vary_lo,
+                    vary_hi,
+                    brdf
                 ]
             ),
         ),

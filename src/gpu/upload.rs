@@ -40,6 +40,7 @@ pub struct GpuScene {
 struct Resources {
     gradients: wgpu::Texture,
     color: wgpu::Texture,
+    material: wgpu::Texture,
     lut: wgpu::Buffer,
     layers: Vec<wgpu::Texture>,
     params: wgpu::Buffer,
@@ -59,12 +60,13 @@ impl GpuScene {
         };
         let gradients = gradient_texture(ctx, surface, &mut params)?;
         let layers = layer_textures(ctx, stack, &mut params)?;
-        let (color, lut) = color_resources(ctx, shading, &mut params)?;
+        let (color, material, lut) = color_resources(ctx, shading, &mut params)?;
         set_material(&mut params, &shading.material);
         params.ambient = shading.lighting_view.ambient.extend(0.0).to_array();
         let resources = Resources {
             gradients,
             color,
+            material,
             lut,
             layers,
             params: ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -128,7 +130,12 @@ impl GpuScene {
 fn set_material(p: &mut GpuParams, m: &Material) {
     p.od = m.od.extend(0.0).to_array();
     p.os = m.os.extend(0.0).to_array();
-    p.coeffs = [m.ka, m.kd, m.ks, m.n];
+    let (model, fourth) = match m.brdf {
+        crate::shade::Brdf::Phong => (super::shared::BRDF_PHONG, m.n),
+        crate::shade::Brdf::CookTorrance => (super::shared::BRDF_COOK_TORRANCE, m.roughness),
+    };
+    p.coeffs = [m.ka, m.kd, m.ks, fourth];
+    p.brdf = [model, 0.0, 0.0, 0.0];
 }
 
 fn check_capacity(stack: &LayerStack, shading: &Shading) -> Result<()> {
@@ -268,32 +275,78 @@ fn layer_textures(ctx: &GpuContext, stack: &LayerStack, params: &mut GpuParams) 
     Ok(textures)
 }
 
-/// The data-driven colour (0..1 per texel, `HOLE` without data) and its colour table.
-/// Fills `hf_size.zw` (0 x 0: no data colour).
+/// The data-driven colours and parameters on their common texel grid: the colour
+/// texture (r: Od's t, g: Os's t, `HOLE` without data), the parameters' texture (ka, kd,
+/// ks, n t; 1 x 1 when none is driven) and the two colour tables (Od's, then Os's). Fills
+/// `hf_size.zw` (0 x 0: nothing driven), `hf_cell.w` and `vary_lo`/`vary_hi`.
 fn color_resources(
     ctx: &GpuContext,
     shading: &Shading,
     params: &mut GpuParams,
-) -> Result<(wgpu::Texture, wgpu::Buffer)> {
-    let (color, size, lut) = match &shading.color {
-        Some(c) => (
-            c.t.data
-                .iter()
-                .map(|t| if t.is_finite() { *t } else { HOLE })
-                .collect::<Vec<f32>>(),
-            [c.t.width as u32, c.t.height as u32],
-            c.map
-                .lut
-                .iter()
-                .map(|v| v.extend(0.0).to_array())
-                .collect::<Vec<[f32; 4]>>(),
-        ),
-        None => (vec![HOLE], [0, 0], vec![[0.0; 4]; 2]),
+) -> Result<(wgpu::Texture, wgpu::Texture, wgpu::Buffer)> {
+    let hole = |t: f32| if t.is_finite() { t } else { HOLE };
+    let size = shading
+        .color
+        .as_ref()
+        .map(|c| (c.t.width, c.t.height))
+        .or(shading.specular_color.as_ref().map(|c| (c.t.width, c.t.height)))
+        .or(shading.vary.as_ref().map(|v| (v.t.width, v.t.height)));
+    let (w, h) = size.unwrap_or((0, 0));
+    let n = w * h;
+    let channel = |c: Option<&crate::shade::ColorField>| -> Result<Vec<f32>> {
+        match c {
+            Some(c) if (c.t.width, c.t.height) != (w, h) => Err(Error::Internal(format!(
+                "data colour grids differ: {} x {} and {w} x {h}",
+                c.t.width, c.t.height
+            ))),
+            Some(c) => Ok(c.t.data.iter().map(|&t| hole(t)).collect()),
+            None => Ok(vec![HOLE; n]),
+        }
     };
-    params.hf_size[2] = size[0];
-    params.hf_size[3] = size[1];
-    let texture = float_texture(ctx, "colour", size[0].max(1), size[1].max(1), 1, &color)?;
-    Ok((texture, storage(&ctx.device, "lut", bytemuck::cast_slice(&lut))))
+    let (od, os) = (
+        channel(shading.color.as_ref())?,
+        channel(shading.specular_color.as_ref())?,
+    );
+    let color: Vec<f32> = if n == 0 {
+        vec![HOLE; 2]
+    } else {
+        od.iter().zip(&os).flat_map(|(a, b)| [*a, *b]).collect()
+    };
+    let table = |c: Option<&crate::shade::ColorField>| -> Vec<[f32; 4]> {
+        match c {
+            Some(c) => c.map.lut.iter().map(|v| v.extend(0.0).to_array()).collect(),
+            None => vec![[0.0; 4]; crate::colormap::LUT_SIZE],
+        }
+    };
+    let mut lut = table(shading.color.as_ref());
+    lut.extend(table(shading.specular_color.as_ref()));
+    params.hf_size[2] = w as u32;
+    params.hf_size[3] = h as u32;
+    let texture = float_texture(ctx, "colour", (w as u32).max(1), (h as u32).max(1), 2, &color)?;
+    let material = match &shading.vary {
+        Some(v) if (v.t.width, v.t.height) != (w, h) => {
+            return Err(Error::Internal(format!(
+                "data parameter grid {} x {} differs from the colour's {w} x {h}",
+                v.t.width, v.t.height
+            )))
+        }
+        Some(v) => {
+            params.hf_cell[3] = 1.0;
+            params.vary_lo = v.lo;
+            params.vary_hi = v.hi;
+            let data: Vec<f32> = v.t.data.iter().flat_map(|c| c.map(hole)).collect();
+            float_texture(ctx, "material", w as u32, h as u32, 4, &data)?
+        }
+        None => {
+            params.hf_cell[3] = 0.0;
+            float_texture(ctx, "material", 1, 1, 4, &[HOLE; 4])?
+        }
+    };
+    Ok((
+        texture,
+        material,
+        storage(&ctx.device, "lut", bytemuck::cast_slice(&lut)),
+    ))
 }
 
 fn storage(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
@@ -398,11 +451,15 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
         buffer_entry(3, wgpu::BufferBindingType::Storage { read_only: true }, frag),
     ];
     entries.extend((0..MAX_LAYERS as u32).map(|k| texture_entry(4 + k)));
+    entries.push(texture_entry(MATERIAL_BINDING));
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("drape"),
         entries: &entries,
     })
 }
+
+/// `material_t`'s binding, after the layers'.
+const MATERIAL_BINDING: u32 = 4 + MAX_LAYERS as u32;
 
 fn bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, r: &Resources) -> wgpu::BindGroup {
     let views: Vec<wgpu::TextureView> = [&r.gradients, &r.color]
@@ -429,6 +486,8 @@ fn bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, r: &Resourc
         },
     ];
     entries.extend((0..MAX_LAYERS).map(|k| view(4 + k as u32, &views[2 + k])));
+    let material = r.material.create_view(&Default::default());
+    entries.push(view(MATERIAL_BINDING, &material));
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("drape"),
         layout,

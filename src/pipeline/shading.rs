@@ -9,8 +9,11 @@ use crate::data::{sample_grid, MapMode, Range};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::key;
-use crate::scene::{ColorSpec, LayerSpec, LoadedScene};
-use crate::shade::{ColorField, Light, Lighting, Material, Shading, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
+use crate::scene::{ColorSpec, KeyPart, LayerSpec, LoadedScene};
+use crate::shade::{
+    Brdf, ColorField, ColorKey, Light, Lighting, Material, MaterialField, Shading, DEFAULT_LIGHTS_VIEW,
+    DEFAULT_LIGHT_INTENSITY, MATERIAL_PARAMETERS,
+};
 use crate::surface::Surface;
 
 fn vec3(a: Option<[f32; 3]>, default: Vec3) -> Vec3 {
@@ -28,15 +31,122 @@ pub fn build_shading(
     notes: &mut Vec<String>,
     warnings: &mut Vec<String>,
 ) -> Result<Shading> {
+    let at_color = key!["material", "color"];
+    let color = match &scene.spec.material.color {
+        Some(c) if c.range.is_some() => {
+            return Err(scene.error_at(&at_color, "Od is a colour: give colormap, not range"));
+        }
+        None => None,
+        Some(c) => Some(build_color(
+            scene, &at_color, c, specs, surface, color_grid, notes, warnings,
+        )?),
+    };
+    let vary = scene.spec.material.vary.clone().unwrap_or_default();
+    let specular_color = match &vary.os {
+        None => None,
+        Some(c) => {
+            let at = key!["material", "vary", "os"];
+            if c.range.is_some() {
+                return Err(scene.error_at(&at, "Os is a colour: give colormap, not range"));
+            }
+            Some(build_color(scene, &at, c, specs, surface, color_grid, notes, warnings)?)
+        }
+    };
+    let material = build_material(scene)?;
+    let cook_torrance = material.brdf == Brdf::CookTorrance;
+    let (wrong, name) = if cook_torrance {
+        (&vary.n, "n")
+    } else {
+        (&vary.roughness, "roughness")
+    };
+    if wrong.is_some() {
+        return Err(scene.error_at(
+            &key!["material", "vary", name],
+            if cook_torrance {
+                "Cook–Torrance has no exponent n: drive roughness instead"
+            } else {
+                "Phong has no roughness: drive n instead, or set material.brdf = \"cook_torrance\""
+            },
+        ));
+    }
+    let fourth = if cook_torrance { &vary.roughness } else { &vary.n };
+    let mut fields: Vec<(usize, ColorField, [f32; 2])> = Vec::new();
+    for (k, spec) in [&vary.ka, &vary.kd, &vary.ks, fourth].into_iter().enumerate() {
+        let Some(c) = spec else { continue };
+        let name = parameter_name(k, material.brdf);
+        let at = key!["material", "vary", name];
+        if c.colormap.is_some() {
+            return Err(scene.error_at(
+                &at,
+                format!("{name} is a number: give range = [at t = 0, at t = 1], not colormap"),
+            ));
+        }
+        let range = c.range.ok_or_else(|| {
+            scene.error_at(
+                &at,
+                format!("give range = [{name} at the data's low end, at its high end]"),
+            )
+        })?;
+        let ok = |v: f32| {
+            v.is_finite()
+                && match (k, cook_torrance) {
+                    (3, false) => (0.0..=MAX_EXPONENT).contains(&v),
+                    (3, true) => v > 0.0 && v <= 1.0,
+                    _ => (0.0..=1.0).contains(&v),
+                }
+        };
+        if !(ok(range[0]) && ok(range[1])) {
+            return Err(scene.error_at(
+                &key!["material", "vary", name, "range"],
+                match (k, cook_torrance) {
+                    (3, false) => format!("the specular exponent must stay within 0..{MAX_EXPONENT} (got {range:?})"),
+                    (3, true) => format!("the roughness must stay within 0 < m <= 1 (got {range:?})"),
+                    _ => format!("{name} must stay within 0..1 (got {range:?})"),
+                },
+            ));
+        }
+        fields.push((
+            k,
+            build_color(scene, &at, c, specs, surface, color_grid, notes, warnings)?,
+            range,
+        ));
+    }
+    let vary = (!fields.is_empty()).then(|| {
+        let (w, h) = (fields[0].1.t.width, fields[0].1.t.height);
+        let mut t = Grid::filled(w, h, [f32::NAN; 4]);
+        let fourth = if cook_torrance { material.roughness } else { material.n };
+        let (mut lo, mut hi) = ([material.ka, material.kd, material.ks, fourth], [0.0f32; 4]);
+        hi.copy_from_slice(&lo);
+        let mut keys: [Option<ColorKey>; 4] = Default::default();
+        for (k, f, range) in fields {
+            for (cell, v) in t.data.iter_mut().zip(&f.t.data) {
+                cell[k] = *v;
+            }
+            (lo[k], hi[k]) = (range[0], range[1]);
+            keys[k] = f.key;
+        }
+        MaterialField { t, lo, hi, keys }
+    });
     Ok(Shading {
-        material: build_material(scene)?,
+        material,
         lighting_view: build_lighting(scene, camera)?,
-        color: match &scene.spec.material.color {
-            None => None,
-            Some(c) => Some(build_color(scene, c, specs, surface, color_grid, notes, warnings)?),
-        },
+        color,
+        vary,
+        specular_color,
     })
 }
+
+/// The name of [`MaterialField`] channel `k` under `brdf` (the fourth is n or the
+/// roughness).
+pub fn parameter_name(k: usize, brdf: Brdf) -> &'static str {
+    match (k, brdf) {
+        (3, Brdf::CookTorrance) => "roughness",
+        (k, _) => MATERIAL_PARAMETERS[k],
+    }
+}
+
+/// Largest specular exponent data may drive n to (a mirror at the image's scale).
+pub const MAX_EXPONENT: f32 = 10_000.0;
 
 /// The Phong parameters (seed Table 2.2), defaults where the scene is silent.
 fn build_material(scene: &LoadedScene) -> Result<Material> {
@@ -48,8 +158,30 @@ fn build_material(scene: &LoadedScene) -> Result<Material> {
         ks: m.ks.unwrap_or(d.ks),
         n: m.n.unwrap_or(d.n),
         od: vec3(m.od, d.od),
-        os: vec3(m.os, d.os),
+        // Cook–Torrance's Os is F0: 0.04, a dielectric, unless given
+        os: vec3(
+            m.os,
+            if m.brdf == Some(Brdf::CookTorrance) {
+                Vec3::splat(0.04)
+            } else {
+                d.os
+            },
+        ),
+        brdf: m.brdf.unwrap_or_default(),
+        roughness: m.roughness.unwrap_or(d.roughness),
     };
+    if !(material.roughness.is_finite() && material.roughness > 0.0 && material.roughness <= 1.0) {
+        return Err(scene.error_at(
+            &key!["material", "roughness"],
+            "the Beckmann roughness must be within 0 < m <= 1",
+        ));
+    }
+    if material.brdf == Brdf::Phong && m.roughness.is_some() {
+        return Err(scene.error_at(
+            &key!["material", "roughness"],
+            "roughness is Cook–Torrance's: set brdf = \"cook_torrance\"",
+        ));
+    }
     if !(material.n.is_finite() && material.n >= 0.0) {
         return Err(scene.error_at(&key!["material", "n"], "specular exponent must be >= 0"));
     }
@@ -131,10 +263,13 @@ fn build_lighting(scene: &LoadedScene, camera: &crate::camera::Camera) -> Result
     })
 }
 
-/// The data-driven diffuse colour `c`: a layer's data or a source of its own, mapped to
-/// 0..1 (NaN without data) on a `color_grid` texel grid.
+/// A data-driven colour or parameter `c` (scene key `at`): a layer's data or a source of
+/// its own, mapped to 0..1 (NaN without data) on a `color_grid` texel grid, with its
+/// colour map.
+#[allow(clippy::too_many_arguments)]
 fn build_color(
     scene: &LoadedScene,
+    at: &[KeyPart],
     c: &ColorSpec,
     specs: &[LayerSpec],
     surface: &Surface,
@@ -150,7 +285,7 @@ fn build_color(
     let name = c.colormap.clone().unwrap_or_else(|| "viridis".into());
     let map = ColorMap::named(&name).ok_or_else(|| {
         scene.error_at(
-            &key!["material", "color", "colormap"],
+            &sub(at, "colormap"),
             format!(
                 "unknown colour map {name:?}; known: {}",
                 crate::colormap::NAMES.join(", ")
@@ -163,12 +298,7 @@ fn build_color(
                 .iter()
                 .enumerate()
                 .find(|(i, s)| s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer)
-                .ok_or_else(|| {
-                    scene.error_at(
-                        &key!["material", "color", "layer"],
-                        format!("no layer is named {layer:?}"),
-                    )
-                })?;
+                .ok_or_else(|| scene.error_at(&sub(at, "layer"), format!("no layer is named {layer:?}")))?;
             let (f, classes) = layer_data(scene, i, s, surface, report.notes, report.warnings)?;
             report.classes = classes;
             (f, s.map, color_grid, layer.clone(), s.source)
@@ -181,29 +311,18 @@ fn build_color(
                 resample: c.resample,
                 warp: None,
             };
-            let f = build_field(
-                scene,
-                &key!["material", "color"],
-                src,
-                &raster,
-                None,
-                surface,
-                &mut report,
-            )?;
+            let f = build_field(scene, at, src, &raster, None, surface, &mut report)?;
             (f, c.map, color_grid, format!("{src:?}").to_lowercase(), src)
         }
         _ => {
-            return Err(scene.error_at(
-                &key!["material", "color"],
-                "give exactly one of layer = \"name\" or source = \"...\"",
-            ));
+            return Err(scene.error_at(at, "give exactly one of layer = \"name\" or source = \"...\""));
         }
     };
     let raw = sample_grid(&field, surface, w, h);
     let synthetic = field.is_synthetic() || !report.classes.is_empty();
     let stats = mapping
         .bounds(&raw.data, synthetic)
-        .map_err(|e| scene.error_at(&key!["material", "color", "map"], e))?;
+        .map_err(|e| scene.error_at(&sub(at, "map"), e))?;
     let identity = mapping.mode.unwrap_or(if synthetic {
         MapMode::Identity
     } else {
@@ -245,6 +364,13 @@ fn build_color(
         map,
         key: Some(crate::shade::ColorKey { name, source, range }),
     })
+}
+
+/// `at` and one more key.
+fn sub(at: &[KeyPart], part: &str) -> Vec<KeyPart> {
+    let mut k = at.to_vec();
+    k.push(part.into());
+    k
 }
 
 #[cfg(test)]

@@ -182,9 +182,12 @@ fn top_level_epsg(wkt: &str) -> Option<u16> {
                 depth += 1;
                 if depth == 2 {
                     let head = &wkt[..i];
+                    // the byte after the last character that is not part of a word (which
+                    // may be several bytes long: found by fuzzing)
                     let word_start = head
-                        .rfind(|c: char| !c.is_ascii_alphanumeric() && c != '_')
-                        .map_or(0, |k| k + 1);
+                        .char_indices()
+                        .rfind(|&(_, c)| !c.is_ascii_alphanumeric() && c != '_')
+                        .map_or(0, |(k, c)| k + c.len_utf8());
                     let word = &head[word_start..];
                     if word.eq_ignore_ascii_case("AUTHORITY") || word.eq_ignore_ascii_case("ID") {
                         let rest = &wkt[i + 1..];
@@ -299,6 +302,8 @@ mod tests {
             "PROJCS[\"x\",GEOGCS[",
             "GEOGCS[\"x\",DATUM[\"d\",SPHEROID[\"s\",0,0]],UNIT[\"degree\",0]]",
             "PROJCS[\"x\",AUTHORITY[\"EPSG\",\"99999\"]]",
+            // a multi-byte character before a bracket (found by fuzzing)
+            "PROJCS[\"x\",PARAMETER[\"a\",1]\u{52f}ARAMETER[\"b\",2]]",
             deep.as_str(),
         ];
         for c in cases {

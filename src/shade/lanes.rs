@@ -133,6 +133,50 @@ pub fn phong(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> V
     Vec3::new(c[0][0], c[1][0], c[2][0])
 }
 
+/// The material's reflection model at one point: [`phong`] or [`cook_torrance`].
+#[inline]
+pub fn shade_brdf(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> Vec3 {
+    match m.brdf {
+        super::phong::Brdf::Phong => phong(n, v, od, m, lighting),
+        super::phong::Brdf::CookTorrance => cook_torrance(n, v, od, m, lighting),
+    }
+}
+
+/// Cook–Torrance (1982; the seed's Figure 2.25) in Phong's frame:
+/// `I = Ia ka Od + sum_l Ip_l [kd Od N.L + ks pi f N.L]` with the microfacet BRDF
+/// `f = F D G / (4 (N.L)(N.V))`: Beckmann `D = exp(-tan^2 a / m^2) / (pi m^2 cos^4 a)`
+/// (`a` the angle of the half vector `H` from N, `m` = `roughness`), the V-cavity
+/// `G = min(1, 2 (N.H)(N.V) / (V.H), 2 (N.H)(N.L) / (V.H))`, Schlick's
+/// `F = F0 + (1 - F0)(1 - V.H)^5` with F0 = Os. The factor pi makes `ks pi f` the lobe
+/// Phong's `ks Os cos^n` stands for under the same Ip (Mitsuba: a BSDF of
+/// `(kd Od N.L) / pi + ks f N.L` under irradiance `pi Ip`). Only where N.L > 0 and
+/// N.V > 0 has the lobe a value.
+#[inline]
+pub fn cook_torrance(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> Vec3 {
+    let mut c = lighting.ambient * m.ka * od;
+    let ndv = n.dot(v);
+    let m2 = (m.roughness * m.roughness).max(1e-8);
+    for l in &lighting.lights {
+        let ndl = n.dot(l.dir);
+        if ndl <= 0.0 {
+            continue;
+        }
+        let mut add = m.kd * od * ndl;
+        if ndv > 0.0 {
+            let h = (l.dir + v).normalize();
+            let ndh = n.dot(h).max(1e-6);
+            let vdh = v.dot(h).max(1e-6);
+            let c2 = ndh * ndh;
+            let d = ((c2 - 1.0) / (m2 * c2)).exp() / (std::f32::consts::PI * m2 * c2 * c2);
+            let g = (2.0 * ndh * ndv / vdh).min(2.0 * ndh * ndl / vdh).min(1.0);
+            let f = m.os + (Vec3::ONE - m.os) * (1.0 - vdh).powi(5);
+            add += m.ks * std::f32::consts::PI * f * (d * g / (4.0 * ndv));
+        }
+        c += l.intensity * add;
+    }
+    c
+}
+
 /// `x^n` for `x` in 0..1: by repeated squaring when `n` is a whole number up to 4096
 /// (the seed's n = 50 is: several times cheaper than `powf`, within 1e-5 relative of it
 /// at n = 128, as each squaring doubles the rounding error), else `powf`. Results below
@@ -250,6 +294,40 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn cook_torrance_at_normal_incidence_is_its_closed_form() {
+        // l = v = n: H = N, D = 1 / (pi m^2), G = 1, F = F0, so the lobe is
+        // ks pi F0 / (4 pi m^2) = ks F0 / (4 m^2)
+        let m = Material {
+            brdf: crate::shade::Brdf::CookTorrance,
+            roughness: 0.4,
+            os: Vec3::new(0.955, 0.638, 0.538),
+            ..Material::default()
+        };
+        let l = Lighting {
+            ambient: Vec3::splat(0.2),
+            lights: vec![Light {
+                dir: Vec3::Z,
+                intensity: Vec3::splat(0.5),
+            }],
+        };
+        let od = Vec3::splat(0.6);
+        let c = cook_torrance(Vec3::Z, Vec3::Z, od, &m, &l);
+        let want = 0.2 * m.ka * od + 0.5 * (m.kd * od + m.ks * m.os / (4.0 * 0.4 * 0.4));
+        assert!((c - want).abs().max_element() < 1e-5, "{c} vs {want}");
+        // rougher: a lower, wider lobe; behind the surface: nothing but ambient
+        let rough = Material { roughness: 0.8, ..m };
+        assert!(cook_torrance(Vec3::Z, Vec3::Z, od, &rough, &l).x < c.x);
+        let below = Lighting {
+            lights: vec![Light {
+                dir: -Vec3::Z,
+                intensity: Vec3::splat(0.5),
+            }],
+            ..l.clone()
+        };
+        assert_eq!(cook_torrance(Vec3::Z, Vec3::Z, od, &m, &below), 0.2 * m.ka * od);
+    }
+
+    #[test]
     fn eight_lanes_give_the_scalar_shading_of_each_point() {
         let mut seed = 0x9e37_79b9_7f4a_7c15;
         let (coloured, grey) = (test_lighting(false), test_lighting(true));
@@ -270,6 +348,8 @@ pub(crate) mod tests {
                 },
                 lighting_view: lighting.clone(),
                 color: None,
+                vary: None,
+                specular_color: None,
             };
             let stack = crate::perturb::LayerStack::default();
             for _ in 0..200 {

@@ -11,8 +11,8 @@ mod phong;
 
 use glam::{Vec2, Vec3};
 
-pub use lanes::{phong, specular_power};
-pub use phong::{Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
+pub use lanes::{cook_torrance, phong, shade_brdf, specular_power};
+pub use phong::{Brdf, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 
 use crate::camera::Camera;
 use crate::colormap::ColorMap;
@@ -44,6 +44,26 @@ pub struct ColorKey {
     pub range: (f64, f64),
 }
 
+/// The scalar Phong parameters ka, kd, ks, n driven by data (seed §2.4: the PixelFlow
+/// version put a variable on every lighting parameter): per texel `t` in 0..1 for each
+/// (NaN where that parameter has no data or is not driven, which falls back to the
+/// material's constant), spread linearly over `lo[k]..hi[k]`. Linear in `t`, so a
+/// bilinear sample of `t` gives the same value as a bilinear sample of the values.
+#[derive(Clone, Debug)]
+pub struct MaterialField {
+    /// (ka, kd, ks, n) t per texel over UV [0,1]².
+    pub t: Grid<[f32; 4]>,
+    /// Each parameter's value at t = 0.
+    pub lo: [f32; 4],
+    /// Each parameter's value at t = 1.
+    pub hi: [f32; 4],
+    /// What each driven parameter shows (`None` where it is constant).
+    pub keys: [Option<ColorKey>; 4],
+}
+
+/// Names of [`MaterialField`]'s four channels.
+pub const MATERIAL_PARAMETERS: [&str; 4] = ["ka", "kd", "ks", "n"];
+
 /// Everything shading needs besides the geometry.
 #[derive(Clone, Debug)]
 pub struct Shading {
@@ -53,6 +73,10 @@ pub struct Shading {
     pub lighting_view: Lighting,
     /// Optional data-driven diffuse colour.
     pub color: Option<ColorField>,
+    /// Optional data-driven ka, kd, ks, n (on the colour's texel grid when both exist).
+    pub vary: Option<MaterialField>,
+    /// Optional data-driven specular colour Os.
+    pub specular_color: Option<ColorField>,
 }
 
 impl Shading {
@@ -70,6 +94,50 @@ impl Shading {
                 })
                 .collect(),
         }
+    }
+
+    /// True when any of ka, kd, ks, n or Os comes from data (then every point needs
+    /// [`Shading::material_at`]).
+    pub fn material_varies(&self) -> bool {
+        self.vary.is_some() || self.specular_color.is_some() || self.material.brdf != Brdf::Phong
+    }
+
+    /// The material at `uv`: the constant one with each data-driven parameter read from
+    /// its data (WGSL `material_at`; Od stays [`Shading::od_at`]'s).
+    #[inline]
+    pub fn material_at(&self, uv: Vec2) -> Material {
+        let mut m = self.material;
+        if let Some(f) = &self.vary {
+            let fp = f.t.footprint(uv);
+            let fourth = if m.brdf == Brdf::Phong { m.n } else { m.roughness };
+            let mut out = [m.ka, m.kd, m.ks, fourth];
+            for (c, o) in out.iter_mut().enumerate() {
+                let (mut sum, mut wsum) = (0.0f32, 0.0f32);
+                for k in 0..4 {
+                    let v = f.t.data[fp.index[k]][c];
+                    if v.is_finite() {
+                        sum += v * fp.weight[k];
+                        wsum += fp.weight[k];
+                    }
+                }
+                if wsum > 0.0 {
+                    let t = (sum / wsum).clamp(0.0, 1.0);
+                    *o = f.lo[c] + (f.hi[c] - f.lo[c]) * t;
+                }
+            }
+            // the fourth channel is n for Phong, the roughness for Cook–Torrance
+            match m.brdf {
+                Brdf::Phong => [m.ka, m.kd, m.ks, m.n] = out,
+                Brdf::CookTorrance => [m.ka, m.kd, m.ks, m.roughness] = out,
+            }
+        }
+        if let Some(c) = &self.specular_color {
+            let t = c.t.sample_valid(uv);
+            if t.is_finite() {
+                m.os = c.map.eval(t);
+            }
+        }
+        m
     }
 
     /// Diffuse colour at `uv` (WGSL `od_at`).
@@ -144,5 +212,10 @@ pub fn shade_point(
         n -= 2.0 * n.dot(frame.n) * frame.n;
     }
     let od = shading.od_at(uv);
-    (n, phong(n, v, od, &shading.material, lighting))
+    let material = if shading.material_varies() {
+        shading.material_at(uv)
+    } else {
+        shading.material
+    };
+    (n, shade_brdf(n, v, od, &material, lighting))
 }

@@ -4,6 +4,8 @@
 
 use glam::Vec3;
 
+pub use crate::scene::Brdf;
+
 /// Surface reflectance parameters (seed Table 2.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
@@ -17,8 +19,13 @@ pub struct Material {
     pub n: f32,
     /// Diffuse object colour Od, linear RGB.
     pub od: Vec3,
-    /// Specular object colour Os, linear RGB.
+    /// Specular object colour Os, linear RGB; for [`Brdf::CookTorrance`] the Fresnel
+    /// reflectance at normal incidence F0 (Schlick).
     pub os: Vec3,
+    /// The reflection model.
+    pub brdf: Brdf,
+    /// Cook–Torrance: the Beckmann distribution's RMS microfacet slope m (> 0).
+    pub roughness: f32,
 }
 
 impl Default for Material {
@@ -30,6 +37,8 @@ impl Default for Material {
             n: 50.0,
             od: Vec3::splat(0.7),
             os: Vec3::ONE,
+            brdf: Brdf::Phong,
+            roughness: 0.3,
         }
     }
 }

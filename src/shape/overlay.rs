@@ -56,5 +56,8 @@ pub fn overlay_shading(maps: &ShapeMaps, kind: OverlayKind, c_range: (f32, f32),
             map: ColorMap::named(map).expect("built-in map"),
             key: None,
         }),
+        // the overlay is ambient colour only
+        vary: None,
+        specular_color: None,
     }
 }

@@ -419,7 +419,10 @@ impl PlanView<'_> {
         let od0 = material.od;
         let perturbed = !view.stack.is_empty();
         let coloured = view.shading.color.is_some();
-        let needs_uv = perturbed || coloured;
+        // ka, kd, ks, n or Os from data, or Cook–Torrance: each lane shaded with its own
+        // material in scalar code (the lanes' Phong takes one material for all eight)
+        let varies = view.shading.material_varies();
+        let needs_uv = perturbed || coloured || varies;
         // 1. every sample's raster cell coordinates (sample s of pixel s / per_px), then
         // its gradient, into the block's scratch rows (padded to whole chunks of LANES;
         // every entry up to `total` is written for each row, the padding stays a miss)
@@ -491,7 +494,7 @@ impl PlanView<'_> {
                     }
                 }
             }
-            let (n, c) = heightfield_point8(
+            let (n, mut c) = heightfield_point8(
                 simd,
                 &gx,
                 &gy,
@@ -502,6 +505,14 @@ impl PlanView<'_> {
                 material,
                 &view.lighting,
             );
+            if varies && opts.aov != Aov::Normal {
+                for lane in (0..LANES).filter(|&l| hit[l]) {
+                    let m = view.shading.material_at(uv(start + lane));
+                    let at = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][lane], a[1][lane], a[2][lane]);
+                    let p = crate::shade::shade_brdf(at(&n), at(&v), at(&od), &m, &view.lighting);
+                    (c[0][lane], c[1][lane], c[2][lane]) = (p.x, p.y, p.z);
+                }
+            }
             let value = if opts.aov == Aov::Normal { n } else { c };
             for lane in (0..LANES).filter(|&l| hit[l]) {
                 let v = Vec3::new(value[0][lane], value[1][lane], value[2][lane]);

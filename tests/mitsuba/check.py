@@ -59,25 +59,48 @@ VARIANT = pick_variant()
 
 
 class DrapePhong(mi.BSDF):
-    """Phong as drape shades it (src/shade.rs), times 1/pi so that a `directional` emitter of
-    irradiance pi * Ip gives Ip * (kd Od cos(theta) + ks Os cos^n(alpha)); the reflection of
-    the light about the (normal-mapped) shading normal is compared with the view direction."""
+    """drape's BRDF as it shades it (src/shade/lanes.rs), times 1/pi so that a `directional`
+    emitter of irradiance pi * Ip gives Ip * (kd Od cos(theta) + specular), in the
+    (normal-mapped) shading frame. Phong: specular ks Os cos^n(alpha), the reflection of the
+    light about the normal against the view direction. Cook-Torrance: ks pi F D G /
+    (4 N.V) cos(theta): Beckmann D of roughness m, the V-cavity G, Schlick's F with F0 = Os.
+    Every parameter is a texture (a constant, or drape's data: ka, kd, ks in `abc`, n or m
+    in `fourth`, Os in `os`, Od in `od`)."""
 
     def __init__(self, props):
         mi.BSDF.__init__(self, props)
-        self.kd_od = props["kd_od"]  # a texture
-        self.ks_os = mi.Color3f(props["ks_os"])
-        self.n = props["n"]
+        self.od = props["od"]
+        self.abc = props["abc"]
+        self.fourth = props["fourth"]
+        self.os = props["os"]
+        self.cook_torrance = props["model"] == "cook_torrance"
         flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
         self.m_components = [flags]
         self.m_flags = flags
 
     def _value(self, si, wo):
         cos_l = mi.Frame3f.cos_theta(wo)
-        r = mi.Vector3f(-wo.x, -wo.y, wo.z)
-        rdv = dr.maximum(dr.dot(r, si.wi), 0.0)
-        kd_od = self.kd_od.eval(si)
-        val = (kd_od * cos_l + self.ks_os * dr.power(rdv, self.n)) * dr.inv_pi
+        abc = self.abc.eval(si)
+        kd, ks = abc.y, abc.z
+        x = self.fourth.eval(si).x
+        os_ = self.os.eval(si)
+        diffuse = kd * self.od.eval(si) * cos_l
+        if self.cook_torrance:
+            cos_v = mi.Frame3f.cos_theta(si.wi)
+            h = dr.normalize(wo + si.wi)
+            ndh = dr.maximum(mi.Frame3f.cos_theta(h), 1e-6)
+            vdh = dr.maximum(dr.dot(si.wi, h), 1e-6)
+            m2 = dr.maximum(x * x, 1e-8)
+            c2 = ndh * ndh
+            d = dr.exp((c2 - 1.0) / (m2 * c2)) / (dr.pi * m2 * c2 * c2)
+            g = dr.minimum(dr.minimum(2.0 * ndh * cos_v / vdh, 2.0 * ndh * cos_l / vdh), 1.0)
+            f = os_ + (1.0 - os_) * dr.power(1.0 - vdh, 5.0)
+            spec = dr.select(cos_v > 0.0, ks * dr.pi * f * (d * g / (4.0 * dr.maximum(cos_v, 1e-12))), 0.0)
+        else:
+            r = mi.Vector3f(-wo.x, -wo.y, wo.z)
+            rdv = dr.maximum(dr.dot(r, si.wi), 0.0)
+            spec = ks * os_ * dr.power(rdv, x)
+        val = (diffuse + spec) * dr.inv_pi
         return dr.select(cos_l > 0.0, val, 0.0)
 
     def eval(self, ctx, si, wo, active=True):
@@ -115,10 +138,11 @@ class PhongDirect(mi.SamplingIntegrator):
         self.ambient = mi.Color3f(0.0)
         self.od = None
 
-    def setup(self, lights, ambient, od_texture):
+    def setup(self, lights, ambient, od_texture, abc_texture):
         self.lights = [(mi.Vector3f(l["direction_to_light"]), mi.Color3f(l["irradiance"])) for l in lights]
         self.ambient = mi.Color3f(ambient)
         self.od = od_texture
+        self.abc = abc_texture
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         si = scene.ray_intersect(ray, active)
@@ -127,7 +151,7 @@ class PhongDirect(mi.SamplingIntegrator):
             return mi.Color3f(0.0), False, []
         bsdf = si.bsdf(ray)
         ctx = mi.BSDFContext()
-        result = self.ambient * self.od.eval(si)
+        result = self.ambient * self.abc.eval(si).x * self.od.eval(si)
         for d, e in self.lights:
             result += bsdf.eval(ctx, si, si.to_local(d), valid) * e
         return dr.select(valid, result, 0.0), valid, []
@@ -163,7 +187,9 @@ class ColorMapped(mi.Texture):
         return self
 
     def eval(self, si, active=True):
-        t = self.data.eval_1(si, active)
+        # (t x valid, valid) bilinear, divided: drape's lookup over the texels with data
+        d = self.data.eval(si, active)
+        t = dr.select(d.y > 1e-6, d.x / dr.maximum(d.y, 1e-6), dr.nan)
         n = len(self.lut)
         x = dr.clip(t, 0.0, 1.0) * (n - 1)
         i = dr.minimum(mi.UInt32(dr.floor(x)), n - 2)
@@ -182,33 +208,70 @@ class ColorMapped(mi.Texture):
 mi.register_texture("drape_colormapped", lambda props: ColorMapped(props))
 
 
-def texture(dirpath, info, name, constant):
+def texture(dirpath, info, name, constant_value):
+    """Od: drape's data-driven colour exactly (see ColorMapped), or the constant."""
     if info.get("color"):
-        # the exact colour (see ColorMapped); Od = kd Od / kd, so both come scaled here
         col = info["color"]
         data = mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, col["data"]),
                              "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
-        scale = info["phong"]["kd"] if name == "kd_od" else 1.0
-        t = mi.load_dict({"type": "drape_colormapped", "data": data, "scale": scale})
-        return t.setup(col["lut"], col["no_data_od"]), 1.0
-    if info.get("reflectance_texture"):
-        t = mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, info["reflectance_texture"]),
-                          "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
-        if name == "od":
-            return mi.load_dict({"type": "bitmap", "filename": os.path.join(dirpath, info["reflectance_texture"]),
-                                 "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"}), 1.0 / info["phong"]["kd"]
-        return t, 1.0
-    return mi.load_dict({"type": "rgb", "value": constant}), 1.0
+        t = mi.load_dict({"type": "drape_colormapped", "data": data, "scale": 1.0})
+        return t.setup(col["lut"], col["no_data_od"])
+    return constant(constant_value)
 
 
-class Scaled:
-    """A texture times a scalar (Od = reflectance / kd)."""
+class Renormalised(mi.Texture):
+    """Per channel bilinear(value x valid) / bilinear(valid), the constant where no texel
+    around has data: drape's Shading::material_at over the texels with data."""
 
-    def __init__(self, tex, s):
-        self.tex, self.s = tex, s
+    def __init__(self, props):
+        mi.Texture.__init__(self, props)
 
-    def eval(self, si):
-        return self.tex.eval(si) * self.s
+    def setup(self, num, den, fallback, channels):
+        self.num, self.den, self.fallback, self.channels = num, den, mi.Color3f(fallback), channels
+        return self
+
+    def eval(self, si, active=True):
+        a, b = self.num.eval(si, active), self.den.eval(si, active)
+        if self.channels == "xy":  # value in x, validity in y
+            v = dr.select(b.y > 1e-6, a.x / dr.maximum(b.y, 1e-6), self.fallback.x)
+            return mi.Color3f(v, v, v)
+        return mi.Color3f(*[dr.select(b[k] > 1e-6, a[k] / dr.maximum(b[k], 1e-6), self.fallback[k]) for k in range(3)])
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return "Renormalised[]"
+
+
+mi.register_texture("drape_renormalised", lambda props: Renormalised(props))
+
+
+class Constant(mi.Texture):
+    """A constant colour of any magnitude (Mitsuba's `rgb` texture checks reflectances)."""
+
+    def __init__(self, props):
+        mi.Texture.__init__(self, props)
+
+    def setup(self, value):
+        self.value = mi.Color3f(value)
+        return self
+
+    def eval(self, si, active=True):
+        return dr.select(active, self.value, mi.Color3f(0.0))
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return "Constant[]"
+
+
+mi.register_texture("drape_constant", lambda props: Constant(props))
+
+
+def constant(value):
+    return mi.load_dict({"type": "drape_constant"}).setup(value)
 
 
 def read_exr(path):
@@ -274,8 +337,27 @@ def main() -> int:
     mi_hit = np.linalg.norm(mi_n, axis=-1) > 0.5
 
     # 2. Phong radiance: the same mesh, camera and normal map, with the Phong BSDF inside
-    kd_od_tex, _ = texture(d, info, "kd_od", info["kd_od"])
-    od_tex, od_scale = texture(d, info, "od", info["phong"]["od"])
+    od_tex = texture(d, info, "od", info["phong"]["od"])
+    bitmap = lambda name: mi.load_dict({"type": "bitmap", "filename": os.path.join(d, name),
+                                        "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"})
+    ph = info["phong"]
+    brdf = info.get("brdf") or {"model": "phong"}
+    mt = info.get("material_textures")
+    x = brdf.get("roughness") if brdf["model"] == "cook_torrance" else ph["n"]
+    if mt:
+        renorm = lambda: mi.load_dict({"type": "drape_renormalised"})
+        abc_tex = renorm().setup(bitmap(mt["abc"]), bitmap(mt["abc_valid"]), [ph["ka"], ph["kd"], ph["ks"]], "xyz")
+        fourth = bitmap(mt["fourth"])
+        fourth_tex = renorm().setup(fourth, fourth, [float(x)] * 3, "xy")
+    else:
+        abc_tex = constant([ph["ka"], ph["kd"], ph["ks"]])
+        fourth_tex = constant([float(x)] * 3)
+    sc = info.get("specular_color")
+    if sc:
+        os_tex = mi.load_dict({"type": "drape_colormapped", "data": bitmap(sc["data"]), "scale": 1.0}).setup(
+            sc["lut"], sc["no_data_os"])
+    else:
+        os_tex = constant(ph["os"])
     nm = {"type": "bitmap", "filename": os.path.join(d, "normalmap.exr"), "raw": True,
           "filter_type": "bilinear", "wrap_mode": "clamp"}
     phong_scene = mi.load_dict({
@@ -284,11 +366,11 @@ def main() -> int:
         "surface": {"type": "ply", "filename": os.path.join(d, "mesh.ply"), "face_normals": False,
                     "bsdf": {"type": "normalmap", "normalmap": nm, "use_shadowing_function": False,
                              "flip_invalid_normals": False,
-                             "bsdf": {"type": "drape_phong", "kd_od": kd_od_tex, "ks_os": info["ks_os"],
-                                      "n": float(info["phong"]["n"])}}},
+                             "bsdf": {"type": "drape_phong", "od": od_tex, "abc": abc_tex, "fourth": fourth_tex,
+                                      "os": os_tex, "model": brdf["model"]}}},
     })
     integrator = mi.load_dict({"type": "drape_phong_direct"})
-    integrator.setup(info["lights"], [info["phong"]["ka"] * a for a in info["ambient"]], Scaled(od_tex, od_scale))
+    integrator.setup(info["lights"], info["ambient"], od_tex, abc_tex)
     times = []
     for _ in range(3):  # the first includes compiling the kernels
         t = time.perf_counter()
