@@ -287,6 +287,24 @@ fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
 
 // ---- colour (src/shade/mod.rs, src/colormap.rs) ----
 
+// grid::Footprint::valid_mean on channel `c` of `tex`: x the bilinear mean over the texels
+// with data (weights renormalised), y their summed weight (0: none has data).
+fn valid_mean(tex: texture_2d<f32>, fp: Footprint, c: u32) -> vec2<f32> {
+    var sum = 0.0;
+    var wsum = 0.0;
+    for (var k = 0u; k < 4u; k = k + 1u) {
+        let t = textureLoad(tex, corner(fp, k), 0)[c];
+        if (valid(t)) {
+            sum = sum + t * fp.weight[k];
+            wsum = wsum + fp.weight[k];
+        }
+    }
+    if (wsum <= 0.0) {
+        return vec2<f32>(0.0, 0.0);
+    }
+    return vec2<f32>(sum / wsum, wsum);
+}
+
 // Shading::od_at and the Os part of Shading::material_at: channel `c` of the colour
 // grid through the table at `lut0`, `fallback` without data.
 fn mapped_colour(uv: vec2<f32>, c: u32, lut0: u32, fallback: vec3<f32>) -> vec3<f32> {
@@ -294,19 +312,11 @@ fn mapped_colour(uv: vec2<f32>, c: u32, lut0: u32, fallback: vec3<f32>) -> vec3<
         return fallback;
     }
     let fp = footprint(P.hf_size.z, P.hf_size.w, uv);
-    var sum = 0.0;
-    var wsum = 0.0;
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        let t = textureLoad(color_t, corner(fp, k), 0)[c];
-        if (valid(t)) {
-            sum = sum + t * fp.weight[k];
-            wsum = wsum + fp.weight[k];
-        }
-    }
-    if (wsum <= 0.0) {
+    let mean = valid_mean(color_t, fp, c);
+    if (mean.y <= 0.0) {
         return fallback;
     }
-    let t = sum / wsum;
+    let t = mean.x;
     let x = clamp(t, 0.0, 1.0) * f32(LUT_SIZE - 1u);
     let i = min(u32(floor(x)), LUT_SIZE - 2u);
     let frac = x - f32(i);
@@ -331,17 +341,9 @@ fn material_at(uv: vec2<f32>) -> PointMaterial {
     let fp = footprint(P.hf_size.z, P.hf_size.w, uv);
     // hf_cell.w: 1 when ka, kd, ks or n is driven (material_t is then of the colour grid's size)
     for (var c = 0u; c < 4u && P.hf_cell.w > 0.5; c = c + 1u) {
-        var sum = 0.0;
-        var wsum = 0.0;
-        for (var k = 0u; k < 4u; k = k + 1u) {
-            let t = textureLoad(material_t, corner(fp, k), 0)[c];
-            if (valid(t)) {
-                sum = sum + t * fp.weight[k];
-                wsum = wsum + fp.weight[k];
-            }
-        }
-        if (wsum > 0.0) {
-            let t = clamp(sum / wsum, 0.0, 1.0);
+        let mean = valid_mean(material_t, fp, c);
+        if (mean.y > 0.0) {
+            let t = clamp(mean.x, 0.0, 1.0);
             m.coeffs[c] = P.vary_lo[c] + (P.vary_hi[c] - P.vary_lo[c]) * t;
         }
     }

@@ -64,6 +64,27 @@ pub struct Footprint {
     pub weight: [f32; 4],
 }
 
+impl Footprint {
+    /// The bilinear mean of `value(index)` over the texels with a finite value, weights
+    /// renormalised; NaN where none of the four has one (drape's lookup of data with holes).
+    #[inline]
+    pub fn valid_mean(&self, value: impl Fn(usize) -> f32) -> f32 {
+        let (mut sum, mut wsum) = (0.0, 0.0);
+        for k in 0..4 {
+            let v = value(self.index[k]);
+            if v.is_finite() {
+                sum += v * self.weight[k];
+                wsum += self.weight[k];
+            }
+        }
+        if wsum > 0.0 {
+            sum / wsum
+        } else {
+            f32::NAN
+        }
+    }
+}
+
 impl<T: Copy> Grid<T> {
     /// A grid filled with `value`.
     pub fn filled(width: usize, height: usize, value: T) -> Self {
@@ -155,20 +176,7 @@ impl Grid<f32> {
 /// [`Grid::sample_valid`] on a bare row-major `width x height` slice.
 #[inline]
 pub fn sample_valid(width: usize, height: usize, data: &[f32], uv: Vec2) -> f32 {
-    let fp = footprint(width, height, uv);
-    let (mut sum, mut wsum) = (0.0, 0.0);
-    for k in 0..4 {
-        let v = data[fp.index[k]];
-        if v.is_finite() {
-            sum += v * fp.weight[k];
-            wsum += fp.weight[k];
-        }
-    }
-    if wsum > 0.0 {
-        sum / wsum
-    } else {
-        f32::NAN
-    }
+    footprint(width, height, uv).valid_mean(|i| data[i])
 }
 
 impl Grid<[f32; 2]> {

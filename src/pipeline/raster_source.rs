@@ -59,7 +59,7 @@ pub(super) fn raster_field(
         k.push(part.into());
         k
     };
-    let r = read_raster(req.path, &ReadOptions::default())?;
+    let mut r = read_raster(req.path, &ReadOptions::default())?;
     let given_crs = req
         .crs
         .map(|c| Crs::from_user(c).map_err(|m| scene.error_at(&key("crs"), m)))
@@ -77,7 +77,8 @@ pub(super) fn raster_field(
     let mut grid = Grid {
         width: r.width,
         height: r.height,
-        data: r.values.clone(),
+        // the cells move into the field; placing reads only the georeference and CRS
+        data: std::mem::take(&mut r.values),
     };
     if let Some(table) = req.classes {
         *classes = class_table(scene, &key("classes"), table)?;
@@ -286,14 +287,10 @@ fn place(
                 raster: raster_side,
                 transform: CrsTransform::new(d, s),
             };
+            // the method and its error follow in `Placement::describe`'s line
             notes.push(format!(
-                "raster {}: {} reprojected from {} onto the DEM's {}",
+                "raster {}: from {} onto the DEM's {}",
                 path.display(),
-                if req.warp == Some(WarpMethod::Exact) {
-                    "exactly"
-                } else {
-                    "by lattice"
-                },
                 s.label,
                 d.label
             ));

@@ -112,17 +112,9 @@ impl Shading {
             let fourth = if m.brdf == Brdf::Phong { m.n } else { m.roughness };
             let mut out = [m.ka, m.kd, m.ks, fourth];
             for (c, o) in out.iter_mut().enumerate() {
-                let (mut sum, mut wsum) = (0.0f32, 0.0f32);
-                for k in 0..4 {
-                    let v = f.t.data[fp.index[k]][c];
-                    if v.is_finite() {
-                        sum += v * fp.weight[k];
-                        wsum += fp.weight[k];
-                    }
-                }
-                if wsum > 0.0 {
-                    let t = (sum / wsum).clamp(0.0, 1.0);
-                    *o = f.lo[c] + (f.hi[c] - f.lo[c]) * t;
+                let t = fp.valid_mean(|i| f.t.data[i][c]);
+                if t.is_finite() {
+                    *o = f.lo[c] + (f.hi[c] - f.lo[c]) * t.clamp(0.0, 1.0);
                 }
             }
             // the fourth channel is n for Phong, the roughness for Cook–Torrance
