@@ -34,6 +34,14 @@ Examples:
   drape shape --dem dem.tif --estimator shape-operator --c-range=-3,1 -o out/so
   drape render --overlay shape-index -o out/s_on_terrain.png";
 
+const TILES_EXAMPLES: &str = "\
+Examples:
+  drape tiles -o out/tiles                      the default scene, its own zooms
+  drape tiles --dem N36W085.hgt -o tiles --zoom 8..12
+  drape tiles scene.toml -o tiles --zoom 10..15 --tile-size 512
+  drape tiles --dem photo_dem.png -o tiles      no georeference: tiles of its own grid
+  python3 -m http.server -d tiles               then open http://localhost:8000/";
+
 /// drape: several spatial variables on one terrain at once, as data-driven bumps.
 #[derive(Debug, Parser)]
 #[command(name = "drape", version, about, after_help = MAIN_EXAMPLES, arg_required_else_help = true)]
@@ -60,11 +68,75 @@ pub enum Command {
     /// Export the bumped surface for other tools (glTF 2.0).
     #[command(subcommand)]
     Export(ExportCommand),
+    /// Write a pyramid of map tiles (z/x/y.png, Web Mercator or the DEM's own grid) with
+    /// tiles.json (TileJSON) and index.html (a Leaflet map with the legend).
+    #[command(after_help = TILES_EXAMPLES)]
+    Tiles(TilesArgs),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
     #[command(
         after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
     )]
     Bench(BenchArgs),
+}
+
+/// Which tile scheme `drape tiles` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TileSchemeArg {
+    /// Web Mercator XYZ tiles (EPSG:3857), what web maps show: needs a georeference.
+    Mercator,
+    /// The DEM's own grid (a pixel is one cell at the deepest zoom), for any DEM.
+    Grid,
+}
+
+/// `drape tiles` arguments.
+#[derive(Debug, Args)]
+pub struct TilesArgs {
+    /// Surface and overrides.
+    #[command(flatten)]
+    pub surface: SurfaceArgs,
+    /// Output folder: z/x/y.png, tiles.json, index.html, legend.png.
+    #[arg(short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// Zoom levels MIN..MAX (or one zoom); default: from the zoom at which the DEM fits
+    /// one tile to the zoom whose pixels are its cells.
+    #[arg(long, value_name = "MIN..MAX", value_parser = crate::tiles::pyramid::parse_zoom_range)]
+    pub zoom: Option<(u8, u8)>,
+    /// Tile side, pixels.
+    #[arg(long, value_name = "256|512", default_value_t = 256, value_parser = clap::value_parser!(u32).range(256..=512))]
+    pub tile_size: u32,
+    /// Tile scheme; default: mercator for a georeferenced DEM, else grid.
+    #[arg(long, value_enum)]
+    pub scheme: Option<TileSchemeArg>,
+    /// Samples per pixel along each axis (1..8).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub supersample: u32,
+    /// Most tiles to write; a zoom range that makes more is refused.
+    #[arg(long, value_name = "N", default_value_t = crate::tiles::pyramid::DEFAULT_MAX_TILES)]
+    pub max_tiles: u64,
+    /// Render every tile, also those a previous run wrote (by default a rerun keeps
+    /// them, so an interrupted run resumes).
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Print where the time went (CPU seconds per stage, summed over threads) and the
+    /// peak memory.
+    #[arg(long)]
+    pub timings: bool,
+}
+
+impl TilesArgs {
+    /// The pyramid options these arguments ask for.
+    pub fn options(&self) -> crate::tiles::TileOptions {
+        crate::tiles::TileOptions {
+            tile_size: self.tile_size,
+            zoom: self.zoom,
+            scheme: self.scheme.map(|s| match s {
+                TileSchemeArg::Mercator => crate::tiles::SchemeKind::Mercator,
+                TileSchemeArg::Grid => crate::tiles::SchemeKind::Grid,
+            }),
+            supersample: self.supersample,
+            max_tiles: self.max_tiles,
+        }
+    }
 }
 
 /// `drape view` arguments.

@@ -119,20 +119,15 @@ impl Field {
                 Source::Mesh(bake) => bake.at(uv).map(|(p, n)| (p.y, n)),
             }
         };
-        // Compass direction the surface faces: east = n.x, north = -n.z.
-        let aspect = |n: Vec3| -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
         match self {
             // a heightfield's elevation needs no gradient
             Field::Elevation => match &surface.source {
                 Source::HeightField(h) => h.elevation_at_uv(uv),
                 Source::Mesh(_) => geometry().map_or(f32::NAN, |g| g.0),
             },
-            Field::Slope => geometry().map_or(f32::NAN, |(_, n)| n.y.clamp(-1.0, 1.0).acos().to_degrees()),
-            Field::Aspect => geometry().map_or(f32::NAN, |(_, n)| {
-                aspect(n).map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0))
-            }),
-            Field::Northness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::cos)),
-            Field::Eastness => geometry().map_or(f32::NAN, |(_, n)| aspect(n).map_or(0.0, f32::sin)),
+            Field::Slope | Field::Aspect | Field::Northness | Field::Eastness => {
+                geometry().map_or(f32::NAN, |(z, n)| self.terrain_value(z, n))
+            }
             Field::Raster {
                 grid,
                 placement,
@@ -170,6 +165,25 @@ impl Field {
                 }
             }
             Field::Constant(v) => *v as f32,
+        }
+    }
+}
+
+impl Field {
+    /// A terrain field's value (elevation, slope, aspect, northness, eastness) at a point
+    /// of true elevation `z` (metres) and unexaggerated unit normal `n` (world axes: +y up,
+    /// -z north); NaN for the other fields. Slope and aspect are degrees.
+    #[inline]
+    pub fn terrain_value(&self, z: f32, n: Vec3) -> f32 {
+        // Compass direction the surface faces: east = n.x, north = -n.z.
+        let aspect = || -> Option<f32> { (n.x != 0.0 || n.z != 0.0).then(|| n.x.atan2(-n.z)) };
+        match self {
+            Field::Elevation => z,
+            Field::Slope => n.y.clamp(-1.0, 1.0).acos().to_degrees(),
+            Field::Aspect => aspect().map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0)),
+            Field::Northness => aspect().map_or(0.0, f32::cos),
+            Field::Eastness => aspect().map_or(0.0, f32::sin),
+            _ => f32::NAN,
         }
     }
 }

@@ -40,6 +40,7 @@ pub mod surface;
 pub mod terrain;
 #[cfg(test)]
 mod test_rng;
+pub mod tiles;
 pub mod viewer;
 
 pub use error::{Error, Result};

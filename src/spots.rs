@@ -162,10 +162,8 @@ impl SpotArray {
         Self::anchored(params, extent, DVec2::ZERO)
     }
 
-    /// Places the world's spots over `[0, L_u] x [0, L_v]` for a surface whose point
-    /// (0, 0) lies at `anchor` in the world frame (world units): every spot whose
-    /// truncated Gaussian reaches the domain, each where the global hash puts it.
-    pub fn anchored(params: SpotParams, extent: Vec2, anchor: DVec2) -> Result<SpotArray, String> {
+    /// Why `params` cannot make an array, if they cannot.
+    fn check(params: &SpotParams) -> Result<(), String> {
         let p = params;
         if !(p.sigma.is_finite() && p.sigma > 0.0) {
             return Err(format!("sigma must be positive, got {}", p.sigma));
@@ -182,15 +180,46 @@ impl SpotArray {
                 p.truncate
             ));
         }
+        Ok(())
+    }
+
+    /// Places the world's spots over `[0, L_u] x [0, L_v]` for a surface whose point
+    /// (0, 0) lies at `anchor` in the world frame (world units): every spot whose
+    /// truncated Gaussian reaches the domain, each where the global hash puts it.
+    pub fn anchored(params: SpotParams, extent: Vec2, anchor: DVec2) -> Result<SpotArray, String> {
+        Self::check(&params)?;
         if !anchor.is_finite() {
             return Err(format!("the surface's anchor must be finite, got {anchor}"));
         }
         let extent = extent.as_dvec2();
+        let mut a = Self::covering(params, anchor, anchor + extent, anchor)?;
+        a.extent = extent;
+        Ok(a)
+    }
+
+    /// The world's spots whose truncated Gaussians reach the world rectangle `lo..hi`
+    /// (world units), with centres and origin in world coordinates (anchor zero), so
+    /// that [`SpotArray::gradient`] takes world points: two arrays over overlapping
+    /// rectangles give the same bits at the same point (map tiles, `crate::tiles`).
+    pub fn in_world(params: SpotParams, lo: DVec2, hi: DVec2) -> Result<SpotArray, String> {
+        if !(lo.is_finite() && hi.is_finite() && lo.cmple(hi).all()) {
+            return Err(format!("the spots' rectangle {lo} .. {hi} must be finite and ordered"));
+        }
+        Self::check(&params)?;
+        let mut a = Self::covering(params, lo, hi, DVec2::ZERO)?;
+        a.extent = hi - lo;
+        Ok(a)
+    }
+
+    /// The spots reaching world rectangle `lo..hi`, in coordinates relative to `anchor`.
+    fn covering(params: SpotParams, lo_world: DVec2, hi_world: DVec2, anchor: DVec2) -> Result<SpotArray, String> {
+        let p = params;
+        let extent = hi_world - lo_world;
         // cells whose spot (within its cell +- jitter/2) comes within the truncation
-        // radius of the domain: [anchor - r, anchor + extent + r] in world units
+        // radius of the domain: [lo - r, hi + r] in world units
         let r = p.truncate * p.sigma;
-        let lo = ((anchor - DVec2::splat(r)) / p.spacing).floor();
-        let hi = ((anchor + extent + DVec2::splat(r)) / p.spacing).floor();
+        let lo = ((lo_world - DVec2::splat(r)) / p.spacing).floor();
+        let hi = ((hi_world + DVec2::splat(r)) / p.spacing).floor();
         let (nx, ny) = (hi.x - lo.x + 1.0, hi.y - lo.y + 1.0);
         if !(lo.abs().max_element() < 4.0e18 && hi.abs().max_element() < 4.0e18) {
             return Err(format!(
@@ -235,9 +264,14 @@ impl SpotArray {
     fn for_each_near(&self, p: DVec2, mut f: impl FnMut(DVec2)) {
         let prm = &self.params;
         let r = prm.truncate * prm.sigma;
-        let reach = r + prm.spacing; // a centre lies within its cell ± half a spacing
-        let lo = floor2((p - self.origin - DVec2::splat(reach)) / prm.spacing);
-        let hi = floor2((p - self.origin + DVec2::splat(reach)) / prm.spacing);
+        // cell c's centre lies within (c + 0.5 ± jitter/2) spacings of the origin: the
+        // cells whose centre can come within r of p, with a millionth of a cell to spare
+        // for rounding (the same spots as a wider scan, in the same order)
+        let half = 0.5 * prm.jitter;
+        let rel = (p - self.origin) / prm.spacing;
+        let reach = r / prm.spacing;
+        let lo = floor2(rel - DVec2::splat(reach + 0.5 + half + 1e-6));
+        let hi = floor2(rel + DVec2::splat(reach - 0.5 + half + 1e-6));
         let (nx, ny) = (self.cells.0 as i64, self.cells.1 as i64);
         let x0 = (lo.x as i64).clamp(0, nx - 1);
         let x1 = (hi.x as i64).clamp(0, nx - 1);

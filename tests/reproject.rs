@@ -21,7 +21,7 @@ const NODATA: f64 = -9999.0;
 
 /// Writes an ESRI ASCII grid (cell-corner origin, square cells, row 0 north), with a
 /// `.prj` of `wkt` beside it when given.
-fn write_asc(
+pub fn write_asc(
     path: &Path,
     (w, h): (usize, usize),
     west: f64,

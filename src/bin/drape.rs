@@ -7,7 +7,8 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use drape::cli::{
-    BenchArgs, Cli, Command, ExportCommand, GltfArgs, MitsubaArgs, OverlayArg, RenderArgs, ShapeCmdArgs, ViewArgs,
+    BenchArgs, Cli, Command, ExportCommand, GltfArgs, MitsubaArgs, OverlayArg, RenderArgs, ShapeCmdArgs, TilesArgs,
+    ViewArgs,
 };
 use drape::error::EXIT_INTERNAL;
 use drape::pipeline::{prepare, Overrides, Prepared};
@@ -44,7 +45,92 @@ fn run(cli: Cli) -> Result<()> {
         Command::Export(ExportCommand::Gltf(args)) => cmd_export_gltf(args),
         Command::Export(ExportCommand::Mitsuba(args)) => cmd_export_mitsuba(args),
         Command::View(args) => cmd_view(args),
+        Command::Tiles(args) => cmd_tiles(args),
     }
+}
+
+fn cmd_tiles(args: TilesArgs) -> Result<()> {
+    use drape::tiles::{TileOutcome, TileSet};
+    use rayon::prelude::*;
+    let started = Instant::now();
+    let scene = args.surface.load_scene()?;
+    let ov = args.surface.overrides();
+    let set = with_spinner("fixing the scene for every tile", || {
+        TileSet::open(&scene, &ov, &args.options())
+    })?;
+    if args.surface.verbose {
+        for n in &set.notes {
+            eprintln!("{n}");
+        }
+        for z in set.zooms.0..=set.zooms.1 {
+            let r = set.range(z);
+            eprintln!(
+                "zoom {z}: {} tiles (x {}..{}, y {}..{}), DEM level {}",
+                r.count(),
+                r.x0,
+                r.x1,
+                r.y0,
+                r.y1,
+                set.level_for_zoom(z)
+            );
+        }
+    }
+    let dir = &args.output;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    set.write_metadata(dir)?;
+    let tiles = set.tiles();
+    let scheme = match set.scheme {
+        drape::tiles::Scheme::Mercator => "Web Mercator",
+        drape::tiles::Scheme::Grid { .. } => "DEM-grid",
+    };
+    eprintln!(
+        "{} {scheme} tiles of {} px, zooms {}..{}, into {}",
+        tiles.len(),
+        set.tile_size,
+        set.zooms.0,
+        set.zooms.1,
+        dir.display()
+    );
+    let pb = ProgressBar::new(tiles.len() as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} tiles, {per_sec}, {eta} left").expect("valid template"),
+    );
+    let counts = std::sync::Mutex::new([0u64; 3]);
+    let result = tiles.par_iter().try_for_each(|id| {
+        let outcome = set.write_tile(dir, *id, !args.overwrite)?;
+        let k = match outcome {
+            TileOutcome::Written => 0,
+            TileOutcome::Kept => 1,
+            TileOutcome::Empty => 2,
+        };
+        counts.lock().unwrap_or_else(|e| e.into_inner())[k] += 1;
+        pb.inc(1);
+        Ok::<(), Error>(())
+    });
+    pb.finish_and_clear();
+    result?;
+    // a run killed earlier may have left a temporary file of a tile it was writing
+    set.remove_temporaries(dir)?;
+    let [written, kept, empty] = *counts.lock().unwrap_or_else(|e| e.into_inner());
+    let secs = started.elapsed().as_secs_f64();
+    eprintln!(
+        "wrote {written} tiles, kept {kept} already there, {empty} with no terrain not written; {secs:.2} s ({:.1} tiles/s); open {}",
+        (written + empty) as f64 / secs.max(1e-9),
+        dir.join("index.html").display()
+    );
+    if args.timings {
+        let stages = set.times.seconds();
+        let total: f64 = stages.iter().map(|s| s.1).sum();
+        for (stage, t) in &stages {
+            eprintln!("time {stage:>7}: {t:8.3} CPU s ({:4.1}%)", 100.0 * t / total.max(1e-12));
+        }
+        eprintln!(
+            "time    wall: {secs:8.3} s (CPU/wall of the stages {:.2})",
+            total / secs.max(1e-9)
+        );
+        print_timings(&[], None);
+    }
+    Ok(())
 }
 
 fn spinner(msg: &'static str) -> ProgressBar {

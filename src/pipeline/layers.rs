@@ -160,7 +160,7 @@ pub fn layer_field(scene: &LoadedScene, surface: &Surface, index: usize) -> Resu
 
 /// The data field of layer `index` (spec `s`) on `surface`, and its classes when it is
 /// categorical.
-pub(super) fn layer_data(
+pub fn layer_data(
     scene: &LoadedScene,
     index: usize,
     s: &LayerSpec,

@@ -16,11 +16,13 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 pub use camera::{build_camera, MAX_IMAGE_SIDE};
-pub use layers::{build_layers, default_layers, layer_field, layer_grid_size, LayerKey};
+pub use layers::{build_layers, default_layers, layer_data, layer_field, layer_grid_size, LayerKey};
 pub use overrides::Overrides;
-pub use raster_source::Class;
-pub use shading::build_shading;
-pub use surface::{drapes_a_mesh, load_mesh_surface, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP};
+pub use raster_source::{dem_crs, to_native, Class};
+pub use shading::{build_shading, color_data_field};
+pub use surface::{
+    drapes_a_mesh, load_mesh_surface, surface_choice, DemSource, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP,
+};
 
 use crate::camera::Camera;
 use crate::error::Result;

@@ -210,7 +210,7 @@ fn file_crs(keys: Option<&crate::raster::GeoKeys>, prj: Option<&str>, path: &Pat
 }
 
 /// The DEM's CRS: the scene's `surface.crs`, else its file's.
-fn dem_crs(scene: &LoadedScene, hf: &HeightField) -> Result<Option<Crs>> {
+pub fn dem_crs(scene: &LoadedScene, hf: &HeightField) -> Result<Option<Crs>> {
     if let Some(c) = &scene.spec.surface.crs {
         return Crs::from_user(c)
             .map(Some)
@@ -226,7 +226,7 @@ fn dem_crs(scene: &LoadedScene, hf: &HeightField) -> Result<Option<Crs>> {
 
 /// CRS units per georeference unit: drape holds a foot CRS's GeoTIFF georeference in
 /// metres.
-fn to_native(keys: Option<&crate::raster::GeoKeys>) -> f64 {
+pub fn to_native(keys: Option<&crate::raster::GeoKeys>) -> f64 {
     1.0 / keys.map_or(1.0, |k| k.unit_m)
 }
 

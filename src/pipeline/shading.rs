@@ -9,7 +9,7 @@ use crate::data::{sample_grid, MapMode, Range};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::key;
-use crate::scene::{ColorSpec, KeyPart, LayerSpec, LoadedScene};
+use crate::scene::{ColorSpec, KeyPart, LayerSpec, LoadedScene, SourceKind};
 use crate::shade::{
     Brdf, ColorField, ColorKey, Light, Lighting, Material, MaterialField, Shading, DEFAULT_LIGHTS_VIEW,
     DEFAULT_LIGHT_INTENSITY, MATERIAL_PARAMETERS,
@@ -292,60 +292,24 @@ fn build_color(
             ),
         )
     })?;
-    let (field, mapping, (w, h), name, source) = match (&c.layer, c.source) {
-        (Some(layer), None) => {
-            let (i, s) = specs
-                .iter()
-                .enumerate()
-                .find(|(i, s)| s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer)
-                .ok_or_else(|| scene.error_at(&sub(at, "layer"), format!("no layer is named {layer:?}")))?;
-            let (f, classes) = layer_data(scene, i, s, surface, report.notes, report.warnings)?;
-            report.classes = classes;
-            (f, s.map, color_grid, layer.clone(), s.source)
-        }
-        (None, Some(src)) => {
-            let raster = RasterSpec {
-                path: c.path.as_ref(),
-                crs: c.crs.as_deref(),
-                classes: c.classes.as_ref(),
-                resample: c.resample,
-                warp: None,
-            };
-            let f = build_field(scene, at, src, &raster, None, surface, &mut report)?;
-            (f, c.map, color_grid, format!("{src:?}").to_lowercase(), src)
-        }
-        _ => {
-            return Err(scene.error_at(at, "give exactly one of layer = \"name\" or source = \"...\""));
-        }
-    };
+    let (field, mapping, name, source) = color_source(scene, at, c, specs, surface, &mut report)?;
+    let (w, h) = color_grid;
     let raw = sample_grid(&field, surface, w, h);
     let synthetic = field.is_synthetic() || !report.classes.is_empty();
     let stats = mapping
         .bounds(&raw.data, synthetic)
         .map_err(|e| scene.error_at(&sub(at, "map"), e))?;
+    let rule = crate::shade::ColorRule {
+        mapping,
+        stats,
+        synthetic,
+    };
     let identity = mapping.mode.unwrap_or(if synthetic {
         MapMode::Identity
     } else {
         MapMode::Percentile
     }) == MapMode::Identity;
-    let to_unit = |f: f32| {
-        if mapping.range == Range::Unsigned && !identity {
-            f
-        } else {
-            0.5 * (f + 1.0)
-        }
-    };
-    let t = raw
-        .data
-        .iter()
-        .map(|&v| {
-            if v.is_finite() {
-                to_unit(mapping.apply(v, &stats, synthetic))
-            } else {
-                f32::NAN
-            }
-        })
-        .collect();
+    let t = raw.data.iter().map(|&v| rule.t(v)).collect();
     // the data values at t = 0 and 1: the mapping's bounds, symmetric for `zero`
     let range = if identity {
         (-1.0, 1.0)
@@ -363,7 +327,67 @@ fn build_color(
         },
         map,
         key: Some(crate::shade::ColorKey { name, source, range }),
+        rule: Some(rule),
     })
+}
+
+/// The data field a colour spec `c` (at scene key `at`) reads on `surface`, its mapping,
+/// its name and kind: a layer's (`layer = "name"`) or a source of its own.
+fn color_source(
+    scene: &LoadedScene,
+    at: &[KeyPart],
+    c: &ColorSpec,
+    specs: &[LayerSpec],
+    surface: &Surface,
+    report: &mut FieldReport,
+) -> Result<(crate::data::Field, crate::data::Mapping, String, SourceKind)> {
+    Ok(match (&c.layer, c.source) {
+        (Some(layer), None) => {
+            let (i, s) = specs
+                .iter()
+                .enumerate()
+                .find(|(i, s)| s.name.clone().unwrap_or_else(|| format!("layer{i}")) == *layer)
+                .ok_or_else(|| scene.error_at(&sub(at, "layer"), format!("no layer is named {layer:?}")))?;
+            let (f, classes) = layer_data(scene, i, s, surface, report.notes, report.warnings)?;
+            report.classes = classes;
+            (f, s.map, layer.clone(), s.source)
+        }
+        (None, Some(src)) => {
+            let raster = RasterSpec {
+                path: c.path.as_ref(),
+                crs: c.crs.as_deref(),
+                classes: c.classes.as_ref(),
+                resample: c.resample,
+                warp: None,
+            };
+            let f = build_field(scene, at, src, &raster, None, surface, report)?;
+            (f, c.map, format!("{src:?}").to_lowercase(), src)
+        }
+        _ => {
+            return Err(scene.error_at(at, "give exactly one of layer = \"name\" or source = \"...\""));
+        }
+    })
+}
+
+/// The data field the scene's `material.color` reads on `surface` (`specs`: the layers
+/// the render uses), or `None` without one: for renderers that read the colour's data
+/// at each sample ([`crate::shade::ColorRule`]).
+pub fn color_data_field(
+    scene: &LoadedScene,
+    specs: &[LayerSpec],
+    surface: &Surface,
+) -> Result<Option<crate::data::Field>> {
+    let Some(c) = &scene.spec.material.color else {
+        return Ok(None);
+    };
+    let (mut notes, mut warnings) = (Vec::new(), Vec::new());
+    let mut report = FieldReport {
+        notes: &mut notes,
+        warnings: &mut warnings,
+        classes: Vec::new(),
+    };
+    let at = key!["material", "color"];
+    Ok(Some(color_source(scene, &at, c, specs, surface, &mut report)?.0))
 }
 
 /// `at` and one more key.

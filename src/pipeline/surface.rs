@@ -26,7 +26,7 @@ use glam::{DVec2, Vec2};
 pub const DEFAULT_MESH_CAP: usize = 2048;
 
 /// A DEM to read: its path, and its bytes when it is embedded in the binary.
-type DemSource = (PathBuf, Option<&'static [u8]>);
+pub type DemSource = (PathBuf, Option<&'static [u8]>);
 
 /// What a scene drapes on.
 pub enum SurfaceChoice {
@@ -44,7 +44,7 @@ pub fn drapes_a_mesh(scene: &LoadedScene, ov: &Overrides) -> Result<bool> {
     Ok(!matches!(surface_choice(scene, ov)?, SurfaceChoice::Dem(_)))
 }
 
-pub(super) fn surface_choice(scene: &LoadedScene, ov: &Overrides) -> Result<SurfaceChoice> {
+pub fn surface_choice(scene: &LoadedScene, ov: &Overrides) -> Result<SurfaceChoice> {
     if let Some(m) = &ov.mesh {
         return Ok(SurfaceChoice::MeshFile(m.clone()));
     }
@@ -194,7 +194,9 @@ fn load_dem(
         full_cells: raster.full_size,
     };
     let mut hf = HeightField::from_raster(raster, dx, dy, exaggeration);
-    hf.file.get_or_insert_with(Default::default).path = path.to_path_buf();
+    let file = hf.file.get_or_insert_with(Default::default);
+    file.path = path.to_path_buf();
+    file.cell_m = full_cell;
     // a true relief ten thousand times the DEM's width is no terrain: cells far too small
     // or elevations in the wrong unit
     if let Some((lo, hi)) = hf.z_range() {

@@ -311,6 +311,13 @@ pub fn detect_format(path: &Path, head: &[u8]) -> Result<Format> {
 /// Nodata and non-finite cells become NaN; a raster with no valid cell is refused. A
 /// GeoTIFF is read chunk by chunk from the open file; other formats whole.
 pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
+    let raster = read_raster_maybe_empty(path, opts)?;
+    with_a_valid_cell(path, raster)
+}
+
+/// [`read_raster`] for a part of a raster that may hold no valid cell (a map tile's
+/// window over nodata): everything else is checked as there.
+pub fn read_raster_maybe_empty(path: &Path, opts: &ReadOptions) -> Result<Raster> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len == 0 {
@@ -332,11 +339,11 @@ pub fn read_raster(path: &Path, opts: &ReadOptions) -> Result<Raster> {
     };
     let prj = sidecar_prj(path)?;
     let mut raster = if detect_format(path, &head[..n])? == Format::GeoTiff {
-        with_a_valid_cell(path, geotiff::read_file(path, &file, len, opts)?)?
+        with_a_sound_georef(path, geotiff::read_file(path, &file, len, opts)?)?
     } else {
         drop(file);
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        read_raster_bytes(path, &bytes, opts)?
+        read_raster_bytes_maybe_empty(path, &bytes, opts)?
     };
     raster.prj = prj;
     Ok(raster)
@@ -363,6 +370,12 @@ fn sidecar_prj(path: &Path) -> Result<Option<String>> {
 /// Like [`read_raster`] for a file already in memory (`path` names it in errors and
 /// supplies the extension and, for `.hgt`, the tile position).
 pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
+    let raster = read_raster_bytes_maybe_empty(path, bytes, opts)?;
+    with_a_valid_cell(path, raster)
+}
+
+/// [`read_raster_bytes`] for a part of a raster that may hold no valid cell.
+pub fn read_raster_bytes_maybe_empty(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Raster> {
     if bytes.is_empty() {
         return Err(Error::input(path, "file is empty"));
     }
@@ -374,7 +387,7 @@ pub fn read_raster_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Resul
         Format::Hgt => masked_and_reduced(path, hgt::read(path, bytes, opts)?, opts)?,
         Format::Png => masked_and_reduced(path, png::read(path, bytes, opts)?, opts)?,
     };
-    with_a_valid_cell(path, raster)
+    with_a_sound_georef(path, raster)
 }
 
 /// A raster read whole at full resolution with its holes (non-finite cells and
@@ -398,11 +411,16 @@ fn masked_and_reduced(path: &Path, mut raster: Raster, opts: &ReadOptions) -> Re
     Ok(raster.reduced(1 << level))
 }
 
-/// `raster`, or an error when it has no valid cell or its georeference cannot be.
-fn with_a_valid_cell(path: &Path, raster: Raster) -> Result<Raster> {
+/// `raster`, or an error when its georeference cannot be.
+fn with_a_sound_georef(path: &Path, raster: Raster) -> Result<Raster> {
     if let Some(g) = raster.file_georef {
         check_georef(&g, raster.file_size).map_err(|m| Error::input(path, format!("georeference: {m}")))?;
     }
+    Ok(raster)
+}
+
+/// `raster`, or an error when it has no valid cell.
+fn with_a_valid_cell(path: &Path, raster: Raster) -> Result<Raster> {
     if !raster.values.par_iter().any(|v| v.is_finite()) {
         return Err(Error::input(path, "raster has no valid cell (all nodata or NaN)"));
     }

@@ -31,6 +31,43 @@ pub struct ColorField {
     /// What the colour shows, for the legend's colour bar: a name, the data's units,
     /// and the data values at t = 0 and t = 1.
     pub key: Option<ColorKey>,
+    /// How a data value became `t` (`None` where `t` was made some other way), for
+    /// renderers that read the data at each sample instead of from `t` (map tiles).
+    pub rule: Option<ColorRule>,
+}
+
+/// How a data value becomes a colour map's `t`: the mapping and the bounds it found over
+/// the data (the same rule for every texel of [`ColorField::t`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColorRule {
+    /// The data-to-modulation mapping.
+    pub mapping: crate::data::Mapping,
+    /// The bounds it found.
+    pub stats: crate::data::MapStats,
+    /// True for made-up fields and classes (identity by default).
+    pub synthetic: bool,
+}
+
+impl ColorRule {
+    /// `t` in 0..1 for data value `v` (data units); NaN where `v` is not finite.
+    #[inline]
+    pub fn t(&self, v: f32) -> f32 {
+        if !v.is_finite() {
+            return f32::NAN;
+        }
+        let m = &self.mapping;
+        let identity = m.mode.unwrap_or(if self.synthetic {
+            crate::data::MapMode::Identity
+        } else {
+            crate::data::MapMode::Percentile
+        }) == crate::data::MapMode::Identity;
+        let f = m.apply(v, &self.stats, self.synthetic);
+        if m.range == crate::data::Range::Unsigned && !identity {
+            f
+        } else {
+            0.5 * (f + 1.0)
+        }
+    }
 }
 
 /// What a data-driven colour shows: the legend's colour bar.

@@ -55,6 +55,7 @@ pub fn overlay_shading(maps: &ShapeMaps, kind: OverlayKind, c_range: (f32, f32),
             },
             map: ColorMap::named(map).expect("built-in map"),
             key: None,
+            rule: None,
         }),
         // the overlay is ambient colour only
         vary: None,

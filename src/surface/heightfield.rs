@@ -15,6 +15,14 @@ pub struct DemFile {
     pub path: std::path::PathBuf,
     /// The WKT of its `.prj` sidecar, when it has one.
     pub prj: Option<String>,
+    /// The whole file's full-resolution cells (columns, rows), whatever level and window
+    /// this heightfield holds.
+    pub cells: (usize, usize),
+    /// The whole file's full-resolution georeference, when it has one.
+    pub georef: Option<crate::raster::GeoRef>,
+    /// A full-resolution cell's size (east-west, north-south), metres, as the loader
+    /// measured it (0 until a loader sets it).
+    pub cell_m: (f64, f64),
 }
 
 /// A DEM on a regular grid of cell centres. Holes (nodata) are NaN.
@@ -157,6 +165,9 @@ impl HeightField {
         hf.file = Some(Box::new(DemFile {
             path: std::path::PathBuf::new(),
             prj: r.prj,
+            cells: r.file_size,
+            georef: r.file_georef,
+            cell_m: (0.0, 0.0),
         }));
         hf
     }

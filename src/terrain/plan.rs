@@ -130,7 +130,7 @@ impl<'a> PlanView<'a> {
 /// bottom-right) are valid: every point of a quad with four, the triangle three keep
 /// ([`HeightField::to_mesh`]'s rule), none otherwise.
 #[inline(always)]
-fn quad_covers(ok: [bool; 4], lx: f32, ly: f32) -> bool {
+pub(crate) fn quad_covers(ok: [bool; 4], lx: f32, ly: f32) -> bool {
     match ok {
         [true, true, true, true] => true,
         [false, true, true, true] => lx + ly >= 1.0,

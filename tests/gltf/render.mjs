@@ -6,11 +6,11 @@
 //   normal: view-space normals from MeshNormalMaterial with the file's normal map
 //           (RGB = 0.5 n + 0.5, linear)
 // CHROMIUM overrides the browser path (default /usr/bin/chromium).
-import { createServer } from "node:http";
-import { readFile, writeFile } from "node:fs/promises";
+import { writeFile } from "node:fs/promises";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import puppeteer from "puppeteer-core";
+import { serve } from "./serve.mjs";
 
 const [model, width, height, mode, out] = process.argv.slice(2);
 if (!out || !["lit", "normal"].includes(mode)) {
@@ -18,21 +18,9 @@ if (!out || !["lit", "normal"].includes(mode)) {
   process.exit(2);
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
-const types = { ".html": "text/html", ".js": "text/javascript", ".glb": "model/gltf-binary" };
-const server = createServer(async (req, res) => {
-  const url = new URL(req.url, "http://x");
-  const file = url.pathname === "/model.glb" ? path.resolve(model) : path.join(here, path.normalize(url.pathname));
-  try {
-    const body = await readFile(file);
-    res.writeHead(200, { "content-type": types[path.extname(file)] || "application/octet-stream" });
-    res.end(body);
-  } catch {
-    res.writeHead(404);
-    res.end();
-  }
-});
-await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
-const port = server.address().port;
+const server = await serve((pathname) =>
+  pathname === "/model.glb" ? path.resolve(model) : path.join(here, path.normalize(pathname)));
+const port = server.port;
 const browser = await puppeteer.launch({
   executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
   headless: true,

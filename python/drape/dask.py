@@ -1,0 +1,194 @@
+"""Tile pyramids computed by a Dask distributed cluster (``pip install 'drape[dask]'``).
+
+One task per block of ``block x block`` neighbouring tiles of one zoom; every task
+opens the pyramid once per worker process (the scene fixed as ``drape tiles`` fixes it,
+so the tiles are the same bytes) and writes its tiles into a directory every worker can
+reach (a shared or network file system, or the local disk for a ``LocalCluster``). Each
+tile is written under a temporary name and renamed, so a reader never sees half a tile;
+a worker that dies mid-block loses nothing but its block, which Dask runs again on
+another worker, and a rerun skips the tiles already written (``resume``). Progress shows
+on Dask's dashboard (the task stream of ``drape-tiles``) and as a progress bar.
+
+Works with any scheduler: pass a ``distributed.Client``, a scheduler ``address``
+(``"tcp://host:8786"``, e.g. from dask-jobqueue or the Dask Kubernetes operator), or
+neither for a ``LocalCluster`` on this machine.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Dict, List, Optional, Tuple, Union
+
+from . import TilePyramid
+
+Tile = Tuple[int, int, int]
+_Key = Tuple[Optional[str], Optional[str], Optional[Tuple[int, int]], int, int, Optional[str], int, bool]
+
+# per process: the pyramid of each argument set, opened once
+_PYRAMIDS: Dict[_Key, TilePyramid] = {}
+
+
+def _pyramid(key: _Key) -> TilePyramid:
+    p = _PYRAMIDS.get(key)
+    if p is None:
+        scene, dem, zoom, tile_size, supersample, scheme, max_tiles, no_layers = key
+        p = TilePyramid(
+            scene,
+            dem=dem,
+            zoom=zoom,
+            tile_size=tile_size,
+            supersample=supersample,
+            scheme=scheme,
+            max_tiles=max_tiles,
+            no_layers=no_layers,
+        )
+        _PYRAMIDS[key] = p
+    return p
+
+
+def _write_block(key: _Key, directory: str, tiles: List[Tile], resume: bool) -> Dict[str, int]:
+    """A task: writes `tiles` into `directory`; returns how many were written, kept, empty."""
+    p = _pyramid(key)
+    counts = {"written": 0, "kept": 0, "empty": 0}
+    for z, x, y in tiles:
+        counts[p.write_tile(directory, z, x, y, resume)] += 1
+    return counts
+
+
+def blocks_of(tiles: List[Tile], block: int) -> List[List[Tile]]:
+    """`tiles` grouped into blocks of up to `block x block` neighbouring tiles of one zoom."""
+    groups: Dict[Tuple[int, int, int], List[Tile]] = {}
+    for z, x, y in tiles:
+        groups.setdefault((z, x // block, y // block), []).append((z, x, y))
+    return [groups[k] for k in sorted(groups)]
+
+
+def render_pyramid(
+    directory: Union[str, "os.PathLike[str]"],
+    scene: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    dem: Optional[Union[str, "os.PathLike[str]"]] = None,
+    zoom: Optional[Tuple[int, int]] = None,
+    tile_size: int = 256,
+    supersample: int = 2,
+    scheme: Optional[str] = None,
+    max_tiles: int = 50_000,
+    no_layers: bool = False,
+    client=None,
+    address: Optional[str] = None,
+    block: int = 4,
+    resume: bool = True,
+    progress: bool = True,
+) -> Dict[str, float]:
+    """Render a whole tile pyramid on a Dask cluster: the tiles, tiles.json, index.html.
+
+    :param directory: where the pyramid goes; every worker must reach it at this path.
+    :param scene, dem, zoom, tile_size, supersample, scheme, max_tiles, no_layers: as
+        ``drape tiles`` (files must be at the same path on every worker).
+    :param client: a ``distributed.Client``; else one for ``address``; else a ``LocalCluster``.
+    :param block: tiles per task along each axis (1: one task per tile).
+    :param resume: keep tiles already written (a rerun finishes an interrupted pyramid).
+    :param progress: show a progress bar (Dask's own).
+    :returns: counts of tiles ``written``, ``kept`` and ``empty``, ``tasks``, ``seconds``.
+    :raises DrapeError: bad input, before any task runs.
+    """
+    from dask.distributed import Client, LocalCluster
+    from dask.distributed import progress as dask_progress
+
+    directory = os.path.abspath(os.fspath(directory))
+    absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))
+    key: _Key = (absolute(scene), absolute(dem), None if zoom is None else (int(zoom[0]), int(zoom[1])),
+                 int(tile_size), int(supersample), scheme, int(max_tiles), bool(no_layers))
+    started = time.perf_counter()
+    pyramid = _pyramid(key)  # refuses bad input here, on the client
+    os.makedirs(directory, exist_ok=True)
+    pyramid.write_metadata(directory)
+    tiles = pyramid.tiles()
+    kept = 0
+    if resume:
+        todo = [t for t in tiles if not os.path.isfile(os.path.join(directory, str(t[0]), str(t[1]), f"{t[2]}.png"))]
+        kept = len(tiles) - len(todo)
+        tiles = todo
+    groups = blocks_of(tiles, max(1, int(block)))
+    own = None
+    if client is None:
+        own = Client(address) if address else Client(LocalCluster(processes=True, threads_per_worker=1))
+        client = own
+    try:
+        futures = client.map(
+            _write_block,
+            [key] * len(groups),
+            [directory] * len(groups),
+            groups,
+            [resume] * len(groups),
+            key=[f"drape-tiles-{g[0][0]}-{g[0][1]}-{g[0][2]}" for g in groups],
+            pure=False,
+        )
+        if progress and futures:
+            dask_progress(futures)
+            print()
+        results = client.gather(futures)
+    finally:
+        if own is not None:
+            cluster = getattr(own, "cluster", None)
+            own.close()
+            if cluster is not None:
+                cluster.close()
+    counts = {"written": 0, "kept": kept, "empty": 0}
+    for r in results:
+        for k, v in r.items():
+            counts[k] += v
+    pyramid.remove_temporaries(directory)
+    return {**counts, "tasks": len(groups), "seconds": time.perf_counter() - started}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """``python -m drape.dask OUT_DIR [SCENE] [--dem FILE] [--zoom MIN..MAX] [--scheduler ADDRESS]``."""
+    import argparse
+
+    from . import DrapeError
+
+    ap = argparse.ArgumentParser(prog="python -m drape.dask", description=__doc__.split("\n\n")[0])
+    ap.add_argument("output")
+    ap.add_argument("scene", nargs="?")
+    ap.add_argument("--dem")
+    ap.add_argument("--zoom", help="MIN..MAX")
+    ap.add_argument("--tile-size", type=int, default=256)
+    ap.add_argument("--supersample", type=int, default=2)
+    ap.add_argument("--scheme", choices=["mercator", "grid"])
+    ap.add_argument("--max-tiles", type=int, default=50_000)
+    ap.add_argument("--block", type=int, default=4)
+    ap.add_argument("--scheduler", help="a Dask scheduler address; default: a LocalCluster")
+    ap.add_argument("--workers", type=int, help="LocalCluster workers (default: one per core)")
+    ap.add_argument("--overwrite", action="store_true")
+    a = ap.parse_args(argv)
+    zoom = None
+    if a.zoom:
+        lo, _, hi = a.zoom.partition("..")
+        zoom = (int(lo), int(hi or lo))
+    client = None
+    if a.scheduler is None and a.workers:
+        from dask.distributed import Client, LocalCluster
+
+        client = Client(LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True))
+    try:
+        r = render_pyramid(a.output, a.scene, dem=a.dem, zoom=zoom, tile_size=a.tile_size, supersample=a.supersample,
+                           scheme=a.scheme, max_tiles=a.max_tiles, client=client, address=a.scheduler,
+                           block=a.block, resume=not a.overwrite)
+    except DrapeError as e:
+        print(f"error: {e}")
+        return 1
+    finally:
+        if client is not None:
+            client.close()
+    print(f"wrote {r['written']} tiles, kept {r['kept']}, {r['empty']} empty, {r['tasks']} tasks, {r['seconds']:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    # run as `python -m drape.dask`: this file is `__main__` then; the tasks must come
+    # from the importable module, which every worker has
+    from drape.dask import main as _main
+
+    raise SystemExit(_main())

@@ -1,0 +1,359 @@
+//! `drape._drape`: drape's Python bindings (PyO3). Renders scenes, DEM files and numpy
+//! elevation arrays to numpy RGBA images, renders map tiles and reads the legend; the
+//! Python package `drape` (beside this crate) wraps these with type hints and
+//! `drape.dask`. Errors are `drape.DrapeError` with the messages the command line
+//! prints. Rendering releases the GIL, so threads (and Dask workers) run in parallel.
+
+use std::path::PathBuf;
+
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray3, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+
+use drape::pipeline::{prepare, Overrides};
+use drape::scene::LoadedScene;
+use drape::tiles::{SchemeKind, TileId, TileOptions, TileOutcome, TileSet};
+
+create_exception!(
+    _drape,
+    DrapeError,
+    PyException,
+    "An error from drape: bad input (the message names the file or scene key and what is wrong) or a render that failed."
+);
+
+fn py_err(e: drape::Error) -> PyErr {
+    DrapeError::new_err(e.to_string())
+}
+
+/// The scene a call names: a scene file, else an empty scene for a DEM given alone, else
+/// the embedded default (the command line's rule).
+fn load_scene(scene: Option<&PathBuf>, dem: Option<&PathBuf>) -> Result<LoadedScene, drape::Error> {
+    match (scene, dem) {
+        (Some(p), _) => LoadedScene::load(p),
+        (None, Some(d)) => Ok(LoadedScene::empty(
+            &d.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "surface".into()),
+        )),
+        (None, None) => Ok(LoadedScene::embedded_default()),
+    }
+}
+
+/// `rgba` (`w x h` pixels, 4 bytes each) as a `(h, w, 4)` uint8 array.
+fn image_array(py: Python<'_>, rgba: Vec<u8>, w: u32, h: u32) -> PyResult<Bound<'_, PyArray3<u8>>> {
+    let a = Array3::from_shape_vec((h as usize, w as usize, 4), rgba)
+        .map_err(|e| DrapeError::new_err(format!("internal: image shape: {e}")))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// Prepares and renders `scene` with `ov` on `backend`, to 8-bit sRGB RGBA.
+fn render_rgba(scene: &LoadedScene, ov: &Overrides, backend: &str) -> Result<(Vec<u8>, u32, u32), drape::Error> {
+    let backend = match backend {
+        "cpu" => drape::render::Backend::Cpu,
+        "gpu" => drape::render::Backend::Gpu,
+        "auto" => drape::render::Backend::Auto,
+        other => {
+            return Err(drape::Error::Usage(format!(
+                "backend {other:?}: give \"cpu\", \"gpu\" or \"auto\""
+            )))
+        }
+    };
+    let p = prepare(scene, ov)?;
+    let r = drape::render::render(&p, backend)?;
+    let mut rgba = vec![0u8; r.image.pixels.len() * 4];
+    drape::output::rgba8_into(&r.image.pixels, p.options.aov, &mut rgba);
+    Ok((rgba, r.image.width, r.image.height))
+}
+
+/// The overrides the keyword arguments ask for.
+fn overrides(dem: Option<PathBuf>, size: Option<(u32, u32)>, supersample: Option<u32>, no_layers: bool) -> Overrides {
+    Overrides {
+        dem,
+        size,
+        supersample,
+        no_layers,
+        ..Overrides::default()
+    }
+}
+
+/// Renders a scene file (or the DEM `dem` with default layers, or the embedded default
+/// scene) to a `(height, width, 4)` uint8 sRGB RGBA array (alpha: terrain coverage).
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="cpu"))]
+fn render<'py>(
+    py: Python<'py>,
+    scene: Option<PathBuf>,
+    dem: Option<PathBuf>,
+    size: Option<(u32, u32)>,
+    supersample: Option<u32>,
+    no_layers: bool,
+    backend: &str,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (rgba, w, h) = py
+        .detach(|| {
+            let s = load_scene(scene.as_ref(), dem.as_ref())?;
+            render_rgba(&s, &overrides(dem, size, supersample, no_layers), backend)
+        })
+        .map_err(py_err)?;
+    image_array(py, rgba, w, h)
+}
+
+/// Renders an elevation array (`(rows, columns)`, row 0 north, metres; NaN for no data)
+/// placed by a GDAL geotransform `(west, dx, 0, north, 0, -dy)` in `crs` (or with square
+/// cells of `cell_size` metres and no place on the Earth), with a scene's layers or the
+/// default ones, to a `(height, width, 4)` uint8 array.
+#[pyfunction]
+#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false))]
+#[allow(clippy::too_many_arguments)]
+fn render_array<'py>(
+    py: Python<'py>,
+    elevation: PyReadonlyArray2<'py, f64>,
+    geotransform: Option<[f64; 6]>,
+    crs: Option<String>,
+    cell_size: Option<f64>,
+    scene: Option<PathBuf>,
+    size: Option<(u32, u32)>,
+    supersample: Option<u32>,
+    no_layers: bool,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let a = elevation.as_array();
+    let (h, w) = a.dim();
+    let values: Vec<f64> = a.iter().copied().collect();
+    let (rgba, iw, ih) = py
+        .detach(|| -> Result<_, String> {
+            let dir = tempfile::tempdir().map_err(|e| format!("a temporary folder: {e}"))?;
+            let path = dir.path().join("elevation.tif");
+            let result = (|| -> Result<_, drape::Error> {
+                let georef = match geotransform {
+                    None => None,
+                    Some([west, dx, rx, north, ry, dy]) => {
+                        let north_up = [west, dx, north, dy].iter().all(|v| v.is_finite())
+                            && rx == 0.0
+                            && ry == 0.0
+                            && dx > 0.0
+                            && dy < 0.0;
+                        if !north_up {
+                            return Err(drape::Error::Usage(format!(
+                                "geotransform {:?}: drape takes north-up rasters, finite (west, dx > 0, 0, north, 0, dy < 0)",
+                                [west, dx, rx, north, ry, dy]
+                            )));
+                        }
+                        let geographic = match &crs {
+                            Some(c) => drape::raster::crs::Crs::from_user(c)
+                                .map_err(|m| drape::Error::Usage(format!("crs {c:?}: {m}")))?
+                                .is_geographic(),
+                            None => false,
+                        };
+                        Some((west, north, dx, -dy, geographic))
+                    }
+                };
+                if w < 2 || h < 2 {
+                    return Err(drape::Error::Usage(format!(
+                        "an elevation array of {h} x {w} cells: needs at least 2 x 2"
+                    )));
+                }
+                let spec = drape::raster::tiff_writer::TiffSpec {
+                    georef,
+                    ..Default::default()
+                };
+                let bytes = drape::raster::tiff_writer::encode(w, h, &values, &spec);
+                std::fs::write(&path, bytes).map_err(|e| drape::Error::io(&path, e))?;
+                let mut s = match &scene {
+                    Some(p) => LoadedScene::load(p)?,
+                    None => LoadedScene::empty("array"),
+                };
+                if crs.is_some() {
+                    s.spec.surface.crs = crs.clone();
+                }
+                let ov = Overrides {
+                    cell_size,
+                    ..overrides(Some(path.clone()), size, supersample, no_layers)
+                };
+                render_rgba(&s, &ov, "cpu")
+            })();
+            // the temporary file is the array: say so in messages
+            result.map_err(|e| {
+                e.to_string()
+                    .replace(&path.display().to_string(), "the elevation array")
+            })
+        })
+        .map_err(DrapeError::new_err)?;
+    image_array(py, rgba, iw, ih)
+}
+
+/// The legend panel a render of the scene (or DEM) shows, as a `(height, width, 4)`
+/// uint8 array, or `None` where it has none.
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, dem=None, no_layers=false))]
+fn legend<'py>(
+    py: Python<'py>,
+    scene: Option<PathBuf>,
+    dem: Option<PathBuf>,
+    no_layers: bool,
+) -> PyResult<Option<Bound<'py, PyArray3<u8>>>> {
+    let panel = py
+        .detach(|| -> Result<_, drape::Error> {
+            let s = load_scene(scene.as_ref(), dem.as_ref())?;
+            let p = prepare(&s, &overrides(dem, None, None, no_layers))?;
+            drape::legend::legend(&p)
+                .map(|l| drape::legend::draw(&l, (p.camera.width, p.camera.height)))
+                .transpose()
+        })
+        .map_err(py_err)?;
+    panel.map(|p| image_array(py, p.rgba, p.width, p.height)).transpose()
+}
+
+/// A map tile pyramid of a scene or DEM (`drape tiles`): the scene fixed once, then any
+/// tile rendered or written on demand, the same bytes as the command line's.
+#[pyclass(frozen, module = "drape._drape")]
+struct TilePyramid {
+    set: TileSet,
+}
+
+#[pymethods]
+impl TilePyramid {
+    #[new]
+    #[pyo3(signature = (scene=None, *, dem=None, zoom=None, tile_size=256, supersample=2, scheme=None, max_tiles=drape::tiles::pyramid::DEFAULT_MAX_TILES, no_layers=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        scene: Option<PathBuf>,
+        dem: Option<PathBuf>,
+        zoom: Option<(u8, u8)>,
+        tile_size: u32,
+        supersample: u32,
+        scheme: Option<String>,
+        max_tiles: u64,
+        no_layers: bool,
+    ) -> PyResult<TilePyramid> {
+        let scheme = match scheme.as_deref() {
+            None => None,
+            Some("mercator") => Some(SchemeKind::Mercator),
+            Some("grid") => Some(SchemeKind::Grid),
+            Some(other) => {
+                return Err(DrapeError::new_err(format!(
+                    "scheme {other:?}: give \"mercator\" or \"grid\""
+                )))
+            }
+        };
+        if let Some((a, b)) = zoom {
+            if a > b || b > drape::tiles::pyramid::MAX_ZOOM {
+                return Err(DrapeError::new_err(format!(
+                    "zoom ({a}, {b}): needs min <= max <= {}",
+                    drape::tiles::pyramid::MAX_ZOOM
+                )));
+            }
+        }
+        let opts = TileOptions {
+            tile_size,
+            zoom,
+            scheme,
+            supersample,
+            max_tiles,
+        };
+        let set = py
+            .detach(|| {
+                let s = load_scene(scene.as_ref(), dem.as_ref())?;
+                TileSet::open(&s, &overrides(dem, None, None, no_layers), &opts)
+            })
+            .map_err(py_err)?;
+        Ok(TilePyramid { set })
+    }
+
+    /// Tile `(z, x, y)` as a `(tile_size, tile_size, 4)` uint8 sRGB RGBA array.
+    fn render_tile<'py>(&self, py: Python<'py>, z: u8, x: u32, y: u32) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let rgba = py.detach(|| self.set.render(TileId { z, x, y })).map_err(py_err)?;
+        image_array(py, rgba, self.set.tile_size, self.set.tile_size)
+    }
+
+    /// Renders tile `(z, x, y)` into `directory/z/x/y.png` (a temporary name, then
+    /// renamed); with `resume`, a tile already there is kept. Returns "written", "kept"
+    /// or "empty" (no terrain: nothing written).
+    #[pyo3(signature = (directory, z, x, y, resume=true))]
+    fn write_tile(
+        &self,
+        py: Python<'_>,
+        directory: PathBuf,
+        z: u8,
+        x: u32,
+        y: u32,
+        resume: bool,
+    ) -> PyResult<&'static str> {
+        let outcome = py
+            .detach(|| self.set.write_tile(&directory, TileId { z, x, y }, resume))
+            .map_err(py_err)?;
+        Ok(match outcome {
+            TileOutcome::Written => "written",
+            TileOutcome::Kept => "kept",
+            TileOutcome::Empty => "empty",
+        })
+    }
+
+    /// Writes tiles.json, index.html, Leaflet and legend.png into `directory`.
+    fn write_metadata(&self, py: Python<'_>, directory: PathBuf) -> PyResult<()> {
+        std::fs::create_dir_all(&directory).map_err(|e| py_err(drape::Error::io(&directory, e)))?;
+        py.detach(|| self.set.write_metadata(&directory)).map_err(py_err)
+    }
+
+    /// Removes temporary tile files a killed writer left under `directory` (call it when
+    /// no writer is at work there); returns how many.
+    fn remove_temporaries(&self, py: Python<'_>, directory: PathBuf) -> PyResult<usize> {
+        py.detach(|| self.set.remove_temporaries(&directory)).map_err(py_err)
+    }
+
+    /// Every tile of the pyramid as `(z, x, y)`, zoom after zoom, row after row.
+    fn tiles(&self) -> Vec<(u8, u32, u32)> {
+        self.set.tiles().into_iter().map(|t| (t.z, t.x, t.y)).collect()
+    }
+
+    /// The pyramid's zoom levels `(min, max)`.
+    #[getter]
+    fn zooms(&self) -> (u8, u8) {
+        self.set.zooms
+    }
+
+    /// Tile side, pixels.
+    #[getter]
+    fn tile_size(&self) -> u32 {
+        self.set.tile_size
+    }
+
+    /// "mercator" (Web Mercator XYZ) or "grid" (the DEM's own grid).
+    #[getter]
+    fn scheme(&self) -> &'static str {
+        match self.set.scheme {
+            drape::tiles::Scheme::Mercator => "mercator",
+            drape::tiles::Scheme::Grid { .. } => "grid",
+        }
+    }
+
+    /// The DEM's extent `(west, south, east, north)` in degrees (Web Mercator only).
+    #[getter]
+    fn bounds(&self) -> Option<(f64, f64, f64, f64)> {
+        self.set.bounds_lonlat.map(|b| (b[0], b[1], b[2], b[3]))
+    }
+
+    /// The TileJSON document, as JSON text.
+    fn tilejson(&self) -> String {
+        self.set.tilejson().to_string()
+    }
+
+    /// The DEM level zoom `z` reads.
+    fn level_for_zoom(&self, z: u8) -> u32 {
+        self.set.level_for_zoom(z)
+    }
+}
+
+/// drape's native module.
+#[pymodule]
+fn _drape(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("DrapeError", m.py().get_type::<DrapeError>())?;
+    m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(render_array, m)?)?;
+    m.add_function(wrap_pyfunction!(legend, m)?)?;
+    m.add_class::<TilePyramid>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

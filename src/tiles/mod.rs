@@ -1,0 +1,22 @@
+//! Map tiles of plan-view renders (`drape tiles`): a pyramid of PNG tiles, seamless by
+//! construction, that any web map shows, plus its TileJSON and an HTML page.
+//!
+//! The pipeline is the seed's, cut per tile: [`TileSet::open`] loads the scene once and
+//! fixes everything that must not change from tile to tile (the layers' spots and
+//! data-to-bump mappings, the colour's, the lights), from the whole DEM at a coarse
+//! level; [`TileSet::render`] then reads only the cells of the DEM level its zoom needs
+//! under the tile (plus a halo of two cells for the gradients), places only the spots
+//! whose Gaussians reach it, and shades every sample on its own, exactly
+//! ([`render`]). Nothing a sample computes depends on which tile it is in, so a block of
+//! tiles rendered one by one is bit for bit the block rendered as one image.
+//!
+//! [`pyramid`] is the tile arithmetic; [`page`] writes `tiles.json`, `index.html` (with
+//! Leaflet, vendored) and `legend.png`.
+
+pub mod page;
+pub mod pyramid;
+pub mod render;
+mod tileset;
+
+pub use pyramid::{Scheme, TileId, TileRange};
+pub use tileset::{SchemeKind, TileOptions, TileOutcome, TileSet};

@@ -1,0 +1,769 @@
+//! [`TileSet`]: what every tile of one pyramid shares, fixed once, and the tiles.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use glam::{DVec2, Vec3};
+
+use super::pyramid::{self, Scheme, TileId, TileRange};
+use crate::colormap::ColorMap;
+use crate::data::Field;
+use crate::error::{Error, Result};
+use crate::pipeline::{LayerKey, Overrides, SurfaceChoice};
+use crate::raster::crs::{Crs, CrsTransform};
+use crate::raster::level::{self, LevelChoice, MAX_LEVEL};
+use crate::raster::{GeoRef, Raster, ReadOptions};
+use crate::scene::LoadedScene;
+use crate::shade::{ColorRule, Lighting, Material};
+use crate::surface::{HeightField, Source, Surface};
+
+/// Which tile scheme a pyramid is asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SchemeKind {
+    /// Web Mercator XYZ tiles (georeferenced DEMs).
+    Mercator,
+    /// The DEM's own grid.
+    Grid,
+}
+
+/// What a pyramid is asked for.
+#[derive(Clone, Debug)]
+pub struct TileOptions {
+    /// Tile side, pixels: 256 or 512.
+    pub tile_size: u32,
+    /// Zoom levels `(min, max)`; `None`: from the zoom at which the DEM fits one tile to
+    /// the zoom whose pixels are its cells.
+    pub zoom: Option<(u8, u8)>,
+    /// The scheme; `None`: Web Mercator for a georeferenced DEM, else its own grid.
+    pub scheme: Option<SchemeKind>,
+    /// Samples per pixel along each axis (1..8).
+    pub supersample: u32,
+    /// Most tiles the pyramid may have.
+    pub max_tiles: u64,
+}
+
+impl Default for TileOptions {
+    fn default() -> Self {
+        TileOptions {
+            tile_size: 256,
+            zoom: None,
+            scheme: None,
+            supersample: 2,
+            max_tiles: pyramid::DEFAULT_MAX_TILES,
+        }
+    }
+}
+
+/// What writing one tile did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TileOutcome {
+    /// The tile was rendered and written.
+    Written,
+    /// The tile was there already (a resumed run) and was left alone.
+    Kept,
+    /// No sample of the tile falls on the terrain: nothing was written (web maps show
+    /// a missing tile as empty).
+    Empty,
+}
+
+/// Time spent in each stage of the tiles rendered so far, summed over every thread
+/// (CPU seconds, not wall time): where a pyramid's time goes.
+#[derive(Debug, Default)]
+pub struct StageTimes {
+    nanos: [std::sync::atomic::AtomicU64; 5],
+}
+
+/// The stages [`StageTimes`] counts, in pipeline order.
+pub const STAGES: [&str; 5] = ["project", "read", "spots", "shade", "encode"];
+
+impl StageTimes {
+    /// Adds `d` to stage `k` (an index into [`STAGES`]).
+    pub fn add(&self, k: usize, d: std::time::Duration) {
+        self.nanos[k].fetch_add(d.as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Each stage's name and summed time, seconds.
+    pub fn seconds(&self) -> Vec<(&'static str, f64)> {
+        STAGES
+            .iter()
+            .zip(&self.nanos)
+            .map(|(n, t)| (*n, t.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9))
+            .collect()
+    }
+}
+
+/// One layer as tiles shade it.
+pub(super) struct TileLayer {
+    /// Its spots, mapping, the bounds the mapping found over the whole DEM, and gain.
+    pub key: LayerKey,
+    /// Its data.
+    pub field: Field,
+}
+
+/// The data-driven colour as tiles shade it.
+pub(super) struct TileColor {
+    /// Its data.
+    pub field: Field,
+    /// Data value to colour-map t, with the bounds found over the whole DEM.
+    pub rule: ColorRule,
+    /// The colour map.
+    pub map: ColorMap,
+}
+
+/// The DEM a pyramid is cut from: where it is, how its cells lie, and how positions
+/// reach it.
+pub(super) struct DemGeometry {
+    /// The file (named in messages).
+    pub path: PathBuf,
+    /// Its bytes, when the DEM is the embedded default's.
+    embedded: Option<&'static [u8]>,
+    /// How it is read (nodata, elevation scale; level and window set per tile).
+    read: ReadOptions,
+    /// Full-resolution cells (columns, rows).
+    pub cells: (usize, usize),
+    /// Full-resolution georeference: the file's, or for a DEM without one a grid of
+    /// unit cells with its north-west corner at (0, 0).
+    pub georef: GeoRef,
+    /// True when the file is georeferenced.
+    pub referenced: bool,
+    /// True when a window can be read without the rest (a georeferenced GeoTIFF);
+    /// other DEMs are read whole, once per level.
+    windowed: bool,
+    /// World metres (the frame spots are placed in) per georeference unit, (x, y).
+    pub per_unit: (f64, f64),
+    /// A full-resolution cell, metres.
+    pub cell_m: (f64, f64),
+    /// Vertical exaggeration of the shading normals.
+    pub exaggeration: f32,
+    /// Longitude/latitude (WGS 84, degrees) to the DEM's CRS (its native units); `None`
+    /// when the DEM is in WGS 84 longitude/latitude already.
+    pub from_wgs84: Option<CrsTransform>,
+    /// The DEM CRS's native units per georeference unit (a foot CRS is held in metres).
+    pub native_per_unit: f64,
+}
+
+impl DemGeometry {
+    /// The georeference of level `l` (cells of `2^l` full cells, the whole extent) and
+    /// its size in cells.
+    pub fn level(&self, l: u32) -> (GeoRef, (usize, usize)) {
+        let (w, h) = self.cells;
+        let (lw, lh) = level::size(w, h, 1 << l);
+        (self.georef.for_level(w, h, lw, lh), (lw, lh))
+    }
+}
+
+/// One pyramid: the scene fixed once for all its tiles ([`TileSet::open`]), its zooms
+/// and scheme; [`TileSet::render`] renders any tile of it.
+pub struct TileSet {
+    /// The tile scheme.
+    pub scheme: Scheme,
+    /// Tile side, pixels.
+    pub tile_size: u32,
+    /// Samples per pixel along each axis.
+    pub supersample: u32,
+    /// Zoom levels `(min, max)`.
+    pub zooms: (u8, u8),
+    /// The scene's name (the page's title).
+    pub name: String,
+    /// The DEM's extent as longitude/latitude `[west, south, east, north]` (Web Mercator
+    /// pyramids only).
+    pub bounds_lonlat: Option<[f64; 4]>,
+    /// The legend, drawn once (`None` where the scene has none).
+    pub legend: Option<crate::legend::Panel>,
+    /// Lines for `-v`: what was fixed, and how.
+    pub notes: Vec<String>,
+    /// Where the tiles' time went, stage by stage.
+    pub times: StageTimes,
+    pub(super) dem: DemGeometry,
+    pub(super) layers: Vec<TileLayer>,
+    pub(super) color: Option<TileColor>,
+    pub(super) material: Material,
+    /// The lights in world space.
+    pub(super) lighting: Lighting,
+    /// Unit vector to the eye (straight up).
+    pub(super) eye: Vec3,
+    /// The whole DEM at a coarse level: made-up fields and rasters read their UV on it.
+    pub(super) surface: Surface,
+    /// Whole levels already read, for DEMs read whole.
+    levels: Mutex<HashMap<u32, Arc<Raster>>>,
+    /// Each zoom's projection lattice step, once decided ([`TileSet::lattice_step`]).
+    pub(super) lattice_steps: Mutex<HashMap<u8, u64>>,
+}
+
+/// Side of the whole-DEM render [`TileSet::open`] fixes the scene from, pixels.
+const PLAN_SIDE: u32 = 512;
+
+/// Most texels a side of the whole-DEM pass's layer grids, whose data samples give each
+/// mapping its bounds.
+const PLAN_TEXELS: usize = 1024;
+
+impl TileSet {
+    /// Loads `scene` (with `ov`'s overrides) and fixes what every tile shares: the
+    /// layers' sigmas and truncation, each mapping's bounds over the whole DEM (from
+    /// the level a [`PLAN_SIDE`]-pixel render reads), the colour's, the lights; the
+    /// scheme, zooms and legend. Refuses what tiles cannot show (a mesh, a DEM with no
+    /// place on the Earth for Web Mercator, data-driven ka/kd/ks/n/Os, an oblique
+    /// camera) and a pyramid of more than `opts.max_tiles` tiles.
+    pub fn open(scene: &LoadedScene, ov: &Overrides, opts: &TileOptions) -> Result<TileSet> {
+        if opts.tile_size != 256 && opts.tile_size != 512 {
+            return Err(Error::Usage(format!(
+                "--tile-size {}: tiles are 256 or 512 pixels",
+                opts.tile_size
+            )));
+        }
+        if !(1..=8).contains(&opts.supersample) {
+            return Err(Error::Usage(format!(
+                "--supersample {}: must be within 1..8 for tiles",
+                opts.supersample
+            )));
+        }
+        if ov.window.is_some() {
+            return Err(Error::Usage(
+                "--window: a tile pyramid covers the whole DEM (its zooms pick the cells each tile reads)".into(),
+            ));
+        }
+        let (path, embedded) = match crate::pipeline::surface_choice(scene, ov)? {
+            SurfaceChoice::Dem(d) => d,
+            SurfaceChoice::MeshFile(p) => {
+                return Err(Error::input(
+                    &p,
+                    "is a mesh: map tiles are plan views of a DEM (a surface z(x, y)); use drape render for meshes",
+                ))
+            }
+            SurfaceChoice::Shape(k) => {
+                return Err(scene.error_at(
+                    &crate::key!["surface", "shape"],
+                    format!("{k:?} is a generated mesh: map tiles are plan views of a DEM"),
+                ))
+            }
+        };
+        let global = Overrides {
+            size: Some((PLAN_SIDE, 0)),
+            supersample: Some(1),
+            dem_level: None,
+            ..ov.clone()
+        };
+        // the whole-DEM pass needs the mappings' bounds, not maps for every spot: at most
+        // PLAN_TEXELS texels a side (bounds from up to that many data samples)
+        let mut coarse = scene.clone();
+        let pert = &mut coarse.spec.perturbation;
+        pert.max_texels = pert.max_texels.min(PLAN_TEXELS);
+        let prepared = crate::pipeline::prepare(&coarse, &global)?;
+        let Source::HeightField(hf) = &prepared.surface.source else {
+            return Err(Error::Internal("a DEM gave no heightfield".into()));
+        };
+        let shading = &prepared.shading;
+        if shading.vary.is_some() || shading.specular_color.is_some() {
+            return Err(scene.error_at(
+                &crate::key!["material", "vary"],
+                "map tiles do not yet drive ka, kd, ks, n, roughness or Os from data; drape render does",
+            ));
+        }
+        let down = prepared.camera.forward;
+        if down.y > -0.999_999 {
+            return Err(scene.error_at(
+                &crate::key!["camera"],
+                "map tiles are plan views: the camera must look straight down (camera.elevation = 90)",
+            ));
+        }
+        let dem = dem_geometry(scene, hf, &path, embedded, ov)?;
+        let scheme = match (opts.scheme, dem.referenced) {
+            (Some(SchemeKind::Mercator), false) => {
+                return Err(Error::input(
+                    &path,
+                    "has no georeference, so it has no place in Web Mercator: use --scheme grid (tiles of its own grid), or give it a georeference",
+                ))
+            }
+            (Some(SchemeKind::Grid), _) | (None, false) => Scheme::Grid {
+                native: pyramid::grid_native_zoom(dem.cells, opts.tile_size),
+            },
+            (Some(SchemeKind::Mercator), true) | (None, true) => Scheme::Mercator,
+        };
+        let mut notes = Vec::new();
+        let bounds_lonlat = match scheme {
+            Scheme::Mercator => Some(lonlat_bounds(scene, hf, &dem, &mut notes)?),
+            Scheme::Grid { .. } => None,
+        };
+        let mut dem = dem;
+        if scheme == Scheme::Mercator {
+            dem.from_wgs84 = from_wgs84(scene, hf)?;
+        }
+        let zooms = opts
+            .zoom
+            .unwrap_or_else(|| default_zooms(scheme, &dem, bounds_lonlat, opts.tile_size));
+        let mut layers = Vec::new();
+        for (i, spec) in prepared.specs.iter().enumerate() {
+            let (field, _) =
+                crate::pipeline::layer_data(scene, i, spec, &prepared.surface, &mut Vec::new(), &mut Vec::new())?;
+            let key = prepared.keys[i].clone();
+            notes.push(format!(
+                "layer {:?}: sigma {} m, truncated at {} sigma, data {:.4} .. {:.4} over the whole DEM (level {} of it) for every tile",
+                key.name,
+                key.spots.sigma,
+                key.spots.truncate,
+                key.stats.lo,
+                key.stats.hi,
+                hf_level(hf, &dem)
+            ));
+            layers.push(TileLayer { key, field });
+        }
+        let color = match (
+            &shading.color,
+            crate::pipeline::color_data_field(scene, &prepared.specs, &prepared.surface)?,
+        ) {
+            (Some(c), Some(field)) => Some(TileColor {
+                field,
+                rule: c
+                    .rule
+                    .ok_or_else(|| Error::Internal("a data colour without its rule".into()))?,
+                map: c.map.clone(),
+            }),
+            _ => None,
+        };
+        let legend = match prepared.legend {
+            crate::scene::LegendPlace::None => None,
+            _ => crate::legend::legend_of(crate::legend::LegendInputs {
+                place: crate::scene::LegendPlace::Right,
+                camera: &prepared.camera,
+                bounds: prepared.surface.bounds(),
+                keys: &prepared.keys,
+                shading,
+                georeferenced: false,
+            })
+            .map(|l| crate::legend::draw(&l, (prepared.camera.width, prepared.camera.height)))
+            .transpose()?,
+        };
+        let set = TileSet {
+            scheme,
+            tile_size: opts.tile_size,
+            supersample: opts.supersample,
+            zooms,
+            name: scene.name.clone(),
+            bounds_lonlat,
+            legend,
+            notes,
+            times: StageTimes::default(),
+            material: shading.material,
+            lighting: shading.lighting_world(&prepared.camera),
+            eye: prepared.camera.to_eye(Vec3::ZERO),
+            layers,
+            color,
+            dem,
+            surface: prepared.surface,
+            levels: Mutex::new(HashMap::new()),
+            lattice_steps: Mutex::new(HashMap::new()),
+        };
+        let count = set.tile_count();
+        if count > opts.max_tiles {
+            return Err(Error::Usage(format!(
+                "zooms {}..{} of {} make {count} tiles of {} px, more than the limit of {}; narrow --zoom or pass --max-tiles {count}",
+                zooms.0,
+                zooms.1,
+                path.display(),
+                opts.tile_size,
+                opts.max_tiles
+            )));
+        }
+        Ok(set)
+    }
+
+    /// The tiles of zoom `z` that touch the DEM.
+    pub fn range(&self, z: u8) -> TileRange {
+        match self.scheme {
+            Scheme::Mercator => pyramid::mercator_tiles(z, self.bounds_lonlat.unwrap_or([0.0; 4])),
+            Scheme::Grid { native } => pyramid::grid_tiles(z, native, self.tile_size, self.dem.cells),
+        }
+    }
+
+    /// Every tile of the pyramid, zoom after zoom.
+    pub fn tiles(&self) -> Vec<TileId> {
+        (self.zooms.0..=self.zooms.1)
+            .flat_map(|z| self.range(z).tiles().collect::<Vec<_>>())
+            .collect()
+    }
+
+    /// Number of tiles over the pyramid's zooms.
+    pub fn tile_count(&self) -> u64 {
+        (self.zooms.0..=self.zooms.1).map(|z| self.range(z).count()).sum()
+    }
+
+    /// The DEM level zoom `z` reads: the coarsest whose cells are no larger than a
+    /// sample (at the DEM's centre, for Web Mercator), keeping at least 2 x 2 cells.
+    pub fn level_for_zoom(&self, z: u8) -> u32 {
+        let ss = self.supersample as f64;
+        let sample_cells = match self.scheme {
+            Scheme::Grid { native } => pyramid::grid_pixel_cells(z, native) / ss,
+            Scheme::Mercator => {
+                let lat = self.bounds_lonlat.map_or(0.0, |b| 0.5 * (b[1] + b[3]));
+                let ground = pyramid::mercator_pixel_m(z, self.tile_size) * lat.to_radians().cos() / ss;
+                ground / self.dem.cell_m.0.min(self.dem.cell_m.1)
+            }
+        };
+        let wanted = if sample_cells >= 2.0 {
+            (sample_cells.log2().floor() as u32).min(MAX_LEVEL)
+        } else {
+            0
+        };
+        LevelChoice::Fixed(wanted).choose(self.dem.cells.0, self.dem.cells.1)
+    }
+
+    /// Level `l`'s cells `cols x rows` (level cell indices, within the level) as a
+    /// heightfield with the pyramid's cell size and exaggeration: a window read alone
+    /// from a georeferenced GeoTIFF, else cut from the whole level (read once).
+    pub(super) fn read_cells(
+        &self,
+        l: u32,
+        cols: std::ops::Range<usize>,
+        rows: std::ops::Range<usize>,
+    ) -> Result<HeightField> {
+        let d = &self.dem;
+        let f = 1usize << l;
+        let (lg, (lw, lh)) = d.level(l);
+        let cut = |r: &Raster, c0: usize, r0: usize| -> Result<HeightField> {
+            let (c, w) = (cols.start - c0, cols.len());
+            let (j, h) = (rows.start - r0, rows.len());
+            if c + w > r.width || j + h > r.height {
+                return Err(Error::Internal(format!(
+                    "level {l} window {cols:?} x {rows:?} is outside the {} x {} cells read",
+                    r.width, r.height
+                )));
+            }
+            let values = crate::raster::crop(&r.values, r.width, c..c + w, j..j + h);
+            let raster = Raster {
+                width: w,
+                height: h,
+                values,
+                georef: None,
+                geokeys: None,
+                factor: f,
+                full_size: (w * f, h * f),
+                file_size: d.cells,
+                file_georef: None,
+                prj: None,
+            };
+            Ok(HeightField::from_raster(
+                raster,
+                lg.dx * d.per_unit.0,
+                lg.dy * d.per_unit.1,
+                d.exaggeration as f64,
+            ))
+        };
+        if d.windowed && cols.len() * rows.len() < lw * lh {
+            // whole full-resolution cells, a quarter cell inside the window's edges, so
+            // the reader's rounding picks exactly these level cells
+            let g = &d.georef;
+            let window = [
+                g.west + ((cols.start * f) as f64 + 0.25) * g.dx,
+                g.north - (((rows.end * f).min(d.cells.1)) as f64 - 0.25) * g.dy,
+                g.west + (((cols.end * f).min(d.cells.0)) as f64 - 0.25) * g.dx,
+                g.north - ((rows.start * f) as f64 + 0.25) * g.dy,
+            ];
+            let opts = ReadOptions {
+                level: LevelChoice::Fixed(l),
+                window: Some(window),
+                ..d.read.clone()
+            };
+            let r = match d.embedded {
+                Some(bytes) => crate::raster::read_raster_bytes_maybe_empty(&d.path, bytes, &opts)?,
+                None => crate::raster::read_raster_maybe_empty(&d.path, &opts)?,
+            };
+            let at = r
+                .georef
+                .map(|rg| ((rg.west - lg.west) / lg.dx, (lg.north - rg.north) / lg.dy));
+            let aligned = r.factor == f
+                && at
+                    .is_some_and(|(x, y)| (x - cols.start as f64).abs() < 1e-6 && (y - rows.start as f64).abs() < 1e-6);
+            if aligned {
+                return cut(&r, cols.start, rows.start);
+            }
+            // a reader that rounded otherwise: the whole level is always right
+        }
+        let whole = self.whole_level(l)?;
+        cut(&whole, 0, 0)
+    }
+
+    /// Level `l` of the whole DEM, read once and kept.
+    fn whole_level(&self, l: u32) -> Result<Arc<Raster>> {
+        if let Some(r) = self.levels.lock().unwrap_or_else(|e| e.into_inner()).get(&l) {
+            return Ok(r.clone());
+        }
+        let d = &self.dem;
+        let opts = ReadOptions {
+            level: LevelChoice::Fixed(l),
+            window: None,
+            ..d.read.clone()
+        };
+        let r = Arc::new(match d.embedded {
+            Some(bytes) => crate::raster::read_raster_bytes(&d.path, bytes, &opts)?,
+            None => crate::raster::read_raster(&d.path, &opts)?,
+        });
+        if r.factor != 1 << l {
+            return Err(Error::Internal(format!(
+                "level {l} of {} read as 1/{}",
+                d.path.display(),
+                r.factor
+            )));
+        }
+        self.levels
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(l, r.clone());
+        Ok(r)
+    }
+
+    /// Where tile `id` goes under `dir`: `dir/z/x/y.png`.
+    pub fn tile_path(dir: &Path, id: TileId) -> PathBuf {
+        dir.join(id.z.to_string())
+            .join(id.x.to_string())
+            .join(format!("{}.png", id.y))
+    }
+
+    /// Renders tile `id` and writes it to [`TileSet::tile_path`] under `dir` (a
+    /// temporary name, then renamed: a reader never sees half a tile); with `resume`, a
+    /// tile already there is kept. A tile with no terrain is not written.
+    pub fn write_tile(&self, dir: &Path, id: TileId, resume: bool) -> Result<TileOutcome> {
+        let path = Self::tile_path(dir, id);
+        if resume && path.is_file() {
+            return Ok(TileOutcome::Kept);
+        }
+        let rgba = self.render(id)?;
+        if rgba.chunks_exact(4).all(|p| p[3] == 0) {
+            return Ok(TileOutcome::Empty);
+        }
+        let t = std::time::Instant::now();
+        crate::output::write_rgba8(&path, &rgba, self.tile_size, self.tile_size, None)?;
+        self.times.add(4, t.elapsed());
+        Ok(TileOutcome::Written)
+    }
+
+    /// Removes the temporary files (`.Y.png.tmp-PID`) that a writer killed mid-tile left
+    /// in `dir`'s tile folders, and returns how many: only while no other writer is at
+    /// work on `dir` (at the end of a run). They never look like tiles to a reader.
+    pub fn remove_temporaries(&self, dir: &Path) -> Result<usize> {
+        let mut removed = 0;
+        for z in self.zooms.0..=self.zooms.1 {
+            let zdir = dir.join(z.to_string());
+            let Ok(columns) = std::fs::read_dir(&zdir) else {
+                continue;
+            };
+            for col in columns.flatten() {
+                let Ok(files) = std::fs::read_dir(col.path()) else {
+                    continue;
+                };
+                for f in files.flatten() {
+                    let name = f.file_name().to_string_lossy().into_owned();
+                    if name.starts_with('.') && name.contains(".png.tmp-") {
+                        std::fs::remove_file(f.path()).map_err(|e| Error::io(f.path(), e))?;
+                        removed += 1;
+                    }
+                }
+            }
+        }
+        Ok(removed)
+    }
+
+    /// Tile `id` as 8-bit sRGB RGBA, `tile_size`² pixels, row 0 at the top; alpha is the
+    /// fraction of samples on the terrain.
+    pub fn render(&self, id: TileId) -> Result<Vec<u8>> {
+        let n = self.tile_size;
+        let side = 1u64 << id.z.min(pyramid::MAX_ZOOM);
+        if id.z > pyramid::MAX_ZOOM || (self.scheme == Scheme::Mercator && (id.x as u64 >= side || id.y as u64 >= side))
+        {
+            return Err(Error::Usage(format!(
+                "tile {id}: zoom {} has {side} x {side} tiles (0..{} each way), and the deepest zoom is {}",
+                id.z,
+                side - 1,
+                pyramid::MAX_ZOOM
+            )));
+        }
+        self.render_block(id.z, (id.x as u64 * n as u64, id.y as u64 * n as u64), (n, n))
+    }
+}
+
+/// The level a heightfield read for the whole DEM holds (for notes).
+fn hf_level(hf: &HeightField, dem: &DemGeometry) -> u32 {
+    (dem.cells.0 as f64 / hf.width.max(1) as f64).log2().round().max(0.0) as u32
+}
+
+/// How the pyramid reaches the DEM `hf` (the pipeline's whole-DEM read) came from.
+fn dem_geometry(
+    scene: &LoadedScene,
+    hf: &HeightField,
+    path: &Path,
+    embedded: Option<&'static [u8]>,
+    ov: &Overrides,
+) -> Result<DemGeometry> {
+    let file = hf
+        .file
+        .as_deref()
+        .ok_or_else(|| Error::Internal("a DEM without its file".into()))?;
+    let cells = file.cells;
+    let cell_m = file.cell_m;
+    if !(cell_m.0 > 0.0 && cell_m.1 > 0.0) {
+        return Err(Error::Internal("the DEM's cell size was not measured".into()));
+    }
+    let (georef, referenced) = match file.georef {
+        Some(g) => (g, true),
+        None => (
+            GeoRef {
+                west: 0.0,
+                north: 0.0,
+                dx: 1.0,
+                dy: 1.0,
+                geographic: false,
+                ground_scale: 1.0,
+            },
+            false,
+        ),
+    };
+    let head = match embedded {
+        Some(b) => b[..b.len().min(64)].to_vec(),
+        None => {
+            use std::io::Read;
+            let mut h = Vec::new();
+            std::fs::File::open(path)
+                .and_then(|f| f.take(64).read_to_end(&mut h))
+                .map_err(|e| Error::io(path, e))?;
+            h
+        }
+    };
+    let windowed = referenced && crate::raster::detect_format(path, &head)? == crate::raster::Format::GeoTiff;
+    let surf = &scene.spec.surface;
+    let read = ReadOptions {
+        nodata: surf.nodata,
+        elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
+        elevation_offset: surf.elevation_offset,
+        max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
+        level: LevelChoice::Fixed(0),
+        window: None,
+    };
+    Ok(DemGeometry {
+        path: path.to_path_buf(),
+        embedded,
+        read,
+        cells,
+        georef,
+        referenced,
+        windowed,
+        per_unit: (cell_m.0 / georef.dx, cell_m.1 / georef.dy),
+        cell_m,
+        exaggeration: hf.exaggeration,
+        from_wgs84: None,
+        native_per_unit: crate::pipeline::to_native(hf.geokeys.as_ref()),
+    })
+}
+
+/// WGS 84 longitude/latitude.
+fn wgs84() -> Crs {
+    Crs::from_epsg(4326).expect("EPSG:4326 is built in")
+}
+
+/// The DEM's CRS for Web Mercator tiles: the scene's, its file's, or WGS 84 for a
+/// geographic DEM that names none; an error for a projected one that names none.
+fn dem_crs_for_tiles(scene: &LoadedScene, hf: &HeightField) -> Result<Crs> {
+    if let Some(c) = crate::pipeline::dem_crs(scene, hf)? {
+        return Ok(c);
+    }
+    let path = hf.file.as_ref().map_or_else(PathBuf::new, |f| f.path.clone());
+    match hf.georef {
+        Some(g) if g.geographic => Ok(wgs84()),
+        _ => Err(Error::input(
+            &path,
+            "names no CRS (no GeoTIFF keys, no .prj), so its place in Web Mercator is unknown: set surface.crs (e.g. \"EPSG:32616\") or use --scheme grid",
+        )),
+    }
+}
+
+/// The transform from WGS 84 longitude/latitude to the DEM's CRS, `None` when that is
+/// WGS 84 itself.
+fn from_wgs84(scene: &LoadedScene, hf: &HeightField) -> Result<Option<CrsTransform>> {
+    let crs = dem_crs_for_tiles(scene, hf)?;
+    let geo = wgs84();
+    Ok((!crs.same_as(&geo)).then(|| CrsTransform::new(&geo, &crs)))
+}
+
+/// The DEM's extent as WGS 84 longitude/latitude: its edges, 64 points a side, carried
+/// out of its CRS.
+fn lonlat_bounds(
+    scene: &LoadedScene,
+    hf: &HeightField,
+    dem: &DemGeometry,
+    notes: &mut Vec<String>,
+) -> Result<[f64; 4]> {
+    let crs = dem_crs_for_tiles(scene, hf)?;
+    let geo = wgs84();
+    let to = (!crs.same_as(&geo)).then(|| CrsTransform::new(&crs, &geo));
+    notes.push(format!(
+        "tiles: Web Mercator (EPSG:3857) from the DEM's {}",
+        if to.is_some() {
+            "CRS"
+        } else {
+            "WGS 84 longitude/latitude"
+        }
+    ));
+    let g = &dem.georef;
+    let (w, h) = (dem.cells.0 as f64, dem.cells.1 as f64);
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    const N: usize = 64;
+    for k in 0..=N {
+        let t = k as f64 / N as f64;
+        for (u, v) in [(t, 0.0), (t, 1.0), (0.0, t), (1.0, t)] {
+            let (x, y) = (g.west + u * w * g.dx, g.north - v * h * g.dy);
+            let (x, y) = (x * dem.native_per_unit, y * dem.native_per_unit);
+            let (lon, lat) = match &to {
+                Some(t) => t.apply(x, y).ok_or_else(|| {
+                    Error::input(
+                        &dem.path,
+                        format!("its corner region ({x}, {y}) has no longitude/latitude in its CRS"),
+                    )
+                })?,
+                None => (x, y),
+            };
+            b = [b[0].min(lon), b[1].min(lat), b[2].max(lon), b[3].max(lat)];
+        }
+    }
+    let m = pyramid::MERCATOR_MAX_LAT;
+    if b[1] >= m || b[3] <= -m || !b.iter().all(|v| v.is_finite()) {
+        return Err(Error::input(
+            &dem.path,
+            format!(
+                "lies at latitudes {:.4} .. {:.4}, outside Web Mercator's ±{m:.4}",
+                b[1], b[3]
+            ),
+        ));
+    }
+    Ok([b[0].max(-180.0), b[1].max(-m), b[2].min(180.0), b[3].min(m)])
+}
+
+/// The zooms a pyramid gets when none are asked for: from the deepest zoom at which the
+/// whole DEM fits one tile, to the zoom whose pixels are no larger than its cells.
+fn default_zooms(scheme: Scheme, dem: &DemGeometry, bounds: Option<[f64; 4]>, tile_size: u32) -> (u8, u8) {
+    match scheme {
+        Scheme::Grid { native } => (0, native),
+        Scheme::Mercator => {
+            let b = bounds.unwrap_or([0.0; 4]);
+            let (x0, y0) = pyramid::lonlat_to_mercator(b[0], b[1]);
+            let (x1, y1) = pyramid::lonlat_to_mercator(b[2], b[3]);
+            let world = pyramid::mercator_pixel_m(0, 1);
+            let span = (x1 - x0).max(y1 - y0).max(1e-9);
+            let fit = (world / span).log2().floor().clamp(0.0, pyramid::MAX_ZOOM as f64) as u8;
+            let lat = 0.5 * (b[1] + b[3]);
+            let cell = dem.cell_m.0.min(dem.cell_m.1);
+            let native = (world * lat.to_radians().cos() / (tile_size as f64 * cell))
+                .log2()
+                .ceil()
+                .clamp(0.0, pyramid::MAX_ZOOM as f64) as u8;
+            (fit.min(native), native)
+        }
+    }
+}
+
+impl TileSet {
+    /// World position (metres, the frame spots are placed in) of DEM georeference point
+    /// `(x, y)`.
+    #[inline]
+    pub(super) fn world(&self, x: f64, y: f64) -> DVec2 {
+        DVec2::new(x * self.dem.per_unit.0, -y * self.dem.per_unit.1)
+    }
+}

@@ -1,0 +1,130 @@
+"""Checks of drape's Python package (run by tests/python.rs with the venv's Python).
+
+usage: python check.py SCENE.toml CLI_TILES_DIR WORK_DIR MIN_ZOOM MAX_ZOOM
+
+CLI_TILES_DIR holds `drape tiles SCENE.toml --zoom MIN..MAX`'s output. Prints one JSON
+line of facts; any failed check raises.
+"""
+
+import json
+import os
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+
+import drape
+import drape.dask
+
+
+def tile_files(root):
+    out = {}
+    for dirpath, _, names in os.walk(root):
+        for n in names:
+            rel = os.path.relpath(os.path.join(dirpath, n), root)
+            if n.endswith(".png") and os.sep in rel:
+                with open(os.path.join(dirpath, n), "rb") as f:
+                    out[rel] = f.read()
+    return out
+
+
+def temporaries(root):
+    return [n for _, _, names in os.walk(root) for n in names if ".tmp" in n]
+
+
+def same_tiles(a, b, what):
+    assert set(a) == set(b), f"{what}: tile sets differ: {sorted(set(a) ^ set(b))[:5]}"
+    bad = [k for k in a if a[k] != b[k]]
+    assert not bad, f"{what}: {len(bad)} tiles differ in bytes, e.g. {bad[:3]}"
+
+
+def main():
+    scene, cli_dir, work, z0, z1 = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
+    facts = {}
+    # the API: images, arrays, legend, errors
+    img = drape.render(scene, size=(200, 0))
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[1] == 200 and img.shape[2] == 4, img.shape
+    assert img[..., 3].max() == 255
+    rng = np.random.default_rng(7)
+    z = rng.normal(size=(120, 160)).cumsum(0).cumsum(1)
+    a = drape.render_array(z, geotransform=(740000, 30, 0, 3989000, 0, -30), crs="EPSG:32616", size=(160, 0))
+    assert a.shape == (120, 160, 4), a.shape
+    b = drape.render_array(z.astype(np.float32), cell_size=30.0, size=(160, 0))
+    assert b.shape == (120, 160, 4)
+    leg = drape.legend(scene)
+    assert leg is not None and leg.shape[2] == 4 and leg.shape[0] > 50
+    for call, needle in [
+        (lambda: drape.render(os.path.join(work, "missing.toml")), "missing.toml"),
+        (lambda: drape.render_array(np.zeros((4, 4)), geotransform=(0, 1, 0.5, 0, 0, -1)), "north-up"),
+        (lambda: drape.render_array(np.zeros(5)), "2 dimensions"),
+        (lambda: drape.TilePyramid(scene, zoom=(0, 20), max_tiles=10), "--max-tiles"),
+        (lambda: drape.render_array(np.full((8, 8), np.nan)), "the elevation array"),
+    ]:
+        try:
+            call()
+        except drape.DrapeError as e:
+            assert needle in str(e), f"{needle!r} not in {e}"
+        else:
+            raise AssertionError(f"no error for {needle}")
+    # one tile, in memory and written, the CLI's bytes
+    cli = tile_files(cli_dir)
+    p = drape.TilePyramid(scene, zoom=(z0, z1))
+    assert len(p.tiles()) >= len(cli), (len(p.tiles()), len(cli))
+    first = sorted(cli)[0]
+    tz, tx, ty = (int(v) for v in first[:-4].split(os.sep))
+    try:
+        p.render_tile(3, 9, 0)
+    except drape.DrapeError as e:
+        assert "8 x 8 tiles" in str(e), e
+    else:
+        raise AssertionError("no error for a tile outside its zoom")
+    t = p.render_tile(tz, tx, ty)
+    assert t.shape == (256, 256, 4) and t[..., 3].max() == 255
+    one = os.path.join(work, "one")
+    assert p.write_tile(one, tz, tx, ty) == "written"
+    assert p.write_tile(one, tz, tx, ty) == "kept"
+    with open(os.path.join(one, first), "rb") as f:
+        assert f.read() == cli[first], "TilePyramid.write_tile wrote other bytes than drape tiles"
+    # the pyramid on a LocalCluster of 2 worker processes: the CLI's bytes
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, Client(cluster) as client:
+        facts["dashboard"] = client.dashboard_link
+        out = os.path.join(work, "dask")
+        r = drape.dask.render_pyramid(out, scene, zoom=(z0, z1), client=client, block=2, progress=False)
+        same_tiles(tile_files(out), cli, "LocalCluster")
+        assert r["written"] == len(cli) and r["written"] + r["empty"] == len(p.tiles()), r
+        assert os.path.isfile(os.path.join(out, "tiles.json")) and os.path.isfile(os.path.join(out, "index.html"))
+        facts["cluster"] = r
+        # resumable: a rerun writes nothing
+        r2 = drape.dask.render_pyramid(out, scene, zoom=(z0, z1), client=client, progress=False)
+        assert r2["written"] == 0 and r2["kept"] == len(cli), r2
+        # a worker killed mid-run: its tasks run again elsewhere, no tile is lost or torn
+        killed = os.path.join(work, "killed")
+        pids = list(client.run(os.getpid).values())
+        done = {}
+        run = threading.Thread(
+            target=lambda: done.update(
+                drape.dask.render_pyramid(killed, scene, zoom=(z0, z1), client=client, block=1, progress=False)
+            )
+        )
+        run.start()
+        deadline = time.time() + 60
+        while time.time() < deadline and len(tile_files(killed)) < 2:
+            time.sleep(0.01)
+        written_before = len(tile_files(killed))
+        os.kill(pids[0], signal.SIGKILL)
+        run.join(timeout=300)
+        assert not run.is_alive(), "the run did not finish after a worker was killed"
+        assert done, "the run failed after a worker was killed"
+        same_tiles(tile_files(killed), cli, "after a killed worker")
+        assert not temporaries(killed), temporaries(killed)
+        facts["killed_after_tiles"] = written_before
+        facts["tiles"] = len(cli)
+    print(json.dumps(facts))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,454 @@
+//! Map tiles (`drape tiles`, docs/design.md §20): a block of tiles rendered one by one is bit
+//! for bit the block rendered as one image, in Web Mercator over a geographic GeoTIFF
+//! (windows read alone), a UTM grid read whole, a tiled UTM GeoTIFF at a reduced level
+//! (needs gdal_translate: `DRAPE_REQUIRE_GDAL=1` makes its absence a failure) and in the
+//! DEM-grid scheme; the CLI writes what tiles.json lists, resumes, and refuses bad
+//! input; the page shows the tiles in headless Chromium (`DRAPE_REQUIRE_NODE=1`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use drape::pipeline::Overrides;
+use drape::scene::LoadedScene;
+use drape::tiles::{TileId, TileOptions, TileSet};
+
+use crate::util::{repo_file, skip};
+
+pub const UTM16N: &str = "EPSG:32616";
+
+/// A rolling terrain with a hole: `w x h` cells, elevations in metres.
+fn terrain(i: usize, j: usize) -> f64 {
+    let (x, y) = (i as f64, j as f64);
+    if (x - 150.0).hypot(y - 90.0) < 12.0 {
+        return -9999.0;
+    }
+    300.0 + 80.0 * (x / 37.0).sin() * (y / 23.0).cos() + 0.4 * x - 0.2 * y + 15.0 * ((x + y) / 7.0).sin()
+}
+
+/// Writes an ESRI ASCII grid of [`terrain`] (`cell` metres, corner `west, south`).
+pub fn write_asc(path: &Path, size: (usize, usize), west: f64, south: f64, cell: f64) {
+    crate::reproject::write_asc(path, size, west, south, cell, terrain, None);
+}
+
+/// A scene over `dem` with two layers (slope, northness) and elevation as colour.
+pub fn scene(dir: &Path, dem: &Path, crs: Option<&str>) -> LoadedScene {
+    let crs = crs.map(|c| format!("crs = {c:?}\n")).unwrap_or_default();
+    let s = format!(
+        r#"[surface]
+dem = {:?}
+{crs}
+[[layers]]
+name = "slope"
+source = "slope"
+sigma = 90.0
+[[layers]]
+name = "northness"
+source = "northness"
+sigma = 40.0
+map = {{ mode = "fixed", lo = -1.0, hi = 1.0, range = "signed" }}
+[material.color]
+source = "elevation"
+colormap = "terrain"
+"#,
+        dem.display().to_string()
+    );
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, s).unwrap();
+    LoadedScene::load(&p).unwrap()
+}
+
+/// Renders up to 3 x 3 tiles of zoom `z` one by one and as one image; asserts the
+/// bytes are equal and that the block shows terrain in more than one tile.
+fn assert_seamless(set: &TileSet, z: u8, label: &str) {
+    let r = set.range(z);
+    let n = set.tile_size;
+    let (x0, y0) = (r.x0, r.y0);
+    let (nx, ny) = ((r.x1 - r.x0).min(3), (r.y1 - r.y0).min(3));
+    assert!(nx * ny >= 2, "{label}: zoom {z} has only {} tile(s)", nx * ny);
+    let (bw, bh) = (nx * n, ny * n);
+    let block = set
+        .render_block(z, (x0 as u64 * n as u64, y0 as u64 * n as u64), (bw, bh))
+        .unwrap();
+    let mut with_terrain = 0;
+    let mut differing = 0u64;
+    for ty in 0..ny {
+        for tx in 0..nx {
+            let id = TileId {
+                z,
+                x: x0 + tx,
+                y: y0 + ty,
+            };
+            let tile = set.render(id).unwrap();
+            if tile.chunks_exact(4).any(|p| p[3] > 0) {
+                with_terrain += 1;
+            }
+            for row in 0..n {
+                let t = &tile[(row * n * 4) as usize..((row + 1) * n * 4) as usize];
+                let at = (((ty * n + row) * bw + tx * n) * 4) as usize;
+                let b = &block[at..at + (n * 4) as usize];
+                differing += t.iter().zip(b).filter(|(a, b)| a != b).count() as u64;
+            }
+        }
+    }
+    assert!(with_terrain >= 2, "{label}: only {with_terrain} tile(s) show terrain");
+    assert_eq!(
+        differing, 0,
+        "{label}: zoom {z}: {differing} bytes differ between the tiles and the block"
+    );
+    eprintln!(
+        "{label}: zoom {z} (DEM level {}), {nx} x {ny} tiles: bit-identical to the block",
+        set.level_for_zoom(z)
+    );
+}
+
+fn open(scene: &LoadedScene, ov: Overrides, opts: TileOptions) -> TileSet {
+    TileSet::open(scene, &ov, &opts).unwrap()
+}
+
+#[test]
+fn tiles_join_without_seams() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // the embedded default (a geographic GeoTIFF read window by window, colour from
+    // elevation): full resolution and one level down
+    let default = LoadedScene::embedded_default();
+    let set = open(&default, Overrides::default(), TileOptions::default());
+    assert_eq!(set.scheme, drape::tiles::Scheme::Mercator);
+    assert_seamless(&set, 11, "default scene");
+    assert_seamless(&set, 10, "default scene");
+    // a UTM grid (.asc, read whole once per level) with a hole
+    let asc = d.join("utm.asc");
+    write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
+    let utm = scene(d, &asc, Some(UTM16N));
+    let set = open(&utm, Overrides::default(), TileOptions::default());
+    for z in [set.zooms.1, set.zooms.1 - 2] {
+        assert_seamless(&set, z, "UTM grid");
+    }
+    // one sample a pixel: a zoom that reads a reduced level and still has two tiles
+    let set = open(
+        &utm,
+        Overrides::default(),
+        TileOptions {
+            supersample: 1,
+            ..TileOptions::default()
+        },
+    );
+    let reduced = (set.zooms.0..=set.zooms.1)
+        .rev()
+        .find(|&z| set.level_for_zoom(z) >= 1 && set.range(z).count() >= 2)
+        .expect("a zoom at a reduced level with two tiles");
+    assert_seamless(&set, reduced, "UTM grid, reduced level");
+    // 512-pixel tiles, magnified past the cells
+    let set = open(
+        &utm,
+        Overrides::default(),
+        TileOptions {
+            tile_size: 512,
+            supersample: 1,
+            ..TileOptions::default()
+        },
+    );
+    assert_seamless(&set, set.zooms.1 + 1, "UTM grid, 512 px");
+    // no georeference: the DEM's own grid
+    let png = d.join("plain.png");
+    let img = image::ImageBuffer::from_fn(500, 380, |i, j| {
+        image::Luma([(terrain(i as usize, j as usize).max(0.0) * 100.0).min(65535.0) as u16])
+    });
+    img.save(&png).unwrap();
+    let plain_toml = d.join("plain.toml");
+    std::fs::write(
+        &plain_toml,
+        format!(
+            "[surface]\ndem = {:?}\ncell_size = 20.0\nelevation_scale = 0.01\n[[layers]]\nsource = \"slope\"\nsigma = 60.0\n",
+            png.display().to_string()
+        ),
+    )
+    .unwrap();
+    let plain = LoadedScene::load(&plain_toml).unwrap();
+    let set = open(&plain, Overrides::default(), TileOptions::default());
+    assert!(matches!(set.scheme, drape::tiles::Scheme::Grid { native: 1 }));
+    assert_seamless(&set, 1, "DEM grid");
+    // a tiled GeoTIFF in UTM, read window by window at a reduced level
+    if Command::new("gdal_translate").arg("--version").output().is_err() {
+        skip(
+            "GDAL",
+            "gdal_translate (Debian gdal-bin) is missing: the tiled GeoTIFF case of the seam test did not run",
+        );
+        return;
+    }
+    let tif = d.join("utm_tiled.tif");
+    let o = Command::new("gdal_translate")
+        .args(["-q", "-a_srs", UTM16N, "-a_nodata", "-9999", "-co", "TILED=YES"])
+        .args(["-co", "BLOCKXSIZE=64", "-co", "BLOCKYSIZE=64"])
+        .arg(&asc)
+        .arg(&tif)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let geotiff = scene(d, &tif, None);
+    let set = open(&geotiff, Overrides::default(), TileOptions::default());
+    for z in [set.zooms.1, set.zooms.1 - 1, set.zooms.1 - 2] {
+        assert_seamless(&set, z, "tiled UTM GeoTIFF");
+    }
+    // the same tiles from the .asc and from the GeoTIFF: one DEM, two readers
+    let from_asc = open(&utm, Overrides::default(), TileOptions::default());
+    let id = {
+        let r = set.range(set.zooms.1);
+        TileId {
+            z: set.zooms.1,
+            x: r.x0 + 1,
+            y: r.y0 + 1,
+        }
+    };
+    assert_eq!(set.render(id).unwrap(), from_asc.render(id).unwrap(), "tile {id}");
+}
+
+fn drape() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_drape"))
+}
+
+fn run(args: &[&str], dir: &Path) -> std::process::Output {
+    drape().args(args).current_dir(dir).output().unwrap()
+}
+
+/// Every `z/x/y.png` under `dir`.
+fn tile_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "png") && p.parent() != Some(dir) {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn the_cli_writes_the_pyramid_tilejson_and_page_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let asc = d.join("utm.asc");
+    write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
+    scene(d, &asc, Some(UTM16N));
+    let out = d.join("tiles");
+    let o = run(&["tiles", "scene.toml", "-o", "tiles", "-v"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("tiles.json")).unwrap()).unwrap();
+    assert_eq!(doc["tilejson"], "3.0.0");
+    assert_eq!(doc["tiles"][0], "{z}/{x}/{y}.png");
+    let (z0, z1) = (doc["minzoom"].as_u64().unwrap(), doc["maxzoom"].as_u64().unwrap());
+    assert!(z0 <= z1 && z1 >= 12, "zooms {z0}..{z1}");
+    let b: Vec<f64> = doc["bounds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    // the grid lies near 84.3 W, 36.0 N (UTM 16N, 240 km east of its meridian, 87 W)
+    assert!(
+        b[0] > -84.4 && b[2] < -84.1 && b[1] > 35.9 && b[3] < 36.1,
+        "bounds {b:?}"
+    );
+    let files = tile_files(&out);
+    assert!(files.len() >= 4, "{} tiles", files.len());
+    for f in &files {
+        let rel = f.strip_prefix(&out).unwrap();
+        let z: u64 = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_str()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((z0..=z1).contains(&z), "{} outside the zooms", rel.display());
+        let img = image::open(f).unwrap();
+        assert_eq!((img.width(), img.height()), (256, 256));
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("leaflet.js") && html.contains("L.tileLayer"));
+    assert!(out.join("leaflet.js").is_file() && out.join("legend.png").is_file());
+    // a rerun keeps every tile; --overwrite renders them again, to the same bytes
+    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(f).unwrap()).collect();
+    let o = run(&["tiles", "scene.toml", "-o", "tiles"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success() && err.contains(&format!("wrote 0 tiles, kept {}", files.len())),
+        "{err}"
+    );
+    std::fs::remove_file(&files[0]).unwrap();
+    let o = run(&["tiles", "scene.toml", "-o", "tiles"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("wrote 1 tiles, kept {}", files.len() - 1)),
+        "{err}"
+    );
+    let o = run(&["tiles", "scene.toml", "-o", "tiles", "--overwrite"], d);
+    assert!(o.status.success());
+    let after: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(f).unwrap()).collect();
+    assert!(before == after, "a second run wrote other bytes");
+    // no temporary file is left
+    let leftovers: Vec<_> = walk(&out)
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp")))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn bad_tile_requests_are_refused_with_reasons() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let asc = d.join("utm.asc");
+    write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
+    scene(d, &asc, Some(UTM16N));
+    // too many tiles: the count, the limit and the flag that allows it
+    let o = run(
+        &[
+            "tiles",
+            "scene.toml",
+            "-o",
+            "t",
+            "--zoom",
+            "0..20",
+            "--max-tiles",
+            "100",
+        ],
+        d,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--max-tiles") && err.contains("more than the limit of 100"),
+        "{err}"
+    );
+    assert!(!d.join("t").exists(), "nothing is written for a refused pyramid");
+    // Web Mercator for a DEM with no place on the Earth
+    let png = d.join("plain.png");
+    image::ImageBuffer::from_fn(64, 64, |i, j| image::Luma([(i * 100 + j * 50) as u16]))
+        .save(&png)
+        .unwrap();
+    let o = run(&["tiles", "--dem", "plain.png", "-o", "t", "--scheme", "mercator"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("plain.png") && err.contains("--scheme grid"),
+        "{err}"
+    );
+    // a projected DEM that names no CRS
+    let o = run(&["tiles", "--dem", "utm.asc", "-o", "t"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("utm.asc") && err.contains("surface.crs"),
+        "{err}"
+    );
+    // a mesh, bad zooms, bad tile size
+    let o = run(&["tiles", "--mesh", "x.obj", "-o", "t"], d);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("x.obj"));
+    let o = run(&["tiles", "scene.toml", "-o", "t", "--zoom", "9..3"], d);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("zoom"));
+    let o = run(&["tiles", "scene.toml", "-o", "t", "--tile-size", "300"], d);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("256 or 512"));
+}
+
+#[test]
+fn a_full_disk_fails_naming_the_tile_and_leaves_no_partial_tile() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let asc = d.join("utm.asc");
+    write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
+    scene(d, &asc, Some(UTM16N));
+    let small = d.join("small");
+    std::fs::create_dir(&small).unwrap();
+    // 256 KiB: the page and a few tiles fit, the pyramid does not
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&small)
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !mounted {
+        skip(
+            "TMPFS",
+            "cannot mount a small tmpfs (needs root): the full-disk case of drape tiles did not run",
+        );
+        return;
+    }
+    let o = run(&["tiles", "scene.toml", "-o", "small", "--zoom", "10..15"], d);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let files = walk(&small);
+    // every tile there is a whole PNG (read before the tmpfs goes)
+    let broken: Vec<String> = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        .filter_map(|f| image::open(f).err().map(|e| format!("{}: {e}", f.display())))
+        .collect();
+    let _ = Command::new("umount").arg(&small).status();
+    assert!(broken.is_empty(), "{broken:?}");
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("small/") && err.to_lowercase().contains("no space"),
+        "{err}"
+    );
+    let temporary = |p: &PathBuf| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp"));
+    assert!(!files.iter().any(temporary), "{files:?}");
+}
+
+#[test]
+fn the_page_shows_the_tiles_in_chromium() {
+    let node = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let modules = repo_file("tests/gltf/node_modules/puppeteer-core").is_dir();
+    let browser = Path::new("/usr/bin/chromium").exists() || std::env::var_os("CHROMIUM").is_some();
+    if !(node && modules && browser) {
+        skip(
+            "NODE",
+            &format!(
+                "the tile page check needs node ({node}), tests/gltf/node_modules ({modules}) and chromium ({browser})"
+            ),
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = run(&["tiles", "-o", "tiles", "--zoom", "9..11"], d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shot = d.join("page.png");
+    let o = Command::new("node")
+        .arg(repo_file("tests/gltf/tiles_page.mjs"))
+        .arg(d.join("tiles/index.html"))
+        .arg(&shot)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_str(out.lines().last().unwrap_or("{}")).unwrap();
+    assert!(report["loaded"].as_u64().unwrap() >= 2, "{report}");
+    assert_eq!(report["errors"].as_array().unwrap().len(), 0, "{report}");
+    assert!(report["legend"].as_u64().unwrap() > 100, "{report}");
+    // the screenshot shows terrain where the tiles are: not the page's background
+    let img = image::open(&shot).unwrap().to_rgb8();
+    let (w, h) = img.dimensions();
+    let c = img.get_pixel(w / 2, h / 2);
+    assert!(*c != image::Rgb([0xd9, 0xde, 0xe3]), "the map's centre shows no tile");
+}
