@@ -1,6 +1,7 @@
 //! Map tiles (`drape tiles`, docs/design.md §20): a block of tiles rendered one by one is bit
 //! for bit the block rendered as one image, in Web Mercator over a geographic GeoTIFF
-//! (windows read alone), a UTM grid read whole, a tiled UTM GeoTIFF at a reduced level
+//! (windows read alone), a data raster in another CRS as layer and colour, a UTM grid
+//! read whole, a tiled UTM GeoTIFF at a reduced level
 //! (needs gdal_translate: `DRAPE_REQUIRE_GDAL=1` makes its absence a failure) and in the
 //! DEM-grid scheme; the CLI writes what tiles.json lists, resumes, and refuses bad
 //! input; the page shows the tiles in headless Chromium (`DRAPE_REQUIRE_NODE=1`).
@@ -116,6 +117,30 @@ fn tiles_join_without_seams() {
     assert_eq!(set.scheme, drape::tiles::Scheme::Mercator);
     assert_seamless(&set, 11, "default scene");
     assert_seamless(&set, 10, "default scene");
+    // a data raster in another CRS (geographic .asc + .prj) as a layer and as the colour
+    // over the default DEM: read once, sampled at each sample's UV on the whole DEM
+    let raster = d.join("rain.asc");
+    crate::reproject::write_asc(
+        &raster,
+        (100, 80),
+        -84.5,
+        36.4,
+        0.005,
+        |i, j| 100.0 + 40.0 * (i as f64 / 9.0).sin() + 2.0 * j as f64,
+        Some(crate::reproject::WGS84_WKT),
+    );
+    let toml = d.join("rain.toml");
+    std::fs::write(
+        &toml,
+        format!(
+            "[surface]\ndem = {:?}\n[[layers]]\nname = \"rain\"\nsource = \"raster\"\npath = \"rain.asc\"\nsigma = 300.0\n[material.color]\nlayer = \"rain\"\ncolormap = \"viridis\"\n",
+            repo_file("scenes/data/jacksboro.tif").display().to_string()
+        ),
+    )
+    .unwrap();
+    let rain = LoadedScene::load(&toml).unwrap();
+    let set = open(&rain, Overrides::default(), TileOptions::default());
+    assert_seamless(&set, 11, "raster layer and colour");
     // a UTM grid (.asc, read whole once per level) with a hole
     let asc = d.join("utm.asc");
     write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
