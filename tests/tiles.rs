@@ -238,18 +238,10 @@ fn run(args: &[&str], dir: &Path) -> std::process::Output {
 
 /// Every `z/x/y.png` under `dir`.
 fn tile_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "png") && p.parent() != Some(dir) {
-                out.push(p);
-            }
-        }
-    }
+    let mut out: Vec<PathBuf> = walk(dir)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|x| x == "png") && p.parent() != Some(dir))
+        .collect();
     out.sort();
     out
 }

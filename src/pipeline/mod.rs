@@ -21,7 +21,8 @@ pub use overrides::Overrides;
 pub use raster_source::{dem_crs, to_native, Class};
 pub use shading::{build_shading, color_data_field};
 pub use surface::{
-    drapes_a_mesh, load_mesh_surface, surface_choice, DemSource, SurfaceChoice, SurfaceChoiceRef, DEFAULT_MESH_CAP,
+    dem_read_options, drapes_a_mesh, load_mesh_surface, surface_choice, DemSource, SurfaceChoice, SurfaceChoiceRef,
+    DEFAULT_MESH_CAP,
 };
 
 use crate::camera::Camera;

@@ -98,6 +98,20 @@ pub const MAX_RELIEF_PER_WIDTH: f64 = 1e4;
 /// Largest vertical exaggeration accepted.
 pub const MAX_EXAGGERATION: f64 = 1e4;
 
+/// How the scene's DEM is read: the scene's and the overrides' nodata, PNG elevation
+/// scale and offset, and memory budget; full resolution, no window.
+pub fn dem_read_options(scene: &LoadedScene, ov: &Overrides) -> ReadOptions {
+    let surf = &scene.spec.surface;
+    ReadOptions {
+        nodata: surf.nodata,
+        elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
+        elevation_offset: surf.elevation_offset,
+        max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
+        level: LevelChoice::Fixed(0),
+        window: None,
+    }
+}
+
 /// Loads the DEM at `path` (or its embedded bytes) as a heightfield, with the scene's
 /// and the overrides' cell size, nodata, PNG scale and exaggeration.
 fn load_dem(
@@ -109,12 +123,9 @@ fn load_dem(
 ) -> Result<(HeightField, DemRead, SpotFrame)> {
     let surf = &scene.spec.surface;
     let opts = ReadOptions {
-        nodata: surf.nodata,
-        elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
-        elevation_offset: surf.elevation_offset,
-        max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
         level,
         window: ov.window.or(surf.window),
+        ..dem_read_options(scene, ov)
     };
     let raster = match embedded {
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,

@@ -42,6 +42,9 @@ struct Block<'a> {
     origin: (f64, f64),
     /// Each layer's spots over the block.
     spots: Vec<SpotArray>,
+    /// True when a layer or the colour reads a raster or a made-up field (at the whole
+    /// DEM's UV), not only the terrain.
+    needs_uv: bool,
 }
 
 /// Widest lattice of exactly projected nodes ([`TileSet::lattice_step`]), pixels.
@@ -223,11 +226,16 @@ impl TileSet {
         let (lg, (lw, lh)) = self.dem.level(level);
         let cell = |p: DVec2| ((p.x - lg.west) / lg.dx - 0.5, (lg.north - p.y) / lg.dy - 0.5);
         // 2. the level cells under them, with the halo
+        // ... and, for the spots, where they lie in the world
         let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        let (mut wlo, mut whi) = (lo, hi);
         for p in positions.iter().flatten() {
             let (fx, fy) = cell(*p);
             lo = lo.min(DVec2::new(fx, fy));
             hi = hi.max(DVec2::new(fx, fy));
+            let q = self.world(p.x, p.y);
+            wlo = wlo.min(q);
+            whi = whi.max(q);
         }
         let clamp = |v: f64, n: usize| v.clamp(0.0, n as f64) as usize;
         let cols = clamp((lo.x - HALO).floor(), lw)..clamp((hi.x + HALO + 1.0).floor(), lw);
@@ -244,12 +252,6 @@ impl TileSet {
         self.times.add(1, t.elapsed());
         let t = std::time::Instant::now();
         // 3. each layer's spots that reach the samples' world positions
-        let (mut wlo, mut whi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-        for p in positions.iter().flatten() {
-            let q = self.world(p.x, p.y);
-            wlo = wlo.min(q);
-            whi = whi.max(q);
-        }
         let spots = self
             .layers
             .iter()
@@ -265,6 +267,8 @@ impl TileSet {
             gradients,
             origin: (cols.start as f64, rows.start as f64),
             spots,
+            needs_uv: self.layers.iter().any(|l| !l.field.needs_heightfield())
+                || self.color.as_ref().is_some_and(|c| !c.field.needs_heightfield()),
         };
         // 4. every sample shaded, each pixel resolved in sample order
         rgba.par_chunks_mut(4)
@@ -321,9 +325,7 @@ impl TileSet {
             (grad, z) = (grad / wsum, z / wsum);
         }
         let true_normal = Vec3::new(-grad.x, 1.0, -grad.y).normalize();
-        let needs_uv = self.layers.iter().any(|l| !l.field.needs_heightfield())
-            || self.color.as_ref().is_some_and(|c| !c.field.needs_heightfield());
-        let uv = if needs_uv { self.whole_uv(p) } else { Vec2::ZERO };
+        let uv = if block.needs_uv { self.whole_uv(p) } else { Vec2::ZERO };
         let value = |field: &crate::data::Field| {
             if field.needs_heightfield() {
                 field.terrain_value(z, true_normal)

@@ -629,19 +629,10 @@ fn dem_geometry(
         }
     };
     let windowed = referenced && crate::raster::detect_format(path, &head)? == crate::raster::Format::GeoTiff;
-    let surf = &scene.spec.surface;
-    let read = ReadOptions {
-        nodata: surf.nodata,
-        elevation_scale: ov.elevation_scale.or(surf.elevation_scale),
-        elevation_offset: surf.elevation_offset,
-        max_bytes: ov.max_memory.map(|gb| crate::budget::budget(Some(gb))),
-        level: LevelChoice::Fixed(0),
-        window: None,
-    };
     Ok(DemGeometry {
         path: path.to_path_buf(),
         embedded,
-        read,
+        read: crate::pipeline::dem_read_options(scene, ov),
         cells,
         georef,
         referenced,
