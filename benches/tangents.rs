@@ -3,8 +3,9 @@
 //! against Mitsuba's per-triangle dp/du. `cargo bench --bench tangents`.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use drape::surface::tangent::{mikktspace, mitsuba_dpdu};
 use drape::surface::Mesh;
 use glam::Vec4;
@@ -40,11 +41,11 @@ fn subdivide(m: &Mesh) -> Mesh {
 
 fn suzanne() -> Mesh {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/data/suzanne.glb");
-    let ov = Overrides {
+    let ov = Flags {
         mesh: Some(path),
         no_layers: true,
         size: Some((16, 16)),
-        ..Overrides::default()
+        ..Flags::default()
     };
     prepare(&LoadedScene::empty("s"), &ov)
         .expect("suzanne loads")

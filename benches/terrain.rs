@@ -5,14 +5,15 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use drape::camera::{auto_frame, Framing};
-use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::pipeline::{prepare, Prepared};
 use drape::render::{render, Backend, DemRenderer};
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 fn prepared(size: u32) -> Prepared {
-    let ov = Overrides {
+    let ov = Flags {
         size: Some((size, 0)),
-        ..Overrides::default()
+        ..Flags::default()
     };
     prepare(&LoadedScene::embedded_default(), &ov).expect("the default scene prepares")
 }
@@ -25,7 +26,7 @@ fn bench(c: &mut Criterion) {
         ("plan_kernel", DemRenderer::Auto),
         ("triangles", DemRenderer::Triangles),
     ] {
-        p.dem_renderer = method;
+        p.settings.dem_renderer = method;
         g.bench_function(name, |b| b.iter(|| render(&p, Backend::Cpu).unwrap()));
     }
     g.finish();
@@ -54,7 +55,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let mut q = prepared(512);
             q.camera = auto_frame((lo, hi), &framing, 512, 384);
-            q.dem_renderer = DemRenderer::Triangles;
+            q.settings.dem_renderer = DemRenderer::Triangles;
             render(&q, Backend::Cpu).unwrap()
         })
     });

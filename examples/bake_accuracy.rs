@@ -9,9 +9,10 @@ use drape::chart::{line_chart, Series};
 use drape::export::mitsuba::{content, MitsubaOptions};
 use drape::export::mitsuba_reference::reference;
 use drape::image::Aov;
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::render::{render, Backend};
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -19,10 +20,10 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn main() -> drape::Result<()> {
-    let ov = Overrides {
+    let ov = Flags {
         size: Some((512, 0)),
         aov: Some(Aov::Normal),
-        ..Overrides::default()
+        ..Flags::default()
     };
     let p = prepare(&LoadedScene::embedded_default(), &ov)?;
     let exact = render(&p, Backend::Cpu)?.image;

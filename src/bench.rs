@@ -110,7 +110,7 @@ pub fn time_gpu(ctx: &GpuContext, p: &Prepared, frames: usize) -> Result<GpuTime
         .collect();
     let n = times.len();
     let t = Instant::now();
-    crate::gpu::render_scene(ctx, &mut gs, &p.shading, &p.camera, p.options)?;
+    crate::gpu::render_scene(ctx, &mut gs, &p.shading, &p.camera, p.options())?;
     Ok(GpuTimes {
         adapter: ctx.describe(),
         upload,
@@ -129,7 +129,7 @@ pub fn time_cpu(p: &Prepared, frames: usize) -> CpuTimes {
     let times: Vec<f64> = (0..frames.max(1))
         .map(|_| {
             let t = Instant::now();
-            crate::cpu::render(&scene, p.options, None);
+            crate::cpu::render(&scene, p.options(), None);
             t.elapsed().as_secs_f64()
         })
         .collect();

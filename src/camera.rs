@@ -5,6 +5,9 @@
 
 use glam::{Vec2, Vec3};
 
+/// Largest image side accepted, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
 /// How rays leave the camera.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {

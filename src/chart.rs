@@ -1,15 +1,13 @@
-//! Charts and colour bars, drawn with plotters into a pixel buffer and saved with the
-//! `image` crate. Text uses the Ubuntu Light font that `epaint_default_fonts` bundles, so
+//! Charts of the speed/accuracy suite and the examples (the `charts` feature), drawn with
+//! plotters into a pixel buffer and saved with the `image` crate. Text uses the Ubuntu Light font that `epaint_default_fonts` bundles, so
 //! nothing depends on fonts installed on the machine.
 
 use std::path::Path;
 use std::sync::Once;
 
-use glam::Vec3;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::colormap::ColorMap;
 use crate::{Error, Result};
 
 /// Registers the bundled font as `sans-serif` for plotters, once.
@@ -19,11 +17,6 @@ pub(crate) fn ensure_font() {
         // the bundled font always parses; a failure would only drop the labels
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
     });
-}
-
-fn srgb8(c: Vec3) -> RGBColor {
-    let q = crate::colormap::srgb8;
-    RGBColor(q(c.x), q(c.y), q(c.z))
 }
 
 fn plot_error(what: &str, e: impl std::fmt::Display) -> Error {
@@ -112,59 +105,6 @@ pub fn line_chart(
         img.save_with_format(tmp, image::ImageFormat::Png)
             .map_err(|e| Error::msg(format!("{}: {e}", path.display())))
     })
-}
-
-/// A colour bar `width` pixels wide: `title` above, the map's gradient from `range.0`
-/// (left) to `range.1` (right) with `ticks` labelled values, and named swatches (e.g. the
-/// colour of flat points) at the right. sRGB pixels, white background.
-pub fn color_bar(
-    width: u32,
-    title: &str,
-    map: &ColorMap,
-    range: (f32, f32),
-    ticks: &[(f32, String)],
-    swatches: &[(&str, Vec3)],
-) -> Result<image::RgbImage> {
-    ensure_font();
-    let h = 78u32;
-    let mut buf = vec![255u8; (width * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (width, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(title, e))?;
-        let font = ("sans-serif", 16).into_font().color(&BLACK);
-        let swatch_w = swatches.len() as i32 * 110;
-        let (x0, x1) = (28i32, (width as i32 - 28 - swatch_w).max(60));
-        root.draw(&Text::new(title.to_string(), (x0, 4), font.clone()))
-            .map_err(|e| plot_error(title, e))?;
-        let (y0, y1) = (26i32, 50i32);
-        for x in x0..x1 {
-            let t = (x - x0) as f32 / (x1 - x0 - 1).max(1) as f32;
-            root.draw(&Rectangle::new([(x, y0), (x + 1, y1)], srgb8(map.eval(t)).filled()))
-                .map_err(|e| plot_error(title, e))?;
-        }
-        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.stroke_width(1)))
-            .map_err(|e| plot_error(title, e))?;
-        for (v, label) in ticks {
-            let t = ((v - range.0) / (range.1 - range.0)).clamp(0.0, 1.0);
-            let x = x0 + (t * (x1 - x0 - 1) as f32).round() as i32;
-            root.draw(&PathElement::new(vec![(x, y1), (x, y1 + 5)], BLACK))
-                .map_err(|e| plot_error(title, e))?;
-            let tx = (x - 4 * label.len() as i32).clamp(0, width as i32 - 8 * label.len() as i32);
-            root.draw(&Text::new(label.clone(), (tx, y1 + 7), font.clone()))
-                .map_err(|e| plot_error(title, e))?;
-        }
-        for (k, (name, c)) in swatches.iter().enumerate() {
-            let sx = x1 + 20 + k as i32 * 110;
-            root.draw(&Rectangle::new([(sx, y0), (sx + 24, y1)], srgb8(*c).filled()))
-                .map_err(|e| plot_error(title, e))?;
-            root.draw(&Rectangle::new([(sx, y0), (sx + 24, y1)], BLACK.stroke_width(1)))
-                .map_err(|e| plot_error(title, e))?;
-            root.draw(&Text::new(name.to_string(), (sx + 30, y0 + 4), font.clone()))
-                .map_err(|e| plot_error(title, e))?;
-        }
-        root.present().map_err(|e| plot_error(title, e))?;
-    }
-    image::RgbImage::from_raw(width, h, buf).ok_or_else(|| Error::msg("colour bar buffer size"))
 }
 
 /// Writes an error-against-time chart (log axes) at `path`, PNG or SVG by its extension:

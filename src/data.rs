@@ -4,7 +4,6 @@
 
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::grid::Grid;
 use crate::raster::placement::{Placement, Side};
@@ -203,36 +202,34 @@ fn along(angle: f64, uv: Vec2, extent: Vec2) -> f64 {
     }
 }
 
-/// How raw data values choose their `lo` and `hi`.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum MapMode {
-    /// F = the raw value (synthetic fields' default).
-    Identity,
-    /// lo, hi = the data's minimum and maximum.
-    MinMax,
-    /// lo, hi = the data's `lo`-th and `hi`-th percentiles (default 2 and 98).
-    Percentile,
-    /// lo, hi given in data units.
-    Fixed,
+crate::named_enum! {
+    /// How raw data values choose their `lo` and `hi` (`map.mode`).
+    pub enum MapMode ("map mode") {
+        /// F = the raw value (synthetic fields' default).
+        Identity = "identity",
+        /// lo, hi = the data's minimum and maximum.
+        MinMax = "minmax",
+        /// lo, hi = the data's `lo`-th and `hi`-th percentiles (default 2 and 98).
+        Percentile = "percentile",
+        /// lo, hi given in data units.
+        Fixed = "fixed",
+    }
 }
 
-/// The modulation range the data is mapped onto.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Range {
-    /// lo -> 0 (flat), hi -> 1 (full bumps).
-    #[default]
-    Unsigned,
-    /// lo -> -1 (full dimples), hi -> +1 (full bumps).
-    Signed,
-    /// value / max(|lo|, |hi|): zero stays flat, negatives dimple (e.g. bathymetry).
-    Zero,
+crate::named_enum! {
+    /// The modulation range the data is mapped onto (`map.range`).
+    pub enum Range ("map range", default Unsigned) {
+        /// lo -> 0 (flat), hi -> 1 (full bumps).
+        Unsigned = "unsigned",
+        /// lo -> -1 (full dimples), hi -> +1 (full bumps).
+        Signed = "signed",
+        /// value / max(|lo|, |hi|): zero stays flat, negatives dimple (e.g. bathymetry).
+        Zero = "zero",
+    }
 }
 
 /// A layer's data-to-modulation mapping.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mapping {
     /// How lo and hi are found (default: identity for synthetic fields, percentile else).
     pub mode: Option<MapMode>,
@@ -241,15 +238,9 @@ pub struct Mapping {
     /// Upper bound: data units (fixed) or percent (percentile).
     pub hi: Option<f64>,
     /// Target range.
-    #[serde(default)]
     pub range: Range,
     /// Clamp the result to the target range (default true).
-    #[serde(default = "yes")]
     pub clamp: bool,
-}
-
-fn yes() -> bool {
-    true
 }
 
 impl Default for Mapping {
@@ -282,7 +273,56 @@ pub fn percentile(values: &mut [f32], q: f64) -> f32 {
     *values.select_nth_unstable_by(k, f32::total_cmp).1
 }
 
+/// One class of a categorical raster: the code its cells hold, the value it becomes and
+/// what the legend calls it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Class {
+    /// The code cells hold.
+    pub code: i64,
+    /// The value it becomes (data units).
+    pub value: f64,
+    /// What the legend calls it.
+    pub label: String,
+}
+
 impl Mapping {
+    /// Why this mapping cannot map any data, if it cannot: `fixed` needs finite `lo` and
+    /// `hi` (data units), `percentile` (the default for measured data) needs
+    /// `0 <= lo < hi <= 100`; `synthetic` data (made-up fields, classes) defaults to
+    /// `identity`, which reads neither.
+    pub fn check(&self, synthetic: bool) -> Result<(), String> {
+        for v in [self.lo, self.hi].into_iter().flatten() {
+            if !v.is_finite() {
+                return Err(format!("lo and hi must be finite numbers (got {v})"));
+            }
+        }
+        match self.mode_for(synthetic) {
+            MapMode::Fixed if self.lo.is_none() || self.hi.is_none() => {
+                Err("map mode \"fixed\" needs both lo and hi (data units)".into())
+            }
+            MapMode::Percentile => {
+                let (plo, phi) = (self.lo.unwrap_or(2.0), self.hi.unwrap_or(98.0));
+                if !(0.0..=100.0).contains(&plo) || !(0.0..=100.0).contains(&phi) || plo >= phi {
+                    return Err(format!(
+                        "percentiles must satisfy 0 <= lo < hi <= 100 (got {plo}, {phi})"
+                    ));
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The mode in force: the given one, else identity for synthetic data and
+    /// percentile for measured data.
+    pub fn mode_for(&self, synthetic: bool) -> MapMode {
+        self.mode.unwrap_or(if synthetic {
+            MapMode::Identity
+        } else {
+            MapMode::Percentile
+        })
+    }
+
     /// The lo and hi this mapping uses for `raw` (NaN = no value).
     pub fn bounds(&self, raw: &[f32], synthetic: bool) -> Result<MapStats, String> {
         let mut valid: Vec<f32> = raw.iter().copied().filter(|v| v.is_finite()).collect();

@@ -64,6 +64,35 @@ pub struct Footprint {
     pub weight: [f32; 4],
 }
 
+/// The bilinear mean of a cell's four corner `values` (`weight` their bilinear weights)
+/// over the corners marked `ok`, weights renormalised; four valid corners are summed
+/// without dividing (their weights sum to 1 within an ulp), so a hole-free lookup is the
+/// plain bilinear sum; `None` when no weight is left. The one rule of the CPU's
+/// heightfield gradient lookups ([`crate::surface::HeightField::gradient_at_uv`], the
+/// plan kernel, map tiles); data lookups ([`Footprint::valid_mean`]) and the GPU's
+/// `hf_gradient_at_uv` divide always, within an ulp of it.
+#[inline(always)]
+pub fn valid_corner_mean<T>(values: [T; 4], ok: [bool; 4], weight: [f32; 4]) -> Option<T>
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T> + std::ops::Div<f32, Output = T>,
+{
+    let mut sum = T::default();
+    if ok == [true; 4] {
+        for c in 0..4 {
+            sum = sum + values[c] * weight[c];
+        }
+        return Some(sum);
+    }
+    let mut wsum = 0.0;
+    for c in 0..4 {
+        if ok[c] {
+            sum = sum + values[c] * weight[c];
+            wsum += weight[c];
+        }
+    }
+    (wsum > 0.0).then(|| sum / wsum)
+}
+
 impl Footprint {
     /// The bilinear mean of `value(index)` over the texels with a finite value, weights
     /// renormalised; NaN where none of the four has one (drape's lookup of data with holes).

@@ -5,14 +5,14 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
-/// What the renderer writes per pixel.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Aov {
-    /// Linear Phong radiance.
-    #[default]
-    Shading,
-    /// World-space unit shading normal (x, y, z in r, g, b).
-    Normal,
+crate::named_enum! {
+    /// What the renderer writes per pixel (`output.aov`, `--aov`).
+    pub enum Aov ("aov", default Shading) {
+        /// Linear Phong radiance.
+        Shading = "shading",
+        /// World-space unit shading normal (EXR: raw x, y, z; PNG: 0.5 n + 0.5).
+        Normal = "normal",
+    }
 }
 
 /// A rendered image: linear RGBA, premultiplied by coverage (alpha 0 = background).
@@ -35,17 +35,17 @@ pub struct RenderOptions {
     pub aov: Aov,
 }
 
-/// How the CPU renders a DEM.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum DemRenderer {
-    /// The heightfield itself: the plan kernel for plan views, the heightfield tracer
-    /// for every other view.
-    #[default]
-    Auto,
-    /// The heightfield tracer for every view, plan views included (to compare).
-    Tracer,
-    /// The terrain mesh through the BVH ray caster (to time and compare).
-    Triangles,
+crate::named_enum! {
+    /// How the CPU renders a DEM (`--dem-renderer`).
+    pub enum DemRenderer ("DEM renderer", default Auto) {
+        /// The heightfield itself: the plan kernel for plan views, the heightfield tracer
+        /// for every other view.
+        Auto = "auto",
+        /// The heightfield tracer for every view, plan views included (to compare).
+        Tracer = "tracer",
+        /// The terrain mesh through the BVH ray caster (to time and compare).
+        Triangles = "triangles",
+    }
 }
 
 /// Image-plane position (pixels, origin at the top-left corner) of sample `(sx, sy)` of

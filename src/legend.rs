@@ -2,20 +2,20 @@
 //! render (docs/design.md §16): per layer its name, the data's units, its spot size and a
 //! row of sample spots at the data's low, middle and high values (a dimple where the
 //! mapping is signed), each shaded with the scene's own material, lights and perturbation
-//! at the image's scale; a scale bar and a north arrow on map views. Text uses the font
-//! the charts use (Ubuntu Light, bundled).
+//! at the image's scale; a scale bar and a north arrow on map views. Drawn on a
+//! [`crate::canvas::Canvas`] (text in the bundled Ubuntu Light).
 
 use glam::{DVec2, Vec2, Vec3, Vec4};
-use plotters::prelude::*;
 
 use crate::camera::{Camera, Projection};
+use crate::canvas::{Canvas, BLACK, WHITE};
 use crate::data::Range;
 use crate::image::Aov;
+use crate::model::{LegendPlace, SourceKind};
 use crate::perturb::{modulated_normal, perturbation_from_gradient};
 use crate::pipeline::{LayerKey, Prepared};
-use crate::scene::{LegendPlace, SourceKind};
 use crate::shade::{phong, Shading};
-use crate::{Error, Result};
+use crate::Result;
 
 /// Width of one layer's block of the legend, pixels.
 pub const BLOCK_WIDTH: u32 = 300;
@@ -233,7 +233,7 @@ pub struct LegendInputs<'a> {
 /// layers and nothing to show).
 pub fn legend(prepared: &Prepared) -> Option<Legend> {
     legend_of(LegendInputs {
-        place: prepared.legend,
+        place: prepared.settings.output.legend,
         camera: &prepared.camera,
         bounds: prepared.surface.bounds(),
         keys: &prepared.keys,
@@ -286,7 +286,7 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
             .filter_map(|k| {
                 v.keys[k].clone().map(|key| {
                     (
-                        crate::pipeline::shading::parameter_name(k, inputs.shading.material.brdf),
+                        crate::shade::parameter_name(k, inputs.shading.material.brdf),
                         key,
                         [v.lo[k], v.hi[k]],
                     )
@@ -416,131 +416,110 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
             (BLOCK_WIDTH, image_size.1.max(y + 8))
         }
     };
-    crate::chart::ensure_font();
-    let mut rgb = vec![255u8; (width * height * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        let fail = |e: plotters::drawing::DrawingAreaErrorKind<_>| Error::msg(format!("drawing the legend: {e}"));
-        root.fill(&WHITE).map_err(fail)?;
-        let text = |size: u32| ("sans-serif", size).into_font().color(&BLACK);
-        for (k, (key, samples)) in legend.layers.iter().enumerate() {
-            let (x0, y0) = (at[k].0 as i32 + 12, at[k].1 as i32);
-            let unit = match key.classes.len() {
-                0 => units(key.source).to_string(),
-                n if n > MAX_CLASSES => format!("classes; {} more not shown", n - MAX_CLASSES),
-                _ => "classes".to_string(),
-            };
-            let title = if unit.is_empty() {
-                key.name.clone()
+    let mut c = Canvas::new(width, height, WHITE);
+    for (k, (key, samples)) in legend.layers.iter().enumerate() {
+        let (x0, y0) = (at[k].0 as i32 + 12, at[k].1 as i32);
+        let unit = match key.classes.len() {
+            0 => units(key.source).to_string(),
+            n if n > MAX_CLASSES => format!("classes; {} more not shown", n - MAX_CLASSES),
+            _ => "classes".to_string(),
+        };
+        let title = if unit.is_empty() {
+            key.name.clone()
+        } else {
+            format!("{} ({unit})", key.name)
+        };
+        c.text(&title, (x0, y0), 17.0, BLACK);
+        let sigma_px = key.spots.sigma * legend.pixels_per_metre;
+        let size = format!(
+            "spots: σ {} m = {} px (ring){}",
+            trim(key.spots.sigma),
+            trim(sigma_px),
+            if key.gain < 0.0 {
+                "; gain < 0: high values dimple"
             } else {
-                format!("{} ({unit})", key.name)
-            };
-            root.draw(&Text::new(title, (x0, y0), text(17))).map_err(fail)?;
-            let sigma_px = key.spots.sigma * legend.pixels_per_metre;
-            let size = format!(
-                "spots: σ {} m = {} px (ring){}",
-                trim(key.spots.sigma),
-                trim(sigma_px),
-                if key.gain < 0.0 {
-                    "; gain < 0: high values dimple"
-                } else {
-                    ""
+                ""
+            }
+        );
+        c.text(&size, (x0, y0 + 20), 13.0, BLACK);
+        let labels = sample_labels(key, samples);
+        let layout = sample_layout(samples, &labels).0;
+        for (n, s) in samples.iter().enumerate() {
+            let (x, top) = (x0 + layout[n].0, y0 + 40 + layout[n].1);
+            for j in 0..s.side {
+                for i in 0..s.side {
+                    let p = s.pixels[(j * s.side + i) as usize];
+                    let [r, g, b, _] = crate::output::png_pixel(Vec4::new(p.x, p.y, p.z, 1.0), Aov::Shading);
+                    c.put(x + i as i32, top + j as i32, [r, g, b]);
                 }
-            );
-            root.draw(&Text::new(size, (x0, y0 + 20), text(13))).map_err(fail)?;
-            let labels = sample_labels(key, samples);
-            let layout = sample_layout(samples, &labels).0;
-            for (n, s) in samples.iter().enumerate() {
-                let (x, top) = (x0 + layout[n].0, y0 + 40 + layout[n].1);
-                for j in 0..s.side {
-                    for i in 0..s.side {
-                        let c = s.pixels[(j * s.side + i) as usize];
-                        let [r, g, b, _] = crate::output::png_pixel(Vec4::new(c.x, c.y, c.z, 1.0), Aov::Shading);
-                        root.draw_pixel((x + i as i32, top + j as i32), &RGBColor(r, g, b))
-                            .map_err(fail)?;
-                    }
-                }
-                // the spot's sigma at the image's scale, as a ring
-                let centre = (x + s.side as i32 / 2, top + s.side as i32 / 2);
-                if sigma_px >= 2.0 && sigma_px * 2.0 < f64::from(s.side) {
-                    let ring = Circle::new(centre, sigma_px.round() as i32, RGBColor(200, 60, 40).stroke_width(1));
-                    root.draw(&ring).map_err(fail)?;
-                }
-                root.draw(&Text::new(labels[n].clone(), (x, top + s.side as i32 + 4), text(13)))
-                    .map_err(fail)?;
             }
+            // the spot's sigma at the image's scale, as a ring
+            let centre = (x + s.side as i32 / 2, top + s.side as i32 / 2);
+            if sigma_px >= 2.0 && sigma_px * 2.0 < f64::from(s.side) {
+                c.ring(centre, sigma_px.round() as f32, [200, 60, 40]);
+            }
+            c.text(&labels[n], (x, top + s.side as i32 + 4), 13.0, BLACK);
         }
-        for (b, (what, (key, map))) in bars.iter().enumerate() {
-            let (bx, by) = at[legend.layers.len() + b];
-            let (x0, y0) = (bx as i32 + 12, by as i32);
-            let unit = units(key.source);
-            let title = if unit.is_empty() {
-                format!("{what}: {}", key.name)
-            } else {
-                format!("{what}: {} ({unit})", key.name)
-            };
-            root.draw(&Text::new(title, (x0, y0), text(17))).map_err(fail)?;
-            for i in 0..COLOR_BAR {
-                let c = map.eval((i as f32 + 0.5) / COLOR_BAR as f32);
-                let [r, g, b, _] = crate::output::png_pixel(Vec4::new(c.x, c.y, c.z, 1.0), Aov::Shading);
-                let x = x0 + i as i32;
-                root.draw(&Rectangle::new(
-                    [(x, y0 + 22), (x + 1, y0 + 38)],
-                    RGBColor(r, g, b).filled(),
-                ))
-                .map_err(fail)?;
-            }
-            let (lo, hi) = key.range;
-            for (f, v) in [(0.0, lo), (0.5, 0.5 * (lo + hi)), (1.0, hi)] {
-                let x = x0 + (f * f64::from(COLOR_BAR)) as i32 - if f > 0.9 { 30 } else { 0 };
-                root.draw(&Text::new(trim(v), (x, y0 + 42), text(13))).map_err(fail)?;
-            }
-        }
-        if !legend.parameters.is_empty() {
-            let (bx, by) = at[legend.layers.len() + bars.len()];
-            let (x0, y0) = (bx as i32 + 12, by as i32);
-            root.draw(&Text::new("lighting from data", (x0, y0), text(17)))
-                .map_err(fail)?;
-            for (k, (name, key, [a, b])) in legend.parameters.iter().enumerate() {
-                let (lo, hi) = key.range;
-                let line = format!(
-                    "{name} {} .. {}: {} {} .. {}",
-                    trim(f64::from(*a)),
-                    trim(f64::from(*b)),
-                    key.name,
-                    trim(lo),
-                    trim(hi)
-                );
-                root.draw(&Text::new(line, (x0, y0 + 22 + 18 * k as i32), text(13)))
-                    .map_err(fail)?;
-            }
-        }
-        if map_block {
-            let (bx, by) = at[blocks.len() - 1];
-            let (x0, y0) = (bx as i32 + 12, by as i32 + 6);
-            if let Some(bar) = legend.scale_bar {
-                let len = bar.pixels.round() as i32;
-                root.draw(&Rectangle::new([(x0, y0 + 20), (x0 + len, y0 + 26)], BLACK.filled()))
-                    .map_err(fail)?;
-                root.draw(&Text::new(bar.label(), (x0, y0), text(14))).map_err(fail)?;
-            }
-            if let Some(n) = legend.north {
-                let c = (x0 + BLOCK_WIDTH as i32 - 60, y0 + 34);
-                let tip = (c.0 + (n.x * 24.0) as i32, c.1 + (n.y * 24.0) as i32);
-                let tail = (c.0 - (n.x * 24.0) as i32, c.1 - (n.y * 24.0) as i32);
-                let side = Vec2::new(-n.y, n.x) * 7.0;
-                let wing = |s: f32| (c.0 + (side.x * s) as i32, c.1 + (side.y * s) as i32);
-                root.draw(&Polygon::new(
-                    vec![tip, wing(1.0), tail, wing(-1.0)],
-                    BLACK.mix(0.85).filled(),
-                ))
-                .map_err(fail)?;
-                let label = (tip.0 + (n.x * 10.0) as i32 - 5, tip.1 + (n.y * 10.0) as i32 - 8);
-                root.draw(&Text::new("N", label, text(15))).map_err(fail)?;
-            }
-        }
-        root.present().map_err(fail)?;
     }
+    for (b, (what, (key, map))) in bars.iter().enumerate() {
+        let (bx, by) = at[legend.layers.len() + b];
+        let (x0, y0) = (bx as i32 + 12, by as i32);
+        let unit = units(key.source);
+        let title = if unit.is_empty() {
+            format!("{what}: {}", key.name)
+        } else {
+            format!("{what}: {} ({unit})", key.name)
+        };
+        c.text(&title, (x0, y0), 17.0, BLACK);
+        for i in 0..COLOR_BAR {
+            let col = map.eval((i as f32 + 0.5) / COLOR_BAR as f32);
+            let [r, g, b, _] = crate::output::png_pixel(Vec4::new(col.x, col.y, col.z, 1.0), Aov::Shading);
+            let x = x0 + i as i32;
+            c.fill_rect((x, y0 + 22), (x + 1, y0 + 38), [r, g, b]);
+        }
+        let (lo, hi) = key.range;
+        for (f, v) in [(0.0, lo), (0.5, 0.5 * (lo + hi)), (1.0, hi)] {
+            let x = x0 + (f * f64::from(COLOR_BAR)) as i32 - if f > 0.9 { 30 } else { 0 };
+            c.text(&trim(v), (x, y0 + 42), 13.0, BLACK);
+        }
+    }
+    if !legend.parameters.is_empty() {
+        let (bx, by) = at[legend.layers.len() + bars.len()];
+        let (x0, y0) = (bx as i32 + 12, by as i32);
+        c.text("lighting from data", (x0, y0), 17.0, BLACK);
+        for (k, (name, key, [a, b])) in legend.parameters.iter().enumerate() {
+            let (lo, hi) = key.range;
+            let line = format!(
+                "{name} {} .. {}: {} {} .. {}",
+                trim(f64::from(*a)),
+                trim(f64::from(*b)),
+                key.name,
+                trim(lo),
+                trim(hi)
+            );
+            c.text(&line, (x0, y0 + 22 + 18 * k as i32), 13.0, BLACK);
+        }
+    }
+    if map_block {
+        let (bx, by) = at[blocks.len() - 1];
+        let (x0, y0) = (bx as i32 + 12, by as i32 + 6);
+        if let Some(bar) = legend.scale_bar {
+            let len = bar.pixels.round() as i32;
+            c.fill_rect((x0, y0 + 20), (x0 + len, y0 + 26), BLACK);
+            c.text(&bar.label(), (x0, y0), 14.0, BLACK);
+        }
+        if let Some(n) = legend.north {
+            let centre = (x0 + BLOCK_WIDTH as i32 - 60, y0 + 34);
+            let tip = (centre.0 + (n.x * 24.0) as i32, centre.1 + (n.y * 24.0) as i32);
+            let tail = (centre.0 - (n.x * 24.0) as i32, centre.1 - (n.y * 24.0) as i32);
+            let side = Vec2::new(-n.y, n.x) * 7.0;
+            let wing = |s: f32| (centre.0 + (side.x * s) as i32, centre.1 + (side.y * s) as i32);
+            c.fill_polygon(&[tip, wing(1.0), tail, wing(-1.0)], BLACK, 0.85);
+            let label = (tip.0 + (n.x * 10.0) as i32 - 5, tip.1 + (n.y * 10.0) as i32 - 8);
+            c.text("N", label, 15.0, BLACK);
+        }
+    }
+    let rgb = c.rgb;
     let rgba = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
     Ok(Panel { width, height, rgba })
 }

@@ -12,6 +12,8 @@
 pub mod bench;
 pub mod budget;
 pub mod camera;
+pub mod canvas;
+#[cfg(feature = "charts")]
 pub mod chart;
 pub mod cli;
 pub mod colormap;
@@ -23,6 +25,7 @@ pub mod gpu;
 pub mod grid;
 pub mod image;
 pub mod legend;
+pub mod model;
 pub mod output;
 pub mod perturb;
 pub mod pipeline;
@@ -31,6 +34,7 @@ pub mod png_bands;
 pub mod raster;
 pub mod render;
 pub mod scene;
+pub mod settings;
 pub mod shade;
 pub mod shape;
 pub mod simd;
@@ -41,6 +45,7 @@ pub mod terrain;
 #[cfg(test)]
 mod test_rng;
 pub mod tiles;
+#[cfg(feature = "viewer")]
 pub mod viewer;
 
 pub use error::{Error, Result};

@@ -204,14 +204,58 @@ pub fn write_image(image: &Image, aov: Aov, path: &Path) -> Result<()> {
             "{}: GeoTIFF output needs its georeference: use plan_geotiff::write_image",
             path.display()
         ))),
-        ImageKind::Exr => write_atomic(path, |tmp| {
-            let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
-            image::Rgba32FImage::from_raw(image.width, image.height, floats)
-                .expect("pixel count matches")
-                .save_with_format(tmp, image::ImageFormat::OpenExr)
-                .map_err(|e| Error::input(path, format!("cannot write image: {e}")))
-        }),
+        ImageKind::Exr => {
+            let channel = |k: usize| image.pixels.iter().map(|p| p[k]).collect::<Vec<f32>>();
+            let channels = vec![
+                ("R", channel(0)),
+                ("G", channel(1)),
+                ("B", channel(2)),
+                ("A", channel(3)),
+            ];
+            write_exr(
+                path,
+                (image.width as usize, image.height as usize),
+                None,
+                channels,
+                true,
+            )
+        }
     }
+}
+
+/// Writes float `channels` (name, row-major values) of a `size` image as one OpenEXR
+/// layer (named `layer` when given), atomically: run-length coded in 64 x 64 tiles when `compress`, else
+/// uncompressed scan lines (float maps gain nothing from it: 64.998 MB of 67.1 MB at
+/// 4096²). Chunks are written in increasing order, so the same image gives the same
+/// bytes (the encoder compresses on every core and orders what it wrote).
+pub fn write_exr(
+    path: &Path,
+    size: (usize, usize),
+    layer: Option<&str>,
+    channels: Vec<(&str, Vec<f32>)>,
+    compress: bool,
+) -> Result<()> {
+    use exr::prelude::*;
+    let list = channels
+        .into_iter()
+        .map(|(name, values)| AnyChannel::new(name, FlatSamples::F32(values)))
+        .collect();
+    let encoding = Encoding {
+        line_order: LineOrder::Increasing,
+        ..if compress {
+            Encoding::FAST_LOSSLESS
+        } else {
+            Encoding::UNCOMPRESSED
+        }
+    };
+    let attributes = layer.map_or_else(LayerAttributes::default, LayerAttributes::named);
+    let layer = Layer::new(size, attributes, encoding, AnyChannels::sort(list));
+    write_atomic(path, |tmp| {
+        Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| crate::Error::input(path, format!("cannot write EXR: {e}")))
+    })
 }
 
 /// Converts one row of `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a

@@ -15,16 +15,16 @@ pub use crate::image::DemRenderer;
 use crate::image::Image;
 use crate::pipeline::Prepared;
 
-/// Which renderer to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Backend {
-    /// A hardware GPU when there is one, else the CPU (see the module docs).
-    #[default]
-    Auto,
-    /// The CPU ray caster.
-    Cpu,
-    /// The GPU, or fail.
-    Gpu,
+crate::named_enum! {
+    /// Which renderer to use (`--backend`, the Python `backend=`).
+    pub enum Backend ("backend", default Auto) {
+        /// A hardware GPU when there is one, else the CPU (see the module docs).
+        Auto = "auto",
+        /// The CPU ray caster (the reference).
+        Cpu = "cpu",
+        /// The GPU, or fail.
+        Gpu = "gpu",
+    }
 }
 
 /// The renderer that made an image.
@@ -134,7 +134,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
     let mut timings = Vec::new();
     if let Some(ctx) = &selection.gpu {
         let t = Instant::now();
-        match crate::gpu::render(ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options) {
+        match crate::gpu::render(ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options()) {
             Ok(image) => {
                 timings.push(("render", t.elapsed()));
                 return Ok(Rendered {
@@ -163,7 +163,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
     let tracer = crate::cpu::Tracer::new(p.surface.mesh());
     timings.push(("bvh", t.elapsed()));
     let t = Instant::now();
-    let image = crate::cpu::render(&cpu_scene(p, &tracer), p.options, rows);
+    let image = crate::cpu::render(&cpu_scene(p, &tracer), p.options(), rows);
     timings.push(("render", t.elapsed()));
     Ok(Rendered {
         image,
@@ -173,7 +173,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
     })
 }
 
-/// The heightfield renderer `p.dem_renderer` allows for `p` on the CPU: the plan kernel
+/// The heightfield renderer `p.settings.dem_renderer` allows for `p` on the CPU: the plan kernel
 /// for plan views, the tracer (its pyramid built here, timed) otherwise; `None` for
 /// meshes, Mitsuba frames and [`DemRenderer::Triangles`].
 fn heightfield_renderer<'a>(
@@ -184,7 +184,7 @@ fn heightfield_renderer<'a>(
     if !heightfield_renderer_applies(p) {
         return None;
     }
-    if p.dem_renderer == DemRenderer::Auto {
+    if p.settings.dem_renderer == DemRenderer::Auto {
         if let Some(view) = plan::PlanView::of(&p.surface, &p.camera) {
             return Some(HeightfieldRenderer::Plan(view));
         }
@@ -196,10 +196,10 @@ fn heightfield_renderer<'a>(
 }
 
 /// True when [`heightfield_renderer`] gives a renderer for `p`: a heightfield of at
-/// least 2 x 2 cells with analytic frames, and `p.dem_renderer` not `triangles`.
+/// least 2 x 2 cells with analytic frames, and `p.settings.dem_renderer` not `triangles`.
 fn heightfield_renderer_applies(p: &Prepared) -> bool {
     use crate::surface::{tangent::FrameMethod, Source};
-    p.dem_renderer != DemRenderer::Triangles
+    p.settings.dem_renderer != DemRenderer::Triangles
         && p.surface.frames != FrameMethod::Mitsuba
         && matches!(&p.surface.source, Source::HeightField(hf) if hf.width >= 2 && hf.height >= 2)
 }
@@ -240,7 +240,7 @@ fn render_heightfield(
 ) -> Option<(Image, Used)> {
     let r = heightfield_renderer(p, timings)?;
     let t = Instant::now();
-    let image = crate::terrain::render(&r.shader(), &p.camera, &p.stack, &p.shading, p.options, rows);
+    let image = crate::terrain::render(&r.shader(), &p.camera, &p.stack, &p.shading, p.options(), rows);
     timings.push(("render", t.elapsed()));
     Some((image, r.used()))
 }
@@ -289,7 +289,7 @@ pub fn render_rgba8_bands(
             &p.camera,
             &p.stack,
             &p.shading,
-            p.options,
+            p.options(),
             rows,
             progress,
             out,

@@ -36,7 +36,83 @@ pub struct SpotParams {
     pub truncate: f64,
 }
 
+/// The spot parameter a [`SpotError`] is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpotField {
+    /// The standard deviation (also: too many spots for the surface).
+    Sigma,
+    /// The grid spacing.
+    Spacing,
+    /// The jitter.
+    Jitter,
+    /// The truncation radius.
+    Truncate,
+}
+
+/// Why spots cannot be placed, and which parameter is at fault.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpotError {
+    /// The parameter.
+    pub field: SpotField,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl SpotError {
+    fn sigma(message: String) -> Self {
+        SpotError {
+            field: SpotField::Sigma,
+            message,
+        }
+    }
+}
+
+impl From<SpotError> for String {
+    fn from(e: SpotError) -> String {
+        e.message
+    }
+}
+
+impl std::fmt::Display for SpotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
 impl SpotParams {
+    /// Why these parameters cannot make spots, if they cannot, naming the parameter at
+    /// fault: sigma and spacing positive, jitter within 0..1, truncation within
+    /// 1..[`MAX_TRUNCATE`].
+    pub fn check(&self) -> Result<(), SpotError> {
+        let p = self;
+        let fail = |field, message| Err(SpotError { field, message });
+        if !(p.sigma.is_finite() && p.sigma > 0.0) {
+            return fail(SpotField::Sigma, format!("sigma must be positive, got {}", p.sigma));
+        }
+        if !(p.spacing.is_finite() && p.spacing > 0.0) {
+            return fail(
+                SpotField::Spacing,
+                format!("spacing must be positive, got {}", p.spacing),
+            );
+        }
+        if !(0.0..=1.0).contains(&p.jitter) {
+            return fail(
+                SpotField::Jitter,
+                format!("jitter must be within 0..1, got {}", p.jitter),
+            );
+        }
+        if !(p.truncate.is_finite() && (1.0..=MAX_TRUNCATE).contains(&p.truncate)) {
+            return fail(
+                SpotField::Truncate,
+                format!(
+                    "truncate must be within 1..{MAX_TRUNCATE} sigma (past it exp(-r^2/2) is below 1e-55: nothing changes but the time), got {}",
+                    p.truncate
+                ),
+            );
+        }
+        Ok(())
+    }
+
     /// Defaults for a given sigma: spacing 4 sigma, jitter 0.5, relief 2, truncation 4
     /// sigma. (docs/design.md §4 suggested 3 sigma and 0.8, which lets centres come within
     /// 0.6 sigma so spots merge into blobs, and relief 1, whose bumps barely show under
@@ -158,38 +234,19 @@ pub struct SpotArray {
 impl SpotArray {
     /// Places one jittered spot per grid cell over `[0, L_u] x [0, L_v]`, the grid
     /// anchored at surface point (0, 0) ([`SpotArray::anchored`] with anchor zero).
-    pub fn new(params: SpotParams, extent: Vec2) -> Result<SpotArray, String> {
+    pub fn new(params: SpotParams, extent: Vec2) -> Result<SpotArray, SpotError> {
         Self::anchored(params, extent, DVec2::ZERO)
-    }
-
-    /// Why `params` cannot make an array, if they cannot.
-    fn check(params: &SpotParams) -> Result<(), String> {
-        let p = params;
-        if !(p.sigma.is_finite() && p.sigma > 0.0) {
-            return Err(format!("sigma must be positive, got {}", p.sigma));
-        }
-        if !(p.spacing.is_finite() && p.spacing > 0.0) {
-            return Err(format!("spacing must be positive, got {}", p.spacing));
-        }
-        if !(0.0..=1.0).contains(&p.jitter) {
-            return Err(format!("jitter must be within 0..1, got {}", p.jitter));
-        }
-        if !(p.truncate.is_finite() && (1.0..=MAX_TRUNCATE).contains(&p.truncate)) {
-            return Err(format!(
-                "truncate must be within 1..{MAX_TRUNCATE} sigma (past it exp(-r^2/2) is below 1e-55: nothing changes but the time), got {}",
-                p.truncate
-            ));
-        }
-        Ok(())
     }
 
     /// Places the world's spots over `[0, L_u] x [0, L_v]` for a surface whose point
     /// (0, 0) lies at `anchor` in the world frame (world units): every spot whose
     /// truncated Gaussian reaches the domain, each where the global hash puts it.
-    pub fn anchored(params: SpotParams, extent: Vec2, anchor: DVec2) -> Result<SpotArray, String> {
-        Self::check(&params)?;
+    pub fn anchored(params: SpotParams, extent: Vec2, anchor: DVec2) -> Result<SpotArray, SpotError> {
+        params.check()?;
         if !anchor.is_finite() {
-            return Err(format!("the surface's anchor must be finite, got {anchor}"));
+            return Err(SpotError::sigma(format!(
+                "the surface's anchor must be finite, got {anchor}"
+            )));
         }
         let extent = extent.as_dvec2();
         let mut a = Self::covering(params, anchor, anchor + extent, anchor)?;
@@ -201,18 +258,20 @@ impl SpotArray {
     /// (world units), with centres and origin in world coordinates (anchor zero), so
     /// that [`SpotArray::gradient`] takes world points: two arrays over overlapping
     /// rectangles give the same bits at the same point (map tiles, `crate::tiles`).
-    pub fn in_world(params: SpotParams, lo: DVec2, hi: DVec2) -> Result<SpotArray, String> {
+    pub fn in_world(params: SpotParams, lo: DVec2, hi: DVec2) -> Result<SpotArray, SpotError> {
         if !(lo.is_finite() && hi.is_finite() && lo.cmple(hi).all()) {
-            return Err(format!("the spots' rectangle {lo} .. {hi} must be finite and ordered"));
+            return Err(SpotError::sigma(format!(
+                "the spots' rectangle {lo} .. {hi} must be finite and ordered"
+            )));
         }
-        Self::check(&params)?;
+        params.check()?;
         let mut a = Self::covering(params, lo, hi, DVec2::ZERO)?;
         a.extent = hi - lo;
         Ok(a)
     }
 
     /// The spots reaching world rectangle `lo..hi`, in coordinates relative to `anchor`.
-    fn covering(params: SpotParams, lo_world: DVec2, hi_world: DVec2, anchor: DVec2) -> Result<SpotArray, String> {
+    fn covering(params: SpotParams, lo_world: DVec2, hi_world: DVec2, anchor: DVec2) -> Result<SpotArray, SpotError> {
         let p = params;
         let extent = hi_world - lo_world;
         // cells whose spot (within its cell +- jitter/2) comes within the truncation
@@ -222,16 +281,19 @@ impl SpotArray {
         let hi = ((hi_world + DVec2::splat(r)) / p.spacing).floor();
         let (nx, ny) = (hi.x - lo.x + 1.0, hi.y - lo.y + 1.0);
         if !(lo.abs().max_element() < 4.0e18 && hi.abs().max_element() < 4.0e18) {
-            return Err(format!(
-                "spacing {} is too small for a surface anchored at {anchor} (the grid index would overflow)",
-                p.spacing
-            ));
+            return Err(SpotError {
+                field: SpotField::Spacing,
+                message: format!(
+                    "spacing {} is too small for a surface anchored at {anchor} (the grid index would overflow)",
+                    p.spacing
+                ),
+            });
         }
         if nx * ny > MAX_SPOTS as f64 {
-            return Err(format!(
+            return Err(SpotError::sigma(format!(
                 "sigma {} with spacing {} gives {:.0} spots over a {:.6} x {:.6} surface (limit {MAX_SPOTS}); use a larger sigma",
                 p.sigma, p.spacing, nx * ny, extent.x, extent.y
-            ));
+            )));
         }
         let (nx, ny) = (nx as usize, ny as usize);
         let first_cell = (lo.x as i64, lo.y as i64);

@@ -3,21 +3,9 @@
 //! (exit 2).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-use crate::util::repo;
-
-fn drape(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_drape"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs drape")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use crate::util::{drape, repo, stderr};
 
 /// Files in `dir` and below (to check nothing, not even a temporary, was left).
 fn files(dir: &Path) -> Vec<PathBuf> {
@@ -151,9 +139,18 @@ fn help_shows_working_examples() {
 }
 
 fn assert_input_error(dir: &Path, args: &[&str], needle: &str) {
+    assert_error(dir, args, needle, 1)
+}
+
+/// A flag's value refused: bad usage (exit 2), the flag named, nothing written.
+fn assert_usage_error(dir: &Path, args: &[&str], needle: &str) {
+    assert_error(dir, args, needle, 2)
+}
+
+fn assert_error(dir: &Path, args: &[&str], needle: &str, code: i32) {
     let before = files(dir);
     let o = drape(dir, args);
-    assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+    assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
     let e = stderr(&o);
     assert!(
         e.contains("error: ") && e.contains(needle),
@@ -496,9 +493,11 @@ fn a_render_over_the_memory_budget_is_refused_before_allocating() {
         (vec!["--size", "64x64", "--max-samples", "1000"], "--max-samples 4096"),
     ] {
         let mut all = vec!["render", "--backend", "cpu", "-o", "c.png"];
+        // the samples given by a flag are bad usage, the ones the planner picked an input's
+        let code = if args.contains(&"--supersample") { 2 } else { 1 };
         all.extend(args);
         let o = drape(dir.path(), &all);
-        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{}", stderr(&o));
     }
     // the samples the default quality picks stay within the limit (64 x 64 x 2 x 2 here,
@@ -571,10 +570,10 @@ fn nonsense_numbers_and_overwriting_an_input_are_refused() {
         .unwrap();
         assert_input_error(d, &["render", name, "-o", "o.png"], needle);
     }
-    assert_input_error(
+    assert_usage_error(
         d,
         &["render", "--dem", "flat.png", "--exaggeration", "1e300", "-o", "o.png"],
-        "surface.exaggeration",
+        "--exaggeration: must be a number within 0..10000, got 1e300",
     );
     // the output naming the DEM (directly, by another path, or through a scene): usage
     // error, the input untouched (a scene cannot be overwritten: outputs are images)
@@ -633,12 +632,12 @@ fn impossible_georeferences_are_refused_naming_the_file() {
         &["render", "--dem", "tiny.asc", "-o", "o.png"],
         "tiny.asc: elevations span",
     );
-    // --cell-size is checked the same way, naming where the size came from
+    // --cell-size is checked where it enters, naming the flag (bad usage)
     std::fs::write(d.join("flat.png"), image_bytes()).unwrap();
-    assert_input_error(
+    assert_usage_error(
         d,
         &["render", "--dem", "flat.png", "--cell-size", "1e9", "-o", "o.png"],
-        "from the cell size given",
+        "--cell-size: cells of 1e9 x 1e9 m are outside",
     );
     // a geographic raster whose rows run past the pole (GDAL writes the GeoTIFF)
     let src = repo().join("scenes/data/jacksboro.tif");
@@ -772,11 +771,12 @@ fn layer_settings_past_any_use_are_refused_naming_the_key() {
     )
     .unwrap();
     assert_input_error(d, &["render", "trunc.toml", "-o", "o.png"], "layers[0].truncate");
-    // 17 layers: more sizes of spots than anyone can tell apart
+    // 9 layers: more sizes of spots than anyone can tell apart, and than the renderers
+    // draw
     let mut many = String::from("[surface]\ndem = \"flat.png\"\n");
-    for k in 0..17 {
+    for k in 0..9 {
         many.push_str(&format!("[[layers]]\nsource = \"slope\"\nsigma = {}\n", 1.0 + k as f64));
     }
     std::fs::write(d.join("many.toml"), many).unwrap();
-    assert_input_error(d, &["render", "many.toml", "-o", "o.png"], "17 layers is more than 16");
+    assert_input_error(d, &["render", "many.toml", "-o", "o.png"], "9 layers is more than 8");
 }

@@ -10,9 +10,10 @@ use std::path::Path;
 use std::process::Command;
 
 use drape::export::gltf::{content, write, GltfContent, GltfOptions};
-use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::pipeline::{prepare, Prepared};
 use drape::render::Backend;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use glam::{Vec2, Vec3};
 
 use crate::util::{angle_deg, percentile, render, repo, skip};
@@ -60,20 +61,19 @@ fn node_tools(browser: bool) -> Option<()> {
     None
 }
 
-fn prepared(scene: Option<&str>, ov: Overrides) -> (LoadedScene, Prepared) {
+fn prepared(scene: Option<&str>, ov: Flags) -> Prepared {
     let s = match scene {
         Some(name) => LoadedScene::load(&repo().join("scenes").join(name)).unwrap(),
         None if ov.dem.is_some() || ov.mesh.is_some() => LoadedScene::empty("input"),
         None => LoadedScene::embedded_default(),
     };
-    let p = prepare(&s, &ov).unwrap();
-    (s, p)
+    prepare(&s, &ov).unwrap()
 }
 
-fn export(scene: Option<&str>, ov: Overrides, opts: &GltfOptions, out: &Path) -> (Prepared, GltfContent) {
-    let (s, p) = prepared(scene, ov);
+fn export(scene: Option<&str>, ov: Flags, opts: &GltfOptions, out: &Path) -> (Prepared, GltfContent) {
+    let p = prepared(scene, ov);
     let c = content(&p, opts);
-    write(&p, &s, &c, out).unwrap();
+    write(&p, &c, out).unwrap();
     (p, c)
 }
 
@@ -102,27 +102,27 @@ fn every_scene_export_passes_the_khronos_validator() {
             let out = tmp
                 .path()
                 .join(format!("{}/{}.{ext}", name.trim_end_matches(".toml"), ext));
-            export(Some(&name), Overrides::default(), &opts, &out);
+            export(Some(&name), Flags::default(), &opts, &out);
             files.push(out);
         }
     }
     // and inputs with no scene: the embedded default, a bare DEM, a mesh with no UVs
     let out = tmp.path().join("default.glb");
-    export(None, Overrides::default(), &opts, &out);
+    export(None, Flags::default(), &opts, &out);
     files.push(out);
     let out = tmp.path().join("webmercator.glb");
-    let ov = Overrides {
+    let ov = Flags {
         dem: Some(repo().join("tests/data/webmercator.tif")),
         no_layers: true,
-        ..Overrides::default()
+        ..Flags::default()
     };
     export(None, ov, &opts, &out);
     files.push(out);
     // half nodata (GDAL's 16-pixel LZW tiles), decimated: holes drop triangles, never NaN
     let out = tmp.path().join("holes.glb");
-    let ov = Overrides {
+    let ov = Flags {
         dem: Some(repo().join("tests/data/gdal_i16_tiled16_lzw_pred2.tif")),
-        ..Overrides::default()
+        ..Flags::default()
     };
     let small = GltfOptions {
         max_vertices: 2_000,
@@ -131,9 +131,9 @@ fn every_scene_export_passes_the_khronos_validator() {
     export(None, ov, &small, &out);
     files.push(out);
     let out = tmp.path().join("teapot.gltf");
-    let ov = Overrides {
+    let ov = Flags {
         mesh: Some(repo().join("scenes/data/teapot.obj")),
-        ..Overrides::default()
+        ..Flags::default()
     };
     export(None, ov, &opts, &out);
     files.push(out);
@@ -171,7 +171,7 @@ fn round_trip_through_the_gltf_crate_gives_the_same_data() {
         (Some("volcano.toml"), "volcano.glb"),
     ] {
         let out = tmp.path().join(file);
-        let (_, c) = export(scene, Overrides::default(), &opts, &out);
+        let (_, c) = export(scene, Flags::default(), &opts, &out);
         let (doc, buffers, images) = gltf::import(&out).unwrap();
         let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
         let r = prim.reader(|b| Some(&buffers[b.index()]));
@@ -237,7 +237,7 @@ fn the_normal_map_reproduces_drapes_shading_normals() {
         (Some("suzanne.toml"), 1 << 20),
         (Some("torus.toml"), 1 << 20),
     ] {
-        let (_, p) = prepared(scene, Overrides::default());
+        let p = prepared(scene, Flags::default());
         let opts = GltfOptions {
             max_vertices: dem_side_budget,
             max_texture_side: 1024,
@@ -272,7 +272,7 @@ fn the_normal_map_reproduces_drapes_shading_normals() {
 
 #[test]
 fn large_dems_are_decimated_to_the_budget_and_keep_full_resolution_normals() {
-    let (s, p) = prepared(None, Overrides::default());
+    let p = prepared(None, Flags::default());
     let drape::surface::Source::HeightField(hf) = &p.surface.source else {
         panic!()
     };
@@ -286,7 +286,7 @@ fn large_dems_are_decimated_to_the_budget_and_keep_full_resolution_normals() {
                 max_texture_side: 4096,
             },
         );
-        let r = write(&p, &s, &c, &tmp.path().join(format!("d{budget}.glb"))).unwrap();
+        let r = write(&p, &c, &tmp.path().join(format!("d{budget}.glb"))).unwrap();
         eprintln!(
             "budget {budget}: {} vertices (stride {}), normal map {:?}, {:.1} MB",
             r.vertices,
@@ -319,10 +319,10 @@ fn three_js_in_chromium_renders_the_export_like_drape() {
     for (scene, size) in [(None, (256u32, 0u32)), (Some("suzanne.toml"), (256, 0))] {
         let out = tmp.path().join("model.glb");
         // three.js samples each pixel centre once: drape does too (fixed quality)
-        let ov = Overrides {
+        let ov = Flags {
             size: Some(size),
             quality: Some(drape::pipeline::quality::Quality::Fixed),
-            ..Overrides::default()
+            ..Flags::default()
         };
         let (mut p, _) = export(scene, ov, &GltfOptions::default(), &out);
         let (w, h) = (p.camera.width, p.camera.height);
@@ -356,7 +356,7 @@ fn three_js_in_chromium_renders_the_export_like_drape() {
         assert_eq!((three_n.width(), three_n.height()), (w, h));
         // drape's own renders of the same view
         let lit = render(&p, Backend::Cpu);
-        p.options.aov = drape::image::Aov::Normal;
+        p.settings.output.aov = drape::image::Aov::Normal;
         let nrm = render(&p, Backend::Cpu);
         let cam = p.camera;
         let covered = |x: i64, y: i64| {

@@ -8,7 +8,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::util::{repo_file, skip};
+use crate::util::{drape, repo_file, skip};
 
 fn gdalinfo(path: &Path) -> Option<serde_json::Value> {
     let o = Command::new("gdalinfo").arg("-json").arg(path).output().ok()?;
@@ -19,15 +19,6 @@ fn gdalinfo(path: &Path) -> Option<serde_json::Value> {
         String::from_utf8_lossy(&o.stderr)
     );
     Some(serde_json::from_slice(&o.stdout).expect("gdalinfo -json gives JSON"))
-}
-
-fn drape(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_drape"))
-        .args(args)
-        .current_dir(dir)
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .output()
-        .unwrap()
 }
 
 /// Covered pixels' bounding box (col0, row0, col1, row1), pixel-corner coordinates.

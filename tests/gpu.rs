@@ -8,9 +8,10 @@ use std::path::PathBuf;
 use drape::cpu::Tracer;
 use drape::gpu::shared::{struct_layouts, Vertex, WgslValue, WGSL_CONSTANTS};
 use drape::image::{Aov, Image};
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::render::Backend;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 use crate::util::{gpu_context, render, repo};
 
@@ -197,12 +198,12 @@ fn gpu_matches_cpu_on_every_scene() {
             (Aov::Normal, 1, None),
             (Aov::Shading, 2, Some(drape::surface::tangent::FrameMethod::Mitsuba)),
         ] {
-            let ov = Overrides {
+            let ov = Flags {
                 size: Some((160, 0)),
                 aov: Some(aov),
                 supersample: Some(ss),
                 frames,
-                ..Overrides::default()
+                ..Flags::default()
             };
             let p = prepare(&scene, &ov).unwrap();
             let tracer = Tracer::new(p.surface.mesh());
@@ -272,9 +273,9 @@ fn shape_overlay_matches_cpu() {
         return;
     }
     let scene = LoadedScene::embedded_default();
-    let ov = Overrides {
+    let ov = Flags {
         size: Some((200, 0)),
-        ..Overrides::default()
+        ..Flags::default()
     };
     let mut p = prepare(&scene, &ov).unwrap();
     let maps = drape::shape::analyse_surface(&p.surface, &p.stack, &drape::shape::ShapeParams::default(), 4096);

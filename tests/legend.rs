@@ -4,8 +4,10 @@
 use std::path::Path;
 
 use drape::image::Aov;
-use drape::pipeline::{prepare, Overrides};
-use drape::scene::{LegendPlace, LoadedScene};
+use drape::model::LegendPlace;
+use drape::pipeline::prepare;
+use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 /// A flat ESRI ASCII grid of `cols x rows` cells of `cell` metres, its south-west corner
 /// at the origin.
@@ -39,8 +41,12 @@ fn spots_and_the_scale_bar_are_drawn_at_the_image_scale() {
     // 200 x 100 cells of 30 m: 6 km across, drawn 400 px wide
     flat_asc(&dir.path().join("dem.asc"), 200, 100, 30.0);
     let scene = constant_scene(dir.path(), "dem.asc", 0.5, 400);
-    let p = prepare(&scene, &Overrides::default()).unwrap();
-    assert_eq!(p.legend, LegendPlace::Right, "terrain gets a legend by default");
+    let p = prepare(&scene, &Flags::default()).unwrap();
+    assert_eq!(
+        p.settings.output.legend,
+        LegendPlace::Right,
+        "terrain gets a legend by default"
+    );
     let legend = drape::legend::legend(&p).expect("a legend");
     let per_metre = 400.0 / 6000.0;
     assert!(
@@ -93,7 +99,7 @@ fn sample_spots_equal_a_render_of_their_value() {
     flat_asc(&dir.path().join("dem.asc"), 200, 200, 1.0);
     for value in [1.0, -0.6] {
         let scene = constant_scene(dir.path(), "dem.asc", value, 200);
-        let p = prepare(&scene, &Overrides::default()).unwrap();
+        let p = prepare(&scene, &Flags::default()).unwrap();
         let img = crate::util::render(&p, drape::render::Backend::Cpu);
         let legend = drape::legend::legend(&p).expect("a legend");
         assert!((legend.pixels_per_metre - 1.0).abs() < 1e-6);
@@ -172,10 +178,10 @@ fn data_driven_colour_gets_a_colour_bar_over_its_data_range() {
     let scene = LoadedScene::load(&crate::util::repo().join("scenes/volcano.toml")).unwrap();
     let p = prepare(
         &scene,
-        &Overrides {
+        &Flags {
             size: Some((200, 0)),
             quality: Some(drape::pipeline::quality::Quality::Fixed),
-            ..Overrides::default()
+            ..Flags::default()
         },
     )
     .unwrap();

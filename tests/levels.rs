@@ -9,7 +9,7 @@ use std::process::Command;
 use drape::raster::level::{self, LevelChoice};
 use drape::raster::{read_raster, read_raster_bytes, ReadOptions};
 
-use crate::util::{repo, repo_file, skip};
+use crate::util::{drape, repo, repo_file, skip};
 
 fn read_at(path: &Path, l: u32) -> drape::raster::Raster {
     let opts = ReadOptions {
@@ -102,14 +102,6 @@ fn the_files_own_overviews_are_read_when_it_has_them() {
     let (w, h, want) = level::reduce(&ovr1.values, ovr1.width, ovr1.height, 2);
     assert_eq!((l3.width, l3.height), (w, h));
     assert!(same_cells(&l3.values, &want));
-}
-
-fn drape(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_drape"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs drape")
 }
 
 #[test]
@@ -350,8 +342,9 @@ fn a_window_renders_its_part_of_the_dem_georeferenced_or_is_refused_clearly() {
 /// placed anywhere else would differ by tens of degrees.
 #[test]
 fn a_window_is_draped_with_the_whole_dems_spots() {
-    use drape::pipeline::{prepare, Overrides};
+    use drape::pipeline::prepare;
     use drape::scene::LoadedScene;
+    use drape::settings::Flags;
     for dem in ["scenes/data/jacksboro.tif", "tests/data/webmercator.tif"] {
         let path = repo().join(dem);
         let full = read_at(&path, 0);
@@ -370,17 +363,23 @@ fn a_window_is_draped_with_the_whole_dems_spots() {
             g.west + g.dx * (c1 - 0.25),
             g.north - g.dy * (r0 + 0.25),
         ];
-        let ov = |window| Overrides {
+        let ov = |window| Flags {
             dem: Some(path.clone()),
             dem_level: Some(level::DemLevel::Level(0)),
             window,
-            ..Overrides::default()
+            ..Flags::default()
         };
         let mut scene = LoadedScene::empty("w");
         scene.spec.perturbation.texels_per_sigma = Some(24.0);
         let whole = prepare(&scene, &ov(None)).unwrap();
         let part = prepare(&scene, &ov(Some(window))).unwrap();
-        let sigmas = |p: &drape::pipeline::Prepared| p.specs.iter().map(|s| s.sigma).collect::<Vec<_>>();
+        let sigmas = |p: &drape::pipeline::Prepared| {
+            p.settings
+                .layer_list()
+                .iter()
+                .map(|l| l.spots.sigma)
+                .collect::<Vec<_>>()
+        };
         assert_eq!(sigmas(&whole), sigmas(&part), "{dem}: the default layers' sigmas");
         let (fw, fp) = (whole.surface.spot_frame, part.surface.spot_frame);
         let (lw, lp) = (whole.surface.uv_extent.as_dvec2(), part.surface.uv_extent.as_dvec2());

@@ -4,9 +4,10 @@
 //! known there), on the CPU and, where there is a GPU adapter, the GPU. The GPU/CPU
 //! parity on `scenes/lighting_parameters.toml` is `gpu::gpu_matches_cpu_on_every_scene`.
 
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::render::Backend;
 use drape::scene::{LoadedScene, SceneOrigin};
+use drape::settings::Flags;
 use glam::Vec3;
 
 use crate::util::{gpu_context, render, repo};
@@ -49,10 +50,10 @@ fn each_driven_parameter_shades_as_its_data_says() {
     for (k, (param, vary, set)) in cases.into_iter().enumerate() {
         let brdf = if k >= 5 { "brdf = \"cook_torrance\"" } else { "" };
         let scene = scene_with(param, vary, brdf);
-        let ov = Overrides {
+        let ov = Flags {
             size: Some((64, 64)),
-            quality: Some(drape::scene::Quality::Fixed),
-            ..Overrides::default()
+            quality: Some(drape::model::Quality::Fixed),
+            ..Flags::default()
         };
         let p = prepare(&scene, &ov).unwrap();
         let lighting = p.shading.lighting_world(&p.camera);
@@ -111,7 +112,7 @@ fn driven_parameters_are_checked_where_they_enter() {
         ("kd", "", "give range"),
     ];
     for (param, vary, why) in bad {
-        let err = prepare(&scene(param, vary), &Overrides::default())
+        let err = prepare(&scene(param, vary), &Flags::default())
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();
@@ -135,7 +136,7 @@ fn driven_parameters_are_checked_where_they_enter() {
             "0 < m <= 1",
         ),
     ] {
-        let err = prepare(&scene_with(param, vary, material), &Overrides::default())
+        let err = prepare(&scene_with(param, vary, material), &Flags::default())
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();

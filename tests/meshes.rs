@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::render::Backend;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use drape::surface::mesh_io::read_mesh;
 use drape::surface::procedural::{tessellate, Parametric, Sphere, Torus};
 use drape::surface::tangent::{first_bad_frame, mikktspace, FrameMethod, TangentReport};
@@ -90,11 +91,11 @@ fn mikktspace_frames_on_real_meshes_are_unit_signed_and_consistent() {
     ] {
         let dir = tempfile::tempdir().unwrap();
         let scene = LoadedScene::empty("m");
-        let ov = Overrides {
+        let ov = Flags {
             mesh: Some(repo(file)),
             no_layers: true,
             size: Some((32, 32)),
-            ..Overrides::default()
+            ..Flags::default()
         };
         let _ = dir;
         let p = prepare(&scene, &ov).unwrap_or_else(|e| panic!("{file}: {e}"));
@@ -330,7 +331,7 @@ fn render_obj(text: &str) -> (TangentReport, Mesh, bool) {
     )
     .unwrap();
     let scene = LoadedScene::load(&dir.path().join("s.toml")).unwrap();
-    let p = prepare(&scene, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+    let p = prepare(&scene, &Flags::default()).unwrap_or_else(|e| panic!("{e}"));
     let img = render(&p, Backend::Cpu);
     let finite = img.pixels.iter().all(|px| px.is_finite());
     (p.surface.report.clone(), p.surface.mesh().clone(), finite)
@@ -383,10 +384,10 @@ fn spots_are_round_on_the_surface() {
     )
     .unwrap();
     let scene = LoadedScene::empty("p");
-    let ov = Overrides {
+    let ov = Flags {
         mesh: Some(dir.path().join("p.obj")),
         size: Some((32, 32)),
-        ..Overrides::default()
+        ..Flags::default()
     };
     let p = prepare(&scene, &ov).unwrap();
     assert!(
@@ -414,12 +415,12 @@ fn mikktspace_and_mitsuba_frames_differ_on_real_meshes() {
     ] {
         let scene = LoadedScene::empty("m");
         let mk = |frames| {
-            let ov = Overrides {
+            let ov = Flags {
                 mesh: Some(repo(file)),
                 no_layers: true,
                 size: Some((16, 16)),
                 frames: Some(frames),
-                ..Overrides::default()
+                ..Flags::default()
             };
             prepare(&scene, &ov).unwrap().surface
         };

@@ -11,8 +11,9 @@ use std::path::Path;
 
 use drape::image::Aov;
 use drape::pipeline::quality::Quality;
-use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::pipeline::{prepare, Prepared};
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 use crate::util::{angle_deg, repo};
 
@@ -23,8 +24,8 @@ fn scene_in(dir: &Path, name: &str, toml: &str) -> LoadedScene {
 }
 
 /// The normals image of `scene` prepared with `ov` (normals AOV).
-fn normals(scene: &LoadedScene, ov: &Overrides) -> (Prepared, drape::image::Image) {
-    let ov = Overrides {
+fn normals(scene: &LoadedScene, ov: &Flags) -> (Prepared, drape::image::Image) {
+    let ov = Flags {
         aov: Some(Aov::Normal),
         ..ov.clone()
     };
@@ -60,15 +61,15 @@ fn p999_deg(a: &drape::image::Image, b: &drape::image::Image, min_share_inv: usi
 /// The normals image of `scene` with `base` at `n` x `n` samples a pixel (past the
 /// flag's limit of 16 by setting the prepared render's options) with the DEM at full
 /// resolution.
-fn reference_normals(scene: &LoadedScene, base: &Overrides, n: u32) -> drape::image::Image {
-    let ov = Overrides {
+fn reference_normals(scene: &LoadedScene, base: &Flags, n: u32) -> drape::image::Image {
+    let ov = Flags {
         aov: Some(Aov::Normal),
         supersample: Some(16),
         dem_level: Some(drape::raster::level::DemLevel::Level(0)),
         ..base.clone()
     };
     let mut p = prepare(scene, &ov).unwrap_or_else(|e| panic!("{e}"));
-    p.options.supersample = n;
+    p.settings.output.supersample.value = n;
     crate::util::render(&p, drape::render::Backend::Cpu)
 }
 
@@ -127,7 +128,7 @@ fn with_exact_maps(scene: &LoadedScene) -> LoadedScene {
 
 /// Samples shaded times map texels: what a setting costs, in proportion.
 fn cost(p: &Prepared) -> f64 {
-    let ss = p.options.supersample as f64;
+    let ss = p.options().supersample as f64;
     let texels: usize = p
         .stack
         .layers()
@@ -194,22 +195,22 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
         // the cube's creases need more samples than 16 x 16 can check
         let truth = reference_normals(
             &with_exact_maps(scene),
-            &Overrides::default(),
+            &Flags::default(),
             if name.contains("cube") { 48 } else { 16 },
         );
         let (exact, _) = normals(
             scene,
-            &Overrides {
+            &Flags {
                 quality: Some(Quality::Exact),
-                ..Overrides::default()
+                ..Flags::default()
             },
         );
         for q in [Quality::Draft, Quality::Balanced] {
             let (p, img) = normals(
                 scene,
-                &Overrides {
+                &Flags {
                     quality: Some(q),
-                    ..Overrides::default()
+                    ..Flags::default()
                 },
             );
             let plan = plan_note(&p);
@@ -281,11 +282,11 @@ fn sampling_fit_for_meshes_and_oblique_views() {
     let reference: u32 = std::env::var("DRAPE_FIT_REFERENCE").map_or(16, |v| v.parse().expect("a number"));
     for (name, scene) in &scenes {
         let sc = with_exact_maps(scene);
-        let at = |n: u32| Overrides {
+        let at = |n: u32| Flags {
             supersample: Some(n),
             size: Some((200, 0)),
             quality: Some(Quality::Balanced),
-            ..Overrides::default()
+            ..Flags::default()
         };
         let truth = if reference > 16 {
             reference_normals(&sc, &at(16), reference)

@@ -3,8 +3,9 @@
 
 use std::path::Path;
 
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::prepare;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 
 fn scene_in(dir: &Path, toml: &str) -> LoadedScene {
     let p = dir.join("scene.toml");
@@ -18,7 +19,7 @@ fn flat_png(dir: &Path, name: &str, w: u32, h: u32) {
         .unwrap();
 }
 
-fn render_scene(scene: &LoadedScene, ov: &Overrides) -> drape::image::Image {
+fn render_scene(scene: &LoadedScene, ov: &Flags) -> drape::image::Image {
     let p = prepare(scene, ov).unwrap_or_else(|e| panic!("{e}"));
     crate::util::render(&p, drape::render::Backend::Cpu)
 }
@@ -31,7 +32,7 @@ fn flat_plane_without_layers_is_uniform_and_matches_hand_computed_phong() {
         dir.path(),
         "[surface]\ndem = \"flat.png\"\ncell_size = 2.0\n[output]\nsize = [96, 0]\n",
     );
-    let img = render_scene(&scene, &Overrides::default());
+    let img = render_scene(&scene, &Flags::default());
     // the plan view frames the raster's cell edges: 64 x 48 m, so 96 pixels wide gives
     // 72 rows, 1.5 pixels a cell
     assert_eq!((img.width, img.height), (96, 72));
@@ -62,7 +63,7 @@ fn layers_vary_the_image_and_never_produce_nan() {
         dir.path(),
         "[surface]\ndem = \"flat.png\"\n[[layers]]\nsource = \"gradient\"\nsigma = 1.5\n[[layers]]\nsource = \"radial\"\nsigma = 0.6\n[output]\nsize = [80, 80]\nsupersample = 2\n",
     );
-    let img = render_scene(&scene, &Overrides::default());
+    let img = render_scene(&scene, &Flags::default());
     assert!(img.pixels.iter().all(|p| p.is_finite()));
     let lit: Vec<f32> = img.pixels.iter().filter(|p| p.w == 1.0).map(|p| p.x).collect();
     let (lo, hi) = lit.iter().fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
@@ -89,7 +90,7 @@ fn holes_render_as_background_and_shading_stays_finite() {
         dir.path(),
         "[surface]\ndem = \"holes.asc\"\n[[layers]]\nsource = \"slope\"\nsigma = 4\n[[layers]]\nsource = \"aspect\"\nsigma = 9\n[output]\nsize = [120, 0]\n",
     );
-    let img = render_scene(&scene, &Overrides::default());
+    let img = render_scene(&scene, &Flags::default());
     assert!(img.pixels.iter().all(|p| p.is_finite()));
     // the middle of the hole is background
     let (w, h) = (img.width as usize, img.height as usize);
@@ -103,12 +104,12 @@ fn png_output_is_srgb_encoded_and_exr_linear() {
     let dir = tempfile::tempdir().unwrap();
     flat_png(dir.path(), "flat.png", 16, 16);
     let scene = scene_in(dir.path(), "[surface]\ndem = \"flat.png\"\n[output]\nsize = [32, 32]\n");
-    let p = prepare(&scene, &Overrides::default()).unwrap();
-    let img = render_scene(&scene, &Overrides::default());
+    let p = prepare(&scene, &Flags::default()).unwrap();
+    let img = render_scene(&scene, &Flags::default());
     let png = dir.path().join("o.png");
     let exr = dir.path().join("o.exr");
-    drape::output::write_image(&img, p.options.aov, &png).unwrap();
-    drape::output::write_image(&img, p.options.aov, &exr).unwrap();
+    drape::output::write_image(&img, p.options().aov, &png).unwrap();
+    drape::output::write_image(&img, p.options().aov, &exr).unwrap();
     let lin = img.pixels[16 * 32 + 16].x;
     let srgb = drape::colormap::linear_to_srgb(lin);
     let back = image::open(&png).unwrap().to_rgba8();

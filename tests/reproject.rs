@@ -9,9 +9,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use drape::data::Field;
-use drape::pipeline::{layer_field, prepare, Overrides};
+use drape::pipeline::{layer_field, prepare};
 use drape::raster::{read_raster, ReadOptions};
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use glam::Vec2;
 
 use crate::util::skip;
@@ -69,8 +70,8 @@ fn scene(dir: &Path, dem: &Path, layers: &[(&str, &Path, &str)]) -> LoadedScene 
 
 /// drape's value of layer `k` at the centre of every DEM cell (`w x h`).
 fn drape_on_dem(scene: &LoadedScene, k: usize, w: usize, h: usize) -> (Vec<f32>, Vec<String>) {
-    let p = prepare(scene, &Overrides::default()).unwrap();
-    let (field, warnings) = layer_field(scene, &p.surface, k).unwrap();
+    let p = prepare(scene, &Flags::default()).unwrap();
+    let (field, warnings) = layer_field(&p.settings, &p.surface, k).unwrap();
     assert!(matches!(field, Field::Raster { .. }));
     let mut v = Vec::with_capacity(w * h);
     for j in 0..h {

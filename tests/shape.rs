@@ -380,7 +380,7 @@ fn shape_index_agrees_with_scikit_image_on_a_real_dem() {
     };
     // Maunga Whau (R's volcano, 10 m cells): a smooth real DEM
     let dem = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/data/volcano.asc");
-    let ov = drape::pipeline::Overrides {
+    let ov = drape::settings::Flags {
         dem: Some(dem),
         no_layers: true,
         ..Default::default()
@@ -503,7 +503,7 @@ fn bare_meshes_have_their_own_shape() {
         }),
     ] {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{scene}.toml"));
-        let ov = drape::pipeline::Overrides {
+        let ov = drape::settings::Flags {
             no_layers: true,
             ..Default::default()
         };

@@ -1,6 +1,7 @@
 //! The code's structure as docs/design.md §1 states it: the import graph between source
-//! files has no cycle, the top-level modules form a one-way graph, the two renderers never
-//! import each other, and every `docs/design.md §N` a comment cites exists.
+//! files has no cycle, every module imports only modules listed above it in §1.2, the
+//! modules below the file formats name none of them, the two renderers never import
+//! each other, and every `docs/design.md §N` a comment cites exists.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -195,8 +196,8 @@ fn the_import_graph_between_source_files_has_no_cycle() {
     }
 }
 
-#[test]
-fn top_level_modules_form_a_one_way_graph_and_the_renderers_never_meet() {
+/// Edges between the top-level modules of `src/` (the crate root left out).
+fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
     let (src, graph) = file_graph();
     let top = |p: &Path| module_of(&src, p).first().cloned().unwrap_or_default();
     let mut modules: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
@@ -209,6 +210,12 @@ fn top_level_modules_form_a_one_way_graph_and_the_renderers_never_meet() {
         }
     }
     modules.remove("");
+    modules
+}
+
+#[test]
+fn top_level_modules_form_a_one_way_graph_and_the_renderers_never_meet() {
+    let modules = module_graph();
     if let Some(c) = find_cycle(&modules) {
         panic!("module cycle: {}", c.join(" -> "));
     }
@@ -224,9 +231,123 @@ fn top_level_modules_form_a_one_way_graph_and_the_renderers_never_meet() {
         }
     }
     // the binary only dispatches: it never reaches into a renderer
-    let bin = std::fs::read_to_string(src.join("bin/drape.rs")).unwrap();
+    let bin = std::fs::read_to_string(repo().join("src/bin/drape.rs")).unwrap();
     for inner in ["drape::cpu::", "drape::gpu::", "Tracer::new"] {
         assert!(!code(&bin).contains(inner), "src/bin/drape.rs uses {inner}");
+    }
+}
+
+/// The top-level modules in the order docs/design.md §1.2 lists them: the first fenced
+/// block after its heading, a module name at the start of each entry's first line.
+fn documented_order() -> Vec<String> {
+    let design = std::fs::read_to_string(repo().join("docs/design.md")).unwrap();
+    let section = design
+        .split("### 1.2 ")
+        .nth(1)
+        .expect("docs/design.md has §1.2, the module list");
+    let block = section
+        .split("```")
+        .nth(1)
+        .expect("§1.2 has the list in a fenced block");
+    block
+        .lines()
+        .filter(|l| l.starts_with(|c: char| c.is_ascii_lowercase()))
+        .map(|l| l.split_whitespace().next().unwrap().trim_end_matches('/').to_string())
+        .collect()
+}
+
+#[test]
+fn every_module_imports_only_modules_the_design_lists_above_it() {
+    let order = documented_order();
+    let modules = module_graph();
+    let listed: BTreeSet<&String> = order.iter().collect();
+    assert_eq!(listed.len(), order.len(), "a module is listed twice: {order:?}");
+    for m in modules.keys() {
+        assert!(listed.contains(m), "src/{m} is not in docs/design.md §1.2");
+    }
+    for m in &order {
+        assert!(
+            modules.contains_key(m),
+            "docs/design.md §1.2 lists {m}, which src/ does not have"
+        );
+    }
+    let at = |m: &str| order.iter().position(|o| o == m).unwrap();
+    let mut against = Vec::new();
+    for (from, tos) in &modules {
+        for to in tos {
+            if at(to) > at(from) {
+                against.push(format!("{from} imports {to}, listed below it"));
+            }
+        }
+    }
+    assert!(
+        against.is_empty(),
+        "imports against the order of docs/design.md §1.2:\n{}",
+        against.join("\n")
+    );
+}
+
+/// The modules below the file formats never name them: the shading, the renderers, the
+/// perturbation and the terrain kernels take domain types, not the scene file's tables,
+/// the command line's or serde's and clap's.
+#[test]
+fn the_domain_modules_import_no_file_format() {
+    let src = repo().join("src");
+    for m in [
+        "shade",
+        "render.rs",
+        "terrain",
+        "gpu",
+        "perturb",
+        "cpu",
+        "image.rs",
+        "spots.rs",
+        "data.rs",
+    ] {
+        let path = src.join(m);
+        let files = if path.is_dir() { rust_files(&path) } else { vec![path] };
+        for f in files {
+            let text = code(&std::fs::read_to_string(&f).unwrap());
+            for name in ["crate::scene", "crate::cli", "crate::settings", "serde", "clap", "toml"] {
+                assert!(
+                    !text.contains(name),
+                    "{} uses {name}",
+                    f.strip_prefix(&src).unwrap().display()
+                );
+            }
+        }
+    }
+}
+
+/// docs/scene.md is the scene file's reference: every key the file format has
+/// (`src/scene/spec.rs`) and every colour map is in it.
+#[test]
+fn every_scene_key_and_colour_map_is_in_docs_scene_md() {
+    let doc = std::fs::read_to_string(repo().join("docs/scene.md")).unwrap();
+    let spec = code(&std::fs::read_to_string(repo().join("src/scene/spec.rs")).unwrap());
+    let mut keys = 0;
+    for line in spec.lines() {
+        let Some(field) = line.trim().strip_prefix("pub ") else {
+            continue;
+        };
+        let Some((name, _)) = field.split_once(':') else {
+            continue;
+        };
+        if name.contains(' ') || name.contains('(') {
+            continue;
+        }
+        assert!(
+            doc.contains(&format!("`{name}`")),
+            "docs/scene.md does not document the key `{name}`"
+        );
+        keys += 1;
+    }
+    assert!(keys > 60, "found only {keys} keys in src/scene/spec.rs");
+    for name in drape::colormap::NAMES {
+        assert!(
+            doc.contains(&format!("`{name}`")),
+            "docs/scene.md does not list the colour map `{name}`"
+        );
     }
 }
 

@@ -5,9 +5,10 @@
 //! step aside where they do not apply (Mitsuba frames, `--dem-renderer triangles`).
 
 use drape::image::{Aov, Image};
-use drape::pipeline::{prepare, Overrides, Prepared};
+use drape::pipeline::{prepare, Prepared};
 use drape::render::{render, Backend, DemRenderer, Used};
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use glam::Vec3;
 
 use crate::util::{angle_deg, repo, repo_file};
@@ -44,16 +45,16 @@ fn both(p: &mut Prepared) -> ((Image, Used), (Image, Used)) {
 }
 
 fn with(p: &mut Prepared, a: DemRenderer, b: DemRenderer) -> ((Image, Used), (Image, Used)) {
-    p.dem_renderer = a;
+    p.settings.dem_renderer = a;
     let a = render(p, Backend::Cpu).unwrap();
-    p.dem_renderer = b;
+    p.settings.dem_renderer = b;
     let b = render(p, Backend::Cpu).unwrap();
     ((a.image, a.used), (b.image, b.used))
 }
 
 /// Every DEM scene and test DEM, seen in plan view (full-resolution mesh, so the
 /// triangle path's coverage is the terrain's own).
-fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
+fn plan_views() -> Vec<(String, LoadedScene, Flags)> {
     let mut out = Vec::new();
     for name in [
         "default",
@@ -65,14 +66,14 @@ fn plan_views() -> Vec<(String, LoadedScene, Overrides)> {
         "volcano",
     ] {
         let scene = LoadedScene::load(&repo().join(format!("scenes/{name}.toml"))).unwrap();
-        out.push((name.to_string(), scene, Overrides::default()));
+        out.push((name.to_string(), scene, Flags::default()));
     }
     for e in std::fs::read_dir(repo_file("tests/data")).unwrap().flatten() {
         let p = e.path();
         if p.extension().is_some_and(|x| x == "tif") {
-            let ov = Overrides {
+            let ov = Flags {
                 dem: Some(p.clone()),
-                ..Overrides::default()
+                ..Flags::default()
             };
             out.push((
                 p.file_name().unwrap().to_string_lossy().into(),
@@ -155,7 +156,7 @@ fn the_heightfield_tracer_matches_the_triangle_path_in_every_view() {
             p.camera = drape::camera::auto_frame((lo, hi), &framing, 200, 150);
             let ((traced, used), (tri, _)) = with(&mut p, DemRenderer::Tracer, DemRenderer::Triangles);
             assert_eq!(used, Used::CpuTracer, "{name}: the tracer applies");
-            let aov = p.options.aov;
+            let aov = p.options().aov;
             let (worst, deg, coverage) = compare(&traced, &tri, aov);
             let covered = tri.pixels.iter().filter(|p| p.w > 0.0).count();
             eprintln!("{name:<36} {view:<11} {aov:?}: {covered} px, max {worst}/255, normals {deg:.5} deg, coverage differs on {coverage} px");
@@ -165,7 +166,12 @@ fn the_heightfield_tracer_matches_the_triangle_path_in_every_view() {
                 // the two paths' hit points agree within a fixed fraction of a cell; the
                 // normal difference that follows grows with the spots' curvature, which
                 // is proportional to their relief (2 sigmas by default)
-                let relief = p.specs.iter().map(|s| s.relief.unwrap_or(2.0)).fold(2.0, f64::max);
+                let relief = p
+                    .settings
+                    .layer_list()
+                    .iter()
+                    .map(|l| l.spots.relief)
+                    .fold(2.0, f64::max);
                 let tolerance = 0.05 * relief / 2.0;
                 assert!(
                     deg <= tolerance,
@@ -218,16 +224,16 @@ fn plan_camera(p: &Prepared) -> drape::camera::Camera {
 #[test]
 fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
     let volcano = LoadedScene::load(&repo().join("scenes/volcano.toml")).unwrap();
-    let small = Overrides {
+    let small = Flags {
         size: Some((64, 0)),
-        ..Overrides::default()
+        ..Flags::default()
     };
     // the volcano scene is a perspective view: the tracer
     let p = prepare(&volcano, &small).unwrap();
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuTracer);
     // Mitsuba's per-triangle frames need triangles
     let default = LoadedScene::embedded_default();
-    let mitsuba = Overrides {
+    let mitsuba = Flags {
         frames: Some(drape::surface::tangent::FrameMethod::Mitsuba),
         ..small.clone()
     };
@@ -245,7 +251,7 @@ fn the_plan_kernel_steps_aside_where_it_does_not_apply() {
         p.camera.height,
     );
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::CpuTracer);
-    p.dem_renderer = DemRenderer::Triangles;
+    p.settings.dem_renderer = DemRenderer::Triangles;
     assert_eq!(render(&p, Backend::Cpu).unwrap().used, Used::Cpu);
     // and a plan render builds no terrain mesh
     let p = prepare(&default, &small).unwrap();
@@ -264,7 +270,7 @@ fn the_plan_kernel_gives_the_same_image_from_its_own_gradient_rows_as_from_the_g
     let mut n = 0;
     for (name, scene, ov) in plan_views() {
         for ss in [1, 3] {
-            let ov = Overrides {
+            let ov = Flags {
                 no_layers: true,
                 size: Some((200, 0)),
                 supersample: Some(ss),
@@ -322,7 +328,7 @@ fn the_plan_kernel_lanes_and_blocks_agree_with_its_scalar_shading_per_sample() {
     let mut n = 0;
     for (name, scene, ov) in plan_views() {
         for (aov, ss) in [(Aov::Shading, 1), (Aov::Normal, 1), (Aov::Shading, 2)] {
-            let ov = Overrides {
+            let ov = Flags {
                 size: Some((150, 0)),
                 aov: Some(aov),
                 supersample: Some(ss),
@@ -334,8 +340,8 @@ fn the_plan_kernel_lanes_and_blocks_agree_with_its_scalar_shading_per_sample() {
                 continue;
             };
             let (c, s) = (&p.camera, &p.shading);
-            let lanes = drape::terrain::render(&kernel, c, &p.stack, s, p.options, None);
-            let scalar = drape::terrain::render(&PerSample(kernel), c, &p.stack, s, p.options, None);
+            let lanes = drape::terrain::render(&kernel, c, &p.stack, s, p.options(), None);
+            let scalar = drape::terrain::render(&PerSample(kernel), c, &p.stack, s, p.options(), None);
             let (worst, deg, coverage) = compare(&lanes, &scalar, aov);
             eprintln!(
                 "{name:<36} {aov:?} ss {ss}: max {worst}/255, normals {deg:.6} deg, coverage differs on {coverage} px"

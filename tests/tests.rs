@@ -22,6 +22,7 @@ mod python;
 mod quality;
 mod render;
 mod reproject;
+mod settings;
 mod shape;
 mod structure;
 mod suite;

@@ -9,8 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use drape::pipeline::Overrides;
 use drape::scene::LoadedScene;
+use drape::settings::Flags;
 use drape::tiles::{TileId, TileOptions, TileSet};
 
 use crate::util::{repo_file, skip};
@@ -102,8 +102,8 @@ fn assert_seamless(set: &TileSet, z: u8, label: &str) {
     );
 }
 
-fn open(scene: &LoadedScene, ov: Overrides, opts: TileOptions) -> TileSet {
-    TileSet::open(scene, &ov, &opts).unwrap()
+fn open(scene: &LoadedScene, flags: Flags, opts: TileOptions) -> TileSet {
+    TileSet::open(&drape::settings::Settings::resolve(scene, &flags).unwrap(), &opts).unwrap()
 }
 
 #[test]
@@ -113,7 +113,7 @@ fn tiles_join_without_seams() {
     // the embedded default (a geographic GeoTIFF read window by window, colour from
     // elevation): full resolution and one level down
     let default = LoadedScene::embedded_default();
-    let set = open(&default, Overrides::default(), TileOptions::default());
+    let set = open(&default, Flags::default(), TileOptions::default());
     assert_eq!(set.scheme, drape::tiles::Scheme::Mercator);
     assert_seamless(&set, 11, "default scene");
     assert_seamless(&set, 10, "default scene");
@@ -139,20 +139,20 @@ fn tiles_join_without_seams() {
     )
     .unwrap();
     let rain = LoadedScene::load(&toml).unwrap();
-    let set = open(&rain, Overrides::default(), TileOptions::default());
+    let set = open(&rain, Flags::default(), TileOptions::default());
     assert_seamless(&set, 11, "raster layer and colour");
     // a UTM grid (.asc, read whole once per level) with a hole
     let asc = d.join("utm.asc");
     write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
     let utm = scene(d, &asc, Some(UTM16N));
-    let set = open(&utm, Overrides::default(), TileOptions::default());
+    let set = open(&utm, Flags::default(), TileOptions::default());
     for z in [set.zooms.1, set.zooms.1 - 2] {
         assert_seamless(&set, z, "UTM grid");
     }
     // one sample a pixel: a zoom that reads a reduced level and still has two tiles
     let set = open(
         &utm,
-        Overrides::default(),
+        Flags::default(),
         TileOptions {
             supersample: 1,
             ..TileOptions::default()
@@ -166,7 +166,7 @@ fn tiles_join_without_seams() {
     // 512-pixel tiles, magnified past the cells
     let set = open(
         &utm,
-        Overrides::default(),
+        Flags::default(),
         TileOptions {
             tile_size: 512,
             supersample: 1,
@@ -190,7 +190,7 @@ fn tiles_join_without_seams() {
     )
     .unwrap();
     let plain = LoadedScene::load(&plain_toml).unwrap();
-    let set = open(&plain, Overrides::default(), TileOptions::default());
+    let set = open(&plain, Flags::default(), TileOptions::default());
     assert!(matches!(set.scheme, drape::tiles::Scheme::Grid { native: 1 }));
     assert_seamless(&set, 1, "DEM grid");
     // a tiled GeoTIFF in UTM, read window by window at a reduced level
@@ -211,12 +211,12 @@ fn tiles_join_without_seams() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let geotiff = scene(d, &tif, None);
-    let set = open(&geotiff, Overrides::default(), TileOptions::default());
+    let set = open(&geotiff, Flags::default(), TileOptions::default());
     for z in [set.zooms.1, set.zooms.1 - 1, set.zooms.1 - 2] {
         assert_seamless(&set, z, "tiled UTM GeoTIFF");
     }
     // the same tiles from the .asc and from the GeoTIFF: one DEM, two readers
-    let from_asc = open(&utm, Overrides::default(), TileOptions::default());
+    let from_asc = open(&utm, Flags::default(), TileOptions::default());
     let id = {
         let r = set.range(set.zooms.1);
         TileId {

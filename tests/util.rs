@@ -30,6 +30,21 @@ pub fn percentile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Runs the `drape` binary with `args` in `dir` (XDG_RUNTIME_DIR set, as CI sets it).
+pub fn drape(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(args)
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("runs drape")
+}
+
+/// What a run printed on stderr.
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
 /// Renders `p` on `backend` through [`drape::render::render`].
 pub fn render(p: &Prepared, backend: Backend) -> Image {
     drape::render::render(p, backend)

@@ -12,8 +12,10 @@ use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-use drape::pipeline::{prepare, Overrides};
+use drape::pipeline::build;
+use drape::render::Backend;
 use drape::scene::LoadedScene;
+use drape::settings::{Flags, Settings};
 use drape::tiles::{SchemeKind, TileId, TileOptions, TileOutcome, TileSet};
 
 create_exception!(
@@ -27,18 +29,17 @@ fn py_err(e: drape::Error) -> PyErr {
     DrapeError::new_err(e.to_string())
 }
 
-/// The scene a call names: a scene file, else an empty scene for a DEM given alone, else
-/// the embedded default (the command line's rule).
-fn load_scene(scene: Option<&PathBuf>, dem: Option<&PathBuf>) -> Result<LoadedScene, drape::Error> {
-    match (scene, dem) {
-        (Some(p), _) => LoadedScene::load(p),
-        (None, Some(d)) => Ok(LoadedScene::empty(
-            &d.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "surface".into()),
-        )),
-        (None, None) => Ok(LoadedScene::embedded_default()),
-    }
+/// The settings a call asks for: the scene it names (a scene file, else a scene of
+/// flags alone for a DEM given alone, else the embedded default: the command line's rule,
+/// [`LoadedScene::for_command`]) with `flags` over it, checked as the command line's are.
+fn settings(scene: Option<&PathBuf>, flags: &Flags) -> Result<Settings, drape::Error> {
+    let s = LoadedScene::for_command(scene.map(PathBuf::as_path), flags.dem.as_deref(), None)?;
+    Settings::resolve(&s, flags)
+}
+
+/// A named choice given as text (`backend="cpu"`), parsed as the command line parses it.
+fn choice<T: drape::model::Named>(text: &str) -> Result<T, drape::Error> {
+    T::parse_name(text).map_err(drape::Error::Usage)
 }
 
 /// `rgba` (`w x h` pixels, 4 bytes each) as a `(h, w, 4)` uint8 array.
@@ -48,33 +49,23 @@ fn image_array(py: Python<'_>, rgba: Vec<u8>, w: u32, h: u32) -> PyResult<Bound<
     Ok(a.into_pyarray(py))
 }
 
-/// Prepares and renders `scene` with `ov` on `backend`, to 8-bit sRGB RGBA.
-fn render_rgba(scene: &LoadedScene, ov: &Overrides, backend: &str) -> Result<(Vec<u8>, u32, u32), drape::Error> {
-    let backend = match backend {
-        "cpu" => drape::render::Backend::Cpu,
-        "gpu" => drape::render::Backend::Gpu,
-        "auto" => drape::render::Backend::Auto,
-        other => {
-            return Err(drape::Error::Usage(format!(
-                "backend {other:?}: give \"cpu\", \"gpu\" or \"auto\""
-            )))
-        }
-    };
-    let p = prepare(scene, ov)?;
+/// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA.
+fn render_rgba(settings: Settings, backend: Backend) -> Result<(Vec<u8>, u32, u32), drape::Error> {
+    let p = build(settings)?;
     let r = drape::render::render(&p, backend)?;
     let mut rgba = vec![0u8; r.image.pixels.len() * 4];
-    drape::output::rgba8_into(&r.image.pixels, p.options.aov, &mut rgba);
+    drape::output::rgba8_into(&r.image.pixels, p.settings.output.aov, &mut rgba);
     Ok((rgba, r.image.width, r.image.height))
 }
 
-/// The overrides the keyword arguments ask for.
-fn overrides(dem: Option<PathBuf>, size: Option<(u32, u32)>, supersample: Option<u32>, no_layers: bool) -> Overrides {
-    Overrides {
+/// The flags the keyword arguments ask for.
+fn flags(dem: Option<PathBuf>, size: Option<(u32, u32)>, supersample: Option<u32>, no_layers: bool) -> Flags {
+    Flags {
         dem,
         size,
         supersample,
         no_layers,
-        ..Overrides::default()
+        ..Flags::default()
     }
 }
 
@@ -93,8 +84,11 @@ fn render<'py>(
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let (rgba, w, h) = py
         .detach(|| {
-            let s = load_scene(scene.as_ref(), dem.as_ref())?;
-            render_rgba(&s, &overrides(dem, size, supersample, no_layers), backend)
+            let backend = choice::<Backend>(backend)?;
+            render_rgba(
+                settings(scene.as_ref(), &flags(dem, size, supersample, no_layers))?,
+                backend,
+            )
         })
         .map_err(py_err)?;
     image_array(py, rgba, w, h)
@@ -160,18 +154,16 @@ fn render_array<'py>(
                 };
                 let bytes = drape::raster::tiff_writer::encode(w, h, &values, &spec);
                 std::fs::write(&path, bytes).map_err(|e| drape::Error::io(&path, e))?;
-                let mut s = match &scene {
+                let s = match &scene {
                     Some(p) => LoadedScene::load(p)?,
                     None => LoadedScene::empty("array"),
                 };
-                if crs.is_some() {
-                    s.spec.surface.crs = crs.clone();
-                }
-                let ov = Overrides {
+                let f = Flags {
                     cell_size,
-                    ..overrides(Some(path.clone()), size, supersample, no_layers)
+                    crs: crs.clone(),
+                    ..flags(Some(path.clone()), size, supersample, no_layers)
                 };
-                render_rgba(&s, &ov, "cpu")
+                render_rgba(Settings::resolve(&s, &f)?, Backend::Cpu)
             })();
             // the temporary file is the array: say so in messages
             result.map_err(|e| {
@@ -195,8 +187,7 @@ fn legend<'py>(
 ) -> PyResult<Option<Bound<'py, PyArray3<u8>>>> {
     let panel = py
         .detach(|| -> Result<_, drape::Error> {
-            let s = load_scene(scene.as_ref(), dem.as_ref())?;
-            let p = prepare(&s, &overrides(dem, None, None, no_layers))?;
+            let p = build(settings(scene.as_ref(), &flags(dem, None, None, no_layers))?)?;
             drape::legend::legend(&p)
                 .map(|l| drape::legend::draw(&l, (p.camera.width, p.camera.height)))
                 .transpose()
@@ -228,16 +219,11 @@ impl TilePyramid {
         max_tiles: u64,
         no_layers: bool,
     ) -> PyResult<TilePyramid> {
-        let scheme = match scheme.as_deref() {
-            None => None,
-            Some("mercator") => Some(SchemeKind::Mercator),
-            Some("grid") => Some(SchemeKind::Grid),
-            Some(other) => {
-                return Err(DrapeError::new_err(format!(
-                    "scheme {other:?}: give \"mercator\" or \"grid\""
-                )))
-            }
-        };
+        let scheme = scheme
+            .as_deref()
+            .map(choice::<SchemeKind>)
+            .transpose()
+            .map_err(py_err)?;
         if let Some((a, b)) = zoom {
             if a > b || b > drape::tiles::pyramid::MAX_ZOOM {
                 return Err(DrapeError::new_err(format!(
@@ -254,10 +240,7 @@ impl TilePyramid {
             max_tiles,
         };
         let set = py
-            .detach(|| {
-                let s = load_scene(scene.as_ref(), dem.as_ref())?;
-                TileSet::open(&s, &overrides(dem, None, None, no_layers), &opts)
-            })
+            .detach(|| TileSet::open(&settings(scene.as_ref(), &flags(dem, None, None, no_layers))?, &opts))
             .map_err(py_err)?;
         Ok(TilePyramid { set })
     }

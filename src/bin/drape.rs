@@ -7,12 +7,11 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use drape::cli::{
-    BenchArgs, Cli, Command, ExportCommand, GltfArgs, MitsubaArgs, OverlayArg, RenderArgs, ShapeCmdArgs, TilesArgs,
-    ViewArgs,
+    BenchArgs, Cli, Command, ExportCommand, GltfArgs, MitsubaArgs, RenderArgs, ShapeCmdArgs, TilesArgs, ViewArgs,
 };
 use drape::error::EXIT_INTERNAL;
-use drape::pipeline::{prepare, Overrides, Prepared};
-use drape::scene::LoadedScene;
+use drape::pipeline::{build, Prepared};
+use drape::settings::{Flags, Purpose, Settings};
 use drape::shape::OverlayKind;
 use drape::{Error, Result};
 
@@ -53,10 +52,9 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
     use drape::tiles::{TileOutcome, TileSet};
     use rayon::prelude::*;
     let started = Instant::now();
-    let scene = args.surface.load_scene()?;
-    let ov = args.surface.overrides();
+    let settings = args.surface.settings(&args.surface.flags())?;
     let set = with_spinner("fixing the scene for every tile", || {
-        TileSet::open(&scene, &ov, &args.options())
+        TileSet::open(&settings, &args.options())
     })?;
     if args.surface.verbose {
         for n in &set.notes {
@@ -149,9 +147,9 @@ fn with_spinner<T>(msg: &'static str, f: impl FnOnce() -> T) -> T {
     out
 }
 
-/// Prepares the scene behind a spinner; with `verbose`, prints what was built.
-fn prepare_verbose(scene: &LoadedScene, ov: &Overrides, verbose: bool) -> Result<Prepared> {
-    let prepared = with_spinner("preparing surface and layers", || prepare(scene, ov))?;
+/// Builds the settings behind a spinner; with `verbose`, prints what was built.
+fn prepare_verbose(settings: Settings, verbose: bool) -> Result<Prepared> {
+    let prepared = with_spinner("preparing surface and layers", || build(settings))?;
     for w in &prepared.warnings {
         eprintln!("warning: {w}");
     }
@@ -177,21 +175,19 @@ fn print_timings(timings: &[(&str, Duration)], total: Option<Duration>) {
 
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let started = Instant::now();
-    let scene = args.surface.load_scene()?;
-    let selection = drape::render::select(args.backend.into())?;
+    let settings = args.surface.settings(&args.flags())?;
+    let params = match args.overlay {
+        Some(_) => Some(args.shape.checked_params(settings.quality)?),
+        None => None,
+    };
+    let selection = drape::render::select(args.backend)?;
     eprintln!("{}", selection.reason);
-    let mut prepared = prepare_verbose(&scene, &args.overrides(), args.surface.verbose)?;
-    if let Some(kind) = args.overlay {
+    let mut prepared = prepare_verbose(settings, args.surface.verbose)?;
+    if let (Some(kind), Some(params)) = (args.overlay, params) {
         let t = Instant::now();
-        let quality = drape::pipeline::quality::Quality::chosen(args.surface.quality, &scene.spec);
-        let params = args.shape.checked_params(quality)?;
         let maps = with_spinner("shape analysis", || {
-            drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side)
+            drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side())
         });
-        let kind = match kind {
-            OverlayArg::ShapeIndex => OverlayKind::ShapeIndex,
-            OverlayArg::Curvedness => OverlayKind::Curvedness,
-        };
         let c_range = args
             .shape
             .c_range
@@ -211,20 +207,21 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         ProgressStyle::with_template("rendering {bar:40} {pos}/{len} rows {elapsed} (eta {eta})")
             .expect("valid template"),
     );
-    let kind = drape::output::kind_for(&prepared.output)?;
+    let output = prepared.settings.output.path.clone();
+    let aov = prepared.settings.output.aov;
+    let kind = drape::output::kind_for(&output)?;
     let geo = match kind {
-        drape::output::ImageKind::GeoTiff => Some(drape::plan_geotiff::geotags(&prepared, &prepared.output)?),
+        drape::output::ImageKind::GeoTiff => Some(drape::plan_geotiff::geotags(&prepared, &output)?),
         _ => None,
     };
-    let eight_bit =
-        kind == drape::output::ImageKind::Png || (geo.is_some() && prepared.options.aov == drape::image::Aov::Shading);
+    let eight_bit = kind == drape::output::ImageKind::Png || (geo.is_some() && aov == drape::image::Aov::Shading);
     // PNG (or RGBA GeoTIFF) of a DEM on the CPU: shaded band by band straight to 8 bits
     // and written as each band is done
     // the legend goes into PNGs of shading (a GeoTIFF's pixels are the map, an EXR's data)
     let (w, h) = (prepared.camera.width, prepared.camera.height);
     let t = Instant::now();
     let panel = match drape::legend::legend(&prepared) {
-        Some(l) if kind == drape::output::ImageKind::Png && prepared.options.aov == drape::image::Aov::Shading => {
+        Some(l) if kind == drape::output::ImageKind::Png && aov == drape::image::Aov::Shading => {
             Some((drape::legend::draw(&l, (w, h))?, l.place))
         }
         _ => None,
@@ -234,12 +231,12 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
     let direct = if eight_bit && drape::render::renders_rgba8_bands(&prepared, &selection) {
         let made = match &panel {
-            None => drape::output::write_rgba8_bands(&prepared.output, w, h, geo.as_ref(), |band, sink| {
+            None => drape::output::write_rgba8_bands(&output, w, h, geo.as_ref(), |band, sink| {
                 drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
                     .expect("renders_rgba8_bands said it applies")
             }),
             Some((panel, place)) => {
-                drape::legend::write_png_with_panel(&prepared.output, (w, h), panel, *place, |band, sink| {
+                drape::legend::write_png_with_panel(&output, (w, h), panel, *place, |band, sink| {
                     drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
                         .expect("renders_rgba8_bands said it applies")
                 })
@@ -264,11 +261,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             }
             prepared.timings.extend(rendered.timings.iter().copied());
             let t = Instant::now();
-            let aov = prepared.options.aov;
             match (&geo, &panel) {
-                (Some(tags), _) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &prepared.output)?,
+                (Some(tags), _) => drape::plan_geotiff::write_image(&rendered.image, aov, tags, &output)?,
                 (None, Some((panel, place))) => {
-                    drape::legend::write_png_with_panel(&prepared.output, (w, h), panel, *place, |band, sink| {
+                    drape::legend::write_png_with_panel(&output, (w, h), panel, *place, |band, sink| {
                         let mut bytes = Vec::new();
                         for rows in rendered.image.pixels.chunks((band.max(1) * w) as usize) {
                             bytes.resize(rows.len() * 4, 0);
@@ -278,7 +274,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
                         Ok(())
                     })?
                 }
-                (None, None) => drape::output::write_image(&rendered.image, aov, &prepared.output)?,
+                (None, None) => drape::output::write_image(&rendered.image, aov, &output)?,
             }
             prepared.timings.push(("write", t.elapsed()));
             rendered.used
@@ -289,7 +285,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
     println!(
         "wrote {} ({} x {}, {}, {:.2} s)",
-        prepared.output.display(),
+        output.display(),
         prepared.camera.width,
         prepared.camera.height,
         used.name(),
@@ -318,13 +314,12 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let scene = args.surface.load_scene()?;
-    let ov = Overrides {
+    let settings = args.surface.settings(&Flags {
         size: Some(args.size),
-        ..args.surface.overrides()
-    };
+        ..args.surface.flags()
+    })?;
     let t = Instant::now();
-    let p = prepare(&scene, &ov)?;
+    let p = build(settings)?;
     println!(
         "scene: {} x {} px, {} triangles, {} layers (prepared in {:.2} s)",
         p.camera.width,
@@ -339,25 +334,38 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
+#[cfg(not(feature = "viewer"))]
+fn cmd_view(_args: ViewArgs) -> Result<()> {
+    Err(Error::Usage(
+        "drape view: this drape was built without the viewer (the `viewer` feature: winit and egui); build it with `cargo build --release` (the default features) or `cargo build --release --features viewer`".into(),
+    ))
+}
+
+#[cfg(feature = "viewer")]
 fn cmd_view(args: ViewArgs) -> Result<()> {
-    let scene = args.surface.load_scene()?;
-    let ov = Overrides {
+    let settings = args.surface.settings(&Flags {
         size: args.size.or(Some((960, 0))),
-        ..args.surface.overrides()
-    };
-    let prepared = prepare(&scene, &ov)?;
+        ..args.surface.flags()
+    })?;
+    let prepared = build(settings)?;
     let opts = drape::viewer::ViewOptions {
         frames: args.frames,
         screenshot: args.screenshot,
     };
-    drape::viewer::run(prepared, scene, opts)
+    drape::viewer::run(prepared, opts)
 }
 
 /// `drape shape`: S and C of the final shading normals, written as PNG and EXR.
 fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     let started = Instant::now();
-    let scene = args.surface.load_scene()?;
-    let quality = drape::pipeline::quality::Quality::chosen(args.surface.quality, &scene.spec);
+    // the DEM level the analysis grid needs (at most --max-side cells a side)
+    let settings = args.surface.settings(&Flags {
+        purpose: Purpose::Analysis {
+            side: args.shape.max_side(),
+        },
+        ..args.surface.flags()
+    })?;
+    let quality = settings.quality;
     let params = args.shape.checked_params(quality)?;
     if args.surface.verbose && params.estimator == drape::shape::Estimator::Walking {
         eprintln!(
@@ -368,16 +376,11 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
             drape::pipeline::quality::shape_budget(quality)
         );
     }
-    // the DEM level the analysis grid needs (at most --max-side cells a side)
-    let ov = Overrides {
-        analysis_side: Some(args.shape.max_side),
-        ..args.surface.overrides()
-    };
-    let prepared = prepare_verbose(&scene, &ov, args.surface.verbose)?;
+    let prepared = prepare_verbose(settings, args.surface.verbose)?;
     let t_prep = started.elapsed();
     let t = Instant::now();
     let maps = with_spinner("shape analysis", || {
-        drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side)
+        drape::shape::analyse_surface(&prepared.surface, &prepared.stack, &params, args.shape.max_side())
     });
     let t_analyse = t.elapsed();
     let t = Instant::now();
@@ -414,32 +417,24 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     Ok(())
 }
 
-/// Exports read a DEM at full resolution unless `--dem-level` says otherwise: what they
-/// write is the surface, not one view of it.
-fn full_resolution(ov: Overrides) -> Overrides {
-    Overrides {
-        dem_level: ov.dem_level.or(Some(drape::raster::level::DemLevel::Level(0))),
-        ..ov
-    }
-}
-
 /// `drape export gltf`: the bumped surface as glTF 2.0.
 fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
     let started = Instant::now();
-    let scene = args.surface.load_scene()?;
+    // exports read a DEM at full resolution unless --dem-level says otherwise: what they
+    // write is the surface, not one view of it
+    let settings = args.surface.settings(&Flags {
+        purpose: Purpose::Export,
+        ..args.surface.flags()
+    })?;
     let out = args
         .output
         .clone()
-        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}.glb", scene.name)));
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}.glb", settings.scene.name)));
     drape::export::gltf::is_binary(&out)?;
-    if args.max_vertices < 4 {
-        return Err(Error::Usage("--max-vertices must be at least 4".into()));
-    }
-    let ov = full_resolution(args.surface.overrides());
-    let prepared = prepare_verbose(&scene, &ov, args.surface.verbose)?;
+    let prepared = prepare_verbose(settings, args.surface.verbose)?;
     let t_prep = started.elapsed();
     let opts = drape::export::gltf::GltfOptions {
-        max_vertices: args.max_vertices,
+        max_vertices: args.max_vertices as usize,
         max_texture_side: args.max_texture_side as usize,
     };
     let t = Instant::now();
@@ -450,7 +445,7 @@ fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
     let t = Instant::now();
     // the .gltf, its .bin and its textures appear together or not at all
     let staged = drape::output::stage_outputs();
-    let report = drape::export::gltf::write(&prepared, &scene, &content, &out)?;
+    let report = drape::export::gltf::write(&prepared, &content, &out)?;
     staged.commit()?;
     let t_write = t.elapsed();
     if args.timings {
@@ -481,28 +476,23 @@ fn cmd_export_gltf(args: GltfArgs) -> Result<()> {
 /// `drape export mitsuba`: a Mitsuba 3 scene directory, and drape's references.
 fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
     let started = Instant::now();
-    let scene = args.surface.load_scene()?;
+    let user = args.surface.settings(&Flags {
+        size: args.size,
+        purpose: Purpose::Export,
+        ..args.surface.flags()
+    })?;
     let dir = args
         .output
         .clone()
-        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}_mitsuba", scene.name)));
-    if args.max_vertices < 4 || args.spp == Some(0) {
-        return Err(Error::Usage(
-            "--max-vertices must be at least 4 and --spp at least 1".into(),
-        ));
-    }
-    let user = full_resolution(Overrides {
-        size: args.size,
-        ..args.surface.overrides()
-    });
-    let bake = drape::export::mitsuba::bake_overrides(&scene, &user)?;
-    let mut prepared = prepare_verbose(&scene, &bake, args.surface.verbose)?;
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("out/{}_mitsuba", user.scene.name)));
+    let bake = drape::export::mitsuba::bake_settings(&user);
+    let frames_differ = bake.surface.frames != user.surface.frames;
+    let mut prepared = prepare_verbose(bake, args.surface.verbose)?;
+    let ss = prepared.settings.output.supersample.value;
     let opts = drape::export::mitsuba::MitsubaOptions {
-        max_vertices: args.max_vertices,
+        max_vertices: args.max_vertices as usize,
         max_texture_side: args.max_texture_side as usize,
-        spp: args
-            .spp
-            .unwrap_or(prepared.options.supersample * prepared.options.supersample),
+        spp: args.spp.unwrap_or(ss * ss),
         oversample: args.oversample as usize,
     };
     let content = with_spinner("baking the normal map against Mitsuba's frames", || {
@@ -510,7 +500,7 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
     });
     // the scene folder's files (and drape's references) appear together or not at all
     let staged = drape::output::stage_outputs();
-    let written = drape::export::mitsuba::write(&prepared, &scene, &content, &dir, &opts)?;
+    let written = drape::export::mitsuba::write(&prepared, &content, &dir, &opts)?;
     println!(
         "exported {} vertices, {} triangles, normal map {} x {} for a {} x {} view in {:.2} s",
         content.mesh.mesh.positions.len(),
@@ -529,11 +519,10 @@ fn cmd_export_mitsuba(args: MitsubaArgs) -> Result<()> {
         return Ok(());
     }
     // drape's default frames on a mesh (MikkTSpace), for comparison with Mitsuba's
-    let default_frames = (bake.frames != user.frames).then_some(&user);
+    let default_frames = frames_differ.then_some(&user);
     let report = drape::export::mitsuba_reference::write_references(
         &mut prepared,
         &content,
-        &scene,
         default_frames,
         &dir.join("drape"),
     )?;

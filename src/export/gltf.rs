@@ -23,7 +23,6 @@ use json::validation::USize64;
 use super::bake::{bake_normal_map, encode_normal, export_mesh, gltf_frame, texture_size, ExportMesh};
 use crate::grid::Grid;
 use crate::pipeline::Prepared;
-use crate::scene::LoadedScene;
 use crate::surface::Source;
 use crate::{Error, Result};
 
@@ -128,7 +127,8 @@ fn raw(v: serde_json::Value) -> json::Extras {
 }
 
 /// The `extras.drape` record: units, origin, georeference and the scene's parameters.
-fn extras(p: &Prepared, scene: &LoadedScene, c: &GltfContent) -> serde_json::Value {
+fn extras(p: &Prepared, c: &GltfContent) -> serde_json::Value {
+    let scene = &p.settings.scene;
     use serde_json::json;
     let m = &p.shading.material;
     let surface = match &p.surface.source {
@@ -157,7 +157,7 @@ fn extras(p: &Prepared, scene: &LoadedScene, c: &GltfContent) -> serde_json::Val
             "tangent_frames": format!("{:?} (written as per-vertex MikkTSpace tangents; the normal map is baked against them)", p.surface.frames),
         }),
     };
-    let scene_json = toml::from_str::<toml::Value>(scene.text())
+    let scene_json = toml::from_str::<toml::Value>(&scene.text)
         .ok()
         .and_then(|v| serde_json::to_value(v).ok());
     json!({
@@ -202,7 +202,8 @@ pub fn is_binary(path: &Path) -> Result<bool> {
 /// Writes `p` as glTF 2.0 to `path`: `.glb` (one file) or `.gltf` (plus `NAME.bin`,
 /// `NAME_normal.png` and, when data drives Od, `NAME_basecolor.png` next to it). Every
 /// file is written to a temporary name and renamed, side files first.
-pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) -> Result<GltfReport> {
+pub fn write(p: &Prepared, c: &GltfContent, path: &Path) -> Result<GltfReport> {
+    let scene = &p.settings.scene;
     let binary = is_binary(path)?;
     let mesh = &c.mesh.mesh;
     if mesh.triangles.is_empty() {
@@ -224,7 +225,7 @@ pub fn write(p: &Prepared, scene: &LoadedScene, c: &GltfContent, path: &Path) ->
         extras: None,
     });
     b.root.scene = Some(scene_index);
-    b.root.extras = raw(extras(p, scene, c));
+    b.root.extras = raw(extras(p, c));
     let (files, bytes) = b.finish()?;
     Ok(GltfReport {
         files,

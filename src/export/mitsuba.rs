@@ -18,8 +18,8 @@ use glam::{Mat3, Vec3};
 use super::bake::{bake_normal_map, export_mesh, texture_size, ExportMesh};
 use crate::camera::Projection;
 use crate::grid::Grid;
-use crate::pipeline::{drapes_a_mesh, Overrides, Prepared};
-use crate::scene::LoadedScene;
+use crate::pipeline::Prepared;
+use crate::settings::{Chosen, Settings};
 use crate::surface::tangent::{mitsuba_dpdu, mitsuba_frame, FrameMethod};
 use crate::{Error, Result};
 
@@ -151,25 +151,13 @@ fn ply_bytes(mesh: &crate::surface::Mesh) -> Vec<u8> {
 
 /// Writes an RGB float EXR (`values` row-major, row 0 at v = 0).
 pub fn write_rgb_exr(path: &Path, width: usize, height: usize, values: &[Vec3]) -> Result<()> {
-    use exr::prelude::*;
-    crate::output::write_atomic(path, |tmp| {
-        let ch =
-            |name: &str, f: fn(&Vec3) -> f32| AnyChannel::new(name, FlatSamples::F32(values.iter().map(f).collect()));
-        let layer = Layer::new(
-            (width, height),
-            LayerAttributes::named("rgb"),
-            Encoding::FAST_LOSSLESS,
-            AnyChannels::sort(SmallVec::from_vec(vec![
-                ch("R", |v| v.x),
-                ch("G", |v| v.y),
-                ch("B", |v| v.z),
-            ])),
-        );
-        Image::from_layer(layer)
-            .write()
-            .to_file(tmp)
-            .map_err(|e| crate::Error::input(path, format!("cannot write EXR: {e}")))
-    })
+    let channel = |f: fn(&Vec3) -> f32| values.iter().map(f).collect::<Vec<f32>>();
+    let channels = vec![
+        ("R", channel(|v| v.x)),
+        ("G", channel(|v| v.y)),
+        ("B", channel(|v| v.z)),
+    ];
+    crate::output::write_exr(path, (width, height), Some("rgb"), channels, true)
 }
 
 fn xyz(v: Vec3) -> String {
@@ -186,13 +174,7 @@ fn rgb64(v: glam::DVec3) -> String {
 
 /// Writes the scene directory `dir`: `scene.xml`, `mesh.ply`, `normalmap.exr`,
 /// `reflectance.exr` (with data-driven Od) and `check.json`. Returns the files written.
-pub fn write(
-    p: &Prepared,
-    scene: &LoadedScene,
-    c: &MitsubaContent,
-    dir: &Path,
-    opts: &MitsubaOptions,
-) -> Result<Vec<PathBuf>> {
+pub fn write(p: &Prepared, c: &MitsubaContent, dir: &Path, opts: &MitsubaOptions) -> Result<Vec<PathBuf>> {
     let mesh = &c.mesh.mesh;
     if mesh.triangles.is_empty() {
         return Err(Error::msg(format!(
@@ -275,27 +257,23 @@ pub fn write(
             files.push(dir.join(name));
         }
     }
-    put("scene.xml", scene_xml(p, scene, c, opts).as_bytes(), &mut files)?;
-    let check = check_json(p, scene, c);
+    put("scene.xml", scene_xml(p, c, opts).as_bytes(), &mut files)?;
+    let check = check_json(p, c);
     let text = serde_json::to_vec_pretty(&check).map_err(|e| Error::msg(format!("check.json: {e}")))?;
     put("check.json", &text, &mut files)?;
     Ok(files)
 }
 
-/// The overrides the normal map is baked with, from the user's: on a mesh Mitsuba's frames
-/// unless the user chose frames (so drape's `--tangent-frames mitsuba` and Mitsuba agree);
-/// on a DEM the user's (analytic by default: the exact limit of Mitsuba's dp/du frames on
-/// the full-resolution terrain).
-pub fn bake_overrides(scene: &LoadedScene, user: &Overrides) -> Result<Overrides> {
-    let mesh_frames_defaulted = drapes_a_mesh(scene, user)? && user.frames.is_none();
-    Ok(Overrides {
-        frames: if mesh_frames_defaulted {
-            Some(FrameMethod::Mitsuba)
-        } else {
-            user.frames
-        },
-        ..user.clone()
-    })
+/// The settings the normal map is baked with, from the user's: on a mesh Mitsuba's
+/// frames unless the user chose frames (so drape's `--tangent-frames mitsuba` and Mitsuba
+/// agree); on a DEM the user's (analytic by default: the exact limit of Mitsuba's dp/du
+/// frames on the full-resolution terrain).
+pub fn bake_settings(user: &Settings) -> Settings {
+    let mut bake = user.clone();
+    if bake.surface.is_mesh() && !bake.surface.frames.given {
+        bake.surface.frames = Chosen::default(FrameMethod::Mitsuba);
+    }
+    bake
 }
 
 /// The `<sensor>` opening of `p`'s camera. A target one unit ahead of an eye ~1 km away
@@ -328,7 +306,8 @@ fn sensor_xml(cam: &crate::camera::Camera, mesh: &crate::surface::Mesh) -> Strin
 }
 
 /// `scene.xml`: sensor, film, the PLY with the `normalmap` over `diffuse`, the lights.
-fn scene_xml(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent, opts: &MitsubaOptions) -> String {
+fn scene_xml(p: &Prepared, c: &MitsubaContent, opts: &MitsubaOptions) -> String {
+    let scene = &p.settings.scene;
     let mesh = &c.mesh.mesh;
     let cam = &p.camera;
     let m = &p.shading.material;
@@ -403,7 +382,8 @@ fn scene_xml(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent, opts: &Mitsu
 
 /// `check.json`: what Mitsuba has no plugin for (ka, Ia, ks, Os, n) and what the check
 /// needs to know about the export.
-fn check_json(p: &Prepared, scene: &LoadedScene, c: &MitsubaContent) -> serde_json::Value {
+fn check_json(p: &Prepared, c: &MitsubaContent) -> serde_json::Value {
+    let scene = &p.settings.scene;
     let (mesh, nm, cam) = (&c.mesh.mesh, &c.normal_map, &p.camera);
     let m = &p.shading.material;
     let world = p.shading.lighting_world(cam);

@@ -8,11 +8,12 @@ use std::path::{Path, PathBuf};
 use super::mitsuba::MitsubaContent;
 use crate::bench::median;
 use crate::error::Result;
-use crate::image::{Aov, Image, RenderOptions};
+use crate::image::{Aov, Image};
+use crate::model::LegendPlace;
 use crate::perturb::LayerStack;
-use crate::pipeline::{prepare, Overrides, Prepared};
+use crate::pipeline::{build, Prepared};
 use crate::render::{render_with, Selection};
-use crate::scene::LoadedScene;
+use crate::settings::Settings;
 use crate::shade::world_shading_normal;
 use crate::surface::tangent::{FrameMethod, TangentReport};
 use crate::surface::Surface;
@@ -29,21 +30,20 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         face_tangents: 0,
     };
     let surface = Surface::from_mesh(mesh, FrameMethod::Mitsuba, report);
+    let mut settings = p.settings.clone();
+    settings.output.legend = LegendPlace::None;
     Prepared {
+        settings,
         surface,
         stack: LayerStack::baked(c.normal_map.clone()),
         shading: p.shading.clone(),
         camera: p.camera,
-        options: p.options,
-        output: p.output.clone(),
+        plan: p.plan.clone(),
+        view: p.view.clone(),
         notes: Vec::new(),
         warnings: Vec::new(),
         keys: Vec::new(),
-        legend: crate::scene::LegendPlace::None,
         timings: Vec::new(),
-        specs: p.specs.clone(),
-        derivative: p.derivative,
-        dem_renderer: p.dem_renderer,
     }
 }
 
@@ -95,13 +95,12 @@ pub struct ReferenceReport {
 
 /// Writes drape's references into `dir`: the exported scene (`baked_cpu_*`,
 /// `baked_gpu_*`, `masks.exr`), the per-sample composition of `prepared` (`per_sample_*`),
-/// and with `default_frames` the scene prepared with drape's default frames
+/// and with `default_frames` the settings built with drape's default frames
 /// (`default_frames_*`). Radiance and normals as linear EXR.
 pub fn write_references(
     prepared: &mut Prepared,
     content: &MitsubaContent,
-    scene: &LoadedScene,
-    default_frames: Option<&Overrides>,
+    default_frames: Option<&Settings>,
     dir: &Path,
 ) -> Result<ReferenceReport> {
     let mut files = Vec::new();
@@ -129,8 +128,8 @@ pub fn write_references(
         Err(why) => notes.push(format!("no GPU reference ({why})")),
     }
     both_aovs(prepared, &cpu, dir, "per_sample", &mut files)?;
-    if let Some(ov) = default_frames {
-        let mut default = prepare(scene, ov)?;
+    if let Some(settings) = default_frames {
+        let mut default = build(settings.clone())?;
         both_aovs(&mut default, &cpu, dir, "default_frames", &mut files)?;
     }
     Ok(ReferenceReport { files, timing, notes })
@@ -139,16 +138,12 @@ pub fn write_references(
 /// Renders `p` as radiance and as normals with `selection`'s renderer into `dir/{stem}_radiance.exr` and
 /// `dir/{stem}_normal.exr`.
 fn both_aovs(p: &mut Prepared, selection: &Selection, dir: &Path, stem: &str, files: &mut Vec<PathBuf>) -> Result<()> {
-    let keep = p.options;
     for (aov, name) in [(Aov::Shading, "radiance"), (Aov::Normal, "normal")] {
-        p.options = RenderOptions { aov, ..keep };
+        p.settings.output.aov = aov;
         let image = render_with(p, selection, None)?.image;
         put(&image, aov, dir, &format!("{stem}_{name}.exr"), files)?;
     }
-    p.options = RenderOptions {
-        aov: Aov::Shading,
-        ..keep
-    };
+    p.settings.output.aov = Aov::Shading;
     Ok(())
 }
 

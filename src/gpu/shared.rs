@@ -8,8 +8,8 @@ use std::mem::{offset_of, size_of};
 
 /// Lights the shader holds.
 pub const MAX_LIGHTS: usize = 4;
-/// Layers the shader holds.
-pub const MAX_LAYERS: usize = 8;
+/// Layers the shader holds: the one limit CPU and GPU share.
+pub use crate::perturb::MAX_LAYERS;
 
 /// Sentinel for holes and missing data on the GPU (WGSL may assume there is no NaN): a
 /// value is valid when it is greater than `HOLE`.

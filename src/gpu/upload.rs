@@ -248,14 +248,8 @@ fn layer_textures(ctx: &GpuContext, stack: &LayerStack, params: &mut GpuParams) 
             kind: LAYER_MAPS,
             gain: l.gain,
         };
-        let texels: Vec<f32> = l
-            .perturbation
-            .data
-            .iter()
-            .zip(&l.modulation.data)
-            .flat_map(|(d, f)| [d[0], d[1], *f, 0.0])
-            .collect();
-        textures.push(float_texture(ctx, &format!("layer {}", l.name), w, h, 4, &texels)?);
+        let texels: &[f32] = bytemuck::cast_slice(stack.packed_texels(k));
+        textures.push(float_texture(ctx, &format!("layer {}", l.name), w, h, 4, texels)?);
     }
     if let Some(map) = stack.baked_map() {
         let (w, h) = (map.width as u32, map.height as u32);

@@ -14,17 +14,17 @@ use crate::spots::SpotArray;
 #[cfg(target_arch = "x86_64")]
 mod avx;
 
-/// How the height field's derivatives are obtained.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Derivative {
-    /// Closed-form derivative of the Gaussians at each texel centre (the reference).
-    #[default]
-    Analytic,
-    /// Central differences of the sampled array (the seed's way).
-    Central,
-    /// 3x3 Sobel operator on the sampled array.
-    Sobel,
+crate::named_enum! {
+    /// How the height field's derivatives are obtained (`perturbation.derivative`,
+    /// `--derivative`).
+    pub enum Derivative ("derivative", default Analytic) {
+        /// Closed-form derivative of the Gaussians at each texel centre (the reference).
+        Analytic = "analytic",
+        /// Central differences of the sampled array (the seed's way).
+        Central = "central",
+        /// 3x3 Sobel operator on the sampled array.
+        Sobel = "sobel",
+    }
 }
 
 /// The perturbation `(dx, dy)` for a height gradient given in surface coordinates
@@ -237,6 +237,10 @@ struct FilteredRow {
     planes: [Vec<f32>; 3],
 }
 
+/// Most layers drape composes, on the CPU and the GPU alike (the shader holds this many
+/// layer textures): past it spots of that many sizes cannot be told apart anyway.
+pub const MAX_LAYERS: usize = 8;
+
 /// All layers of a scene, kept in a canonical order (descending sigma) so the sum, and
 /// therefore the image, does not depend on the order the layers were listed in.
 #[derive(Clone, Debug, Default)]
@@ -290,6 +294,16 @@ impl LayerStack {
         })
     }
 
+    /// Sets the gains of the layers named (a layer's gain scales its modulation; its
+    /// maps stay).
+    pub fn set_gains<'a>(&mut self, gains: impl IntoIterator<Item = (&'a str, f32)>) {
+        for (name, gain) in gains {
+            if let Some(l) = self.layers.iter_mut().find(|l| l.name == name) {
+                l.gain = gain;
+            }
+        }
+    }
+
     /// A stack that samples one baked tangent-space normal map instead of composing
     /// layers: `normalize(bilinear(map))`, texel centres at (i+0.5)/W, clamped at the
     /// edges — Mitsuba 3's `bitmap` filter under its `normalmap`, so drape can render
@@ -305,6 +319,12 @@ impl LayerStack {
     /// The baked map this stack samples, if it is one ([`LayerStack::baked`]).
     pub fn baked_map(&self) -> Option<&Grid<Vec3>> {
         self.baked.as_ref()
+    }
+
+    /// Layer `k`'s texels packed `[dx, dy, F, 0]` (its perturbation and modulation side by
+    /// side, row-major): what the CPU's lane sampler and the GPU's layer texture read.
+    pub fn packed_texels(&self, k: usize) -> &[[f32; 4]] {
+        &self.packed[k]
     }
 
     /// The layers, largest sigma first.

@@ -8,8 +8,8 @@
 //! the expected error.
 
 use crate::camera::{Camera, Projection};
-use crate::scene::LayerSpec;
-pub use crate::scene::Quality;
+pub use crate::model::Quality;
+use crate::settings::{LayerSettings, Origin, Settings};
 
 /// The perturbation family's analytic maps (a 48-sigma square, p99.9 normal error
 /// against the closed form, degrees): (truncation in sigmas, texels per sigma, error).
@@ -171,6 +171,31 @@ impl QualityPlan {
             self.expected_deg(),
             self.quality.budget_deg()
         ))
+    }
+}
+
+impl QualityPlan {
+    /// Writes the picks into `settings` where nothing was given: the texels per sigma,
+    /// the samples a pixel, and each layer's truncation (the keys then name the planner
+    /// as their origin).
+    pub fn apply_to(&self, settings: &mut Settings) {
+        let by = Origin::Planner(self.quality);
+        if !settings.maps.texels_per_sigma.given {
+            settings.maps.texels_per_sigma.value = self.texels_per_sigma;
+            settings
+                .origins
+                .set(&crate::key!["perturbation", "texels_per_sigma"], by.clone());
+        }
+        if !settings.output.supersample.given {
+            settings.output.supersample.value = self.supersample;
+            settings.origins.set(&crate::key!["output", "supersample"], by.clone());
+        }
+        if let crate::settings::Layers::Given(layers) = &mut settings.layers {
+            for (i, l) in layers.iter_mut().enumerate().filter(|(_, l)| !l.truncate_given) {
+                l.spots.truncate = self.truncate;
+                settings.origins.set(&crate::key!["layers", i, "truncate"], by.clone());
+            }
+        }
     }
 }
 
@@ -347,22 +372,22 @@ pub struct ViewMeasure {
 /// pixel) of least work, `texel_cost x texels + pixels x samples`, whose maps' and
 /// sampling's expected errors add up within the budget; what `fixed` gives is kept. Where
 /// no pair is within the budget, the most samples and maps within 40 % of it.
-pub fn plan(quality: Quality, layers: &[LayerSpec], view: &ViewMeasure, fixed: Fixed) -> QualityPlan {
+pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixed: Fixed) -> QualityPlan {
     let budget = quality.budget_deg();
     let truncate = if quality == Quality::Exact { 6.0 } else { 4.0 };
     let map_error = |t: f64| {
         layers
             .iter()
-            .map(|l| map_error_deg(t, l.truncate.unwrap_or(truncate)))
+            .map(|l| map_error_deg(t, if l.truncate_given { l.spots.truncate } else { truncate }))
             .fold(0.0, f64::max)
     };
     let sigma_px = layers
         .iter()
-        .map(|l| l.sigma * view.pixels_per_metre)
+        .map(|l| l.spots.sigma * view.pixels_per_metre)
         .fold(f64::INFINITY, f64::min);
     let relief = layers
         .iter()
-        .map(|l| l.relief.unwrap_or(2.0) * l.gain.unwrap_or(1.0).abs() as f64)
+        .map(|l| l.spots.relief * l.gain.abs() as f64)
         .fold(0.0, f64::max);
     let sampling = |n: u32| {
         if layers.is_empty() {
@@ -390,7 +415,10 @@ pub fn plan(quality: Quality, layers: &[LayerSpec], view: &ViewMeasure, fixed: F
         None => (4..=64).map(f64::from).collect(),
     };
     // texels at one texel per sigma, summed over the layers' maps
-    let texels_at_one: f64 = layers.iter().map(|l| view.spot_area / (l.sigma * l.sigma)).sum();
+    let texels_at_one: f64 = layers
+        .iter()
+        .map(|l| view.spot_area / (l.spots.sigma * l.spots.sigma))
+        .sum();
     let work = |t: f64, n: u32| view.texel_cost * texels_at_one * t * t + view.pixels * f64::from(n * n);
     // (samples, the bumps' error, the edges' error) for each choice, each computed once
     let sampled: Vec<(u32, f64, f64)> = sample_choices.iter().map(|&n| (n, sampling(n), edge(n))).collect();
@@ -451,7 +479,15 @@ mod tests {
             512,
             512,
         );
-        let layer: LayerSpec = toml::from_str("source = \"slope\"\nsigma = 3.0").expect("a layer");
+        let layer = LayerSettings {
+            name: "slope".into(),
+            source: crate::settings::DataSource::Field(crate::data::Field::Slope),
+            spots: crate::spots::SpotParams::with_sigma(3.0),
+            truncate_given: false,
+            spacing_given: false,
+            gain: 1.0,
+            map: crate::data::Mapping::default(),
+        };
         let bounds = (glam::Vec3::splat(-256.0), glam::Vec3::splat(256.0));
         let per_metre = 1.0 / pixel_world(&cam, bounds);
         // a flat square seen straight down: its spots are squeezed by nothing
@@ -500,7 +536,7 @@ mod tests {
             assert!(p.expected_deg() <= p.quality.budget_deg(), "{}", p.describe());
         }
         let work = |p: &QualityPlan| {
-            let t = p.texels_per_sigma / layer.sigma;
+            let t = p.texels_per_sigma / layer.spots.sigma;
             view.texel_cost * view.spot_area * t * t + view.pixels * f64::from(p.supersample.pow(2))
         };
         assert!(plans.windows(2).all(|w| work(&w[0]) < work(&w[1])), "{plans:?}");
@@ -512,7 +548,7 @@ mod tests {
                     map_error_deg(f64::from(t), 4.0),
                     sampling_error_deg(n, balanced.sigma_px, 2.0),
                 );
-                let cost = view.texel_cost * view.spot_area * (f64::from(t) / layer.sigma).powi(2)
+                let cost = view.texel_cost * view.spot_area * (f64::from(t) / layer.spots.sigma).powi(2)
                     + view.pixels * f64::from(n * n);
                 assert!(
                     m + e > 0.5 || cost >= work(balanced),

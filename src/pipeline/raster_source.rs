@@ -5,141 +5,46 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::data::{Field, Resample, WarpMethod};
+use crate::data::{Class, Field, WarpMethod};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::raster::crs::{Crs, CrsTransform};
 use crate::raster::placement::{ExactWarp, Placement, Side, WarpLattice};
 use crate::raster::{read_raster, GeoRef, Raster, ReadOptions};
-use crate::scene::{ClassSpec, KeyPart, LoadedScene};
+use crate::scene::{key_string, KeyPart};
+use crate::settings::{RasterSource, Settings};
 use crate::surface::{HeightField, Source, Surface};
-
-/// What a scene says about one raster source.
-pub(super) struct RasterRequest<'a> {
-    /// The scene key of the layer or colour (`layers[2]`, `material.color`).
-    pub at: &'a [KeyPart],
-    /// The file, resolved against the scene's folder.
-    pub path: &'a Path,
-    /// The scene's `crs`, overriding the file's.
-    pub crs: Option<&'a str>,
-    /// The scene's class table.
-    pub classes: Option<&'a BTreeMap<String, ClassSpec>>,
-    /// The scene's `resample`.
-    pub resample: Option<Resample>,
-    /// The scene's `warp`.
-    pub warp: Option<WarpMethod>,
-}
-
-/// One class of a categorical layer, for the legend.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Class {
-    /// The code cells hold.
-    pub code: i64,
-    /// The value it becomes (data units).
-    pub value: f64,
-    /// What the legend calls it.
-    pub label: String,
-}
 
 /// Surface points checked per side for overlap with the raster.
 const OVERLAP_PROBES: usize = 64;
 
-/// Reads and places the raster `req` names on `surface`; `classes` gets its class table
-/// (empty for continuous data).
+/// Reads the raster `r` (given at scene key `at`: `layers[2]`, `material.color`) and
+/// places it on `surface`, its classes mapped to their values.
 pub(super) fn raster_field(
-    scene: &LoadedScene,
-    req: &RasterRequest,
+    settings: &Settings,
+    at: &[KeyPart],
+    r: &RasterSource,
     surface: &Surface,
     notes: &mut Vec<String>,
     warnings: &mut Vec<String>,
-    classes: &mut Vec<Class>,
 ) -> Result<Field> {
-    let key = |part: &str| {
-        let mut k = req.at.to_vec();
-        k.push(part.into());
-        k
-    };
-    let mut r = read_raster(req.path, &ReadOptions::default())?;
-    let given_crs = req
-        .crs
-        .map(|c| Crs::from_user(c).map_err(|m| scene.error_at(&key("crs"), m)))
-        .transpose()?;
-    let resample = match (req.classes, req.resample) {
-        (Some(_), Some(Resample::Bilinear)) => {
-            return Err(scene.error_at(
-                &key("resample"),
-                "a categorical raster (classes) is resampled by nearest neighbour: classes cannot be blended",
-            ))
-        }
-        (Some(_), _) => Resample::Nearest,
-        (None, r) => r.unwrap_or_default(),
-    };
+    let mut raster = read_raster(&r.path, &ReadOptions::default())?;
     let mut grid = Grid {
-        width: r.width,
-        height: r.height,
+        width: raster.width,
+        height: raster.height,
         // the cells move into the field; placing reads only the georeference and CRS
-        data: std::mem::take(&mut r.values),
+        data: std::mem::take(&mut raster.values),
     };
-    if let Some(table) = req.classes {
-        *classes = class_table(scene, &key("classes"), table)?;
-        map_classes(req.path, &key_text(req.at), &mut grid, classes)?;
+    if !r.classes.is_empty() {
+        map_classes(&r.path, &key_string(at), &mut grid, &r.classes)?;
     }
-    let placement = place(scene, req, &r, given_crs.as_ref(), surface, notes, warnings)?;
-    notes.push(format!("raster {}: {}", req.path.display(), placement.describe()));
+    let placement = place(settings, at, r, &raster, surface, notes, warnings)?;
+    notes.push(format!("raster {}: {}", r.path.display(), placement.describe()));
     Ok(Field::Raster {
         grid,
         placement,
-        resample,
+        resample: r.resample,
     })
-}
-
-/// `layers[2]` for messages.
-fn key_text(at: &[KeyPart]) -> String {
-    let mut s = String::new();
-    for p in at {
-        match p {
-            KeyPart::Name(k) if s.is_empty() => s.push_str(k),
-            KeyPart::Name(k) => {
-                s.push('.');
-                s.push_str(k);
-            }
-            KeyPart::Index(i) => s.push_str(&format!("[{i}]")),
-        }
-    }
-    s
-}
-
-/// The scene's class table, codes checked to be whole numbers and values finite.
-fn class_table(scene: &LoadedScene, at: &[KeyPart], table: &BTreeMap<String, ClassSpec>) -> Result<Vec<Class>> {
-    if table.is_empty() {
-        return Err(scene.error_at(at, "the class table is empty: list each class code = value"));
-    }
-    let mut out = Vec::new();
-    for (code, spec) in table {
-        let mut k = at.to_vec();
-        k.push(code.as_str().into());
-        let c: i64 = code
-            .trim()
-            .parse()
-            .map_err(|_| scene.error_at(&k, format!("class code {code:?} is not a whole number")))?;
-        if c.unsigned_abs() > 1 << 24 {
-            return Err(scene.error_at(
-                &k,
-                format!("class code {c} is beyond 2^24, where cells cannot tell codes apart"),
-            ));
-        }
-        let value = spec.value();
-        if !value.is_finite() {
-            return Err(scene.error_at(&k, format!("class value must be finite (got {value})")));
-        }
-        out.push(Class {
-            code: c,
-            value,
-            label: spec.label().map_or_else(|| c.to_string(), str::to_string),
-        });
-    }
-    out.sort_by_key(|c| c.code);
-    Ok(out)
 }
 
 /// Replaces each cell's class code with its value; an error names the codes the table
@@ -209,12 +114,10 @@ fn file_crs(keys: Option<&crate::raster::GeoKeys>, prj: Option<&str>, path: &Pat
     }
 }
 
-/// The DEM's CRS: the scene's `surface.crs`, else its file's.
-pub fn dem_crs(scene: &LoadedScene, hf: &HeightField) -> Result<Option<Crs>> {
-    if let Some(c) = &scene.spec.surface.crs {
-        return Crs::from_user(c)
-            .map(Some)
-            .map_err(|m| scene.error_at(&crate::key!["surface", "crs"], m));
+/// The DEM's CRS: the settings' `surface.crs`, else its file's.
+pub fn dem_crs(settings: &Settings, hf: &HeightField) -> Result<Option<Crs>> {
+    if let Some(c) = &settings.surface.crs {
+        return Ok(Some(c.clone()));
     }
     let path = hf.file.as_ref().map_or_else(|| "the DEM".into(), |f| f.path.clone());
     file_crs(
@@ -232,15 +135,16 @@ pub fn to_native(keys: Option<&crate::raster::GeoKeys>) -> f64 {
 
 /// Where the raster lies on the surface.
 fn place(
-    scene: &LoadedScene,
-    req: &RasterRequest,
+    settings: &Settings,
+    at: &[KeyPart],
+    req: &RasterSource,
     r: &Raster,
-    given: Option<&Crs>,
     surface: &Surface,
     notes: &mut Vec<String>,
     warnings: &mut Vec<String>,
 ) -> Result<Placement> {
-    let path = req.path;
+    let path = req.path.as_path();
+    let given = req.crs.as_ref();
     let hf = match &surface.source {
         Source::HeightField(hf) => hf,
         Source::Mesh(_) => {
@@ -276,7 +180,7 @@ fn place(
         size: (r.width, r.height),
         to_native: to_native(r.geokeys.as_ref()),
     };
-    let dem_crs = dem_crs(scene, hf)?;
+    let dem_crs = dem_crs(settings, hf)?;
     let ras_crs = raster_crs(r, path, given)?;
     let kind = |g: &GeoRef| if g.geographic { "degrees" } else { "projected units" };
     let placement = match (&dem_crs, &ras_crs) {
@@ -294,7 +198,7 @@ fn place(
                 s.label,
                 d.label
             ));
-            match req.warp.unwrap_or_default() {
+            match req.warp {
                 WarpMethod::Exact => Placement::Exact(Box::new(exact)),
                 WarpMethod::Lattice => Placement::Lattice(Box::new(WarpLattice::build(&exact))),
             }
@@ -309,7 +213,7 @@ fn place(
                         kind(&dem_geo),
                         if s.is_none() { "it" } else { "the DEM" },
                         if s.is_none() {
-                            format!("{}.crs", key_text(req.at))
+                            format!("{}.crs", key_string(at))
                         } else {
                             "surface.crs".into()
                         }
@@ -321,7 +225,7 @@ fn place(
                     "{} names no CRS: assumed to be {dem_name}'s ({}); set {}.crs if it is not",
                     path.display(),
                     d.label,
-                    key_text(req.at)
+                    key_string(at)
                 )),
                 (None, Some(s)) => warnings.push(format!(
                     "{dem_name} names no CRS: assumed to be {}'s ({}); set surface.crs if it is not",

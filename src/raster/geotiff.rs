@@ -96,7 +96,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
 
     // drape's chunk decoder reads the first band (the elevation or data band), decoding
     // the chunks on every core and reducing them to the level as they come; a file it
-    // cannot read (a compression it lacks, ZSTD) goes to the tiff crate, one core, whole.
+    // cannot read (a compression it lacks) goes to the tiff crate, one core, whole.
     // Separate planes stop after the first plane.
     // With a window, only the chunks under it (of the image or of the overview, `scale`
     // full-resolution cells a pixel), reduced by `f`; the decoded cells' full-resolution

@@ -78,33 +78,6 @@ impl std::str::FromStr for DemLevel {
     }
 }
 
-impl<'de> serde::Deserialize<'de> for DemLevel {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<DemLevel, D::Error> {
-        #[derive(serde::Deserialize)]
-        #[serde(untagged)]
-        enum Raw {
-            Number(i64),
-            Text(String),
-        }
-        match Raw::deserialize(d)? {
-            Raw::Number(n) if (0..=MAX_LEVEL as i64).contains(&n) => Ok(DemLevel::Level(n as u32)),
-            Raw::Number(n) => Err(serde::de::Error::custom(format!(
-                "expected auto or a level 0..={MAX_LEVEL}, got {n}"
-            ))),
-            Raw::Text(t) => t.parse().map_err(serde::de::Error::custom),
-        }
-    }
-}
-
-impl serde::Serialize for DemLevel {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self {
-            DemLevel::Auto => s.serialize_str("auto"),
-            DemLevel::Level(l) => s.serialize_u32(*l),
-        }
-    }
-}
-
 /// Coarsest level drape reads (one cell per 65536² block).
 pub const MAX_LEVEL: u32 = 16;
 

@@ -11,31 +11,28 @@
 
 use glam::{DVec2, Vec2};
 use rayon::prelude::*;
-use serde::Deserialize;
 
 use super::crs::CrsTransform;
 use super::GeoRef;
 
-/// How a raster's cells are interpolated.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Resample {
-    /// Bilinear between the four nearest cells with data (continuous data).
-    #[default]
-    Bilinear,
-    /// The nearest cell (categorical data: classes are never blended).
-    Nearest,
+crate::named_enum! {
+    /// How a raster's cells are interpolated (`resample`).
+    pub enum Resample ("resampling", default Bilinear) {
+        /// Bilinear between the four nearest cells with data (continuous data).
+        Bilinear = "bilinear",
+        /// The nearest cell (categorical data: classes are never blended).
+        Nearest = "nearest",
+    }
 }
 
-/// How surface points are carried into another CRS.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum WarpMethod {
-    /// Exact at a lattice's nodes, bilinear between them (the default).
-    #[default]
-    Lattice,
-    /// Exact at every texel.
-    Exact,
+crate::named_enum! {
+    /// How surface points are carried into another CRS (`warp`).
+    pub enum WarpMethod ("warp method", default Lattice) {
+        /// Exact at a lattice's nodes, bilinear between them (the default).
+        Lattice = "lattice",
+        /// Exact at every texel.
+        Exact = "exact",
+    }
 }
 
 /// Largest position error the lattice may make, in raster cells.

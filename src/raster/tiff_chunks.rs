@@ -1,5 +1,5 @@
 //! A small TIFF chunk decoder: raw strips or tiles, decompressed (none, LZW, Deflate,
-//! PackBits), predictor undone, converted to `f32`.
+//! PackBits, ZSTD through the pure-Rust `ruzstd`), predictor undone, converted to `f32`.
 //!
 //! It exists because `tiff` 0.11.3 fails on some valid LZW files with small tiles
 //! ("no lzw end code found"): decoding each chunk in one call with weezl avoids that.
@@ -336,6 +336,15 @@ fn decompress(data: &[u8], compression: u16, expect: usize) -> Result<Vec<u8>, S
             Ok(out)
         }
         32773 => packbits(data, expect),
+        50000 => {
+            let mut out = Vec::with_capacity(expect);
+            ruzstd::decoding::StreamingDecoder::new(data)
+                .map_err(|e| format!("ZSTD: {e}"))?
+                .take(expect as u64 + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("ZSTD: {e}"))?;
+            Ok(out)
+        }
         other => Err(format!("unsupported TIFF compression {other}")),
     }
 }

@@ -76,7 +76,7 @@ pub struct ColorKey {
     /// The layer's or source's name.
     pub name: String,
     /// Where its data came from (which decides its units).
-    pub source: crate::scene::SourceKind,
+    pub source: crate::model::SourceKind,
     /// The data values at the colour map's two ends, data units.
     pub range: (f64, f64),
 }
@@ -100,6 +100,15 @@ pub struct MaterialField {
 
 /// Names of [`MaterialField`]'s four channels.
 pub const MATERIAL_PARAMETERS: [&str; 4] = ["ka", "kd", "ks", "n"];
+
+/// The name of [`MaterialField`] channel `k` under `brdf`: ka, kd, ks, then n or, for
+/// Cook–Torrance, the roughness.
+pub fn parameter_name(k: usize, brdf: Brdf) -> &'static str {
+    match (k, brdf) {
+        (3, Brdf::CookTorrance) => "roughness",
+        (k, _) => MATERIAL_PARAMETERS[k],
+    }
+}
 
 /// Everything shading needs besides the geometry.
 #[derive(Clone, Debug)]

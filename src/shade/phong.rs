@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 
-pub use crate::scene::Brdf;
+pub use crate::model::Brdf;
 
 /// Surface reflectance parameters (seed Table 2.2).
 #[derive(Clone, Copy, Debug, PartialEq)]

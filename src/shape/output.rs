@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use glam::Vec3;
 
 use super::maps::ShapeMaps;
-use crate::chart::color_bar;
+use crate::canvas::color_bar;
 use crate::colormap::ColorMap;
 use crate::Result;
 
@@ -121,25 +121,6 @@ pub fn curvedness_position(c: f32, range: (f32, f32)) -> f32 {
     } else {
         (c - range.0) / (range.1 - range.0)
     }
-}
-
-fn write_exr(path: &Path, width: usize, height: usize, values: &[f32], name: &str) -> Result<()> {
-    use exr::prelude::*;
-    crate::output::write_atomic(path, |tmp| {
-        let channel = AnyChannel::new("Y", FlatSamples::F32(values.to_vec()));
-        let layer = Layer::new(
-            (width, height),
-            LayerAttributes::named(name),
-            // uncompressed: run-length coding saves nothing on float maps (64.998 MB of
-            // 67.1 MB at 4096²) and costs a pass over them
-            Encoding::UNCOMPRESSED,
-            AnyChannels::sort(SmallVec::from_vec(vec![channel])),
-        );
-        Image::from_layer(layer)
-            .write()
-            .to_file(tmp)
-            .map_err(|e| crate::Error::input(path, format!("cannot write EXR: {e}")))
-    })
 }
 
 /// The palette of a colour-mapped PNG: entry 0 transparent (off the surface), then
@@ -263,7 +244,7 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
         (-1.0, 1.0),
         &s_ticks,
         &[("flat", Vec3::ZERO)],
-    )?;
+    );
     let c_ticks: Vec<(f32, String)> = (0..=4)
         .map(|k| {
             let v = c_range.0 + (c_range.1 - c_range.0) * k as f32 / 4.0;
@@ -277,7 +258,7 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
         c_range,
         &c_ticks,
         &[("flat", Vec3::ZERO)],
-    )?;
+    );
     let files = vec![
         dir.join("shape_index.png"),
         dir.join("curvedness.png"),
@@ -302,8 +283,10 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
             write_png_with_bar(&files[1], maps, &c_pal, c_entry, c_bar)
         },
         || -> Result<()> {
-            write_exr(&files[2], maps.width, maps.height, &maps.shape_index, "shape_index")?;
-            write_exr(&files[3], maps.width, maps.height, &maps.curvedness, "curvedness")
+            let size = (maps.width, maps.height);
+            let y = |values: &[f32]| vec![("Y", values.to_vec())];
+            crate::output::write_exr(&files[2], size, Some("shape_index"), y(&maps.shape_index), false)?;
+            crate::output::write_exr(&files[3], size, Some("curvedness"), y(&maps.curvedness), false)
         },
     );
     pngs?;

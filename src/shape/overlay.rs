@@ -9,13 +9,14 @@ use crate::colormap::ColorMap;
 use crate::grid::Grid;
 use crate::shade::{ColorField, Lighting, Material, Shading};
 
-/// Which analysis map an overlay shows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum OverlayKind {
-    /// Shape index S with the seed's purple-gray-black-gray-cyan map (flats black).
-    ShapeIndex,
-    /// Curvedness C over a range with the black-blue-cyan-white map (flats black).
-    Curvedness,
+crate::named_enum! {
+    /// Which analysis map an overlay shows (`--overlay`).
+    pub enum OverlayKind ("overlay") {
+        /// Shape index S with the seed's purple-gray-black-gray-cyan map (flats black).
+        ShapeIndex = "shape-index",
+        /// Curvedness C over a range with the black-blue-cyan-white map (flats black).
+        Curvedness = "curvedness",
+    }
 }
 
 /// The shading that draws `maps`' S or C on the surface instead of Phong; `c_range` maps

@@ -1,27 +1,28 @@
 //! What the shape analysis is asked to do: estimator, walk, directions, step, flat test.
 
-/// Which principal-curvature estimator to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Estimator {
-    /// The seed's method: kappa(w) = ((N(p + h w) - N(p)) . w) / h along `directions`
-    /// walking directions, k1 = max, k2 = min. Needs no smoothness.
-    #[default]
-    Walking,
-    /// Eigenvalues of the symmetric part of the shape operator dN (dP)^-1, from central
-    /// differences: cheaper, exact on smooth fields, assumes the field is differentiable.
-    ShapeOperator,
+crate::named_enum! {
+    /// Which principal-curvature estimator to use (`--estimator`).
+    pub enum Estimator ("estimator", default Walking) {
+        /// The seed's method: kappa(w) = ((N(p + h w) - N(p)) . w) / h along `directions`
+        /// walking directions, k1 = max, k2 = min. Needs no smoothness.
+        Walking = "walking",
+        /// Eigenvalues of the symmetric part of the shape operator dN (dP)^-1, from
+        /// central differences: cheaper, exact on smooth fields, assumes the field is
+        /// differentiable.
+        ShapeOperator = "shape-operator",
+    }
 }
 
-/// How the walking estimator walks from a texel p along a direction w.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Walk {
-    /// The seed's walk (docs/design.md §6): from p to p + h w, directions over 360 degrees.
-    /// First order: it measures the curvature half a step ahead of p.
-    #[default]
-    Forward,
-    /// From p - h w to p + h w, directions over 180 degrees (kappa(w) = kappa(-w)):
-    /// second order, centred on p.
-    Central,
+crate::named_enum! {
+    /// How the walking estimator walks from a texel p along a direction w (`--walk`).
+    pub enum Walk ("walk", default Forward) {
+        /// The seed's walk (docs/design.md §6): from p to p + h w, directions over 360
+        /// degrees. First order: it measures the curvature half a step ahead of p.
+        Forward = "forward",
+        /// From p - h w to p + h w, directions over 180 degrees (kappa(w) = kappa(-w)):
+        /// second order, centred on p.
+        Central = "central",
+    }
 }
 
 /// Parameters of the analysis.

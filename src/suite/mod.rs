@@ -14,7 +14,6 @@ mod terrain;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::chart::{pareto_chart, Series};
 use crate::{Error, Result};
 
 /// What to run and where the results go.
@@ -140,6 +139,9 @@ pub fn run(opts: &SuiteOptions) -> Result<Vec<Family>> {
             FAMILIES.join(", ")
         )));
     }
+    if !cfg!(feature = "charts") {
+        eprintln!("suite: no charts (this drape was built without the charts feature; cargo build --release --features charts draws them): results.csv and the table only");
+    }
     for (name, run) in runs {
         if !opts.only.is_empty() && !opts.only.iter().any(|f| f == name) {
             continue;
@@ -161,8 +163,17 @@ pub fn run(opts: &SuiteOptions) -> Result<Vec<Family>> {
     Ok(families)
 }
 
+/// `DIR/<family>.png` and `.svg` (a build without the `charts` feature writes only the
+/// CSV and the table).
+#[cfg(not(feature = "charts"))]
+fn chart(_dir: &Path, _f: &Family) -> Result<()> {
+    Ok(())
+}
+
 /// `DIR/<family>.png` and `.svg`.
+#[cfg(feature = "charts")]
 fn chart(dir: &Path, f: &Family) -> Result<()> {
+    use crate::chart::{pareto_chart, Series};
     let mut methods: Vec<&str> = Vec::new();
     for p in &f.points {
         if !methods.contains(&p.method.as_str()) {

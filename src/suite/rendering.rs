@@ -13,26 +13,27 @@ use crate::camera::Camera;
 use crate::export::mitsuba::{content, MitsubaOptions};
 use crate::export::mitsuba_reference::reference;
 use crate::image::{Aov, DemRenderer, Image};
-use crate::pipeline::{prepare, Overrides, Prepared};
+use crate::pipeline::{prepare, Prepared};
 use crate::raster::level::DemLevel;
 use crate::render::{render, Backend};
 use crate::scene::LoadedScene;
+use crate::settings::Flags;
 use crate::Result;
 
 /// The default scene prepared at `side` px, `ss`² samples, DEM level `level`, seen
 /// through `camera` when given (the reference's: a coarser level's bounds would frame
 /// the image a fraction of a pixel differently).
 fn prepared(side: u32, ss: u32, level: u32, camera: Option<&Camera>) -> Result<Prepared> {
-    let ov = Overrides {
+    let flags = Flags {
         size: Some((side, 0)),
         aov: Some(Aov::Normal),
         supersample: Some(ss),
         dem_level: Some(DemLevel::Level(level)),
         // each setting as given, nothing picked for a budget
         quality: Some(crate::pipeline::quality::Quality::Fixed),
-        ..Overrides::default()
+        ..Flags::default()
     };
-    let mut p = prepare(&LoadedScene::embedded_default(), &ov)?;
+    let mut p = prepare(&LoadedScene::embedded_default(), &flags)?;
     if let Some(c) = camera {
         p.camera = *c;
     }
@@ -108,7 +109,7 @@ pub fn run(quick: bool) -> Result<Family> {
     ] {
         let (t, img) = median_time(runs, true, || -> Result<Image> {
             let mut p = prepared(side, 1, 0, cam)?;
-            p.dem_renderer = r;
+            p.settings.dem_renderer = r;
             Ok(render(&p, Backend::Cpu)?.image)
         });
         point(name, "1 sample".into(), t, &img?, false);

@@ -10,9 +10,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::{median_time, Family, Point};
-use crate::pipeline::{prepare, Overrides};
+use crate::pipeline::prepare;
 use crate::render::{render, Backend};
 use crate::scene::{LoadedScene, SceneOrigin};
+use crate::settings::Flags;
 use crate::{Error, Result};
 
 /// Writes an `n`² synthetic terrain (ridges and valleys over a slope) as a 16-bit PNG.
@@ -82,13 +83,13 @@ fn scene(dem: Option<&Path>, layers: usize, segments: usize) -> Result<LoadedSce
 /// Median in-process time to prepare and render `scene` at `size` on the CPU.
 fn time_render(scene: &LoadedScene, size: (u32, u32), runs: usize) -> Result<f64> {
     // one fixed configuration at every size (a quality level would pick per size)
-    let ov = Overrides {
+    let flags = Flags {
         size: Some(size),
         quality: Some(crate::pipeline::quality::Quality::Fixed),
-        ..Overrides::default()
+        ..Flags::default()
     };
     let (t, r) = median_time(runs, true, || -> Result<()> {
-        render(&prepare(scene, &ov)?, Backend::Cpu)?;
+        render(&prepare(scene, &flags)?, Backend::Cpu)?;
         Ok(())
     });
     r.map(|_| t)

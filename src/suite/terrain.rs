@@ -12,10 +12,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use super::{median_time, quantile, Family, Point};
-use crate::pipeline::{prepare, Overrides};
+use crate::pipeline::prepare;
 use crate::raster::{read_raster, ReadOptions};
 use crate::render::{render, Backend};
 use crate::scene::{LoadedScene, SceneOrigin};
+use crate::settings::Flags;
 use crate::{Error, Result};
 
 /// Cell size of the test DEM, metres.
@@ -178,12 +179,12 @@ pub fn run(quick: bool) -> Result<Family> {
     std::fs::write(&scene_path, &text).map_err(|e| Error::io(&scene_path, e))?;
     let scene = LoadedScene::parse(text, scene_path.clone(), SceneOrigin::CommandLine)?;
     // gdaldem shades each cell centre once: so does drape here
-    let ov = Overrides {
+    let flags = Flags {
         size: Some((side as u32, side as u32)),
         quality: Some(crate::pipeline::quality::Quality::Fixed),
-        ..Overrides::default()
+        ..Flags::default()
     };
-    let img = render(&prepare(&scene, &ov)?, Backend::Cpu)?.image;
+    let img = render(&prepare(&scene, &flags)?, Backend::Cpu)?.image;
     let ours: Vec<f64> = img
         .pixels
         .iter()

@@ -292,22 +292,8 @@ impl HeightField {
     /// renormalised where some are holes).
     pub fn gradient_at_uv(&self, uv: Vec2) -> Option<Vec2> {
         let fp = footprint(self.width, self.height, uv);
-        let mut sum = Vec2::ZERO;
-        let mut wsum = 0.0;
-        let mut valid = 0;
-        for k in 0..4 {
-            let idx = fp.index[k];
-            if let Some(g) = self.gradient(idx % self.width, idx / self.width) {
-                sum += g * fp.weight[k];
-                wsum += fp.weight[k];
-                valid += 1;
-            }
-        }
-        // four valid corners: the weights sum to 1 (within an ulp), no division
-        if valid == 4 {
-            return Some(sum);
-        }
-        (wsum > 0.0).then(|| sum / wsum)
+        let g = fp.index.map(|idx| self.gradient(idx % self.width, idx / self.width));
+        crate::grid::valid_corner_mean(g.map(Option::unwrap_or_default), g.map(|g| g.is_some()), fp.weight)
     }
 
     /// Unit shading normal at `uv`, from the full-resolution grid (bilinear gradients).

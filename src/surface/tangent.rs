@@ -8,22 +8,22 @@
 use std::collections::HashMap;
 
 use glam::{Vec2, Vec3, Vec4};
-use serde::Deserialize;
 
 use super::mesh::Mesh;
 
-/// Which tangent frames shading uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum FrameMethod {
-    /// MikkTSpace per vertex, interpolated (the glTF standard; default for mesh files).
-    #[default]
-    Mikktspace,
-    /// Mitsuba 3's `normalmap`: per triangle, `T = normalize(dp/du - N (N . dp/du))` with N
-    /// the interpolated normal, `B = N x T` (dp/dv ignored, always right-handed).
-    Mitsuba,
-    /// The closed-form frame of a heightfield or a generated shape.
-    Analytic,
+crate::named_enum! {
+    /// Which tangent frames shading uses (`surface.frames`, `--tangent-frames`).
+    pub enum FrameMethod ("frame method", default Mikktspace) {
+        /// MikkTSpace per vertex, interpolated (the glTF standard; default for mesh files).
+        Mikktspace = "mikktspace",
+        /// Mitsuba 3's `normalmap`: per triangle, `T = normalize(dp/du - N (N . dp/du))`
+        /// with N the interpolated normal, `B = N x T` (dp/dv ignored, always
+        /// right-handed).
+        Mitsuba = "mitsuba",
+        /// The closed-form frame of a heightfield or a generated shape (DEMs' and
+        /// generated shapes' default).
+        Analytic = "analytic",
+    }
 }
 
 /// What building frames did, for `--verbose`.

@@ -4,31 +4,27 @@
 use std::collections::HashMap;
 
 use glam::{Vec2, Vec3};
-use serde::Deserialize;
 
 use super::mesh_io::RawMesh;
 
-/// How UVs are made for a mesh without them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Projection {
-    /// Each triangle is projected along the axis its normal is closest to, onto one of six
-    /// tiles of a 3 x 2 atlas at one common scale: little stretch, seams between tiles.
-    #[default]
-    Box,
-    /// Straight down the Y axis (u east/+X, v south/+Z).
-    #[serde(rename = "planar_y")]
-    PlanarY,
-    /// Along the X axis (u toward -Z... +Z, v down).
-    #[serde(rename = "planar_x")]
-    PlanarX,
-    /// Along the Z axis (u +X, v down).
-    #[serde(rename = "planar_z")]
-    PlanarZ,
-    /// Longitude/latitude about the bounding-box centre, poles on the Y axis; one seam.
-    Spherical,
-    /// Angle about the Y axis and height; one seam.
-    Cylindrical,
+crate::named_enum! {
+    /// How UVs are made for a mesh without them (`surface.projection`).
+    pub enum Projection ("UV projection", default Box) {
+        /// Each triangle is projected along the axis its normal is closest to, onto one of
+        /// six tiles of a 3 x 2 atlas at one common scale: little stretch, seams between
+        /// tiles.
+        Box = "box",
+        /// Straight down the Y axis (u east/+X, v south/+Z).
+        PlanarY = "planar_y",
+        /// Along the X axis (u toward -Z... +Z, v down).
+        PlanarX = "planar_x",
+        /// Along the Z axis (u +X, v down).
+        PlanarZ = "planar_z",
+        /// Longitude/latitude about the bounding-box centre, poles on the Y axis; one seam.
+        Spherical = "spherical",
+        /// Angle about the Y axis and height; one seam.
+        Cylindrical = "cylindrical",
+    }
 }
 
 /// Fraction of each box tile left empty around it, so filtering does not mix tiles.

@@ -237,36 +237,20 @@ impl PlanView<'_> {
         }
         let at = k * rows.width + i;
         let g = &rows.cells[at..at + rows.width + 2];
-        let corners = [g[0], g[1], g[rows.width], g[rows.width + 1]];
+        let corners = [g[0], g[1], g[rows.width], g[rows.width + 1]].map(Vec2::from);
         // the footprint's weights: at the last row or column the footprint clamps its
         // second corner onto the first with weight 0; here the first corner gets weight 0
         // instead, which gives the same gradient
         let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
-        let sum4 = || {
-            let mut sum = Vec2::ZERO;
-            for c in 0..4 {
-                sum += Vec2::from(corners[c]) * weight[c];
-            }
-            sum
+        let ok = if rows.hole_free {
+            [true; 4]
+        } else {
+            corners.map(|c| !c.x.is_nan())
         };
-        if rows.hole_free {
-            return Some(sum4());
-        }
-        let ok = corners.map(|c| !c[0].is_nan());
-        if ok == [true; 4] {
-            return Some(sum4());
-        }
         if !quad_covers(ok, lx, ly) {
             return None;
         }
-        let (mut sum, mut wsum) = (Vec2::ZERO, 0.0);
-        for c in 0..4 {
-            if ok[c] {
-                sum += Vec2::from(corners[c]) * weight[c];
-                wsum += weight[c];
-            }
-        }
-        (wsum > 0.0).then(|| sum / wsum)
+        crate::grid::valid_corner_mean(corners, ok, weight)
     }
 
     /// The gradient rows image rows `image_rows` (`ss` sample rows each, `width` pixels)

@@ -22,6 +22,7 @@ use rayon::prelude::*;
 use super::pyramid::{self, Scheme};
 use super::TileSet;
 use crate::error::{Error, Result};
+use crate::grid::valid_corner_mean;
 use crate::image::{Aov, SampleSum};
 use crate::perturb::{modulated_normal, perturbation_from_gradient};
 use crate::shade::world_shading_normal;
@@ -309,21 +310,8 @@ impl TileSet {
             return None;
         }
         let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
-        let (mut grad, mut z, mut wsum) = (Vec2::ZERO, 0.0f32, 0.0f32);
-        for k in 0..4 {
-            if ok[k] {
-                grad += Vec2::from(g[k]) * weight[k];
-                z += hf.elevation[at[k]] * weight[k];
-                wsum += weight[k];
-            }
-        }
-        // four valid corners: the weights sum to 1 (within an ulp), no division
-        if ok != [true; 4] {
-            if wsum <= 0.0 {
-                return None;
-            }
-            (grad, z) = (grad / wsum, z / wsum);
-        }
+        let grad = valid_corner_mean(g.map(Vec2::from), ok, weight)?;
+        let z = valid_corner_mean(at.map(|k| hf.elevation[k]), ok, weight)?;
         let true_normal = Vec3::new(-grad.x, 1.0, -grad.y).normalize();
         let uv = if block.needs_uv { self.whole_uv(p) } else { Vec2::ZERO };
         let value = |field: &crate::data::Field| {

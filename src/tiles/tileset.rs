@@ -10,21 +10,23 @@ use super::pyramid::{self, Scheme, TileId, TileRange};
 use crate::colormap::ColorMap;
 use crate::data::Field;
 use crate::error::{Error, Result};
-use crate::pipeline::{LayerKey, Overrides, SurfaceChoice};
+use crate::model::LegendPlace;
+use crate::pipeline::LayerKey;
 use crate::raster::crs::{Crs, CrsTransform};
 use crate::raster::level::{self, LevelChoice, MAX_LEVEL};
 use crate::raster::{GeoRef, Raster, ReadOptions};
-use crate::scene::LoadedScene;
+use crate::settings::{Chosen, Origin, Settings, SurfaceKind};
 use crate::shade::{ColorRule, Lighting, Material};
 use crate::surface::{HeightField, Source, Surface};
 
-/// Which tile scheme a pyramid is asked for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SchemeKind {
-    /// Web Mercator XYZ tiles (georeferenced DEMs).
-    Mercator,
-    /// The DEM's own grid.
-    Grid,
+crate::named_enum! {
+    /// Which tile scheme a pyramid is asked for (`--scheme`).
+    pub enum SchemeKind ("tile scheme") {
+        /// Web Mercator XYZ tiles (EPSG:3857), what web maps show: needs a georeference.
+        Mercator = "mercator",
+        /// The DEM's own grid (a pixel is one cell at the deepest zoom), for any DEM.
+        Grid = "grid",
+    }
 }
 
 /// What a pyramid is asked for.
@@ -199,13 +201,13 @@ const PLAN_SIDE: u32 = 512;
 const PLAN_TEXELS: usize = 1024;
 
 impl TileSet {
-    /// Loads `scene` (with `ov`'s overrides) and fixes what every tile shares: the
-    /// layers' sigmas and truncation, each mapping's bounds over the whole DEM (from
-    /// the level a [`PLAN_SIDE`]-pixel render reads), the colour's, the lights; the
-    /// scheme, zooms and legend. Refuses what tiles cannot show (a mesh, a DEM with no
-    /// place on the Earth for Web Mercator, data-driven ka/kd/ks/n/Os, an oblique
-    /// camera) and a pyramid of more than `opts.max_tiles` tiles.
-    pub fn open(scene: &LoadedScene, ov: &Overrides, opts: &TileOptions) -> Result<TileSet> {
+    /// Loads the settings' DEM and fixes what every tile shares: the layers' sigmas and
+    /// truncation, each mapping's bounds over the whole DEM (from the level a
+    /// [`PLAN_SIDE`]-pixel render reads), the colour's, the lights; the scheme, zooms and
+    /// legend. Refuses what tiles cannot show (a mesh, a DEM with no place on the Earth
+    /// for Web Mercator, data-driven ka/kd/ks/n/Os, an oblique camera) and a pyramid of
+    /// more than `opts.max_tiles` tiles.
+    pub fn open(settings: &Settings, opts: &TileOptions) -> Result<TileSet> {
         if opts.tile_size != 256 && opts.tile_size != 512 {
             return Err(Error::Usage(format!(
                 "--tile-size {}: tiles are 256 or 512 pixels",
@@ -218,56 +220,59 @@ impl TileSet {
                 opts.supersample
             )));
         }
-        if ov.window.is_some() {
-            return Err(Error::Usage(
-                "--window: a tile pyramid covers the whole DEM (its zooms pick the cells each tile reads)".into(),
+        if settings.surface.window.is_some() {
+            return Err(settings.error_at(
+                &crate::key!["surface", "window"],
+                "a tile pyramid covers the whole DEM (its zooms pick the cells each tile reads)",
             ));
         }
-        let (path, embedded) = match crate::pipeline::surface_choice(scene, ov)? {
-            SurfaceChoice::Dem(d) => d,
-            SurfaceChoice::MeshFile(p) => {
+        let (path, embedded) = match &settings.surface.kind {
+            SurfaceKind::Dem(d) => (d.path.clone(), d.embedded),
+            SurfaceKind::MeshFile(p) => {
                 return Err(Error::input(
-                    &p,
+                    p,
                     "is a mesh: map tiles are plan views of a DEM (a surface z(x, y)); use drape render for meshes",
                 ))
             }
-            SurfaceChoice::Shape(k) => {
-                return Err(scene.error_at(
+            SurfaceKind::Shape(k) => {
+                return Err(settings.error_at(
                     &crate::key!["surface", "shape"],
-                    format!("{k:?} is a generated mesh: map tiles are plan views of a DEM"),
+                    format!("{:?} is a generated mesh: map tiles are plan views of a DEM", k.kind),
                 ))
             }
         };
-        let global = Overrides {
-            size: Some((PLAN_SIDE, 0)),
-            supersample: Some(1),
-            dem_level: None,
-            ..ov.clone()
-        };
-        // the whole-DEM pass needs the mappings' bounds, not maps for every spot: at most
-        // PLAN_TEXELS texels a side (bounds from up to that many data samples)
-        let mut coarse = scene.clone();
-        let pert = &mut coarse.spec.perturbation;
-        pert.max_texels = pert.max_texels.min(PLAN_TEXELS);
-        let prepared = crate::pipeline::prepare(&coarse, &global)?;
+        // the whole-DEM pass: a PLAN_SIDE-pixel plan view at one sample a pixel (the
+        // level a --dem-level flag fixes is for images, not this pass); it needs the
+        // mappings' bounds, not maps for every spot: at most PLAN_TEXELS texels a side
+        let mut global = settings.clone();
+        global.output.size = (PLAN_SIDE, 0);
+        global.output.supersample = Chosen::given(1);
+        if matches!(
+            settings.origins.of(&settings.scene, &crate::key!["surface", "level"]),
+            Origin::Flag(_)
+        ) {
+            global.surface.level = Chosen::default(crate::raster::level::DemLevel::Auto);
+        }
+        global.maps.max_texels = global.maps.max_texels.min(PLAN_TEXELS);
+        let prepared = crate::pipeline::build(global)?;
         let Source::HeightField(hf) = &prepared.surface.source else {
             return Err(Error::Internal("a DEM gave no heightfield".into()));
         };
         let shading = &prepared.shading;
         if shading.vary.is_some() || shading.specular_color.is_some() {
-            return Err(scene.error_at(
+            return Err(settings.error_at(
                 &crate::key!["material", "vary"],
                 "map tiles do not yet drive ka, kd, ks, n, roughness or Os from data; drape render does",
             ));
         }
         let down = prepared.camera.forward;
         if down.y > -0.999_999 {
-            return Err(scene.error_at(
+            return Err(settings.error_at(
                 &crate::key!["camera"],
                 "map tiles are plan views: the camera must look straight down (camera.elevation = 90)",
             ));
         }
-        let dem = dem_geometry(scene, hf, &path, embedded, ov)?;
+        let dem = dem_geometry(settings, hf, &path, embedded)?;
         let scheme = match (opts.scheme, dem.referenced) {
             (Some(SchemeKind::Mercator), false) => {
                 return Err(Error::input(
@@ -282,20 +287,19 @@ impl TileSet {
         };
         let mut notes = Vec::new();
         let bounds_lonlat = match scheme {
-            Scheme::Mercator => Some(lonlat_bounds(scene, hf, &dem, &mut notes)?),
+            Scheme::Mercator => Some(lonlat_bounds(settings, hf, &dem, &mut notes)?),
             Scheme::Grid { .. } => None,
         };
         let mut dem = dem;
         if scheme == Scheme::Mercator {
-            dem.from_wgs84 = from_wgs84(scene, hf)?;
+            dem.from_wgs84 = from_wgs84(settings, hf)?;
         }
         let zooms = opts
             .zoom
             .unwrap_or_else(|| default_zooms(scheme, &dem, bounds_lonlat, opts.tile_size));
         let mut layers = Vec::new();
-        for (i, spec) in prepared.specs.iter().enumerate() {
-            let (field, _) =
-                crate::pipeline::layer_data(scene, i, spec, &prepared.surface, &mut Vec::new(), &mut Vec::new())?;
+        for i in 0..prepared.settings.layer_list().len() {
+            let (field, _) = crate::pipeline::layer_field(&prepared.settings, &prepared.surface, i)?;
             let key = prepared.keys[i].clone();
             notes.push(format!(
                 "layer {:?}: sigma {} m, truncated at {} sigma, data {:.4} .. {:.4} over the whole DEM (level {} of it) for every tile",
@@ -310,7 +314,7 @@ impl TileSet {
         }
         let color = match (
             &shading.color,
-            crate::pipeline::color_data_field(scene, &prepared.specs, &prepared.surface)?,
+            crate::pipeline::color_data_field(&prepared.settings, &prepared.surface)?,
         ) {
             (Some(c), Some(field)) => Some(TileColor {
                 field,
@@ -321,10 +325,10 @@ impl TileSet {
             }),
             _ => None,
         };
-        let legend = match prepared.legend {
-            crate::scene::LegendPlace::None => None,
+        let legend = match prepared.settings.output.legend {
+            LegendPlace::None => None,
             _ => crate::legend::legend_of(crate::legend::LegendInputs {
-                place: crate::scene::LegendPlace::Right,
+                place: LegendPlace::Right,
                 camera: &prepared.camera,
                 bounds: prepared.surface.bounds(),
                 keys: &prepared.keys,
@@ -339,7 +343,7 @@ impl TileSet {
             tile_size: opts.tile_size,
             supersample: opts.supersample,
             zooms,
-            name: scene.name.clone(),
+            name: settings.scene.name.clone(),
             bounds_lonlat,
             legend,
             notes,
@@ -588,11 +592,10 @@ fn hf_level(hf: &HeightField, dem: &DemGeometry) -> u32 {
 
 /// How the pyramid reaches the DEM `hf` (the pipeline's whole-DEM read) came from.
 fn dem_geometry(
-    scene: &LoadedScene,
+    settings: &Settings,
     hf: &HeightField,
     path: &Path,
     embedded: Option<&'static [u8]>,
-    ov: &Overrides,
 ) -> Result<DemGeometry> {
     let file = hf
         .file
@@ -632,7 +635,7 @@ fn dem_geometry(
     Ok(DemGeometry {
         path: path.to_path_buf(),
         embedded,
-        read: crate::pipeline::dem_read_options(scene, ov),
+        read: crate::pipeline::dem_read_options(settings),
         cells,
         georef,
         referenced,
@@ -652,8 +655,8 @@ fn wgs84() -> Crs {
 
 /// The DEM's CRS for Web Mercator tiles: the scene's, its file's, or WGS 84 for a
 /// geographic DEM that names none; an error for a projected one that names none.
-fn dem_crs_for_tiles(scene: &LoadedScene, hf: &HeightField) -> Result<Crs> {
-    if let Some(c) = crate::pipeline::dem_crs(scene, hf)? {
+fn dem_crs_for_tiles(settings: &Settings, hf: &HeightField) -> Result<Crs> {
+    if let Some(c) = crate::pipeline::dem_crs(settings, hf)? {
         return Ok(c);
     }
     let path = hf.file.as_ref().map_or_else(PathBuf::new, |f| f.path.clone());
@@ -668,8 +671,8 @@ fn dem_crs_for_tiles(scene: &LoadedScene, hf: &HeightField) -> Result<Crs> {
 
 /// The transform from WGS 84 longitude/latitude to the DEM's CRS, `None` when that is
 /// WGS 84 itself.
-fn from_wgs84(scene: &LoadedScene, hf: &HeightField) -> Result<Option<CrsTransform>> {
-    let crs = dem_crs_for_tiles(scene, hf)?;
+fn from_wgs84(settings: &Settings, hf: &HeightField) -> Result<Option<CrsTransform>> {
+    let crs = dem_crs_for_tiles(settings, hf)?;
     let geo = wgs84();
     Ok((!crs.same_as(&geo)).then(|| CrsTransform::new(&geo, &crs)))
 }
@@ -677,12 +680,12 @@ fn from_wgs84(scene: &LoadedScene, hf: &HeightField) -> Result<Option<CrsTransfo
 /// The DEM's extent as WGS 84 longitude/latitude: its edges, 64 points a side, carried
 /// out of its CRS.
 fn lonlat_bounds(
-    scene: &LoadedScene,
+    settings: &Settings,
     hf: &HeightField,
     dem: &DemGeometry,
     notes: &mut Vec<String>,
 ) -> Result<[f64; 4]> {
-    let crs = dem_crs_for_tiles(scene, hf)?;
+    let crs = dem_crs_for_tiles(settings, hf)?;
     let geo = wgs84();
     let to = (!crs.same_as(&geo)).then(|| CrsTransform::new(&crs, &geo));
     notes.push(format!(

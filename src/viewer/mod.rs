@@ -22,8 +22,8 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::gpu::GpuScene;
 use crate::image::Aov;
-use crate::pipeline::{build_layers, Prepared};
-use crate::scene::LoadedScene;
+use crate::model::LegendPlace;
+use crate::pipeline::{edit_layers, LayerEdit, Prepared};
 use gfx::Gfx;
 use orbit::Orbit;
 use panel::PanelState;
@@ -40,7 +40,6 @@ pub struct ViewOptions {
 /// The run state: the scene, the camera, the panel, and the graphics once the window is up.
 struct App {
     prepared: Prepared,
-    scene_file: LoadedScene,
     opts: ViewOptions,
     gfx: Option<Gfx>,
     orbit: Orbit,
@@ -77,42 +76,60 @@ impl App {
         }
     }
 
-    fn rebuild_layers(&mut self) -> Result<()> {
-        let gfx = self.gfx.as_mut().expect("initialised");
-        let mut specs = self.prepared.specs.clone();
-        // the stack is in descending-sigma order; map back to specs by name
-        for (l, sigma) in self.prepared.stack.layers().iter().zip(&self.panel.sigmas) {
-            if let Some(s) = specs
-                .iter_mut()
-                .find(|s| s.name.as_deref() == Some(l.name.as_str()) || s.sigma == l.sigma)
-            {
-                s.sigma = *sigma;
-            }
+    /// The panel's sigmas and gains (in stack order) as edits of the settings' layers.
+    fn layer_edits(&self) -> Vec<LayerEdit> {
+        let stack = self.prepared.stack.layers();
+        stack
+            .iter()
+            .zip(self.panel.sigmas.iter().zip(&self.panel.gains))
+            .map(|(l, (&sigma, &gain))| LayerEdit {
+                name: l.name.clone(),
+                sigma,
+                gain,
+            })
+            .collect()
+    }
+
+    /// Applies the panel's sigmas and gains when they changed: the settings are edited
+    /// and planned again as `drape render` plans them ([`edit_layers`]), and the layer
+    /// maps rebuilt and uploaded when a sigma or a pick changed. An edit that cannot be
+    /// made (two layers with one sigma) is reported and undone.
+    fn apply_layer_edits(&mut self) -> Result<()> {
+        let edits = self.layer_edits();
+        let unchanged = self
+            .prepared
+            .stack
+            .layers()
+            .iter()
+            .zip(&edits)
+            .all(|(l, e)| l.sigma == e.sigma && l.gain == e.gain);
+        if unchanged {
+            return Ok(());
         }
-        let mut notes = Vec::new();
-        self.prepared.keys.clear();
-        let stack = build_layers(
-            &self.scene_file,
-            &specs,
-            &self.prepared.surface,
-            self.prepared.derivative,
-            &mut notes,
-            &mut Vec::new(),
-            &mut self.prepared.keys,
-        )?;
-        self.prepared.specs = specs;
-        self.prepared.stack = stack;
+        match edit_layers(&mut self.prepared, &edits) {
+            Ok(rebuilt) => {
+                if rebuilt {
+                    let gfx = self.gfx.as_mut().expect("initialised");
+                    let p = &self.prepared;
+                    gfx.scene = GpuScene::new(&gfx.ctx, &p.surface, &p.stack, &p.shading)?;
+                }
+            }
+            Err(e) => eprintln!("error: {e}"),
+        }
         self.panel = PanelState {
             want_screenshot: self.panel.want_screenshot,
             ..PanelState::of(&self.prepared.stack)
         };
-        let p = &self.prepared;
-        gfx.scene = GpuScene::new(&gfx.ctx, &p.surface, &p.stack, &p.shading)?;
         Ok(())
     }
 
-    fn screenshot(&self) -> Result<PathBuf> {
-        let image = self.gfx.as_ref().expect("initialised").screenshot()?;
+    /// Writes what `drape render --backend gpu` renders of the current view: the
+    /// planned samples a pixel (the window shows one a pixel while it is moved).
+    fn screenshot(&mut self) -> Result<PathBuf> {
+        let camera = self.camera();
+        let options = self.prepared.options();
+        let gfx = self.gfx.as_mut().expect("initialised");
+        let image = crate::gpu::render_scene(&gfx.ctx, &mut gfx.scene, &self.prepared.shading, &camera, options)?;
         let path = self
             .opts
             .screenshot
@@ -142,7 +159,7 @@ impl App {
             }
         }
         let inputs = crate::legend::LegendInputs {
-            place: crate::scene::LegendPlace::Right,
+            place: LegendPlace::Right,
             camera,
             bounds: p.surface.bounds(),
             keys: &keys,
@@ -163,9 +180,7 @@ impl App {
     }
 
     fn frame(&mut self) -> Result<()> {
-        if std::mem::take(&mut self.panel.rebuild) {
-            self.rebuild_layers()?;
-        }
+        self.apply_layer_edits()?;
         let camera = self.camera();
         self.update_legend(&camera)?;
         let legend = self.legend.clone();
@@ -305,14 +320,13 @@ impl ApplicationHandler for App {
 
 /// Opens the viewer on a prepared scene; returns when the window closes (or after
 /// `opts.frames` frames).
-pub fn run(prepared: Prepared, scene_file: LoadedScene, opts: ViewOptions) -> Result<()> {
+pub fn run(prepared: Prepared, opts: ViewOptions) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| Error::Window(format!("cannot open a window (no display?): {e}")))?;
     let (lo, hi) = prepared.surface.mesh().bounds();
     let orbit = Orbit::from_camera(&prepared.camera, (lo + hi) * 0.5);
     let mut app = App {
         panel: PanelState::of(&prepared.stack),
         prepared,
-        scene_file,
         opts,
         gfx: None,
         orbit,

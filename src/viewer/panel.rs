@@ -15,8 +15,6 @@ pub struct PanelState {
     pub gains: Vec<f32>,
     /// Sigma per layer, in stack order.
     pub sigmas: Vec<f64>,
-    /// A sigma changed: the layer maps must be rebuilt.
-    pub rebuild: bool,
     /// Save the offscreen image after the next frame.
     pub want_screenshot: bool,
 }
@@ -82,9 +80,6 @@ fn layer_controls(ui: &mut egui::Ui, state: &mut PanelState, names: &[String]) {
                 .prefix("sigma ")
                 .range(1e-6..=1e9),
         );
-        if state.sigmas[k] != before {
-            state.rebuild = true;
-        }
     }
 }
 
