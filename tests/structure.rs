@@ -319,6 +319,47 @@ fn the_domain_modules_import_no_file_format() {
     }
 }
 
+/// The viewer (winit, egui) and the charts (plotters) are features: a build without the
+/// default features, and the Python package, link neither.
+#[test]
+fn the_headless_build_and_the_python_package_link_no_viewer_and_no_charts() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    for args in [
+        vec![
+            "tree",
+            "-p",
+            "drape",
+            "--no-default-features",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+        ],
+        vec!["tree", "-p", "drape-python", "-e", "normal", "--prefix", "none"],
+        vec!["tree", "-p", "drape", "-e", "normal", "--prefix", "none"],
+    ] {
+        let o = std::process::Command::new(&cargo)
+            .args(&args)
+            .arg("--offline")
+            .current_dir(repo())
+            .output()
+            .expect("runs cargo tree");
+        assert!(
+            o.status.success(),
+            "cargo {args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let tree = String::from_utf8_lossy(&o.stdout);
+        let has = |name: &str| tree.lines().any(|l| l.starts_with(&format!("{name} v")));
+        let headless = args.contains(&"--no-default-features") || args.contains(&"drape-python");
+        for name in ["winit", "egui", "egui-wgpu", "egui-winit", "plotters"] {
+            assert_eq!(has(name), !headless, "cargo {args:?}: {name}");
+        }
+        // no C compiler needed for any build: no -sys crate that compiles C
+        assert!(!has("zstd-sys"), "cargo {args:?}: zstd-sys");
+    }
+}
+
 /// docs/scene.md is the scene file's reference: every key the file format has
 /// (`src/scene/spec.rs`) and every colour map is in it.
 #[test]

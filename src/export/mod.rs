@@ -5,6 +5,7 @@
 
 pub mod bake;
 pub mod gltf;
+mod gltf_builder;
 pub mod mitsuba;
 pub mod mitsuba_reference;
 

@@ -10,9 +10,10 @@
 //! ([`render`]). Nothing a sample computes depends on which tile it is in, so a block of
 //! tiles rendered one by one is bit for bit the block rendered as one image.
 //!
-//! [`pyramid`] is the tile arithmetic; [`page`] writes `tiles.json`, `index.html` (with
-//! Leaflet, vendored) and `legend.png`.
+//! [`pyramid`] is the tile arithmetic; `dem` how the DEM's cells and CRS are reached;
+//! [`page`] writes `tiles.json`, `index.html` (with Leaflet, vendored) and `legend.png`.
 
+mod dem;
 pub mod page;
 pub mod pyramid;
 pub mod render;

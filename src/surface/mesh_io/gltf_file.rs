@@ -1,213 +1,14 @@
-//! Mesh files: Wavefront OBJ (through tobj) and glTF 2.0 `.gltf`/`.glb` (through the gltf
-//! crate), read into one [`RawMesh`]: positions, optional normals and UVs, triangles.
+//! glTF 2.0 (`.gltf`, `.glb`) through the gltf crate: every accessor, view, buffer and
+//! node checked before the crate reads it, then every triangle primitive of the default
+//! scene with its node transforms.
 
 use std::path::{Component, Path};
 
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use gltf::mesh::Mode;
 
+use super::RawMesh;
 use crate::error::{Error, Result};
-
-/// Largest mesh accepted, in triangles.
-pub const MAX_TRIANGLES: usize = 50_000_000;
-
-/// A mesh as read from a file, before normals, UVs and tangents are completed.
-#[derive(Clone, Debug, Default)]
-pub struct RawMesh {
-    /// Positions, metres (node transforms applied).
-    pub positions: Vec<Vec3>,
-    /// Per-vertex normals, when the file has them for every vertex.
-    pub normals: Option<Vec<Vec3>>,
-    /// Per-vertex UVs (glTF convention, v down the image), when the file has them.
-    pub uvs: Option<Vec<Vec2>>,
-    /// Triangles (indices into the vertex arrays).
-    pub triangles: Vec<[u32; 3]>,
-}
-
-/// Largest vertex coordinate accepted (its square and products stay finite in f32).
-pub const MAX_COORDINATE: f32 = 1e18;
-
-/// Smallest extent (the bounding box's longest side) a mesh may have: products of its
-/// edges stay normal f32 numbers.
-pub const MIN_EXTENT: f32 = 1e-18;
-
-impl RawMesh {
-    /// Checks indices and values; names `path` in the error.
-    pub fn validate(&self, path: &Path) -> Result<()> {
-        let n = self.positions.len();
-        if self.triangles.is_empty() {
-            return Err(Error::input(path, "the mesh has no triangles"));
-        }
-        if self.triangles.len() > MAX_TRIANGLES {
-            return Err(Error::input(
-                path,
-                format!(
-                    "{} triangles is more than the limit of {MAX_TRIANGLES}",
-                    self.triangles.len()
-                ),
-            ));
-        }
-        if let Some((k, t)) = self
-            .triangles
-            .iter()
-            .enumerate()
-            .find(|(_, t)| t.iter().any(|&i| i as usize >= n))
-        {
-            return Err(Error::input(
-                path,
-                format!(
-                    "triangle {k} uses vertex {} but the mesh has {n} vertices",
-                    t.iter().max().unwrap()
-                ),
-            ));
-        }
-        if let Some(k) = self.positions.iter().position(|p| !p.is_finite()) {
-            return Err(Error::input(
-                path,
-                format!("vertex {k} has a non-finite position {}", self.positions[k]),
-            ));
-        }
-        // squared lengths and cross products of f32 coordinates past 1e18 overflow, and a
-        // mesh whose used vertices all sit at one point has no surface to drape
-        if let Some(k) = self
-            .positions
-            .iter()
-            .position(|p| p.abs().max_element() > MAX_COORDINATE)
-        {
-            return Err(Error::input(
-                path,
-                format!(
-                    "vertex {k} at {} lies beyond {MAX_COORDINATE:e} (in any unit): rescale the mesh",
-                    self.positions[k]
-                ),
-            ));
-        }
-        let (lo, hi) = self
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&i| self.positions[i as usize])
-            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p), hi.max(p))
-            });
-        let size = (hi - lo).max_element();
-        if size.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-            return Err(Error::input(
-                path,
-                format!("every vertex the triangles use is at one point, {lo}"),
-            ));
-        }
-        if size < MIN_EXTENT {
-            return Err(Error::input(
-                path,
-                format!("the mesh spans only {size:e} (in any unit; at least {MIN_EXTENT:e} is needed for f32 areas): rescale it"),
-            ));
-        }
-        for (what, len) in [
-            ("normals", self.normals.as_ref().map(Vec::len)),
-            ("texture coordinates", self.uvs.as_ref().map(Vec::len)),
-        ] {
-            if let Some(l) = len {
-                if l != n {
-                    return Err(Error::input(path, format!("{l} {what} for {n} vertices")));
-                }
-            }
-        }
-        if let Some(uvs) = &self.uvs {
-            if let Some(k) = uvs.iter().position(|u| !u.is_finite()) {
-                return Err(Error::input(
-                    path,
-                    format!("vertex {k} has non-finite texture coordinates"),
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Reads an OBJ or glTF mesh, chosen by extension (`.obj`, `.gltf`, `.glb`) or magic.
-pub fn read_mesh(path: &Path) -> Result<RawMesh> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    if bytes.is_empty() {
-        return Err(Error::input(path, "file is empty"));
-    }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let mesh = if bytes.starts_with(b"glTF") || ext == "glb" || ext == "gltf" {
-        // every accessor is checked before the gltf crate reads it; should the crate still
-        // panic on something unchecked, the file is named as the cause
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_gltf(path, &bytes))).map_err(|p| {
-            let why = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_default();
-            Error::input(path, format!("the glTF reader failed on this file ({why})"))
-        })??
-    } else if ext == "obj" {
-        read_obj(path, &bytes)?
-    } else {
-        return Err(Error::input(path, "unknown mesh format (expected .obj, .gltf or .glb)"));
-    };
-    mesh.validate(path)?;
-    Ok(mesh)
-}
-
-/// OBJ through tobj: every object and group, faces triangulated, one index per vertex.
-/// Normals and UVs are kept only when every vertex has them.
-fn read_obj(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    check_obj_indices(bytes).map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
-    let mut reader = std::io::BufReader::new(bytes);
-    // Materials are not used: never open .mtl files.
-    let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-        .map_err(|e| Error::input(path, format!("invalid OBJ: {e}")))?;
-    let mut mesh = RawMesh::default();
-    let mut normals = Vec::new();
-    let mut uvs = Vec::new();
-    let (mut all_normals, mut all_uvs) = (true, true);
-    for m in &models {
-        let msh = &m.mesh;
-        let base = mesh.positions.len() as u32;
-        let nv = msh.positions.len() / 3;
-        mesh.positions
-            .extend(msh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])));
-        if msh.normals.len() == nv * 3 {
-            normals.extend(msh.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2])));
-        } else {
-            all_normals = false;
-        }
-        if msh.texcoords.len() == nv * 2 {
-            // OBJ's v grows up the image; glTF's (drape's) grows down.
-            uvs.extend(msh.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])));
-        } else {
-            all_uvs = false;
-        }
-        if !msh.indices.len().is_multiple_of(3) {
-            return Err(Error::input(
-                path,
-                format!("object {:?}: faces did not triangulate", m.name),
-            ));
-        }
-        for t in msh.indices.chunks_exact(3) {
-            mesh.triangles.push([base + t[0], base + t[1], base + t[2]]);
-        }
-    }
-    if mesh.positions.is_empty() {
-        return Err(Error::input(path, "OBJ has no vertices"));
-    }
-    mesh.normals = all_normals.then_some(normals);
-    mesh.uvs = all_uvs.then_some(uvs);
-    Ok(mesh)
-}
 
 /// True for a relative URI that stays inside the glTF's folder.
 fn safe_relative_uri(uri: &str) -> bool {
@@ -222,9 +23,56 @@ fn safe_relative_uri(uri: &str) -> bool {
         .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
+/// The bytes of every buffer of `doc`: the GLB's binary chunk (`blob`), a base64 data URI,
+/// or a file beside the glTF (`base`, its folder; a URI that leaves it, is absolute or
+/// has a scheme is refused). Each is zero-padded to a multiple of 4 bytes, as glTF
+/// aligns accessors.
+fn load_buffers(
+    doc: &gltf::Document,
+    base: &Path,
+    mut blob: Option<Vec<u8>>,
+) -> std::result::Result<Vec<Vec<u8>>, String> {
+    use base64::Engine;
+    let mut out = Vec::new();
+    for b in doc.buffers() {
+        let i = b.index();
+        let mut data = match b.source() {
+            gltf::buffer::Source::Bin => blob
+                .take()
+                .ok_or_else(|| format!("buffer {i} refers to the binary chunk, which the file does not have"))?,
+            gltf::buffer::Source::Uri(uri) => match uri.strip_prefix("data:") {
+                Some(rest) => {
+                    let (_, encoded) = rest
+                        .split_once(";base64,")
+                        .ok_or_else(|| format!("buffer {i}: a data URI must be base64 (data:...;base64,...)"))?;
+                    base64::engine::general_purpose::STANDARD
+                        .decode(encoded)
+                        .map_err(|e| format!("buffer {i}: its data URI is not base64: {e}"))?
+                }
+                None => {
+                    let decoded = urlencoding::decode(uri)
+                        .map_err(|_| format!("buffer {i} has a URI whose percent-escapes are not UTF-8 text"))?;
+                    if !safe_relative_uri(uri) {
+                        return Err(format!(
+                            "buffer {i} has URI {uri:?}, which leaves the file's folder or is absolute; drape only reads buffers beside the file"
+                        ));
+                    }
+                    let file = base.join(decoded.as_ref());
+                    std::fs::read(&file).map_err(|e| format!("buffer {i}: {}: {e}", file.display()))?
+                }
+            },
+        };
+        while !data.len().is_multiple_of(4) {
+            data.push(0);
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
 /// Reads float vectors of `N` components from an accessor of any component type allowed
 /// by glTF and KHR_mesh_quantization (normalized integers are mapped to -1..1 / 0..1).
-fn read_floats<const N: usize>(accessor: gltf::Accessor, buffers: &[gltf::buffer::Data]) -> Option<Vec<[f32; N]>>
+fn read_floats<const N: usize>(accessor: gltf::Accessor, buffers: &[Vec<u8>]) -> Option<Vec<[f32; N]>>
 where
     [f32; N]: gltf::accessor::Item,
     [i8; N]: gltf::accessor::Item,
@@ -233,7 +81,7 @@ where
     [u16; N]: gltf::accessor::Item,
 {
     use gltf::accessor::{DataType, Iter};
-    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
+    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d[..]);
     let norm = accessor.normalized();
     macro_rules! ints {
         ($t:ty, $scale:expr, $min:expr) => {
@@ -274,7 +122,7 @@ const BYTES_PER_LOADED_VERTEX: u64 = 64;
 fn check_accessor(
     acc: &gltf::Accessor,
     want: gltf::accessor::Dimensions,
-    buffers: &[gltf::buffer::Data],
+    buffers: &[Vec<u8>],
     budget: u64,
 ) -> std::result::Result<(), String> {
     if acc.dimensions() != want {
@@ -329,7 +177,7 @@ fn check_accessor(
             view.length()
         ));
     }
-    let have = buffers.get(view.buffer().index()).map_or(0, |b| b.0.len() as u64);
+    let have = buffers.get(view.buffer().index()).map_or(0, |b| b.len() as u64);
     if (view.offset() as u64).saturating_add(view.length() as u64) > have {
         return Err(format!(
             "buffer view {} ends at byte {}, past the {have} bytes of buffer {}",
@@ -427,46 +275,7 @@ fn check_glb_header(bytes: &[u8]) -> std::result::Result<(), String> {
     Ok(())
 }
 
-/// The face indices of an OBJ checked as tobj will resolve them, before it does: 0 is no
-/// index, a relative (negative) index may not reach before the first element read so
-/// far, and none may be past 2^31 (tobj multiplies indices by 3 unchecked: fuzzing found
-/// a relative texture index that overflowed there). `Err` names the line.
-fn check_obj_indices(bytes: &[u8]) -> std::result::Result<(), String> {
-    let text = String::from_utf8_lossy(bytes);
-    let mut counts = [0usize; 3];
-    for (line_no, line) in text.lines().enumerate() {
-        let mut words = line.split_whitespace();
-        match words.next() {
-            Some("v") => counts[0] += 1,
-            Some("vt") => counts[1] += 1,
-            Some("vn") => counts[2] += 1,
-            Some("f") | Some("l") | Some("p") => {
-                for corner in words {
-                    for (k, part) in corner.split('/').enumerate().take(3) {
-                        let Ok(i) = part.parse::<i64>() else { continue };
-                        let what = ["vertex", "texture coordinate", "normal"][k];
-                        let fine = match i {
-                            0 => false,
-                            i if i < 0 => i.unsigned_abs() as usize <= counts[k],
-                            i => i <= 1 << 31,
-                        };
-                        if !fine {
-                            return Err(format!(
-                                "line {}: {what} index {i} refers to no {what} ({} read so far; OBJ indices start at 1, negative ones count back)",
-                                line_no + 1,
-                                counts[k]
-                            ));
-                        }
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-    Ok(())
-}
-
-fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
+pub(super) fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let bad = |m: String| Error::input(path, m);
     check_glb_header(bytes).map_err(|m| bad(format!("invalid glTF: {m}")))?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| bad(format!("invalid glTF: {e}")))?;
@@ -495,27 +304,8 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
     let _ = quantized;
     check_primitive_references(&root).map_err(bad)?;
     let doc = gltf::Document::from_json(root).map_err(|e| bad(format!("invalid glTF: {e}")))?;
-    for b in doc.buffers() {
-        if let gltf::buffer::Source::Uri(uri) = b.source() {
-            // the gltf crate percent-decodes a URI and unwraps the result as UTF-8
-            // (gltf 1.4.1 import.rs:50): a %XX escape that is not UTF-8 would panic there
-            if urlencoding::decode(uri).is_err() {
-                return Err(bad(format!(
-                    "buffer {} has a URI whose percent-escapes are not UTF-8 text",
-                    b.index()
-                )));
-            }
-            if !uri.starts_with("data:") && !safe_relative_uri(uri) {
-                return Err(bad(format!(
-                    "buffer {} has URI {uri:?}, which leaves the file's folder or is absolute; drape only reads buffers beside the file",
-                    b.index()
-                )));
-            }
-        }
-    }
     let base = path.parent().unwrap_or(Path::new("."));
-    let buffers =
-        gltf::import_buffers(&doc, Some(base), blob).map_err(|e| bad(format!("cannot load glTF buffers: {e}")))?;
+    let buffers = load_buffers(&doc, base, blob).map_err(bad)?;
 
     // read once (it reads /proc/meminfo), not per accessor
     let budget = crate::budget::budget(None);
@@ -597,7 +387,7 @@ fn read_gltf(path: &Path, bytes: &[u8]) -> Result<RawMesh> {
             }
             let indices: Vec<u32> = match prim.indices() {
                 Some(acc) => {
-                    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
+                    let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d[..]);
                     let it = match acc.data_type() {
                         gltf::accessor::DataType::U8 => {
                             gltf::accessor::Iter::<u8>::new(acc.clone(), get).map(|i| i.map(u32::from).collect())
