@@ -308,8 +308,13 @@ fn cmd_bench(args: BenchArgs) -> Result<()> {
             println!("{line}");
         }
         println!(
-            "wrote {}/results.csv and a chart per family (.png, .svg) in {:.0} s",
+            "wrote {}/results.csv{} in {:.0} s",
             opts.out.display(),
+            if cfg!(feature = "charts") {
+                " and a chart per family (.png, .svg)"
+            } else {
+                " (no charts: built without the charts feature)"
+            },
             t.elapsed().as_secs_f64()
         );
         return Ok(());
