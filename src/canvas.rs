@@ -148,26 +148,33 @@ impl Canvas {
 
     /// Draws `text` at `size` pixels with its anchor at `(x, y)` (baseline at
     /// `y + size / 2`), anti-aliased in `c`.
-    pub fn text(&mut self, text: &str, (x, y): (i32, i32), size: f32, c: Rgb) {
-        let font = font();
-        let scaled = font.as_scaled(size);
-        let baseline = y as f32 + size / 2.0;
-        let mut caret = x as f32;
-        let mut prev = None;
-        for ch in text.chars() {
-            let id = scaled.glyph_id(ch);
-            if let Some(p) = prev {
-                caret += scaled.kern(p, id);
-            }
-            prev = Some(id);
-            let glyph = id.with_scale_and_position(size, point(caret, baseline));
-            if let Some(outline) = font.outline_glyph(glyph) {
-                let b = outline.px_bounds();
-                outline.draw(|gx, gy, cover| {
-                    self.blend(b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32, c, cover);
-                });
-            }
-            caret += scaled.h_advance(id);
+    pub fn text(&mut self, text: &str, at: (i32, i32), size: f32, c: Rgb) {
+        each_glyph(text, at, size, |outline| {
+            let b = outline.px_bounds();
+            outline.draw(|gx, gy, cover| {
+                self.blend(b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32, c, cover);
+            });
+        });
+    }
+
+    /// The box `text` inks when drawn at `size` pixels with its anchor at `at`:
+    /// `[x0, y0, x1, y1]`, pixels, `x1` and `y1` exclusive (the union of the glyphs'
+    /// pixel bounds; an empty box at the anchor for blank text).
+    pub fn text_box(text: &str, at: (i32, i32), size: f32) -> [i32; 4] {
+        let mut b = [i32::MAX, i32::MAX, i32::MIN, i32::MIN];
+        each_glyph(text, at, size, |outline| {
+            let r = outline.px_bounds();
+            b = [
+                b[0].min(r.min.x as i32),
+                b[1].min(r.min.y as i32),
+                b[2].max(r.max.x.ceil() as i32),
+                b[3].max(r.max.y.ceil() as i32),
+            ];
+        });
+        if b[0] > b[2] {
+            [at.0, at.1, at.0, at.1]
+        } else {
+            b
         }
     }
 
@@ -191,6 +198,27 @@ impl Canvas {
     /// The canvas as an `image` RGB image.
     pub fn into_image(self) -> image::RgbImage {
         image::RgbImage::from_raw(self.width, self.height, self.rgb).expect("the canvas holds its pixels")
+    }
+}
+
+/// Hands each inked glyph of `text`, set at `size` pixels with its anchor at `(x, y)`
+/// (baseline at `y + size / 2`), kerned and at its sub-pixel advance, to `each`.
+fn each_glyph(text: &str, (x, y): (i32, i32), size: f32, mut each: impl FnMut(&ab_glyph::OutlinedGlyph)) {
+    let font = font();
+    let scaled = font.as_scaled(size);
+    let baseline = y as f32 + size / 2.0;
+    let mut caret = x as f32;
+    let mut prev = None;
+    for ch in text.chars() {
+        let id = scaled.glyph_id(ch);
+        if let Some(p) = prev {
+            caret += scaled.kern(p, id);
+        }
+        prev = Some(id);
+        if let Some(outline) = font.outline_glyph(id.with_scale_and_position(size, point(caret, baseline))) {
+            each(&outline);
+        }
+        caret += scaled.h_advance(id);
     }
 }
 

@@ -21,7 +21,34 @@ pub const NAMES: &[&str] = &[
     "shape_index",
     "curvedness",
     "copper_gold",
+    "terrain_hue",
 ];
+
+/// OKLab lightness of [`ColorMap::named`]`("terrain_hue")`: about the default grey
+/// Od 0.7's (0.89), a little darker so that its chroma stays in the sRGB gamut.
+pub const TERRAIN_HUE_LIGHTNESS: f64 = 0.84;
+
+/// Relative luminance (CIE Y, linear) of every `terrain_hue` entry: L* 82.
+pub const TERRAIN_HUE_LUMINANCE: f64 = 0.6;
+
+/// OKLab chroma of `terrain_hue`: the most its hues (155 to 65 degrees) keep in gamut
+/// at [`TERRAIN_HUE_LIGHTNESS`].
+pub const TERRAIN_HUE_CHROMA: f64 = 0.085;
+
+/// Linear sRGB of OKLab lightness `l`, chroma `c` and hue `h` (degrees), by Björn
+/// Ottosson's matrices.
+pub fn oklch_to_linear(l: f64, c: f64, h: f64) -> [f64; 3] {
+    let (a, b) = (c * h.to_radians().cos(), c * h.to_radians().sin());
+    let l_ = l + 0.396_337_777_4 * a + 0.215_803_757_3 * b;
+    let m_ = l - 0.105_561_345_8 * a - 0.063_854_172_8 * b;
+    let s_ = l - 0.089_484_177_5 * a - 1.291_485_548_0 * b;
+    let (l3, m3, s3) = (l_ * l_ * l_, m_ * m_ * m_, s_ * s_ * s_);
+    [
+        4.076_741_662_1 * l3 - 3.307_711_591_3 * m3 + 0.230_969_929_2 * s3,
+        -1.268_438_004_6 * l3 + 2.609_757_401_1 * m3 - 0.341_319_396_5 * s3,
+        -0.004_196_086_3 * l3 - 0.703_418_614_7 * m3 + 1.707_614_701_0 * s3,
+    ]
+}
 
 /// sRGB-encoded 8-bit component to linear.
 #[inline]
@@ -217,6 +244,7 @@ impl ColorMap {
             "shape_index" => None,
             "curvedness" => None,
             "copper_gold" => None,
+            "terrain_hue" => None,
             _ => return None,
         };
         let lut = (0..LUT_SIZE)
@@ -226,6 +254,15 @@ impl ColorMap {
                     Some(g) => {
                         let c = g.eval_continuous(t);
                         [c.r as f64 / 255.0, c.g as f64 / 255.0, c.b as f64 / 255.0]
+                    }
+                    None if name == "terrain_hue" => {
+                        // one lightness, hue from green (low) through yellow to tan (high):
+                        // colour as hue and chroma, lightness left to the shading
+                        let c = oklch_to_linear(TERRAIN_HUE_LIGHTNESS, TERRAIN_HUE_CHROMA, 155.0 - 90.0 * t);
+                        // OKLab's lightness is near, not exactly, CIE's: scaled to one
+                        // relative luminance, so L* is one value along the whole map
+                        let y = 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+                        c.map(|v| linear_to_srgb((v * TERRAIN_HUE_LUMINANCE / y) as f32) as f64)
                     }
                     None if name == "copper_gold" => {
                         // linear blend of the two metals' F0 (not of their sRGB codes)
@@ -272,6 +309,20 @@ impl ColorMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn terrain_hue_keeps_one_lightness() {
+        let m = ColorMap::named("terrain_hue").unwrap();
+        let y = |c: Vec3| 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z;
+        let ys: Vec<f32> = m.lut.iter().map(|c| y(*c)).collect();
+        let (lo, hi) = ys.iter().fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+        // one relative luminance (the table is linear f32, from 8-bit-free values)
+        assert!(hi / lo < 1.001, "{lo} .. {hi}");
+        assert!(m.lut.iter().all(|c| c.min_element() > 0.0 && c.max_element() < 1.0));
+        // and it is a colour: green at the low end, tan at the high
+        let (a, b) = (m.lut[0], m.lut[LUT_SIZE - 1]);
+        assert!(a.y > a.x && b.x > b.z, "{a} {b}");
+    }
 
     #[test]
     fn srgb8_equals_the_formula_around_every_threshold_and_across_the_range() {

@@ -445,22 +445,19 @@ pub fn sample_grid(field: &Field, surface: &Surface, width: usize, height: usize
 /// any sampling of the maps.
 pub const GUTTER_TEXELS: usize = 3;
 
-/// Maps a raw grid to modulation F with `mapping`; returns F and the bounds used.
-pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool) -> Result<(Grid<f32>, MapStats), String> {
-    let stats = mapping.bounds(&raw.data, synthetic)?;
+/// Maps a raw grid to modulation F texel by texel with `mapping` and bounds `stats`
+/// (`modulation = "point"`, the seed's equation 2.4 as written).
+pub fn modulation_grid(raw: &Grid<f32>, mapping: &Mapping, synthetic: bool, stats: &MapStats) -> Grid<f32> {
     let data = raw
         .data
         .par_iter()
-        .map(|&v| mapping.apply(v, &stats, synthetic))
+        .map(|&v| mapping.apply(v, stats, synthetic))
         .collect();
-    Ok((
-        Grid {
-            width: raw.width,
-            height: raw.height,
-            data,
-        },
-        stats,
-    ))
+    Grid {
+        width: raw.width,
+        height: raw.height,
+        data,
+    }
 }
 
 #[cfg(test)]

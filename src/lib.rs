@@ -38,6 +38,8 @@ pub mod settings;
 pub mod shade;
 pub mod shape;
 pub mod simd;
+pub mod spot_list;
+pub mod spot_values;
 pub mod spots;
 pub mod suite;
 pub mod surface;

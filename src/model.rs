@@ -1,7 +1,8 @@
 //! The domain's named choices, below every file format: how exact a render is
 //! ([`Quality`]), the reflection model ([`Brdf`]), where a layer's data comes from
-//! ([`SourceKind`]), where the legend goes ([`LegendPlace`]), the generated shapes
-//! ([`ShapeKind`]) and the camera's projection ([`ProjectionKind`]).
+//! ([`SourceKind`]), how data modulates spots ([`Modulation`]), where the legend goes
+//! ([`LegendPlace`]), the generated shapes ([`ShapeKind`]) and the camera's projection
+//! ([`ProjectionKind`]).
 //!
 //! Each is one enum with its names ([`Named`]): the scene file (TOML) and the command
 //! line (clap) both parse them with [`std::str::FromStr`] and print them with
@@ -166,6 +167,25 @@ named_enum! {
     }
 }
 
+impl SourceKind {
+    /// The units of this source's data, where known (empty for a raster, whose layer's
+    /// `units` key names them, and for made-up fields).
+    pub fn units(self) -> &'static str {
+        match self {
+            SourceKind::Elevation => "m",
+            SourceKind::Slope => "°",
+            SourceKind::Aspect => "° from north",
+            SourceKind::Northness => "cos(aspect)",
+            SourceKind::Eastness => "sin(aspect)",
+            SourceKind::Raster
+            | SourceKind::Gradient
+            | SourceKind::Radial
+            | SourceKind::Step
+            | SourceKind::Constant => "",
+        }
+    }
+}
+
 named_enum! {
     /// Where the legend goes (`[legend] place`, `--legend`): beside the image, under it,
     /// or not at all. The default is `right` for terrain and `none` for meshes.
@@ -176,6 +196,22 @@ named_enum! {
         Bottom = "bottom",
         /// No legend.
         None = "none",
+    }
+}
+
+named_enum! {
+    /// How a layer's data modulates its spots (seed eq. 2.4; `modulation` in a layer,
+    /// `--modulation`).
+    pub enum Modulation ("modulation", default Spot) {
+        /// Each spot shows one value: its data averaged over the spot (a Gaussian of the
+        /// layer's sigma about its centre), the spots' values blended by their weights
+        /// between them. Detail finer than the spots, which they could only alias, is
+        /// left out, and a reader can decode each spot (the default).
+        Spot = "spot",
+        /// The seed's texel-by-texel product: every texel of a spot's perturbation times
+        /// the data at that texel. Sharp data boundaries show inside spots (the shape
+        /// analysis finds them); data that varies within a spot makes it speckle.
+        Point = "point",
     }
 }
 

@@ -321,9 +321,10 @@ impl SpotArray {
         })
     }
 
-    /// Calls `f(offset)` with `p - c` for every spot centre c within the truncation radius.
+    /// Calls `f(offset, k)` with `p - c` and the index `k` (into [`SpotArray::centres`])
+    /// of every spot centre c within the truncation radius.
     #[inline]
-    fn for_each_near(&self, p: DVec2, mut f: impl FnMut(DVec2)) {
+    pub fn for_each_near(&self, p: DVec2, mut f: impl FnMut(DVec2, usize)) {
         let prm = &self.params;
         let r = prm.truncate * prm.sigma;
         // cell c's centre lies within (c + 0.5 ± jitter/2) spacings of the origin: the
@@ -345,9 +346,10 @@ impl SpotArray {
         let r2 = r * r;
         for cy in y0..=y1 {
             for cx in x0..=x1 {
-                let d = p - self.centres[(cy * nx + cx) as usize];
+                let k = (cy * nx + cx) as usize;
+                let d = p - self.centres[k];
                 if d.length_squared() <= r2 {
-                    f(d);
+                    f(d, k);
                 }
             }
         }
@@ -357,7 +359,7 @@ impl SpotArray {
     pub fn height(&self, p: DVec2) -> f64 {
         let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
         let mut g = 0.0;
-        self.for_each_near(p, |d| g += (-d.length_squared() * inv).exp());
+        self.for_each_near(p, |d, _| g += (-d.length_squared() * inv).exp());
         self.params.amplitude() * g
     }
 
@@ -367,8 +369,35 @@ impl SpotArray {
         let s2 = self.params.sigma * self.params.sigma;
         let inv = 1.0 / (2.0 * s2);
         let mut grad = DVec2::ZERO;
-        self.for_each_near(p, |d| grad -= d / s2 * (-d.length_squared() * inv).exp());
+        self.for_each_near(p, |d, _| grad -= d / s2 * (-d.length_squared() * inv).exp());
         grad * self.params.amplitude()
+    }
+
+    /// The global grid cell `(gx, gy)` of spot `k`: the placement hash's key, the same
+    /// for that spot in every array that holds it (a window's, a tile's, the whole DEM's).
+    pub fn global_cell(&self, k: usize) -> (i64, i64) {
+        let nx = self.cells.0;
+        (self.first_cell.0 + (k % nx) as i64, self.first_cell.1 + (k / nx) as i64)
+    }
+
+    /// The spots' values blended at surface point `p`: sum_m f_m G_m(p) / sum_m G_m(p)
+    /// over the spots within the truncation radius, `value(k)` giving spot k's f_m; 0
+    /// where no spot reaches. Near one spot it is that spot's value, so that the
+    /// perturbation F(p) grad G(p) there is f_m grad G_m(p): the spot shows one value.
+    #[inline]
+    pub fn blend(&self, p: DVec2, value: impl Fn(usize) -> f32) -> f32 {
+        let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        self.for_each_near(p, |d, k| {
+            let g = (-d.length_squared() * inv).exp();
+            num += g * f64::from(value(k));
+            den += g;
+        });
+        if den > 0.0 {
+            (num / den) as f32
+        } else {
+            0.0
+        }
     }
 }
 

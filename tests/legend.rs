@@ -206,3 +206,113 @@ fn data_driven_colour_gets_a_colour_bar_over_its_data_range() {
         );
     }
 }
+
+/// True where two boxes `[x0, y0, x1, y1]` (exclusive ends) share a pixel.
+fn overlap(a: [i32; 4], b: [i32; 4]) -> bool {
+    a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
+}
+
+/// Significant digits of a label's number (`-0.045` has 2, `1200` has 2).
+fn significant(label: &str) -> usize {
+    let number: String = label
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == '-')
+        .collect();
+    let digits = number.replace(['-', '.'], "");
+    digits.trim_start_matches('0').trim_end_matches('0').len()
+}
+
+#[test]
+fn the_legend_reads_at_every_width_and_placement() {
+    let scene = LoadedScene::load(&crate::util::repo().join("scenes/default.toml")).unwrap();
+    let p = prepare(
+        &scene,
+        &Flags {
+            size: Some((256, 0)),
+            quality: Some(drape::pipeline::quality::Quality::Fixed),
+            ..Flags::default()
+        },
+    )
+    .unwrap();
+    // a long name, a negative gain and an exaggeration: the lines that grow
+    let mut keys = p.keys.clone();
+    keys[0].name =
+        "slope of the terrain, smoothed over three cells and then resampled to the grid, as a user names it".into();
+    keys[1].gain = -1.0;
+    for width in [256u32, 512, 1024, 2048, 4096, 8192] {
+        for place in [LegendPlace::Right, LegendPlace::Bottom] {
+            let mut camera = p.camera;
+            camera.height = (u64::from(p.camera.height) * u64::from(width) / u64::from(p.camera.width)) as u32;
+            camera.width = width;
+            let legend = drape::legend::legend_of(drape::legend::LegendInputs {
+                place,
+                camera: &camera,
+                bounds: p.surface.bounds(),
+                keys: &keys,
+                shading: &p.shading,
+                georeferenced: true,
+                exaggeration: 2.5,
+            })
+            .expect("a legend");
+            let at = format!("{width} px, {place:?}");
+            assert!(legend.scale_bar.is_some() && legend.north.is_some(), "{at}");
+            let panel = drape::legend::draw(&legend, (camera.width, camera.height)).unwrap();
+            let (w, h) = (panel.width as i32, panel.height as i32);
+            let els = &panel.elements;
+            assert!(els.len() > 15, "{at}: {} elements", els.len());
+            for (k, e) in els.iter().enumerate() {
+                let r = e.rect;
+                assert!(
+                    r[0] >= 0 && r[1] >= 0 && r[2] <= w && r[3] <= h && r[0] < r[2] && r[1] < r[3],
+                    "{at}: {:?} {r:?} leaves the {w} x {h} panel",
+                    e.what
+                );
+                for f in &els[k + 1..] {
+                    assert!(
+                        !overlap(r, f.rect),
+                        "{at}: {:?} {r:?} overlaps {:?} {:?}",
+                        e.what,
+                        f.what,
+                        f.rect
+                    );
+                }
+            }
+            // what is drawn lies in the boxes: no ink outside an element
+            for y in 0..h {
+                for x in 0..w {
+                    let i = ((y * w + x) * 4) as usize;
+                    let px = &panel.rgba[i..i + 3];
+                    if px.iter().all(|&c| c >= 250) {
+                        continue;
+                    }
+                    assert!(
+                        els.iter()
+                            .any(|e| x >= e.rect[0] && x < e.rect[2] && y >= e.rect[1] && y < e.rect[3]),
+                        "{at}: ink at {x}, {y} outside every element"
+                    );
+                }
+            }
+            // round values: sample spots and the colour bar's ticks
+            let texts: Vec<&str> = els.iter().map(|e| e.what.as_str()).collect();
+            for (key, samples) in &legend.layers {
+                for s in samples {
+                    let label = drape::legend::tick_label(s.value);
+                    assert!(significant(&label) <= 3, "{at}: {} sample {label}", key.name);
+                    assert!(texts.iter().any(|t| t.starts_with(&label)), "{at}: no label {label}");
+                }
+            }
+            for t in &texts {
+                assert!(!t.contains("deg") && !t.contains("raster units"), "{at}: {t}");
+            }
+            let bar = legend.scale_bar.unwrap();
+            let lead = bar.metres / 10f64.powf(bar.metres.log10().floor());
+            assert!([1.0, 2.0, 5.0].iter().any(|m| (lead - m).abs() < 1e-9), "{at}: {bar:?}");
+            assert!(texts.contains(&"relief exaggerated 2.5x"), "{at}: {texts:?}");
+            // the long title is cut short with an ellipsis, not run off the block
+            assert!(
+                texts.iter().any(|t| t.starts_with("slope of the") && t.ends_with('…')),
+                "{at}: {texts:?}"
+            );
+        }
+    }
+}

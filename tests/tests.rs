@@ -6,6 +6,7 @@
 mod util;
 
 mod cli;
+mod decode;
 mod dem_formats;
 mod export_gltf;
 mod fields;
@@ -24,6 +25,7 @@ mod render;
 mod reproject;
 mod settings;
 mod shape;
+mod spot_list;
 mod structure;
 mod suite;
 mod terrain;

@@ -293,6 +293,14 @@ fn the_cli_writes_the_pyramid_tilejson_and_page_and_resumes() {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("leaflet.js") && html.contains("L.tileLayer"));
     assert!(out.join("leaflet.js").is_file() && out.join("legend.png").is_file());
+    // the tile legend is sized to its content and gives sigma per zoom, not for one image
+    let legend = image::open(out.join("legend.png")).unwrap();
+    assert_eq!(legend.width(), drape::legend::BLOCK_WIDTH);
+    assert!(
+        legend.height() < 480,
+        "a legend of {} px for two layers and a colour bar",
+        legend.height()
+    );
     // a rerun keeps every tile; --overwrite renders them again, to the same bytes
     let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(f).unwrap()).collect();
     let o = run(&["tiles", "scene.toml", "-o", "tiles"], d);
@@ -463,6 +471,13 @@ fn the_page_shows_the_tiles_in_chromium() {
     assert!(report["loaded"].as_u64().unwrap() >= 2, "{report}");
     assert_eq!(report["errors"].as_array().unwrap().len(), 0, "{report}");
     assert!(report["legend"].as_u64().unwrap() > 100, "{report}");
+    // a spot's layer, value and units show on hover
+    assert!(report["spots"].as_u64().unwrap() > 100, "{report}");
+    let hover = report["hover"].as_str().unwrap_or("");
+    assert!(
+        (hover.starts_with("slope: ") && hover.ends_with(" °")) || hover.starts_with("northness: "),
+        "{report}"
+    );
     // the screenshot shows terrain where the tiles are: not the page's background
     let img = image::open(&shot).unwrap().to_rgb8();
     let (w, h) = img.dimensions();

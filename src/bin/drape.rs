@@ -52,10 +52,13 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
     use drape::tiles::{TileOutcome, TileSet};
     use rayon::prelude::*;
     let started = Instant::now();
-    let settings = args.surface.settings(&args.surface.flags())?;
+    let settings = args.surface.settings(&args.flags())?;
     let set = with_spinner("fixing the scene for every tile", || {
         TileSet::open(&settings, &args.options())
     })?;
+    for w in &set.warnings {
+        eprintln!("warning: {w}");
+    }
     if args.surface.verbose {
         for n in &set.notes {
             eprintln!("{n}");
@@ -219,6 +222,16 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     // and written as each band is done
     // the legend goes into PNGs of shading (a GeoTIFF's pixels are the map, an EXR's data)
     let (w, h) = (prepared.camera.width, prepared.camera.height);
+    // the spot list is written with the image, or neither is
+    let spots = match &prepared.settings.output.spots {
+        Some(path) => Some((
+            path.clone(),
+            drape::spot_list::spots_on(&prepared.keys, &prepared.surface),
+            drape::spot_list::MapPlace::of(&prepared.settings, &prepared.surface)?,
+        )),
+        None => None,
+    };
+    let staged = spots.as_ref().map(|_| drape::output::stage_outputs());
     let t = Instant::now();
     let panel = match drape::legend::legend(&prepared) {
         Some(l) if kind == drape::output::ImageKind::Png && aov == drape::image::Aov::Shading => {
@@ -280,6 +293,13 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             rendered.used
         }
     };
+    if let Some((path, listed, place)) = &spots {
+        drape::spot_list::write_geojson(path, listed, &prepared.keys, place)?;
+        eprintln!("spots: {} listed in {}", listed.len(), path.display());
+    }
+    if let Some(s) = staged {
+        s.commit()?;
+    }
     if args.timings {
         print_timings(&prepared.timings, Some(started.elapsed()));
     }

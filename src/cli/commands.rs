@@ -66,6 +66,10 @@ pub struct RenderArgs {
     /// Print the time of each stage.
     #[arg(long)]
     pub timings: bool,
+    /// Also write the spots the image shows as GeoJSON: per spot its layer, the value it
+    /// shows, units, sigma (m), height, lon and lat, at its centre in the DEM's CRS.
+    #[arg(long, value_name = "FILE.geojson")]
+    pub spots: Option<PathBuf>,
     /// Drape the shape analysis on the surface instead of the Phong image (unlit colours).
     #[arg(long, value_parser = named::<OverlayKind>())]
     pub overlay: Option<OverlayKind>,
@@ -83,6 +87,7 @@ impl RenderArgs {
             aov: self.aov,
             supersample: self.supersample,
             legend: self.legend,
+            spots: self.spots.clone(),
             ..self.surface.flags()
         }
     }
@@ -121,9 +126,21 @@ pub struct TilesArgs {
     /// peak memory.
     #[arg(long)]
     pub timings: bool,
+    /// Also write the spots the tiles show as GeoJSON (the folder always gets
+    /// spots.geojson, which the page's hover reads).
+    #[arg(long, value_name = "FILE.geojson")]
+    pub spots: Option<PathBuf>,
 }
 
 impl TilesArgs {
+    /// Every flag of a tile run.
+    pub fn flags(&self) -> Flags {
+        Flags {
+            spots: self.spots.clone(),
+            ..self.surface.flags()
+        }
+    }
+
     /// The pyramid options these arguments ask for.
     pub fn options(&self) -> crate::tiles::TileOptions {
         crate::tiles::TileOptions {

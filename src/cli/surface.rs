@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::{named, parse_gb, parse_window};
 use crate::image::DemRenderer;
-use crate::model::Quality;
+use crate::model::{Modulation, Quality};
 use crate::perturb::Derivative;
 use crate::raster::level::DemLevel;
 use crate::scene::LoadedScene;
@@ -48,6 +48,11 @@ pub struct SurfaceArgs {
     /// Derivative of the Gaussian sampling arrays.
     #[arg(long, value_name = "METHOD", value_parser = named::<Derivative>())]
     pub derivative: Option<Derivative>,
+    /// How every layer's data modulates its spots: spot (the default: each spot shows one
+    /// value, the data averaged over it) or point (the seed's texel-by-texel product,
+    /// sharp data boundaries inside spots).
+    #[arg(long, value_name = "MODE", value_parser = named::<Modulation>())]
+    pub modulation: Option<Modulation>,
     /// Tangent frames: mikktspace (meshes' default), mitsuba (Mitsuba 3's per-triangle
     /// frame), analytic (DEMs' and generated shapes' default).
     #[arg(long, value_name = "METHOD", value_parser = named::<FrameMethod>())]
@@ -98,6 +103,7 @@ impl SurfaceArgs {
             cell_size: self.cell_size,
             elevation_scale: self.elevation_scale,
             derivative: self.derivative,
+            modulation: self.modulation,
             frames: self.tangent_frames,
             max_memory: self.max_memory,
             max_samples: self.max_samples,

@@ -8,8 +8,10 @@
 //! image.
 
 mod draw;
+mod ticks;
 
 pub use draw::{canvas, draw, write_png_with_panel, Composer, COLOR_BAR};
+pub use ticks::{round_ticks, sample_ticks, tick_label};
 
 use glam::{DVec2, Vec2, Vec3};
 
@@ -36,6 +38,17 @@ pub struct Panel {
     pub height: u32,
     /// `width * height * 4` bytes.
     pub rgba: Vec<u8>,
+    /// What was drawn where: each text, patch, bar and arrow with its box.
+    pub elements: Vec<Element>,
+}
+
+/// One thing the legend draws and the pixels it covers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Element {
+    /// What it is: a text's own words, else a name (`sample spot`, `colour bar`, ...).
+    pub what: String,
+    /// Its box `[x0, y0, x1, y1]` on the panel, pixels, `x1` and `y1` exclusive.
+    pub rect: [i32; 4],
 }
 
 /// One sample spot of the legend: a data value and the patch that shows it.
@@ -91,6 +104,11 @@ pub struct Legend {
     /// Phong coefficients from data: name (ka, kd, ks, n), what drives it, and its values
     /// at the data's two ends.
     pub parameters: Vec<(&'static str, crate::shade::ColorKey, [f32; 2])>,
+    /// The relief's vertical exaggeration (said under the scale bar when not 1).
+    pub exaggeration: f32,
+    /// On tiles, each zoom level and its pixels per metre (ascending): sigma is given
+    /// per zoom and no ring is drawn. Empty for one image.
+    pub zoom_scales: Vec<(u8, f64)>,
 }
 
 /// A number with at most three significant decimals and no trailing zeros.
@@ -109,17 +127,9 @@ pub(crate) fn trim(v: f64) -> String {
     }
 }
 
-/// The units of a layer's data, where known.
+/// The units of a layer's data, where known ([`SourceKind::units`]).
 pub fn units(source: SourceKind) -> &'static str {
-    match source {
-        SourceKind::Elevation => "m",
-        SourceKind::Slope => "deg",
-        SourceKind::Aspect => "deg from north",
-        SourceKind::Northness => "cos(aspect)",
-        SourceKind::Eastness => "sin(aspect)",
-        SourceKind::Raster => "raster units",
-        SourceKind::Gradient | SourceKind::Radial | SourceKind::Step | SourceKind::Constant => "",
-    }
+    source.units()
 }
 
 /// Pixels per metre at `depth` along the view (world units): an orthographic view's
@@ -135,8 +145,8 @@ pub fn pixels_per_metre(camera: &Camera, depth: f32) -> f64 {
     }
 }
 
-/// The data values a layer's samples show: low, middle and high of the mapping's bounds
-/// (for a signed or zero-centred mapping, its negative end dimples).
+/// The data values a layer's samples show: round values ([`sample_ticks`]) low, middle
+/// and high in the mapping's bounds (for a zero-centred mapping, symmetric about 0).
 pub fn sample_values(key: &LayerKey) -> Vec<f64> {
     if !key.classes.is_empty() {
         // a categorical layer shows each class (its value is modulation already)
@@ -146,9 +156,9 @@ pub fn sample_values(key: &LayerKey) -> Vec<f64> {
     match key.mapping.range {
         Range::Zero => {
             let m = lo.abs().max(hi.abs());
-            vec![-m, 0.0, m]
+            sample_ticks(-m, m)
         }
-        Range::Signed | Range::Unsigned => vec![lo, 0.5 * (lo + hi), hi],
+        Range::Signed | Range::Unsigned => sample_ticks(lo, hi),
     }
 }
 
@@ -189,10 +199,13 @@ pub fn sample_spot(key: &LayerKey, value: f64, pixels_per_metre: f64, shading: &
     }
 }
 
+/// The longest a scale bar is drawn, pixels (it shares its block with the north arrow).
+pub const SCALE_BAR_MAX: f64 = 190.0;
+
 /// The largest 1, 2 or 5 times a power of ten metres that spans at most a quarter of
-/// `width` pixels at `pixels_per_metre`.
+/// `width` pixels, and at most [`SCALE_BAR_MAX`], at `pixels_per_metre`.
 pub fn scale_bar(width: u32, pixels_per_metre: f64) -> Option<ScaleBar> {
-    let most = 0.25 * f64::from(width) / pixels_per_metre;
+    let most = (0.25 * f64::from(width)).min(SCALE_BAR_MAX) / pixels_per_metre;
     if !(most.is_finite() && most > 0.0) {
         return None;
     }
@@ -230,6 +243,8 @@ pub struct LegendInputs<'a> {
     pub shading: &'a Shading,
     /// True on a georeferenced DEM: a scale bar and north arrow mean something.
     pub georeferenced: bool,
+    /// The relief's vertical exaggeration (said when it is not 1).
+    pub exaggeration: f32,
 }
 
 /// The legend of `prepared`'s render, or `None` where it has none (`none`, or no
@@ -242,6 +257,7 @@ pub fn legend(prepared: &Prepared) -> Option<Legend> {
         keys: &prepared.keys,
         shading: &prepared.shading,
         georeferenced: prepared.surface.georeferenced(),
+        exaggeration: prepared.surface.exaggeration(),
     })
 }
 
@@ -316,7 +332,37 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
         color,
         specular_color,
         parameters,
+        exaggeration: inputs.exaggeration,
+        zoom_scales: Vec::new(),
     })
+}
+
+/// The zoom level (and its pixels per metre) a tile legend draws `key`'s sample spots
+/// at: the deepest of `zoom_scales` whose spot fits a patch of [`MAX_PATCH`] pixels,
+/// else the shallowest.
+pub fn sample_zoom(key: &LayerKey, zoom_scales: &[(u8, f64)]) -> Option<(u8, f64)> {
+    let fits = |ppm: f64| 2.0 * key.spots.truncate * key.spots.sigma * ppm + 2.0 <= f64::from(MAX_PATCH);
+    zoom_scales
+        .iter()
+        .rev()
+        .find(|(_, ppm)| fits(*ppm))
+        .or(zoom_scales.first())
+        .copied()
+}
+
+/// Makes `legend` a tile pyramid's: sigma given at each of `zoom_scales` (zoom level,
+/// pixels per metre; ascending) and each layer's samples drawn at its
+/// [`sample_zoom`].
+pub fn at_zooms(legend: &mut Legend, zoom_scales: Vec<(u8, f64)>, shading: &Shading) {
+    for (key, samples) in &mut legend.layers {
+        if let Some((_, ppm)) = sample_zoom(key, &zoom_scales) {
+            *samples = samples
+                .iter()
+                .map(|s| sample_spot(key, s.value, ppm, shading))
+                .collect();
+        }
+    }
+    legend.zoom_scales = zoom_scales;
 }
 
 /// Most classes a categorical layer's legend lists (the rest are counted).
@@ -328,12 +374,12 @@ mod tests {
 
     #[test]
     fn scale_bars_are_round_and_span_their_label() {
-        // 2 px a metre on a 1000 px image: a quarter is 125 m, so 100 m over 200 px
+        // 2 px a metre on a 1000 px image: a quarter is 125 m, but the bar is at most
+        // 190 px (95 m), so 50 m over 100 px
         let bar = scale_bar(1000, 2.0).expect("a bar");
-        assert_eq!(
-            (bar.metres, bar.pixels, bar.label()),
-            (100.0, 200.0, "100 m".to_string())
-        );
+        assert_eq!((bar.metres, bar.pixels, bar.label()), (50.0, 100.0, "50 m".to_string()));
+        let bar = scale_bar(400, 2.0).expect("a bar");
+        assert_eq!((bar.metres, bar.pixels), (50.0, 100.0));
         let bar = scale_bar(1024, 1.0 / 30.0).expect("a bar");
         assert_eq!((bar.metres, bar.label()), (5000.0, "5 km".to_string()));
         assert!((bar.pixels - 5000.0 / 30.0).abs() < 1e-9);

@@ -1,31 +1,38 @@
 //! The layers stage: each layer's Gaussian sampling array, data field and modulation,
 //! and perturbation map (docs/design.md §4), composed into a [`LayerStack`].
 
-use glam::Vec2;
+use std::sync::Arc;
+
+use glam::{DVec2, Vec2};
+use rayon::prelude::*;
 
 use super::raster_source::raster_field;
-use crate::data::{modulation_grid, sample_grid, Class, Field, MapMode, Mapping, Range};
+use crate::data::{modulation_grid, sample_grid, Class, Field, MapMode, MapStats, Mapping, Range, Resample};
 use crate::error::{Error, Result};
+use crate::grid::Grid;
 use crate::key;
-use crate::model::SourceKind;
+use crate::model::{Modulation, SourceKind};
 use crate::perturb::{perturbation_map, LayerMaps, LayerStack};
 use crate::scene::KeyPart;
 use crate::settings::{DataSource, LayerSettings, Settings};
+use crate::spot_values::{Average, SpotValues};
 use crate::spots::{SpotArray, SpotParams};
 use crate::surface::Surface;
 
 /// The layers `drape render --dem FILE` uses without a scene: slope in large spots and
 /// northness in small bumps/dimples, sigmas scaled to the surface's shorter side.
-pub fn default_layers(extent: Vec2) -> Vec<LayerSettings> {
+pub fn default_layers(extent: Vec2, modulation: Modulation) -> Vec<LayerSettings> {
     let short = extent.min_element() as f64;
-    let layer = |name: &str, source, sigma: f64, map| LayerSettings {
+    let layer = |name: &str, source: DataSource, sigma: f64, map| LayerSettings {
         name: name.into(),
+        units: source.kind().units().to_string(),
         source,
         spots: SpotParams::with_sigma(sigma),
         truncate_given: false,
         spacing_given: false,
         gain: 1.0,
         map,
+        modulation,
     };
     vec![
         layer(
@@ -122,6 +129,13 @@ pub struct LayerKey {
     pub synthetic: bool,
     /// A categorical raster's classes (empty for continuous data).
     pub classes: Vec<Class>,
+    /// How its data modulates its spots.
+    pub modulation: Modulation,
+    /// Its data's units (empty: unknown).
+    pub units: String,
+    /// Its spots (world frame) and the value each shows: what `--spots` lists and tiles
+    /// read.
+    pub spot_values: Arc<SpotValues>,
 }
 
 impl LayerKey {
@@ -159,15 +173,39 @@ pub fn build_layers(
         let field = build_field(settings, &at, &l.source, surface, &mut report)?;
         let synthetic = l.source.is_synthetic();
         let raw = sample_grid(&field, surface, w, h);
-        let (modulation, stats) =
-            modulation_grid(&raw, &l.map, synthetic).map_err(|m| settings.error_at(&key!["layers", i, "map"], m))?;
+        let anchor = surface.spot_frame.anchor;
+        let average = match &field {
+            _ if l.modulation == Modulation::Point => Average::Centre,
+            Field::Raster {
+                resample: Resample::Nearest,
+                ..
+            } => Average::Mode,
+            _ => Average::Mean,
+        };
+        let mut values = SpotValues::measure(&spots, anchor, average, |s| field_at(&field, surface, s));
+        let bounds_of = |data: &[f32]| l.map.bounds(data, synthetic);
+        let stats = match l.modulation {
+            Modulation::Point => bounds_of(&raw.data),
+            // the bounds of what the spots show: the values of those centred on the surface
+            Modulation::Spot => spot_bounds(&values, surface, &raw, bounds_of),
+        }
+        .map_err(|m| settings.error_at(&key!["layers", i, "map"], m))?;
+        values.map(&l.map, &stats, synthetic);
+        let modulation = match l.modulation {
+            Modulation::Point => modulation_grid(&raw, &l.map, synthetic, &stats),
+            Modulation::Spot => blended_grid(&spots, &values, &raw, surface.uv_extent),
+        };
         let perturbation = perturbation_map(&spots, w, h, maps.derivative);
         notes.push(format!(
-            "layer {:?}: {:?}, sigma {} ({} spots), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
+            "layer {:?}: {:?}, sigma {} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
             l.name,
             l.source.kind(),
             l.spots.sigma,
             spots.centres.len(),
+            match l.modulation {
+                Modulation::Spot => "its data averaged over the spot",
+                Modulation::Point => "the data texel by texel",
+            },
             l.spots.sigma * w as f64 / surface.uv_extent.x as f64,
             stats.lo,
             stats.hi,
@@ -182,6 +220,9 @@ pub fn build_layers(
             stats,
             synthetic,
             classes: classes_of(&l.source),
+            modulation: l.modulation,
+            units: l.units.clone(),
+            spot_values: Arc::new(values),
         });
         layers.push(LayerMaps {
             name: l.name.clone(),
@@ -192,4 +233,57 @@ pub fn build_layers(
         });
     }
     LayerStack::new(layers).map_err(|e| Error::Internal(format!("layer stack: {e}")))
+}
+
+/// The data of `field` at surface point `s` (world units from the surface's corner),
+/// NaN off the surface.
+fn field_at(field: &Field, surface: &Surface, s: DVec2) -> f32 {
+    let uv = s / surface.uv_extent.as_dvec2();
+    if (0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y) {
+        field.sample(surface, uv.as_vec2())
+    } else {
+        f32::NAN
+    }
+}
+
+/// A spot-modulated layer's bounds: those of the values its spots centred on the
+/// surface show (of the texels' data where no spot centre lies on it).
+fn spot_bounds(
+    values: &SpotValues,
+    surface: &Surface,
+    raw: &Grid<f32>,
+    bounds_of: impl Fn(&[f32]) -> std::result::Result<MapStats, String>,
+) -> std::result::Result<MapStats, String> {
+    let lo = surface.spot_frame.anchor;
+    let shown: Vec<f32> = values
+        .shown(lo, lo + surface.uv_extent.as_dvec2())
+        .map(|m| values.values[m])
+        .collect();
+    let mut stats = bounds_of(if shown.is_empty() { &raw.data } else { &shown })?;
+    // the share of the surface with data, as the point modulation reports it
+    stats.valid_fraction = raw.data.iter().filter(|v| v.is_finite()).count() as f64 / raw.data.len().max(1) as f64;
+    Ok(stats)
+}
+
+/// The modulation grid of a spot-modulated layer: at each texel centre the spots'
+/// modulations blended by their Gaussians ([`SpotArray::blend`]); 0 (flat) where the
+/// texel itself has no data, so that holes in the data stay flat.
+fn blended_grid(spots: &SpotArray, values: &SpotValues, raw: &Grid<f32>, extent: Vec2) -> Grid<f32> {
+    let (w, h) = (raw.width, raw.height);
+    let f = &values.modulation;
+    let mut data = vec![0.0f32; w * h];
+    data.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
+        let y = (j as f64 + 0.5) / h as f64 * extent.y as f64;
+        for (i, out) in row.iter_mut().enumerate() {
+            if raw.data[j * w + i].is_finite() {
+                let x = (i as f64 + 0.5) / w as f64 * extent.x as f64;
+                *out = spots.blend(DVec2::new(x, y), |k| f[k]);
+            }
+        }
+    });
+    Grid {
+        width: w,
+        height: h,
+        data,
+    }
 }

@@ -9,6 +9,7 @@ pub mod edge_aliasing;
 pub mod layers;
 pub mod quality;
 mod raster_source;
+pub mod readability;
 pub mod shading;
 pub mod surface;
 
@@ -83,8 +84,8 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
     let mut notes = Vec::new();
     let mut warnings = Vec::new();
     let mut built = surface::build_surface(&settings, &mut timings, &mut notes)?;
-    if let Layers::Defaults = settings.layers {
-        settings.layers = Layers::Given(default_layers(built.surface.spot_frame.whole_extent));
+    if let Layers::Defaults { modulation } = settings.layers {
+        settings.layers = Layers::Given(default_layers(built.surface.spot_frame.whole_extent, modulation));
     }
     let (plan, view) = match settings.quality {
         Quality::Fixed => (None, None),
@@ -121,6 +122,14 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
     let t = Instant::now();
     check_memory(&settings, &surface, &built.camera)?;
     check_work(&settings, &built.camera)?;
+    if settings.purpose == crate::settings::Purpose::Image {
+        let pixel = readability::pixel_at_centre(&built.camera, surface.bounds());
+        let unit = match surface.source {
+            crate::surface::Source::HeightField(_) => "m",
+            crate::surface::Source::Mesh(_) => "world units",
+        };
+        warnings.extend(readability::warnings(settings.layer_list(), &built.camera, pixel, unit));
+    }
     let mut keys = Vec::new();
     let stack = build_layers(&settings, &surface, &mut notes, &mut warnings, &mut keys)?;
     let shading = build_shading(

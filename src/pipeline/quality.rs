@@ -487,6 +487,8 @@ mod tests {
             spacing_given: false,
             gain: 1.0,
             map: crate::data::Mapping::default(),
+            modulation: crate::model::Modulation::Spot,
+            units: "°".into(),
         };
         let bounds = (glam::Vec3::splat(-256.0), glam::Vec3::splat(256.0));
         let per_metre = 1.0 / pixel_world(&cam, bounds);

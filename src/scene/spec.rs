@@ -11,7 +11,7 @@ use serde::{Deserialize, Deserializer};
 
 use crate::data::{MapMode, Mapping, Range, Resample, WarpMethod};
 use crate::image::Aov;
-use crate::model::{Brdf, LegendPlace, Named, ProjectionKind, Quality, ShapeKind, SourceKind};
+use crate::model::{Brdf, LegendPlace, Modulation, Named, ProjectionKind, Quality, ShapeKind, SourceKind};
 use crate::perturb::Derivative;
 use crate::raster::level::{DemLevel, MAX_LEVEL};
 use crate::surface::tangent::FrameMethod;
@@ -225,6 +225,12 @@ pub struct LayerSpec {
     /// Data-to-modulation mapping.
     #[serde(default)]
     pub map: MapSpec,
+    /// How the data modulates the spots: `spot` (each spot one value) or `point`.
+    #[serde(default, deserialize_with = "named")]
+    pub modulation: Option<Modulation>,
+    /// The data's units, as the legend and `--spots` name them (DEM-derived layers know
+    /// theirs).
+    pub units: Option<String>,
 }
 
 /// `[perturbation]`: how the maps are made.
@@ -375,6 +381,8 @@ pub struct OutputSpec {
     /// `shading` or `normal`.
     #[serde(default, deserialize_with = "named")]
     pub aov: Option<Aov>,
+    /// GeoJSON of the spots the image (or the tiles) show, relative to the current folder.
+    pub spots: Option<PathBuf>,
 }
 
 /// `[legend]`: the key drawn into a PNG output.

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use crate::image::{Aov, DemRenderer};
-use crate::model::{LegendPlace, Quality};
+use crate::model::{LegendPlace, Modulation, Quality};
 use crate::perturb::Derivative;
 use crate::raster::level::DemLevel;
 use crate::surface::tangent::FrameMethod;
@@ -49,6 +49,10 @@ pub struct Flags {
     pub legend: Option<LegendPlace>,
     /// `--derivative`.
     pub derivative: Option<Derivative>,
+    /// `--modulation`: how every layer's data modulates its spots.
+    pub modulation: Option<Modulation>,
+    /// `--spots`: GeoJSON of the spots shown.
+    pub spots: Option<PathBuf>,
     /// `--exaggeration`.
     pub exaggeration: Option<f64>,
     /// `--cell-size`, metres.

@@ -27,7 +27,7 @@ use crate::colormap::ColorMap;
 use crate::data::{Class, Field, Mapping, Resample, WarpMethod};
 use crate::error::Error;
 use crate::image::{Aov, DemRenderer};
-use crate::model::{LegendPlace, ProjectionKind, Quality, ShapeKind, SourceKind};
+use crate::model::{LegendPlace, Modulation, ProjectionKind, Quality, ShapeKind, SourceKind};
 use crate::perturb::Derivative;
 use crate::raster::crs::Crs;
 use crate::raster::level::DemLevel;
@@ -169,8 +169,12 @@ impl SurfaceSettings {
 #[derive(Clone, Debug)]
 pub enum Layers {
     /// drape's default layers (slope, northness) for a surface given by flags alone,
-    /// sized to the surface once it is loaded (`crate::pipeline::default_layers`).
-    Defaults,
+    /// sized to the surface once it is loaded (`crate::pipeline::default_layers`), with
+    /// the modulation `--modulation` asked for.
+    Defaults {
+        /// How the default layers' data modulates their spots.
+        modulation: Modulation,
+    },
     /// These layers (none: a bare two-light shaded surface).
     Given(Vec<LayerSettings>),
 }
@@ -179,7 +183,7 @@ impl Layers {
     /// The layers, once known: none for [`Layers::Defaults`] before the surface is loaded.
     pub fn list(&self) -> &[LayerSettings] {
         match self {
-            Layers::Defaults => &[],
+            Layers::Defaults { .. } => &[],
             Layers::Given(l) => l,
         }
     }
@@ -202,6 +206,10 @@ pub struct LayerSettings {
     pub gain: f32,
     /// The data-to-modulation mapping.
     pub map: Mapping,
+    /// How the data modulates the spots.
+    pub modulation: Modulation,
+    /// The data's units (given, or the DEM-derived source's own; empty: unknown).
+    pub units: String,
 }
 
 impl LayerSettings {
@@ -388,6 +396,8 @@ pub struct OutputSettings {
     pub aov: Aov,
     /// Where the legend goes.
     pub legend: LegendPlace,
+    /// Where the list of spots goes (GeoJSON), when asked for.
+    pub spots: Option<PathBuf>,
 }
 
 /// `[perturbation]` resolved.

@@ -135,6 +135,9 @@ impl Settings {
             dem_renderer: flags.dem_renderer.unwrap_or_default(),
         };
         settings.refuse_overwriting_an_input(&settings.output.path)?;
+        if let Some(p) = &settings.output.spots {
+            settings.refuse_overwriting_an_input(p)?;
+        }
         Ok(settings)
     }
 }
@@ -499,7 +502,29 @@ impl Resolver<'_> {
                 scene.spec.legend.place,
             )
             .unwrap_or(if mesh { LegendPlace::None } else { LegendPlace::Right });
+        let spots = self.pick(
+            &key!["output", "spots"],
+            flags.spots.clone(),
+            "--spots",
+            o.spots.clone(),
+        );
+        if let Some(p) = &spots {
+            let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+            if !matches!(ext.as_deref(), Some("geojson" | "json")) {
+                return Err(self.error(
+                    &key!["output", "spots"],
+                    format!(
+                        "{}: the spot list is GeoJSON: give a .geojson (or .json) file",
+                        p.display()
+                    ),
+                ));
+            }
+            if p == &path {
+                return Err(self.error(&key!["output", "spots"], "is the image's own path".to_string()));
+            }
+        }
         Ok(OutputSettings {
+            spots,
             path,
             size,
             supersample: Chosen::or(supersample, 1),

@@ -35,11 +35,10 @@ impl Resolver<'_> {
             return Ok(Layers::Given(Vec::new()));
         }
         let specs = &scene.spec.layers;
-        if (flags.dem.is_some() || flags.mesh.is_some())
-            && specs.is_empty()
-            && scene.source.origin == SceneOrigin::CommandLine
-        {
-            return Ok(Layers::Defaults);
+        if self.surface_by_flags_alone() {
+            return Ok(Layers::Defaults {
+                modulation: flags.modulation.unwrap_or_default(),
+            });
         }
         if specs.len() > MAX_LAYERS {
             return Err(self.error(
@@ -81,8 +80,8 @@ impl Resolver<'_> {
         Ok(Layers::Given(layers))
     }
 
-    /// One layer's source, spots, gain and mapping.
-    fn layer(&self, at: &[KeyPart], i: usize, s: &LayerSpec) -> Result<LayerSettings> {
+    /// One layer's source, spots, gain, mapping and modulation.
+    fn layer(&mut self, at: &[KeyPart], i: usize, s: &LayerSpec) -> Result<LayerSettings> {
         let source = self.source(at, s.source, &SourceFields::of_layer(s))?;
         let d = SpotParams::with_sigma(s.sigma);
         let spots = SpotParams {
@@ -97,7 +96,26 @@ impl Resolver<'_> {
         let gain = s.gain.unwrap_or(1.0);
         self.number(&sub(at, "gain"), gain, -1e6..=1e6, "a finite gain")?;
         let map = self.mapping(at, s.map.mapping(), &source)?;
+        let modulation = self
+            .pick(
+                &sub(at, "modulation"),
+                self.flags.modulation,
+                "--modulation",
+                s.modulation,
+            )
+            .unwrap_or_default();
+        let units = match &s.units {
+            Some(u) if u.chars().count() > 32 || u.chars().any(char::is_control) => {
+                return Err(self.error(
+                    &sub(at, "units"),
+                    format!("units must be at most 32 printable characters, got {u:?}"),
+                ))
+            }
+            Some(u) => u.trim().to_string(),
+            None => source.kind().units().to_string(),
+        };
         Ok(LayerSettings {
+            units,
             name: s.name.clone().unwrap_or_else(|| format!("layer{i}")),
             source,
             spots,
@@ -105,7 +123,16 @@ impl Resolver<'_> {
             spacing_given: s.spacing.is_some(),
             gain,
             map,
+            modulation,
         })
+    }
+
+    /// True for a surface given by `--dem` or `--mesh` alone, with no scene to say how
+    /// it looks: it gets drape's default look (layers, and on a DEM the colour).
+    pub(super) fn surface_by_flags_alone(&self) -> bool {
+        (self.flags.dem.is_some() || self.flags.mesh.is_some())
+            && self.scene.spec.layers.is_empty()
+            && self.scene.source.origin == SceneOrigin::CommandLine
     }
 
     /// Refuses spot parameters that cannot make spots, naming the one at fault.

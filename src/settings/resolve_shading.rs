@@ -13,12 +13,40 @@ use crate::model::Brdf;
 use crate::scene::{ColorSpec, KeyPart};
 use crate::shade::{parameter_name, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 
+/// The colour `drape render --dem FILE` gets: elevation, 2nd to 98th percentile, in
+/// `terrain_hue` (the default scene's).
+fn default_dem_color() -> ColorSpec {
+    ColorSpec {
+        layer: None,
+        source: Some(crate::model::SourceKind::Elevation),
+        path: None,
+        crs: None,
+        classes: None,
+        resample: None,
+        map: crate::scene::MapSpec {
+            mode: Some(crate::data::MapMode::Percentile),
+            lo: Some(2.0),
+            hi: Some(98.0),
+            range: None,
+            clamp: None,
+        },
+        colormap: Some("terrain_hue".into()),
+        range: None,
+    }
+}
+
 impl Resolver<'_> {
     /// `[material]` (with its data-driven colour and parameters) and `[lights]`.
     pub(super) fn shading(&mut self) -> Result<(Material, Option<DataColor>, Vary, LightSettings)> {
         let material = self.material()?;
         let m = &self.scene.spec.material;
         let color = match &m.color {
+            // `--dem FILE` alone gets the default scene's look: colour by elevation in
+            // terrain_hue (hue only, lightness left to the shading); `--no-layers` stays a
+            // plain grey shaded relief
+            None if self.flags.dem.is_some() && !self.flags.no_layers && self.surface_by_flags_alone() => {
+                Some(self.color(&key!["material", "color"], &default_dem_color(), "Od")?)
+            }
             None => None,
             Some(c) => Some(self.color(&key!["material", "color"], c, "Od")?),
         };

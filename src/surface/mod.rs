@@ -113,6 +113,14 @@ impl Surface {
         matches!(&self.source, Source::HeightField(hf) if hf.georef.is_some())
     }
 
+    /// The vertical exaggeration of a heightfield's relief (1 for a mesh).
+    pub fn exaggeration(&self) -> f32 {
+        match &self.source {
+            Source::HeightField(hf) => hf.exaggeration,
+            Source::Mesh(_) => 1.0,
+        }
+    }
+
     /// Axis-aligned bounds (min, max), world units: the heightfield's, without building
     /// its triangle mesh, or the mesh's.
     pub fn bounds(&self) -> (Vec3, Vec3) {

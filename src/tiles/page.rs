@@ -113,6 +113,7 @@ impl TileSet {
 <body>
 <div id="map"></div>
 <script src="leaflet.js"></script>
+<script src="spots.js"></script>
 <script>
 const drape = {config};
 const map = L.map("map", drape.mercator ? {{}} : {{ crs: L.CRS.Simple }});
@@ -131,6 +132,18 @@ tiles.on("load", () => {{ window.drapeTilesLoaded = true; }});
 tiles.addTo(map);
 map.fitBounds(bounds);
 if (drape.mercator) L.control.scale().addTo(map);
+// each spot's layer, value and units on hover (or a tap): invisible circles of two sigmas
+if (drape.mercator && window.drapeSpots && window.drapeSpots.length) {{
+  const canvas = L.canvas({{ padding: 0.5 }});
+  const spots = L.layerGroup();
+  for (const [lat, lon, sigma, label] of window.drapeSpots) {{
+    L.circle([lat, lon], {{ radius: 2 * sigma, renderer: canvas, stroke: false, fillOpacity: 0 }})
+      .bindTooltip(label, {{ direction: "top", sticky: true }})
+      .addTo(spots);
+  }}
+  spots.addTo(map);
+  window.drapeSpotCount = window.drapeSpots.length;
+}}
 if (drape.legend) {{
   const Legend = L.Control.extend({{
     onAdd() {{
@@ -169,7 +182,46 @@ if (drape.legend) {{
         if let Some(p) = &self.legend {
             crate::output::write_rgba8(&dir.join("legend.png"), &p.rgba, p.width, p.height, None)?;
         }
+        let spots = serde_json::to_string(&self.spot_list).map_err(|e| Error::Internal(e.to_string()))?;
+        text("spots.geojson", &spots)?;
+        if let Some(p) = &self.spots_path {
+            crate::output::write_atomic(p, |tmp| {
+                std::fs::write(tmp, spots.as_bytes()).map_err(|e| Error::io(p, e))
+            })?;
+        }
+        // the page's copy, as a script: a page opened from file:// cannot fetch JSON
+        let shown = self.page_spots();
+        text("spots.js", &format!("window.drapeSpots = {shown};\n"))?;
         Ok(())
+    }
+}
+
+/// Most spots the page's hover layer holds (the whole list is in `spots.geojson`).
+pub const PAGE_SPOTS: usize = 50_000;
+
+impl TileSet {
+    /// The spots the page's hover shows, `[lat, lon, sigma m, "label"]` each (at most
+    /// [`PAGE_SPOTS`], the largest layers' first), as JSON.
+    fn page_spots(&self) -> String {
+        let empty = Vec::new();
+        let features = self.spot_list["features"].as_array().unwrap_or(&empty);
+        let rows: Vec<serde_json::Value> = features
+            .iter()
+            .filter_map(|f| {
+                let p = &f["properties"];
+                let (lat, lon) = (p["lat"].as_f64()?, p["lon"].as_f64()?);
+                let units = p["units"].as_str().unwrap_or("");
+                let value = &p["value"];
+                let label = if units.is_empty() {
+                    format!("{}: {value}", p["layer"].as_str().unwrap_or(""))
+                } else {
+                    format!("{}: {value} {units}", p["layer"].as_str().unwrap_or(""))
+                };
+                Some(json!([lat, lon, p["sigma"], label]))
+            })
+            .take(PAGE_SPOTS)
+            .collect();
+        serde_json::to_string(&rows).unwrap_or_else(|_| "[]".into())
     }
 }
 

@@ -9,7 +9,9 @@
 //! analytic gradient of the spots near its world position
 //! ([`crate::spots::SpotArray::gradient`], the `analytic` derivative with no texel grid
 //! between), modulated by the layer's data there through the mapping fixed for the
-//! whole DEM; the colour likewise; then the frame and Phong of [`crate::shade`].
+//! whole DEM (`modulation = "point"`) or by the values of the spots near it, measured
+//! once over the whole DEM (`"spot"`, the default: [`crate::spot_values`]); the colour
+//! likewise; then the frame and Phong of [`crate::shade`].
 //!
 //! Every one of those steps reads only the sample's own position and cells that every
 //! tile containing it reads alike (each tile reads its cells plus a two-cell halo,
@@ -24,6 +26,7 @@ use super::TileSet;
 use crate::error::{Error, Result};
 use crate::grid::valid_corner_mean;
 use crate::image::{Aov, SampleSum};
+use crate::model::Modulation;
 use crate::perturb::{modulated_normal, perturbation_from_gradient};
 use crate::shade::world_shading_normal;
 use crate::spots::SpotArray;
@@ -43,6 +46,10 @@ struct Block<'a> {
     origin: (f64, f64),
     /// Each layer's spots over the block.
     spots: Vec<SpotArray>,
+    /// For each spot-modulated layer, its block spots' modulations (from the whole
+    /// DEM's [`crate::spot_values::SpotValues`]), in the order of `spots`; empty for a
+    /// point-modulated one.
+    spot_modulation: Vec<Vec<f32>>,
     /// True when a layer or the colour reads a raster or a made-up field (at the whole
     /// DEM's UV), not only the terrain.
     needs_uv: bool,
@@ -261,6 +268,15 @@ impl TileSet {
                     .map_err(|m| Error::Usage(format!("layer {:?}: {m}", l.key.name)))
             })
             .collect::<Result<Vec<_>>>()?;
+        let spot_modulation = self
+            .layers
+            .iter()
+            .zip(&spots)
+            .map(|(l, s)| match l.key.modulation {
+                Modulation::Spot => l.key.spot_values.for_array(s),
+                Modulation::Point => Vec::new(),
+            })
+            .collect();
         self.times.add(2, t.elapsed());
         let t = std::time::Instant::now();
         let block = Block {
@@ -268,6 +284,7 @@ impl TileSet {
             gradients,
             origin: (cols.start as f64, rows.start as f64),
             spots,
+            spot_modulation,
             needs_uv: self.layers.iter().any(|l| !l.field.needs_heightfield())
                 || self.color.as_ref().is_some_and(|c| !c.field.needs_heightfield()),
         };
@@ -322,11 +339,22 @@ impl TileSet {
             }
         };
         let world = self.world(p.x, p.y);
-        let tn = modulated_normal(self.layers.iter().zip(&block.spots).map(|(l, spots)| {
-            let k = &l.key;
-            let f = k.gain * k.mapping.apply(value(&l.field), &k.stats, k.synthetic);
-            (f, Vec2::from(perturbation_from_gradient(spots.gradient(world))))
-        }));
+        let tn = modulated_normal(self.layers.iter().zip(&block.spots).zip(&block.spot_modulation).map(
+            |((l, spots), fs)| {
+                let k = &l.key;
+                let own = value(&l.field);
+                let f = match k.modulation {
+                    Modulation::Point => k.mapping.apply(own, &k.stats, k.synthetic),
+                    // the spots' values blended, flat where the sample has no data
+                    Modulation::Spot if own.is_finite() => spots.blend(world, |m| fs[m]),
+                    Modulation::Spot => 0.0,
+                };
+                (
+                    k.gain * f,
+                    Vec2::from(perturbation_from_gradient(spots.gradient(world))),
+                )
+            },
+        ));
         let e = self.dem.exaggeration;
         let frame = Frame::for_heightfield_normal(Vec3::new(-e * grad.x, 1.0, -e * grad.y).normalize());
         let n = if tn == Vec3::Z {

@@ -133,6 +133,13 @@ pub struct TileSet {
     pub legend: Option<crate::legend::Panel>,
     /// Lines for `-v`: what was fixed, and how.
     pub notes: Vec<String>,
+    /// Lines printed without `-v`: layers whose spots no zoom shows, sigmas too close.
+    pub warnings: Vec<String>,
+    /// Every spot on the DEM with the value it shows (a GeoJSON FeatureCollection,
+    /// [`crate::spot_list`]): `spots.geojson` beside the tiles, the page's hover.
+    pub spot_list: serde_json::Value,
+    /// Where `--spots` (or `output.spots`) asks for that list too.
+    pub spots_path: Option<std::path::PathBuf>,
     /// Where the tiles' time went, stage by stage.
     pub times: StageTimes,
     pub(super) dem: DemGeometry,
@@ -149,6 +156,67 @@ pub struct TileSet {
     levels: Mutex<HashMap<u32, Arc<Raster>>>,
     /// Each zoom's projection lattice step, once decided ([`TileSet::lattice_step`]).
     pub(super) lattice_steps: Mutex<HashMap<u8, u64>>,
+}
+
+/// Ground metres per tile pixel at zoom `z`: Web Mercator's at the DEM's middle
+/// latitude, or the DEM grid's (one cell a pixel at its native zoom).
+pub(super) fn metres_per_pixel(
+    scheme: Scheme,
+    dem: &DemGeometry,
+    bounds_lonlat: Option<[f64; 4]>,
+    z: u8,
+    tile_size: u32,
+) -> f64 {
+    match scheme {
+        Scheme::Mercator => {
+            let lat = bounds_lonlat.map_or(0.0, |b| 0.5 * (b[1] + b[3]));
+            2.0 * std::f64::consts::PI * 6_378_137.0 * lat.to_radians().cos()
+                / (f64::from(tile_size) * 2f64.powi(i32::from(z)))
+        }
+        Scheme::Grid { native } => dem.cell_m.0.max(dem.cell_m.1) * 2f64.powi(i32::from(native) - i32::from(z)),
+    }
+}
+
+/// For `-v`, the zoom from which each layer's spots read (sigma of at least
+/// [`crate::pipeline::readability::MIN_SIGMA_PX`] pixels); the warnings for layers no
+/// zoom of the pyramid shows, and for sigmas too close to tell apart.
+fn readable_zooms(
+    settings: &Settings,
+    scheme: Scheme,
+    dem: &DemGeometry,
+    bounds_lonlat: Option<[f64; 4]>,
+    zooms: (u8, u8),
+    tile_size: u32,
+    notes: &mut Vec<String>,
+) -> Vec<String> {
+    use crate::pipeline::readability::{close_sigmas, MIN_SIGMA_PX};
+    let layers = settings.layer_list();
+    let mut warnings = Vec::new();
+    for l in layers {
+        let px = |z: u8| l.spots.sigma / metres_per_pixel(scheme, dem, bounds_lonlat, z, tile_size);
+        let first = (zooms.0..=zooms.1).find(|&z| px(z) >= MIN_SIGMA_PX);
+        let per_zoom: Vec<String> = (zooms.0..=zooms.1).map(|z| format!("{z}: {:.1}", px(z))).collect();
+        notes.push(format!(
+            "layer {:?}: sigma {} m is, in pixels by zoom, {}",
+            l.name,
+            l.spots.sigma,
+            per_zoom.join(", ")
+        ));
+        if first.is_none() {
+            let need = (zooms.1..=30).find(|&z| px(z) >= MIN_SIGMA_PX).unwrap_or(30);
+            warnings.push(format!(
+                "layer {:?}: its spots (sigma {} m) are {:.2} px at zoom {}, the deepest asked for, too small to read: they read from zoom {need} (--zoom {}-{need}), or give it a sigma of at least {:.0} m",
+                l.name,
+                l.spots.sigma,
+                px(zooms.1),
+                zooms.1,
+                zooms.0,
+                MIN_SIGMA_PX * metres_per_pixel(scheme, dem, bounds_lonlat, zooms.1, tile_size)
+            ));
+        }
+    }
+    warnings.extend(close_sigmas(layers));
+    warnings
 }
 
 /// Side of the whole-DEM render [`TileSet::open`] fixes the scene from, pixels.
@@ -292,11 +360,44 @@ impl TileSet {
                 keys: &prepared.keys,
                 shading,
                 georeferenced: false,
+                exaggeration: prepared.surface.exaggeration(),
             })
-            .map(|l| crate::legend::draw(&l, (prepared.camera.width, prepared.camera.height)))
+            .map(|mut l| {
+                // sized to its content, sigma per zoom
+                let scales = (zooms.0..=zooms.1)
+                    .map(|z| {
+                        (
+                            z,
+                            1.0 / metres_per_pixel(scheme, &dem, bounds_lonlat, z, opts.tile_size),
+                        )
+                    })
+                    .collect();
+                crate::legend::at_zooms(&mut l, scales, shading);
+                crate::legend::draw(&l, (0, 0))
+            })
             .transpose()?,
         };
+        let place = crate::spot_list::MapPlace::of(&prepared.settings, &prepared.surface)?;
+        let listed = crate::spot_list::spots_on(&prepared.keys, &prepared.surface);
+        notes.push(format!(
+            "spots: {} listed (spots.geojson), each layer's values measured once on the whole DEM at level {}",
+            listed.len(),
+            hf_level(hf, &dem)
+        ));
+        let spot_list = crate::spot_list::feature_collection(&listed, &prepared.keys, &place);
+        let warnings = readable_zooms(
+            &prepared.settings,
+            scheme,
+            &dem,
+            bounds_lonlat,
+            zooms,
+            opts.tile_size,
+            &mut notes,
+        );
         let set = TileSet {
+            warnings,
+            spot_list,
+            spots_path: settings.output.spots.clone(),
             scheme,
             tile_size: opts.tile_size,
             supersample: opts.supersample,

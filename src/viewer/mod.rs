@@ -165,6 +165,7 @@ impl App {
             keys: &keys,
             shading: &p.shading,
             georeferenced: p.surface.georeferenced(),
+            exaggeration: p.surface.exaggeration(),
         };
         self.legend = match crate::legend::legend_of(inputs) {
             Some(l) => {

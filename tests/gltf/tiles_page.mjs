@@ -1,7 +1,8 @@
 // Opens a `drape tiles` page (index.html) in headless Chromium (Debian's, driven by
 // puppeteer-core), served over a local HTTP server as a user would serve it, waits for
 // Leaflet to load the tiles, writes a screenshot and prints a JSON report: tiles
-// loaded, the legend's width, and every page error or failed request.
+// loaded, the legend's width, the tooltip shown with the pointer on a spot (its layer,
+// value and units), and every page error or failed request.
 //
 // usage: node tests/gltf/tiles_page.mjs TILES/index.html OUT.png
 // CHROMIUM overrides the browser path (default /usr/bin/chromium).
@@ -37,8 +38,31 @@ try {
     const img = document.querySelector(".drape-legend img");
     return img && img.complete ? img.naturalWidth : 0;
   });
+  // rest the pointer on the spot nearest the map's centre: its tooltip names it
+  const at = await page.evaluate(() => {
+    if (!window.drapeSpots || !window.drapeSpots.length) return null;
+    const size = map.getSize();
+    let best = null;
+    for (const [lat, lon, , label] of window.drapeSpots) {
+      const p = map.latLngToContainerPoint([lat, lon]);
+      const d = Math.hypot(p.x - size.x / 2, p.y - size.y / 2);
+      if (!best || d < best.d) best = { x: p.x, y: p.y, d, label };
+    }
+    return best;
+  });
+  let hover = null;
+  if (at) {
+    await page.mouse.move(at.x, at.y);
+    await new Promise((r) => setTimeout(r, 300));
+    await page.mouse.move(at.x + 0.5, at.y + 0.5);
+    hover = await page.evaluate(() => {
+      const t = document.querySelector(".leaflet-tooltip");
+      return t ? t.textContent : null;
+    });
+  }
+  const spots = await page.evaluate(() => window.drapeSpotCount || 0);
   await page.screenshot({ path: out });
-  console.log(JSON.stringify({ loaded, legend, errors }));
+  console.log(JSON.stringify({ loaded, legend, spots, hover, errors }));
 } catch (e) {
   console.error(`page check failed: ${e.stack || e}; ${JSON.stringify(errors)}`);
   code = 1;
