@@ -421,8 +421,10 @@ fn shade_point_normal(frame: Frame, uv: vec2<f32>, view: vec3<f32>) -> vec3<f32>
     return n;
 }
 
-@fragment
-fn fs(v: VertexOut) -> @location(0) vec4<f32> {
+// The colour (or normal AOV) of a fragment; `fs` writes it to an Rgba32Float target,
+// `fs_bits` its bits to an Rgba32Uint one where the adapter cannot render floats (wgpu's
+// GL backend on llvmpipe): the same values either way.
+fn fragment(v: VertexOut) -> vec4<f32> {
     let frame = shading_frame(v);
     var view = -P.forward.xyz;
     if (P.forward.w == 0.0) {
@@ -434,4 +436,14 @@ fn fs(v: VertexOut) -> @location(0) vec4<f32> {
         return vec4<f32>(n, 1.0);
     }
     return vec4<f32>(shade_brdf(n, view, od_at(v.uv), material_at(v.uv)), 1.0);
+}
+
+@fragment
+fn fs(v: VertexOut) -> @location(0) vec4<f32> {
+    return fragment(v);
+}
+
+@fragment
+fn fs_bits(v: VertexOut) -> @location(0) vec4<u32> {
+    return bitcast<vec4<u32>>(fragment(v));
 }

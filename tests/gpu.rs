@@ -300,3 +300,128 @@ fn shape_overlay_matches_cpu() {
         assert!(worst <= 1, "overlay {kind:?}: GPU and CPU differ by {worst}/255");
     }
 }
+
+/// The CLI with `WGPU_BACKEND=backend`: a plan view of the default scene, `args` added.
+fn drape_on(backend: &str, dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_drape"))
+        .current_dir(dir)
+        .args(["render", "--size", "96x0", "--quality", "fixed", "--legend", "none"])
+        .args(args)
+        .env("WGPU_BACKEND", backend)
+        .env("XDG_RUNTIME_DIR", "/tmp")
+        .output()
+        .unwrap()
+}
+
+/// wgpu's GL backend (llvmpipe has no renderable 32-bit float format): the renderer picks
+/// an `Rgba32Uint` target holding the floats' bits and matches the CPU.
+#[test]
+fn the_gl_backend_renders_and_matches_the_cpu() {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::GL,
+        ..wgpu::InstanceDescriptor::new_without_display_handle_from_env()
+    });
+    let Ok(adapter) = pollster::block_on(instance.request_adapter(&Default::default())) else {
+        crate::util::skip(
+            "GPU",
+            "the GL backend test needs Mesa's EGL/GL (libegl1, libgl1-mesa-dri)",
+        );
+        return;
+    };
+    let caps = drape::gpu::context::Capabilities::of(&adapter).expect("GL on llvmpipe is usable");
+    eprintln!(
+        "GL adapter: {:?}, colour target {:?}",
+        adapter.get_info().name,
+        caps.color_format
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let gl = drape_on("gl", dir.path(), &["--backend", "gpu", "-o", "gl.png"]);
+    assert!(gl.status.success(), "{}", String::from_utf8_lossy(&gl.stderr));
+    assert!(
+        String::from_utf8_lossy(&gl.stderr).contains("Gl"),
+        "{}",
+        String::from_utf8_lossy(&gl.stderr)
+    );
+    let cpu = drape_on("gl", dir.path(), &["--backend", "cpu", "-o", "cpu.png"]);
+    assert!(cpu.status.success());
+    let a = image::open(dir.path().join("gl.png")).unwrap().to_rgba8();
+    let b = image::open(dir.path().join("cpu.png")).unwrap().to_rgba8();
+    let mut diffs: Vec<i32> = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs())
+        .collect();
+    diffs.sort_unstable();
+    let p999 = diffs[diffs.len() * 999 / 1000];
+    assert!(p999 <= 1, "GL against CPU: p99.9 {p999} levels of 8 bits");
+}
+
+/// No adapter at all (a backend this machine has none of): `auto` says in one line that
+/// it renders on the CPU; `--backend gpu` exits 3 saying there is no adapter. Nothing panics.
+#[test]
+fn without_an_adapter_auto_falls_back_and_gpu_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    // Metal and DX12 adapters do not exist on Linux
+    let none = if cfg!(target_os = "linux") { "dx12" } else { return };
+    let auto = drape_on(none, dir.path(), &["-o", "auto.png"]);
+    let err = String::from_utf8_lossy(&auto.stderr);
+    assert!(auto.status.success(), "{err}");
+    assert!(err.lines().any(|l| l.starts_with("backend: cpu")), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let gpu = drape_on(none, dir.path(), &["--backend", "gpu", "-o", "gpu.png"]);
+    let err = String::from_utf8_lossy(&gpu.stderr);
+    assert_eq!(gpu.status.code(), Some(3), "{err}");
+    assert!(err.contains("no GPU adapter") && !err.contains("panicked"), "{err}");
+    assert!(!dir.path().join("gpu.png").exists());
+}
+
+/// wgpu's errors become drape's: an oversize texture (a validation error) and a lost
+/// device are [`drape::Error::Device`] (exit 3), not wgpu's panic.
+#[test]
+fn gpu_errors_become_drape_errors() {
+    let Some(ctx) = context() else { return };
+    let huge = ctx.device.limits().max_texture_dimension_2d + 1;
+    let made = ctx.checked(|| {
+        let _t = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("oversize"),
+            size: wgpu::Extent3d {
+                width: huge,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::R32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        Ok(())
+    });
+    match made {
+        Err(drape::Error::Device(why)) => assert!(why.contains("Dimension") || why.contains("dimension"), "{why}"),
+        other => panic!("an oversize texture gave {other:?}"),
+    }
+    // the context still works after a caught error
+    let scene = LoadedScene::load(&repo().join("scenes/sphere.toml")).unwrap();
+    let p = prepare(
+        &scene,
+        &Flags {
+            size: Some((32, 32)),
+            ..Flags::default()
+        },
+    )
+    .unwrap();
+    let run = |ctx: &drape::gpu::GpuContext| {
+        drape::gpu::render(ctx, &p.surface, &p.stack, &p.shading, &p.camera, p.options())
+    };
+    run(&ctx).expect("a render after a caught error");
+    ctx.device.destroy();
+    match run(&ctx) {
+        Err(e @ drape::Error::Device(_)) => {
+            assert_eq!(e.exit_code(), 3, "{e}");
+        }
+        other => panic!("a render on a destroyed device gave {:?}", other.map(|_| ())),
+    }
+}

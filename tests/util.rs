@@ -70,7 +70,18 @@ pub fn skip(tool: &str, why: &str) {
 /// A GPU device for `what`, or `None` after [`skip`] (tool `GPU`).
 pub fn gpu_context(what: &str) -> Option<drape::gpu::GpuContext> {
     match drape::gpu::GpuContext::new() {
-        Ok(c) => Some(c),
+        Ok(c) => {
+            // CI runs the GPU tests again with WGPU_BACKEND=gl: they must run on GL then
+            if std::env::var("WGPU_BACKEND").is_ok_and(|b| b.eq_ignore_ascii_case("gl")) {
+                assert_eq!(
+                    c.info.backend,
+                    wgpu::Backend::Gl,
+                    "WGPU_BACKEND=gl gave {}",
+                    c.describe()
+                );
+            }
+            Some(c)
+        }
         Err(why) => {
             skip(
                 "GPU",

@@ -62,8 +62,10 @@ pub fn render(
     camera: &Camera,
     opts: RenderOptions,
 ) -> Result<Image> {
-    let mut scene = GpuScene::new(ctx, surface, stack, shading)?;
-    render_scene(ctx, &mut scene, shading, camera, opts)
+    ctx.checked(|| {
+        let mut scene = GpuScene::new(ctx, surface, stack, shading)?;
+        render_scene(ctx, &mut scene, shading, camera, opts)
+    })
 }
 
 /// Renders an uploaded scene (see [`render`]).
@@ -88,18 +90,20 @@ pub fn render_scene(
         height: h,
         ..*camera
     };
-    scene.set_view(ctx, &sample_cam, shading, opts.aov);
-    let (target, depth) = offscreen_targets(ctx, w, h);
-    let mut encoder = ctx
-        .device
-        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("drape") });
-    scene.draw(
-        &mut encoder,
-        &target.create_view(&Default::default()),
-        &depth.create_view(&Default::default()),
-    );
-    ctx.queue.submit([encoder.finish()]);
-    let samples = read_texture(ctx, &target)?.pixels;
+    let samples = ctx.checked(|| {
+        scene.set_view(ctx, &sample_cam, shading, opts.aov);
+        let (target, depth) = offscreen_targets(ctx, w, h);
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("drape") });
+        scene.draw(
+            &mut encoder,
+            &target.create_view(&Default::default()),
+            &depth.create_view(&Default::default()),
+        );
+        ctx.queue.submit([encoder.finish()]);
+        Ok(read_texture(ctx, &target)?.pixels)
+    })?;
     Ok(resolve(&samples, camera.width, camera.height, ss, opts.aov))
 }
 

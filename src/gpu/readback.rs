@@ -6,7 +6,7 @@ use super::context::GpuContext;
 use crate::error::{Error, Result};
 use crate::image::Image;
 
-/// An offscreen colour (`Rgba32Float`, copyable) and depth target pair.
+/// An offscreen colour (the format `ctx.caps` chose, copyable) and depth target pair.
 pub fn offscreen_targets(ctx: &GpuContext, width: u32, height: u32) -> (wgpu::Texture, wgpu::Texture) {
     let size = wgpu::Extent3d {
         width,
@@ -27,7 +27,7 @@ pub fn offscreen_targets(ctx: &GpuContext, width: u32, height: u32) -> (wgpu::Te
     };
     (
         make(
-            wgpu::TextureFormat::Rgba32Float,
+            ctx.caps.color_format,
             wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::COPY_SRC
                 | wgpu::TextureUsages::TEXTURE_BINDING,
@@ -39,7 +39,8 @@ pub fn offscreen_targets(ctx: &GpuContext, width: u32, height: u32) -> (wgpu::Te
     )
 }
 
-/// Reads an `Rgba32Float` texture back into an [`Image`] (one sample per pixel).
+/// Reads a colour target back into an [`Image`] (one sample per pixel): an
+/// `Rgba32Float` one, or an `Rgba32Uint` one holding the same f32 bits.
 pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture) -> Result<Image> {
     let (w, h) = (texture.width(), texture.height());
     let row = (w as u64 * 16).div_ceil(256) * 256;

@@ -79,7 +79,7 @@ impl GpuScene {
         let layout = bind_group_layout(&ctx.device);
         let bind_group = bind_group(&ctx.device, &layout, &resources);
         Ok(GpuScene {
-            pipeline: render_pipeline(&ctx.device, &layout),
+            pipeline: render_pipeline(&ctx.device, &layout, ctx.caps),
             bind_group,
             params_buffer: resources.params,
             vertices,
@@ -489,7 +489,12 @@ fn bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, r: &Resourc
     })
 }
 
-fn render_pipeline(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> wgpu::RenderPipeline {
+/// The surface's pipeline, writing the colour format `caps` chose.
+fn render_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    caps: super::context::Capabilities,
+) -> wgpu::RenderPipeline {
     let (module, pipeline_layout) = shader_and_layout(device, "drape.wgsl", SHADER, layout);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("drape"),
@@ -518,10 +523,10 @@ fn render_pipeline(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> wgp
         multisample: Default::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
-            entry_point: Some("fs"),
+            entry_point: Some(caps.fragment_entry()),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
-                format: wgpu::TextureFormat::Rgba32Float,
+                format: caps.color_format,
                 blend: None,
                 write_mask: wgpu::ColorWrites::ALL,
             })],

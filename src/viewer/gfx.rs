@@ -76,8 +76,9 @@ impl Gfx {
         surface.configure(&ctx.device, &config);
         let scene = GpuScene::new(&ctx, &prepared.surface, &prepared.stack, &prepared.shading)?;
         let (color, depth) = offscreen_targets(&ctx, cam.width, cam.height);
-        let blit_layout = blit_bind_group_layout(&ctx.device);
-        let blit = blit_pipeline(&ctx.device, &blit_layout, config.format);
+        let bits = ctx.caps.color_format == wgpu::TextureFormat::Rgba32Uint;
+        let blit_layout = blit_bind_group_layout(&ctx.device, bits);
+        let blit = blit_pipeline(&ctx.device, &blit_layout, config.format, bits);
         let blit_uniform = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("blit"),
             size: std::mem::size_of::<BlitParams>() as u64,
@@ -221,7 +222,8 @@ impl Gfx {
     }
 }
 
-fn blit_bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+/// The blit's bind group: its uniform and the offscreen image (`bits`: an `Rgba32Uint` one).
+fn blit_bind_group_layout(device: &wgpu::Device, bits: bool) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("blit"),
         entries: &[
@@ -239,7 +241,11 @@ fn blit_bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
                 binding: 1,
                 visibility: wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    sample_type: if bits {
+                        wgpu::TextureSampleType::Uint
+                    } else {
+                        wgpu::TextureSampleType::Float { filterable: false }
+                    },
                     view_dimension: wgpu::TextureViewDimension::D2,
                     multisampled: false,
                 },
@@ -249,13 +255,26 @@ fn blit_bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
+/// The blit from the offscreen image to the window's `format`; `bits`: the image is an
+/// `Rgba32Uint` target holding f32 bits (`Capabilities::color_format`), read as such.
 fn blit_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     format: wgpu::TextureFormat,
+    bits: bool,
 ) -> wgpu::RenderPipeline {
-    let (module, pipeline_layout) =
-        shader_and_layout(device, "blit.wgsl", include_str!("../../shaders/blit.wgsl"), layout);
+    let source = include_str!("../../shaders/blit.wgsl");
+    let source = if bits {
+        source
+            .replace("var image: texture_2d<f32>;", "var image: texture_2d<u32>;")
+            .replace(
+                "let t = textureLoad(image, vec2<i32>(q), 0);",
+                "let t = bitcast<vec4<f32>>(textureLoad(image, vec2<i32>(q), 0));",
+            )
+    } else {
+        source.to_string()
+    };
+    let (module, pipeline_layout) = shader_and_layout(device, "blit.wgsl", &source, layout);
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("blit"),
         layout: Some(&pipeline_layout),
