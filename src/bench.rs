@@ -86,12 +86,11 @@ impl BenchReport {
 }
 
 /// Times `gpu_frames` GPU frames (at least 3; the first is dropped) and `cpu_frames` CPU
-/// frames (at least 1) of `p`.
+/// frames (at least 1) of `p`; a GPU that is missing or fails is reported in the GPU row.
 pub fn run(p: &Prepared, gpu_frames: usize, cpu_frames: usize) -> Result<BenchReport> {
-    let gpu = match GpuContext::new() {
-        Ok(ctx) => Ok(time_gpu(&ctx, p, gpu_frames)?),
-        Err(why) => Err(why),
-    };
+    // a GPU that fails (a wgpu error, a lost device) is a row saying so, not the end
+    let gpu =
+        GpuContext::new().and_then(|ctx| ctx.checked(|| time_gpu(&ctx, p, gpu_frames)).map_err(|e| e.to_string()));
     Ok(BenchReport {
         gpu,
         cpu: time_cpu(p, cpu_frames),

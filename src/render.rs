@@ -113,6 +113,28 @@ pub fn select(requested: Backend) -> Result<Selection> {
     Ok(Selection { requested, gpu, reason })
 }
 
+/// Picks the renderer for `requested` and `p`: under [`Backend::Auto`] a plan view of a
+/// heightfield goes to the CPU's plan kernel without probing for a GPU at all (no GPU
+/// instance is made, so nothing from wgpu, EGL or the window system runs, and no time is
+/// spent on it: the kernel renders the same pixels as the GPU within 1/255); anything
+/// else as [`select`].
+pub fn select_for(requested: Backend, p: &Prepared) -> Result<Selection> {
+    let plan = requested == Backend::Auto
+        && heightfield_renderer_applies(p)
+        && p.settings.dem_renderer == DemRenderer::Auto
+        && crate::terrain::plan::PlanView::of(&p.surface, &p.camera).is_some();
+    if plan {
+        return Ok(Selection {
+            requested,
+            gpu: None,
+            reason:
+                "backend: cpu (a plan view: the plan kernel renders it, no GPU probed; --backend gpu renders on a GPU)"
+                    .to_string(),
+        });
+    }
+    select(requested)
+}
+
 /// A rendered image and how it was made.
 pub struct Rendered {
     /// The image.

@@ -425,3 +425,34 @@ fn gpu_errors_become_drape_errors() {
         other => panic!("a render on a destroyed device gave {:?}", other.map(|_| ())),
     }
 }
+
+/// A render the CPU does makes no GPU instance: a plan view under `auto` (the plan
+/// kernel) and a mesh under `--backend cpu` print nothing from wgpu, EGL or Wayland,
+/// even without `XDG_RUNTIME_DIR`.
+#[test]
+fn cpu_renders_probe_no_gpu_and_stay_quiet() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = repo().join("scenes/sphere.toml").display().to_string();
+    for (args, reason) in [
+        (&["-o", "plan.png"][..], "backend: cpu (a plan view"),
+        (
+            &[sphere.as_str(), "--backend", "cpu", "-o", "sphere.png"][..],
+            "backend: cpu (asked for)",
+        ),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_drape"))
+            .current_dir(dir.path())
+            .args(["render", "--size", "64x0", "--quality", "fixed", "--legend", "none"])
+            .args(args)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("WGPU_BACKEND")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {err}");
+        assert!(err.lines().any(|l| l.starts_with(reason)), "{args:?}: {err}");
+        for noise in ["XDG_RUNTIME_DIR", "EGL", "wgpu", "MESA", "libEGL"] {
+            assert!(!err.contains(noise), "{args:?} printed {noise}: {err}");
+        }
+    }
+}

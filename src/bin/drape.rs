@@ -183,9 +183,17 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         Some(_) => Some(args.shape.checked_params(settings.quality)?),
         None => None,
     };
-    let selection = drape::render::select(args.backend)?;
-    eprintln!("{}", selection.reason);
+    // an explicit backend is checked before the work; `auto` once the view is known
+    let asked = match args.backend {
+        drape::render::Backend::Auto => None,
+        b => Some(drape::render::select(b)?),
+    };
     let mut prepared = prepare_verbose(settings, args.surface.verbose)?;
+    let selection = match asked {
+        Some(s) => s,
+        None => drape::render::select_for(drape::render::Backend::Auto, &prepared)?,
+    };
+    eprintln!("{}", selection.reason);
     if let (Some(kind), Some(params)) = (args.overlay, params) {
         let t = Instant::now();
         let maps = with_spinner("shape analysis", || {

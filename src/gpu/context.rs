@@ -92,14 +92,31 @@ pub struct GpuContext {
 impl GpuContext {
     /// Opens the first adapter wgpu finds (`WGPU_BACKEND=vulkan|gl` picks a backend);
     /// `Err` says why there is none, or what the one found lacks.
+    /// Without `WGPU_BACKEND`, the native backends (Vulkan, Metal, DX12) are tried first
+    /// and GL only where they find nothing: probing EGL costs time and, without
+    /// `XDG_RUNTIME_DIR`, makes Wayland print an error.
     pub fn new() -> std::result::Result<GpuContext, String> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..Default::default()
-        }))
-        .map_err(|e| format!("no GPU adapter: {e}"))?;
-        Self::open(&adapter, "drape")
+        let from_env = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        let tries = if std::env::var_os("WGPU_BACKEND").is_some() {
+            vec![from_env.backends]
+        } else {
+            vec![wgpu::Backends::PRIMARY, wgpu::Backends::GL]
+        };
+        let mut why = String::new();
+        for backends in tries {
+            let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+                backends,
+                ..wgpu::InstanceDescriptor::new_without_display_handle_from_env()
+            });
+            match pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                ..Default::default()
+            })) {
+                Ok(adapter) => return Self::open(&adapter, "drape"),
+                Err(e) => why = e.to_string(),
+            }
+        }
+        Err(format!("no GPU adapter: {why}"))
     }
 
     /// Opens a device on `adapter` with the adapter's own limits; `Err` says why not
