@@ -85,7 +85,7 @@ pub fn gpu_context(what: &str) -> Option<drape::gpu::GpuContext> {
         Err(why) => {
             skip(
                 "GPU",
-                &format!("{what} need a GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe"),
+                &format!("{what} need a GPU adapter ({why}); install mesa-vulkan-drivers (lavapipe, Vulkan) or libegl1 libgl1-mesa-dri (Mesa GL)"),
             );
             None
         }

@@ -102,7 +102,7 @@ pub struct TilesArgs {
     /// Output folder: z/x/y.png, tiles.json, index.html, legend.png.
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
-    /// Zoom levels MIN..MAX (or one zoom); default: from the zoom at which the DEM fits
+    /// Zoom levels MIN..MAX (or MIN-MAX, as gdal2tiles writes it, or one zoom); default: from the zoom at which the DEM fits
     /// one tile to the zoom whose pixels are its cells.
     #[arg(long, value_name = "MIN..MAX", value_parser = crate::tiles::pyramid::parse_zoom_range)]
     pub zoom: Option<(u8, u8)>,

@@ -169,7 +169,7 @@ pub fn grid_native_zoom(cells: (usize, usize), tile_size: u32) -> u8 {
     (long / tile_size as f64).log2().ceil().clamp(0.0, MAX_ZOOM as f64) as u8
 }
 
-/// Parses a zoom range `MIN..MAX` (or one zoom `Z`).
+/// Parses a zoom range `MIN..MAX` (or `MIN-MAX`, as gdal2tiles writes it, or one zoom `Z`).
 pub fn parse_zoom_range(s: &str) -> Result<(u8, u8), String> {
     let one = |t: &str| -> Result<u8, String> {
         let z: u8 = t
@@ -181,7 +181,8 @@ pub fn parse_zoom_range(s: &str) -> Result<(u8, u8), String> {
         }
         Ok(z)
     };
-    let (lo, hi) = match s.split_once("..") {
+    // MIN..MAX, or MIN-MAX as gdal2tiles' -z writes it
+    let (lo, hi) = match s.split_once("..").or_else(|| s.split_once('-')) {
         Some((a, b)) => (one(a)?, one(b)?),
         None => {
             let z = one(s)?;
@@ -225,6 +226,8 @@ mod tests {
         assert_eq!(grid_native_zoom((200, 100), 256), 0);
         assert_eq!(parse_zoom_range("3..7"), Ok((3, 7)));
         assert_eq!(parse_zoom_range("5"), Ok((5, 5)));
+        assert_eq!(parse_zoom_range("9-12"), Ok((9, 12)));
+        assert!(parse_zoom_range("12-9").is_err() && parse_zoom_range("-3").is_err());
         assert!(parse_zoom_range("7..3").is_err() && parse_zoom_range("x").is_err() && parse_zoom_range("40").is_err());
     }
 }
