@@ -119,11 +119,7 @@ pub fn select(requested: Backend) -> Result<Selection> {
 /// spent on it: the kernel renders the same pixels as the GPU within 1/255); anything
 /// else as [`select`].
 pub fn select_for(requested: Backend, p: &Prepared) -> Result<Selection> {
-    let plan = requested == Backend::Auto
-        && heightfield_renderer_applies(p)
-        && p.settings.dem_renderer == DemRenderer::Auto
-        && crate::terrain::plan::PlanView::of(&p.surface, &p.camera).is_some();
-    if plan {
+    if requested == Backend::Auto && plan_view(p).is_some() {
         return Ok(Selection {
             requested,
             gpu: None,
@@ -202,19 +198,26 @@ fn heightfield_renderer<'a>(
     p: &'a Prepared,
     timings: &mut Vec<(&'static str, Duration)>,
 ) -> Option<HeightfieldRenderer<'a>> {
-    use crate::terrain::{plan, tracer};
+    use crate::terrain::tracer;
     if !heightfield_renderer_applies(p) {
         return None;
     }
-    if p.settings.dem_renderer == DemRenderer::Auto {
-        if let Some(view) = plan::PlanView::of(&p.surface, &p.camera) {
-            return Some(HeightfieldRenderer::Plan(view));
-        }
+    if let Some(view) = plan_view(p) {
+        return Some(HeightfieldRenderer::Plan(view));
     }
     let t = Instant::now();
     let tracer = tracer::HeightTracer::of(&p.surface)?;
     timings.push(("pyramid", t.elapsed()));
     Some(HeightfieldRenderer::Tracer(tracer))
+}
+
+/// The plan kernel's view of `p`, where the kernel renders it: the heightfield
+/// renderers apply, `--dem-renderer` is `auto` and the camera looks straight down.
+fn plan_view(p: &Prepared) -> Option<crate::terrain::plan::PlanView<'_>> {
+    if !heightfield_renderer_applies(p) || p.settings.dem_renderer != DemRenderer::Auto {
+        return None;
+    }
+    crate::terrain::plan::PlanView::of(&p.surface, &p.camera)
 }
 
 /// True when [`heightfield_renderer`] gives a renderer for `p`: a heightfield of at

@@ -173,11 +173,12 @@ fn hue_only(map: &crate::colormap::ColorMap) -> bool {
 /// The colour bar's length, pixels.
 pub const COLOR_BAR: u32 = 260;
 
-/// The colour bar's labelled values over `lo..hi`: round ticks, thinned (every other one
-/// dropped, keeping zero where it is one) until their labels at 13 px stand 8 px apart
-/// on a bar [`COLOR_BAR`] long; with each label's left edge, clamped to the bar.
-fn color_ticks(lo: f64, hi: f64) -> Vec<(f64, String, i32, i32)> {
-    let place = |ticks: &[f64]| -> Vec<(f64, String, i32, i32)> {
+/// The colour bar's labels over `lo..hi` as (label, tick position, label's left edge),
+/// pixels along a bar [`COLOR_BAR`] long: round ticks, thinned (every other one dropped,
+/// keeping zero where it is one) until the labels at 13 px stand 8 px apart, each label
+/// centred on its tick and clamped to the bar.
+fn color_ticks(lo: f64, hi: f64) -> Vec<(String, i32, i32)> {
+    let place = |ticks: &[f64]| -> Vec<(String, i32, i32)> {
         ticks
             .iter()
             .map(|&v| {
@@ -185,7 +186,7 @@ fn color_ticks(lo: f64, hi: f64) -> Vec<(f64, String, i32, i32)> {
                 let x = ((v - lo) / (hi - lo) * f64::from(COLOR_BAR)).round() as i32;
                 let w = Canvas::text_width(&label, LABEL_SIZE).ceil() as i32;
                 let left = (x - w / 2).clamp(0, (COLOR_BAR as i32 - w).max(0));
-                (v, label, x, left)
+                (label, x, left)
             })
             .collect()
     };
@@ -195,8 +196,8 @@ fn color_ticks(lo: f64, hi: f64) -> Vec<(f64, String, i32, i32)> {
     loop {
         let placed = place(&ticks);
         let apart = placed.windows(2).all(|w| {
-            let right = w[0].3 + Canvas::text_width(&w[0].1, LABEL_SIZE).ceil() as i32;
-            right + 8 <= w[1].3
+            let right = w[0].2 + Canvas::text_width(&w[0].0, LABEL_SIZE).ceil() as i32;
+            right + 8 <= w[1].2
         });
         if apart || ticks.len() <= 2 {
             if apart {
@@ -334,7 +335,7 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
         }
         d.mark("colour bar", (x0, y0 + 14), (x0 + COLOR_BAR as i32, y0 + 34));
         let (lo, hi) = key.range;
-        for (_, label, x, left) in color_ticks(lo, hi) {
+        for (label, x, left) in color_ticks(lo, hi) {
             let x = x0 + x.min(COLOR_BAR as i32 - 1);
             d.canvas.fill_rect((x, y0 + 30), (x + 1, y0 + 34), BLACK);
             d.text(&label, (x0 + left, y0 + 42), LABEL_SIZE, ROOM - left);
