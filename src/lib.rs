@@ -19,6 +19,7 @@ pub mod cli;
 pub mod colormap;
 pub mod cpu;
 pub mod data;
+pub mod display;
 pub mod error;
 pub mod export;
 pub mod gpu;

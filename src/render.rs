@@ -315,6 +315,7 @@ pub fn render_rgba8_bands(
             &p.stack,
             &p.shading,
             p.options(),
+            p.tone.as_ref(),
             rows,
             progress,
             out,

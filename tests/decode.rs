@@ -392,7 +392,7 @@ fn lstar(c: Vec3) -> f64 {
 
 /// The spots' L* signal over the bare map's L* spread: std(L*_spots - L*_bare) /
 /// std(L*_bare), from shaded renders of `scene` (TOML, with its layers) and the same
-/// without them.
+/// without them, as the 8-bit image shows them (through the relief contrast curve).
 fn lightness_signal(dir: &Path, scene: &str) -> f64 {
     let path = dir.join("look.toml");
     std::fs::write(&path, scene).unwrap();
@@ -406,7 +406,12 @@ fn lightness_signal(dir: &Path, scene: &str) -> f64 {
         },
     )
     .unwrap();
-    let (a, b) = (render(&with, Backend::Cpu), render(&bare, Backend::Cpu));
+    let (mut a, mut b) = (render(&with, Backend::Cpu), render(&bare, Backend::Cpu));
+    for (image, p) in [(&mut a, &with), (&mut b, &bare)] {
+        if let Some(t) = &p.tone {
+            t.apply_pixels(&mut image.pixels);
+        }
+    }
     let (mut d, mut l) = (Vec::new(), Vec::new());
     for (p, q) in a.pixels.iter().zip(&b.pixels) {
         if p.w >= 1.0 && q.w >= 1.0 {
@@ -460,4 +465,121 @@ fn a_bare_dem_flag_gets_the_default_scenes_look_and_no_layers_stays_grey() {
     assert_eq!(name(&look), Some("terrain_hue".into()));
     assert_eq!(name(&look), name(&default));
     assert_eq!(name(&prepare(&scene, &flags(true)).unwrap()), None);
+}
+
+/// (mean, standard deviation) of the CIE L* of a PNG's opaque pixels (8-bit sRGB).
+fn png_lightness(path: &Path) -> (f64, f64) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgba8();
+    let lin = |c: u8| f64::from(drape::colormap::srgb_to_linear(f32::from(c) / 255.0));
+    let l: Vec<f64> = img
+        .pixels()
+        .filter(|p| p.0[3] == 255)
+        .map(|p| {
+            let y = 0.2126 * lin(p.0[0]) + 0.7152 * lin(p.0[1]) + 0.0722 * lin(p.0[2]);
+            lstar(Vec3::splat(y as f32))
+        })
+        .collect();
+    let m = l.iter().sum::<f64>() / l.len() as f64;
+    (
+        m,
+        (l.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / l.len() as f64).sqrt(),
+    )
+}
+
+/// Issue 29, item 6: the bare relief (grey, the default look of `drape render --dem`
+/// with `--no-layers`) has at least the L* spread of `gdaldem hillshade` (315°, 45°, at
+/// true scale) of the same DEM at the same size, on the Jacksboro DEM, its stair-stepped
+/// and smoothed forms, and the same relief 5x steeper and 5x flatter: the curve is
+/// measured on each, nothing was fitted to them. With `--contrast none` (the seed's
+/// radiance) it is far below, so the check can fail. The spots' decode (the test above)
+/// reads the normal AOV, which no curve touches, and the default colour's signal (the
+/// test above it) is measured through the curve.
+#[test]
+fn the_bare_relief_reads_at_least_as_strongly_as_gdaldems_hillshade() {
+    let dir = tempfile::tempdir().unwrap();
+    if std::process::Command::new("gdaldem").arg("--version").output().is_err() {
+        return crate::util::skip("GDAL", "the relief contrast test needs gdaldem (Debian gdal-bin)");
+    }
+    let base = jacksboro();
+    let scaled = |k: f32| Dem {
+        width: base.width,
+        height: base.height,
+        z: base.z.iter().map(|z| z * k).collect(),
+    };
+    let dems = [
+        ("jacksboro", scaled(1.0)),
+        ("stair-stepped", stair_stepped(&base)),
+        ("smooth", smooth(&base)),
+        ("steep", scaled(5.0)),
+        ("flat", scaled(0.2)),
+    ];
+    let mut report = String::new();
+    let mut failures = Vec::new();
+    for (name, dem) in &dems {
+        let file = format!("{}.asc", name.replace('-', "_"));
+        write_asc(&dir.path().join(&file), dem);
+        let hillshade = format!("{name}_hs.png");
+        let out = std::process::Command::new("gdaldem")
+            .args(["hillshade", "-q", "-compute_edges", "-of", "PNG", &file, &hillshade])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "gdaldem: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let size = format!("{}x0", dem.width);
+        let mut spreads = Vec::new();
+        for contrast in ["relief", "none"] {
+            let png = format!("{name}_{contrast}.png");
+            let o = crate::util::drape(
+                dir.path(),
+                &[
+                    "render",
+                    "--dem",
+                    &file,
+                    "--no-layers",
+                    "--legend",
+                    "none",
+                    "--size",
+                    &size,
+                    "--contrast",
+                    contrast,
+                    "-o",
+                    &png,
+                ],
+            );
+            assert!(o.status.success(), "{}", crate::util::stderr(&o));
+            spreads.push(png_lightness(&dir.path().join(&png)).1);
+        }
+        let (_, peer) = png_lightness(&dir.path().join(&hillshade));
+        writeln!(
+            report,
+            "{name:>13}: L* spread drape {:.2} ({:.2}x gdaldem's), --contrast none {:.2} ({:.2}x), gdaldem hillshade {peer:.2}",
+            spreads[0],
+            spreads[0] / peer,
+            spreads[1],
+            spreads[1] / peer
+        )
+        .unwrap();
+        // within 3 %: the curve is measured on up to 256² points of the surface, the
+        // image shows every pixel
+        if spreads[0] < 0.97 * peer {
+            failures.push(format!("{name}: {:.2} against {peer:.2}", spreads[0]));
+        }
+        if *name == "jacksboro" {
+            assert!(
+                spreads[1] < 0.6 * peer,
+                "without the curve the measure should fail: {report}"
+            );
+        }
+    }
+    eprintln!("bare relief against gdaldem hillshade:\n{report}");
+    assert!(
+        failures.is_empty(),
+        "relief weaker than gdaldem's:\n{failures:#?}\n{report}"
+    );
 }

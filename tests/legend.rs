@@ -234,7 +234,9 @@ fn the_legend_reads_at_every_width_and_placement() {
         },
     )
     .unwrap();
-    // a long name, a negative gain and an exaggeration: the lines that grow
+    // a long name, a negative gain, an exaggeration and the relief contrast: the lines
+    // that grow
+    assert!(p.tone.is_some(), "the default look has a relief contrast curve");
     let mut keys = p.keys.clone();
     keys[0].name =
         "slope of the terrain, smoothed over three cells and then resampled to the grid, as a user names it".into();
@@ -252,6 +254,7 @@ fn the_legend_reads_at_every_width_and_placement() {
                 shading: &p.shading,
                 georeferenced: true,
                 exaggeration: 2.5,
+                tone: p.tone.as_ref(),
             })
             .expect("a legend");
             let at = format!("{width} px, {place:?}");

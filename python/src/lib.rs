@@ -52,7 +52,10 @@ fn image_array(py: Python<'_>, rgba: Vec<u8>, w: u32, h: u32) -> PyResult<Bound<
 /// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA.
 fn render_rgba(settings: Settings, backend: Backend) -> Result<(Vec<u8>, u32, u32), drape::Error> {
     let p = build(settings)?;
-    let r = drape::render::render(&p, backend)?;
+    let mut r = drape::render::render(&p, backend)?;
+    if let (drape::image::Aov::Shading, Some(tone)) = (p.settings.output.aov, &p.tone) {
+        tone.apply_pixels(&mut r.image.pixels);
+    }
     let mut rgba = vec![0u8; r.image.pixels.len() * 4];
     drape::output::rgba8_into(&r.image.pixels, p.settings.output.aov, &mut rgba);
     Ok((rgba, r.image.width, r.image.height))

@@ -276,7 +276,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         None => {
             let rendered = drape::render::render_with(&prepared, &selection, Some(&rows));
             rows.finish_and_clear();
-            let rendered = rendered?;
+            let mut rendered = rendered?;
+            if let (true, drape::image::Aov::Shading, Some(tone)) = (eight_bit, aov, &prepared.tone) {
+                tone.apply_pixels(&mut rendered.image.pixels);
+            }
             for note in &rendered.notes {
                 eprintln!("{note}");
             }

@@ -81,6 +81,12 @@ pub struct SurfaceArgs {
     /// long (default 4294967296, over a minute here).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_samples: Option<u64>,
+    /// How 8-bit images show a terrain's relief: relief (the default: lightness through
+    /// an S-curve measured so the bare relief reads as a 315°/45° hillshade of the same
+    /// grid does; radiance and EXR outputs unchanged), none (the seed's radiance), or a
+    /// gain 1..6.
+    #[arg(long, value_name = "relief|none|GAIN", value_parser = crate::display::Contrast::parse)]
+    pub contrast: Option<crate::display::Contrast>,
     /// Print what was built (grid sizes, spots, data ranges).
     #[arg(short, long)]
     pub verbose: bool,
@@ -111,6 +117,7 @@ impl SurfaceArgs {
             dem_level: self.dem_level,
             window: self.window,
             dem_renderer: self.dem_renderer,
+            contrast: self.contrast,
             ..Flags::default()
         }
     }

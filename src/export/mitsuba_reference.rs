@@ -44,6 +44,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         warnings: Vec::new(),
         keys: Vec::new(),
         timings: Vec::new(),
+        tone: p.tone.clone(),
     }
 }
 

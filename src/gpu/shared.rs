@@ -183,6 +183,9 @@ pub struct BlitParams {
     pub pad: u32,
     /// x: grey level of the background; y unused.
     pub background: [f32; 2],
+    /// The relief contrast curve ([`crate::display::Tone`]): centre L*, sharpness k, 1
+    /// when on (0: radiance as computed), unused.
+    pub tone: [f32; 4],
 }
 
 /// A Rust struct's size and field offsets, to compare with WGSL's layout.
@@ -246,7 +249,7 @@ pub fn struct_layouts() -> Vec<(&'static str, StructLayout)> {
             layout!(
                 "Blit",
                 BlitParams,
-                [image_size, window_size, encode_srgb, pad, background]
+                [image_size, window_size, encode_srgb, pad, background, tone]
             ),
         ),
     ]

@@ -239,7 +239,8 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
     if !legend.parameters.is_empty() {
         blocks.push((BLOCK_WIDTH, TOP as u32 + 30 + 18 * legend.parameters.len() as u32));
     }
-    let map_block = legend.scale_bar.is_some() || legend.north.is_some() || legend.exaggeration != 1.0;
+    let map_block =
+        legend.scale_bar.is_some() || legend.north.is_some() || legend.exaggeration != 1.0 || legend.tone.is_some();
     if map_block {
         blocks.push((BLOCK_WIDTH, MAP_BLOCK));
     }
@@ -298,7 +299,10 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
             let (x, top) = (x0 + layout[n].0, first_row + layout[n].1);
             for j in 0..s.side {
                 for i in 0..s.side {
-                    let p = s.pixels[(j * s.side + i) as usize];
+                    let mut p = s.pixels[(j * s.side + i) as usize];
+                    if let Some(t) = &legend.tone {
+                        p = t.apply(p);
+                    }
                     let [r, g, b, _] = crate::output::png_pixel(Vec4::new(p.x, p.y, p.z, 1.0), Aov::Shading);
                     d.canvas.put(x + i as i32, top + j as i32, [r, g, b]);
                 }
@@ -378,6 +382,15 @@ pub fn draw(legend: &Legend, image_size: (u32, u32)) -> Result<Panel> {
             d.text(
                 &format!("relief exaggerated {e}x"),
                 (x0, y0 + 36),
+                13.0,
+                north_left - x0 - 8,
+            );
+        }
+        if let Some(t) = &legend.tone {
+            let below = if legend.exaggeration != 1.0 { 53 } else { 36 };
+            d.text(
+                &format!("relief contrast {}x", trim(t.gain)),
+                (x0, y0 + below),
                 13.0,
                 north_left - x0 - 8,
             );

@@ -109,6 +109,9 @@ pub struct Legend {
     /// On tiles, each zoom level and its pixels per metre (ascending): sigma is given
     /// per zoom and no ring is drawn. Empty for one image.
     pub zoom_scales: Vec<(u8, f64)>,
+    /// The relief contrast curve the map's pixels go through (the sample spots go
+    /// through it too; its gain is said under the scale bar).
+    pub tone: Option<crate::display::Tone>,
 }
 
 /// A number with at most three significant decimals and no trailing zeros.
@@ -245,6 +248,8 @@ pub struct LegendInputs<'a> {
     pub georeferenced: bool,
     /// The relief's vertical exaggeration (said when it is not 1).
     pub exaggeration: f32,
+    /// The relief contrast curve of the map's pixels.
+    pub tone: Option<&'a crate::display::Tone>,
 }
 
 /// The legend of `prepared`'s render, or `None` where it has none (`none`, or no
@@ -258,6 +263,7 @@ pub fn legend(prepared: &Prepared) -> Option<Legend> {
         shading: &prepared.shading,
         georeferenced: prepared.surface.georeferenced(),
         exaggeration: prepared.surface.exaggeration(),
+        tone: prepared.tone.as_ref(),
     })
 }
 
@@ -320,6 +326,7 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
         && color.is_none()
         && specular_color.is_none()
         && parameters.is_empty()
+        && inputs.tone.is_none()
     {
         return None;
     }
@@ -334,6 +341,7 @@ pub fn legend_of(inputs: LegendInputs) -> Option<Legend> {
         parameters,
         exaggeration: inputs.exaggeration,
         zoom_scales: Vec::new(),
+        tone: inputs.tone.cloned(),
     })
 }
 

@@ -59,6 +59,9 @@ pub struct Prepared {
     pub warnings: Vec<String>,
     /// (stage, time) pairs.
     pub timings: Vec<(&'static str, Duration)>,
+    /// The relief contrast curve 8-bit images of the shading go through (none: radiance
+    /// as computed, sRGB-encoded).
+    pub tone: Option<crate::display::Tone>,
 }
 
 impl Prepared {
@@ -141,7 +144,14 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
         &mut warnings,
     )?;
     timings.push(("layers", t.elapsed()));
+    let t = Instant::now();
+    let tone = relief_tone(&settings, &surface, &shading, &built.camera);
+    if let Some(tone) = &tone {
+        notes.push(tone.describe());
+    }
+    timings.push(("tone", t.elapsed()));
     Ok(Prepared {
+        tone,
         settings,
         surface,
         stack,
@@ -154,6 +164,25 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
         warnings,
         timings,
     })
+}
+
+/// The relief contrast curve of an image of the shading ([`crate::display::relief_tone`]):
+/// none for `contrast = "none"`, the normal AOV, exports and analyses.
+fn relief_tone(
+    settings: &Settings,
+    surface: &Surface,
+    shading: &Shading,
+    camera: &Camera,
+) -> Option<crate::display::Tone> {
+    use crate::display::Contrast;
+    if settings.output.aov != crate::image::Aov::Shading || settings.purpose != crate::settings::Purpose::Image {
+        return None;
+    }
+    match settings.output.contrast {
+        Contrast::None => None,
+        Contrast::Relief => crate::display::relief_tone(surface, shading, camera, None),
+        Contrast::Gain(g) => crate::display::relief_tone(surface, shading, camera, Some(g)),
+    }
 }
 
 /// A layer's new sigma and gain, by name (the viewer's controls).

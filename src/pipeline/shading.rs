@@ -1,15 +1,13 @@
 //! The shading stage: material, lights (view space) and data-driven colour from the
 //! settings (docs/design.md §5).
 
-use glam::Vec3;
-
 use super::layers::{build_field, FieldReport};
 use crate::data::{sample_grid, Field, MapMode, Range};
 use crate::error::Result;
 use crate::grid::Grid;
 use crate::model::Brdf;
 use crate::settings::{DataColor, DataRef, LightDirection, Settings};
-use crate::shade::{ColorField, ColorKey, Light, Lighting, MaterialField, Shading};
+use crate::shade::{sun_direction, ColorField, ColorKey, Light, Lighting, MaterialField, Shading};
 use crate::surface::Surface;
 
 /// Material, lights and data-driven colour from the settings; the colour grid is
@@ -75,14 +73,6 @@ pub fn build_shading(
         vary,
         specular_color,
     })
-}
-
-/// World direction toward a sun at compass `azimuth` (degrees clockwise from north) and
-/// `altitude` (degrees above the horizon): north is -Z, east +X, up +Y (docs/design.md §2).
-pub fn sun_direction(azimuth: f32, altitude: f32) -> Vec3 {
-    let (sa, ca) = (azimuth as f64).to_radians().sin_cos();
-    let (se, ce) = (altitude as f64).to_radians().sin_cos();
-    glam::DVec3::new(sa * ce, se, -ca * ce).as_vec3()
 }
 
 /// Ambient and directional lights in view space; a sun's ground-fixed direction is
@@ -186,6 +176,7 @@ mod tests {
     use crate::pipeline::prepare;
     use crate::scene::{LoadedScene, SceneOrigin};
     use crate::settings::Flags;
+    use glam::Vec3;
 
     fn scene(lights: &str) -> LoadedScene {
         let text = format!("[surface]\nshape = \"sphere\"\n[lights]\n{lights}\n");

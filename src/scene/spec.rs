@@ -383,6 +383,19 @@ pub struct OutputSpec {
     pub aov: Option<Aov>,
     /// GeoJSON of the spots the image (or the tiles) show, relative to the current folder.
     pub spots: Option<PathBuf>,
+    /// How 8-bit images show the relief: `"relief"` (measured, the default), `"none"`, or
+    /// a gain 1..6.
+    pub contrast: Option<ContrastSpec>,
+}
+
+/// `output.contrast` as written: a name or a gain.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ContrastSpec {
+    /// `"relief"` or `"none"`.
+    Name(String),
+    /// A gain.
+    Gain(f64),
 }
 
 /// `[legend]`: the key drawn into a PNG output.

@@ -53,6 +53,8 @@ pub struct Flags {
     pub modulation: Option<Modulation>,
     /// `--spots`: GeoJSON of the spots shown.
     pub spots: Option<PathBuf>,
+    /// `--contrast`: how 8-bit images show the relief.
+    pub contrast: Option<crate::display::Contrast>,
     /// `--exaggeration`.
     pub exaggeration: Option<f64>,
     /// `--cell-size`, metres.

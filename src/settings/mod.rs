@@ -398,6 +398,8 @@ pub struct OutputSettings {
     pub legend: LegendPlace,
     /// Where the list of spots goes (GeoJSON), when asked for.
     pub spots: Option<PathBuf>,
+    /// How 8-bit images show a terrain's relief.
+    pub contrast: crate::display::Contrast,
 }
 
 /// `[perturbation]` resolved.

@@ -523,8 +523,27 @@ impl Resolver<'_> {
                 return Err(self.error(&key!["output", "spots"], "is the image's own path".to_string()));
             }
         }
+        let scene_contrast = match &o.contrast {
+            None => None,
+            Some(c) => Some(
+                match c {
+                    crate::scene::spec::ContrastSpec::Name(n) => crate::display::Contrast::parse(n),
+                    crate::scene::spec::ContrastSpec::Gain(g) => crate::display::Contrast::gain(*g),
+                }
+                .map_err(|m| self.error(&key!["output", "contrast"], m))?,
+            ),
+        };
+        let contrast = self
+            .pick(
+                &key!["output", "contrast"],
+                flags.contrast,
+                "--contrast",
+                scene_contrast,
+            )
+            .unwrap_or_default();
         Ok(OutputSettings {
             spots,
+            contrast,
             path,
             size,
             supersample: Chosen::or(supersample, 1),

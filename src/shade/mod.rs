@@ -12,7 +12,7 @@ mod phong;
 use glam::{Vec2, Vec3};
 
 pub use lanes::{cook_torrance, phong, shade_brdf, specular_power};
-pub use phong::{Brdf, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
+pub use phong::{sun_direction, Brdf, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 
 use crate::camera::Camera;
 use crate::colormap::ColorMap;

@@ -67,3 +67,11 @@ pub const DEFAULT_LIGHTS_VIEW: [[f32; 3]; 2] = [[0.0, 1.0, 1.0], [1.0, 0.0, 1.0]
 
 /// Default intensity Ip of each default light.
 pub const DEFAULT_LIGHT_INTENSITY: f32 = 0.55;
+
+/// World direction toward a sun at compass `azimuth` (degrees clockwise from north) and
+/// `altitude` (degrees above the horizon): north is -Z, east +X, up +Y (docs/design.md §2).
+pub fn sun_direction(azimuth: f32, altitude: f32) -> Vec3 {
+    let (sa, ca) = (azimuth as f64).to_radians().sin_cos();
+    let (se, ce) = (altitude as f64).to_radians().sin_cos();
+    glam::DVec3::new(sa * ce, se, -ca * ce).as_vec3()
+}

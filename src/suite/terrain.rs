@@ -53,7 +53,8 @@ fn scene_text(dem: &Path) -> String {
         "[surface]\ndem = {:?}\nexaggeration = 1.0\n\
          [material]\nka = 0.0\nkd = 1.0\nks = 0.0\nod = [1.0, 1.0, 1.0]\n\
          [lights]\nambient = [0.0, 0.0, 0.0]\n\
-         [[lights.directional]]\nazimuth = {AZIMUTH:.1}\naltitude = {ALTITUDE:.1}\nintensity = [1.0, 1.0, 1.0]\n",
+         [[lights.directional]]\nazimuth = {AZIMUTH:.1}\naltitude = {ALTITUDE:.1}\nintensity = [1.0, 1.0, 1.0]\n\
+         [output]\ncontrast = \"none\"\n",
         dem.display().to_string(),
     )
 }

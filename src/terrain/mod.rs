@@ -99,8 +99,9 @@ pub fn render(
 
 /// Image rows `rows` of [`render`] straight to 8-bit RGBA
 /// ([`crate::output::png_pixel`]'s encoding) in `rgba` (4 bytes a pixel): each block of
-/// rows is shaded into a buffer and converted on the core that shaded it, so the float image
-/// (16 bytes a pixel) never exists.
+/// rows is shaded into a buffer, put through the relief contrast curve `tone` when there is
+/// one, and converted on the core that shaded it, so the float image (16 bytes a pixel)
+/// never exists.
 #[allow(clippy::too_many_arguments)]
 pub fn render_rgba8(
     shader: &impl TerrainShader,
@@ -108,6 +109,7 @@ pub fn render_rgba8(
     stack: &LayerStack,
     shading: &Shading,
     opts: RenderOptions,
+    tone: Option<&crate::display::Tone>,
     rows: std::ops::Range<u32>,
     progress: Option<&indicatif::ProgressBar>,
     rgba: &mut [u8],
@@ -124,6 +126,9 @@ pub fn render_rgba8(
                 let n = out.len() / (w * 4).max(1);
                 let block = &mut block[..n * w];
                 shader.shade_rows(&view, opts, y0..y0 + n as u32, block);
+                if let (Some(t), crate::image::Aov::Shading) = (tone, opts.aov) {
+                    t.apply_rows(block);
+                }
                 crate::output::rgba8_row(block, opts.aov, out);
                 if let Some(pb) = progress {
                     pb.inc(n as u64);

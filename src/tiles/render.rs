@@ -299,10 +299,11 @@ impl TileSet {
                         sum.add(c);
                     }
                 }
-                out.copy_from_slice(&crate::output::png_pixel(
-                    sum.resolve(ss as u32, Aov::Shading),
-                    Aov::Shading,
-                ));
+                let mut px = sum.resolve(ss as u32, Aov::Shading);
+                if let Some(t) = &self.tone {
+                    t.apply_rows(std::slice::from_mut(&mut px));
+                }
+                out.copy_from_slice(&crate::output::png_pixel(px, Aov::Shading));
             });
         self.times.add(3, t.elapsed());
         Ok(rgba)

@@ -150,6 +150,9 @@ pub struct TileSet {
     pub(super) lighting: Lighting,
     /// Unit vector to the eye (straight up).
     pub(super) eye: Vec3,
+    /// The relief contrast curve every tile goes through, measured once on the DEM
+    /// (every zoom and tile the same: the pyramid stays seamless).
+    pub(super) tone: Option<crate::display::Tone>,
     /// The whole DEM at a coarse level: made-up fields and rasters read their UV on it.
     pub(super) surface: Surface,
     /// Whole levels already read, for DEMs read whole.
@@ -361,6 +364,7 @@ impl TileSet {
                 shading,
                 georeferenced: false,
                 exaggeration: prepared.surface.exaggeration(),
+                tone: prepared.tone.as_ref(),
             })
             .map(|mut l| {
                 // sized to its content, sigma per zoom
@@ -410,6 +414,7 @@ impl TileSet {
             material: shading.material,
             lighting: shading.lighting_world(&prepared.camera),
             eye: prepared.camera.to_eye(Vec3::ZERO),
+            tone: prepared.tone.clone(),
             layers,
             color,
             dem,

@@ -38,6 +38,8 @@ pub struct Gfx {
     /// egui's window integration.
     pub egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
+    /// The blit's relief contrast curve ([`crate::display::Tone::uniform`]).
+    tone: [f32; 4],
 }
 
 impl Gfx {
@@ -107,6 +109,7 @@ impl Gfx {
             blit,
             blit_layout,
             blit_uniform,
+            tone: crate::display::Tone::uniform(prepared.tone.as_ref()),
             egui_state,
             egui_renderer,
         })
@@ -215,6 +218,7 @@ impl Gfx {
             encode_srgb: u32::from(!self.config.format.is_srgb()),
             pad: 0,
             background: [BACKGROUND, 0.0],
+            tone: self.tone,
         };
         self.ctx
             .queue

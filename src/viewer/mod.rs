@@ -129,7 +129,10 @@ impl App {
         let camera = self.camera();
         let options = self.prepared.options();
         let gfx = self.gfx.as_mut().expect("initialised");
-        let image = crate::gpu::render_scene(&gfx.ctx, &mut gfx.scene, &self.prepared.shading, &camera, options)?;
+        let mut image = crate::gpu::render_scene(&gfx.ctx, &mut gfx.scene, &self.prepared.shading, &camera, options)?;
+        if let Some(tone) = &self.prepared.tone {
+            tone.apply_pixels(&mut image.pixels);
+        }
         let path = self
             .opts
             .screenshot
@@ -166,6 +169,7 @@ impl App {
             shading: &p.shading,
             georeferenced: p.surface.georeferenced(),
             exaggeration: p.surface.exaggeration(),
+            tone: p.tone.as_ref(),
         };
         self.legend = match crate::legend::legend_of(inputs) {
             Some(l) => {
