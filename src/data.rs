@@ -386,7 +386,15 @@ impl Mapping {
                 }
             }
             r => {
-                let t = if s.hi > s.lo { (v - s.lo) / (s.hi - s.lo) } else { 0.5 };
+                // data with no spread (a constant layer) has nothing to show: flat, for
+                // either range (pipeline::layers warns about it)
+                let t = if s.hi > s.lo {
+                    (v - s.lo) / (s.hi - s.lo)
+                } else if r == Range::Signed {
+                    0.5
+                } else {
+                    0.0
+                };
                 let t = if self.clamp { t.clamp(0.0, 1.0) } else { t };
                 if r == Range::Signed {
                     2.0 * t - 1.0

@@ -780,3 +780,47 @@ fn layer_settings_past_any_use_are_refused_naming_the_key() {
     std::fs::write(d.join("many.toml"), many).unwrap();
     assert_input_error(d, &["render", "many.toml", "-o", "o.png"], "9 layers is more than 8");
 }
+
+/// Issue 33: a DEM whose elevations no terrain reaches (1e30, an undeclared nodata) is
+/// refused naming the file, and a constant DEM renders flat spots with one warning
+/// naming the layer instead of a field of half bumps.
+#[test]
+fn extreme_elevations_are_refused_and_constant_data_is_flat_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let huge: Vec<f32> = vec![1e30; 6];
+    let rows: Vec<&[f32]> = huge.chunks(3).collect();
+    asc(&d.join("sentinel.asc"), &rows, 30.0, (5e5, 4e6));
+    assert_input_error(
+        d,
+        &["render", "--dem", "sentinel.asc", "-o", "o.png"],
+        "sentinel.asc: elevations reach 1e30 m",
+    );
+    assert!(!d.join("o.png").exists());
+    let flat: Vec<f32> = vec![1234.567; 40 * 40];
+    let rows: Vec<&[f32]> = flat.chunks(40).collect();
+    asc(&d.join("flat.asc"), &rows, 30.0, (5e5, 4e6));
+    let o = drape(
+        d,
+        &[
+            "render", "--dem", "flat.asc", "--legend", "none", "--size", "160x0", "-o", "flat.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("layer \"slope\": its data is the same everywhere it shows (0)"),
+        "{}",
+        stderr(&o)
+    );
+    // every spot flat (northness on level ground is the middle of its signed range, 0,
+    // too): one colour over the whole terrain
+    let a = image::open(d.join("flat.png")).unwrap().to_rgba8();
+    let opaque: Vec<[u8; 4]> = a.pixels().filter(|p| p.0[3] == 255).map(|p| p.0).collect();
+    assert!(opaque.len() > 100);
+    let first = opaque[0];
+    let off = opaque
+        .iter()
+        .filter(|p| (0..3).any(|c| p[c].abs_diff(first[c]) > 1))
+        .count();
+    assert_eq!(off, 0, "{off} of {} pixels show something on a flat DEM", opaque.len());
+}

@@ -484,3 +484,28 @@ fn the_page_shows_the_tiles_in_chromium() {
     let c = img.get_pixel(w / 2, h / 2);
     assert!(*c != image::Rgb([0xd9, 0xde, 0xe3]), "the map's centre shows no tile");
 }
+
+/// Issue 33: coarse zooms, whose tiles span far more than the DEM, lay spots only where
+/// the DEM is (they were refused: "limit 16000000 ... use a larger sigma"), and a run
+/// that fails in a folder it made leaves no folder (no page, no tiles.json).
+#[test]
+fn coarse_zooms_render_and_a_failed_run_leaves_no_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let dem = repo_file("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    let o = run(&["tiles", "--dem", dem, "-o", "coarse", "--zoom", "0-3"], d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tiles = tile_files(&d.join("coarse"));
+    assert!(!tiles.is_empty(), "no tiles at zooms 0-3");
+    assert!(d.join("coarse/index.html").exists() && d.join("coarse/tiles.json").exists());
+    // a failure before any tile (a DEM with no CRS in Web Mercator) leaves nothing
+    std::fs::write(
+        d.join("nocrs.asc"),
+        "ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 30\n1 2 3\n4 5 6\n7 8 9\n",
+    )
+    .unwrap();
+    let o = run(&["tiles", "--dem", "nocrs.asc", "-o", "failed"], d);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!d.join("failed").exists(), "a failed run left its folder");
+}

@@ -49,8 +49,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn cmd_tiles(args: TilesArgs) -> Result<()> {
-    use drape::tiles::{TileOutcome, TileSet};
-    use rayon::prelude::*;
+    use drape::tiles::TileSet;
     let started = Instant::now();
     let settings = args.surface.settings(&args.flags())?;
     let set = with_spinner("fixing the scene for every tile", || {
@@ -77,8 +76,22 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
         }
     }
     let dir = &args.output;
+    let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    set.write_metadata(dir)?;
+    let result = write_tiles(&set, &args, started);
+    if result.is_err() && created {
+        // a folder this run made holds nothing a user had: a failed run leaves none
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    result
+}
+
+/// The tiles of `set` into `args.output` (which exists), then the page and its
+/// metadata, written only once every tile is: a failed run leaves no page.
+fn write_tiles(set: &drape::tiles::TileSet, args: &TilesArgs, started: Instant) -> Result<()> {
+    use drape::tiles::TileOutcome;
+    use rayon::prelude::*;
+    let dir = &args.output;
     let tiles = set.tiles();
     let scheme = match set.scheme {
         drape::tiles::Scheme::Mercator => "Web Mercator",
@@ -110,6 +123,7 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
     });
     pb.finish_and_clear();
     result?;
+    set.write_metadata(dir)?;
     // a run killed earlier may have left a temporary file of a tile it was writing
     set.remove_temporaries(dir)?;
     let [written, kept, empty] = *counts.lock().unwrap_or_else(|e| e.into_inner());

@@ -190,6 +190,14 @@ pub fn build_layers(
             Modulation::Spot => spot_bounds(&values, surface, &raw, bounds_of),
         }
         .map_err(|m| settings.error_at(&key!["layers", i, "map"], m))?;
+        let adaptive = !synthetic && !matches!(l.map.mode, Some(MapMode::Fixed | MapMode::Identity));
+        if adaptive && stats.valid_fraction > 0.0 && stats.hi <= stats.lo {
+            warnings.push(format!(
+                "layer {:?}: its data is the same everywhere it shows ({}), so its spots are flat; to show that value against a range give map = {{ mode = \"fixed\", lo = ..., hi = ... }}",
+                l.name,
+                super::readability::short(stats.lo)
+            ));
+        }
         values.map(&l.map, &stats, synthetic);
         let modulation = match l.modulation {
             Modulation::Point => modulation_grid(&raw, &l.map, synthetic, &stats),

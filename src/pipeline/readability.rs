@@ -74,7 +74,7 @@ pub fn close_sigmas(layers: &[LayerSettings]) -> Vec<String> {
 }
 
 /// `v` with at most four significant digits, no trailing zeros.
-fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }

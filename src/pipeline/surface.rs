@@ -20,6 +20,9 @@ use crate::surface::tangent::{self, FrameMethod, TangentReport};
 use crate::surface::{normals, uv, HeightField, Mesh, Surface};
 use glam::{DVec2, Vec2};
 
+/// The largest elevation magnitude a DEM may hold, metres.
+pub const MAX_ELEVATION: f32 = 1e7;
+
 /// Default cap on the mesh's vertices along its longer side (about 8 million triangles,
 /// 2 GiB with the BVH): shading normals and perturbation maps keep full resolution, so
 /// a coarser mesh only moves silhouettes by a fraction of a cell.
@@ -409,6 +412,22 @@ fn dem_surface(
     // framed on the raster's cell-edge extent (the valid cells' centres half a cell out):
     // a plan view of W x H pixels is then the W x H cells, pixel for cell, at any level
     let (lo, hi) = hf.bounds();
+    // no terrain reaches 1e7 m (the Earth's radius is 6.4e6): such values are an
+    // undeclared nodata or a unit error, and f32 positions cannot resolve relief there
+    let extreme = hf
+        .elevation
+        .iter()
+        .copied()
+        .filter(|z| z.is_finite())
+        .fold(0.0f32, |m, z| m.max(z.abs()));
+    if extreme > MAX_ELEVATION {
+        return Err(Error::input(
+            &dem.path,
+            format!(
+                "elevations reach {extreme:e} m, past any terrain (at most {MAX_ELEVATION:e} m): is its nodata value declared, or its unit not metres? (--elevation-scale, --cell-size)"
+            ),
+        ));
+    }
     let half = glam::Vec3::new(0.5 * hf.dx, 0.0, 0.5 * hf.dy);
     let camera = build_camera(settings, (lo - half, hi + half))?;
     let max_side = dem_mesh_side(settings, &camera);

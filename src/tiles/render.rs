@@ -234,21 +234,27 @@ impl TileSet {
         let (lg, (lw, lh)) = self.dem.level(level);
         let cell = |p: DVec2| ((p.x - lg.west) / lg.dx - 0.5, (lg.north - p.y) / lg.dy - 0.5);
         // 2. the level cells under them, with the halo
-        // ... and, for the spots, where they lie in the world
+        // ... and, for the spots, where the samples over the DEM lie in the world (a
+        // coarse zoom's tile spans far more than the DEM: spots are laid only where
+        // terrain can show them)
         let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
         let (mut wlo, mut whi) = (lo, hi);
+        let over_dem =
+            |fx: f64, fy: f64| (-HALO..=lw as f64 + HALO).contains(&fx) && (-HALO..=lh as f64 + HALO).contains(&fy);
         for p in positions.iter().flatten() {
             let (fx, fy) = cell(*p);
             lo = lo.min(DVec2::new(fx, fy));
             hi = hi.max(DVec2::new(fx, fy));
-            let q = self.world(p.x, p.y);
-            wlo = wlo.min(q);
-            whi = whi.max(q);
+            if over_dem(fx, fy) {
+                let q = self.world(p.x, p.y);
+                wlo = wlo.min(q);
+                whi = whi.max(q);
+            }
         }
         let clamp = |v: f64, n: usize| v.clamp(0.0, n as f64) as usize;
         let cols = clamp((lo.x - HALO).floor(), lw)..clamp((hi.x + HALO + 1.0).floor(), lw);
         let rows = clamp((lo.y - HALO).floor(), lh)..clamp((hi.y + HALO + 1.0).floor(), lh);
-        if cols.len() < 2 || rows.len() < 2 || lo.x > hi.x {
+        if cols.len() < 2 || rows.len() < 2 || lo.x > hi.x || wlo.x > whi.x {
             return Ok(rgba);
         }
         let t = std::time::Instant::now();
