@@ -18,18 +18,60 @@ pub const BYTES_PER_MESH_TRIANGLE: u64 = 320;
 /// Bytes a float image pixel costs (linear RGBA f32).
 pub const BYTES_PER_PIXEL: u64 = 16;
 
-/// Memory the system reports available (`MemAvailable` in /proc/meminfo), bytes; 8 GiB
-/// where it cannot be read.
+/// Memory this process may still take, bytes: the least of what the system reports
+/// available (`MemAvailable` in /proc/meminfo; 8 GiB where it cannot be read), the room
+/// left under its control group's limit (cgroup v2 `memory.max - memory.current`, or
+/// v1's `limit_in_bytes - usage_in_bytes`) and under its address-space limit (`ulimit
+/// -v`: `Max address space` in /proc/self/limits less `VmSize`). A container or a
+/// `ulimit` smaller than the machine is then what the budget sees, and an allocation
+/// past it is refused before it is tried (the allocator would abort the process).
 pub fn available() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
+    let system = std::fs::read_to_string("/proc/meminfo")
         .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("MemAvailable:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|kb| kb.parse::<u64>().ok())
-        })
-        .map_or(8 << 30, |kb| kb * 1024)
+        .and_then(|t| kb_field(&t, "MemAvailable:"))
+        .unwrap_or(8 << 30);
+    [Some(system), cgroup_room(), address_space_room()]
+        .into_iter()
+        .flatten()
+        .min()
+        .unwrap_or(system)
+}
+
+/// The `NAME: N kB` field of a /proc text, bytes.
+fn kb_field(text: &str, name: &str) -> Option<u64> {
+    text.lines()
+        .find(|l| l.starts_with(name))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|kb| kb.parse::<u64>().ok())
+        .map(|kb| kb * 1024)
+}
+
+/// A file holding one number of bytes ("max": none).
+fn bytes_in(path: &str) -> Option<u64> {
+    std::fs::read_to_string(path).ok()?.trim().parse().ok()
+}
+
+/// Room under this process's memory control group's limit, bytes, where it has one.
+fn cgroup_room() -> Option<u64> {
+    let (limit, used) = match bytes_in("/sys/fs/cgroup/memory.max") {
+        Some(l) => (l, bytes_in("/sys/fs/cgroup/memory.current")?),
+        None => (
+            bytes_in("/sys/fs/cgroup/memory/memory.limit_in_bytes")?,
+            bytes_in("/sys/fs/cgroup/memory/memory.usage_in_bytes")?,
+        ),
+    };
+    // v1 reports "no limit" as a page-rounded i64::MAX
+    (limit < 1 << 60).then(|| limit.saturating_sub(used))
+}
+
+/// Room under this process's address-space limit (`ulimit -v`), bytes, where it has one.
+fn address_space_room() -> Option<u64> {
+    let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = limits.lines().find(|l| l.starts_with("Max address space"))?;
+    let soft: u64 = line.split_whitespace().nth(3)?.parse().ok()?;
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let size = kb_field(&status, "VmSize:")?;
+    Some(soft.saturating_sub(size))
 }
 
 /// The budget in bytes: `max_gb` GB when given, else 80 % of [`available`].
@@ -58,6 +100,25 @@ pub fn gb(bytes: u64) -> f64 {
     bytes as f64 / 1e9
 }
 
+/// A byte count for messages: GB with three significant digits, MB or kB below 1 GB.
+pub fn size_text(bytes: u64) -> String {
+    let b = bytes as f64;
+    let (v, unit) = if b >= 1e9 {
+        (b / 1e9, "GB")
+    } else if b >= 1e6 {
+        (b / 1e6, "MB")
+    } else {
+        (b / 1e3, "kB")
+    };
+    if v >= 100.0 {
+        format!("{v:.0} {unit}")
+    } else if v >= 10.0 {
+        format!("{v:.1} {unit}")
+    } else {
+        format!("{v:.2} {unit}")
+    }
+}
+
 /// `Err` (the message to show) when `parts` (what, bytes) add up to more than `budget`
 /// (from `--max-memory` when `given`).
 pub fn check(parts: &[(&str, u64)], budget: u64, given: bool) -> Result<(), String> {
@@ -68,7 +129,7 @@ pub fn check(parts: &[(&str, u64)], budget: u64, given: bool) -> Result<(), Stri
     let list: Vec<String> = parts
         .iter()
         .filter(|p| p.1 > 0)
-        .map(|(what, b)| format!("{what} {:.2} GB", gb(*b)))
+        .map(|(what, b)| format!("{what} {}", size_text(*b)))
         .collect();
     let why = if given {
         "set by --max-memory"
@@ -76,9 +137,9 @@ pub fn check(parts: &[(&str, u64)], budget: u64, given: bool) -> Result<(), Stri
         "80 % of the memory available; --max-memory GB sets it"
     };
     Err(format!(
-        "needs about {:.2} GB ({}), more than the {:.2} GB memory budget ({why})",
-        gb(total),
+        "needs about {} ({}), more than the {} memory budget ({why})",
+        size_text(total),
         list.join(", "),
-        gb(budget)
+        size_text(budget)
     ))
 }

@@ -824,3 +824,107 @@ fn extreme_elevations_are_refused_and_constant_data_is_flat_with_a_warning() {
         .count();
     assert_eq!(off, 0, "{off} of {} pixels show something on a flat DEM", opaque.len());
 }
+
+/// Issue 33: the memory budget sees an address-space limit (`ulimit -v`, as a container
+/// or a batch system sets it), so a raster past it is refused with a message naming the
+/// budget, not aborted by the allocator; a sparse GeoTIFF (tiles never written) reads
+/// as GDAL reads it.
+#[test]
+fn the_memory_budget_honours_ulimit_and_sparse_geotiffs_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let made = std::process::Command::new("gdal_create")
+        .args([
+            "-q",
+            "-outsize",
+            "30000",
+            "30000",
+            "-ot",
+            "Float32",
+            "-co",
+            "COMPRESS=LZW",
+            "-co",
+            "SPARSE_OK=TRUE",
+            "-co",
+            "TILED=YES",
+            "-a_srs",
+            "EPSG:32616",
+            "-a_ullr",
+            "500000",
+            "4000000",
+            "800000",
+            "3700000",
+            "sparse.tif",
+        ])
+        .current_dir(d)
+        .output();
+    if !made.is_ok_and(|o| o.status.success()) {
+        return crate::util::skip("GDAL", "the ulimit test needs gdal_create (Debian gdal-bin)");
+    }
+    let bin = env!("CARGO_BIN_EXE_drape");
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 3000000 && exec '{bin}' render --dem sparse.tif --dem-level 0 -o full.png"
+        ))
+        .current_dir(d)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("sparse.tif") && err.contains("memory budget"), "{err}");
+    assert!(!d.join("full.png").exists());
+    // the view's level of the same file renders (its unwritten tiles are zeros)
+    let o = drape(
+        d,
+        &["render", "--dem", "sparse.tif", "--size", "256x0", "-o", "view.png"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// Issue 33: a surface too large or too small for single-precision geometry (a sphere of
+/// radius 1e20 or 1e-5, an OBJ in the wrong units) is refused naming the key or the
+/// file; it rendered an empty image with exit 0. The ends of the range render.
+#[test]
+fn surfaces_past_single_precision_are_refused_and_the_range_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for r in ["1e20", "1e-5"] {
+        std::fs::write(
+            d.join("s.toml"),
+            format!("[surface]\nshape = \"sphere\"\nradius = {r}\n"),
+        )
+        .unwrap();
+        assert_input_error(
+            d,
+            &["render", "s.toml", "--size", "64x0", "-o", "s.png"],
+            "surface.radius: the surface spans",
+        );
+    }
+    std::fs::write(
+        d.join("tiny.obj"),
+        "v 0 0 0\nv 1e-6 0 0\nv 0 1e-6 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n",
+    )
+    .unwrap();
+    assert_input_error(
+        d,
+        &["render", "--mesh", "tiny.obj", "-o", "t.png"],
+        "tiny.obj: the surface spans",
+    );
+    for r in ["2e-4", "1e11"] {
+        std::fs::write(
+            d.join("s.toml"),
+            format!("[surface]\nshape = \"sphere\"\nradius = {r}\n"),
+        )
+        .unwrap();
+        let o = drape(d, &["render", "s.toml", "--size", "64x0", "-o", "s.png"]);
+        assert!(o.status.success(), "{r}: {}", stderr(&o));
+        let img = image::open(d.join("s.png")).unwrap().to_rgba8();
+        let covered = img.pixels().filter(|p| p.0[3] > 0).count();
+        assert!(
+            covered * 10 > img.pixels().len(),
+            "radius {r}: {covered} pixels covered"
+        );
+    }
+}

@@ -509,3 +509,50 @@ fn coarse_zooms_render_and_a_failed_run_leaves_no_page() {
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!d.join("failed").exists(), "a failed run left its folder");
 }
+
+/// Issue 33, item 3: a resumed run writes again a tile an interrupted one left empty or
+/// cut short (only whole PNGs are kept), and two runs on one folder do not meet: a
+/// folder whose lock a live process holds is refused, a lock left by a dead run is
+/// taken over.
+#[test]
+fn a_resumed_run_rewrites_broken_tiles_and_one_run_holds_a_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let dem = repo_file("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    let args = ["tiles", "--dem", dem, "-o", "t", "--zoom", "9-10"];
+    let o = run(&args, d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tiles = tile_files(&d.join("t"));
+    assert!(tiles.len() >= 4);
+    let whole = std::fs::read(&tiles[0]).unwrap();
+    std::fs::write(&tiles[0], b"").unwrap();
+    std::fs::write(&tiles[1], &std::fs::read(&tiles[1]).unwrap()[..100]).unwrap();
+    let o = run(&args, d);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success() && err.contains("wrote 2 tiles"), "{err}");
+    assert_eq!(
+        std::fs::read(&tiles[0]).unwrap(),
+        whole,
+        "the empty tile was not written again"
+    );
+    assert!(drape::tiles::complete_png(&tiles[1]));
+    assert!(!d.join("t/.drape-tiles.lock").exists(), "the lock outlived the run");
+    // a live holder (this test's own process) refuses the folder, untouched
+    let lock = d.join("t/.drape-tiles.lock");
+    std::fs::write(&lock, std::process::id().to_string()).unwrap();
+    std::fs::remove_file(&tiles[0]).unwrap();
+    let o = run(&args, d);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("another drape tiles run") && err.contains(".drape-tiles.lock"),
+        "{err}"
+    );
+    assert!(!tiles[0].exists(), "a refused run wrote a tile");
+    // a dead holder's lock is taken over
+    std::fs::write(&lock, "4000000000").unwrap();
+    let o = run(&args, d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(tiles[0].exists() && !lock.exists());
+}

@@ -17,13 +17,22 @@ use drape::{Error, Result};
 
 fn main() -> ExitCode {
     let cli = Cli::parse(); // bad usage: clap prints it and exits 2
-                            // interrupted (Ctrl-C, SIGTERM): remove the outputs not yet finished, exit 130
-    let _ = ctrlc::set_handler(|| {
+    let runtime_dir = quiet_runtime_dir();
+    let cleanup = runtime_dir.clone();
+    // interrupted (Ctrl-C, SIGTERM): remove the outputs not yet finished, exit 130
+    let _ = ctrlc::set_handler(move || {
         drape::output::remove_pending();
+        if let Some(d) = &cleanup {
+            let _ = std::fs::remove_dir_all(d);
+        }
         eprintln!("interrupted: nothing was left half-written");
         std::process::exit(130);
     });
-    match std::panic::catch_unwind(|| run(cli)) {
+    let outcome = std::panic::catch_unwind(|| run(cli));
+    if let Some(d) = &runtime_dir {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    match outcome {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
             eprintln!("error: {e}");
@@ -34,6 +43,30 @@ fn main() -> ExitCode {
             ExitCode::from(EXIT_INTERNAL)
         }
     }
+}
+
+/// Gives the process a private `XDG_RUNTIME_DIR` where the session has none (a
+/// container, a batch job, `su`): Mesa's EGL and winit print "XDG_RUNTIME_DIR is invalid
+/// or not set" on every GPU probe otherwise (issue 31, item 4). Called before any thread
+/// starts; returns the folder made, which `main` removes at exit.
+fn quiet_runtime_dir() -> Option<std::path::PathBuf> {
+    let usable = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if usable {
+        return None;
+    }
+    let dir = std::env::temp_dir().join(format!("drape-runtime-{}", std::process::id()));
+    #[cfg(unix)]
+    let made = {
+        use std::os::unix::fs::DirBuilderExt as _;
+        std::fs::DirBuilder::new().mode(0o700).create(&dir).is_ok()
+    };
+    #[cfg(not(unix))]
+    let made = std::fs::create_dir(&dir).is_ok();
+    if !made {
+        return None;
+    }
+    std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    Some(dir)
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -78,7 +111,10 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
     let dir = &args.output;
     let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    // one run per folder (a second is refused before it touches anything)
+    let lock = drape::tiles::lock::FolderLock::take(dir)?;
     let result = write_tiles(&set, &args, started);
+    drop(lock);
     if result.is_err() && created {
         // a folder this run made holds nothing a user had: a failed run leaves none
         let _ = std::fs::remove_dir_all(dir);

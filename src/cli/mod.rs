@@ -73,10 +73,16 @@ pub fn named<T: Named + Send + Sync + 'static>() -> impl TypedValueParser<Value 
     .map(|s| T::parse_name(&s).expect("clap checked the name"))
 }
 
-/// Parses a positive, finite number of gigabytes.
+/// The smallest `--max-memory` accepted, GB.
+pub const MIN_MEMORY_GB: f64 = 1e-6;
+
+/// Parses a finite number of gigabytes, at least [`MIN_MEMORY_GB`].
 pub fn parse_gb(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) if v.is_finite() && v >= MIN_MEMORY_GB => Ok(v),
+        Ok(v) if v.is_finite() && v > 0.0 => Err(format!(
+            "{s} GB is below {MIN_MEMORY_GB} GB (1 kB), less than any render needs"
+        )),
         _ => Err(format!("{s:?} is not a positive number of GB")),
     }
 }

@@ -320,6 +320,26 @@ struct NearestNormals {
     depth_margin: f32,
 }
 
+/// Where the horizontal line at `y` crosses triangle `c`: the least and greatest x of
+/// its edges there, `None` when it misses.
+fn row_span(c: &[glam::Vec2], y: f32) -> Option<(f32, f32)> {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for k in 0..3 {
+        let (a, b) = (c[k], c[(k + 1) % 3]);
+        if a.y == b.y {
+            if a.y == y {
+                lo = lo.min(a.x.min(b.x));
+                hi = hi.max(a.x.max(b.x));
+            }
+        } else if (a.y - y) * (b.y - y) <= 0.0 {
+            let x = a.x + (y - a.y) / (b.y - a.y) * (b.x - a.x);
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
 /// Cells of the [`NearestNormals`] grid at most.
 const GRID_CELLS: f64 = 1e6;
 
@@ -351,7 +371,15 @@ impl NearestNormals {
                 .max(c[2])
                 .min(glam::Vec2::new(width as f32, height as f32));
             for y in (lo.y.floor() as usize)..(hi.y.ceil() as usize).min(height) {
-                for x in (lo.x.floor() as usize)..(hi.x.ceil() as usize).min(width) {
+                // the row's span between the edges it crosses, widened by a cell for
+                // rounding (each cell is still tested): a sliver costs its rows, not its
+                // box (a fan of 300 000 slivers took over a minute)
+                let Some((xmin, xmax)) = row_span(&c, y as f32 + 0.5) else {
+                    continue;
+                };
+                let xs = (xmin - 1.0).floor().max(lo.x.floor()) as usize;
+                let xe = ((xmax + 1.0).ceil().min(hi.x.ceil()) as usize).min(width);
+                for x in xs..xe {
                     let q = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
                     // barycentric weight of corner k: the edge opposite it, k+1 to k+2
                     let w = [0, 1, 2].map(|k| {

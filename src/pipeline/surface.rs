@@ -20,6 +20,11 @@ use crate::surface::tangent::{self, FrameMethod, TangentReport};
 use crate::surface::{normals, uv, HeightField, Mesh, Surface};
 use glam::{DVec2, Vec2};
 
+/// The smallest and largest bounding-box diagonal of a mesh surface, world units.
+pub const MIN_MESH_SPAN: f64 = 1e-4;
+/// See [`MIN_MESH_SPAN`].
+pub const MAX_MESH_SPAN: f64 = 1e12;
+
 /// The largest elevation magnitude a DEM may hold, metres.
 pub const MAX_ELEVATION: f32 = 1e7;
 
@@ -182,6 +187,20 @@ pub fn load_mesh_surface(settings: &Settings) -> Result<(Surface, Vec<String>)> 
         SurfaceKind::MeshFile(path) => file_mesh(settings, path, &mut notes)?,
         SurfaceKind::Dem(d) => return Err(Error::Internal(format!("{} is a DEM, not a mesh", d.path.display()))),
     };
+    // single-precision geometry: measured, a sphere renders whole from radius 1e-4 to
+    // 1e12 and shows nothing past 1e13 or under 1e-5 (squared distances overflow or
+    // vanish under the renderers' epsilons); refuse what would render an empty image
+    let (lo, hi) = mesh.bounds();
+    let span = (hi.as_dvec3() - lo.as_dvec3()).length();
+    if !(MIN_MESH_SPAN..=MAX_MESH_SPAN).contains(&span) {
+        let what = format!(
+            "the surface spans {span:.3e} world units, outside the {MIN_MESH_SPAN:e} .. {MAX_MESH_SPAN:e} drape's single-precision renderers resolve; scale it into that range"
+        );
+        return Err(match &settings.surface.kind {
+            SurfaceKind::MeshFile(path) => Error::input(path, what),
+            _ => settings.error_at(&key!["surface", "radius"], what),
+        });
+    }
     // overlapping UVs (duplicated faces, say) make every UV raster cost a grid per layer
     // of overlap: 2.5 M copies of one face would take hours
     if let SurfaceKind::MeshFile(path) = &settings.surface.kind {

@@ -37,16 +37,33 @@ pub(super) fn read_file(path: &Path, file: &std::fs::File, len: u64, opts: &Read
     read_from(path, dec, &ChunkSource::File(file, len), opts)
 }
 
+/// The smallest decoding buffer the TIFF decoder is given, bytes, whatever the memory
+/// budget: tag tables and single chunks fit; a budget below it is reported by the cell
+/// check, naming the budget, not blamed on the file.
+const MIN_DECODER_BUFFER: usize = 64 << 20;
+
 fn read_from<R: std::io::Read + std::io::Seek>(
     path: &Path,
     dec: Decoder<R>,
     src: &ChunkSource,
     opts: &ReadOptions,
 ) -> Result<Raster> {
-    let tiff_err = |e: tiff::TiffError| Error::input(path, format!("invalid TIFF: {e}"));
+    let tiff_err = |e: tiff::TiffError| {
+        match e {
+        // the decoder's own buffer cap: a chunk or tag the file declares past it
+        tiff::TiffError::LimitsExceeded => Error::input(
+            path,
+            "invalid TIFF: a strip, tile or tag declares more bytes than a decoder buffer may hold (the file claims sizes past what such a raster needs)",
+        ),
+        e => Error::input(path, format!("invalid TIFF: {e}")),
+    }
+    };
     let mut limits = Limits::default();
-    limits.decoding_buffer_size =
-        (opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None)) as usize).min(MAX_RASTER_CELLS * 8);
+    // the memory budget is checked against the cells before they are read
+    // (`check_size`, naming the budget); the decoder's buffers are capped at it too, but
+    // never below what a tag table or one chunk of any valid raster needs
+    limits.decoding_buffer_size = (opts.max_bytes.unwrap_or_else(|| crate::budget::budget(None)) as usize)
+        .clamp(MIN_DECODER_BUFFER, MAX_RASTER_CELLS * 8);
     limits.intermediate_buffer_size = 512 * 1024 * 1024;
     limits.ifd_value_size = 64 * 1024 * 1024;
     let mut dec = dec.with_limits(limits);

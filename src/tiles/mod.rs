@@ -14,10 +14,11 @@
 //! [`page`] writes `tiles.json`, `index.html` (with Leaflet, vendored) and `legend.png`.
 
 mod dem;
+pub mod lock;
 pub mod page;
 pub mod pyramid;
 pub mod render;
 mod tileset;
 
 pub use pyramid::{Scheme, TileId, TileRange};
-pub use tileset::{SchemeKind, TileOptions, TileOutcome, TileSet};
+pub use tileset::{complete_png, SchemeKind, TileOptions, TileOutcome, TileSet};

@@ -592,7 +592,7 @@ impl TileSet {
     /// tile already there is kept. A tile with no terrain is not written.
     pub fn write_tile(&self, dir: &Path, id: TileId, resume: bool) -> Result<TileOutcome> {
         let path = Self::tile_path(dir, id);
-        if resume && path.is_file() {
+        if resume && complete_png(&path) {
             return Ok(TileOutcome::Kept);
         }
         let rgba = self.render(id)?;
@@ -656,4 +656,21 @@ impl TileSet {
     pub(super) fn world(&self, x: f64, y: f64) -> DVec2 {
         DVec2::new(x * self.dem.per_unit.0, -y * self.dem.per_unit.1)
     }
+}
+
+/// True when `path` is a whole PNG file: its signature first and its IEND chunk last (a
+/// resumed run keeps such a tile; a 0-byte or cut-short one is written again).
+pub fn complete_png(path: &Path) -> bool {
+    use std::io::{Read as _, Seek as _, SeekFrom};
+    const SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xae, 0x42, 0x60, 0x82];
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let (mut head, mut tail) = ([0u8; 8], [0u8; 12]);
+    f.read_exact(&mut head).is_ok()
+        && head == SIGNATURE
+        && f.seek(SeekFrom::End(-12)).is_ok()
+        && f.read_exact(&mut tail).is_ok()
+        && tail == IEND
 }
