@@ -18,8 +18,11 @@ use drape::scene::LoadedScene;
 use drape::settings::{Flags, Settings};
 use drape::tiles::{SchemeKind, TileId, TileOptions, TileOutcome, TileSet};
 
+// module `drape` (where the package exports it): a `DrapeError` raised in a Dask worker
+// is pickled by that name and arrives in the caller as `drape.DrapeError` (as
+// `_drape.DrapeError` it could not be unpickled: issue 33)
 create_exception!(
-    _drape,
+    drape,
     DrapeError,
     PyException,
     "An error from drape: bad input (the message names the file or scene key and what is wrong) or a render that failed."

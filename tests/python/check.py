@@ -98,6 +98,13 @@ def main():
         assert r["written"] == len(cli) and r["written"] + r["empty"] == len(p.tiles()), r
         assert os.path.isfile(os.path.join(out, "tiles.json")) and os.path.isfile(os.path.join(out, "index.html"))
         facts["cluster"] = r
+        # an error in a worker arrives in the caller as drape.DrapeError, message intact
+        try:
+            client.submit(drape.render, os.path.join(work, "missing_on_worker.toml")).result()
+        except drape.DrapeError as e:
+            assert type(e).__module__ == "drape" and "missing_on_worker.toml" in str(e), (type(e), e)
+        else:
+            raise AssertionError("no error from the worker")
         # resumable: a rerun writes nothing
         r2 = drape.dask.render_pyramid(out, scene, zoom=(z0, z1), client=client, progress=False)
         assert r2["written"] == 0 and r2["kept"] == len(cli), r2
