@@ -195,11 +195,6 @@ impl Tone {
         }
     }
 
-    /// L* of the bare relief `l` through this curve.
-    pub fn lightness(&self, l: f64) -> f64 {
-        curve(l, self.centre, sharpness(self.gain))
-    }
-
     /// Linear colour `c` with its lightness through the curve (hue and chroma ratios
     /// kept: the colour is scaled by the luminance's change).
     #[inline]

@@ -379,15 +379,18 @@ fn every_spot_decodes_to_its_listed_value_on_stair_stepped_and_smooth_terrain() 
     );
 }
 
-/// CIE L* of linear RGB `c`.
+/// CIE L* of linear RGB `c` (drape's own, `display::lstar`).
 fn lstar(c: Vec3) -> f64 {
-    let y = f64::from(0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z);
-    let f = if y > 216.0 / 24389.0 {
-        y.cbrt()
-    } else {
-        (24389.0 / 27.0 * y + 16.0) / 116.0
-    };
-    116.0 * f - 16.0
+    drape::display::lstar(f64::from(drape::display::luminance(c)))
+}
+
+/// Mean and standard deviation of `v`.
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (
+        m,
+        (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt(),
+    )
 }
 
 /// The spots' L* signal over the bare map's L* spread: std(L*_spots - L*_bare) /
@@ -420,11 +423,7 @@ fn lightness_signal(dir: &Path, scene: &str) -> f64 {
             l.push(lq);
         }
     }
-    let std = |v: &[f64]| {
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt()
-    };
-    std(&d) / std(&l)
+    mean_std(&d).1 / mean_std(&l).1
 }
 
 #[test]
@@ -472,20 +471,13 @@ fn png_lightness(path: &Path) -> (f64, f64) {
     let img = image::open(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .to_rgba8();
-    let lin = |c: u8| f64::from(drape::colormap::srgb_to_linear(f32::from(c) / 255.0));
+    let lin = |c: u8| drape::colormap::srgb_to_linear(f32::from(c) / 255.0);
     let l: Vec<f64> = img
         .pixels()
         .filter(|p| p.0[3] == 255)
-        .map(|p| {
-            let y = 0.2126 * lin(p.0[0]) + 0.7152 * lin(p.0[1]) + 0.0722 * lin(p.0[2]);
-            lstar(Vec3::splat(y as f32))
-        })
+        .map(|p| lstar(Vec3::new(lin(p.0[0]), lin(p.0[1]), lin(p.0[2]))))
         .collect();
-    let m = l.iter().sum::<f64>() / l.len() as f64;
-    (
-        m,
-        (l.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / l.len() as f64).sqrt(),
-    )
+    mean_std(&l)
 }
 
 /// Issue 29, item 6: the bare relief (grey, the default look of `drape render --dem`
