@@ -29,10 +29,44 @@ pub struct Image {
 /// Options of one render.
 #[derive(Clone, Copy, Debug)]
 pub struct RenderOptions {
-    /// Sub-pixel samples per axis (1 = pixel centres only).
+    /// Sub-pixel samples per axis (1 = pixel centres only); with `refine`, the samples
+    /// of pixels the surface covers only in part.
     pub supersample: u32,
     /// What to write.
     pub aov: Aov,
+    /// Samples decided per pixel by a measured error ([`Refine`]) instead of `supersample`
+    /// everywhere, where the renderer can (the plan kernel); `None`: `supersample`².
+    pub refine: Option<Refine>,
+}
+
+/// Per-pixel refinement from a measured error (docs/design.md §15): every pixel is shaded
+/// at its centre and its four corners (corners shared with its neighbours: two samples a
+/// pixel); a third of the angle between the centre's normal and the corners' mean
+/// estimates the error of the centre alone (the midpoint rule errs `h² Δn / 24`, the
+/// corners `h² Δn / 8`). A pixel whose estimate is within `tolerance_deg` is resolved as
+/// `(2 centre + corners) / 3`, which cancels that error; any other pixel is shaded again
+/// at `n x n` stratified samples, `n` the fewest whose estimated error `E / n²` is within
+/// half the tolerance (at most `max_samples`); pixels the surface covers in part take
+/// `supersample` x `supersample`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refine {
+    /// The p99.9 normal error a pixel may keep from its sampling, degrees.
+    pub tolerance_deg: f32,
+    /// Most samples a refined pixel takes per axis.
+    pub max_samples: u32,
+}
+
+impl Refine {
+    /// Samples per axis for a pixel whose centre's estimated error is `estimate_deg`: the
+    /// fewest `n` (2 at least) with `estimate / n²` within half the tolerance.
+    pub fn samples_for(&self, estimate_deg: f32) -> u32 {
+        let most = self.max_samples.max(2);
+        let n = (2.0 * estimate_deg / self.tolerance_deg.max(1e-6)).sqrt().ceil();
+        if n.is_nan() {
+            return most;
+        }
+        (n.clamp(2.0, most as f32)) as u32
+    }
 }
 
 crate::named_enum! {
@@ -95,6 +129,19 @@ mod tests {
     fn samples_are_stratified_cell_centres() {
         assert_eq!(sample_position(3, 5, 0, 0, 1), Vec2::new(3.5, 5.5));
         assert_eq!(sample_position(0, 0, 1, 0, 2), Vec2::new(0.75, 0.25));
+    }
+
+    #[test]
+    fn refinement_takes_the_fewest_samples_within_half_the_tolerance() {
+        let r = Refine {
+            tolerance_deg: 0.2,
+            max_samples: 6,
+        };
+        // E / n^2 <= 0.1: 0.3 deg needs 2 (0.075), 0.5 deg 3 (0.056), 1.7 deg 5 (0.068)
+        assert_eq!([0.0, 0.3, 0.5, 1.7].map(|e| r.samples_for(e)), [2, 2, 3, 5]);
+        assert_eq!(r.samples_for(50.0), 6, "capped");
+        assert_eq!(r.samples_for(f32::INFINITY), 6);
+        assert_eq!(r.samples_for(f32::NAN), 6, "an estimate that failed refines the most");
     }
 
     #[test]

@@ -142,6 +142,8 @@ pub struct Rendered {
     /// (stage, time) pairs: `render` for a GPU image; `bvh` and `render` for a CPU one
     /// (a GPU attempt that fell back adds `gpu`); `render` alone for the plan kernel.
     pub timings: Vec<(&'static str, Duration)>,
+    /// What per-pixel refinement measured, when the plan kernel refined (`-v`).
+    pub refinement: Option<String>,
 }
 
 /// Renders `p` with the renderer `selection` chose. Under [`Backend::Auto`] a GPU that
@@ -160,6 +162,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
                     used: Used::Gpu,
                     notes,
                     timings,
+                    refinement: None,
                 });
             }
             Err(e) if selection.requested == Backend::Auto => {
@@ -175,6 +178,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
             used: r.1,
             notes,
             timings,
+            refinement: r.2,
         });
     }
     let t = Instant::now();
@@ -188,6 +192,7 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
         used: Used::Cpu,
         notes,
         timings,
+        refinement: None,
     })
 }
 
@@ -249,6 +254,16 @@ impl HeightfieldRenderer<'_> {
         }
     }
 
+    /// What per-pixel refinement measured, when the plan kernel refined (`-v`).
+    fn refinement(&self, p: &Prepared) -> Option<String> {
+        match self {
+            HeightfieldRenderer::Plan(v) if p.options().refine.is_some() && !p.stack.is_empty() => {
+                v.report.lock().ok().map(|r| r.describe())
+            }
+            _ => None,
+        }
+    }
+
     fn shader(&self) -> &dyn crate::terrain::TerrainShader {
         match self {
             HeightfieldRenderer::Plan(v) => v,
@@ -257,17 +272,18 @@ impl HeightfieldRenderer<'_> {
     }
 }
 
-/// A DEM on the CPU through the heightfield itself (see [`heightfield_renderer`]).
+/// A DEM on the CPU through the heightfield itself (see [`heightfield_renderer`]), with
+/// what refinement measured.
 fn render_heightfield(
     p: &Prepared,
     rows: Option<&indicatif::ProgressBar>,
     timings: &mut Vec<(&'static str, Duration)>,
-) -> Option<(Image, Used)> {
+) -> Option<(Image, Used, Option<String>)> {
     let r = heightfield_renderer(p, timings)?;
     let t = Instant::now();
     let image = crate::terrain::render(&r.shader(), &p.camera, &p.stack, &p.shading, p.options(), rows);
     timings.push(("render", t.elapsed()));
-    Some((image, r.used()))
+    Some((image, r.used(), r.refinement(p)))
 }
 
 /// How a banded 8-bit render went ([`render_rgba8_bands`]).
@@ -277,6 +293,8 @@ pub struct Rendered8 {
     /// (stage, time) pairs: `pyramid` (the tracer), `render` (shading and conversion),
     /// `write` (what the band sink took).
     pub timings: Vec<(&'static str, Duration)>,
+    /// What per-pixel refinement measured, when the plan kernel refined (`-v`).
+    pub refinement: Option<String>,
 }
 
 /// `p` straight to 8-bit RGBA on the CPU's heightfield renderers, band by band of
@@ -350,6 +368,7 @@ pub fn render_rgba8_bands(
     timings.push(("write", writing));
     Some(Ok(Rendered8 {
         used: r.used(),
+        refinement: r.refinement(p),
         timings,
     }))
 }

@@ -87,6 +87,13 @@ fn dem_flag_renders_with_default_layers_and_bare() {
         stderr(&o)
     );
     assert!(dir.path().join("out/volcano.png").exists());
+    // issue 30: -v says what refinement measured, not only what the plan expected
+    let line = stderr(&o)
+        .lines()
+        .find(|l| l.starts_with("refinement (measured)"))
+        .map(str::to_string)
+        .unwrap_or_else(|| panic!("no refinement line: {}", stderr(&o)));
+    assert!(line.contains("samples a pixel") && line.contains("p99.9"), "{line}");
     let o = drape(
         dir.path(),
         &[

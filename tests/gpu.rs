@@ -278,6 +278,9 @@ fn shape_overlay_matches_cpu() {
         ..Flags::default()
     };
     let mut p = prepare(&scene, &ov).unwrap();
+    // the renderers agree at the same samples: the plan kernel's per-pixel refinement
+    // (issue 30) is the CPU's alone, so both take the plan's samples everywhere here
+    p.settings.output.refine = None;
     let maps = drape::shape::analyse_surface(&p.surface, &p.stack, &drape::shape::ShapeParams::default(), 4096);
     for kind in [
         drape::shape::OverlayKind::ShapeIndex,

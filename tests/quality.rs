@@ -146,6 +146,20 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
         .save(d.join("flat.png"))
         .unwrap();
     std::fs::write(d.join("cube.obj"), subdivided_cube(8)).unwrap();
+    // a hill in whole metres, as SRTM gives it: terraces one metre high with cliffs
+    // between them, under the default layers
+    let mut asc = String::from("ncols 90\nnrows 70\nxllcorner 500000\nyllcorner 4000000\ncellsize 30\n");
+    for j in 0..70 {
+        let row: Vec<String> = (0..90)
+            .map(|i| {
+                let (x, y) = (i as f64 - 40.0, j as f64 - 30.0);
+                let z = 300.0 + 140.0 * (-(x * x + 0.6 * y * y) / 900.0).exp() + 6.0 * (0.3 * x).sin();
+                format!("{}", z.round())
+            })
+            .collect();
+        asc += &(row.join(" ") + "\n");
+    }
+    std::fs::write(d.join("terraces.asc"), asc).unwrap();
     let volcano = repo().join("scenes/data/volcano.asc");
     let scenes = [
         (
@@ -170,6 +184,17 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
                      map = {{ mode = \"minmax\" }}\n[output]\nsize = [150, 0]\n",
                     volcano.display().to_string()
                 ),
+            ),
+        ),
+        (
+            "stair-stepped hill, the default layers",
+            scene_in(
+                d,
+                "terraces.toml",
+                "[surface]\ndem = \"terraces.asc\"\n\
+                 [[layers]]\nsource = \"slope\"\nsigma = 30.0\n\
+                 [[layers]]\nsource = \"northness\"\nsigma = 11.4\nmap = { mode = \"fixed\", lo = -1, hi = 1, range = \"signed\" }\n\
+                 [output]\nsize = [180, 0]\n",
             ),
         ),
         (

@@ -321,6 +321,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let used = match direct {
         Some(r) => {
             prepared.timings.extend(r.timings.iter().copied());
+            if let (true, Some(line)) = (args.surface.verbose, &r.refinement) {
+                eprintln!("{line}");
+            }
             r.used
         }
         None => {
@@ -332,6 +335,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             }
             for note in &rendered.notes {
                 eprintln!("{note}");
+            }
+            if let (true, Some(line)) = (args.surface.verbose, &rendered.refinement) {
+                eprintln!("{line}");
             }
             prepared.timings.extend(rendered.timings.iter().copied());
             let t = Instant::now();

@@ -13,6 +13,9 @@ use crate::spots::SpotArray;
 
 #[cfg(target_arch = "x86_64")]
 mod avx;
+mod splat;
+
+pub use splat::spot_maps;
 
 crate::named_enum! {
     /// How the height field's derivatives are obtained (`perturbation.derivative`,

@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::key;
 use crate::model::{Modulation, SourceKind};
-use crate::perturb::{perturbation_map, LayerMaps, LayerStack};
+use crate::perturb::{perturbation_map, spot_maps, Derivative, LayerMaps, LayerStack};
 use crate::scene::KeyPart;
 use crate::settings::{DataSource, LayerSettings, Settings};
 use crate::spot_values::{Average, SpotValues};
@@ -172,7 +172,11 @@ pub fn build_layers(
         };
         let field = build_field(settings, &at, &l.source, surface, &mut report)?;
         let synthetic = l.source.is_synthetic();
-        let raw = sample_grid(&field, surface, w, h);
+        // a spot-modulated layer reads its texels' data only to find where it has none: a
+        // field defined wherever a hole-free heightfield is needs none of it sampled
+        let whole = l.modulation == Modulation::Spot && defined_everywhere(&field, surface);
+        let sample_raw = || sample_grid(&field, surface, w, h);
+        let raw = (!whole).then(sample_raw);
         let anchor = surface.spot_frame.anchor;
         let average = match &field {
             _ if l.modulation == Modulation::Point => Average::Centre,
@@ -185,9 +189,9 @@ pub fn build_layers(
         let mut values = SpotValues::measure(&spots, anchor, average, |s| field_at(&field, surface, s));
         let bounds_of = |data: &[f32]| l.map.bounds(data, synthetic);
         let stats = match l.modulation {
-            Modulation::Point => bounds_of(&raw.data),
+            Modulation::Point => bounds_of(&raw.as_ref().expect("sampled for point modulation").data),
             // the bounds of what the spots show: the values of those centred on the surface
-            Modulation::Spot => spot_bounds(&values, surface, &raw, bounds_of),
+            Modulation::Spot => spot_bounds(&values, surface, raw.as_ref(), sample_raw, bounds_of),
         }
         .map_err(|m| settings.error_at(&key!["layers", i, "map"], m))?;
         let adaptive = !synthetic && !matches!(l.map.mode, Some(MapMode::Fixed | MapMode::Identity));
@@ -199,11 +203,22 @@ pub fn build_layers(
             ));
         }
         values.map(&l.map, &stats, synthetic);
-        let modulation = match l.modulation {
-            Modulation::Point => modulation_grid(&raw, &l.map, synthetic, &stats),
-            Modulation::Spot => blended_grid(&spots, &values, &raw, surface.uv_extent),
+        // analytic maps: the perturbation and the spots' blended values in one pass
+        let (perturbation, blend) = if maps.derivative == Derivative::Analytic {
+            let spot_values = (l.modulation == Modulation::Spot).then_some(values.modulation.as_slice());
+            spot_maps(&spots, w, h, spot_values)
+        } else {
+            (perturbation_map(&spots, w, h, maps.derivative), None)
         };
-        let perturbation = perturbation_map(&spots, w, h, maps.derivative);
+        let modulation = match (l.modulation, blend, &raw) {
+            (Modulation::Point, _, Some(raw)) => modulation_grid(raw, &l.map, synthetic, &stats),
+            (Modulation::Spot, Some(blend), None) => blend,
+            (Modulation::Spot, Some(blend), Some(raw)) => masked_by(blend, raw),
+            (_, _, raw) => {
+                let raw = raw.clone().unwrap_or_else(sample_raw);
+                blended_grid(&spots, &values, &raw, surface.uv_extent)
+            }
+        };
         notes.push(format!(
             "layer {:?}: {:?}, sigma {} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
             l.name,
@@ -259,7 +274,8 @@ fn field_at(field: &Field, surface: &Surface, s: DVec2) -> f32 {
 fn spot_bounds(
     values: &SpotValues,
     surface: &Surface,
-    raw: &Grid<f32>,
+    raw: Option<&Grid<f32>>,
+    sample_raw: impl Fn() -> Grid<f32>,
     bounds_of: impl Fn(&[f32]) -> std::result::Result<MapStats, String>,
 ) -> std::result::Result<MapStats, String> {
     let lo = surface.spot_frame.anchor;
@@ -267,10 +283,45 @@ fn spot_bounds(
         .shown(lo, lo + surface.uv_extent.as_dvec2())
         .map(|m| values.values[m])
         .collect();
-    let mut stats = bounds_of(if shown.is_empty() { &raw.data } else { &shown })?;
-    // the share of the surface with data, as the point modulation reports it
-    stats.valid_fraction = raw.data.iter().filter(|v| v.is_finite()).count() as f64 / raw.data.len().max(1) as f64;
+    let mut stats = if shown.is_empty() {
+        match raw {
+            Some(raw) => bounds_of(&raw.data)?,
+            None => bounds_of(&sample_raw().data)?,
+        }
+    } else {
+        bounds_of(&shown)?
+    };
+    // the share of the surface with data, as the point modulation reports it (all of it
+    // where the field is defined everywhere and no texel was sampled)
+    stats.valid_fraction = raw.map_or(1.0, |raw| {
+        raw.data.iter().filter(|v| v.is_finite()).count() as f64 / raw.data.len().max(1) as f64
+    });
     Ok(stats)
+}
+
+/// True when `field` has a value at every point of `surface`: a terrain variable other
+/// than aspect (undefined on flat ground) on a heightfield without holes.
+fn defined_everywhere(field: &Field, surface: &Surface) -> bool {
+    match &surface.source {
+        crate::surface::Source::HeightField(hf) => {
+            matches!(
+                field,
+                Field::Elevation | Field::Slope | Field::Northness | Field::Eastness
+            ) && hf.valid_cells() == hf.width * hf.height
+        }
+        crate::surface::Source::Mesh(_) => false,
+    }
+}
+
+/// `blend` with 0 (flat) where the texel of `raw` has no data, so that holes in the data
+/// stay flat ([`blended_grid`]'s rule).
+fn masked_by(mut blend: Grid<f32>, raw: &Grid<f32>) -> Grid<f32> {
+    for (b, r) in blend.data.iter_mut().zip(&raw.data) {
+        if !r.is_finite() {
+            *b = 0.0;
+        }
+    }
+    blend
 }
 
 /// The modulation grid of a spot-modulated layer: at each texel centre the spots'

@@ -70,6 +70,7 @@ impl Prepared {
         RenderOptions {
             supersample: self.settings.output.supersample.value,
             aov: self.settings.output.aov,
+            refine: self.settings.output.refine,
         }
     }
 }

@@ -93,6 +93,10 @@ pub struct QualityPlan {
     pub edge_share: Option<f64>,
     /// The smallest spot's sigma in pixels the rule used.
     pub sigma_px: f64,
+    /// Samples decided per pixel by a measured error where the renderer can (the plan
+    /// kernel): the sampling's share of the budget and the most samples; `None` where
+    /// the samples were given or nothing aliases.
+    pub refine: Option<crate::image::Refine>,
 }
 
 impl QualityPlan {
@@ -104,7 +108,7 @@ impl QualityPlan {
     /// One line for `-v`.
     pub fn describe(&self) -> String {
         format!(
-            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px: expected {:.3} deg; {}), DEM {}; expected p99.9 {:.3} deg{}",
+            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px: expected {:.3} deg; {}){}, DEM {}; expected p99.9 {:.3} deg{}",
             self.quality,
             self.quality.budget_deg(),
             self.texels_per_sigma,
@@ -121,6 +125,13 @@ impl QualityPlan {
                     self.edge_deg
                 ),
                 None => "no creases or contours measured".to_string(),
+            },
+            match self.refine {
+                Some(r) => format!(
+                    "; the plan kernel measures each pixel's error instead and shades again those over {:.3} deg, up to {}x{}",
+                    r.tolerance_deg, r.max_samples, r.max_samples
+                ),
+                None => String::new(),
             },
             if self.full_resolution { "at full resolution" } else { "at the level the view needs" },
             self.expected_deg(),
@@ -188,6 +199,7 @@ impl QualityPlan {
         }
         if !settings.output.supersample.given {
             settings.output.supersample.value = self.supersample;
+            settings.output.refine = self.refine;
             settings.origins.set(&crate::key!["output", "supersample"], by.clone());
         }
         if let crate::settings::Layers::Given(layers) = &mut settings.layers {
@@ -457,6 +469,12 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
         edge_deg,
         edge_share: view.edges.as_ref().map(|e| e.share()),
         sigma_px: if layers.is_empty() { f64::NAN } else { sigma_px },
+        // the sampling's share: what the maps and the edges leave of the budget (a fifth
+        // of it at least)
+        refine: (fixed.supersample.is_none() && !layers.is_empty()).then(|| crate::image::Refine {
+            tolerance_deg: (budget - map_error(texels_per_sigma) - edge_deg).max(0.2 * budget) as f32,
+            max_samples: most,
+        }),
     }
 }
 

@@ -392,6 +392,9 @@ pub struct OutputSettings {
     pub size: (u32, u32),
     /// Sub-pixel samples per axis (1..[`MAX_SUPERSAMPLE`]).
     pub supersample: Chosen<u32>,
+    /// Samples decided per pixel by a measured error, where the quality planner asked for
+    /// it (no `supersample` given): [`crate::image::Refine`].
+    pub refine: Option<crate::image::Refine>,
     /// What each pixel holds.
     pub aov: Aov,
     /// Where the legend goes.

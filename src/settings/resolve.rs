@@ -547,6 +547,7 @@ impl Resolver<'_> {
             path,
             size,
             supersample: Chosen::or(supersample, 1),
+            refine: None,
             aov,
             legend,
         })

@@ -12,7 +12,7 @@ use glam::{Vec2, Vec3, Vec4};
 
 use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
-use crate::image::{sample_position, Aov, RenderOptions, SampleSum};
+use crate::image::{sample_position, Aov, Refine, RenderOptions, SampleSum};
 use crate::perturb::RowFilter;
 use crate::shade::heightfield_point8;
 use crate::shade::shade_point;
@@ -42,6 +42,8 @@ pub struct PlanView<'a> {
     /// coordinates of [`crate::grid::footprint`]): `[x0, x_px, x_py, y0, y_px, y_py]`,
     /// from the camera's own rays ([`PlanView::uv`]), in f64 so no error accumulates.
     to_cell: [f64; 6],
+    /// What per-pixel refinement did, over every block rendered through this view.
+    pub report: std::sync::Mutex<RefineReport>,
 }
 
 impl<'a> PlanView<'a> {
@@ -72,6 +74,7 @@ impl<'a> PlanView<'a> {
             extent,
             y_mid: 0.5 * (lo.y + hi.y),
             to_cell: [0.0; 6],
+            report: Default::default(),
         };
         // The map from image position to UV is affine (parallel rays, one plane): read
         // it off three rays a whole image apart.
@@ -172,10 +175,10 @@ impl<'a> GradientRows<'a> {
     }
 }
 
-/// One image row's per-sample working rows, allocated once per block of rows.
+/// One image row's per-sample working rows, allocated once per block of rows and grown
+/// as a call needs.
+#[derive(Default)]
 struct RowScratch {
-    /// The sub-pixel offsets of [`sample_position`], one per sample of a pixel.
-    offsets: Vec<Vec2>,
     /// Raster cell coordinates of each sample (f64, as the affine map gives them).
     fx: Vec<f64>,
     fy: Vec<f64>,
@@ -189,22 +192,114 @@ struct RowScratch {
 }
 
 impl RowScratch {
-    /// Rows for `samples` samples (`ss` x `ss` a pixel), padded to whole chunks of
-    /// [`LANES`]; the padding is never written, so it stays a miss.
-    fn new(samples: usize, ss: u32) -> RowScratch {
+    /// Makes room for `samples` samples, padded to whole chunks of [`LANES`], the
+    /// padding a miss.
+    fn fit(&mut self, samples: usize) {
         let padded = samples.div_ceil(LANES) * LANES;
-        RowScratch {
-            offsets: (0..ss * ss)
-                .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
-                .collect(),
-            fx: vec![f64::NAN; padded],
-            fy: vec![f64::NAN; padded],
-            gx: vec![0.0; padded],
-            gy: vec![0.0; padded],
-            hit: vec![false; padded],
-            layer_rows: RowFilter::default(),
+        if self.fx.len() < padded {
+            self.fx.resize(padded, f64::NAN);
+            self.fy.resize(padded, f64::NAN);
+            self.gx.resize(padded, 0.0);
+            self.gy.resize(padded, 0.0);
+        }
+        self.hit.clear();
+        self.hit.resize(padded, false);
+    }
+}
+
+/// One shaded sample of the refining kernel: its world shading normal and what the AOV
+/// asks for (radiance or the same normal), `hit` false off the terrain.
+#[derive(Clone, Copy, Debug, Default)]
+struct Shaded {
+    normal: Vec3,
+    value: Vec3,
+    hit: bool,
+}
+
+/// What per-pixel refinement did over an image ([`Refine`]), for `-v`.
+#[derive(Clone, Debug, Default)]
+pub struct RefineReport {
+    /// Pixels covered in full and resolved from their centre and corners.
+    pub kept: u64,
+    /// Pixels shaded again, by samples per axis (index n).
+    pub refined: Vec<u64>,
+    /// Pixels the surface covers in part (shaded at the plan's supersampling).
+    pub edges: u64,
+    /// Samples shaded, lattice and refinement.
+    pub samples: u64,
+    /// Histogram of the pixels' estimated remaining error, in steps of
+    /// [`RefineReport::STEP_DEG`] (the last bin holds everything past it).
+    pub estimate_histogram: Vec<u64>,
+}
+
+impl RefineReport {
+    /// Width of a bin of [`RefineReport::estimate_histogram`], degrees.
+    pub const STEP_DEG: f32 = 0.005;
+    const BINS: usize = 2000;
+
+    fn count_estimate(&mut self, deg: f32) {
+        if self.estimate_histogram.is_empty() {
+            self.estimate_histogram = vec![0; Self::BINS];
+        }
+        let b = ((deg / Self::STEP_DEG) as usize).min(Self::BINS - 1);
+        self.estimate_histogram[b] += 1;
+    }
+
+    /// Adds another block's report.
+    pub fn merge(&mut self, o: &RefineReport) {
+        self.kept += o.kept;
+        self.edges += o.edges;
+        self.samples += o.samples;
+        if self.refined.len() < o.refined.len() {
+            self.refined.resize(o.refined.len(), 0);
+        }
+        for (a, b) in self.refined.iter_mut().zip(&o.refined) {
+            *a += b;
+        }
+        if self.estimate_histogram.is_empty() {
+            self.estimate_histogram = vec![0; Self::BINS];
+        }
+        for (a, b) in self.estimate_histogram.iter_mut().zip(&o.estimate_histogram) {
+            *a += b;
         }
     }
+
+    /// The `q` quantile (0..1) of the pixels' estimated error, degrees (an upper edge of
+    /// its bin).
+    pub fn estimate_quantile(&self, q: f64) -> f32 {
+        let total: u64 = self.estimate_histogram.iter().sum();
+        let mut run = 0;
+        for (b, c) in self.estimate_histogram.iter().enumerate() {
+            run += c;
+            if total > 0 && run as f64 >= q * total as f64 {
+                return (b + 1) as f32 * Self::STEP_DEG;
+            }
+        }
+        0.0
+    }
+
+    /// One line for `-v`.
+    pub fn describe(&self) -> String {
+        let pixels = self.kept + self.edges + self.refined.iter().sum::<u64>();
+        let share = |n: u64| 100.0 * n as f64 / pixels.max(1) as f64;
+        let refined: u64 = self.refined.iter().sum();
+        let most = self.refined.iter().rposition(|&c| c > 0).unwrap_or(0);
+        format!(
+            "refinement (measured): {:.1} % of pixels kept at centre and corners, {:.1} % shaded again (up to {most}x{most}), {:.2} % at the surface's edge; {:.2} samples a pixel; each pixel's estimated error p99.9 {:.3} deg, largest {:.3} deg",
+            share(self.kept),
+            share(refined),
+            share(self.edges),
+            self.samples as f64 / pixels.max(1) as f64,
+            self.estimate_quantile(0.999),
+            self.estimate_quantile(1.0),
+        )
+    }
+}
+
+/// The angle between two vectors, degrees (any lengths; 0 when either is zero).
+#[inline]
+fn angle_deg(a: Vec3, b: Vec3) -> f32 {
+    a.cross(b).length().atan2(a.dot(b)).to_degrees()
 }
 
 /// Most cell rows one image row may need for its rows to be computed per image row; a
@@ -231,10 +326,11 @@ impl PlanView<'_> {
         let i = (fx as i32 as usize).min(w - 2);
         let j = (fy as i32 as usize).min(h - 2);
         let (lx, ly) = (fx - i as f32, fy - j as f32);
-        let k = j.wrapping_sub(rows.first);
-        if k.wrapping_add(1) >= rows.rows {
+        // rows j and j + 1 must both be held
+        if j < rows.first || j + 1 >= rows.first + rows.rows {
             return None;
         }
+        let k = j - rows.first;
         let at = k * rows.width + i;
         let g = &rows.cells[at..at + rows.width + 2];
         let corners = [g[0], g[1], g[rows.width], g[rows.width + 1]].map(Vec2::from);
@@ -258,27 +354,36 @@ impl PlanView<'_> {
     /// when that exists, else computed now; the whole grid when the view is not north
     /// up. Hole-free when none of those rows has a hole.
     fn gradient_rows(&self, image_rows: Range<u32>, ss: u32, width: usize) -> GradientRows<'_> {
+        let block = image_rows.len();
+        let pys = image_rows.flat_map(|y| (0..ss).map(move |sy| sample_position(0, y, 0, sy, ss).y as f64));
+        self.gradient_rows_at(pys, block, width)
+    }
+
+    /// [`PlanView::gradient_rows`] for samples on the image lines `pys` (image y, pixels;
+    /// the extremes bound every sample between them, the map being affine) of a block of
+    /// `block` image rows.
+    fn gradient_rows_at(&self, pys: impl Iterator<Item = f64>, block: usize, width: usize) -> GradientRows<'_> {
         let hf = self.hf;
         let [_, _, _, y0, ypx, ypy] = self.to_cell;
         let last = hf.height.saturating_sub(2);
-        let (mut j0, mut j1) = (usize::MAX, 0);
-        let block = image_rows.len();
-        for (y, sy) in image_rows.flat_map(|y| (0..ss).map(move |sy| (y, sy))) {
-            let py = sample_position(0, y, 0, sy, ss).y as f64;
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for py in pys {
             // cell rows at both ends of the sample row, computed as the kernel computes
             // them and rounded to f32 as it does: the map is affine and each step rounds
-            // monotonically, so every sample's row lies between these
+            // monotonically, so every sample's row between the lines lies between these
             let (a, b) = (
                 (y0 + ypx * 0.0 + ypy * py) as f32,
                 (y0 + ypx * width as f64 + ypy * py) as f32,
             );
-            let (lo, hi) = (a.min(b), a.max(b));
-            if hi < 0.0 || lo > (hf.height - 1) as f32 || !(lo.is_finite() && hi.is_finite()) {
-                continue;
+            if a.is_finite() && b.is_finite() {
+                (lo, hi) = (lo.min(a.min(b)), hi.max(a.max(b)));
             }
-            j0 = j0.min((lo.max(0.0) as usize).min(last));
-            j1 = j1.max((hi.max(0.0) as usize).min(last));
         }
+        let (j0, j1) = if hi < 0.0 || lo > (hf.height - 1) as f32 || lo > hi {
+            (usize::MAX, 0)
+        } else {
+            ((lo.max(0.0) as usize).min(last), (hi.max(0.0) as usize).min(last))
+        };
         if j0 > j1 {
             // no sample row crosses the grid
             return GradientRows {
@@ -359,7 +464,8 @@ impl PlanView<'_> {
     }
 
     /// The body of [`TerrainShader::shade_rows`] for plan views: the block's gradient
-    /// rows once, then each image row (shaded in AVX registers when `simd` is given).
+    /// rows once, then each image row (shaded in AVX registers when `simd` is given), or
+    /// the block refined pixel by pixel when `opts.refine` asks for it.
     #[inline(always)]
     fn shade_rows_lanes(
         &self,
@@ -370,31 +476,173 @@ impl PlanView<'_> {
         out: &mut [Vec4],
     ) {
         let w = view.camera.width as usize;
+        if let (Some(refine), false) = (opts.refine, view.stack.is_empty()) {
+            return self.shade_rows_refined(simd, view, opts, refine, rows, out);
+        }
         let ss = opts.supersample.max(1);
+        let per_px = (ss * ss) as usize;
         let gradients = self.gradient_rows(rows.clone(), ss, w);
-        let mut scratch = RowScratch::new(w * (ss * ss) as usize, ss);
+        let mut scratch = RowScratch::default();
+        let offsets: Vec<Vec2> = (0..ss * ss)
+            .map(|k| sample_position(0, 0, k % ss, k / ss, ss))
+            .collect();
+        let mut positions = vec![Vec2::ZERO; w * per_px];
+        let mut sums = vec![SampleSum::default(); if per_px == 1 { 0 } else { w }];
         for (y, row) in rows.zip(out.chunks_mut(w.max(1))) {
-            self.shade_row_lanes(simd, view, opts, y, row, &gradients, &mut scratch);
+            // sample s of pixel s / per_px
+            let yf = y as f32;
+            for (k, o) in offsets.iter().enumerate() {
+                for px in 0..row.len() {
+                    positions[px * per_px + k] = Vec2::new(px as f32 + o.x, yf + o.y);
+                }
+            }
+            let positions = &positions[..row.len() * per_px];
+            if per_px == 1 {
+                // one sample a pixel: each pixel resolved as it is shaded, no sums kept
+                row.fill(SampleSum::default().resolve(1, opts.aov));
+                self.shade_points(simd, view, opts.aov, positions, &gradients, &mut scratch, |s, _, v| {
+                    let mut one = SampleSum::default();
+                    one.add(v);
+                    row[s] = one.resolve(1, opts.aov);
+                });
+            } else {
+                sums.fill(SampleSum::default());
+                self.shade_points(simd, view, opts.aov, positions, &gradients, &mut scratch, |s, _, v| {
+                    sums[s / per_px].add(v)
+                });
+                for (px, s) in row.iter_mut().zip(&sums) {
+                    *px = s.resolve(ss, opts.aov);
+                }
+            }
         }
     }
 
-    /// Image row `y` of the plan view into `out`, reading `rows` (which hold every cell
-    /// row it needs).
+    /// [`Refine`] over image rows `rows`: the centre and corner lattice of the block, each
+    /// pixel's estimate from it, then the pixels that need it shaded again.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn shade_row_lanes(
+    fn shade_rows_refined(
         &self,
         simd: Option<Avx>,
         view: &View,
         opts: RenderOptions,
-        y: u32,
+        refine: Refine,
+        rows: Range<u32>,
         out: &mut [Vec4],
+    ) {
+        let w = view.camera.width as usize;
+        let (y0, count) = (rows.start, rows.len());
+        let gradients = self.gradient_rows_at([y0 as f64, (y0 as usize + count) as f64].into_iter(), count, w);
+        let mut scratch = RowScratch::default();
+        // corners: count + 1 lines of w + 1; centres: count lines of w
+        let stride = w + 1;
+        let mut positions = Vec::with_capacity((count + 1) * stride + count * w);
+        for r in 0..=count {
+            let y = (y0 as usize + r) as f32;
+            positions.extend((0..=w).map(|x| Vec2::new(x as f32, y)));
+        }
+        let centres = positions.len();
+        for r in 0..count {
+            let y = (y0 as usize + r) as f32;
+            positions.extend((0..w).map(|x| Vec2::new(x as f32 + 0.5, y + 0.5)));
+        }
+        let mut lattice = vec![Shaded::default(); positions.len()];
+        self.shade_points(simd, view, opts.aov, &positions, &gradients, &mut scratch, |s, n, v| {
+            lattice[s] = Shaded {
+                normal: n,
+                value: v,
+                hit: true,
+            }
+        });
+        let mut report = RefineReport {
+            samples: positions.len() as u64,
+            ..RefineReport::default()
+        };
+        // (pixel, samples per axis) of the pixels shaded again
+        let mut again: Vec<(usize, u32)> = Vec::new();
+        for r in 0..count {
+            for x in 0..w {
+                let c = lattice[centres + r * w + x];
+                let k = [
+                    r * stride + x,
+                    r * stride + x + 1,
+                    (r + 1) * stride + x,
+                    (r + 1) * stride + x + 1,
+                ]
+                .map(|i| lattice[i]);
+                let px = r * w + x;
+                let hits = k.iter().filter(|s| s.hit).count() + usize::from(c.hit);
+                if hits == 0 {
+                    out[px] = SampleSum::default().resolve(1, opts.aov);
+                    continue;
+                }
+                if hits < 5 {
+                    report.edges += 1;
+                    again.push((px, opts.supersample.max(2)));
+                    continue;
+                }
+                let corners_n: Vec3 = k.iter().map(|s| s.normal).sum();
+                let estimate = angle_deg(c.normal, corners_n) / 3.0;
+                if estimate <= refine.tolerance_deg {
+                    report.kept += 1;
+                    report.count_estimate(estimate);
+                    let corners_v: Vec3 = k.iter().map(|s| s.value).sum();
+                    let v = (2.0 * c.value + 0.25 * corners_v) / 3.0;
+                    out[px] = match opts.aov {
+                        Aov::Normal => v.normalize_or_zero().extend(1.0),
+                        Aov::Shading => v.extend(1.0),
+                    };
+                } else {
+                    let n = refine.samples_for(estimate);
+                    if report.refined.len() <= n as usize {
+                        report.refined.resize(n as usize + 1, 0);
+                    }
+                    report.refined[n as usize] += 1;
+                    report.count_estimate(estimate / (n * n) as f32);
+                    again.push((px, n));
+                }
+            }
+        }
+        // the pixels shaded again, their samples one after another
+        positions.clear();
+        let mut owner = Vec::new();
+        for (slot, &(px, n)) in again.iter().enumerate() {
+            let (x, y) = ((px % w) as u32, y0 + (px / w) as u32);
+            for k in 0..n * n {
+                positions.push(sample_position(x, y, k % n, k / n, n));
+                owner.push(slot as u32);
+            }
+        }
+        report.samples += positions.len() as u64;
+        let mut sums = vec![SampleSum::default(); again.len()];
+        self.shade_points(simd, view, opts.aov, &positions, &gradients, &mut scratch, |s, _, v| {
+            sums[owner[s] as usize].add(v)
+        });
+        for (&(px, n), s) in again.iter().zip(sums) {
+            out[px] = s.resolve(n, opts.aov);
+        }
+        if let Ok(mut total) = self.report.lock() {
+            total.merge(&report);
+        }
+    }
+
+    /// Shades the samples at image positions `positions` (pixels from the top-left
+    /// corner), reading `rows` (which hold every cell row they need), handing each one
+    /// on the terrain to `sink` as (its index, its world shading normal, what `aov`
+    /// asks for). Runs of positions on one image line read the layers' filtered row
+    /// ([`RowFilter`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn shade_points(
+        &self,
+        simd: Option<Avx>,
+        view: &View,
+        aov: Aov,
+        positions: &[Vec2],
         rows: &GradientRows,
         scratch: &mut RowScratch,
+        mut sink: impl FnMut(usize, Vec3, Vec3),
     ) {
-        let ss = opts.supersample.max(1);
-        let per_px = (ss * ss) as usize;
-        let total = out.len() * per_px;
+        let total = positions.len();
         let [x0, xpx, xpy, y0, ypx, ypy] = self.to_cell;
         let (rw, rh) = (1.0 / self.hf.width as f64, 1.0 / self.hf.height as f64);
         let eye = view.camera.to_eye(Vec3::ZERO);
@@ -407,11 +655,10 @@ impl PlanView<'_> {
         // material in scalar code (the lanes' Phong takes one material for all eight)
         let varies = view.shading.material_varies();
         let needs_uv = perturbed || coloured || varies;
-        // 1. every sample's raster cell coordinates (sample s of pixel s / per_px), then
-        // its gradient, into the block's scratch rows (padded to whole chunks of LANES;
-        // every entry up to `total` is written for each row, the padding stays a miss)
+        // 1. every sample's raster cell coordinates, then its gradient, into the
+        // scratch rows (padded to whole chunks of LANES; the padding stays a miss)
+        scratch.fit(total);
         let RowScratch {
-            offsets,
             fx,
             fy,
             gx,
@@ -419,15 +666,9 @@ impl PlanView<'_> {
             hit,
             layer_rows,
         } = scratch;
-        debug_assert!(fx.len() >= total);
-        let yf = y as f32;
-        for (k, o) in offsets.iter().enumerate() {
-            let py = (yf + o.y) as f64;
-            for px in 0..out.len() {
-                let s = px * per_px + k;
-                let p = (px as f32 + o.x) as f64;
-                (fx[s], fy[s]) = (x0 + xpx * p + xpy * py, y0 + ypx * p + ypy * py);
-            }
+        for (s, p) in positions.iter().enumerate() {
+            let (p, py) = (p.x as f64, p.y as f64);
+            (fx[s], fy[s]) = (x0 + xpx * p + xpy * py, y0 + ypx * p + ypy * py);
         }
         for s in 0..total {
             (gx[s], gy[s], hit[s]) = match self.gradient_cell(fx[s] as f32, fy[s] as f32, rows) {
@@ -437,13 +678,7 @@ impl PlanView<'_> {
         }
         let (fx, fy, gx, gy, hit) = (&*fx, &*fy, &*gx, &*gy, &*hit);
         let uv = |s: usize| Vec2::new(((fx[s] + 0.5) * rw) as f32, ((fy[s] + 0.5) * rh) as f32);
-        // 2. shaded LANES samples at a time, 3. summed per pixel in sample order
-        // one sample a pixel: each pixel resolved as it is shaded, no sums kept
-        let direct = per_px == 1;
-        let mut sums = vec![SampleSum::default(); if direct { 0 } else { out.len() }];
-        if direct {
-            out.fill(SampleSum::default().resolve(1, opts.aov));
-        }
+        // 2. shaded LANES samples at a time
         for start in (0..total).step_by(LANES) {
             let lanes = start..start + LANES;
             let hit: [bool; LANES] = hit[lanes.clone()].try_into().expect("a chunk");
@@ -489,7 +724,7 @@ impl PlanView<'_> {
                 material,
                 &view.lighting,
             );
-            if varies && opts.aov != Aov::Normal {
+            if varies && aov != Aov::Normal {
                 for lane in (0..LANES).filter(|&l| hit[l]) {
                     let m = view.shading.material_at(uv(start + lane));
                     let at = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][lane], a[1][lane], a[2][lane]);
@@ -497,20 +732,15 @@ impl PlanView<'_> {
                     (c[0][lane], c[1][lane], c[2][lane]) = (p.x, p.y, p.z);
                 }
             }
-            let value = if opts.aov == Aov::Normal { n } else { c };
-            for lane in (0..LANES).filter(|&l| hit[l]) {
-                let v = Vec3::new(value[0][lane], value[1][lane], value[2][lane]);
-                if direct {
-                    let mut one = SampleSum::default();
-                    one.add(v);
-                    out[start + lane] = one.resolve(1, opts.aov);
+            for lane in (0..LANES).filter(|&l| hit[l] && start + l < total) {
+                let normal = Vec3::new(n[0][lane], n[1][lane], n[2][lane]);
+                let value = if aov == Aov::Normal {
+                    normal
                 } else {
-                    sums[(start + lane) / per_px].add(v);
-                }
+                    Vec3::new(c[0][lane], c[1][lane], c[2][lane])
+                };
+                sink(start + lane, normal, value);
             }
-        }
-        for (px, s) in out.iter_mut().zip(sums) {
-            *px = s.resolve(ss, opts.aov);
         }
     }
 }
