@@ -1,7 +1,9 @@
 //! The Mitsuba 3 cross-check (tests/mitsuba/run.sh) on the default terrain, the Figure 2.23
-//! dimples scene and a real mesh (suzanne): normals within 0.05 degrees at the 99.9th
-//! percentile, radiance RMSE at most 1e-3 and 99.9th percentile at most 1/255, from drape's
-//! CPU and GPU renderers. Needs python3 (the script makes its venv with mitsuba 3.9.1) and,
+//! dimples scene and a real mesh (suzanne): normals within 0.01 degrees at the 99.9th
+//! percentile, radiance RMSE at most 1e-5 (CPU; 1e-4 GPU) and 99.9th percentile at most 1/255, from drape's
+//! CPU and GPU renderers, at pixel centres (`--quality fixed`); and what users get (the
+//! default scene at the default quality, a 1 m lidar-like DEM at balanced and draft)
+//! against Mitsuba's converged box-filtered pixels, within the level's budget. Needs python3 (the script makes its venv with mitsuba 3.9.1) and,
 //! for speed, Debian's libllvm19; without a usable Python it says SKIPPED, and
 //! `DRAPE_REQUIRE_MITSUBA=1` (set by CI) makes that a failure.
 
@@ -48,6 +50,28 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
+    let lidar = lidar_like_scene(tmp.path());
+    let lidar = lidar.to_str().unwrap();
+    // issue 30: what users get (the default quality and draft) against Mitsuba's
+    // converged box-filtered pixels (N x N stratified, its own error printed), within the
+    // level's budget; radiance reported beside it
+    let converged: [(&str, Vec<&str>, &str); 3] = [
+        (
+            "default_balanced",
+            vec!["--size", "192x0"],
+            "--converged 32 --budget 0.5",
+        ),
+        (
+            "lidar_balanced",
+            vec![lidar, "--size", "192x0"],
+            "--converged 32 --budget 0.5",
+        ),
+        (
+            "lidar_draft",
+            vec![lidar, "--size", "192x0", "--quality", "draft"],
+            "--converged 16 --budget 2",
+        ),
+    ];
     let scenes: [(&str, &[&str]); 5] = [
         // pixel centres, as Mitsuba's check renders them (one sample a pixel)
         ("default", &["--size", "256x0", "--quality", "fixed"]),
@@ -77,13 +101,18 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         ),
     ];
     let mut failed = Vec::new();
-    for (name, args) in scenes {
+    let runs = scenes
+        .iter()
+        .map(|(name, args)| (*name, args.to_vec(), ""))
+        .chain(converged);
+    for (name, args, check_args) in runs {
         let dir = tmp.path().join(name);
         let o = Command::new(repo().join("tests/mitsuba/run.sh"))
             .args(args)
             .current_dir(repo())
             .env("DRAPE_BIN", env!("CARGO_BIN_EXE_drape"))
             .env("MITSUBA_CHECK_DIR", &dir)
+            .env("MITSUBA_CHECK_ARGS", check_args)
             .output()
             .unwrap();
         let out = String::from_utf8_lossy(&o.stdout);
@@ -106,4 +135,36 @@ fn drape_agrees_with_mitsuba_on_terrain_dimples_and_a_mesh() {
         }
     }
     assert!(failed.is_empty(), "Mitsuba check failed on {failed:?}");
+}
+
+/// A 1 m DEM like a lidar product's (smooth hills and ridges, 240 x 240 cells, metres
+/// to the millimetre) and a scene with slope and northness spots of 5 and 2.2 m on it,
+/// written into `dir`; the scene's path.
+fn lidar_like_scene(dir: &std::path::Path) -> std::path::PathBuf {
+    let n = 240;
+    let mut asc = format!("ncols {n}\nnrows {n}\nxllcorner 300000\nyllcorner 5000000\ncellsize 1\n");
+    for j in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let (x, y) = (i as f64 - 120.0, j as f64 - 120.0);
+                let z = 50.0
+                    + 18.0 * (-(x * x + 0.5 * y * y) / 2500.0).exp()
+                    + 3.0 * (0.07 * x + 0.05 * y).sin()
+                    + 1.5 * (0.11 * y - 0.03 * x).cos();
+                format!("{z:.3}")
+            })
+            .collect();
+        asc += &(row.join(" ") + "\n");
+    }
+    std::fs::write(dir.join("lidar.asc"), asc).unwrap();
+    let scene = dir.join("lidar.toml");
+    std::fs::write(
+        &scene,
+        "[surface]\ndem = \"lidar.asc\"\n\
+         [[layers]]\nname = \"slope\"\nsource = \"slope\"\nsigma = 5.0\n\
+         [[layers]]\nname = \"northness\"\nsource = \"northness\"\nsigma = 2.2\n\
+         map = { mode = \"fixed\", lo = -1, hi = 1, range = \"signed\" }\n",
+    )
+    .unwrap();
+    scene
 }

@@ -1,6 +1,6 @@
 """Cross-checks drape's renders of a scene against Mitsuba 3 rendering the same scene.
 
-usage: check.py DIR [--report-only]
+usage: check.py DIR [--report-only] [--converged N --budget DEG]
 
 DIR is what `drape export mitsuba ... --reference` wrote: scene.xml, mesh.ply,
 normalmap.exr, check.json, and drape's renders in DIR/drape/. The check:
@@ -27,6 +27,15 @@ a triangle edge are excluded too: Mitsuba's frames are per triangle, so the norm
 across every edge, and which triangle a ray exactly on an edge hits (or a rasteriser's
 sub-pixel precision hands such a pixel to) is arbitrary.
 drape/masks.exr marks all three sets; their sizes are reported.
+
+With `--converged N` (issue 30) Mitsuba renders what a quality level claims to
+approximate instead of the pixel centre: the pixel's box-filtered average over N x N
+stratified samples (the scene's sampler, unjittered: the same grid drape's N x N uses, far
+denser), and again over N/2 x N/2; a third of the angle between the two estimates the N x N
+average's own error (a stratified average of a smooth field errs as 1/N²), printed, which
+must be under a fifth of `--budget`. drape's normals must then be within `--budget` degrees
+at the 99.9th percentile; radiance is reported beside them, not gated (a budget is in
+degrees of normal).
 Reports (not gates): drape's per-sample layer composition against its own baked map, and
 drape's default frames (MikkTSpace on meshes, analytic on DEMs) against Mitsuba.
 """
@@ -40,8 +49,10 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-NORMAL_P999_DEG = 0.05
-RADIANCE_RMSE = 1e-3
+# at pixel centres (`--quality fixed`): issue 30's bounds; the GPU's radiance rounds its
+# own way (lavapipe: RMSE 1.9e-5 to 4.8e-5 where the CPU measures 3.4e-7 to 4.1e-6)
+NORMAL_P999_DEG = 0.01
+RADIANCE_RMSE = {"cpu": 1e-5, "gpu": 1e-4}
 RADIANCE_P999 = 1.0 / 255.0
 
 
@@ -318,9 +329,23 @@ def stats_radiance(diff, tol):
 
 
 def main() -> int:
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    report_only = "--report-only" in sys.argv
-    if len(args) != 1:
+    argv = sys.argv[1:]
+    report_only = "--report-only" in argv
+    converged, budget = 0, NORMAL_P999_DEG
+    for flag in ("--converged", "--budget"):
+        if flag in argv:
+            k = argv.index(flag)
+            if k + 1 >= len(argv):
+                print(__doc__, file=sys.stderr)
+                return 2
+            value = argv.pop(k + 1)
+            argv.pop(k)
+            if flag == "--converged":
+                converged = int(value)
+            else:
+                budget = float(value)
+    args = [a for a in argv if not a.startswith("--")]
+    if len(args) != 1 or converged == 1 or converged < 0:
         print(__doc__, file=sys.stderr)
         return 2
     d = args[0]
@@ -328,13 +353,22 @@ def main() -> int:
     ref = os.path.join(d, "drape")
     scene = mi.load_file(os.path.join(d, "scene.xml"))
     report = {"scene": info["scene"], "variant": VARIANT, "size": [info["width"], info["height"]]}
+    spp = converged * converged if converged else 1
+    report["mitsuba_samples_per_pixel"] = spp
 
     # 1. shading normals
     aov = mi.load_dict({"type": "aov", "aovs": "nn:sh_normal"})
     t = time.perf_counter()
-    mi_n = np.array(mi.render(scene, integrator=aov, spp=1), dtype=np.float64)[..., :3]
+    mi_n = np.array(mi.render(scene, integrator=aov, spp=spp), dtype=np.float64)[..., :3]
     report["mitsuba_normals_s"] = time.perf_counter() - t
-    mi_hit = np.linalg.norm(mi_n, axis=-1) > 0.5
+    # a converged average of unit normals is shorter than one where they spread
+    mi_hit = np.linalg.norm(mi_n, axis=-1) > (0.1 if converged else 0.5)
+    own_error = None
+    if converged:
+        half = (converged // 2) ** 2
+        coarse = np.array(mi.render(scene, integrator=aov, spp=half), dtype=np.float64)[..., :3]
+        # per pixel, NaN where either misses
+        own_error = np.where(mi_hit & (np.linalg.norm(coarse, axis=-1) > 0.1), angles_deg(mi_n, coarse) / 3.0, np.nan)
 
     # 2. Phong radiance: the same mesh, camera and normal map, with the Phong BSDF inside
     od_tex = texture(d, info, "od", info["phong"]["od"])
@@ -372,9 +406,9 @@ def main() -> int:
     integrator = mi.load_dict({"type": "drape_phong_direct"})
     integrator.setup(info["lights"], info["ambient"], od_tex, abc_tex)
     times = []
-    for _ in range(3):  # the first includes compiling the kernels
+    for _ in range(2 if converged else 3):  # the first includes compiling the kernels
         t = time.perf_counter()
-        mi_l = np.array(mi.render(phong_scene, integrator=integrator, spp=1), dtype=np.float64)[..., :3]
+        mi_l = np.array(mi.render(phong_scene, integrator=integrator, spp=spp), dtype=np.float64)[..., :3]
         times.append(time.perf_counter() - t)
     report["mitsuba_radiance_s"] = {"first": times[0], "median_of_next": float(np.median(times[1:]))}
 
@@ -387,6 +421,13 @@ def main() -> int:
     mi.Bitmap(mi_l.astype(np.float32)).write(os.path.join(d, "mitsuba_radiance.exr"))
     failures = []
     heat = {}
+    if own_error is not None:
+        # where the normals are compared (silhouettes are coverage, not normals)
+        own = own_error[interior(mi_hit) & ~edge & ~back & np.isfinite(own_error)]
+        report["mitsuba_own_error_deg"] = {"p999": float(np.percentile(own, 99.9)), "max": float(own.max())}
+        if report["mitsuba_own_error_deg"]["p999"] > budget / 5:
+            failures.append(f"Mitsuba at {converged} x {converged} is not converged: its own error p99.9 "
+                            f"{report['mitsuba_own_error_deg']['p999']:.4f} deg > {budget / 5:.4f} (a fifth of the budget)")
     for backend in ("cpu", "gpu"):
         npath = os.path.join(ref, f"baked_{backend}_normal.exr")
         if not os.path.exists(npath):
@@ -413,10 +454,12 @@ def main() -> int:
         fa = np.zeros(mask.shape)
         fa[nmask] = ang
         heat_map(fa, NORMAL_P999_DEG, os.path.join(d, f"heat_normals_{backend}.png"))
-        if sn["p999_deg"] > NORMAL_P999_DEG:
-            failures.append(f"{backend}: normals p99.9 {sn['p999_deg']:.4f} deg > {NORMAL_P999_DEG}")
-        if sr["rmse"] > RADIANCE_RMSE:
-            failures.append(f"{backend}: radiance RMSE {sr['rmse']:.2e} > {RADIANCE_RMSE:.0e}")
+        if sn["p999_deg"] > budget:
+            failures.append(f"{backend}: normals p99.9 {sn['p999_deg']:.4f} deg > {budget}")
+        if converged:
+            continue  # radiance is reported beside the normals' budget, not gated
+        if sr["rmse"] > RADIANCE_RMSE[backend]:
+            failures.append(f"{backend}: radiance RMSE {sr['rmse']:.2e} > {RADIANCE_RMSE[backend]:.0e}")
         if sr["p999"] > RADIANCE_P999:
             failures.append(f"{backend}: radiance p99.9 {sr['p999']:.2e} > 1/255")
 
@@ -443,7 +486,11 @@ def main() -> int:
     report["failures"] = failures
     with open(os.path.join(d, "check_report.json"), "w") as f:
         json.dump(report, f, indent=2)
-    print(f"scene {info['scene']} ({info['width']} x {info['height']}), Mitsuba {mi.__version__} {VARIANT}")
+    print(f"scene {info['scene']} ({info['width']} x {info['height']}), Mitsuba {mi.__version__} {VARIANT}, "
+          + (f"{converged} x {converged} stratified samples a pixel (box filter)" if converged else "pixel centres"))
+    if own_error is not None:
+        print(f"  Mitsuba's own error (its {converged} x {converged} against {converged // 2} x {converged // 2}, / 3): "
+              f"p99.9 {report['mitsuba_own_error_deg']['p999']:.4f} max {report['mitsuba_own_error_deg']['max']:.4f} deg")
     print(f"  Mitsuba: normals {report['mitsuba_normals_s']:.2f} s; radiance {times[0]:.2f} s first, "
           f"{report['mitsuba_radiance_s']['median_of_next']:.3f} s after; excluded: {report['back_facing_pixels']} "
           f"back-facing, {report['horizon_pixels']} below the unperturbed horizon (radiance), "
@@ -460,8 +507,11 @@ def main() -> int:
               f"over 1/255 {100 * l['over_tolerance']:.3f} %")
     for f in failures:
         print(f"FAIL {f}")
-    if not failures:
-        print(f"  ok: normals p99.9 <= {NORMAL_P999_DEG} deg, radiance RMSE <= {RADIANCE_RMSE:.0e} and p99.9 <= 1/255")
+    if not failures and converged:
+        print(f"  ok: normals p99.9 <= {budget} deg of converged Mitsuba (radiance reported)")
+    elif not failures:
+        print(f"  ok: normals p99.9 <= {budget} deg, radiance RMSE <= {RADIANCE_RMSE['cpu']:.0e} (CPU), "
+              f"{RADIANCE_RMSE['gpu']:.0e} (GPU) and p99.9 <= 1/255")
     return 1 if failures and not report_only else 0
 
 

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The Mitsuba 3 cross-check of one scene, for people and CI:
 #   tests/mitsuba/run.sh [SCENE.toml | --dem FILE | --mesh FILE] [drape export flags, e.g. --size 512x0]
+#   MITSUBA_CHECK_ARGS="--converged 16 --budget 0.5" tests/mitsuba/run.sh --size 256x0   (a quality level
+#   against Mitsuba's converged box-filtered pixels)
 # Creates tests/mitsuba/.venv on first use (tests/mitsuba/requirements.txt), builds drape
 # unless DRAPE_BIN names a binary, exports the scene with drape's reference renders
 # (`drape export mitsuba --reference`) into MITSUBA_CHECK_DIR (default: a fresh temporary
@@ -33,4 +35,6 @@ fi
 out="${MITSUBA_CHECK_DIR:-$(mktemp -d)/scene}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 "$DRAPE_BIN" export mitsuba "$@" --reference -o "$out"
-"$venv/bin/python" "$here/check.py" "$out"
+# MITSUBA_CHECK_ARGS: check.py's own flags, e.g. "--converged 16 --budget 0.5" (issue 30)
+# shellcheck disable=SC2086
+"$venv/bin/python" "$here/check.py" "$out" ${MITSUBA_CHECK_ARGS:-}
