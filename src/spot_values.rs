@@ -43,6 +43,19 @@ pub enum Average {
     Centre,
 }
 
+/// The stencil's Gaussian weights, row-major (the same for every spot: computed once).
+fn stencil_weights() -> &'static [f64; STENCIL * STENCIL] {
+    static WEIGHTS: std::sync::OnceLock<[f64; STENCIL * STENCIL]> = std::sync::OnceLock::new();
+    WEIGHTS.get_or_init(|| {
+        let half = (STENCIL / 2) as i32;
+        std::array::from_fn(|k| {
+            let (i, j) = ((k % STENCIL) as i32 - half, (k / STENCIL) as i32 - half);
+            let d = DVec2::new(i as f64, j as f64) * STENCIL_STEP;
+            (-0.5 * d.length_squared()).exp()
+        })
+    })
+}
+
 /// The one value (data units; NaN where the stencil found no data) of a spot of
 /// standard deviation `sigma` centred at `centre`, from `value_at` (data at a point in
 /// the same coordinates as `centre`; NaN for none).
@@ -54,10 +67,10 @@ pub fn spot_value(centre: DVec2, sigma: f64, average: Average, value_at: impl Fn
     let step = STENCIL_STEP * sigma;
     let (mut num, mut den) = (0.0f64, 0.0f64);
     let mut classes: Vec<(f32, f64)> = Vec::new();
+    let weights = stencil_weights();
     for j in -half..=half {
         for i in -half..=half {
-            let d = DVec2::new(i as f64, j as f64) * STENCIL_STEP;
-            let w = (-0.5 * d.length_squared()).exp();
+            let w = weights[(j + half) as usize * STENCIL + (i + half) as usize];
             let v = value_at(centre + DVec2::new(i as f64, j as f64) * step);
             if !v.is_finite() {
                 continue;

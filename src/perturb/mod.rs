@@ -259,7 +259,7 @@ pub struct LayerStack {
 fn packed_texels(l: &LayerMaps) -> Vec<[f32; 4]> {
     l.perturbation
         .data
-        .iter()
+        .par_iter()
         .zip(&l.modulation.data)
         .map(|(d, &f)| [d[0], d[1], f, 0.0])
         .collect()
