@@ -935,3 +935,29 @@ fn surfaces_past_single_precision_are_refused_and_the_range_renders() {
         );
     }
 }
+
+/// Issue 30: `exact` is what it says. Where `perturbation.max_texels` caps the maps below
+/// the density exact needs, it refuses, naming the limit and the bound it would reach,
+/// and writes nothing; `--best-effort` renders at that bound with the same words as a
+/// warning.
+#[test]
+fn exact_refuses_maps_a_limit_caps_unless_best_effort() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["render", "--size", "512x0", "--quality", "exact", "-o", "exact.png"];
+    let o = drape(dir.path(), &args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("perturbation.max_texels") && err.contains("texels per sigma") && err.contains("--best-effort"),
+        "{err}"
+    );
+    assert!(!dir.path().join("exact.png").exists(), "no output after a refusal");
+    let o = drape(dir.path(), &[&args[..], &["--best-effort"]].concat());
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("expected p99.9 map error"),
+        "{err}"
+    );
+    assert!(dir.path().join("exact.png").exists());
+}

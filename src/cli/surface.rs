@@ -81,6 +81,10 @@ pub struct SurfaceArgs {
     /// long (default 4294967296, over a minute here).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_samples: Option<u64>,
+    /// With `--quality exact`: render at the bound a limit allows (maps capped by
+    /// `perturbation.max_texels`) with a warning naming it, instead of refusing.
+    #[arg(long)]
+    pub best_effort: bool,
     /// How 8-bit images show a terrain's relief: relief (the default: lightness through
     /// an S-curve measured so the bare relief reads as a 315°/45° hillshade of the same
     /// grid does; radiance and EXR outputs unchanged), none (the seed's radiance), or a
@@ -113,6 +117,7 @@ impl SurfaceArgs {
             frames: self.tangent_frames,
             max_memory: self.max_memory,
             max_samples: self.max_samples,
+            best_effort: self.best_effort,
             quality: self.quality,
             dem_level: self.dem_level,
             window: self.window,

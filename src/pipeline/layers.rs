@@ -109,6 +109,32 @@ pub fn layer_grid_size(extent: Vec2, sigma: f64, texels_per_sigma: f64, max_texe
     (side(extent.x), side(extent.y))
 }
 
+/// What to say when `perturbation.max_texels` caps layer `l`'s maps (`size`, texels)
+/// below the texels per sigma asked for: the limit, the density reached and the map
+/// error expected there (`quality::map_error_deg`); `None` when nothing is capped.
+fn capped_maps(settings: &Settings, surface: &Surface, l: &LayerSettings, size: (usize, usize)) -> Option<String> {
+    let maps = &settings.maps;
+    let asked = maps.texels_per_sigma.value;
+    let longer = surface.uv_extent.max_element() as f64;
+    let wanted = (longer * asked / l.spots.sigma).ceil();
+    if wanted <= maps.max_texels as f64 {
+        return None;
+    }
+    let reached = size.0.max(size.1) as f64 * l.spots.sigma / longer;
+    let bound = crate::pipeline::quality::map_error_deg(reached, l.spots.truncate);
+    Some(format!(
+        "layer {:?}: its maps need {wanted} texels a side for {asked} texels per sigma, past perturbation.max_texels = {}: they reach {reached:.1} texels per sigma, an expected p99.9 map error of {bound:.3} deg (against {:.3} at {asked}){}",
+        l.name,
+        maps.max_texels,
+        crate::pipeline::quality::map_error_deg(asked, l.spots.truncate),
+        if settings.quality == crate::model::Quality::Exact && !settings.limits.best_effort {
+            "; raise [perturbation] max_texels (up to 65536) or a layer's sigma, or pass --best-effort to render at that bound"
+        } else {
+            ""
+        }
+    ))
+}
+
 /// What a legend says about one layer: how its data became bumps.
 #[derive(Clone, Debug)]
 pub struct LayerKey {
@@ -166,6 +192,12 @@ pub fn build_layers(
             maps.texels_per_sigma.value,
             maps.max_texels,
         );
+        if let Some(message) = capped_maps(settings, surface, l, (w, h)) {
+            if settings.quality == crate::model::Quality::Exact && !settings.limits.best_effort {
+                return Err(settings.error_at(&key!["perturbation", "max_texels"], message));
+            }
+            warnings.push(message);
+        }
         let mut report = FieldReport {
             notes: &mut *notes,
             warnings: &mut *warnings,

@@ -69,6 +69,8 @@ pub struct Flags {
     pub max_memory: Option<f64>,
     /// `--max-samples`: most samples a render may shade.
     pub max_samples: Option<u64>,
+    /// `--best-effort`: `exact` renders at the bound a limit allows instead of refusing.
+    pub best_effort: bool,
     /// `--dem-renderer`.
     pub dem_renderer: Option<DemRenderer>,
     /// `--dem-level`.

@@ -423,6 +423,8 @@ pub struct Limits {
     pub max_memory: Option<f64>,
     /// Most samples a render may shade.
     pub max_samples: u64,
+    /// `exact` renders at the bound a limit allows, warning, instead of refusing.
+    pub best_effort: bool,
 }
 
 impl Limits {

@@ -116,6 +116,7 @@ impl Settings {
         let limits = Limits {
             max_memory: flags.max_memory,
             max_samples: flags.max_samples.unwrap_or(MAX_SAMPLES),
+            best_effort: flags.best_effort,
         };
         let settings = Settings {
             scene: scene.source.clone(),
