@@ -332,11 +332,11 @@ fn shape_takes_its_walking_directions_from_the_quality_level_unless_given() {
         ),
         (&[][..], "quality Balanced: 16 walking directions"),
         (
-            &["--quality", "exact", "--walk", "central"][..],
+            &["--quality", "exact", "--best-effort", "--walk", "central"][..],
             "quality Exact: 25 walking directions (Central walk",
         ),
         (
-            &["--quality", "exact", "--directions", "6"][..],
+            &["--quality", "exact", "--best-effort", "--directions", "6"][..],
             "quality Exact: 6 walking directions",
         ),
     ] {

@@ -223,10 +223,13 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
             &Flags::default(),
             if name.contains("cube") { 48 } else { 16 },
         );
+        // exact's maps may pass perturbation.max_texels here: at the bound they reach,
+        // which is what costs are compared with
         let (exact, _) = normals(
             scene,
             &Flags {
                 quality: Some(Quality::Exact),
+                best_effort: true,
                 ..Flags::default()
             },
         );
