@@ -96,9 +96,9 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
         q => {
             let view = view_measure(&settings, &built.surface, &built.camera);
             let p = quality::plan(q, settings.layer_list(), &view, fixed_picks(&settings, &built.camera));
-            let before = settings.output.supersample.value;
+            let before = (settings.output.supersample.value, settings.output.refine);
             p.apply_to(&mut settings);
-            if settings.output.supersample.value != before {
+            if (settings.output.supersample.value, settings.output.refine) != before {
                 if !settings.surface.level.given && built.dem_level_changes(&settings) {
                     (timings, notes) = (Vec::new(), Vec::new());
                     built = surface::build_surface(&settings, &mut timings, &mut notes)?;

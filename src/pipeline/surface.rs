@@ -170,7 +170,13 @@ pub(super) fn dem_level_choice(settings: &Settings) -> LevelChoice {
                     width_px: w,
                     // perspective views are 4:3 unless sized
                     height_px: if perspective && h == 0 { (w * 3).div_ceil(4) } else { h },
-                    samples_per_px: settings.output.supersample.value * if plan { 1 } else { 2 },
+                    // refinement samples a plan view at half-pixel spacing (centres and
+                    // corners): the level whose cells are that, the DEM's relief filtered
+                    // to the lattice (the bumps are what refinement measures)
+                    samples_per_px: match settings.output.refine {
+                        Some(_) if plan => 2,
+                        _ => settings.output.supersample.value * if plan { 1 } else { 2 },
+                    },
                 }
             }
         },
