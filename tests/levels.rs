@@ -134,9 +134,13 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     let e = run("--size 96x0 --supersample 2", "b.png");
     assert!(e.contains("level 1 of the DEM"), "{e}");
     // and so do the samples a quality level picks: the default layers' spots are half a
-    // pixel at 96 px, balanced takes 16 x 16 samples, and those need every cell
+    // pixel at 96 px, balanced plans 16 x 16 samples and refines per pixel on a lattice
+    // of centres and corners, which reads the level of half-pixel cells (issue 30)
     let e = run("--size 96x0 --quality balanced", "b2.png");
-    assert!(e.contains("16x16 samples") && !e.contains("of the DEM ("), "{e}");
+    assert!(e.contains("16x16 samples") && e.contains("level 1 of the DEM"), "{e}");
+    // with the samples given, the level they need: every cell
+    let e = run("--size 96x0 --quality balanced --supersample 16", "b3.png");
+    assert!(!e.contains("of the DEM ("), "{e}");
     // a fixed level, and full resolution, as asked
     let e = run("--size 96x0 --dem-level 0", "c.png");
     assert!(!e.contains("of the DEM ("), "{e}");

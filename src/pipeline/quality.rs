@@ -470,8 +470,10 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
         edge_share: view.edges.as_ref().map(|e| e.share()),
         sigma_px: if layers.is_empty() { f64::NAN } else { sigma_px },
         // the sampling's share: what the maps and the edges leave of the budget (a fifth
-        // of it at least)
-        refine: (fixed.supersample.is_none() && !layers.is_empty()).then(|| crate::image::Refine {
+        // of it at least); where one sample a pixel is the plan, none (a DEM at its own
+        // resolution would otherwise be refined for its relief between cells, which a
+        // view of one sample a cell does not claim to average)
+        refine: (fixed.supersample.is_none() && !layers.is_empty() && supersample > 1).then(|| crate::image::Refine {
             tolerance_deg: (budget - map_error(texels_per_sigma) - edge_deg).max(0.2 * budget) as f32,
             max_samples: most,
         }),
