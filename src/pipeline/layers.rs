@@ -246,10 +246,8 @@ pub fn build_layers(
             (Modulation::Point, _, Some(raw)) => modulation_grid(raw, &l.map, synthetic, &stats),
             (Modulation::Spot, Some(blend), None) => blend,
             (Modulation::Spot, Some(blend), Some(raw)) => masked_by(blend, raw),
-            (_, _, raw) => {
-                let raw = raw.clone().unwrap_or_else(sample_raw);
-                blended_grid(&spots, &values, &raw, surface.uv_extent)
-            }
+            (_, _, Some(raw)) => blended_grid(&spots, &values, raw, surface.uv_extent),
+            (_, _, None) => blended_grid(&spots, &values, &sample_raw(), surface.uv_extent),
         };
         notes.push(format!(
             "layer {:?}: {:?}, sigma {} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
