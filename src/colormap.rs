@@ -297,10 +297,11 @@ impl ColorMap {
     }
 
     /// Linear colour at `t` in 0..1 (clamped), interpolating the table.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, t: f32) -> Vec3 {
         let x = t.clamp(0.0, 1.0) * (LUT_SIZE - 1) as f32;
-        let i = (x.floor() as usize).min(LUT_SIZE - 2);
+        // x >= 0 (NaN becomes 0): truncation is floor, without a libm call
+        let i = (x as usize).min(LUT_SIZE - 2);
         let f = x - i as f32;
         self.lut[i].lerp(self.lut[i + 1], f)
     }

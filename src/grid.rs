@@ -96,7 +96,7 @@ where
 impl Footprint {
     /// The bilinear mean of `value(index)` over the texels with a finite value, weights
     /// renormalised; NaN where none of the four has one (drape's lookup of data with holes).
-    #[inline]
+    #[inline(always)]
     pub fn valid_mean(&self, value: impl Fn(usize) -> f32) -> f32 {
         let (mut sum, mut wsum) = (0.0, 0.0);
         for k in 0..4 {
@@ -169,7 +169,7 @@ pub fn axis_taps(t: f32, n: usize) -> (usize, usize, f32) {
 }
 
 /// Bilinear footprint of `uv` on a `width x height` texel-centred grid (clamp to edge).
-#[inline]
+#[inline(always)]
 pub fn footprint(width: usize, height: usize, uv: Vec2) -> Footprint {
     let (i0, i1, fx) = axis_taps(uv.x, width);
     let (j0, j1, fy) = axis_taps(uv.y, height);
@@ -189,6 +189,7 @@ impl Grid<f32> {
 
     /// Bilinear sample at `uv` that ignores NaN texels (their weight is redistributed);
     /// NaN only where all four texels are NaN.
+    #[inline(always)]
     pub fn sample_valid(&self, uv: Vec2) -> f32 {
         sample_valid(self.width, self.height, &self.data, uv)
     }
@@ -202,8 +203,9 @@ impl Grid<f32> {
     }
 }
 
-/// [`Grid::sample_valid`] on a bare row-major `width x height` slice.
-#[inline]
+/// [`Grid::sample_valid`] on a bare row-major `width x height` slice (inlined always:
+/// a kernel compiled for AVX2 calls it per sample).
+#[inline(always)]
 pub fn sample_valid(width: usize, height: usize, data: &[f32], uv: Vec2) -> f32 {
     footprint(width, height, uv).valid_mean(|i| data[i])
 }

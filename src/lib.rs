@@ -9,6 +9,7 @@
 //! ([`shape`]) and export ([`export`]). [`scene`] reads the TOML scene file and
 //! [`pipeline`] runs the stages.
 
+pub mod angle;
 pub mod bench;
 pub mod budget;
 pub mod camera;

@@ -257,9 +257,7 @@ impl HeightfieldRenderer<'_> {
     /// What per-pixel refinement measured, when the plan kernel refined (`-v`).
     fn refinement(&self, p: &Prepared) -> Option<String> {
         match self {
-            HeightfieldRenderer::Plan(v) if p.options().refine.is_some() && !p.stack.is_empty() => {
-                v.report.lock().ok().map(|r| r.describe())
-            }
+            HeightfieldRenderer::Plan(v) if p.options().refine.is_some() => v.report.lock().ok().map(|r| r.describe()),
             _ => None,
         }
     }

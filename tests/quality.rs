@@ -1,6 +1,8 @@
-//! `--quality`: on scenes the rules were not fitted to (a flat DEM with tiny spots, a
-//! steep volcano seen straight down, a cube whose edges are creases, a mesh in
-//! perspective), the settings picked for draft and balanced meet their p99.9
+//! `--quality`: on eight scenes the rules were not fitted to (a flat DEM with tiny spots,
+//! a steep volcano seen straight down, a stair-stepped hill in whole metres, a cube whose
+//! edges are creases, a real DEM seen at a grazing angle, real topography and bathymetry
+//! under spots of 0.7 px, a smooth dome under spots of 50 px, a mesh in perspective), the
+//! settings picked for draft and balanced meet their p99.9
 //! normal-error budget against a reference (16 x 16 samples a pixel, 48 x 48 for the
 //! cube; maps at 48 texels per sigma with truncation 6, the DEM at full resolution), or
 //! say they cannot and meet the error they expect, and cost less than exact's. The data are continuous: data that jump
@@ -160,7 +162,21 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
         asc += &(row.join(" ") + "\n");
     }
     std::fs::write(d.join("terraces.asc"), asc).unwrap();
+    // a smooth dome under spots fifty pixels across
+    let mut asc = String::from("ncols 100\nnrows 100\nxllcorner 0\nyllcorner 0\ncellsize 10\n");
+    for j in 0..100 {
+        let row: Vec<String> = (0..100)
+            .map(|i| {
+                let (x, y) = (i as f64 - 50.0, j as f64 - 45.0);
+                format!("{:.3}", 80.0 * (-(x * x + y * y) / 1800.0).exp())
+            })
+            .collect();
+        asc += &(row.join(" ") + "\n");
+    }
+    std::fs::write(d.join("dome.asc"), asc).unwrap();
     let volcano = repo().join("scenes/data/volcano.asc");
+    let jacksboro = repo().join("scenes/data/jacksboro.tif");
+    let topobathy = repo().join("scenes/data/topobathy.tif");
     let scenes = [
         (
             "flat DEM, tiny spots",
@@ -205,6 +221,46 @@ fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact(
                 "[surface]\nmesh = \"cube.obj\"\nprojection = \"box\"\ncrease_angle = 60\n\
                  [[layers]]\nsource = \"elevation\"\nsigma = 0.25\nmap = { mode = \"minmax\" }\n\
                  [camera]\nprojection = \"perspective\"\nazimuth = 35\nelevation = 30\n[output]\nsize = [200, 0]\n",
+            ),
+        ),
+        (
+            // a real 3-arcsecond DEM (a fault scarp) seen at a low, grazing angle
+            "real fault DEM, grazing view",
+            scene_in(
+                d,
+                "fault.toml",
+                &format!(
+                    "[surface]\ndem = {:?}\n\
+                     [[layers]]\nsource = \"slope\"\nsigma = 700.0\n\
+                     [[layers]]\nsource = \"elevation\"\nsigma = 260.0\nmap = {{ mode = \"minmax\" }}\n\
+                     [camera]\nazimuth = 200\nelevation = 18\n[output]\nsize = [200, 0]\n",
+                    jacksboro.display().to_string()
+                ),
+            ),
+        ),
+        (
+            // real topography and bathymetry (negative data), spots of 0.7 px
+            "real topobathy, spots of 0.7 px",
+            scene_in(
+                d,
+                "bathy.toml",
+                &format!(
+                    "[surface]\ndem = {:?}\n\
+                     [[layers]]\nsource = \"elevation\"\nsigma = 1300.0\nmap = {{ mode = \"minmax\", range = \"signed\" }}\n\
+                     [[layers]]\nsource = \"slope\"\nsigma = 3100.0\n[output]\nsize = [240, 0]\n",
+                    topobathy.display().to_string()
+                ),
+            ),
+        ),
+        (
+            "smooth dome, spots of 50 px",
+            scene_in(
+                d,
+                "dome.toml",
+                "[surface]\ndem = \"dome.asc\"\n\
+                 [[layers]]\nsource = \"elevation\"\nsigma = 250.0\nmap = { mode = \"minmax\" }\n\
+                 [[layers]]\nsource = \"northness\"\nsigma = 110.0\nmap = { mode = \"fixed\", lo = -1, hi = 1, range = \"signed\" }\n\
+                 [output]\nsize = [200, 0]\n",
             ),
         ),
         (

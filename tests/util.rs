@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use drape::image::Image;
 use drape::pipeline::Prepared;
 use drape::render::Backend;
-use glam::Vec3;
 
 /// The repository root.
 pub fn repo() -> PathBuf {
@@ -18,11 +17,7 @@ pub fn repo_file(p: &str) -> PathBuf {
     repo().join(p)
 }
 
-/// Angle between two vectors, degrees (computed in f64).
-pub fn angle_deg(a: Vec3, b: Vec3) -> f64 {
-    let (a, b) = (a.as_dvec3(), b.as_dvec3());
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
-}
+pub use drape::angle::angle_deg;
 
 /// The `q` quantile (0..1) of `v`, nearest rank; sorts `v`.
 pub fn percentile(v: &mut [f64], q: f64) -> f64 {

@@ -319,8 +319,12 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
             edge_aliasing::census(surface.mesh(), camera),
         ),
     };
-    let plan_kernel = straight_down && matches!(surface.source, crate::surface::Source::HeightField(_));
+    let plan_kernel = straight_down
+        && settings.dem_renderer == crate::image::DemRenderer::Auto
+        && surface.frames != crate::surface::tangent::FrameMethod::Mitsuba
+        && matches!(surface.source, crate::surface::Source::HeightField(_));
     quality::ViewMeasure {
+        plan_kernel,
         pixels_per_metre,
         edges,
         pixels: (camera.width as u64 * camera.height as u64).max(1) as f64,

@@ -128,7 +128,7 @@ impl QualityPlan {
             },
             match self.refine {
                 Some(r) => format!(
-                    "; the plan kernel measures each pixel's error instead and shades again those over {:.3} deg, up to {}x{}",
+                    "; the CPU's plan kernel measures each pixel's error instead and shades again those over {:.3} deg, up to {}x{} (the GPU takes the samples above)",
                     r.tolerance_deg, r.max_samples, r.max_samples
                 ),
                 None => String::new(),
@@ -378,6 +378,9 @@ pub struct ViewMeasure {
     /// about 1 for the ray tracer (the bunny at 768 px, 4 x 4: 7.7 M texels in 0.43 s,
     /// 9.4 M samples in 0.68 s).
     pub texel_cost: f64,
+    /// True where the CPU's plan kernel renders the view (a heightfield seen straight
+    /// down), the one renderer that refines per pixel ([`crate::image::Refine`]).
+    pub plan_kernel: bool,
 }
 
 /// The plan for `quality` over `layers` in `view`: the (texels per sigma, samples a
@@ -473,9 +476,11 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
         // of it at least); where one sample a pixel is the plan, none (a DEM at its own
         // resolution would otherwise be refined for its relief between cells, which a
         // view of one sample a cell does not claim to average)
-        refine: (fixed.supersample.is_none() && !layers.is_empty() && supersample > 1).then(|| crate::image::Refine {
-            tolerance_deg: (budget - map_error(texels_per_sigma) - edge_deg).max(0.2 * budget) as f32,
-            max_samples: most,
+        refine: (view.plan_kernel && fixed.supersample.is_none() && !layers.is_empty() && supersample > 1).then(|| {
+            crate::image::Refine {
+                tolerance_deg: (budget - map_error(texels_per_sigma) - edge_deg).max(0.2 * budget) as f32,
+                max_samples: most,
+            }
         }),
     }
 }
@@ -549,6 +554,7 @@ mod tests {
             pixels: 512.0 * 512.0,
             spot_area: 512.0 * 512.0,
             texel_cost: 4.0,
+            plan_kernel: true,
         };
         let plans: Vec<QualityPlan> = [Quality::Draft, Quality::Balanced, Quality::Exact]
             .iter()

@@ -178,8 +178,9 @@ impl Shading {
         m
     }
 
-    /// Diffuse colour at `uv` (WGSL `od_at`).
-    #[inline]
+    /// Diffuse colour at `uv` (WGSL `od_at`; inlined always: the plan kernel, compiled
+    /// for AVX2, calls it per sample).
+    #[inline(always)]
     pub fn od_at(&self, uv: Vec2) -> Vec3 {
         match &self.color {
             Some(c) => {

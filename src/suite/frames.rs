@@ -6,7 +6,8 @@
 
 use glam::{Vec2, Vec3};
 
-use super::{angle_deg, median_time, quantile, Family, Point};
+use super::{median_time, quantile, Family, Point};
+use crate::angle::angle_deg;
 use crate::surface::procedural::{tessellate, Parametric, Sphere, Torus};
 use crate::surface::tangent::{mikktspace, mitsuba_dpdu, mitsuba_frame};
 use crate::Result;

@@ -98,12 +98,6 @@ pub fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Angle between two vectors, degrees (f64, so tiny angles are not lost).
-pub fn angle_deg(a: glam::Vec3, b: glam::Vec3) -> f64 {
-    let (a, b) = (a.as_dvec3(), b.as_dvec3());
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
-}
-
 /// The points no other point beats on both time and error (ascending time).
 pub fn pareto_front(points: &[Point]) -> Vec<&Point> {
     let mut v: Vec<&Point> = points.iter().filter(|p| p.y.is_finite() && p.x.is_finite()).collect();

@@ -5,7 +5,8 @@
 
 use glam::{DVec2, Vec2, Vec3};
 
-use super::{angle_deg, median_time, quantile, Family, Point};
+use super::{median_time, quantile, Family, Point};
+use crate::angle::angle_deg;
 use crate::grid::Grid;
 use crate::perturb::{perturbation_from_gradient, perturbation_map, Derivative, LayerMaps, LayerStack};
 use crate::spots::{SpotArray, SpotParams};

@@ -8,7 +8,8 @@ use std::path::Path;
 
 use glam::{Vec3, Vec4};
 
-use super::{angle_deg, median_time, quantile, Family, Point};
+use super::{median_time, quantile, Family, Point};
+use crate::angle::angle_deg;
 use crate::camera::Camera;
 use crate::export::mitsuba::{content, MitsubaOptions};
 use crate::export::mitsuba_reference::reference;

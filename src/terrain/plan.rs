@@ -296,12 +296,6 @@ impl RefineReport {
     }
 }
 
-/// The angle between two vectors, degrees (any lengths; 0 when either is zero).
-#[inline]
-fn angle_deg(a: Vec3, b: Vec3) -> f32 {
-    a.cross(b).length().atan2(a.dot(b)).to_degrees()
-}
-
 /// Most cell rows one image row may need for its rows to be computed per image row; a
 /// view that needs more (turned away from north up) uses the whole grid.
 const MAX_ROWS_PER_IMAGE_ROW: usize = 16;
@@ -581,7 +575,7 @@ impl PlanView<'_> {
                     continue;
                 }
                 let corners_n: Vec3 = k.iter().map(|s| s.normal).sum();
-                let estimate = angle_deg(c.normal, corners_n) / 3.0;
+                let estimate = (crate::angle::angle_deg(c.normal, corners_n) / 3.0) as f32;
                 if estimate <= refine.tolerance_deg {
                     report.kept += 1;
                     report.count_estimate(estimate);
