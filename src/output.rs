@@ -258,6 +258,27 @@ pub fn write_exr(
     })
 }
 
+/// Writes one f32 channel `Y` of `values` (`size` = (width, height), row-major) to `path`
+/// as an uncompressed EXR, atomically, read from the slice in place (no copy of it).
+pub fn write_exr_y(path: &Path, size: (usize, usize), layer: &str, values: &[f32]) -> Result<()> {
+    use exr::prelude::*;
+    let width = size.0;
+    let channels = SpecificChannels::build()
+        .with_channel("Y")
+        .with_pixel_fn(|p: Vec2<usize>| (values[p.1 * width + p.0],));
+    let encoding = Encoding {
+        line_order: LineOrder::Increasing,
+        ..Encoding::UNCOMPRESSED
+    };
+    let layer = Layer::new(size, LayerAttributes::named(layer), encoding, channels);
+    write_atomic(path, |tmp| {
+        Image::from_layer(layer)
+            .write()
+            .to_file(tmp)
+            .map_err(|e| crate::Error::input(path, format!("cannot write EXR: {e}")))
+    })
+}
+
 /// Converts one row of `pixels` to 8-bit RGBA ([`png_pixel`]) into `out` (4 bytes a
 /// pixel), on the calling core.
 #[inline]

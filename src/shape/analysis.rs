@@ -16,46 +16,39 @@ pub fn analyse(field: &NormalField, params: &ShapeParams) -> ShapeMaps {
     let mut maps = ShapeMaps {
         width: w,
         height: h,
-        k1: vec![0.0; n],
-        k2: vec![0.0; n],
         shape_index: vec![0.0; n],
         curvedness: vec![0.0; n],
     };
     let table = direction_table(params.directions.max(4), params.walk);
     let row = w.max(1);
     let simd = crate::simd::Avx::detect();
-    // one pass: the estimate, then S and C, straight into the four maps, row by row
-    maps.k1
+    // one pass: the estimate, then S and C, straight into the two maps, row by row
+    maps.shape_index
         .par_chunks_mut(row)
-        .zip(maps.k2.par_chunks_mut(row))
-        .zip(maps.shape_index.par_chunks_mut(row))
         .zip(maps.curvedness.par_chunks_mut(row))
         .enumerate()
-        .for_each(|(j, (((k1s, k2s), ss), cs))| {
-            let mut out = RowOut { k1s, k2s, ss, cs };
+        .for_each(|(j, (ss, cs))| {
+            let mut out = RowOut { ss, cs };
             estimate_row(simd, field, params, &table, j, &mut out);
         });
     maps
 }
 
-/// One row of the four maps being written.
+/// One row of the two maps being written.
 struct RowOut<'a> {
-    k1s: &'a mut [f32],
-    k2s: &'a mut [f32],
     ss: &'a mut [f32],
     cs: &'a mut [f32],
 }
 
 impl RowOut<'_> {
-    /// Texel `i` from the estimate `r`: the curvatures, then S and C with the flat and
+    /// Texel `i` from the estimate `r` (the curvatures): S and C with the flat and
     /// off-surface values.
     #[inline(always)]
     fn put(&mut self, i: usize, r: Option<(f32, f32, f32)>, flat_epsilon: f32) {
         let Some((k1, k2, step_world)) = r else {
-            (self.k1s[i], self.k2s[i], self.ss[i], self.cs[i]) = (f32::NAN, f32::NAN, f32::NAN, f32::NAN);
+            (self.ss[i], self.cs[i]) = (f32::NAN, f32::NAN);
             return;
         };
-        (self.k1s[i], self.k2s[i]) = (k1, k2);
         (self.ss[i], self.cs[i]) = if k1.is_nan() || k2.is_nan() {
             (f32::NAN, f32::NAN)
         } else if is_flat(k1, k2, step_world, flat_epsilon) {
@@ -209,8 +202,6 @@ mod tests {
         for j in 0..h {
             let r = j * w..(j + 1) * w;
             let mut out = RowOut {
-                k1s: &mut m.k1[r.clone()],
-                k2s: &mut m.k2[r.clone()],
                 ss: &mut m.shape_index[r.clone()],
                 cs: &mut m.curvedness[r],
             };
@@ -244,12 +235,10 @@ mod tests {
         ] {
             let (fast, slow) = (analyse(&field, &params), scalar(&field, &params));
             let what = params.describe();
-            assert!(same_bits(&fast.k1, &slow.k1), "{what}: k1");
-            assert!(same_bits(&fast.k2, &slow.k2), "{what}: k2");
             assert!(same_bits(&fast.shape_index, &slow.shape_index), "{what}: S");
             assert!(same_bits(&fast.curvedness, &slow.curvedness), "{what}: C");
             assert!(
-                fast.k1.iter().filter(|v| v.is_finite()).count() > 3000,
+                fast.curvedness.iter().filter(|v| v.is_finite()).count() > 3000,
                 "{what}: too few on the surface"
             );
         }

@@ -39,17 +39,20 @@ impl NormalField {
     /// A field from `f(i, j) -> Some((position, unit normal))`; cells whose position or
     /// normal is not finite are off the surface.
     fn collect(width: usize, height: usize, f: impl Fn(usize, usize) -> Option<(Vec3, Vec3)> + Sync) -> NormalField {
-        let mut positions = vec![Vec3::NAN; width * height];
-        let mut normals = vec![Vec3::NAN; width * height];
+        // zeroed pages (calloc: no serial fill of the 24 bytes a texel), each texel then
+        // written once on the core that computes it, NaN off the surface
+        let mut positions: Vec<Vec3> = bytemuck::zeroed_vec(width * height);
+        let mut normals: Vec<Vec3> = bytemuck::zeroed_vec(width * height);
         positions
             .par_chunks_mut(width.max(1))
             .zip(normals.par_chunks_mut(width.max(1)))
             .enumerate()
             .for_each(|(j, (ps, ns))| {
                 for (i, (p_out, n_out)) in ps.iter_mut().zip(ns.iter_mut()).enumerate() {
-                    if let Some((p, n)) = f(i, j).filter(|(p, n)| p.is_finite() && n.is_finite()) {
-                        (*p_out, *n_out) = (p, n);
-                    }
+                    (*p_out, *n_out) = match f(i, j) {
+                        Some((p, n)) if p.is_finite() && n.is_finite() => (p, n),
+                        _ => (Vec3::NAN, Vec3::NAN),
+                    };
                 }
             });
         NormalField {

@@ -284,9 +284,8 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
         },
         || -> Result<()> {
             let size = (maps.width, maps.height);
-            let y = |values: &[f32]| vec![("Y", values.to_vec())];
-            crate::output::write_exr(&files[2], size, Some("shape_index"), y(&maps.shape_index), false)?;
-            crate::output::write_exr(&files[3], size, Some("curvedness"), y(&maps.curvedness), false)
+            crate::output::write_exr_y(&files[2], size, "shape_index", &maps.shape_index)?;
+            crate::output::write_exr_y(&files[3], size, "curvedness", &maps.curvedness)
         },
     );
     pngs?;
