@@ -180,8 +180,17 @@ impl Field {
             Field::Elevation => z,
             Field::Slope => n.y.clamp(-1.0, 1.0).acos().to_degrees(),
             Field::Aspect => aspect().map_or(f32::NAN, |a| a.to_degrees().rem_euclid(360.0)),
-            Field::Northness => aspect().map_or(0.0, f32::cos),
-            Field::Eastness => aspect().map_or(0.0, f32::sin),
+            // cos and sin of the aspect, as the horizontal normal's components over
+            // its length (no trigonometry: a call apiece per sample in tiles)
+            Field::Northness | Field::Eastness => {
+                let h = (n.x * n.x + n.z * n.z).sqrt();
+                match self {
+                    // flat ground faces nowhere; a NaN normal stays NaN
+                    _ if h == 0.0 => 0.0,
+                    Field::Northness => -n.z / h,
+                    _ => n.x / h,
+                }
+            }
             _ => f32::NAN,
         }
     }

@@ -373,6 +373,26 @@ impl SpotArray {
         grad * self.params.amplitude()
     }
 
+    /// [`SpotArray::gradient`] and [`SpotArray::blend`] at `p` in one pass over the spots
+    /// near it (each spot's Gaussian evaluated once; the same bits as the two apart).
+    #[inline]
+    pub fn gradient_and_blend(&self, p: DVec2, value: impl Fn(usize) -> f32) -> (DVec2, f32) {
+        let s2 = self.params.sigma * self.params.sigma;
+        let inv = 1.0 / (2.0 * s2);
+        let mut grad = DVec2::ZERO;
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        self.for_each_near(p, |d, k| {
+            let g = (-d.length_squared() * inv).exp();
+            grad -= d / s2 * g;
+            num += g * f64::from(value(k));
+            den += g;
+        });
+        (
+            grad * self.params.amplitude(),
+            if den > 0.0 { (num / den) as f32 } else { 0.0 },
+        )
+    }
+
     /// The global grid cell `(gx, gy)` of spot `k`: the placement hash's key, the same
     /// for that spot in every array that holds it (a window's, a tile's, the whole DEM's).
     pub fn global_cell(&self, k: usize) -> (i64, i64) {
@@ -404,6 +424,17 @@ impl SpotArray {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_pass_gives_the_gradient_and_blend_bits() {
+        let a = SpotArray::new(SpotParams::with_sigma(2.0), Vec2::new(60.0, 40.0)).unwrap();
+        let value = |k: usize| (k as f32 * 0.37).sin();
+        for i in 0..400 {
+            let p = DVec2::new(i as f64 * 0.151, (i * 7 % 40) as f64 + 0.3);
+            let (g, b) = a.gradient_and_blend(p, value);
+            assert_eq!((g, b.to_bits()), (a.gradient(p), a.blend(p, value).to_bits()));
+        }
+    }
 
     #[test]
     fn same_seed_same_spots_and_jitter_bounded() {

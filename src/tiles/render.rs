@@ -350,16 +350,17 @@ impl TileSet {
             |((l, spots), fs)| {
                 let k = &l.key;
                 let own = value(&l.field);
-                let f = match k.modulation {
-                    Modulation::Point => k.mapping.apply(own, &k.stats, k.synthetic),
-                    // the spots' values blended, flat where the sample has no data
-                    Modulation::Spot if own.is_finite() => spots.blend(world, |m| fs[m]),
-                    Modulation::Spot => 0.0,
+                let (f, gradient) = match k.modulation {
+                    Modulation::Point => (k.mapping.apply(own, &k.stats, k.synthetic), spots.gradient(world)),
+                    // the spots' values blended (one pass with the gradient), flat where
+                    // the sample has no data
+                    Modulation::Spot if own.is_finite() => {
+                        let (g, f) = spots.gradient_and_blend(world, |m| fs[m]);
+                        (f, g)
+                    }
+                    Modulation::Spot => (0.0, spots.gradient(world)),
                 };
-                (
-                    k.gain * f,
-                    Vec2::from(perturbation_from_gradient(spots.gradient(world))),
-                )
+                (k.gain * f, Vec2::from(perturbation_from_gradient(gradient)))
             },
         ));
         let e = self.dem.exaggeration;
