@@ -487,6 +487,40 @@ fn a_render_over_the_memory_budget_is_refused_before_allocating() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("image"), "{}", stderr(&o));
     assert!(files(dir.path()).is_empty(), "nothing written");
+    // the DEM fits, a layer's raster (1500^2 cells) does not: refused naming that file
+    // and the flag, before its cells are allocated
+    let big = dir.path().join("layer.tif");
+    let spec = drape::raster::tiff_writer::TiffSpec {
+        georef: Some((500000.0, 4001500.0, 1.0, 1.0, false)),
+        ..Default::default()
+    };
+    std::fs::write(
+        &big,
+        drape::raster::tiff_writer::encode(1500, 1500, &vec![1.0; 1500 * 1500], &spec),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("layer.toml"),
+        format!("[surface]\ndem = {dem:?}\n[[layers]]\nsource = \"raster\"\npath = \"layer.tif\"\nsigma = 300.0\n"),
+    )
+    .unwrap();
+    let o = drape(
+        dir.path(),
+        &[
+            "render",
+            "layer.toml",
+            "--max-memory",
+            "0.03",
+            "--size",
+            "64x64",
+            "-o",
+            "c.png",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("layer.tif") && e.contains("--max-memory"), "{e}");
+    assert!(!dir.path().join("c.png").exists());
     // a budget that is not a number is bad usage
     let o = drape(dir.path(), &["render", "--max-memory", "lots"]);
     assert_eq!(o.status.code(), Some(2));

@@ -28,7 +28,7 @@ pub(super) fn raster_field(
     notes: &mut Vec<String>,
     warnings: &mut Vec<String>,
 ) -> Result<Field> {
-    let mut raster = read_raster(&r.path, &ReadOptions::default())?;
+    let mut raster = read_raster(&r.path, &raster_read_options(settings, surface))?;
     let mut grid = Grid {
         width: raster.width,
         height: raster.height,
@@ -45,6 +45,23 @@ pub(super) fn raster_field(
         placement,
         resample: r.resample,
     })
+}
+
+/// How a layer's or colour's raster is read: against what `--max-memory` leaves once the
+/// DEM's cells are held (the whole budget on a mesh); without the flag, the default
+/// budget's check alone.
+fn raster_read_options(settings: &Settings, surface: &Surface) -> ReadOptions {
+    let held = match &surface.source {
+        Source::HeightField(hf) => (hf.width * hf.height) as u64 * crate::budget::BYTES_PER_DEM_CELL,
+        Source::Mesh(_) => 0,
+    };
+    ReadOptions {
+        max_bytes: settings
+            .limits
+            .max_memory
+            .map(|gb| crate::budget::budget(Some(gb)).saturating_sub(held).max(1)),
+        ..ReadOptions::default()
+    }
 }
 
 /// Replaces each cell's class code with its value; an error names the codes the table
