@@ -33,6 +33,9 @@ pub enum Field {
         placement: Placement,
         /// Bilinear (continuous data) or nearest (classes).
         resample: Resample,
+        /// What one unit of `grid` is in the file's units (1, or the power of ten that
+        /// 64-bit values past single precision were read in: [`crate::raster::Raster::unit`]).
+        unit: f64,
     },
     /// Linear gradient from -1 to +1 across the domain along `angle` (degrees, 0 = +u /
     /// east, 90 = up the image / north): the seed's Figure 2.23.
@@ -85,6 +88,7 @@ impl Field {
             grid,
             placement,
             resample: Resample::Bilinear,
+            unit: 1.0,
         }
     }
 
@@ -131,6 +135,7 @@ impl Field {
                 grid,
                 placement,
                 resample,
+                ..
             } => {
                 let target = placement.raster_uv(uv);
                 if !(0.0..=1.0).contains(&target.x) || !(0.0..=1.0).contains(&target.y) {

@@ -447,3 +447,126 @@ fn a_tiff_declaring_16385_planar_bands_reads_band_one_in_bounded_time() {
     // a bound against a hang, not a speed claim: the release read takes about 0.1 s
     assert!(started.elapsed().as_secs_f64() < 10.0, "{:?}", started.elapsed());
 }
+
+/// 64-bit values past single precision (±1e300, ±1e-300) are read in the power-of-ten unit
+/// their largest magnitude picks, from every reader (strips and tiles, plain and Deflate
+/// with the floating-point predictor through GDAL's fixture, ASCII grids): all cells keep
+/// their data, nodata stays nodata, and a layer made of them renders with its unit noted;
+/// a DEM of such elevations is refused naming the file.
+#[test]
+fn float64_values_past_single_precision_keep_their_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (40, 30);
+    let shape: Vec<f64> = (0..w * h)
+        .map(|k| ((k % w) as f64 * 0.3).sin() * ((k / w) as f64 * 0.2).cos())
+        .collect();
+    for (scale, unit) in [(1e300, 1e299), (-3e-300, 1e-300)] {
+        let mut v: Vec<f64> = shape.iter().map(|x| x * scale).collect();
+        v[7] = -9999.0;
+        for tile in [None, Some(16)] {
+            for compression in [TiffCompression::None, TiffCompression::Deflate] {
+                let spec = TiffSpec {
+                    sample: TiffSample::F64,
+                    compression,
+                    tile,
+                    nodata: Some("-9999".into()),
+                    ..Default::default()
+                };
+                let p = write(dir.path(), "big.tif", &encode(w, h, &v, &spec));
+                let r = read_raster(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(r.unit, unit, "{scale} {tile:?} {compression:?}");
+                assert!(r.values[7].is_nan(), "nodata stays nodata");
+                for (k, (&got, &want)) in r.values.iter().zip(&v).enumerate().filter(|&(k, _)| k != 7) {
+                    let back = got as f64 * r.unit;
+                    assert!(
+                        (back - want).abs() <= 1e-6 * scale.abs(),
+                        "{scale} {tile:?} {compression:?}: cell {k} {back:e} for {want:e}"
+                    );
+                }
+            }
+        }
+    }
+    // the same through an ASCII grid
+    let mut asc = format!("ncols {w}\nnrows {h}\nxllcorner 0\nyllcorner 0\ncellsize 10\n");
+    for j in 0..h {
+        let row: Vec<String> = (0..w).map(|i| format!("{:e}", shape[j * w + i] * 1e300)).collect();
+        asc += &(row.join(" ") + "\n");
+    }
+    let p = write(dir.path(), "big.asc", asc.as_bytes());
+    let r = read_raster(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(r.unit, 1e299);
+    assert!(r.values.iter().all(|v| v.is_finite()));
+    // ordinary values are read as they are
+    let p = write(
+        dir.path(),
+        "plain.tif",
+        &encode(
+            w,
+            h,
+            &shape,
+            &TiffSpec {
+                sample: TiffSample::F64,
+                ..Default::default()
+            },
+        ),
+    );
+    assert_eq!(read_raster(&p, &ReadOptions::default()).unwrap().unit, 1.0);
+
+    // a layer of them over a DEM (both without georeference: the layer is stretched over
+    // it): every texel has data, the unit noted
+    let georef = None;
+    let dem: Vec<f64> = (0..w * h)
+        .map(|k| 100.0 + (k % w) as f64 + 0.5 * (k / w) as f64)
+        .collect();
+    std::fs::write(
+        dir.path().join("dem.tif"),
+        encode(
+            w,
+            h,
+            &dem,
+            &TiffSpec {
+                georef,
+                ..Default::default()
+            },
+        ),
+    )
+    .unwrap();
+    let big: Vec<f64> = shape.iter().map(|x| x * 1e300).collect();
+    std::fs::write(
+        dir.path().join("layer.tif"),
+        encode(
+            w,
+            h,
+            &big,
+            &TiffSpec {
+                sample: TiffSample::F64,
+                georef,
+                ..Default::default()
+            },
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("scene.toml"),
+        "[surface]\ndem = \"dem.tif\"\ncell_size = 10.0\n[[layers]]\nsource = \"raster\"\npath = \"layer.tif\"\nsigma = 25.0\n",
+    )
+    .unwrap();
+    let o = crate::util::drape(
+        dir.path(),
+        &["render", "scene.toml", "-v", "--size", "80x0", "-o", "a.png"],
+    );
+    let e = crate::util::stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("read in units of 1e299") && e.contains("100.0% of texels with data"),
+        "{e}"
+    );
+    // as a DEM: refused, naming the file
+    let o = crate::util::drape(dir.path(), &["render", "--dem", "layer.tif", "-o", "b.png"]);
+    let e = crate::util::stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("layer.tif") && e.contains("past any terrain"),
+        "{e}"
+    );
+    assert!(!dir.path().join("b.png").exists());
+}

@@ -274,7 +274,7 @@ pub fn build_layers(
             synthetic,
             classes: classes_of(&l.source),
             modulation: l.modulation,
-            units: l.units.clone(),
+            units: units_in(&l.units, &field),
             spot_values: Arc::new(values),
         });
         layers.push(LayerMaps {
@@ -374,5 +374,14 @@ fn blended_grid(spots: &SpotArray, values: &SpotValues, raw: &Grid<f32>, extent:
         width: w,
         height: h,
         data,
+    }
+}
+
+/// A layer's units as its legend shows them: `units`, scaled where its raster's values
+/// were read in a power-of-ten unit (`x 1e300 m`).
+fn units_in(units: &str, field: &Field) -> String {
+    match field {
+        Field::Raster { unit, .. } if *unit != 1.0 => format!("x {unit:e} {units}").trim_end().to_string(),
+        _ => units.to_string(),
     }
 }

@@ -40,10 +40,18 @@ pub(super) fn raster_field(
     }
     let placement = place(settings, at, r, &raster, surface, notes, warnings)?;
     notes.push(format!("raster {}: {}", r.path.display(), placement.describe()));
+    if raster.unit != 1.0 {
+        notes.push(format!(
+            "raster {}: 64-bit values past single precision, read in units of {:e} (the data and the legend show them so)",
+            r.path.display(),
+            raster.unit
+        ));
+    }
     Ok(Field::Raster {
         grid,
         placement,
         resample: r.resample,
+        unit: raster.unit,
     })
 }
 

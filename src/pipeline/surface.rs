@@ -62,10 +62,27 @@ fn load_dem(settings: &Settings, dem: &DemFile, level: LevelChoice) -> Result<(H
         window: surf.window,
         ..dem_read_options(settings)
     };
-    let raster = match dem.embedded {
+    let mut raster = match dem.embedded {
         Some(bytes) => read_raster_bytes(path, bytes, &opts)?,
         None => read_raster(path, &opts)?,
     };
+    // elevations are metres as they are: 64-bit values past single precision were read
+    // in a power-of-ten unit ([`crate::raster::Raster::unit`]); huge ones are no terrain,
+    // tiny ones are flat ground
+    if raster.unit > 1.0 {
+        let extreme = raster.valid_range().map_or(0.0, |(lo, hi)| lo.abs().max(hi.abs())) as f64 * raster.unit;
+        return Err(Error::input(
+            path,
+            format!(
+                "elevations reach {extreme:e} m, past any terrain (at most {MAX_ELEVATION:e} m): is its nodata value declared, or its unit not metres? (--elevation-scale, --cell-size)"
+            ),
+        ));
+    }
+    if raster.unit < 1.0 {
+        let unit = raster.unit;
+        raster.values.iter_mut().for_each(|v| *v = (*v as f64 * unit) as f32);
+        raster.unit = 1.0;
+    }
     // full-resolution cells of the whole file, metres: its own (the georeference at the
     // file's centre latitude), or the one given (checked in the settings), or 1
     let (fw, fh) = raster.full_size;

@@ -77,7 +77,7 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
                 ),
             )
         })?;
-        values.push(if Some(v) == nodata { f32::NAN } else { v as f32 });
+        values.push(if Some(v) == nodata { f64::NAN } else { v });
     }
     if values.len() != width * height {
         return Err(Error::input(
@@ -89,6 +89,8 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
             ),
         ));
     }
+    // values past single precision in a power-of-ten unit ([`super::narrowing_unit`])
+    let (values, unit) = super::narrow_f64(&values, &super::Holes::default());
     let geographic = match std::fs::read_to_string(path.with_extension("prj")) {
         Ok(prj) => prj.trim_start().to_ascii_uppercase().starts_with("GEOGCS"),
         Err(_) => {
@@ -119,5 +121,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         file_size: (width, height),
         file_georef: Some(georef),
         prj: None,
+        unit,
     })
 }

@@ -71,7 +71,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     let (width, height) = (w as usize, h as usize);
     // the file's size before the level's: the decoder's chunk tables follow it
     check_cell_cap(path, width, height)?;
-    let layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
+    let mut layout = chunk_layout(&mut dec, width, height).map_err(tiff_err)?;
     let spp = layout.samples_per_pixel.max(1);
     let geokeys = read_geokeys(&mut dec, path)?;
     let georef = read_georef(&mut dec, path, geokeys.as_ref())?;
@@ -101,8 +101,9 @@ fn read_from<R: std::io::Read + std::io::Seek>(
         None => None,
     };
     let holes = Holes::new(nodata).and(opts.nodata);
-    let hole = |v: f32| holes.is_hole(v);
     let mask = |cells: &mut [f32]| holes.mask(cells);
+    layout.holes_f64 = holes.clone();
+    let layout = layout;
     // The file's own reduced-resolution images (overviews), coarsest first that is no
     // coarser than the level asked for.
     let overview = if factor > 1 {
@@ -119,7 +120,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
     // full-resolution cells a pixel), reduced by `f`; the decoded cells' full-resolution
     // origin with them.
     let windowed = opts.window.is_some();
-    let decode = |l: &ChunkLayout, f: usize, scale: usize| -> std::result::Result<_, String> {
+    let decode_in = |l: &ChunkLayout, f: usize, scale: usize, mask: &(dyn Fn(&mut [f32]) + Sync)| {
         if !windowed {
             return tiff_chunks::decode(src, l, &mask, f).map(|d| (d, (0, 0)));
         }
@@ -127,6 +128,25 @@ fn read_from<R: std::io::Read + std::io::Seek>(
         let r = rows.start / scale..rows.end.div_ceil(scale);
         let (sub, (x0, y0)) = l.window(c, r, f).ok_or("the window misses the image")?;
         tiff_chunks::decode(src, &sub, &mask, f).map(|d| (d, (x0 * scale, y0 * scale)))
+    };
+    // 64-bit floats past single precision (1e300, 1e-300) are decoded again in the
+    // power-of-ten unit their largest magnitude picks, the nodata values with them
+    let unit = std::cell::Cell::new(1.0f64);
+    let decode = |l: &ChunkLayout, f: usize, scale: usize| -> std::result::Result<_, String> {
+        let first = decode_in(l, f, scale, &mask)?;
+        let max = f64::from_bits(l.f64_max_abs.load(std::sync::atomic::Ordering::Relaxed));
+        let u = super::narrowing_unit(max);
+        if l.kind != tiff_chunks::SampleKind::Float || l.bits != 64 || u == 1.0 {
+            return Ok(first);
+        }
+        drop(first);
+        unit.set(u);
+        // the holes NaN as they are narrowed: only NaN is left to mask
+        let l = ChunkLayout {
+            value_scale: 1.0 / u,
+            ..l.clone()
+        };
+        decode_in(&l, f, scale, &|cells: &mut [f32]| Holes::default().mask(cells))
     };
     let (decoded, origin) = match overview {
         Some((ov_layout, ov_factor)) => decode(&ov_layout, factor / ov_factor, ov_factor)
@@ -138,9 +158,10 @@ fn read_from<R: std::io::Read + std::io::Seek>(
                 check_size(path, width, height, opts)?;
                 let values = match dec.read_image() {
                     Ok(result) => {
-                        let all = decoding_to_f32(result).ok_or_else(|| {
+                        let (all, u) = decoding_to_f32(result, &holes).ok_or_else(|| {
                             Error::input(path, "unsupported TIFF sample type (need 8-64 bit integer or float)")
                         })?;
+                        unit.set(u);
                         if spp > 1 {
                             all.into_iter().step_by(spp).collect()
                         } else {
@@ -164,9 +185,15 @@ fn read_from<R: std::io::Read + std::io::Seek>(
                         ),
                     ));
                 }
+                // narrowed 64-bit values have their holes NaN already
+                let in_unit = if unit.get() == 1.0 {
+                    holes.clone()
+                } else {
+                    Holes::default()
+                };
                 let values = values
                     .into_iter()
-                    .map(|v| if hole(v) { f32::NAN } else { v })
+                    .map(|v| if in_unit.is_hole(v) { f32::NAN } else { v })
                     .collect::<Vec<_>>();
                 let (w, h, values) = level::reduce(&values, width, height, factor);
                 let d = tiff_chunks::Decoded {
@@ -192,6 +219,7 @@ fn read_from<R: std::io::Read + std::io::Seek>(
         file_size: (width, height),
         file_georef: georef,
         prj: None,
+        unit: unit.get(),
         georef: georef.map(|g| {
             let l = g.for_level(width, height, level_w, level_h);
             GeoRef {
@@ -346,6 +374,9 @@ pub(super) fn chunk_layout<R: std::io::Read + std::io::Seek>(
         compression,
         predictor,
         big_endian: dec.byte_order() == tiff::tags::ByteOrder::BigEndian,
+        value_scale: 1.0,
+        f64_max_abs: Default::default(),
+        holes_f64: Default::default(),
         offsets,
         byte_counts: counts,
     })
@@ -425,9 +456,13 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
     }))
 }
 
-/// Converts any numeric decoding result to `f32` cells.
-fn decoding_to_f32(result: DecodingResult) -> Option<Vec<f32>> {
-    Some(match result {
+/// Converts any numeric decoding result to `f32` cells, and the unit they are in (1 but
+/// for 64-bit floats past single precision: [`super::narrow_f64`]).
+fn decoding_to_f32(result: DecodingResult, holes: &Holes) -> Option<(Vec<f32>, f64)> {
+    if let DecodingResult::F64(v) = result {
+        return Some(super::narrow_f64(&v, holes));
+    }
+    let cells = match result {
         DecodingResult::U8(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::U16(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::U32(v) => v.into_iter().map(|x| x as f32).collect(),
@@ -439,7 +474,8 @@ fn decoding_to_f32(result: DecodingResult) -> Option<Vec<f32>> {
         DecodingResult::F32(v) => v,
         DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::F16(v) => v.into_iter().map(f32::from).collect(),
-    })
+    };
+    Some((cells, 1.0))
 }
 
 /// Decodes the image data of a TIFF in memory with drape's own chunk decoder, bypassing

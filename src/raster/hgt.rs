@@ -92,5 +92,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         file_size: (n, n),
         file_georef: Some(georef),
         prj: None,
+        unit: 1.0,
     })
 }

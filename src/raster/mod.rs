@@ -115,6 +115,38 @@ pub struct Raster {
     pub file_georef: Option<GeoRef>,
     /// The WKT of a `.prj` file beside it, when there is one ([`read_raster`] only).
     pub prj: Option<String>,
+    /// What one unit of `values` is in the file's units: 1, or the power of ten that
+    /// 64-bit values past single precision were divided by ([`narrowing_unit`]).
+    pub unit: f64,
+}
+
+/// The power of ten `10^k` that brings `max_abs` (the largest finite magnitude of a
+/// raster's 64-bit values) into 1..10 where f32 cannot hold such values well (past 1e30,
+/// or nonzero under 1e-30); 1 otherwise.
+pub fn narrowing_unit(max_abs: f64) -> f64 {
+    if max_abs.is_finite() && max_abs > 0.0 && !(1e-30..=1e30).contains(&max_abs) {
+        // the f64 nearest 10^k (powi rounds on the way: 1.0000000000000006e299)
+        format!("1e{}", max_abs.log10().floor() as i32).parse().unwrap_or(1.0)
+    } else {
+        1.0
+    }
+}
+
+/// 64-bit values as f32 cells in the unit [`narrowing_unit`] picks for the values that
+/// are not `holes` (compared in f64: [`Holes::is_hole_f64`]), and that unit; where the unit
+/// is not 1 the holes are NaN already.
+pub fn narrow_f64(values: &[f64], holes: &Holes) -> (Vec<f32>, f64) {
+    let max = values
+        .iter()
+        .filter(|v| !holes.is_hole_f64(**v))
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let unit = narrowing_unit(max);
+    let narrow = |v: f64| match unit {
+        1.0 => v as f32,
+        _ if holes.is_hole_f64(v) => f32::NAN,
+        _ => (v / unit) as f32,
+    };
+    (values.iter().map(|&v| narrow(v)).collect(), unit)
 }
 
 /// A GeoTIFF's coordinate reference system as its keys: GeoKeyDirectory, GeoDoubleParams
@@ -478,6 +510,17 @@ impl Holes {
                 .nodata
                 .iter()
                 .any(|&nd| v == nd as f32 || (Holes::is_sentinel(nd) && ((v as f64) - nd).abs() <= 1e-6 * nd.abs()))
+    }
+
+    /// [`Holes::is_hole`] for a 64-bit value before it is narrowed (values past single
+    /// precision, [`narrowing_unit`]): the nodata values compared in f64.
+    #[inline]
+    pub fn is_hole_f64(&self, v: f64) -> bool {
+        !v.is_finite()
+            || self
+                .nodata
+                .iter()
+                .any(|&nd| v == nd || (Holes::is_sentinel(nd) && (v - nd).abs() <= 1e-6 * nd.abs()))
     }
 
     /// A huge finite nodata value, matched within 1e-6 relative.

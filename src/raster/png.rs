@@ -60,5 +60,6 @@ pub(super) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Rast
         file_size: (w as usize, h as usize),
         file_georef: None,
         prj: None,
+        unit: 1.0,
     })
 }

@@ -50,6 +50,15 @@ pub struct ChunkLayout {
     pub predictor: u16,
     /// Byte order of the file.
     pub big_endian: bool,
+    /// What 64-bit float samples are multiplied by before they are narrowed to f32 (1;
+    /// the reciprocal of [`super::Raster::unit`] for values past single precision).
+    pub value_scale: f64,
+    /// The largest finite magnitude among the 64-bit float samples decoded (the bits of a
+    /// non-negative f64, which order as the values do), to find values past f32's range.
+    pub f64_max_abs: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// The nodata values, compared with 64-bit float samples before they are narrowed:
+    /// left out of `f64_max_abs`, and NaN where `value_scale` is not 1.
+    pub holes_f64: super::Holes,
     /// File offsets of the chunks.
     pub offsets: Vec<u64>,
     /// Compressed byte counts of the chunks.
@@ -305,7 +314,7 @@ fn decode_chunk(
         undo_predictor_row(row, l, spp, bps)?;
         let dst = &mut band[r * l.width + x0..r * l.width + x0 + cols];
         if l.predictor == 3 {
-            float_planes_into(row, row_samples, spp, bps, dst);
+            float_planes_into(row, row_samples, spp, bps, l, dst);
         } else {
             samples_into(row, l, spp, bps, dst);
         }
@@ -441,7 +450,7 @@ fn undo_predictor_row(row: &mut [u8], l: &ChunkLayout, spp: usize, bps: usize) -
 
 /// The first sample of each pixel of a floating-point-predicted row (byte planes, most
 /// significant first, whatever the file's byte order) into `dst`.
-fn float_planes_into(row: &[u8], row_samples: usize, spp: usize, bps: usize, dst: &mut [f32]) {
+fn float_planes_into(row: &[u8], row_samples: usize, spp: usize, bps: usize, l: &ChunkLayout, dst: &mut [f32]) {
     let plane = |b: usize| &row[b * row_samples..(b + 1) * row_samples];
     if bps == 4 && spp == 1 {
         let (p0, p1, p2, p3) = (plane(0), plane(1), plane(2), plane(3));
@@ -455,15 +464,43 @@ fn float_planes_into(row: &[u8], row_samples: usize, spp: usize, bps: usize, dst
             *out = f32::from_bits(u32::from_be_bytes([p0[s], p1[s], p2[s], p3[s]]));
         }
     } else {
+        let mut max = 0.0f64;
         for (c, out) in dst.iter_mut().enumerate() {
             let s = c * spp;
             let mut u = 0u64;
             for b in 0..bps {
                 u = (u << 8) | plane(b)[s] as u64;
             }
-            *out = if bps == 8 { f64::from_bits(u) as f32 } else { u as f32 };
+            *out = if bps == 8 {
+                narrow_sample(l, f64::from_bits(u), &mut max)
+            } else {
+                u as f32
+            };
         }
+        note_f64_max(l, max);
     }
+}
+
+/// One 64-bit float sample as f32 in the layout's unit (NaN for a hole when scaled),
+/// `max` raised to its magnitude unless it is a hole.
+#[inline(always)]
+fn narrow_sample(l: &ChunkLayout, v: f64, max: &mut f64) -> f32 {
+    let hole = l.holes_f64.is_hole_f64(v);
+    if !hole {
+        *max = max.max(v.abs());
+    }
+    if hole && l.value_scale != 1.0 {
+        f32::NAN
+    } else {
+        (v * l.value_scale) as f32
+    }
+}
+
+/// Raises the layout's running largest 64-bit magnitude to `max` (non-negative, finite).
+#[inline]
+fn note_f64_max(l: &ChunkLayout, max: f64) {
+    l.f64_max_abs
+        .fetch_max(max.to_bits(), std::sync::atomic::Ordering::Relaxed);
 }
 
 /// The first sample of each pixel of a row of `bps`-byte samples into `dst`, converted
@@ -484,7 +521,19 @@ fn samples_into(row: &[u8], l: &ChunkLayout, spp: usize, bps: usize, dst: &mut [
     }
     match (l.kind, bps) {
         (SampleKind::Float, 4) => convert!(f32, 4),
-        (SampleKind::Float, 8) => convert!(f64, 8),
+        (SampleKind::Float, 8) => {
+            let (big, mut max) = (l.big_endian, 0.0f64);
+            for (out, px) in dst.iter_mut().zip(row.chunks_exact(8 * spp)) {
+                let b: [u8; 8] = px[..8].try_into().unwrap();
+                let v = if big {
+                    f64::from_be_bytes(b)
+                } else {
+                    f64::from_le_bytes(b)
+                };
+                *out = narrow_sample(l, v, &mut max);
+            }
+            note_f64_max(l, max);
+        }
         (SampleKind::Int, 1) => convert!(i8, 1),
         (SampleKind::Int, 2) => convert!(i16, 2),
         (SampleKind::Int, 4) => convert!(i32, 4),

@@ -18,6 +18,8 @@ pub enum TiffSample {
     I32,
     /// 32-bit IEEE float.
     F32,
+    /// 64-bit IEEE float.
+    F64,
 }
 
 /// Compression of the written chunks.
@@ -112,6 +114,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
     let bps = match spec.sample {
         TiffSample::I16 | TiffSample::U16 => 2,
         TiffSample::I32 | TiffSample::F32 => 4,
+        TiffSample::F64 => 8,
     };
     let (cw, ch) = match spec.tile {
         Some(t) => (t, t),
@@ -137,7 +140,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
                     } else {
                         0.0
                     };
-                    let predict = spec.predictor && spec.sample != TiffSample::F32;
+                    let predict = spec.predictor && !matches!(spec.sample, TiffSample::F32 | TiffSample::F64);
                     match spec.sample {
                         TiffSample::I16 | TiffSample::U16 => {
                             let q = if spec.sample == TiffSample::I16 {
@@ -156,6 +159,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
                             raw.extend_from_slice(&out.to_le_bytes());
                         }
                         TiffSample::F32 => raw.extend_from_slice(&(v as f32).to_le_bytes()),
+                        TiffSample::F64 => raw.extend_from_slice(&v.to_le_bytes()),
                     }
                 }
             }
@@ -179,6 +183,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
         TiffSample::U16 => (1, 16),
         TiffSample::I32 => (2, 32),
         TiffSample::F32 => (3, 32),
+        TiffSample::F64 => (3, 64),
     };
     let compression = match spec.compression {
         TiffCompression::None => 1,
@@ -195,7 +200,7 @@ pub fn encode(width: usize, height: usize, values: &[f64], spec: &TiffSpec) -> V
         shorts(284, &[1]),
         shorts(339, &[fmt]),
     ];
-    if spec.predictor && spec.sample != TiffSample::F32 {
+    if spec.predictor && !matches!(spec.sample, TiffSample::F32 | TiffSample::F64) {
         e.push(shorts(317, &[2]));
     }
     let chunk_tags = match spec.tile {

@@ -509,6 +509,8 @@ impl TileSet {
                 file_size: d.cells,
                 file_georef: None,
                 prj: None,
+                // the DEM's cells are metres (a DEM past single precision is refused)
+                unit: 1.0,
             };
             Ok(HeightField::from_raster(
                 raster,
