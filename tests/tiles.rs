@@ -556,3 +556,56 @@ fn a_resumed_run_rewrites_broken_tiles_and_one_run_holds_a_folder() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(tiles[0].exists() && !lock.exists());
 }
+
+/// A geographic DEM across the antimeridian keeps both halves: the tiles east of 180
+/// degrees are the columns past the last, rendered from the DEM's longitudes past 180
+/// and written at their wrapped column (0, 1, ...), bit-identical to the block across
+/// the seam; a DEM given wholly past 180 degrees lands in the western columns.
+#[test]
+fn a_dem_across_the_antimeridian_keeps_both_halves() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let wgs84 = Some(crate::reproject::WGS84_WKT);
+    let hills = |i: usize, j: usize| 200.0 + 60.0 * (i as f64 / 7.0).sin() * (j as f64 / 5.0).cos();
+    crate::reproject::write_asc(&d.join("across.asc"), (60, 40), 179.5, -17.0, 0.02, hills, wgs84);
+    crate::reproject::write_asc(&d.join("past.asc"), (60, 40), 180.3, -17.0, 0.02, hills, wgs84);
+    let opts = TileOptions {
+        zoom: Some((8, 8)),
+        ..TileOptions::default()
+    };
+    // spots of the DEM's scale (2 km cells)
+    let scene_of = |dem: &str| {
+        let p = d.join(format!("{dem}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "[surface]\ndem = \"{dem}\"\n[[layers]]\nsource = \"slope\"\nsigma = 9000.0\n\
+                 [[layers]]\nsource = \"elevation\"\nsigma = 4000.0\n"
+            ),
+        )
+        .unwrap();
+        LoadedScene::load(&p).unwrap()
+    };
+    let set = open(&scene_of("across.asc"), Flags::default(), opts.clone());
+    let r = set.range(8);
+    assert_eq!((r.x0, r.x1), (255, 257), "{r:?}");
+    assert_seamless(&set, 8, "across the antimeridian");
+    let o = run(&["tiles", "--dem", "across.asc", "--zoom", "8", "-o", "t"], d);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let columns: std::collections::BTreeSet<String> = tile_files(&d.join("t"))
+        .iter()
+        .filter_map(|p| p.parent()?.file_name().map(|c| c.to_string_lossy().into_owned()))
+        .collect();
+    assert_eq!(columns.iter().cloned().collect::<Vec<_>>(), ["0", "255"], "{columns:?}");
+    // wholly past 180: the columns from 0
+    let set = open(&scene_of("past.asc"), Flags::default(), opts);
+    let r = set.range(8);
+    assert!(r.x0 == 0 && r.x1 <= 2, "{r:?}");
+    let shown = (r.x0..r.x1).any(|x| {
+        set.render(TileId { z: 8, x, y: r.y0 })
+            .unwrap()
+            .chunks_exact(4)
+            .any(|p| p[3] > 0)
+    });
+    assert!(shown, "no terrain in the western columns");
+}

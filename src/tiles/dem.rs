@@ -196,7 +196,23 @@ pub(super) fn lonlat_bounds(
             ),
         ));
     }
-    Ok([b[0].max(-180.0), b[1].max(-m), b[2].min(180.0), b[3].min(m)])
+    // longitudes kept continuous across the antimeridian: the west edge in -180..180 and
+    // the east past 180 where the DEM crosses it (its tiles east of it are columns past
+    // the last, written at their wrapped column: [`pyramid::mercator_tiles`])
+    let shift = if b[0] < -180.0 {
+        360.0
+    } else if b[0] >= 180.0 {
+        -360.0
+    } else {
+        0.0
+    };
+    let (west, east) = (b[0] + shift, b[2] + shift);
+    let (west, east) = if east - west >= 360.0 {
+        (-180.0, 180.0)
+    } else {
+        (west, east)
+    };
+    Ok([west, b[1].max(-m), east, b[3].min(m)])
 }
 
 /// The zooms a pyramid gets when none are asked for: from the deepest zoom at which the

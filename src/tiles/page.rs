@@ -36,8 +36,11 @@ impl TileSet {
         let drape = match self.scheme {
             Scheme::Mercator => {
                 let b = self.bounds_lonlat.unwrap_or([0.0; 4]);
-                doc["bounds"] = json!(b);
-                doc["center"] = json!([0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]), z0]);
+                // TileJSON's longitudes lie in -180..180: across the antimeridian the
+                // east bound is the smaller (west > east), as the spec allows
+                let wrap = |lon: f64| if lon > 180.0 { lon - 360.0 } else { lon };
+                doc["bounds"] = json!([b[0], b[1], wrap(b[2]), b[3]]);
+                doc["center"] = json!([wrap(0.5 * (b[0] + b[2])), 0.5 * (b[1] + b[3]), z0]);
                 json!({ "crs": "EPSG:3857" })
             }
             Scheme::Grid { native } => json!({

@@ -124,11 +124,9 @@ pub fn mercator_tiles(z: u8, bounds: [f64; 4]) -> TileRange {
     let (x_w, y_n) = lonlat_to_mercator(bounds[0], bounds[3]);
     let (x_e, y_s) = lonlat_to_mercator(bounds[2], bounds[1]);
     let half = PI * MERCATOR_RADIUS_M;
-    let col = |x: f64| {
-        ((x + half) / (2.0 * half) * n as f64)
-            .floor()
-            .clamp(0.0, (n - 1) as f64) as u32
-    };
+    // an east edge past 180 degrees (a DEM across the antimeridian) reaches columns past
+    // the last: the world's columns again, east of it
+    let col = |x: f64, last: u64| ((x + half) / (2.0 * half) * n as f64).floor().clamp(0.0, last as f64) as u32;
     let row = |y: f64| {
         ((half - y) / (2.0 * half) * n as f64)
             .floor()
@@ -136,8 +134,8 @@ pub fn mercator_tiles(z: u8, bounds: [f64; 4]) -> TileRange {
     };
     TileRange {
         z,
-        x0: col(x_w),
-        x1: col(x_e) + 1,
+        x0: col(x_w, n - 1),
+        x1: col(x_e, 2 * n - 1) + 1,
         y0: row(y_n),
         y1: row(y_s) + 1,
     }

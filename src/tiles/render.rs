@@ -182,7 +182,13 @@ impl TileSet {
                         let (x, y) = t.apply(lon, lat)?;
                         DVec2::new(x, y) / self.dem.native_per_unit
                     }
-                    None => DVec2::new(lon, lat),
+                    // longitude in the DEM's own convention: the turn of 360 degrees
+                    // nearest its centre (a DEM across the antimeridian, or past 180)
+                    None => {
+                        let g = &self.dem.georef;
+                        let centre = g.west + 0.5 * self.dem.cells.0 as f64 * g.dx;
+                        DVec2::new(lon + 360.0 * ((centre - lon) / 360.0).round(), lat)
+                    }
                 };
                 p.is_finite().then_some(p)
             }

@@ -582,10 +582,12 @@ impl TileSet {
         Ok(r)
     }
 
-    /// Where tile `id` goes under `dir`: `dir/z/x/y.png`.
+    /// Where tile `id` goes under `dir`: `dir/z/x/y.png`, a column past the world's last
+    /// (east of the antimeridian) at its wrapped column.
     pub fn tile_path(dir: &Path, id: TileId) -> PathBuf {
+        let columns = 1u64 << id.z.min(pyramid::MAX_ZOOM);
         dir.join(id.z.to_string())
-            .join(id.x.to_string())
+            .join((id.x as u64 % columns).to_string())
             .join(format!("{}.png", id.y))
     }
 
@@ -638,7 +640,14 @@ impl TileSet {
     pub fn render(&self, id: TileId) -> Result<Vec<u8>> {
         let n = self.tile_size;
         let side = 1u64 << id.z.min(pyramid::MAX_ZOOM);
-        if id.z > pyramid::MAX_ZOOM || (self.scheme == Scheme::Mercator && (id.x as u64 >= side || id.y as u64 >= side))
+        // columns past the last are the world's again east of the antimeridian, where a
+        // pyramid across it lists them ([`pyramid::mercator_tiles`])
+        let wrapped = id.z <= pyramid::MAX_ZOOM && {
+            let r = self.range(id.z);
+            (r.x0..r.x1).contains(&id.x)
+        };
+        if id.z > pyramid::MAX_ZOOM
+            || (self.scheme == Scheme::Mercator && ((id.x as u64 >= side && !wrapped) || id.y as u64 >= side))
         {
             return Err(Error::Usage(format!(
                 "tile {id}: zoom {} has {side} x {side} tiles (0..{} each way), and the deepest zoom is {}",
