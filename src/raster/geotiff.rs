@@ -186,11 +186,8 @@ fn read_from<R: std::io::Read + std::io::Seek>(
                     ));
                 }
                 // narrowed 64-bit values have their holes NaN already
-                let in_unit = if unit.get() == 1.0 {
-                    holes.clone()
-                } else {
-                    Holes::default()
-                };
+                let none = Holes::default();
+                let in_unit = if unit.get() == 1.0 { &holes } else { &none };
                 let values = values
                     .into_iter()
                     .map(|v| if in_unit.is_hole(v) { f32::NAN } else { v })
@@ -459,9 +456,6 @@ fn read_georef<R: std::io::Read + std::io::Seek>(
 /// Converts any numeric decoding result to `f32` cells, and the unit they are in (1 but
 /// for 64-bit floats past single precision: [`super::narrow_f64`]).
 fn decoding_to_f32(result: DecodingResult, holes: &Holes) -> Option<(Vec<f32>, f64)> {
-    if let DecodingResult::F64(v) = result {
-        return Some(super::narrow_f64(&v, holes));
-    }
     let cells = match result {
         DecodingResult::U8(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::U16(v) => v.into_iter().map(|x| x as f32).collect(),
@@ -472,7 +466,7 @@ fn decoding_to_f32(result: DecodingResult, holes: &Holes) -> Option<(Vec<f32>, f
         DecodingResult::I32(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::I64(v) => v.into_iter().map(|x| x as f32).collect(),
         DecodingResult::F32(v) => v,
-        DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
+        DecodingResult::F64(v) => return Some(super::narrow_f64(&v, holes)),
         DecodingResult::F16(v) => v.into_iter().map(f32::from).collect(),
     };
     Some((cells, 1.0))
