@@ -95,6 +95,25 @@ pub fn peak_resident() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// This process's CPU time so far, seconds: user plus system, every thread's
+/// (`getrusage(RUSAGE_SELF)`, what `time` reports); `None` where it is not available.
+pub fn process_cpu_seconds() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        // SAFETY: getrusage writes the struct it is given and nothing else
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+            return None;
+        }
+        let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        Some(s(u.ru_utime) + s(u.ru_stime))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
+}
+
 /// Gigabytes, for messages.
 pub fn gb(bytes: u64) -> f64 {
     bytes as f64 / 1e9

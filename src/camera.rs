@@ -15,6 +15,10 @@ pub enum Projection {
     Orthographic {
         /// World height of the view, metres.
         height: f32,
+        /// A pixel's world width over its world height: 1 for square pixels; a plan view
+        /// on a geographic DEM's own grid has the cells' ratio (narrower than tall away
+        /// from the equator).
+        pixel_aspect: f32,
     },
     /// Rays from the eye; `fov_y` is the vertical field of view, degrees.
     Perspective {
@@ -93,8 +97,8 @@ impl Camera {
             1.0 - 2.0 * p.y / self.height as f32,
         );
         match self.projection {
-            Projection::Orthographic { height } => {
-                let half = Vec2::new(0.5 * height * aspect, 0.5 * height);
+            Projection::Orthographic { height, pixel_aspect } => {
+                let half = Vec2::new(0.5 * height * aspect * pixel_aspect, 0.5 * height);
                 CameraRay {
                     origin: self.eye + self.right * (ndc.x * half.x) + self.up * (ndc.y * half.y),
                     dir: self.forward,
@@ -118,7 +122,9 @@ impl Camera {
         let d = w - self.eye;
         let (x, y) = (d.dot(self.right), d.dot(self.up));
         let ndc = match self.projection {
-            Projection::Orthographic { height } => Vec2::new(x / (0.5 * height * aspect), y / (0.5 * height)),
+            Projection::Orthographic { height, pixel_aspect } => {
+                Vec2::new(x / (0.5 * height * aspect * pixel_aspect), y / (0.5 * height))
+            }
             Projection::Perspective { fov_y } => {
                 let z = d.dot(self.forward);
                 if z <= 0.0 {
@@ -132,6 +138,18 @@ impl Camera {
             0.5 * (ndc.x + 1.0) * self.width as f32,
             0.5 * (1.0 - ndc.y) * self.height as f32,
         ))
+    }
+
+    /// World size (width, height) of one pixel of an orthographic view; `None` in
+    /// perspective.
+    pub fn ortho_pixel(&self) -> Option<Vec2> {
+        match self.projection {
+            Projection::Orthographic { height, pixel_aspect } => {
+                let h = height / self.height as f32;
+                Some(Vec2::new(h * pixel_aspect, h))
+            }
+            Projection::Perspective { .. } => None,
+        }
     }
 
     /// Unit direction from surface point `p` to the eye.
@@ -222,7 +240,10 @@ pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u
             centre + dir * (3.0 * radius),
             centre,
             up_hint,
-            Projection::Orthographic { height: 1.0 },
+            Projection::Orthographic {
+                height: 1.0,
+                pixel_aspect: 1.0,
+            },
             width,
             height,
         );
@@ -234,7 +255,10 @@ pub fn auto_frame(bounds: (Vec3, Vec3), framing: &Framing, width: u32, height: u
         }
         let view_h = (2.0 * hy).max(2.0 * hx / aspect).max(1e-6) * (1.0 + 2.0 * margin);
         Camera {
-            projection: Projection::Orthographic { height: view_h },
+            projection: Projection::Orthographic {
+                height: view_h,
+                pixel_aspect: 1.0,
+            },
             ..probe
         }
     } else {
@@ -318,7 +342,7 @@ mod tests {
         assert!((cam.right - Vec3::X).length() < 1e-5);
         // the 20 x 10 box fills a 2:1 image exactly
         match cam.projection {
-            Projection::Orthographic { height } => assert!((height - 10.0).abs() < 1e-4),
+            Projection::Orthographic { height, .. } => assert!((height - 10.0).abs() < 1e-4),
             _ => unreachable!(),
         }
         assert!((framed_aspect(b, 180.0, 90.0) - 2.0).abs() < 1e-4);
@@ -333,7 +357,10 @@ mod tests {
             Vec3::new(0.0, 10.0, 0.0),
             Vec3::ZERO,
             Vec3::NEG_Z,
-            Projection::Orthographic { height: 2.0 },
+            Projection::Orthographic {
+                height: 2.0,
+                pixel_aspect: 1.0,
+            },
             2,
             2,
         );

@@ -305,6 +305,14 @@ pub fn band_rows(width: u32, multiple_of: usize) -> u32 {
     (rows.div_ceil(m) * m) as u32
 }
 
+/// The folder `path` is in ("." for a bare file name).
+pub fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
 /// The buffered file an image for `path` is written to (`tmp`, [`write_atomic`]'s), and
 /// how a write error on it is reported (naming `path`).
 fn image_file<'a>(
@@ -321,8 +329,10 @@ fn image_file<'a>(
 
 /// Writes a `width x height` 8-bit RGBA image ([`png_pixel`]'s encoding) to `path`
 /// atomically, as it is made band by band: `produce` is given a sink for each band's
-/// rows, in order, and returns what it made. A PNG when `geo` is `None`, else a
-/// georeferenced GeoTIFF. Neither the image nor its compressed bytes are held whole.
+/// rows, in order, and returns what it made. A PNG when `geo` is `None` (neither the
+/// image nor its compressed bytes held whole), else a georeferenced Cloud-Optimized
+/// GeoTIFF ([`crate::raster::cog`]: its compressed tiles are held until the file is
+/// written, the full resolution going last).
 pub fn write_rgba8_bands<T>(
     path: &Path,
     width: u32,
@@ -331,7 +341,8 @@ pub fn write_rgba8_bands<T>(
     produce: impl FnOnce(u32, &mut (dyn FnMut(&[u8]) -> Result<()> + Send)) -> Result<T>,
 ) -> Result<T> {
     use crate::png_bands::PngBands;
-    use crate::raster::tiff_writer::{SampleType, StripWriter};
+    use crate::raster::cog::CogWriter;
+    use crate::raster::tiff_writer::SampleType;
     let mut made = None;
     write_atomic(path, |tmp| {
         let (file, io) = image_file(path, tmp)?;
@@ -345,10 +356,12 @@ pub fn write_rgba8_bands<T>(
             Some(tags) => {
                 let tiff_err = |e: String| Error::input(path, format!("cannot write GeoTIFF: {e}"));
                 let size = (width as usize, height as usize);
-                let mut tif = StripWriter::new(file, size, (4, SampleType::U8), true, Some(tags)).map_err(io)?;
-                let band = band_rows(width, tif.rows_per_strip());
+                let mut tif = CogWriter::new(size, (4, SampleType::U8), true, Some(tags))
+                    .spill_to(folder_of(tmp))
+                    .map_err(io)?;
+                let band = band_rows(width, crate::raster::cog::TILE);
                 made = Some(produce(band, &mut |rows| tif.write_rows(rows).map_err(tiff_err))?);
-                tif.finish().map_err(tiff_err)?;
+                tif.finish(file).map_err(tiff_err)?;
             }
         }
         Ok(())

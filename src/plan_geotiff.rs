@@ -2,6 +2,12 @@
 //! pixel corners mapped to the DEM's CRS through the camera and the DEM's georeference,
 //! the DEM's own CRS keys, RGBA8 for shading and float32 (nx, ny, nz, coverage) for
 //! normals, so the output lines up with the DEM in QGIS or GDAL (docs/design.md §8).
+//!
+//! A north-up plan view that drape frames is written on the DEM's own grid
+//! ([`crate::dem_grid::DemGrid`]):
+//! the DEM's width, height, origin, cell size and CRS, as `gdaldem` writes, or an integer
+//! decimation of that grid for a smaller `--size`; the file is a Cloud-Optimized GeoTIFF
+//! ([`crate::raster::cog`]).
 
 use std::path::Path;
 
@@ -11,7 +17,8 @@ use crate::camera::{Camera, Projection};
 use crate::error::{Error, Result};
 use crate::image::{Aov, Image};
 use crate::pipeline::Prepared;
-use crate::raster::tiff_writer::{GeoTags, SampleType, StripWriter};
+use crate::raster::cog::CogWriter;
+use crate::raster::tiff_writer::{GeoTags, SampleType};
 use crate::surface::{HeightField, Source};
 
 /// The georeference of `p`'s image, or a usage error saying why a GeoTIFF cannot be
@@ -31,17 +38,25 @@ pub fn geotags(p: &Prepared, path: &Path) -> Result<GeoTags> {
         return Err(refuse("the DEM has no georeference"));
     };
     let cam = &p.camera;
-    let Projection::Orthographic { height } = cam.projection else {
+    let Projection::Orthographic { height, pixel_aspect } = cam.projection else {
         return Err(refuse("the camera is perspective"));
     };
     if !looks_straight_down(cam) {
         return Err(refuse("the camera does not look straight down"));
     }
+    if let Some(grid) = &p.dem_grid {
+        // the DEM's own grid: its georeference, exactly (not through the f32 camera)
+        return Ok(GeoTags {
+            transform: grid.transform,
+            keys: hf.geokeys.clone(),
+            geographic: g.geographic,
+        });
+    }
     let unit = hf.geokeys.as_ref().map_or(1.0, |k| k.unit_m);
     // image position (pixels) -> world (x, z) on the camera plane, in f64
     let world = |px: f64, py: f64| -> DVec3 {
         let (w, h) = (cam.width as f64, cam.height as f64);
-        let half = (0.5 * height as f64 * w / h, 0.5 * height as f64);
+        let half = (0.5 * height as f64 * w / h * pixel_aspect as f64, 0.5 * height as f64);
         cam.eye.as_dvec3()
             + cam.right.as_dvec3() * ((2.0 * px / w - 1.0) * half.0)
             + cam.up.as_dvec3() * ((1.0 - 2.0 * py / h) * half.1)
@@ -73,8 +88,8 @@ fn crs_of(hf: &HeightField, g: &crate::raster::GeoRef, unit: f64, p: DVec3) -> (
     ((g.west + col * g.dx) / unit, (g.north - row * g.dy) / unit)
 }
 
-/// Writes `image` as a GeoTIFF with `tags`: RGBA8 for shading (PNG's encoding), float32
-/// (nx, ny, nz, coverage) for normals.
+/// Writes `image` as a Cloud-Optimized GeoTIFF with `tags`: RGBA8 for shading (PNG's
+/// encoding), float32 (nx, ny, nz, coverage) for normals.
 pub fn write_image(image: &Image, aov: Aov, tags: &GeoTags, path: &Path) -> Result<()> {
     match aov {
         Aov::Shading => {
@@ -87,11 +102,12 @@ pub fn write_image(image: &Image, aov: Aov, tags: &GeoTags, path: &Path) -> Resu
             let floats: Vec<f32> = image.pixels.iter().flat_map(|p| p.to_array()).collect();
             let file = std::io::BufWriter::new(std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
             let size = (image.width as usize, image.height as usize);
-            let mut tif = StripWriter::new(file, size, (4, SampleType::F32), false, Some(tags))
-                .map_err(|e| tiff_err(e.to_string()))?;
+            let mut tif = CogWriter::new(size, (4, SampleType::F32), false, Some(tags))
+                .spill_to(crate::output::folder_of(tmp))
+                .map_err(|e| Error::io(path, e))?;
             // little-endian on every target drape builds for
             tif.write_rows(bytemuck::cast_slice(&floats)).map_err(tiff_err)?;
-            tif.finish().map_err(tiff_err)?;
+            tif.finish(file).map_err(tiff_err)?;
             Ok(())
         }),
     }

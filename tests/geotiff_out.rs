@@ -1,7 +1,9 @@
-//! Plan views written as GeoTIFF line up with their DEM: `gdalinfo` (Debian gdal-bin)
-//! reads the DEM's CRS back, RGBA8 bands (float32 for normals), and a geotransform that
-//! puts the covered pixels exactly over the DEM's cell-centre extent (the terrain mesh's),
-//! within a tenth of an output pixel. Views that cannot be georeferenced are refused
+//! Plan views written as GeoTIFF are their DEM's own grid, as Cloud-Optimized GeoTIFFs:
+//! `gdalinfo` (Debian gdal-bin) reads back the DEM's size, geotransform and CRS exactly
+//! (geographic, projected and PixelIsPoint DEMs), RGBA8 bands (float32 for normals); a
+//! smaller `--size` gives an integer decimation of that grid with the same origin; GDAL's
+//! `validate_cloud_optimized_geotiff.py` (python3-gdal) passes the files, overviews and
+//! all; nodata cells stay transparent. Views that cannot be georeferenced are refused
 //! before anything is written. Without gdalinfo the test says SKIPPED;
 //! `DRAPE_REQUIRE_GDAL=1` (CI) makes that a failure.
 
@@ -21,23 +23,48 @@ fn gdalinfo(path: &Path) -> Option<serde_json::Value> {
     Some(serde_json::from_slice(&o.stdout).expect("gdalinfo -json gives JSON"))
 }
 
-/// Covered pixels' bounding box (col0, row0, col1, row1), pixel-corner coordinates.
-fn covered_box(png: &Path) -> (f64, f64, f64, f64) {
-    let img = image::open(png).unwrap().to_rgba8();
-    let (mut c0, mut r0, mut c1, mut r1) = (u32::MAX, u32::MAX, 0, 0);
-    for (x, y, p) in img.enumerate_pixels() {
-        if p[3] > 0 {
-            (c0, r0, c1, r1) = (c0.min(x), r0.min(y), c1.max(x + 1), r1.max(y + 1));
-        }
-    }
-    (c0 as f64, r0 as f64, c1 as f64, r1 as f64)
+/// The python3 that has GDAL's bindings (Debian's python3-gdal), for the COG validator.
+fn gdal_python() -> Option<&'static str> {
+    ["/usr/bin/python3", "python3"].into_iter().find(|py| {
+        Command::new(py)
+            .args(["-c", "import osgeo_utils.samples.validate_cloud_optimized_geotiff"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    })
+}
+
+/// GDAL's COG validator on `path` (full check: leaders, trailers, block order).
+fn validate_cog(py: &str, path: &Path) {
+    let o = Command::new(py)
+        .args([
+            "-m",
+            "osgeo_utils.samples.validate_cloud_optimized_geotiff",
+            "--full-check=yes",
+        ])
+        .arg(path)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && out.contains("is a valid cloud optimized GeoTIFF"),
+        "{}: {out}{}",
+        path.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
-fn plan_views_written_as_geotiff_line_up_with_their_dem() {
+fn plan_views_written_as_geotiff_are_their_dems_grid_as_cogs() {
     if Command::new("gdalinfo").arg("--version").output().is_err() {
         skip("GDAL", "the GeoTIFF output test needs gdalinfo (Debian gdal-bin)");
         return;
+    }
+    let py = gdal_python();
+    if py.is_none() {
+        skip(
+            "GDAL",
+            "the COG check needs GDAL's Python bindings (Debian python3-gdal) for validate_cloud_optimized_geotiff.py",
+        );
     }
     let dir = tempfile::tempdir().unwrap();
     for dem in [
@@ -47,63 +74,112 @@ fn plan_views_written_as_geotiff_line_up_with_their_dem() {
     ] {
         let src = repo_file(dem);
         let s = src.to_str().unwrap();
-        for (out, aov) in [("out.tif", "shading"), ("normal.tif", "normal")] {
-            let o = drape(
-                dir.path(),
-                &["render", "--dem", s, "--size", "300x0", "--aov", aov, "-o", out],
-            );
-            assert!(o.status.success(), "{dem}: {}", String::from_utf8_lossy(&o.stderr));
-        }
-        // the PNG without its legend: the same pixels as the GeoTIFF's
-        let o = drape(
-            dir.path(),
-            &[
-                "render", "--dem", s, "--size", "300x0", "--legend", "none", "-o", "out.png",
-            ],
-        );
-        assert!(o.status.success());
-        let (Some(info), Some(dem_info)) = (gdalinfo(&dir.path().join("out.tif")), gdalinfo(&src)) else {
-            return;
-        };
-        assert_eq!(
-            info["coordinateSystem"]["wkt"], dem_info["coordinateSystem"]["wkt"],
-            "{dem}: the DEM's CRS"
-        );
-        let bands: Vec<&str> = info["bands"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|b| b["type"].as_str().unwrap())
-            .collect();
-        assert_eq!(bands, ["Byte"; 4], "{dem}: RGBA8");
-        assert_eq!(info["bands"][3]["colorInterpretation"], "Alpha");
-        let normal = gdalinfo(&dir.path().join("normal.tif")).unwrap();
-        assert_eq!(normal["bands"][0]["type"], "Float32", "{dem}: float normals");
-        assert_eq!(normal["geoTransform"], info["geoTransform"]);
-        // the covered pixels span the DEM's cell centres
-        let (t, d) = (geo_transform(&info), geo_transform(&dem_info));
-        assert!(t[2] == 0.0 && t[4] == 0.0, "{dem}: north up");
+        let dem_info = gdalinfo(&src).unwrap();
+        let d = geo_transform(&dem_info);
         let size = dem_info["size"].as_array().unwrap();
-        let (w, h) = (size[0].as_f64().unwrap(), size[1].as_f64().unwrap());
-        // the DEM's cell-centre extent in its CRS (GDAL's geotransform is of pixel corners,
-        // PixelIsPoint files included)
-        let (west, north) = (d[0] + 0.5 * d[1], d[3] + 0.5 * d[5]);
-        let (east, south) = (west + (w - 1.0) * d[1], north + (h - 1.0) * d[5]);
-        let (c0, r0, c1, r1) = covered_box(&dir.path().join("out.png"));
-        let geo = |c: f64, r: f64| (t[0] + c * t[1], t[3] + r * t[5]);
-        let (gw, gn) = geo(c0, r0);
-        let (ge, gs) = geo(c1, r1);
-        eprintln!("{dem}: DEM centres {west:.6} {north:.6} .. {east:.6} {south:.6}; covered {gw:.6} {gn:.6} .. {ge:.6} {gs:.6}; pixel {:.3e} x {:.3e}", t[1], t[5]);
-        // covered pixels reach the extent to within one output pixel (a pixel is covered
-        // when its centre is on the terrain)
-        for (name, a, b, px) in [
-            ("west", gw, west, t[1]),
-            ("east", ge, east, t[1]),
-            ("north", gn, north, t[5]),
-            ("south", gs, south, t[5]),
-        ] {
-            assert!((a - b).abs() <= px.abs(), "{dem}: {name} edge {a} vs {b} (pixel {px})");
+        let (w, h) = (size[0].as_u64().unwrap(), size[1].as_u64().unwrap());
+        // no size: the DEM's grid, shading and normals
+        for (out, aov, band) in [("out.tif", "shading", "Byte"), ("normal.tif", "normal", "Float32")] {
+            let o = drape(dir.path(), &["render", "--dem", s, "--aov", aov, "-o", out]);
+            assert!(o.status.success(), "{dem}: {}", String::from_utf8_lossy(&o.stderr));
+            let said = String::from_utf8_lossy(&o.stdout);
+            assert!(said.contains(&format!("({w} x {h}: the DEM's grid")), "{dem}: {said}");
+            let info = gdalinfo(&dir.path().join(out)).unwrap();
+            assert_eq!(info["size"], dem_info["size"], "{dem}: the DEM's size");
+            assert_eq!(geo_transform(&info), d, "{dem}: the DEM's geotransform, exactly");
+            assert_eq!(
+                info["coordinateSystem"]["wkt"], dem_info["coordinateSystem"]["wkt"],
+                "{dem}: the DEM's CRS"
+            );
+            let bands: Vec<&str> = info["bands"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|b| b["type"].as_str().unwrap())
+                .collect();
+            assert_eq!(bands, [band; 4], "{dem}: {aov}");
+            assert_eq!(
+                info["metadata"]["IMAGE_STRUCTURE"]["LAYOUT"], "COG",
+                "{dem}: GDAL's COG layout"
+            );
+            if aov == "shading" {
+                assert_eq!(info["bands"][3]["colorInterpretation"], "Alpha");
+            }
+            if let Some(py) = py {
+                validate_cog(py, &dir.path().join(out));
+            }
         }
+        // a smaller size: the smallest integer decimation that fits, origin exact
+        let o = drape(dir.path(), &["render", "--dem", s, "--size", "30x0", "-o", "small.tif"]);
+        assert!(o.status.success(), "{dem}: {}", String::from_utf8_lossy(&o.stderr));
+        let f = w.div_ceil(30);
+        let said = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            said.contains(&format!("the DEM's grid decimated by {f}")),
+            "{dem}: {said}"
+        );
+        let info = gdalinfo(&dir.path().join("small.tif")).unwrap();
+        let got = info["size"].as_array().unwrap();
+        assert_eq!(
+            (got[0].as_u64().unwrap(), got[1].as_u64().unwrap()),
+            (w.div_ceil(f), h.div_ceil(f)),
+            "{dem}: decimated by {f}"
+        );
+        let t = geo_transform(&info);
+        assert_eq!(
+            (t[0], t[3], t[2], t[4]),
+            (d[0], d[3], 0.0, 0.0),
+            "{dem}: the DEM's origin"
+        );
+        for (a, b) in [(t[1], d[1]), (t[5], d[5])] {
+            assert!(
+                (a - f as f64 * b).abs() <= 1e-12 * b.abs(),
+                "{dem}: cells of {f} x the DEM's: {t:?} {d:?}"
+            );
+        }
+    }
+    // larger than a tile: overviews; a block of nodata stays transparent
+    let (w, h) = (1300usize, 1100usize);
+    let z: Vec<f64> = (0..w * h)
+        .map(|k| {
+            let (x, y) = ((k % w) as f64, (k / w) as f64);
+            if (200..260).contains(&(k % w)) && (300..340).contains(&(k / w)) {
+                -9999.0
+            } else {
+                300.0 + 40.0 * (x / 90.0).sin() * (y / 70.0).cos() + 0.05 * x
+            }
+        })
+        .collect();
+    let spec = drape::raster::tiff_writer::TiffSpec {
+        georef: Some((500000.0, 4001100.0, 10.0, 10.0, false)),
+        nodata: Some("-9999".into()),
+        tile: Some(256),
+        ..Default::default()
+    };
+    let big = dir.path().join("big_dem.tif");
+    std::fs::write(&big, drape::raster::tiff_writer::encode(w, h, &z, &spec)).unwrap();
+    let o = drape(dir.path(), &["render", "--dem", big.to_str().unwrap(), "-o", "big.tif"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info = gdalinfo(&dir.path().join("big.tif")).unwrap();
+    assert_eq!(info["size"], serde_json::json!([w, h]));
+    assert_eq!(geo_transform(&info), [500000.0, 10.0, 0.0, 4001100.0, 0.0, -10.0]);
+    let overviews = info["bands"][0]["overviews"].as_array().map_or(0, |o| o.len());
+    assert_eq!(overviews, 2, "1300 x 1100 -> 650 x 550 -> 325 x 275");
+    if let Some(py) = py {
+        validate_cog(py, &dir.path().join("big.tif"));
+    }
+    let bytes = std::fs::read(dir.path().join("big.tif")).unwrap();
+    let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(bytes)).unwrap();
+    let rgba = match dec.read_image().unwrap() {
+        tiff::decoder::DecodingResult::U8(v) => v,
+        other => panic!("{other:?}"),
+    };
+    let alpha = |x: usize, y: usize| rgba[(y * w + x) * 4 + 3];
+    for (x, y) in [(200, 300), (259, 339), (230, 320)] {
+        assert_eq!(alpha(x, y), 0, "nodata cell ({x}, {y}) stays nodata");
+    }
+    for (x, y) in [(100, 100), (262, 320), (230, 342), (650, 550)] {
+        assert_eq!(alpha(x, y), 255, "valid cell ({x}, {y}) covered");
     }
     // views that cannot be georeferenced are refused, and nothing is written
     for args in [

@@ -156,12 +156,13 @@ fn the_cli_draws_the_legend_into_pngs_only_and_none_turns_it_off() {
     render(&["--legend", "bottom"], "bottom.png");
     let (w, h) = size("bottom.png");
     assert!(w == drape::legend::BLOCK_WIDTH && h > 120, "{w} x {h}");
-    // a GeoTIFF's pixels are the map: no legend
+    // a GeoTIFF's pixels are the map, on the DEM's grid (the scene's 240 px wide fits
+    // the grid's 120 cells undecimated): no legend
     render(&[], "map.tif");
     let tif = std::fs::File::open(dir.path().join("map.tif")).unwrap();
     assert_eq!(
         tiff::decoder::Decoder::new(tif).unwrap().dimensions().unwrap(),
-        (240, 120)
+        (120, 60)
     );
     // the legend's left part is the render itself
     let a = image::open(dir.path().join("right.png")).unwrap().to_rgba8();

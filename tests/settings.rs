@@ -333,3 +333,329 @@ fn building_resolved_settings_is_repeatable() {
     );
     assert_eq!(ia.pixels, ib.pixels);
 }
+
+/// The everyday flags change one thing each over the scene: `--colormap` its colour's map
+/// (a bare DEM coloured by elevation in it), `--sun` its lights, `--view` its camera (its
+/// eye and target dropped); a bad value is refused naming the flag.
+#[test]
+fn everyday_flags_override_the_scene() {
+    use drape::model::ProjectionKind;
+    use drape::settings::{LightDirection, ViewFlag};
+    let coloured = "[material.color]\nsource = \"elevation\"\ncolormap = \"viridis\"\n";
+    let scene = parse(&format!(
+        "{TERRAIN}\n{coloured}\n[camera]\neye = [0.0, 9000.0, 100.0]\ntarget = [0.0, 0.0, 0.0]\n"
+    ));
+    let flags = Flags {
+        colormap: Some("cividis".into()),
+        suns: vec![(315.0, 45.0), (45.0, 20.0)],
+        view: Some(ViewFlag::parse("oblique,200,30").unwrap()),
+        ..Flags::default()
+    };
+    let s = Settings::resolve(&scene, &flags).unwrap();
+    assert_eq!(s.color.as_ref().unwrap().colormap.name, "cividis");
+    let suns: Vec<_> = s.lights.directional.iter().map(|l| l.toward).collect();
+    assert_eq!(
+        suns,
+        [
+            LightDirection::Sun {
+                azimuth: 315.0,
+                altitude: 45.0
+            },
+            LightDirection::Sun {
+                azimuth: 45.0,
+                altitude: 20.0
+            }
+        ]
+    );
+    assert_eq!(s.camera.projection, ProjectionKind::Orthographic);
+    assert_eq!((s.camera.azimuth, s.camera.elevation), (200.0, 30.0));
+    assert!(s.camera.eye_target.is_none(), "--view frames its own view");
+    // without the flags: the scene's
+    let s = Settings::resolve(&scene, &Flags::default()).unwrap();
+    assert_eq!(s.color.as_ref().unwrap().colormap.name, "viridis");
+    assert!(s.camera.eye_target.is_some());
+    // a DEM with no colour is coloured by elevation in the map asked for
+    let s = Settings::resolve(
+        &parse(TERRAIN),
+        &Flags {
+            colormap: Some("magma".into()),
+            ..Flags::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.color.as_ref().unwrap().colormap.name, "magma");
+    let plan = Settings::resolve(
+        &parse(TERRAIN),
+        &Flags {
+            view: Some(ViewFlag::parse("plan").unwrap()),
+            ..Flags::default()
+        },
+    )
+    .unwrap();
+    assert!(plan.camera.straight_down() && plan.camera.north_up());
+    assert_eq!(
+        ViewFlag::parse("perspective").unwrap().projection,
+        Some(ProjectionKind::Perspective)
+    );
+    for bad in ["sideways", "plan,1", "oblique,a,30", "200,95", ""] {
+        assert!(ViewFlag::parse(bad).is_err(), "{bad:?}");
+    }
+    for (bad, ok) in [
+        ("315,45", true),
+        ("315", false),
+        ("315,91", false),
+        ("x,45", false),
+        ("-45,-10", true),
+    ] {
+        assert_eq!(drape::settings::flags::parse_sun(bad).is_ok(), ok, "{bad:?}");
+    }
+    // the command line: bad values named by their flag, nothing written
+    let tmp = tempfile::tempdir().unwrap();
+    let dem = repo().join("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    let bunny = repo().join("scenes/data/bunny.obj");
+    for (args, code, want) in [
+        (
+            vec!["--dem", dem, "--colormap", "nosuch"],
+            2,
+            "--colormap: unknown colour map \"nosuch\"",
+        ),
+        (
+            vec!["--mesh", bunny.to_str().unwrap(), "--colormap", "viridis"],
+            2,
+            "--colormap: nothing here is coloured from data",
+        ),
+        (
+            vec!["--dem", dem, "--sun", "315,95"],
+            2,
+            "altitude 95 is outside -90..90",
+        ),
+        (
+            vec!["--dem", dem, "--view", "sideways"],
+            2,
+            "give plan, oblique or perspective",
+        ),
+    ] {
+        let mut all = vec!["render", "-o", "x.png", "--size", "64x0"];
+        all.extend(args);
+        let o = drape(tmp.path(), &all);
+        assert_eq!(o.status.code(), Some(code), "{all:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(want), "{all:?}: {}", stderr(&o));
+        assert!(!tmp.path().join("x.png").exists());
+    }
+    let o = drape(
+        tmp.path(),
+        &[
+            "render",
+            "--dem",
+            dem,
+            "--colormap",
+            "terrain_hue",
+            "--sun",
+            "315,45",
+            "--view",
+            "oblique",
+            "--size",
+            "96x0",
+            "-o",
+            "look.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// `-h` is short and grouped, with the everyday flags; `--help` lists every flag.
+#[test]
+fn short_help_is_short_and_long_help_complete() {
+    let tmp = tempfile::tempdir().unwrap();
+    let short = drape(tmp.path(), &["render", "-h"]);
+    let short = String::from_utf8_lossy(&short.stdout).to_string();
+    let lines = short.lines().count();
+    assert!(lines <= 60, "render -h has {lines} lines:\n{short}");
+    for everyday in [
+        "--dem",
+        "--mesh",
+        "--output",
+        "--size",
+        "--quality",
+        "--colormap",
+        "--sun",
+        "--view",
+        "--legend",
+        "--window",
+        "--no-layers",
+    ] {
+        assert!(short.contains(everyday), "-h lacks {everyday}:\n{short}");
+    }
+    for heading in ["Input:", "Look:", "Output:", "Quality:"] {
+        assert!(short.contains(heading), "-h lacks the {heading} group:\n{short}");
+    }
+    assert!(
+        !short.contains("--flat-epsilon") && !short.contains("--max-samples"),
+        "{short}"
+    );
+    let long = drape(tmp.path(), &["render", "--help"]);
+    let long = String::from_utf8_lossy(&long.stdout).to_string();
+    for every in [
+        "--flat-epsilon",
+        "--max-samples",
+        "--dem-renderer",
+        "--estimator",
+        "--aov",
+        "--supersample",
+    ] {
+        assert!(long.contains(every), "--help lacks {every}");
+    }
+    // tiles take no mesh: their help does not offer one
+    let tiles = drape(tmp.path(), &["tiles", "--help"]);
+    assert!(!String::from_utf8_lossy(&tiles.stdout).contains("--mesh <FILE>"));
+}
+
+/// `--timings` gives the process's CPU seconds from getrusage (what `time` reports, every
+/// thread's user plus system time) beside the stages', for renders and tiles.
+#[test]
+fn timings_report_the_processs_cpu_seconds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dem = repo().join("scenes/data/jacksboro.tif");
+    let dem = dem.to_str().unwrap();
+    let cpu_of = |err: &str| -> f64 {
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("time     cpu:"))
+            .unwrap_or_else(|| panic!("no process CPU line:\n{err}"));
+        line["time     cpu:".len()..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let o = drape(
+        tmp.path(),
+        &["render", "--dem", dem, "--size", "200x0", "--timings", "-o", "t.png"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cpu = cpu_of(&stderr(&o));
+    assert!(cpu > 0.0 && cpu < 600.0, "{cpu}");
+    let o = drape(
+        tmp.path(),
+        &["tiles", "--dem", dem, "--zoom", "9", "--timings", "-o", "tiles"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    let cpu = cpu_of(&err);
+    // each stage's share is of that total, so they add up to at most about all of it
+    let shares: f64 = err
+        .lines()
+        .filter(|l| l.contains("% of the process's"))
+        .map(|l| {
+            l.split('(')
+                .nth(1)
+                .unwrap()
+                .trim()
+                .split('%')
+                .next()
+                .unwrap()
+                .trim()
+                .parse::<f64>()
+                .unwrap()
+        })
+        .sum();
+    assert!(
+        cpu > 0.0 && shares > 0.0 && shares <= 150.0,
+        "{shares} % of {cpu} s:\n{err}"
+    );
+}
+
+/// `--layer NAME=SOURCE[:SIGMA]` adds a layer to the scene's (or the default ones): a DEM
+/// field or a raster, its sigma picked apart from the others' when not given; a clash or
+/// a malformed flag is refused naming it.
+#[test]
+fn a_layer_flag_adds_a_layer() {
+    use drape::settings::flags::LayerFlag;
+    let dem = repo().join("scenes/data/jacksboro.tif");
+    let scene = LoadedScene::for_command(None, Some(&dem), None).unwrap();
+    let flags = |layers: &[&str]| Flags {
+        dem: Some(dem.clone()),
+        size: Some((128, 0)),
+        layers: layers.iter().map(|l| LayerFlag::parse(l).unwrap()).collect(),
+        ..Flags::default()
+    };
+    let p = prepare(
+        &scene,
+        &flags(&["aspect=aspect", &format!("elev={}:300", dem.display())]),
+    )
+    .unwrap();
+    let names: Vec<&str> = p.settings.layer_list().iter().map(|l| l.name.as_str()).collect();
+    assert_eq!(names, ["slope", "northness", "aspect", "elev"]);
+    let sigmas: Vec<f64> = p.settings.layer_list().iter().map(|l| l.spots.sigma).collect();
+    assert_eq!(sigmas[3], 300.0, "the sigma given");
+    // the picked one reads apart from the defaults' (the given one is checked only for
+    // equality: a user may want two close sizes)
+    for (i, other) in sigmas.iter().enumerate().filter(|(i, _)| *i < 2) {
+        let r = sigmas[2].max(*other) / sigmas[2].min(*other);
+        assert!(r >= 1.5, "layer 2 against {i}: {sigmas:?}");
+    }
+    assert_eq!(p.stack.layers().len(), 4);
+    // clashes: a name or a sigma another layer has
+    let e = prepare(&scene, &flags(&["slope=elevation"])).err().unwrap().to_string();
+    assert!(
+        e.contains("--layer slope=elevation: a layer is already named \"slope\""),
+        "{e}"
+    );
+    let sigma = p.settings.layer_list()[0].spots.sigma;
+    let e = prepare(&scene, &flags(&[&format!("x=elevation:{sigma}")]))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("already uses sigma"), "{e}");
+    // --no-layers keeps only the flag's
+    let only = prepare(
+        &scene,
+        &Flags {
+            no_layers: true,
+            ..flags(&["e=elevation:500"])
+        },
+    )
+    .unwrap();
+    assert_eq!(only.settings.layer_list().len(), 1);
+    for bad in ["slope", "=slope", "x=", "x=gradient", "x=slope:-3", "x=slope:nan"] {
+        assert!(LayerFlag::parse(bad).is_err(), "{bad:?}");
+    }
+    // the command line: a missing raster named, a bad flag a usage error
+    let tmp = tempfile::tempdir().unwrap();
+    let d = dem.to_str().unwrap();
+    let o = drape(
+        tmp.path(),
+        &["render", "--dem", d, "--layer", "rain=no_such.tif", "-o", "x.png"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no_such.tif"), "{}", stderr(&o));
+    let o = drape(
+        tmp.path(),
+        &["render", "--dem", d, "--layer", "x=radial", "-o", "x.png"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("write it in a scene"), "{}", stderr(&o));
+    assert!(!tmp.path().join("x.png").exists());
+    let o = drape(
+        tmp.path(),
+        &[
+            "render",
+            "--dem",
+            d,
+            "--layer",
+            &format!("elev={d}:300"),
+            "--size",
+            "96x0",
+            "-v",
+            "-o",
+            "x.png",
+        ],
+    );
+    assert!(
+        o.status.success() && stderr(&o).contains("layer \"elev\""),
+        "{}",
+        stderr(&o)
+    );
+}

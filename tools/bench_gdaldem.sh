@@ -75,6 +75,8 @@ echo "DEM: $DEM (${SIDE} x ${SIDE} float32); medians of $RUNS runs; $(nproc) cor
 row gdaldem gdaldem hillshade -q -s 111120 "$DEM" "$WORK/hillshade.tif"
 # the same output kind as drape's GeoTIFF: compressed (Deflate at its fastest level)
 row gdaldem_deflate gdaldem hillshade -q -s 111120 -co COMPRESS=DEFLATE -co ZLEVEL=1 "$DEM" "$WORK/hillshade_z.tif"
+# what drape writes: a Cloud-Optimized GeoTIFF (tiles, overviews, Deflate at its fastest)
+row gdaldem_cog gdaldem hillshade -q -s 111120 -of COG -co COMPRESS=DEFLATE -co LEVEL=1 "$DEM" "$WORK/hillshade_cog.tif"
 row plan_nolayers_tif $R --dem "$DEM" --no-layers --size "${SIDE}x${SIDE}" -o "$WORK/plan.tif"
 row plan_nolayers_png $R --dem "$DEM" --no-layers --size "${SIDE}x${SIDE}" -o "$WORK/plan.png"
 row plan_layers_tif $R --dem "$DEM" --size "${SIDE}x${SIDE}" -o "$WORK/plan_layers.tif"
@@ -96,6 +98,8 @@ row gdaldem_window gdaldem hillshade -q -s 111120 "$WORK/window.vrt" "$WORK/hill
 row plan_window $R --dem "$DEM" --window="$W,$S,$E,$N" --no-layers --size "$((SIDE / 4))x$((SIDE / 4))" -o "$WORK/plan_window.tif"
 ratio "plan, no layers, GeoTIFF / gdaldem" plan_nolayers_tif gdaldem
 ratio "plan, no layers, GeoTIFF / gdaldem Deflate" plan_nolayers_tif gdaldem_deflate
+ratio "plan, no layers, COG / gdaldem COG" plan_nolayers_tif gdaldem_cog
+ratio "plan, two layers, COG / gdaldem COG" plan_layers_tif gdaldem_cog
 ratio "plan, no layers, PNG / gdaldem" plan_nolayers_png gdaldem
 ratio "plan, two layers, GeoTIFF / gdaldem Deflate" plan_layers_tif gdaldem_deflate
 ratio "1/16 window, no layers / gdaldem on the window" plan_window gdaldem_window

@@ -172,11 +172,18 @@ fn write_tiles(set: &drape::tiles::TileSet, args: &TilesArgs, started: Instant) 
     if args.timings {
         let stages = set.times.seconds();
         let total: f64 = stages.iter().map(|s| s.1).sum();
+        // the stages' shares of the process's CPU time (getrusage), which also holds
+        // what no stage times (start-up, the metadata, waits)
+        let cpu = drape::budget::process_cpu_seconds().unwrap_or(total);
         for (stage, t) in &stages {
-            eprintln!("time {stage:>7}: {t:8.3} CPU s ({:4.1}%)", 100.0 * t / total.max(1e-12));
+            eprintln!(
+                "time {stage:>7}: {t:8.3} CPU s ({:4.1}% of the process's)",
+                100.0 * t / cpu.max(1e-12)
+            );
         }
         eprintln!(
-            "time    wall: {secs:8.3} s (CPU/wall of the stages {:.2})",
+            "time    wall: {secs:8.3} s (CPU/wall {:.2}; the stages {:.2})",
+            cpu / secs.max(1e-9),
             total / secs.max(1e-9)
         );
         print_timings(&[], None);
@@ -220,6 +227,9 @@ fn print_timings(timings: &[(&str, Duration)], total: Option<Duration>) {
     }
     if let Some(t) = total {
         eprintln!("time   total: {:8.3} s", t.as_secs_f64());
+    }
+    if let Some(cpu) = drape::budget::process_cpu_seconds() {
+        eprintln!("time     cpu: {cpu:8.3} CPU s (user + system, every thread: getrusage)");
     }
     if let Some(b) = drape::budget::peak_resident() {
         eprintln!("peak  memory: {:8.1} MB", b as f64 / 1e6);
@@ -300,10 +310,27 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if panel.is_some() {
         prepared.timings.push(("legend", t.elapsed()));
     }
+    // a GeoTIFF on the DEM's grid: pixels over nodata cells stay nodata
+    let holes = match (&geo, &prepared.dem_grid, &prepared.surface.source) {
+        (Some(_), Some(grid), drape::surface::Source::HeightField(hf)) if hf.valid_cells() < hf.elevation.len() => {
+            Some((grid, hf))
+        }
+        _ => None,
+    };
     let direct = if eight_bit && drape::render::renders_rgba8_bands(&prepared, &selection) {
         let made = match &panel {
             None => drape::output::write_rgba8_bands(&output, w, h, geo.as_ref(), |band, sink| {
-                drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, sink)
+                let mut first = 0u32;
+                let mut masked = |rows: &[u8]| -> drape::error::Result<()> {
+                    let Some((grid, hf)) = holes else {
+                        return sink(rows);
+                    };
+                    let mut rows = rows.to_vec();
+                    grid.clear_holes_rgba8(hf, first, &mut rows);
+                    first += (rows.len() / (w as usize * 4).max(1)) as u32;
+                    sink(&rows)
+                };
+                drape::render::render_rgba8_bands(&prepared, &selection, Some(&rows), band, &mut masked)
                     .expect("renders_rgba8_bands said it applies")
             }),
             Some((panel, place)) => {
@@ -332,6 +359,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             let mut rendered = rendered?;
             if let (true, drape::image::Aov::Shading, Some(tone)) = (eight_bit, aov, &prepared.tone) {
                 tone.apply_pixels(&mut rendered.image.pixels);
+            }
+            if let Some((grid, hf)) = holes {
+                grid.clear_holes(hf, &mut rendered.image);
             }
             for note in &rendered.notes {
                 eprintln!("{note}");
@@ -370,11 +400,19 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     if args.timings {
         print_timings(&prepared.timings, Some(started.elapsed()));
     }
+    // the file's own size: the image with its legend panel
+    let (fw, fh) = match &panel {
+        Some((panel, place)) => drape::legend::canvas((w, h), panel, *place).0,
+        None => (w, h),
+    };
+    let what = match (&panel, &prepared.dem_grid, &geo) {
+        (Some(_), _, _) => format!(": an image of {w} x {h} and its legend"),
+        (None, Some(grid), Some(_)) => format!(": {}", grid.describe()),
+        _ => String::new(),
+    };
     println!(
-        "wrote {} ({} x {}, {}, {:.2} s)",
+        "wrote {} ({fw} x {fh}{what}, {}, {:.2} s)",
         output.display(),
-        prepared.camera.width,
-        prepared.camera.height,
         used.name(),
         started.elapsed().as_secs_f64()
     );

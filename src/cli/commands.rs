@@ -17,8 +17,8 @@ Examples:
   drape render
   drape render scenes/bathymetry.toml -o out/bathy.exr
   drape render --dem dem.tif --size 2048x0 --supersample 2
-  drape render --dem dem.tif --aov normal -o normals.exr
-  drape render scenes/default.toml --derivative sobel --verbose --timings";
+  drape render --dem dem.tif -o shaded.tif        a COG on the DEM's own grid
+  drape render --dem dem.tif --colormap magma --sun 315,45 --view oblique,200,30";
 
 pub(super) const SHAPE_EXAMPLES: &str = "\
 Examples:
@@ -36,42 +36,91 @@ Examples:
   drape tiles --dem photo_dem.png -o tiles      no georeference: tiles of its own grid
   python3 -m http.server -d tiles               then open http://localhost:8000/";
 
+/// The everyday changes to a scene's look, over the scene file.
+#[derive(Debug, Args, Clone, Default)]
+pub struct LookArgs {
+    /// Colour map of the data colour (e.g. terrain_hue, viridis, cividis, magma); a DEM
+    /// with no colour is coloured by elevation in it.
+    #[arg(long, value_name = "NAME", help_heading = "Look")]
+    pub colormap: Option<String>,
+    /// A sun at AZ,ALT degrees (azimuth clockwise from north, altitude above the horizon,
+    /// e.g. 315,45 as gdaldem's default) instead of the scene's lights; repeat for more.
+    #[arg(long, value_name = "AZ,ALT", value_parser = crate::settings::flags::parse_sun, allow_hyphen_values = true, help_heading = "Look")]
+    pub sun: Vec<(f64, f64)>,
+    /// Add a layer: NAME=SOURCE[:SIGMA], SOURCE a DEM field (elevation, slope, aspect,
+    /// northness, eastness) or a raster file, SIGMA its spots' size in metres (default:
+    /// one that reads apart from the other layers'); repeat for more.
+    #[arg(long, value_name = "NAME=SOURCE[:SIGMA]", value_parser = crate::settings::flags::LayerFlag::parse, help_heading = "Look")]
+    pub layer: Vec<crate::settings::flags::LayerFlag>,
+}
+
+impl LookArgs {
+    /// These flags over `flags`.
+    pub fn over(&self, flags: Flags) -> Flags {
+        Flags {
+            colormap: self.colormap.clone(),
+            suns: self.sun.clone(),
+            layers: self.layer.clone(),
+            ..flags
+        }
+    }
+}
+
 /// `drape render` arguments.
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     /// Surface and overrides.
     #[command(flatten)]
     pub surface: SurfaceArgs,
-    /// Output image (.png sRGB 8-bit, .exr linear float, .tif georeferenced GeoTIFF of a
-    /// plan view of a georeferenced DEM).
-    #[arg(short, long, value_name = "OUT.png|OUT.exr|OUT.tif")]
+    /// Colour map and sun.
+    #[command(flatten)]
+    pub look: LookArgs,
+    /// The view: plan, oblique or perspective, optionally ,AZ,EL degrees; or AZ,EL.
+    ///
+    /// The view drape frames: plan (straight down, north up), oblique (orthographic from
+    /// 35 degrees up) or perspective, each optionally ,AZ,EL (camera azimuth from the
+    /// target clockwise from north, elevation above the horizon, degrees), or AZ,EL
+    /// alone; over the scene's camera.
+    #[arg(long, value_name = "plan|oblique|perspective[,AZ,EL]", value_parser = crate::settings::ViewFlag::parse, allow_hyphen_values = true, help_heading = "Look")]
+    pub view: Option<crate::settings::ViewFlag>,
+    /// Output image: .png, .exr, or .tif (a Cloud-Optimized GeoTIFF on the DEM's grid).
+    ///
+    /// Output image (.png sRGB 8-bit, .exr linear float, .tif a Cloud-Optimized GeoTIFF of
+    /// a plan view of a georeferenced DEM, on the DEM's own grid).
+    #[arg(short, long, value_name = "OUT.png|OUT.exr|OUT.tif", help_heading = "Output")]
     pub output: Option<PathBuf>,
     /// Renderer.
-    #[arg(long, value_parser = named::<Backend>(), default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = named::<Backend>(), default_value_t = Backend::Auto, help_heading = "Output")]
     pub backend: Backend,
-    /// Image size, e.g. 1024x768; a height of 0 follows the framed aspect.
-    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    /// Image size, e.g. 1024x768 (height 0: the framed aspect).
+    ///
+    /// Image size, e.g. 1024x768; a height of 0 follows the framed aspect. A GeoTIFF plan
+    /// view is the DEM's grid without it, and with it the smallest integer decimation of
+    /// that grid that fits.
+    #[arg(long, value_name = "WxH", value_parser = parse_size, help_heading = "Output")]
     pub size: Option<(u32, u32)>,
     /// What each pixel holds.
-    #[arg(long, value_parser = named::<Aov>())]
+    #[arg(long, value_parser = named::<Aov>(), help_heading = "Output", hide_short_help = true)]
     pub aov: Option<Aov>,
+    /// The legend in PNGs: right (terrain's default), bottom or none.
+    ///
     /// The legend drawn into a PNG: per layer its name, units, spot size and sample spots
     /// at low, middle and high values; a scale bar and north arrow on map views (default:
     /// right for terrain, none for meshes).
-    #[arg(long, value_name = "PLACE", value_parser = named::<LegendPlace>())]
+    #[arg(long, value_name = "PLACE", value_parser = named::<LegendPlace>(), help_heading = "Output")]
     pub legend: Option<LegendPlace>,
     /// N x N samples per pixel.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", help_heading = "Quality", hide_short_help = true)]
     pub supersample: Option<u32>,
     /// Print the time of each stage.
     #[arg(long)]
     pub timings: bool,
     /// Also write the spots the image shows as GeoJSON: per spot its layer, the value it
     /// shows, units, sigma (m), height, lon and lat, at its centre in the DEM's CRS.
-    #[arg(long, value_name = "FILE.geojson")]
+    #[arg(long, value_name = "FILE.geojson", help_heading = "Output", hide_short_help = true)]
     pub spots: Option<PathBuf>,
     /// Drape the shape analysis on the surface instead of the Phong image (unlit colours).
-    #[arg(long, value_parser = named::<OverlayKind>())]
+    #[arg(long, value_parser = named::<OverlayKind>(), help_heading = "Shape overlay", hide_short_help = true)]
     pub overlay: Option<OverlayKind>,
     /// Shape-analysis settings (with --overlay).
     #[command(flatten)]
@@ -88,7 +137,8 @@ impl RenderArgs {
             supersample: self.supersample,
             legend: self.legend,
             spots: self.spots.clone(),
-            ..self.surface.flags()
+            view: self.view,
+            ..self.look.over(self.surface.flags())
         }
     }
 }
@@ -99,6 +149,9 @@ pub struct TilesArgs {
     /// Surface and overrides.
     #[command(flatten)]
     pub surface: SurfaceArgs,
+    /// Colour map and sun.
+    #[command(flatten)]
+    pub look: LookArgs,
     /// Output folder: z/x/y.png, tiles.json, index.html, legend.png.
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
@@ -137,7 +190,7 @@ impl TilesArgs {
     pub fn flags(&self) -> Flags {
         Flags {
             spots: self.spots.clone(),
-            ..self.surface.flags()
+            ..self.look.over(self.surface.flags())
         }
     }
 

@@ -37,8 +37,18 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Render a scene (or a DEM with default layers) to PNG or EXR.
-    #[command(after_help = commands::RENDER_EXAMPLES)]
+    /// Render a scene (or a DEM with default layers) to PNG, EXR or GeoTIFF.
+    #[command(
+        after_help = commands::RENDER_EXAMPLES,
+        // the shape overlay's settings: in --help only (they are `drape shape`'s everyday ones)
+        mut_arg("estimator", shape_overlay_arg),
+        mut_arg("walk", shape_overlay_arg),
+        mut_arg("directions", shape_overlay_arg),
+        mut_arg("step", shape_overlay_arg),
+        mut_arg("flat_epsilon", shape_overlay_arg),
+        mut_arg("c_range", shape_overlay_arg),
+        mut_arg("max_side", shape_overlay_arg)
+    )]
     Render(RenderArgs),
     /// Open the interactive viewer (orbit/pan/zoom, live layer, light and Phong controls).
     #[command(
@@ -53,13 +63,23 @@ pub enum Command {
     Export(ExportCommand),
     /// Write a pyramid of map tiles (z/x/y.png, Web Mercator or the DEM's own grid) with
     /// tiles.json (TileJSON) and index.html (a Leaflet map with the legend).
-    #[command(after_help = commands::TILES_EXAMPLES)]
+    #[command(
+        after_help = commands::TILES_EXAMPLES,
+        // tiles are of DEMs only: --mesh is refused, so not offered
+        mut_arg("mesh", |a| a.hide(true))
+    )]
     Tiles(TilesArgs),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).
     #[command(
         after_help = "Examples:\n  drape bench --size 1920x1080\n  drape bench --dem big.tif --size 1920x1080 --frames 60"
     )]
     Bench(BenchArgs),
+}
+
+/// A shape-analysis flag as `drape render` lists it: under the overlay's heading, in
+/// `--help` only.
+fn shape_overlay_arg(a: clap::Arg) -> clap::Arg {
+    a.help_heading("Shape overlay").hide_short_help(true)
 }
 
 /// The parser of a named choice: its names (with their help) as clap's possible values,

@@ -323,10 +323,10 @@ impl<'a> Builder<'a> {
         let (near, far) = super::bake::clip_range(mesh, cam);
         let aspect = cam.width as f32 / cam.height as f32;
         let camera = self.root.push(match cam.projection {
-            crate::camera::Projection::Orthographic { height } => json::Camera {
+            crate::camera::Projection::Orthographic { height, pixel_aspect } => json::Camera {
                 name: Some("drape view".into()),
                 orthographic: Some(json::camera::Orthographic {
-                    xmag: 0.5 * height * aspect,
+                    xmag: 0.5 * height * aspect * pixel_aspect,
                     ymag: 0.5 * height,
                     zfar: far,
                     znear: near,

@@ -286,11 +286,14 @@ fn sensor_xml(cam: &crate::camera::Camera, mesh: &crate::surface::Mesh) -> Strin
     };
     let t64 = cam.eye.as_dvec3() + cam.forward.as_dvec3() * reach;
     match cam.projection {
-        Projection::Orthographic { height } => {
+        Projection::Orthographic { height, pixel_aspect } => {
             // Mitsuba's orthographic camera sees x in [-1, 1] and y in [-1/aspect, 1/aspect]
-            let half_width = 0.5 * height * cam.width as f32 / cam.height as f32;
+            // of the film's aspect: x scaled by the half width, y so the half height
+            // comes out (the same scale unless the pixels are not square)
+            let half_width = 0.5 * height * cam.width as f32 / cam.height as f32 * pixel_aspect;
+            let y_scale = half_width / pixel_aspect;
             format!(
-                "    <sensor type=\"orthographic\">\n        <transform name=\"to_world\">\n            <scale x=\"{half_width:.9}\" y=\"{half_width:.9}\"/>\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
+                "    <sensor type=\"orthographic\">\n        <transform name=\"to_world\">\n            <scale x=\"{half_width:.9}\" y=\"{y_scale:.9}\"/>\n            <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n        </transform>",
                 rgb(cam.eye),
                 rgb64(t64),
                 rgb(cam.up)

@@ -38,6 +38,7 @@ pub fn reference(p: &Prepared, c: &MitsubaContent) -> Prepared {
         stack: LayerStack::baked(c.normal_map.clone()),
         shading: p.shading.clone(),
         camera: p.camera,
+        dem_grid: p.dem_grid,
         plan: p.plan.clone(),
         view: p.view.clone(),
         notes: Vec::new(),

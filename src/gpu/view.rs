@@ -14,8 +14,8 @@ pub fn view_projection(cam: &Camera, near: f32, far: f32) -> Mat4 {
     let (rx, ry, rd) = (row(cam.right), row(cam.up), row(cam.forward));
     let aspect = cam.width as f32 / cam.height as f32;
     let rows = match cam.projection {
-        Projection::Orthographic { height } => {
-            let (hw, hh) = (0.5 * height * aspect, 0.5 * height);
+        Projection::Orthographic { height, pixel_aspect } => {
+            let (hw, hh) = (0.5 * height * aspect * pixel_aspect, 0.5 * height);
             [
                 rx / hw,
                 ry / hh,

@@ -140,7 +140,7 @@ pub fn units(source: SourceKind) -> &'static str {
 pub fn pixels_per_metre(camera: &Camera, depth: f32) -> f64 {
     let height = f64::from(camera.height);
     match camera.projection {
-        Projection::Orthographic { height: h } => height / f64::from(h),
+        Projection::Orthographic { height: h, .. } => height / f64::from(h),
         Projection::Perspective { fov_y } => {
             let dist = f64::from(depth).max(f64::MIN_POSITIVE);
             height / (2.0 * dist * (0.5 * f64::from(fov_y)).to_radians().tan())

@@ -65,24 +65,9 @@ pub fn sample_ticks(lo: f64, hi: f64) -> Vec<f64> {
     vec![a, middle, b]
 }
 
-/// `v` with the fewest decimals (up to 12) that read back as `v` to one part in 10^9:
-/// `0.3`, `20`, `-1.25`, `1e-7` for values too small for that.
+/// `v` with the fewest decimals that read back as it ([`crate::numbers::shortest`]).
 pub fn tick_label(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return if v.is_finite() { "0".into() } else { format!("{v}") };
-    }
-    for decimals in 0..=12usize {
-        let s = format!("{v:.decimals$}");
-        let back: f64 = s.parse().unwrap_or(f64::NAN);
-        if (back - v).abs() <= 1e-9 * v.abs() {
-            return if s.starts_with('-') && back == 0.0 {
-                "0".into()
-            } else {
-                s
-            };
-        }
-    }
-    format!("{v:e}")
+    crate::numbers::shortest(v)
 }
 
 #[cfg(test)]

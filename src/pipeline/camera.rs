@@ -42,8 +42,9 @@ pub fn build_camera(settings: &Settings, bounds: (Vec3, Vec3)) -> Result<Camera>
             } else {
                 let framed = auto_frame(bounds, &framing, w, h);
                 match framed.projection {
-                    Projection::Orthographic { height } => Projection::Orthographic {
+                    Projection::Orthographic { height, pixel_aspect } => Projection::Orthographic {
                         height: c.view_height.unwrap_or(height),
+                        pixel_aspect,
                     },
                     p => p,
                 }
@@ -53,7 +54,10 @@ pub fn build_camera(settings: &Settings, bounds: (Vec3, Vec3)) -> Result<Camera>
         None => auto_frame(bounds, &framing, w, h),
     };
     if let (Some(vh), Projection::Orthographic { .. }) = (c.view_height, cam.projection) {
-        cam.projection = Projection::Orthographic { height: vh };
+        cam.projection = Projection::Orthographic {
+            height: vh,
+            pixel_aspect: 1.0,
+        };
     }
     Ok(cam)
 }

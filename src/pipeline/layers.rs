@@ -249,19 +249,26 @@ pub fn build_layers(
             (_, _, Some(raw)) => blended_grid(&spots, &values, raw, surface.uv_extent),
             (_, _, None) => blended_grid(&spots, &values, &sample_raw(), surface.uv_extent),
         };
+        let units = units_in(&l.units, &field);
+        let rounded = |v: f64| crate::numbers::rounded(v, 4);
+        let length_unit = match surface.source {
+            crate::surface::Source::HeightField(_) => "m",
+            crate::surface::Source::Mesh(_) => "world units",
+        };
         notes.push(format!(
-            "layer {:?}: {:?}, sigma {} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {:.4} .. {:.4} -> modulation, {:.1}% of texels with data",
+            "layer {:?}: {:?}, sigma {} {length_unit} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {} .. {}{} -> modulation, {:.1}% of texels with data",
             l.name,
             l.source.kind(),
-            l.spots.sigma,
+            rounded(l.spots.sigma),
             spots.centres.len(),
             match l.modulation {
                 Modulation::Spot => "its data averaged over the spot",
                 Modulation::Point => "the data texel by texel",
             },
             l.spots.sigma * w as f64 / surface.uv_extent.x as f64,
-            stats.lo,
-            stats.hi,
+            rounded(stats.lo),
+            rounded(stats.hi),
+            if units.is_empty() { String::new() } else { format!(" {units}") },
             100.0 * stats.valid_fraction
         ));
         keys.push(LayerKey {
@@ -274,7 +281,7 @@ pub fn build_layers(
             synthetic,
             classes: classes_of(&l.source),
             modulation: l.modulation,
-            units: units_in(&l.units, &field),
+            units,
             spot_values: Arc::new(values),
         });
         layers.push(LayerMaps {

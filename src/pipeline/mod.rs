@@ -22,7 +22,7 @@ pub use shading::{build_shading, color_data_field, field_of};
 pub use surface::{dem_read_options, load_mesh_surface, BuiltSurface, DEFAULT_MESH_CAP};
 
 use crate::camera::Camera;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::image::RenderOptions;
 use crate::key;
 use crate::model::Quality;
@@ -45,6 +45,8 @@ pub struct Prepared {
     pub shading: Shading,
     /// The camera with the image size.
     pub camera: Camera,
+    /// The DEM grid the camera's pixels are, for a GeoTIFF on it (`output.dem_grid`).
+    pub dem_grid: Option<crate::dem_grid::DemGrid>,
     /// What the quality level picked, and the error it expects (none for `fixed`).
     pub plan: Option<quality::QualityPlan>,
     /// What the camera makes of the surface's spots, as the planner measured it (none
@@ -91,6 +93,7 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
     if let Layers::Defaults { modulation } = settings.layers {
         settings.layers = Layers::Given(default_layers(built.surface.spot_frame.whole_extent, modulation));
     }
+    add_flag_layers(&mut settings, built.surface.spot_frame.whole_extent)?;
     let (plan, view) = match settings.quality {
         Quality::Fixed => (None, None),
         q => {
@@ -158,6 +161,7 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
         stack,
         shading,
         camera: built.camera,
+        dem_grid: built.dem_grid,
         plan,
         view,
         notes,
@@ -165,6 +169,66 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
         warnings,
         timings,
     })
+}
+
+/// Joins the layers `--layer` adds to the settings' (the scene's or the defaults'): each
+/// one's sigma, where not given, the first of a fixed ladder of fractions of the
+/// surface's shorter side that stays [`readability::MIN_SIGMA_RATIO`] from every other
+/// layer's (so its spots read as their own size); a name or a sigma another layer has,
+/// or more than [`crate::perturb::MAX_LAYERS`] layers, is refused naming the flag.
+fn add_flag_layers(settings: &mut Settings, extent: glam::Vec2) -> Result<()> {
+    if settings.added_layers.is_empty() {
+        return Ok(());
+    }
+    let added = std::mem::take(&mut settings.added_layers);
+    let Layers::Given(layers) = &mut settings.layers else {
+        return Err(Error::Internal(
+            "the default layers were not sized before --layer".into(),
+        ));
+    };
+    let short = extent.min_element() as f64;
+    const LADDER: [f64; 8] = [70.0, 185.0, 30.0, 110.0, 450.0, 45.0, 280.0, 18.0];
+    for a in added {
+        let mut layer = a.layer;
+        let usage = |m: String| Error::Usage(format!("--layer {}: {m}", a.text));
+        if a.auto_sigma {
+            let distinct = |s: f64| {
+                layers.iter().all(|l| {
+                    let r = s.max(l.spots.sigma) / s.min(l.spots.sigma);
+                    r >= readability::MIN_SIGMA_RATIO
+                })
+            };
+            let sigma = LADDER.iter().map(|f| short / f).find(|&s| distinct(s)).ok_or_else(|| {
+                usage(
+                    "no spot size is left that reads apart from the other layers': give it a sigma (NAME=SOURCE:SIGMA)"
+                        .into(),
+                )
+            })?;
+            layer.set_sigma(sigma);
+        }
+        if let Some(other) = layers.iter().find(|l| l.name == layer.name) {
+            return Err(usage(format!(
+                "a layer is already named {:?}: give it another name",
+                other.name
+            )));
+        }
+        if let Some(other) = layers.iter().find(|l| l.spots.sigma == layer.spots.sigma) {
+            return Err(usage(format!(
+                "layer {:?} already uses sigma {}: each layer needs its own sigma so its spots can be told apart",
+                other.name,
+                crate::numbers::rounded(other.spots.sigma, 6)
+            )));
+        }
+        layers.push(layer);
+        if layers.len() > crate::perturb::MAX_LAYERS {
+            return Err(usage(format!(
+                "{} layers is more than {}, the most drape draws",
+                layers.len(),
+                crate::perturb::MAX_LAYERS
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The relief contrast curve of an image of the shading ([`crate::display::relief_tone`]):

@@ -241,7 +241,9 @@ pub fn sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
 /// orthographic view's pixel, a perspective view's at the farthest corner.
 pub fn pixel_world(camera: &Camera, bounds: (glam::Vec3, glam::Vec3)) -> f64 {
     match camera.projection {
-        Projection::Orthographic { height } => height as f64 / camera.height as f64,
+        Projection::Orthographic { height, pixel_aspect } => {
+            height as f64 / camera.height as f64 * (pixel_aspect as f64).min(1.0)
+        }
         Projection::Perspective { fov_y } => {
             let far = camera.depth_extent(bounds).1.max(0.0);
             2.0 * far as f64 * (0.5 * fov_y as f64).to_radians().tan() / camera.height as f64
@@ -500,7 +502,10 @@ mod tests {
             glam::Vec3::new(0.0, 100.0, 0.0),
             glam::Vec3::ZERO,
             glam::Vec3::NEG_Z,
-            Projection::Orthographic { height: 512.0 },
+            Projection::Orthographic {
+                height: 512.0,
+                pixel_aspect: 1.0,
+            },
             512,
             512,
         );

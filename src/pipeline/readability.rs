@@ -18,7 +18,10 @@ pub const MIN_SIGMA_RATIO: f64 = 1.5;
 /// World units per pixel where the view meets the middle of `bounds`.
 pub fn pixel_at_centre(camera: &Camera, bounds: (Vec3, Vec3)) -> f64 {
     match camera.projection {
-        Projection::Orthographic { height } => height as f64 / camera.height as f64,
+        Projection::Orthographic { height, pixel_aspect } => {
+            // the pixel's geometric mean side (square but on a geographic DEM's own grid)
+            height as f64 / camera.height as f64 * (pixel_aspect as f64).sqrt()
+        }
         Projection::Perspective { fov_y } => {
             let centre = 0.5 * (bounds.0 + bounds.1);
             let depth = (centre - camera.eye).dot(camera.forward).max(1e-6) as f64;
@@ -112,7 +115,10 @@ mod tests {
             Vec3::new(0.0, 10.0, 0.0),
             Vec3::ZERO,
             Vec3::NEG_Z,
-            Projection::Orthographic { height: 1000.0 },
+            Projection::Orthographic {
+                height: 1000.0,
+                pixel_aspect: 1.0,
+            },
             500,
             500,
         );

@@ -183,16 +183,23 @@ pub(super) fn dem_level_choice(settings: &Settings) -> LevelChoice {
                 let (w, h) = settings.output.size;
                 let perspective = c.projection == ProjectionKind::Perspective;
                 let plan = !perspective && c.elevation >= 90.0;
-                LevelChoice::Fit {
-                    width_px: w,
-                    // perspective views are 4:3 unless sized
-                    height_px: if perspective && h == 0 { (w * 3).div_ceil(4) } else { h },
-                    // refinement samples a plan view at half-pixel spacing (centres and
-                    // corners): the level whose cells are that, the DEM's relief filtered
-                    // to the lattice (the bumps are what refinement measures)
-                    samples_per_px: match settings.output.refine {
-                        Some(_) if plan => 2,
-                        _ => settings.output.supersample.value * if plan { 1 } else { 2 },
+                // refinement samples a plan view at half-pixel spacing (centres and
+                // corners): the level whose cells are that, the DEM's relief filtered to
+                // the lattice (the bumps are what refinement measures)
+                let samples_per_px = match settings.output.refine {
+                    Some(_) if plan => 2,
+                    _ => settings.output.supersample.value * if plan { 1 } else { 2 },
+                };
+                match settings.output.dem_grid {
+                    Some(g) => LevelChoice::Grid {
+                        within: g.within,
+                        samples_per_px,
+                    },
+                    None => LevelChoice::Fit {
+                        width_px: w,
+                        // perspective views are 4:3 unless sized
+                        height_px: if perspective && h == 0 { (w * 3).div_ceil(4) } else { h },
+                        samples_per_px,
                     },
                 }
             }
@@ -352,6 +359,8 @@ pub struct BuiltSurface {
     pub surface: Surface,
     /// The camera with the image size.
     pub camera: Camera,
+    /// The DEM grid the camera's pixels are, for a GeoTIFF on it.
+    pub dem_grid: Option<crate::dem_grid::DemGrid>,
     /// Texels of the data-colour grid.
     pub color_grid: (usize, usize),
     /// The DEM's level as read, for a heightfield surface.
@@ -415,6 +424,7 @@ pub fn build_surface(
     Ok(BuiltSurface {
         surface,
         camera,
+        dem_grid: None,
         color_grid: (1024, 1024),
         dem_read: None,
     })
@@ -471,7 +481,14 @@ fn dem_surface(
         ));
     }
     let half = glam::Vec3::new(0.5 * hf.dx, 0.0, 0.5 * hf.dy);
-    let camera = build_camera(settings, (lo - half, hi + half))?;
+    let dem_grid = settings
+        .output
+        .dem_grid
+        .and_then(|r| crate::dem_grid::DemGrid::of(&hf, read.full_cells, r.within));
+    let camera = match &dem_grid {
+        Some(g) => g.camera(&hf),
+        None => build_camera(settings, (lo - half, hi + half))?,
+    };
     let max_side = dem_mesh_side(settings, &camera);
     let t1 = Instant::now();
     let max_t = settings.maps.max_texels;
@@ -491,6 +508,7 @@ fn dem_surface(
     Ok(BuiltSurface {
         surface,
         camera,
+        dem_grid,
         color_grid,
         dem_read: Some(read),
     })

@@ -99,11 +99,49 @@ pub enum LevelChoice {
         /// Samples per pixel along an axis.
         samples_per_px: u32,
     },
+    /// The coarsest level whose cells are no larger than a sample of the image on the
+    /// raster's own grid decimated by [`grid_factor`] (`within` its argument), with
+    /// `samples_per_px` samples per pixel along each axis.
+    Grid {
+        /// The size the decimated grid must fit (height 0: width only); `None`: the grid
+        /// itself, decimated only past [`crate::camera::MAX_IMAGE_SIDE`].
+        within: Option<(u32, u32)>,
+        /// Samples per pixel along an axis.
+        samples_per_px: u32,
+    },
+}
+
+/// Full-resolution cells per output pixel (along each axis) of an image on the grid of a
+/// `cells.0 x cells.1` raster: the smallest integer whose decimated grid (the cells
+/// divided by it, rounded up) fits `within` (a height of 0: the width only), and every
+/// side within [`crate::camera::MAX_IMAGE_SIDE`].
+pub fn grid_factor(cells: (usize, usize), within: Option<(u32, u32)>) -> u32 {
+    let side = crate::camera::MAX_IMAGE_SIDE as usize;
+    let (w, h) = (cells.0.max(1), cells.1.max(1));
+    let fit = |n: usize, m: usize| n.div_ceil(m.max(1));
+    let mut f = fit(w, side).max(fit(h, side));
+    if let Some((mw, mh)) = within {
+        f = f.max(fit(w, mw as usize));
+        if mh > 0 {
+            f = f.max(fit(h, mh as usize));
+        }
+    }
+    f.clamp(1, u32::MAX as usize) as u32
 }
 
 impl Default for LevelChoice {
     fn default() -> Self {
         LevelChoice::Fixed(0)
+    }
+}
+
+/// The coarsest level whose cells are no larger than a sample, for `per_cell` samples
+/// per full-resolution cell along an axis.
+fn level_for_samples_per_cell(per_cell: f64) -> u32 {
+    if per_cell >= 1.0 {
+        0
+    } else {
+        ((1.0 / per_cell).log2().floor() as u32).min(MAX_LEVEL)
     }
 }
 
@@ -126,11 +164,11 @@ impl LevelChoice {
                 };
                 // samples per cell along the axis that limits the framing
                 let per_cell = (iw / w).min(ih / h) * samples_per_px.max(1) as f64;
-                if per_cell >= 1.0 {
-                    0
-                } else {
-                    ((1.0 / per_cell).log2().floor() as u32).min(MAX_LEVEL)
-                }
+                level_for_samples_per_cell(per_cell)
+            }
+            LevelChoice::Grid { within, samples_per_px } => {
+                let f = grid_factor((width, height), within);
+                level_for_samples_per_cell(samples_per_px.max(1) as f64 / f as f64)
             }
         };
         // keep at least 2 x 2 cells

@@ -5,6 +5,7 @@
 //! nodata and non-finite cells as NaN, plus the georeference when the file has one.
 
 mod asc;
+pub mod cog;
 pub mod crs;
 mod geotiff;
 mod hgt;

@@ -1,9 +1,8 @@
 //! A minimal GeoTIFF writer (classic little-endian TIFF). [`encode`]: one band, strips or
 //! tiles, uncompressed, LZW or Deflate, optional horizontal predictor, georeference and
 //! GDAL nodata tags, for tests and tools that need rasters with known values.
-//! [`StripWriter`]: an interleaved 8-bit or float image (plan views) with an affine
-//! georeference and the source's CRS keys, written band by band in Deflate strips
-//! compressed on every core.
+//! The IFD pieces [`crate::raster::cog`] writes georeferenced images with (an affine
+//! georeference and the source's CRS keys).
 
 use std::io::Write;
 
@@ -66,14 +65,14 @@ impl Default for TiffSpec {
     }
 }
 
-struct Entry {
+pub(super) struct Entry {
     tag: u16,
     kind: u16,
     count: u32,
     data: Vec<u8>,
 }
 
-fn shorts(tag: u16, v: &[u16]) -> Entry {
+pub(super) fn shorts(tag: u16, v: &[u16]) -> Entry {
     Entry {
         tag,
         kind: 3,
@@ -81,7 +80,7 @@ fn shorts(tag: u16, v: &[u16]) -> Entry {
         data: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
     }
 }
-fn longs(tag: u16, v: &[u32]) -> Entry {
+pub(super) fn longs(tag: u16, v: &[u32]) -> Entry {
     Entry {
         tag,
         kind: 4,
@@ -247,7 +246,7 @@ fn assemble(chunks: &[Vec<u8>], e: Vec<Entry>, chunk_tags: (u16, u16)) -> Vec<u8
 
 /// The IFD of entries `e` plus the chunk offsets and byte counts (their tags, values),
 /// placed at `ifd_offset`, with the values that do not fit an entry after it.
-fn ifd_bytes(mut e: Vec<Entry>, chunks: ((u16, u16), &[u32], &[u32]), ifd_offset: usize) -> Vec<u8> {
+pub(super) fn ifd_bytes(mut e: Vec<Entry>, chunks: ((u16, u16), &[u32], &[u32]), ifd_offset: usize) -> Vec<u8> {
     let ((offset_tag, count_tag), offsets, counts) = chunks;
     e.push(longs(offset_tag, offsets));
     e.push(longs(count_tag, counts));
@@ -316,27 +315,16 @@ fn area_directory(dir: &[u16]) -> Vec<u16> {
     out
 }
 
-/// Rows per strip for rows of `row_bytes`: strips of about 1 MiB.
-fn rows_per_strip_for(row_bytes: usize, height: usize) -> usize {
-    ((1 << 20) / row_bytes.max(1)).clamp(1, height.max(1))
-}
-
-/// One strip, Deflate (zlib) at the fast level.
-fn deflate_strip(strip: &[u8]) -> Vec<u8> {
-    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-    e.write_all(strip).expect("in-memory write");
-    e.finish().expect("in-memory write")
-}
-
-/// The IFD entries of a `width x height` image of `samples` samples of `(bits, format)`
-/// in Deflate strips of `rows_per_strip` rows, the last sample alpha when `alpha`, with
-/// `geo`'s georeference (all but the strip offsets and counts).
-fn pixel_entries(
+/// The IFD entries of a `width x height` image of `samples` samples of `(bits, format)`,
+/// Deflate, in strips of `rows_per_strip` rows (`None`: tiles, whose tags the caller
+/// adds), the last sample alpha when `alpha`, with `geo`'s georeference (all but the
+/// chunks' offsets and counts).
+pub(super) fn pixel_entries(
     width: usize,
     height: usize,
     samples: usize,
     (bits, fmt): (u16, u16),
-    rows_per_strip: usize,
+    rows_per_strip: Option<usize>,
     alpha: bool,
     geo: Option<&GeoTags>,
 ) -> Vec<Entry> {
@@ -348,10 +336,12 @@ fn pixel_entries(
         shorts(259, &[8]),
         shorts(262, &[photometric]),
         shorts(277, &[samples as u16]),
-        longs(278, &[rows_per_strip as u32]),
         shorts(284, &[1]),
         shorts(339, &vec![fmt; samples]),
     ];
+    if let Some(rows) = rows_per_strip {
+        e.push(longs(278, &[rows as u32]));
+    }
     let colour = if photometric == 2 { 3 } else { 1 };
     if samples > colour {
         // the extra samples: unassociated alpha last, the others unspecified
@@ -402,7 +392,7 @@ pub enum SampleType {
 
 impl SampleType {
     /// (BitsPerSample, SampleFormat).
-    fn tags(self) -> (u16, u16) {
+    pub(super) fn tags(self) -> (u16, u16) {
         match self {
             SampleType::U8 => (8, 1),
             SampleType::F32 => (32, 3),
@@ -410,164 +400,7 @@ impl SampleType {
     }
 
     /// Bytes a sample.
-    fn bytes(self) -> usize {
+    pub(super) fn bytes(self) -> usize {
         self.tags().0 as usize / 8
-    }
-}
-
-/// A TIFF written strip by strip as its rows arrive, so the whole image never has to be
-/// in memory: the header first, each band of rows compressed (strips on every core) and
-/// written, the IFD last. Classic TIFF: it fails past 4 GiB.
-pub struct StripWriter<W: Write + std::io::Seek> {
-    out: W,
-    width: usize,
-    height: usize,
-    samples: usize,
-    sample_type: SampleType,
-    alpha: bool,
-    geo: Option<GeoTags>,
-    rows_per_strip: usize,
-    offsets: Vec<u32>,
-    counts: Vec<u32>,
-    pos: u64,
-    rows: usize,
-}
-
-impl<W: Write + std::io::Seek> StripWriter<W> {
-    /// Starts a `width x height` image of `samples` samples of `sample_type` a pixel
-    /// (the last alpha when `alpha`) with `geo`'s georeference, writing its header to
-    /// `out`.
-    pub fn new(
-        mut out: W,
-        (width, height): (usize, usize),
-        (samples, sample_type): (usize, SampleType),
-        alpha: bool,
-        geo: Option<&GeoTags>,
-    ) -> std::io::Result<StripWriter<W>> {
-        out.write_all(b"II*\0\0\0\0\0")?;
-        Ok(StripWriter {
-            out,
-            width,
-            height,
-            samples,
-            sample_type,
-            alpha,
-            geo: geo.cloned(),
-            rows_per_strip: rows_per_strip_for(width * samples * sample_type.bytes(), height),
-            offsets: Vec::new(),
-            counts: Vec::new(),
-            pos: 8,
-            rows: 0,
-        })
-    }
-
-    /// Rows per strip: bands given to [`StripWriter::write_rows`] hold a whole number of
-    /// strips (but the last).
-    pub fn rows_per_strip(&self) -> usize {
-        self.rows_per_strip
-    }
-
-    /// Compresses and writes the next rows (`width * samples` samples each, as bytes):
-    /// whole strips, except for the image's last rows.
-    pub fn write_rows(&mut self, bytes: &[u8]) -> Result<(), String> {
-        use rayon::prelude::*;
-        let row_bytes = self.width * self.samples * self.sample_type.bytes();
-        let rows = bytes.len() / row_bytes.max(1);
-        if bytes.len() != rows * row_bytes || self.rows + rows > self.height {
-            return Err(format!(
-                "{} bytes do not continue a {} x {} image",
-                bytes.len(),
-                self.width,
-                self.height
-            ));
-        }
-        if !rows.is_multiple_of(self.rows_per_strip) && self.rows + rows != self.height {
-            return Err(format!("{rows} rows are not whole strips of {}", self.rows_per_strip));
-        }
-        let strips: Vec<Vec<u8>> = bytes
-            .par_chunks(row_bytes * self.rows_per_strip)
-            .map(deflate_strip)
-            .collect();
-        for s in strips {
-            let padded = s.len() as u64 + (s.len() % 2) as u64;
-            if self.pos + padded > (u32::MAX as u64) - (1 << 20) {
-                return Err(format!("{} bytes is over classic TIFF's 4 GiB", self.pos + padded));
-            }
-            self.out.write_all(&s).map_err(|e| e.to_string())?;
-            if s.len() % 2 == 1 {
-                self.out.write_all(&[0]).map_err(|e| e.to_string())?;
-            }
-            self.offsets.push(self.pos as u32);
-            self.counts.push(s.len() as u32);
-            self.pos += padded;
-        }
-        self.rows += rows;
-        Ok(())
-    }
-
-    /// Writes the IFD after the last strip and points the header at it; every row must
-    /// have been written.
-    pub fn finish(mut self) -> Result<W, String> {
-        if self.rows != self.height {
-            return Err(format!("{} of {} rows written", self.rows, self.height));
-        }
-        let e = pixel_entries(
-            self.width,
-            self.height,
-            self.samples,
-            self.sample_type.tags(),
-            self.rows_per_strip,
-            self.alpha,
-            self.geo.as_ref(),
-        );
-        let io = |e: std::io::Error| e.to_string();
-        self.out
-            .write_all(&ifd_bytes(
-                e,
-                ((273, 279), &self.offsets, &self.counts),
-                self.pos as usize,
-            ))
-            .map_err(io)?;
-        self.out.seek(std::io::SeekFrom::Start(4)).map_err(io)?;
-        self.out.write_all(&(self.pos as u32).to_le_bytes()).map_err(io)?;
-        self.out.flush().map_err(io)?;
-        Ok(self.out)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn strips_written_band_by_band_read_back_as_the_image() {
-        // rows of 300 000 bytes: 3 rows a strip, 10 rows in all (the last strip short)
-        let (w, h) = (75_000usize, 10usize);
-        let rgba: Vec<u8> = (0..w * h * 4).map(|i| ((i * 7919) % 251) as u8).collect();
-        let rgba_writer = || {
-            StripWriter::new(
-                std::io::Cursor::new(Vec::new()),
-                (w, h),
-                (4, SampleType::U8),
-                true,
-                None,
-            )
-            .unwrap()
-        };
-        let mut tif = rgba_writer();
-        assert_eq!(tif.rows_per_strip(), 3);
-        assert!(tif.write_rows(&rgba[..2 * w * 4]).is_err(), "not whole strips");
-        for band in rgba.chunks(6 * w * 4) {
-            tif.write_rows(band).unwrap();
-        }
-        let bytes = tif.finish().unwrap().into_inner();
-        let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(bytes)).unwrap();
-        assert_eq!(dec.dimensions().unwrap(), (w as u32, h as u32));
-        match dec.read_image().unwrap() {
-            tiff::decoder::DecodingResult::U8(v) => assert!(v == rgba, "pixels differ"),
-            other => panic!("{other:?}"),
-        }
-        let short = rgba_writer();
-        assert!(short.finish().is_err(), "missing rows are an error");
     }
 }

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 
 use glam::Vec3;
 
-pub use flags::{Flags, Purpose};
+pub use flags::{Flags, Purpose, ViewFlag};
 pub use origin::{Chosen, Origin};
 
 use crate::colormap::ColorMap;
@@ -73,6 +73,9 @@ pub struct Settings {
     pub surface: SurfaceSettings,
     /// The data layers.
     pub layers: Layers,
+    /// Layers `--layer` adds, joined to `layers` when the surface is loaded
+    /// (`crate::pipeline::build`: their sigmas picked there where not given).
+    pub added_layers: Vec<AddedLayer>,
     /// How the perturbation maps are made.
     pub maps: MapSettings,
     /// The Phong (or Cook–Torrance) parameters where no data drives them.
@@ -210,6 +213,17 @@ pub struct LayerSettings {
     pub modulation: Modulation,
     /// The data's units (given, or the DEM-derived source's own; empty: unknown).
     pub units: String,
+}
+
+/// A layer `--layer` adds.
+#[derive(Clone, Debug)]
+pub struct AddedLayer {
+    /// The layer, checked (a placeholder sigma when `auto_sigma`).
+    pub layer: LayerSettings,
+    /// True when the flag gave no sigma: one is picked once the surface is loaded.
+    pub auto_sigma: bool,
+    /// The flag as given, for messages.
+    pub text: String,
 }
 
 impl LayerSettings {
@@ -376,6 +390,13 @@ impl CameraSettings {
         self.projection == ProjectionKind::Orthographic && self.elevation >= 89.0
     }
 
+    /// True when the view looks straight down (not merely within a degree) with north
+    /// up: the plan view whose image can be the DEM's own grid.
+    pub fn north_up(&self) -> bool {
+        let turn = (self.azimuth - 180.0).rem_euclid(360.0);
+        self.elevation >= 90.0 - 1e-4 && !(1e-4..=360.0 - 1e-4).contains(&turn)
+    }
+
     /// True when the scene places the camera (eye, target or view height), which may zoom
     /// in anywhere: a DEM is then read at full resolution.
     pub fn placed(&self) -> bool {
@@ -403,6 +424,18 @@ pub struct OutputSettings {
     pub spots: Option<PathBuf>,
     /// How 8-bit images show a terrain's relief.
     pub contrast: crate::display::Contrast,
+    /// A GeoTIFF plan view of a DEM, north up and framed by drape: the image is the DEM's
+    /// own grid (or an integer decimation of it), not `size` ([`crate::dem_grid::DemGrid`]).
+    pub dem_grid: Option<DemGridRequest>,
+}
+
+/// What a GeoTIFF on the DEM's grid was asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DemGridRequest {
+    /// The size given (`--size` or `output.size`; a height of 0: width only): the
+    /// smallest integer decimation of the grid that fits it; `None`: the grid itself
+    /// (decimated only past the largest image side).
+    pub within: Option<(u32, u32)>,
 }
 
 /// `[perturbation]` resolved.

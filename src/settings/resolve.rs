@@ -9,8 +9,8 @@ use glam::Vec3;
 
 use super::origin::{Chosen, Origin, Origins};
 use super::{
-    CameraSettings, DemFile, Flags, Limits, MapSettings, OutputSettings, Purpose, Settings, ShapeSettings, SurfaceKind,
-    SurfaceSettings, CELL_RANGE_M, MAX_EXAGGERATION, MAX_SAMPLES, MAX_SUPERSAMPLE,
+    CameraSettings, DemFile, DemGridRequest, Flags, Limits, MapSettings, OutputSettings, Purpose, Settings,
+    ShapeSettings, SurfaceKind, SurfaceSettings, CELL_RANGE_M, MAX_EXAGGERATION, MAX_SAMPLES, MAX_SUPERSAMPLE,
 };
 use crate::camera::MAX_IMAGE_SIDE;
 use crate::error::{Error, Result};
@@ -109,10 +109,15 @@ impl Settings {
         let surface = r.surface(quality)?;
         let mesh = surface.is_mesh();
         let layers = r.layers()?;
+        let added_layers = r.added_layers(layers.list().len())?;
         let maps = r.maps()?;
         let (material, color, vary, lights) = r.shading()?;
         let camera = r.camera(mesh)?;
-        let output = r.output(mesh)?;
+        let mut output = r.output(mesh)?;
+        // a GeoTIFF of a north-up plan view the scene does not place: on the DEM's grid
+        if !(camera.straight_down() && camera.north_up() && !camera.placed() && flags.purpose == Purpose::Image) {
+            output.dem_grid = None;
+        }
         let limits = Limits {
             max_memory: flags.max_memory,
             max_samples: flags.max_samples.unwrap_or(MAX_SAMPLES),
@@ -125,6 +130,7 @@ impl Settings {
             quality,
             surface,
             layers,
+            added_layers,
             maps,
             material,
             color,
@@ -379,18 +385,30 @@ impl Resolver<'_> {
 
     /// `[camera]`, defaults following the surface: a DEM in plan view, a mesh from a
     /// three-quarter perspective.
-    fn camera(&self, mesh: bool) -> Result<CameraSettings> {
-        let c = &self.scene.spec.camera;
+    fn camera(&mut self, mesh: bool) -> Result<CameraSettings> {
+        let (scene, flags) = (self.scene, self.flags);
+        let c = &scene.spec.camera;
         let at = |k: &str| key!["camera", k];
         let default = if mesh {
             ProjectionKind::Perspective
         } else {
             ProjectionKind::Orthographic
         };
-        let projection = c.projection.unwrap_or(default);
+        // --view frames the view it names over the scene's camera (its eye, target and
+        // view height dropped)
+        let view = flags.view.unwrap_or_default();
+        let projection = self
+            .pick(&at("projection"), view.projection, "--view", c.projection)
+            .unwrap_or(default);
         let perspective = projection == ProjectionKind::Perspective;
-        let azimuth = c.azimuth.unwrap_or(if mesh { 160.0 } else { 180.0 });
-        let elevation = c.elevation.unwrap_or(if mesh {
+        let scene_angle = |a: Option<f32>| a.map(f64::from);
+        let azimuth = self
+            .pick(&at("azimuth"), view.azimuth, "--view", scene_angle(c.azimuth))
+            .map_or(if mesh { 160.0 } else { 180.0 }, |a| a as f32);
+        let elevation = self
+            .pick(&at("elevation"), view.elevation, "--view", scene_angle(c.elevation))
+            .map(|e| e as f32);
+        let elevation = elevation.unwrap_or(if mesh {
             20.0
         } else if perspective {
             35.0
@@ -430,6 +448,7 @@ impl Resolver<'_> {
         };
         let (eye, target, up) = (point("eye", c.eye)?, point("target", c.target)?, point("up", c.up)?);
         let eye_target = match (eye, target) {
+            _ if flags.view.is_some() => None,
             (Some(e), Some(t)) if (e - t).length_squared() == 0.0 => {
                 return Err(self.error(&at("eye"), "eye and target must differ"))
             }
@@ -449,7 +468,7 @@ impl Resolver<'_> {
             margin,
             eye_target,
             up,
-            view_height: c.view_height,
+            view_height: if flags.view.is_some() { None } else { c.view_height },
         })
     }
 
@@ -457,14 +476,13 @@ impl Resolver<'_> {
     fn output(&mut self, mesh: bool) -> Result<OutputSettings> {
         let (scene, flags) = (self.scene, self.flags);
         let o = &scene.spec.output;
-        let size = self
-            .pick(
-                &key!["output", "size"],
-                flags.size,
-                "--size",
-                o.size.map(|[w, h]| (w, h)),
-            )
-            .unwrap_or((1024, 0));
+        let given_size = self.pick(
+            &key!["output", "size"],
+            flags.size,
+            "--size",
+            o.size.map(|[w, h]| (w, h)),
+        );
+        let size = given_size.unwrap_or((1024, 0));
         let (w, h) = size;
         if w == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
             return Err(self.error(
@@ -494,7 +512,7 @@ impl Resolver<'_> {
             let suffix = if aov == Aov::Normal { "_normal.exr" } else { ".png" };
             PathBuf::from("out").join(format!("{}{suffix}", scene.source.name))
         });
-        crate::output::kind_for(&path)?;
+        let on_grid = !mesh && crate::output::kind_for(&path)? == crate::output::ImageKind::GeoTiff;
         let legend = self
             .pick(
                 &key!["legend", "place"],
@@ -551,6 +569,7 @@ impl Resolver<'_> {
             refine: None,
             aov,
             legend,
+            dem_grid: on_grid.then_some(DemGridRequest { within: given_size }),
         })
     }
 }

@@ -80,6 +80,71 @@ impl Resolver<'_> {
         Ok(Layers::Given(layers))
     }
 
+    /// The layers `--layer` adds (their keys `layers[first + j]`, named by the flag in
+    /// errors), checked as a scene's are; a sigma not given is a placeholder until the
+    /// surface is loaded.
+    pub(super) fn added_layers(&mut self, first: usize) -> Result<Vec<super::AddedLayer>> {
+        use super::flags::LayerFlagSource;
+        let flags = self.flags;
+        let mut out = Vec::new();
+        for (j, f) in flags.layers.iter().enumerate() {
+            let at = key!["layers", first + j];
+            for k in [
+                "",
+                "name",
+                "source",
+                "path",
+                "sigma",
+                "spacing",
+                "relief",
+                "truncate",
+                "map",
+                "modulation",
+                "units",
+            ] {
+                let key = if k.is_empty() { at.to_vec() } else { sub(&at, k) };
+                self.origins.set(&key, super::origin::Origin::Flag("--layer"));
+            }
+            let (source, path) = match &f.source {
+                LayerFlagSource::Field(k) => (*k, None),
+                LayerFlagSource::Raster(p) => (SourceKind::Raster, Some(p.clone())),
+            };
+            let spec = LayerSpec {
+                name: Some(f.name.clone()),
+                source,
+                path,
+                crs: None,
+                classes: None,
+                resample: None,
+                warp: None,
+                angle: None,
+                center: None,
+                at: None,
+                low: None,
+                high: None,
+                value: None,
+                // a placeholder until the surface's size picks one (build)
+                sigma: f.sigma.unwrap_or(1.0),
+                spacing: None,
+                jitter: None,
+                relief: None,
+                seed: None,
+                gain: None,
+                truncate: None,
+                map: Default::default(),
+                modulation: None,
+                units: None,
+            };
+            let layer = self.layer(&at, first + j, &spec)?;
+            out.push(super::AddedLayer {
+                layer,
+                auto_sigma: f.sigma.is_none(),
+                text: f.text.clone(),
+            });
+        }
+        Ok(out)
+    }
+
     /// One layer's source, spots, gain, mapping and modulation.
     fn layer(&mut self, at: &[KeyPart], i: usize, s: &LayerSpec) -> Result<LayerSettings> {
         let source = self.source(at, s.source, &SourceFields::of_layer(s))?;
@@ -288,6 +353,7 @@ impl Resolver<'_> {
 }
 
 /// The fields a data source may read, from a layer or a colour.
+#[derive(Default)]
 pub(super) struct SourceFields<'a> {
     path: Option<&'a PathBuf>,
     crs: Option<&'a str>,
@@ -325,13 +391,7 @@ impl<'a> SourceFields<'a> {
             crs: c.crs.as_deref(),
             classes: c.classes.as_ref(),
             resample: c.resample,
-            warp: None,
-            angle: None,
-            center: None,
-            at: None,
-            low: None,
-            high: None,
-            value: None,
+            ..SourceFields::default()
         }
     }
 }

@@ -39,16 +39,41 @@ impl Resolver<'_> {
     /// `[material]` (with its data-driven colour and parameters) and `[lights]`.
     pub(super) fn shading(&mut self) -> Result<(Material, Option<DataColor>, Vary, LightSettings)> {
         let material = self.material()?;
-        let m = &self.scene.spec.material;
+        let scene = self.scene;
+        let m = &scene.spec.material;
+        let at = key!["material", "color"];
+        if self.flags.colormap.is_some() {
+            self.origins
+                .set(&sub(&at, "colormap"), super::origin::Origin::Flag("--colormap"));
+        }
+        // --colormap: the colour's map, over the scene's
+        let with_map = |c: &ColorSpec| match &self.flags.colormap {
+            Some(name) => ColorSpec {
+                colormap: Some(name.clone()),
+                ..c.clone()
+            },
+            None => c.clone(),
+        };
+        let dem = scene.spec.surface.dem.is_some() || self.flags.dem.is_some();
         let color = match &m.color {
             // `--dem FILE` alone gets the default scene's look: colour by elevation in
             // terrain_hue (hue only, lightness left to the shading); `--no-layers` stays a
             // plain grey shaded relief
             None if self.flags.dem.is_some() && !self.flags.no_layers && self.surface_by_flags_alone() => {
-                Some(self.color(&key!["material", "color"], &default_dem_color(), "Od")?)
+                Some(self.color(&at, &with_map(&default_dem_color()), "Od")?)
+            }
+            // a colour map asked for with no colour: a DEM by elevation, a mesh refused
+            None if self.flags.colormap.is_some() && dem && self.flags.mesh.is_none() => {
+                Some(self.color(&at, &with_map(&default_dem_color()), "Od")?)
+            }
+            None if self.flags.colormap.is_some() => {
+                return Err(self.error(
+                    &sub(&at, "colormap"),
+                    "nothing here is coloured from data (a mesh has no elevation to colour by): give material.color in a scene",
+                ))
             }
             None => None,
-            Some(c) => Some(self.color(&key!["material", "color"], c, "Od")?),
+            Some(c) => Some(self.color(&at, &with_map(c), "Od")?),
         };
         let vary = match &m.vary {
             None => Vary::default(),
@@ -197,12 +222,32 @@ impl Resolver<'_> {
 
     /// `[lights]`: the ambient light and the directional lights (default: above the
     /// viewer and to its right), each a direction in view space or a sun on the ground.
-    fn lights(&self) -> Result<LightSettings> {
+    fn lights(&mut self) -> Result<LightSettings> {
         let l = &self.scene.spec.lights;
         let ambient = match l.ambient {
             Some(a) => self.vector(&key!["lights", "ambient"], a, 0.0..=1e6, "finite intensities >= 0")?,
             None => Vec3::ONE,
         };
+        if !self.flags.suns.is_empty() {
+            // --sun: suns on the ground instead of the scene's or the default lights
+            self.origins
+                .set(&key!["lights", "directional"], super::origin::Origin::Flag("--sun"));
+            return Ok(LightSettings {
+                ambient,
+                directional: self
+                    .flags
+                    .suns
+                    .iter()
+                    .map(|&(azimuth, altitude)| DirectionalLight {
+                        toward: LightDirection::Sun {
+                            azimuth: azimuth as f32,
+                            altitude: altitude as f32,
+                        },
+                        intensity: Vec3::splat(DEFAULT_LIGHT_INTENSITY),
+                    })
+                    .collect(),
+            });
+        }
         let Some(list) = &l.directional else {
             return Ok(LightSettings {
                 ambient,

@@ -202,7 +202,7 @@ fn readable_zooms(
         notes.push(format!(
             "layer {:?}: sigma {} m is, in pixels by zoom, {}",
             l.name,
-            l.spots.sigma,
+            crate::numbers::rounded(l.spots.sigma, 4),
             per_zoom.join(", ")
         ));
         if first.is_none() {
@@ -210,7 +210,7 @@ fn readable_zooms(
             warnings.push(format!(
                 "layer {:?}: its spots (sigma {} m) are {:.2} px at zoom {}, the deepest asked for, too small to read: they read from zoom {need} (--zoom {}-{need}), or give it a sigma of at least {:.0} m",
                 l.name,
-                l.spots.sigma,
+                crate::numbers::rounded(l.spots.sigma, 4),
                 px(zooms.1),
                 zooms.1,
                 zooms.0,
@@ -331,12 +331,13 @@ impl TileSet {
             let (field, _) = crate::pipeline::layer_field(&prepared.settings, &prepared.surface, i)?;
             let key = prepared.keys[i].clone();
             notes.push(format!(
-                "layer {:?}: sigma {} m, truncated at {} sigma, data {:.4} .. {:.4} over the whole DEM (level {} of it) for every tile",
+                "layer {:?}: sigma {} m, truncated at {} sigma, data {} .. {}{} over the whole DEM (level {} of it) for every tile",
                 key.name,
-                key.spots.sigma,
+                crate::numbers::rounded(key.spots.sigma, 4),
                 key.spots.truncate,
-                key.stats.lo,
-                key.stats.hi,
+                crate::numbers::rounded(key.stats.lo, 4),
+                crate::numbers::rounded(key.stats.hi, 4),
+                if key.units.is_empty() { String::new() } else { format!(" {}", key.units) },
                 hf_level(hf, &dem)
             ));
             layers.push(TileLayer { key, field });

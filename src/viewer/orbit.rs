@@ -62,7 +62,7 @@ impl Orbit {
     pub fn pan(&mut self, d: Vec2, width: u32, height: u32) {
         let cam = self.camera(width, height);
         let scale = match cam.projection {
-            Projection::Orthographic { height } => height / cam.height as f32,
+            Projection::Orthographic { height, .. } => height / cam.height as f32,
             Projection::Perspective { .. } => self.distance / cam.height as f32,
         };
         self.target += (-cam.right * d.x + cam.up * d.y) * scale;
@@ -72,7 +72,7 @@ impl Orbit {
     pub fn zoom(&mut self, lines: f32) {
         let f = 0.9f32.powf(lines);
         match &mut self.projection {
-            Projection::Orthographic { height } => *height *= f,
+            Projection::Orthographic { height, .. } => *height *= f,
             Projection::Perspective { .. } => self.distance *= f,
         }
     }
