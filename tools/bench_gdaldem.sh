@@ -95,7 +95,7 @@ j = json.load(sys.stdin); (x0, dx, _, y0, _, dy) = j["geoTransform"]; (w, h) = j
 print(x0 + dx * w * 3 / 8, y0 + dy * h * 5 / 8, x0 + dx * w * 5 / 8, y0 + dy * h * 3 / 8)')
 gdal_translate -q -of VRT -projwin "$W" "$N" "$E" "$S" "$DEM" "$WORK/window.vrt"
 row gdaldem_window gdaldem hillshade -q -s 111120 "$WORK/window.vrt" "$WORK/hillshade_window.tif"
-row plan_window $R --dem "$DEM" --window="$W,$S,$E,$N" --no-layers --size "$((SIDE / 4))x$((SIDE / 4))" -o "$WORK/plan_window.tif"
+row plan_window $R --dem "$DEM" --window="$W,$S,$E,$N" --no-layers -o "$WORK/plan_window.tif"
 ratio "plan, no layers, GeoTIFF / gdaldem" plan_nolayers_tif gdaldem
 ratio "plan, no layers, GeoTIFF / gdaldem Deflate" plan_nolayers_tif gdaldem_deflate
 ratio "plan, no layers, COG / gdaldem COG" plan_nolayers_tif gdaldem_cog

@@ -36,6 +36,18 @@ def _path(p: Optional[PathLike]) -> Optional[str]:
     return None if p is None else os.fspath(p)
 
 
+Sun = Tuple[float, float]
+
+
+def _suns(sun: Union[None, Sun, Sequence[Sun]]) -> Optional[list]:
+    """One ``(azimuth, altitude)`` pair or a list of them, as a list."""
+    if sun is None:
+        return None
+    if len(sun) == 2 and all(isinstance(v, (int, float)) for v in sun):  # type: ignore[arg-type]
+        return [tuple(float(v) for v in sun)]  # type: ignore[union-attr]
+    return [tuple(float(v) for v in s) for s in sun]  # type: ignore[union-attr]
+
+
 def render(
     scene: Optional[PathLike] = None,
     *,
@@ -43,7 +55,12 @@ def render(
     size: Optional[Tuple[int, int]] = None,
     supersample: Optional[int] = None,
     no_layers: bool = False,
-    backend: str = "cpu",
+    backend: str = "auto",
+    quality: Optional[str] = None,
+    colormap: Optional[str] = None,
+    sun: Union[None, Sun, Sequence[Sun]] = None,
+    view: Optional[str] = None,
+    layers: Optional[Sequence[str]] = None,
 ) -> np.ndarray:
     """Render a scene to an image.
 
@@ -53,12 +70,29 @@ def render(
     :param size: ``(width, height)`` pixels; a height of 0 follows the surface's aspect.
     :param supersample: samples per pixel along each axis.
     :param no_layers: a plain shaded relief.
-    :param backend: ``"cpu"``, ``"gpu"`` (wgpu; an error without an adapter) or ``"auto"``.
+    :param backend: ``"auto"`` (the command line's default: the CPU's plan kernel for a
+        plan view of a DEM, else a hardware GPU when there is one), ``"cpu"`` or ``"gpu"``.
+    :param quality: ``"draft"``, ``"balanced"`` (the default), ``"exact"`` or ``"fixed"``.
+    :param colormap: the data colour's map (a DEM with no colour is coloured by elevation).
+    :param sun: ``(azimuth, altitude)`` degrees, or a list of them: suns instead of the
+        scene's lights.
+    :param view: ``"plan"``, ``"oblique"`` or ``"perspective"``, optionally ``",AZ,EL"``.
+    :param layers: layers to add, each ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it.
     :returns: ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input or a failed render, with drape's message.
     """
     return _drape.render(
-        _path(scene), dem=_path(dem), size=size, supersample=supersample, no_layers=no_layers, backend=backend
+        _path(scene),
+        dem=_path(dem),
+        size=size,
+        supersample=supersample,
+        no_layers=no_layers,
+        backend=backend,
+        quality=quality,
+        colormap=colormap,
+        sun=_suns(sun),
+        view=view,
+        layers=None if layers is None else list(layers),
     )
 
 
@@ -72,8 +106,14 @@ def render_array(
     size: Optional[Tuple[int, int]] = None,
     supersample: Optional[int] = None,
     no_layers: bool = False,
+    backend: str = "auto",
+    quality: Optional[str] = None,
+    colormap: Optional[str] = None,
+    sun: Union[None, Sun, Sequence[Sun]] = None,
+    view: Optional[str] = None,
+    layers: Optional[Sequence[str]] = None,
 ) -> np.ndarray:
-    """Render an elevation array.
+    """Render an elevation array (the look keywords as :func:`render` takes them).
 
     :param elevation: ``(rows, columns)`` elevations in metres, row 0 north; NaN where there
         is no data.
@@ -100,6 +140,12 @@ def render_array(
         size=size,
         supersample=supersample,
         no_layers=no_layers,
+        backend=backend,
+        quality=quality,
+        colormap=colormap,
+        sun=_suns(sun),
+        view=view,
+        layers=None if layers is None else list(layers),
     )
 
 

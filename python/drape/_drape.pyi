@@ -16,7 +16,12 @@ def render(
     size: Optional[Tuple[int, int]] = None,
     supersample: Optional[int] = None,
     no_layers: bool = False,
-    backend: str = "cpu",
+    backend: str = "auto",
+    quality: Optional[str] = None,
+    colormap: Optional[str] = None,
+    sun: Optional[List[Tuple[float, float]]] = None,
+    view: Optional[str] = None,
+    layers: Optional[List[str]] = None,
 ) -> np.ndarray: ...
 def render_array(
     elevation: np.ndarray,
@@ -28,6 +33,12 @@ def render_array(
     size: Optional[Tuple[int, int]] = None,
     supersample: Optional[int] = None,
     no_layers: bool = False,
+    backend: str = "auto",
+    quality: Optional[str] = None,
+    colormap: Optional[str] = None,
+    sun: Optional[List[Tuple[float, float]]] = None,
+    view: Optional[str] = None,
+    layers: Optional[List[str]] = None,
 ) -> np.ndarray: ...
 def legend(scene: Optional[str] = None, *, dem: Optional[str] = None, no_layers: bool = False) -> Optional[np.ndarray]: ...
 

@@ -75,10 +75,59 @@ fn flags(dem: Option<PathBuf>, size: Option<(u32, u32)>, supersample: Option<u32
     }
 }
 
+/// The look keyword arguments, as the command line's flags (`--quality`, `--colormap`,
+/// `--sun`, `--view`, `--layer`) take them.
+#[derive(Default)]
+struct Look {
+    quality: Option<String>,
+    colormap: Option<String>,
+    sun: Option<Vec<(f64, f64)>>,
+    view: Option<String>,
+    layers: Option<Vec<String>>,
+}
+
+impl Look {
+    /// These over `flags`, each parsed and checked as the command line's flag is (an
+    /// error names the keyword).
+    fn over(self, flags: Flags) -> Result<Flags, drape::Error> {
+        use drape::settings::flags::{parse_sun, LayerFlag};
+        let usage = |kw: &str, m: String| drape::Error::Usage(format!("{kw}=: {m}"));
+        let quality = match &self.quality {
+            Some(q) => Some(choice::<drape::model::Quality>(q)?),
+            None => None,
+        };
+        let suns = self
+            .sun
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(az, alt)| parse_sun(&format!("{az},{alt}")).map_err(|m| usage("sun", m)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let view = match &self.view {
+            Some(v) => Some(drape::settings::ViewFlag::parse(v).map_err(|m| usage("view", m))?),
+            None => None,
+        };
+        let layers = self
+            .layers
+            .unwrap_or_default()
+            .iter()
+            .map(|l| LayerFlag::parse(l).map_err(|m| usage("layers", m)))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Flags {
+            quality: quality.or(flags.quality),
+            colormap: self.colormap,
+            suns,
+            view,
+            layers,
+            ..flags
+        })
+    }
+}
+
 /// Renders a scene file (or the DEM `dem` with default layers, or the embedded default
 /// scene) to a `(height, width, 4)` uint8 sRGB RGBA array (alpha: terrain coverage).
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="cpu"))]
+#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None))]
+#[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
     scene: Option<PathBuf>,
@@ -87,14 +136,24 @@ fn render<'py>(
     supersample: Option<u32>,
     no_layers: bool,
     backend: &str,
+    quality: Option<String>,
+    colormap: Option<String>,
+    sun: Option<Vec<(f64, f64)>>,
+    view: Option<String>,
+    layers: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let look = Look {
+        quality,
+        colormap,
+        sun,
+        view,
+        layers,
+    };
     let (rgba, w, h) = py
         .detach(|| {
             let backend = choice::<Backend>(backend)?;
-            render_rgba(
-                settings(scene.as_ref(), &flags(dem, size, supersample, no_layers))?,
-                backend,
-            )
+            let f = look.over(flags(dem, size, supersample, no_layers))?;
+            render_rgba(settings(scene.as_ref(), &f)?, backend)
         })
         .map_err(py_err)?;
     image_array(py, rgba, w, h)
@@ -105,7 +164,7 @@ fn render<'py>(
 /// cells of `cell_size` metres and no place on the Earth), with a scene's layers or the
 /// default ones, to a `(height, width, 4)` uint8 array.
 #[pyfunction]
-#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false))]
+#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None))]
 #[allow(clippy::too_many_arguments)]
 fn render_array<'py>(
     py: Python<'py>,
@@ -117,7 +176,20 @@ fn render_array<'py>(
     size: Option<(u32, u32)>,
     supersample: Option<u32>,
     no_layers: bool,
+    backend: &str,
+    quality: Option<String>,
+    colormap: Option<String>,
+    sun: Option<Vec<(f64, f64)>>,
+    view: Option<String>,
+    layers: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let look = Look {
+        quality,
+        colormap,
+        sun,
+        view,
+        layers,
+    };
     let a = elevation.as_array();
     let (h, w) = a.dim();
     let values: Vec<f64> = a.iter().copied().collect();
@@ -164,12 +236,12 @@ fn render_array<'py>(
                     Some(p) => LoadedScene::load(p)?,
                     None => LoadedScene::empty("array"),
                 };
-                let f = Flags {
+                let f = look.over(Flags {
                     cell_size,
                     crs: crs.clone(),
                     ..flags(Some(path.clone()), size, supersample, no_layers)
-                };
-                render_rgba(Settings::resolve(&s, &f)?, Backend::Cpu)
+                })?;
+                render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?)
             })();
             // the temporary file is the array: say so in messages
             result.map_err(|e| {

@@ -53,6 +53,25 @@ def main():
     assert a.shape == (120, 160, 4), a.shape
     b = drape.render_array(z.astype(np.float32), cell_size=30.0, size=(160, 0))
     assert b.shape == (120, 160, 4)
+    # the command line's look keywords: the same image as the flags give, errors naming them
+    look = drape.render(scene, size=(120, 0), quality="fixed", colormap="magma", sun=(315, 45), view="plan", layers=["e=elevation:900"])
+    assert look.shape[1] == 120 and look[..., 3].max() == 255, look.shape
+    facts["look_mean"] = float(look[..., :3].mean())
+    plain = drape.render(scene, size=(120, 0), quality="fixed")
+    assert not np.array_equal(look, plain), "the look keywords changed nothing"
+    for kw, needle in [
+        (dict(view="sideways"), "view=:"),
+        (dict(sun=(10, 95)), "sun=:"),
+        (dict(layers=["nothing"]), "layers=:"),
+        (dict(quality="superb"), "superb"),
+        (dict(colormap="nosuch"), "nosuch"),
+    ]:
+        try:
+            drape.render(scene, size=(64, 0), **kw)
+        except drape.DrapeError as e:
+            assert needle in str(e), f"{needle!r} not in {e}"
+        else:
+            raise AssertionError(f"no error for {kw}")
     leg = drape.legend(scene)
     assert leg is not None and leg.shape[2] == 4 and leg.shape[0] > 50
     for call, needle in [
