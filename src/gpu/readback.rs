@@ -94,12 +94,23 @@ pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture) -> Result<Image> 
     })
 }
 
-/// Blocks until the device has finished all submitted work.
+/// Longest a render may keep the device busy before [`wait`] gives up, seconds.
+pub const MAX_WAIT_S: u64 = 1800;
+
+/// Blocks until the device has finished all submitted work, or [`MAX_WAIT_S`] have
+/// passed. wgpu's GL backend caps one wait at about 4.3 s (`glClientWaitSync`'s u32
+/// nanoseconds) whatever the timeout asked for, and a large render on llvmpipe takes
+/// longer: a wait that times out is waited again until the work is done or the limit
+/// is reached.
 pub fn wait(ctx: &GpuContext) -> std::result::Result<(), wgpu::PollError> {
-    ctx.device
-        .poll(wgpu::PollType::Wait {
+    let started = std::time::Instant::now();
+    loop {
+        match ctx.device.poll(wgpu::PollType::Wait {
             submission_index: None,
             timeout: None,
-        })
-        .map(|_| ())
+        }) {
+            Err(wgpu::PollError::Timeout) if started.elapsed().as_secs() < MAX_WAIT_S => continue,
+            r => return r.map(|_| ()),
+        }
+    }
 }

@@ -185,6 +185,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_grid_factor_is_the_smallest_that_fits() {
+        assert_eq!(grid_factor((1201, 1001), None), 1);
+        // past the largest image side: the smallest factor that brings it within
+        assert_eq!(grid_factor((40000, 100), None), 3);
+        // a width only: ceil(1201 / 300) = 5 gives 241 x 201
+        assert_eq!(grid_factor((1201, 1001), Some((300, 0))), 5);
+        // both sides: the height decides
+        assert_eq!(grid_factor((1201, 1001), Some((1000, 100))), 11);
+        // larger than the grid: the grid itself
+        assert_eq!(grid_factor((70, 53), Some((4000, 4000))), 1);
+        // the level for the grid's samples: 4 cells a pixel sampled twice -> level 1
+        let l = LevelChoice::Grid {
+            within: Some((300, 0)),
+            samples_per_px: 2,
+        };
+        assert_eq!(l.choose(1200, 1000), 1);
+    }
+
+    #[test]
     fn block_means_skip_holes_and_keep_partial_edges() {
         // 5 x 3, factor 2 -> 3 x 2
         let n = f32::NAN;
