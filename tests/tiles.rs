@@ -154,7 +154,7 @@ fn tiles_join_without_seams() {
         &utm,
         Flags::default(),
         TileOptions {
-            supersample: 1,
+            supersample: Some(1),
             ..TileOptions::default()
         },
     );
@@ -169,7 +169,7 @@ fn tiles_join_without_seams() {
         Flags::default(),
         TileOptions {
             tile_size: 512,
-            supersample: 1,
+            supersample: Some(1),
             ..TileOptions::default()
         },
     );
@@ -608,4 +608,77 @@ fn a_dem_across_the_antimeridian_keeps_both_halves() {
             .any(|p| p[3] > 0)
     });
     assert!(shown, "no terrain in the western columns");
+}
+
+/// One renderer: a DEM-grid tile at the native zoom (a pixel a cell) is, pixel for pixel,
+/// `drape render`'s plan view of the same cells on the DEM's grid (the plan kernel,
+/// one sample a pixel, no layers, the radiance as computed), the same bytes;
+/// with layers they agree closely (tiles filter the spots from a lattice of nodes, the
+/// render from its maps' texels) and the tile's zoom plan says what it used.
+#[test]
+fn a_grid_tile_is_the_plan_view_of_its_cells() {
+    use drape::display::Contrast;
+    use drape::image::Aov;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let asc = d.join("grid.asc");
+    crate::reproject::write_asc(&asc, (256, 256), 0.0, 0.0, 30.0, terrain, None);
+    let compare = |no_layers: bool| -> (u64, u64, u8, f64) {
+        let flags = Flags {
+            dem: Some(asc.clone()),
+            no_layers,
+            contrast: Some(Contrast::None),
+            output: Some(d.join("plan.tif")),
+            ..Flags::default()
+        };
+        let scene = LoadedScene::embedded_default();
+        let settings = drape::settings::Settings::resolve(&scene, &flags).unwrap();
+        let p = drape::pipeline::build(settings.clone()).unwrap();
+        assert_eq!(
+            (p.camera.width, p.camera.height),
+            (256, 256),
+            "the plan view is on the DEM's grid"
+        );
+        let image = crate::util::render(&p, drape::render::Backend::Cpu);
+        let set = TileSet::open(
+            &settings,
+            &TileOptions {
+                scheme: Some(drape::tiles::SchemeKind::Grid),
+                ..TileOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(matches!(set.scheme, drape::tiles::Scheme::Grid { native: 0 }));
+        let tile = set.render(TileId { z: 0, x: 0, y: 0 }).unwrap();
+        let (mut covered, mut within_one, mut worst, mut sum) = (0u64, 0u64, 0u8, 0u64);
+        for (px, t) in image.pixels.iter().zip(tile.chunks_exact(4)) {
+            let r = drape::output::png_pixel(*px, Aov::Shading);
+            if r[3] == 255 && t[3] == 255 {
+                covered += 1;
+                let diff = (0..3).map(|c| r[c].abs_diff(t[c])).max().unwrap();
+                worst = worst.max(diff);
+                sum += diff as u64;
+                within_one += u64::from(diff <= 1);
+            }
+        }
+        eprintln!(
+            "{}: {covered} pixels covered in both, {within_one} within one level, largest difference {worst}; the tile's plan: {}",
+            if no_layers { "bare" } else { "default layers" },
+            set.zoom_plan(0).describe(&set.layer_names())
+        );
+        (covered, within_one, worst, sum as f64 / covered.max(1) as f64)
+    };
+    let (covered, within_one, worst, _) = compare(true);
+    assert!(covered > 250 * 250, "{covered} pixels covered");
+    assert_eq!(
+        within_one, covered,
+        "bare: every covered pixel within one level (largest {worst})"
+    );
+    assert_eq!(worst, 0, "bare: the same bytes");
+    let (covered, within_one, _, mean) = compare(false);
+    assert!(covered > 250 * 250);
+    assert!(
+        within_one as f64 >= 0.99 * covered as f64 && mean < 0.5,
+        "with layers: {within_one} of {covered} within one level, mean difference {mean:.3} levels"
+    );
 }

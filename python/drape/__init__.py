@@ -163,7 +163,7 @@ def render_tile(
     *,
     dem: Optional[PathLike] = None,
     tile_size: int = 256,
-    supersample: int = 2,
+    supersample: Optional[int] = None,
     scheme: Optional[str] = None,
 ) -> np.ndarray:
     """One map tile ``z/x/y`` (Web Mercator XYZ for a georeferenced DEM, else its own

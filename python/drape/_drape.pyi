@@ -52,7 +52,7 @@ class TilePyramid:
         dem: Optional[str] = None,
         zoom: Optional[Tuple[int, int]] = None,
         tile_size: int = 256,
-        supersample: int = 2,
+        supersample: Optional[int] = None,
         scheme: Optional[str] = None,
         max_tiles: int = 50000,
         no_layers: bool = False,

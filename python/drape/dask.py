@@ -23,7 +23,7 @@ from typing import Dict, List, Optional, Tuple, Union
 from . import TilePyramid
 
 Tile = Tuple[int, int, int]
-_Key = Tuple[Optional[str], Optional[str], Optional[Tuple[int, int]], int, int, Optional[str], int, bool]
+_Key = Tuple[Optional[str], Optional[str], Optional[Tuple[int, int]], int, Optional[int], Optional[str], int, bool]
 
 # per process: the pyramid of each argument set, opened once
 _PYRAMIDS: Dict[_Key, TilePyramid] = {}
@@ -71,7 +71,7 @@ def render_pyramid(
     dem: Optional[Union[str, "os.PathLike[str]"]] = None,
     zoom: Optional[Tuple[int, int]] = None,
     tile_size: int = 256,
-    supersample: int = 2,
+    supersample: Optional[int] = None,
     scheme: Optional[str] = None,
     max_tiles: int = 50_000,
     no_layers: bool = False,
@@ -99,7 +99,7 @@ def render_pyramid(
     directory = os.path.abspath(os.fspath(directory))
     absolute = lambda p: None if p is None else os.path.abspath(os.fspath(p))
     key: _Key = (absolute(scene), absolute(dem), None if zoom is None else (int(zoom[0]), int(zoom[1])),
-                 int(tile_size), int(supersample), scheme, int(max_tiles), bool(no_layers))
+                 int(tile_size), None if supersample is None else int(supersample), scheme, int(max_tiles), bool(no_layers))
     started = time.perf_counter()
     pyramid = _pyramid(key)  # refuses bad input here, on the client
     os.makedirs(directory, exist_ok=True)
@@ -155,7 +155,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--dem")
     ap.add_argument("--zoom", help="MIN..MAX")
     ap.add_argument("--tile-size", type=int, default=256)
-    ap.add_argument("--supersample", type=int, default=2)
+    ap.add_argument("--supersample", type=int, default=None)
     ap.add_argument("--scheme", choices=["mercator", "grid"])
     ap.add_argument("--max-tiles", type=int, default=50_000)
     ap.add_argument("--block", type=int, default=4)

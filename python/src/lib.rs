@@ -284,7 +284,7 @@ struct TilePyramid {
 #[pymethods]
 impl TilePyramid {
     #[new]
-    #[pyo3(signature = (scene=None, *, dem=None, zoom=None, tile_size=256, supersample=2, scheme=None, max_tiles=drape::tiles::pyramid::DEFAULT_MAX_TILES, no_layers=false))]
+    #[pyo3(signature = (scene=None, *, dem=None, zoom=None, tile_size=256, supersample=None, scheme=None, max_tiles=drape::tiles::pyramid::DEFAULT_MAX_TILES, no_layers=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -292,7 +292,7 @@ impl TilePyramid {
         dem: Option<PathBuf>,
         zoom: Option<(u8, u8)>,
         tile_size: u32,
-        supersample: u32,
+        supersample: Option<u32>,
         scheme: Option<String>,
         max_tiles: u64,
         no_layers: bool,

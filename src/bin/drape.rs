@@ -98,13 +98,14 @@ fn cmd_tiles(args: TilesArgs) -> Result<()> {
         for z in set.zooms.0..=set.zooms.1 {
             let r = set.range(z);
             eprintln!(
-                "zoom {z}: {} tiles (x {}..{}, y {}..{}), DEM level {}",
+                "zoom {z}: {} tiles (x {}..{}, y {}..{}), DEM level {}, {}",
                 r.count(),
                 r.x0,
                 r.x1,
                 r.y0,
                 r.y1,
-                set.level_for_zoom(z)
+                set.level_for_zoom(z),
+                set.zoom_plan(z).describe(&set.layer_names())
             );
         }
     }

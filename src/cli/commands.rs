@@ -165,9 +165,10 @@ pub struct TilesArgs {
     /// Tile scheme; default: mercator for a georeferenced DEM, else grid.
     #[arg(long, value_parser = named::<SchemeKind>())]
     pub scheme: Option<SchemeKind>,
-    /// Samples per pixel along each axis (1..8).
-    #[arg(long, value_name = "N", default_value_t = 2)]
-    pub supersample: u32,
+    /// Samples per pixel along each axis (1..8); by default each zoom's quality plan
+    /// picks them (one a pixel for bare terrain).
+    #[arg(long, value_name = "N")]
+    pub supersample: Option<u32>,
     /// Most tiles to write; a zoom range that makes more is refused.
     #[arg(long, value_name = "N", default_value_t = crate::tiles::pyramid::DEFAULT_MAX_TILES)]
     pub max_tiles: u64,

@@ -130,7 +130,7 @@ fn column_taps_lanes<const L: usize>(u: &[f32; L], w: usize) -> ([usize; L], [us
 /// so they give the same bits: down each column first (`top (1 - fy) + bottom fy`), then
 /// across (`left (1 - fx) + right fx`). `T` is a texel: f32, or `[dx, dy, F, 0]` as a Vec4.
 #[inline(always)]
-fn lerp_down<T>(top: T, bottom: T, fy: f32) -> T
+pub(crate) fn lerp_down<T>(top: T, bottom: T, fy: f32) -> T
 where
     T: std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
 {

@@ -14,8 +14,9 @@ use super::{TerrainShader, View};
 use crate::camera::{Camera, CameraRay, Projection};
 use crate::image::{sample_position, Aov, Refine, RenderOptions, SampleSum};
 use crate::perturb::RowFilter;
-use crate::shade::heightfield_point8;
+use crate::shade::lanes::Lanes3;
 use crate::shade::shade_point;
+use crate::shade::{heightfield_point8, Lighting, Material};
 use crate::simd::Avx;
 use crate::surface::tangent::FrameMethod;
 use crate::surface::{Frame, HeightField, Source, Surface};
@@ -141,6 +142,91 @@ pub(crate) fn quad_covers(ok: [bool; 4], lx: f32, ly: f32) -> bool {
         [true, true, false, true] => lx >= ly,
         [true, true, true, false] => lx + ly <= 1.0,
         _ => false,
+    }
+}
+
+/// The bilinear gradient at `(lx, ly)` (0..1) in a cell-centre quad of corner gradients
+/// `corners` (top-left, top-right, bottom-left, bottom-right), `ok` saying which are
+/// valid: `None` off the terrain mesh ([`quad_covers`]), else the valid corners' weighted
+/// mean. The one rule plan views and map tiles read the terrain by. (At the last row or
+/// column the grid's footprint clamps its second corner onto the first with weight 0;
+/// here the first corner gets weight 0 instead, which gives the same gradient.)
+#[inline(always)]
+pub(crate) fn footprint_gradient(corners: [Vec2; 4], ok: [bool; 4], lx: f32, ly: f32) -> Option<Vec2> {
+    if !quad_covers(ok, lx, ly) {
+        return None;
+    }
+    let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
+    crate::grid::valid_corner_mean(corners, ok, weight)
+}
+
+/// What the lane loop ([`shade_lanes`]) lights every sample with.
+pub(crate) struct LaneLight<'a> {
+    /// The terrain's vertical exaggeration.
+    pub exaggeration: f32,
+    /// Unit direction to the eye (world space).
+    pub eye: Vec3,
+    /// The material (Od where a sample's looks give none).
+    pub material: &'a Material,
+    /// The lights in world space.
+    pub lighting: &'a Lighting,
+}
+
+/// The plan kernel's shading, [`LANES`] samples at a time, shared by plan views and map
+/// tiles: samples `0..total` with true-elevation gradients `gx, gy` and `hit` true on the
+/// terrain (each slice padded to whole chunks, the padding a miss). For each chunk with a
+/// hit, `looks(start, hit, tn, od)` fills the lanes' tangent-space normals and diffuse
+/// colours (left flat and the material's Od where it sets nothing); then
+/// [`heightfield_point8`] shades them. Where `varies`, `relight(sample, normal, eye, od)`
+/// gives each hit lane's radiance in its own material. `sink(sample, world normal,
+/// radiance)` receives every hit.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn shade_lanes(
+    simd: Option<Avx>,
+    light: &LaneLight,
+    total: usize,
+    (gx, gy, hit): (&[f32], &[f32], &[bool]),
+    mut looks: impl FnMut(usize, &[bool; LANES], &mut Lanes3<LANES>, &mut Lanes3<LANES>),
+    varies: bool,
+    relight: impl Fn(usize, Vec3, Vec3, Vec3) -> Vec3,
+    mut sink: impl FnMut(usize, Vec3, Vec3),
+) {
+    let e = light.eye;
+    let v = [[e.x; LANES], [e.y; LANES], [e.z; LANES]];
+    let od0 = light.material.od;
+    for start in (0..total).step_by(LANES) {
+        let lanes = start..start + LANES;
+        let hit: [bool; LANES] = hit[lanes.clone()].try_into().expect("a chunk");
+        if !hit.contains(&true) {
+            continue;
+        }
+        let gx: [f32; LANES] = gx[lanes.clone()].try_into().expect("a chunk");
+        let gy: [f32; LANES] = gy[lanes].try_into().expect("a chunk");
+        let mut tn = [[0.0f32; LANES], [0.0; LANES], [1.0; LANES]];
+        let mut od = [[od0.x; LANES], [od0.y; LANES], [od0.z; LANES]];
+        looks(start, &hit, &mut tn, &mut od);
+        let (n, mut c) = heightfield_point8(
+            simd,
+            &gx,
+            &gy,
+            light.exaggeration,
+            &tn,
+            &v,
+            &od,
+            light.material,
+            light.lighting,
+        );
+        let at = |a: &Lanes3<LANES>, lane: usize| Vec3::new(a[0][lane], a[1][lane], a[2][lane]);
+        if varies {
+            for lane in (0..LANES).filter(|&l| hit[l] && start + l < total) {
+                let p = relight(start + lane, at(&n, lane), at(&v, lane), at(&od, lane));
+                (c[0][lane], c[1][lane], c[2][lane]) = (p.x, p.y, p.z);
+            }
+        }
+        for lane in (0..LANES).filter(|&l| hit[l] && start + l < total) {
+            sink(start + lane, at(&n, lane), at(&c, lane));
+        }
     }
 }
 
@@ -301,7 +387,7 @@ impl RefineReport {
 const MAX_ROWS_PER_IMAGE_ROW: usize = 16;
 
 /// Samples shaded together by the row kernel ([`crate::shade::lanes`]).
-const LANES: usize = 8;
+pub(crate) const LANES: usize = 8;
 
 impl PlanView<'_> {
     /// The bilinear true-elevation gradient at raster cell coordinates `(fx, fy)`, `None`
@@ -328,19 +414,12 @@ impl PlanView<'_> {
         let at = k * rows.width + i;
         let g = &rows.cells[at..at + rows.width + 2];
         let corners = [g[0], g[1], g[rows.width], g[rows.width + 1]].map(Vec2::from);
-        // the footprint's weights: at the last row or column the footprint clamps its
-        // second corner onto the first with weight 0; here the first corner gets weight 0
-        // instead, which gives the same gradient
-        let weight = [(1.0 - lx) * (1.0 - ly), lx * (1.0 - ly), (1.0 - lx) * ly, lx * ly];
         let ok = if rows.hole_free {
             [true; 4]
         } else {
             corners.map(|c| !c.x.is_nan())
         };
-        if !quad_covers(ok, lx, ly) {
-            return None;
-        }
-        crate::grid::valid_corner_mean(corners, ok, weight)
+        footprint_gradient(corners, ok, lx, ly)
     }
 
     /// The gradient rows image rows `image_rows` (`ss` sample rows each, `width` pixels)
@@ -640,9 +719,7 @@ impl PlanView<'_> {
         let [x0, xpx, xpy, y0, ypx, ypy] = self.to_cell;
         let (rw, rh) = (1.0 / self.hf.width as f64, 1.0 / self.hf.height as f64);
         let eye = view.camera.to_eye(Vec3::ZERO);
-        let v = [[eye.x; LANES], [eye.y; LANES], [eye.z; LANES]];
         let material = &view.shading.material;
-        let od0 = material.od;
         let perturbed = !view.stack.is_empty();
         let coloured = view.shading.color.is_some();
         // ka, kd, ks, n or Os from data, or Cook–Torrance: each lane shaded with its own
@@ -673,68 +750,52 @@ impl PlanView<'_> {
         let (fx, fy, gx, gy, hit) = (&*fx, &*fy, &*gx, &*gy, &*hit);
         let uv = |s: usize| Vec2::new(((fx[s] + 0.5) * rw) as f32, ((fy[s] + 0.5) * rh) as f32);
         // 2. shaded LANES samples at a time
-        for start in (0..total).step_by(LANES) {
-            let lanes = start..start + LANES;
-            let hit: [bool; LANES] = hit[lanes.clone()].try_into().expect("a chunk");
-            if !hit.contains(&true) {
-                continue;
+        let light = LaneLight {
+            exaggeration: self.hf.exaggeration,
+            eye,
+            material,
+            lighting: &view.lighting,
+        };
+        let looks = |start: usize, hit: &[bool; LANES], tn: &mut Lanes3<LANES>, od: &mut Lanes3<LANES>| {
+            if !needs_uv {
+                return;
             }
-            let gx: [f32; LANES] = gx[lanes.clone()].try_into().expect("a chunk");
-            let gy: [f32; LANES] = gy[lanes.clone()].try_into().expect("a chunk");
-            let mut tn = [[0.0f32; LANES], [0.0; LANES], [1.0; LANES]];
-            let mut od = [[od0.x; LANES], [od0.y; LANES], [od0.z; LANES]];
-            if needs_uv {
-                // a miss lane's uv (NaN) and normal are not used
-                let uvs: [Vec2; LANES] = std::array::from_fn(|l| if hit[l] { uv(start + l) } else { Vec2::ZERO });
-                let lane_normals = if perturbed {
-                    let u = uvs.map(|t| t.x);
-                    let v = uvs.map(|t| t.y);
-                    view.stack.tangent_normal_along_row8(simd, &u, &v, layer_rows)
-                } else {
-                    None
-                };
-                if let Some(t) = lane_normals {
-                    tn = t;
+            // a miss lane's uv (NaN) and normal are not used
+            let uvs: [Vec2; LANES] = std::array::from_fn(|l| if hit[l] { uv(start + l) } else { Vec2::ZERO });
+            let lane_normals = if perturbed {
+                let u = uvs.map(|t| t.x);
+                let v = uvs.map(|t| t.y);
+                view.stack.tangent_normal_along_row8(simd, &u, &v, layer_rows)
+            } else {
+                None
+            };
+            if let Some(t) = lane_normals {
+                *tn = t;
+            }
+            for lane in (0..LANES).filter(|&l| hit[l]) {
+                if perturbed && lane_normals.is_none() {
+                    let t = view.stack.tangent_normal(uvs[lane]);
+                    (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
                 }
-                for lane in (0..LANES).filter(|&l| hit[l]) {
-                    if perturbed && lane_normals.is_none() {
-                        let t = view.stack.tangent_normal(uvs[lane]);
-                        (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
-                    }
-                    if coloured {
-                        let c = view.shading.od_at(uvs[lane]);
-                        (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
-                    }
+                if coloured {
+                    let c = view.shading.od_at(uvs[lane]);
+                    (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
                 }
             }
-            let (n, mut c) = heightfield_point8(
-                simd,
-                &gx,
-                &gy,
-                self.hf.exaggeration,
-                &tn,
-                &v,
-                &od,
-                material,
-                &view.lighting,
-            );
-            if varies && aov != Aov::Normal {
-                for lane in (0..LANES).filter(|&l| hit[l]) {
-                    let m = view.shading.material_at(uv(start + lane));
-                    let at = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][lane], a[1][lane], a[2][lane]);
-                    let p = crate::shade::shade_brdf(at(&n), at(&v), at(&od), &m, &view.lighting);
-                    (c[0][lane], c[1][lane], c[2][lane]) = (p.x, p.y, p.z);
-                }
-            }
-            for lane in (0..LANES).filter(|&l| hit[l] && start + l < total) {
-                let normal = Vec3::new(n[0][lane], n[1][lane], n[2][lane]);
-                let value = if aov == Aov::Normal {
-                    normal
-                } else {
-                    Vec3::new(c[0][lane], c[1][lane], c[2][lane])
-                };
-                sink(start + lane, normal, value);
-            }
-        }
+        };
+        let relight = |s: usize, n: Vec3, v: Vec3, od: Vec3| {
+            let m = view.shading.material_at(uv(s));
+            crate::shade::shade_brdf(n, v, od, &m, &view.lighting)
+        };
+        shade_lanes(
+            simd,
+            &light,
+            total,
+            (gx, gy, hit),
+            looks,
+            varies && aov != Aov::Normal,
+            relight,
+            |s, normal, radiance| sink(s, normal, if aov == Aov::Normal { normal } else { radiance }),
+        );
     }
 }

@@ -6,7 +6,8 @@
 //! data-to-bump mappings, the colour's, the lights), from the whole DEM at a coarse
 //! level; [`TileSet::render`] then reads only the cells of the DEM level its zoom needs
 //! under the tile (plus a halo of two cells for the gradients), places only the spots
-//! whose Gaussians reach it, and shades every sample on its own, exactly
+//! whose Gaussians reach it, and shades every sample on its own with the plan kernel's
+//! lane loop, at the samples and layer filtering each zoom's quality plan picks
 //! ([`render`]). Nothing a sample computes depends on which tile it is in, so a block of
 //! tiles rendered one by one is bit for bit the block rendered as one image.
 //!
@@ -19,6 +20,8 @@ pub mod page;
 pub mod pyramid;
 pub mod render;
 mod tileset;
+mod zoom_plan;
 
 pub use pyramid::{Scheme, TileId, TileRange};
 pub use tileset::{complete_png, SchemeKind, TileOptions, TileOutcome, TileSet};
+pub use zoom_plan::ZoomPlan;

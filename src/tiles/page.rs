@@ -52,6 +52,10 @@ impl TileSet {
         doc["drape"] = drape;
         doc["drape"]["tile_size"] = json!(self.tile_size);
         doc["drape"]["supersample"] = json!(self.supersample);
+        doc["drape"]["samples_by_zoom"] = (self.zooms.0..=self.zooms.1)
+            .map(|z| (z.to_string(), json!(self.zoom_plan(z).samples)))
+            .collect::<serde_json::Map<_, _>>()
+            .into();
         doc["drape"]["legend"] = json!(self.legend.as_ref().map(|_| "legend.png"));
         doc["drape"]["layers"] = self
             .layers

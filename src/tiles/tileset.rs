@@ -39,8 +39,9 @@ pub struct TileOptions {
     pub zoom: Option<(u8, u8)>,
     /// The scheme; `None`: Web Mercator for a georeferenced DEM, else its own grid.
     pub scheme: Option<SchemeKind>,
-    /// Samples per pixel along each axis (1..8).
-    pub supersample: u32,
+    /// Samples per pixel along each axis (1..8); `None`: each zoom's quality plan
+    /// decides ([`crate::tiles::ZoomPlan`]).
+    pub supersample: Option<u32>,
     /// Most tiles the pyramid may have.
     pub max_tiles: u64,
 }
@@ -51,7 +52,7 @@ impl Default for TileOptions {
             tile_size: 256,
             zoom: None,
             scheme: None,
-            supersample: 2,
+            supersample: None,
             max_tiles: pyramid::DEFAULT_MAX_TILES,
         }
     }
@@ -120,8 +121,9 @@ pub struct TileSet {
     pub scheme: Scheme,
     /// Tile side, pixels.
     pub tile_size: u32,
-    /// Samples per pixel along each axis.
-    pub supersample: u32,
+    /// Samples per pixel along each axis given (`--supersample`); `None`: each zoom's
+    /// plan decides ([`TileSet::zoom_plan`]).
+    pub supersample: Option<u32>,
     /// Zoom levels `(min, max)`.
     pub zooms: (u8, u8),
     /// The scene's name (the page's title).
@@ -159,11 +161,19 @@ pub struct TileSet {
     levels: Mutex<HashMap<u32, Arc<Raster>>>,
     /// Each zoom's projection lattice step, once decided ([`TileSet::lattice_step`]).
     pub(super) lattice_steps: Mutex<HashMap<u8, u64>>,
+    /// Each zoom's shading plan, once decided ([`TileSet::zoom_plan`]).
+    pub(super) zoom_plans: Mutex<HashMap<u8, super::zoom_plan::ZoomPlan>>,
+    /// The quality level the zoom plans are made for.
+    pub(super) quality: crate::model::Quality,
+    /// The layers as the plans see them (sigmas, relief, gain, truncation).
+    pub(super) layer_settings: Vec<crate::settings::LayerSettings>,
+    /// Texels per sigma the scene or a flag gives, which every plan keeps.
+    pub(super) texels_per_sigma_given: Option<f64>,
 }
 
 /// Ground metres per tile pixel at zoom `z`: Web Mercator's at the DEM's middle
 /// latitude, or the DEM grid's (one cell a pixel at its native zoom).
-pub(super) fn metres_per_pixel(
+pub(crate) fn metres_per_pixel(
     scheme: Scheme,
     dem: &DemGeometry,
     bounds_lonlat: Option<[f64; 4]>,
@@ -243,10 +253,9 @@ impl TileSet {
                 opts.tile_size
             )));
         }
-        if !(1..=8).contains(&opts.supersample) {
+        if let Some(n) = opts.supersample.filter(|n| !(1..=8).contains(n)) {
             return Err(Error::Usage(format!(
-                "--supersample {}: must be within 1..8 for tiles",
-                opts.supersample
+                "--supersample {n}: must be within 1..8 for tiles"
             )));
         }
         if settings.surface.window.is_some() {
@@ -422,6 +431,14 @@ impl TileSet {
             surface: prepared.surface,
             levels: Mutex::new(HashMap::new()),
             lattice_steps: Mutex::new(HashMap::new()),
+            zoom_plans: Mutex::new(HashMap::new()),
+            quality: settings.quality,
+            layer_settings: prepared.settings.layer_list().to_vec(),
+            texels_per_sigma_given: settings
+                .maps
+                .texels_per_sigma
+                .given
+                .then_some(settings.maps.texels_per_sigma.value),
         };
         let count = set.tile_count();
         if count > opts.max_tiles {
@@ -435,6 +452,11 @@ impl TileSet {
             )));
         }
         Ok(set)
+    }
+
+    /// The layers' names, in the scene's order.
+    pub fn layer_names(&self) -> Vec<String> {
+        self.layers.iter().map(|l| l.key.name.clone()).collect()
     }
 
     /// The tiles of zoom `z` that touch the DEM.
@@ -460,7 +482,7 @@ impl TileSet {
     /// The DEM level zoom `z` reads: the coarsest whose cells are no larger than a
     /// sample (at the DEM's centre, for Web Mercator), keeping at least 2 x 2 cells.
     pub fn level_for_zoom(&self, z: u8) -> u32 {
-        let ss = self.supersample as f64;
+        let ss = self.zoom_plan(z).samples as f64;
         let sample_cells = match self.scheme {
             Scheme::Grid { native } => pyramid::grid_pixel_cells(z, native) / ss,
             Scheme::Mercator => {
