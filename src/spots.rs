@@ -393,6 +393,65 @@ impl SpotArray {
         )
     }
 
+    /// [`SpotArray::gradient_and_blend`]'s sums at every node of the separable grid
+    /// `xs x ys` (world coordinates, each ascending; node `(i, j)` at `j * xs.len() + i`),
+    /// splatted spot by spot: a spot's Gaussian is `exp(-dx²/2σ²) exp(-dy²/2σ²)`, one
+    /// exponential per node column and row it reaches instead of one per node and spot.
+    /// The spots reaching a node (within the truncation radius) and the order they are
+    /// summed in (the array's row-major order, which every array holding them keeps) are
+    /// the node's own, so two arrays give the same bits at the same node; not the same
+    /// bits as [`SpotArray::gradient_and_blend`] (the exponential is factored).
+    pub fn gradient_and_blend_on_grid(
+        &self,
+        xs: &[f64],
+        ys: &[f64],
+        value: impl Fn(usize) -> f32,
+    ) -> Vec<(DVec2, f32)> {
+        let prm = &self.params;
+        let s2 = prm.sigma * prm.sigma;
+        let inv = 1.0 / (2.0 * s2);
+        let r = prm.truncate * prm.sigma;
+        let r2 = r * r;
+        let mut sums = vec![(DVec2::ZERO, 0.0f64, 0.0f64); xs.len() * ys.len()];
+        let mut ex = Vec::new();
+        for (k, c) in self.centres.iter().enumerate() {
+            let (i0, i1) = (
+                xs.partition_point(|&x| x < c.x - r),
+                xs.partition_point(|&x| x <= c.x + r),
+            );
+            let (j0, j1) = (
+                ys.partition_point(|&y| y < c.y - r),
+                ys.partition_point(|&y| y <= c.y + r),
+            );
+            if i0 >= i1 || j0 >= j1 {
+                continue;
+            }
+            let v = f64::from(value(k));
+            ex.clear();
+            ex.extend(xs[i0..i1].iter().map(|&x| {
+                let dx = x - c.x;
+                (dx, (-dx * dx * inv).exp())
+            }));
+            for (j, &y) in ys.iter().enumerate().take(j1).skip(j0) {
+                let dy = y - c.y;
+                let ey = (-dy * dy * inv).exp();
+                let row = &mut sums[j * xs.len() + i0..j * xs.len() + i1];
+                for (acc, &(dx, e)) in row.iter_mut().zip(&ex) {
+                    if dx * dx + dy * dy <= r2 {
+                        let g = e * ey;
+                        acc.0 -= DVec2::new(dx, dy) / s2 * g;
+                        acc.1 += g * v;
+                        acc.2 += g;
+                    }
+                }
+            }
+        }
+        let a = prm.amplitude();
+        sums.into_iter()
+            .map(|(g, num, den)| (g * a, if den > 0.0 { (num / den) as f32 } else { 0.0 }))
+            .collect()
+    }
+
     /// The global grid cell `(gx, gy)` of spot `k`: the placement hash's key, the same
     /// for that spot in every array that holds it (a window's, a tile's, the whole DEM's).
     pub fn global_cell(&self, k: usize) -> (i64, i64) {
@@ -434,6 +493,34 @@ mod tests {
             let (g, b) = a.gradient_and_blend(p, value);
             assert_eq!((g, b.to_bits()), (a.gradient(p), a.blend(p, value).to_bits()));
         }
+    }
+
+    #[test]
+    fn the_grid_splat_is_the_pointwise_sum_at_every_node() {
+        let a = SpotArray::new(SpotParams::with_sigma(2.0), Vec2::new(60.0, 40.0)).unwrap();
+        let value = |k: usize| (k as f32 * 0.37).sin();
+        // uneven columns and rows, some off the array, one repeated
+        let xs: Vec<f64> = (0..70)
+            .map(|i| -3.0 + i as f64 * 0.93 + (i as f64 * 0.1).sin())
+            .collect();
+        let mut ys: Vec<f64> = (0..45).map(|j| -2.0 + j as f64 * 0.97).collect();
+        ys.insert(10, ys[10]);
+        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value);
+        assert_eq!(grid.len(), xs.len() * ys.len());
+        let mut reached = 0;
+        for (j, &y) in ys.iter().enumerate() {
+            for (i, &x) in xs.iter().enumerate() {
+                let (g, b) = a.gradient_and_blend(DVec2::new(x, y), value);
+                let (gg, gb) = grid[j * xs.len() + i];
+                assert!(
+                    (g - gg).length() <= 1e-12 * (1.0 + g.length()),
+                    "gradient at ({x}, {y})"
+                );
+                assert!((b - gb).abs() <= 1e-6, "blend at ({x}, {y}): {b} vs {gb}");
+                reached += usize::from(g.length() > 1e-3);
+            }
+        }
+        assert!(reached > xs.len() * ys.len() / 2, "the spots reach most nodes");
     }
 
     #[test]

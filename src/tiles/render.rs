@@ -43,9 +43,11 @@ use crate::terrain::plan::{footprint_gradient, shade_lanes, LaneLight, LANES};
 const HALO: f64 = 3.0;
 
 /// What a layer node costs against a shaded sample, for the quality plan's least work:
-/// the analytic spots (about 0.2 CPU µs a layer) against the lane kernel's sample (about
-/// 0.05).
+/// the analytic spots at each node (about 0.2 CPU µs a layer) against the lane kernel's
+/// sample (about 0.05); splatted over a separable grid of nodes
+/// ([`SpotArray::gradient_and_blend_on_grid`]), about a sample's.
 const NODE_COST: f64 = 4.0;
+const SPLAT_NODE_COST: f64 = 1.0;
 
 /// Most samples a pixel axis the tiles' plan picks.
 const MAX_SAMPLES: u32 = 8;
@@ -240,7 +242,7 @@ impl TileSet {
             edges: None,
             pixels: area / (mpp * mpp),
             spot_area: area,
-            texel_cost: NODE_COST,
+            texel_cost: if self.separable() { SPLAT_NODE_COST } else { NODE_COST },
             plan_kernel: false,
         };
         let fixed = quality::Fixed {
@@ -252,7 +254,8 @@ impl TileSet {
         let plan = quality::plan(self.quality, layers, &view, fixed);
         let samples = plan.supersample.clamp(1, MAX_SAMPLES);
         // nodes at least the plan's texels per sigma, a power of two pixels apart, and
-        // used only where they are fewer than the samples
+        // used only where they are fewer than the samples (a node's own terrain and
+        // data make even a splatted one cost about what the spots at a sample do)
         let node_step = layers
             .iter()
             .map(|l| {
@@ -508,25 +511,53 @@ impl TileSet {
                     ),
                     _ => (Vec::new(), Vec::new()),
                 };
-                let texels = (0..ca * cb)
-                    .into_par_iter()
-                    .map(|m| {
-                        let (i, j) = (m % ca, m / ca);
-                        let p = match mapper {
-                            Mapper::Separable => nx[i].zip(ny[j]).map(|(x, y)| DVec2::new(x, y)),
-                            _ => self.map_point(&mapper, z, (a0 + i as f64) * t, (b0 + j as f64) * t),
-                        };
-                        p.map(|p| {
-                            // a node off the terrain still has its spots (samples on the
-                            // terrain within a node of its edge read it)
+                // a separable grid's spots splatted node column by node row; else each
+                // node's own
+                let splat = match mapper {
+                    Mapper::Separable if nx.iter().chain(&ny).all(|v| v.is_some()) => {
+                        let wx: Vec<f64> = nx.iter().flatten().map(|&x| self.world(x, 0.0).x).collect();
+                        let wy: Vec<f64> = ny.iter().flatten().map(|&y| self.world(0.0, y).y).collect();
+                        let fs = &block.spot_modulation[k];
+                        let sorted = |v: &[f64]| v.windows(2).all(|p| p[0] <= p[1]);
+                        (sorted(&wx) && sorted(&wy)).then(|| {
+                            block.spots[k].gradient_and_blend_on_grid(&wx, &wy, |m| fs.get(m).copied().unwrap_or(0.0))
+                        })
+                    }
+                    _ => None,
+                };
+                let texels = if let Some(splat) = splat {
+                    (0..ca * cb)
+                        .into_par_iter()
+                        .map(|m| {
+                            let (i, j) = (m % ca, m / ca);
+                            let p = DVec2::new(nx[i].unwrap_or(0.0), ny[j].unwrap_or(0.0));
                             let (fx, fy) = cell(p);
                             let ground = self.ground(&block, fx - block.origin.0, fy - block.origin.1);
-                            let (f, d) = self.layer_term(&block, k, p, ground);
+                            let (f, d) = self.modulation(&block, k, p, ground, splat[m]);
                             Vec3::new(d.x, d.y, f)
                         })
-                        .unwrap_or(Vec3::ZERO)
-                    })
-                    .collect();
+                        .collect()
+                } else {
+                    (0..ca * cb)
+                        .into_par_iter()
+                        .map(|m| {
+                            let (i, j) = (m % ca, m / ca);
+                            let p = match mapper {
+                                Mapper::Separable => nx[i].zip(ny[j]).map(|(x, y)| DVec2::new(x, y)),
+                                _ => self.map_point(&mapper, z, (a0 + i as f64) * t, (b0 + j as f64) * t),
+                            };
+                            p.map(|p| {
+                                // a node off the terrain still has its spots (samples on the
+                                // terrain within a node of its edge read it)
+                                let (fx, fy) = cell(p);
+                                let ground = self.ground(&block, fx - block.origin.0, fy - block.origin.1);
+                                let (f, d) = self.layer_term(&block, k, p, ground);
+                                Vec3::new(d.x, d.y, f)
+                            })
+                            .unwrap_or(Vec3::ZERO)
+                        })
+                        .collect()
+                };
                 Some(Nodes {
                     step: *t,
                     a0: *a0,
@@ -684,21 +715,36 @@ impl TileSet {
     /// position `p`, from its spots.
     #[inline(always)]
     fn layer_term(&self, block: &Block, k: usize, p: DVec2, ground: Option<Ground>) -> (f32, Vec2) {
+        let fs = &block.spot_modulation[k];
+        let world = self.world(p.x, p.y);
+        let spots = &block.spots[k];
+        let sums = match self.layers[k].key.modulation {
+            Modulation::Point => (spots.gradient(world), 0.0),
+            // the spots' values blended in one pass with the gradient
+            Modulation::Spot => spots.gradient_and_blend(world, |m| fs[m]),
+        };
+        self.modulation(block, k, p, ground, sums)
+    }
+
+    /// Layer `k`'s `(F, (dx, dy))` at DEM position `p` from its spots' gradient and
+    /// blended value there: F the mapped data (`"point"`) or the blend (`"spot"`), flat
+    /// where a point on the terrain has no data (off it, a node keeps the spots' own).
+    #[inline(always)]
+    fn modulation(
+        &self,
+        block: &Block,
+        k: usize,
+        p: DVec2,
+        ground: Option<Ground>,
+        (gradient, blend): (DVec2, f32),
+    ) -> (f32, Vec2) {
         let l = &self.layers[k];
         let key = &l.key;
-        let spots = &block.spots[k];
-        let world = self.world(p.x, p.y);
         let own = ground.map_or(f32::NAN, |g| self.field_value(block, &l.field, p, g));
-        let (f, gradient) = match key.modulation {
-            Modulation::Point => (key.mapping.apply(own, &key.stats, key.synthetic), spots.gradient(world)),
-            // the spots' values blended (one pass with the gradient), flat where a point
-            // on the terrain has no data (off it, a node, the spots' own)
-            Modulation::Spot if own.is_finite() || ground.is_none() => {
-                let fs = &block.spot_modulation[k];
-                let (g, f) = spots.gradient_and_blend(world, |m| fs[m]);
-                (f, g)
-            }
-            Modulation::Spot => (0.0, spots.gradient(world)),
+        let f = match key.modulation {
+            Modulation::Point => key.mapping.apply(own, &key.stats, key.synthetic),
+            Modulation::Spot if own.is_finite() || ground.is_none() => blend,
+            Modulation::Spot => 0.0,
         };
         (f, Vec2::from(perturbation_from_gradient(gradient)))
     }
