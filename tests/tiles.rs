@@ -3,7 +3,7 @@
 //! (windows read alone), a data raster in another CRS as layer and colour, a UTM grid
 //! read whole, a tiled UTM GeoTIFF at a reduced level
 //! (needs gdal_translate: `DRAPE_REQUIRE_GDAL=1` makes its absence a failure) and in the
-//! DEM-grid scheme; the CLI writes what tiles.json lists, resumes, and refuses bad
+//! DEM-grid scheme; the projection lattice errs by at most 0.01 px; the CLI writes what tiles.json lists, resumes, and refuses bad
 //! input; the page shows the tiles in headless Chromium (`DRAPE_REQUIRE_NODE=1`).
 
 use std::path::{Path, PathBuf};
@@ -681,4 +681,86 @@ fn a_grid_tile_is_the_plan_view_of_its_cells() {
         within_one as f64 >= 0.99 * covered as f64 && mean < 0.5,
         "with layers: {within_one} of {covered} within one level, mean difference {mean:.3} levels"
     );
+}
+
+/// The projection lattice's error (issue 34, item 2), measured, not predicted: at 2000
+/// pseudo-random sample positions of every zoom (default zooms and two overzoomed past
+/// them), the DEM position a tile render takes ([`TileSet::lattice_point`]) is within
+/// 0.01 output pixels of the exact projection ([`TileSet::dem_point`]), the difference
+/// mapped through the projection's local Jacobian; on a UTM 16N grid across the zone's
+/// eastern edge (84 W) and a polar stereographic (EPSG:3031) grid reaching the Web
+/// Mercator pyramid's southern edge. Some zoom must project through a lattice (step > 1),
+/// else the test would measure exact projection against itself.
+#[test]
+fn the_projection_lattice_stays_within_a_hundredth_of_a_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hills = |i: usize, j: usize| 200.0 + 50.0 * (i as f64 / 17.0).sin() * (j as f64 / 11.0).cos();
+    // UTM 16N at 36 N: 84 W lies near easting 770 km
+    let utm = d.join("edge.asc");
+    crate::reproject::write_asc(&utm, (700, 300), 740_000.0, 3_980_000.0, 90.0, hills, None);
+    // EPSG:3031: 500..1100 km from the pole along x, +-300 km along y (79.7 to 85.5 S,
+    // longitudes spanning about 60 degrees)
+    let polar = d.join("polar.asc");
+    crate::reproject::write_asc(&polar, (600, 600), 500_000.0, -300_000.0, 1000.0, hills, None);
+    let mut lattices = 0;
+    for (label, dem, crs) in [
+        ("UTM 16N across 84 W", &utm, UTM16N),
+        ("EPSG:3031", &polar, "EPSG:3031"),
+    ] {
+        // bare terrain: the lattice maps positions whatever is shaded there
+        let toml = d.join("bare.toml");
+        std::fs::write(
+            &toml,
+            format!("[surface]\ndem = {:?}\ncrs = {crs:?}\n", dem.display().to_string()),
+        )
+        .unwrap();
+        let sc = LoadedScene::load(&toml).unwrap();
+        let base = open(&sc, Flags::default(), TileOptions::default());
+        let (z0, z1) = base.zooms;
+        let set = open(
+            &sc,
+            Flags::default(),
+            TileOptions {
+                zoom: Some((z0, z1 + 2)),
+                ..TileOptions::default()
+            },
+        );
+        let n = f64::from(set.tile_size);
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for z in z0..=z1 + 2 {
+            let r = set.range(z);
+            let step = set.lattice_step(z);
+            lattices += usize::from(step > 1);
+            let (mut worst, mut measured) = (0.0f64, 0);
+            for _ in 0..2000 {
+                let x = (f64::from(r.x0) + next() * f64::from(r.x1 - r.x0)) * n;
+                let y = (f64::from(r.y0) + next() * f64::from(r.y1 - r.y0)) * n;
+                let (Some(exact), Some(approx)) = (set.dem_point(z, x, y), set.lattice_point(z, x, y)) else {
+                    continue;
+                };
+                let e = set
+                    .pixel_error(z, (x, y), exact, approx)
+                    .unwrap_or_else(|| panic!("{label}: zoom {z}: no Jacobian at pixel ({x}, {y})"));
+                worst = worst.max(e);
+                measured += 1;
+            }
+            eprintln!("{label}: zoom {z}, lattice step {step} px: worst error {worst:.5} px over {measured} samples");
+            assert!(
+                measured >= 1000,
+                "{label}: zoom {z}: only {measured} samples have a position"
+            );
+            assert!(
+                worst <= drape::tiles::LATTICE_TOLERANCE_PX,
+                "{label}: zoom {z}, step {step}: the lattice errs by {worst} px"
+            );
+        }
+    }
+    assert!(lattices > 0, "no zoom projects through a lattice");
 }

@@ -23,5 +23,6 @@ mod tileset;
 mod zoom_plan;
 
 pub use pyramid::{Scheme, TileId, TileRange};
+pub use render::{LATTICE_TOLERANCE_CELLS, LATTICE_TOLERANCE_PX};
 pub use tileset::{complete_png, SchemeKind, TileOptions, TileOutcome, TileSet};
 pub use zoom_plan::ZoomPlan;

@@ -154,6 +154,12 @@ const MAX_LATTICE_STEP: u64 = 16;
 /// of the zoom's DEM level (gdalwarp's approximate transformer allows 0.125 pixels).
 pub const LATTICE_TOLERANCE_CELLS: f64 = 0.01;
 
+/// Largest error of the lattice's bilinear positions against exact projection, in the
+/// zoom's output pixels (the error mapped back through the local Jacobian of the
+/// projection): binds where a zoom is finer than the DEM (overzoomed), where 0.01 cells
+/// would be more than 0.01 pixels.
+pub const LATTICE_TOLERANCE_PX: f64 = 0.01;
+
 /// DEM positions projected exactly at global pixels `(a step, b step)` of one zoom and
 /// bilinear between: the same nodes, so the same positions, in every tile.
 struct Lattice {
@@ -776,10 +782,11 @@ impl TileSet {
 
     /// The lattice step (pixels) zoom `z` projects through: the widest power of two up to
     /// [`MAX_LATTICE_STEP`] whose bilinear positions stay within
-    /// [`LATTICE_TOLERANCE_CELLS`] of exact projection at the centres of lattice cells
-    /// over the whole DEM (a 9 x 9 grid of them); 1 (every sample exact) where none does,
-    /// and for the DEM-grid scheme, which is affine. Decided from the pyramid alone, so
-    /// every tile of a zoom gets the same.
+    /// [`LATTICE_TOLERANCE_CELLS`] and [`LATTICE_TOLERANCE_PX`] of exact projection at
+    /// the centres and edge midpoints of lattice cells over the whole DEM (a 17 x 17 grid
+    /// of cells), where bilinear interpolation of a smooth map errs most; 1 (every sample
+    /// exact) where none does, and for the separable schemes, which need no lattice.
+    /// Decided from the pyramid alone, so every tile of a zoom gets the same.
     pub fn lattice_step(&self, z: u8) -> u64 {
         if let Some(s) = self.lattice_steps.lock().unwrap_or_else(|e| e.into_inner()).get(&z) {
             return *s;
@@ -793,26 +800,35 @@ impl TileSet {
                 let (x1, y1) = pyramid::lonlat_to_mercator(b[2], b[1]);
                 let px = |x: f64| (x + half) / res;
                 let py = |y: f64| (half - y) / res;
-                let error = |step: u64| -> f64 {
-                    let mut worst = 0.0f64;
-                    for i in 0..9 {
-                        for j in 0..9 {
-                            let gx = px(x0 + (x1 - x0) * i as f64 / 8.0).max(0.0) as u64;
-                            let gy = py(y0 + (y1 - y0) * j as f64 / 8.0).max(0.0) as u64;
-                            let l = Lattice::new(self, z, step, (gx / step * step, gy / step * step), (1, 1));
-                            let (cx, cy) = (gx / step * step + step / 2, gy / step * step + step / 2);
-                            let approx = l.at(cx, cy, (0.0, 0.0));
-                            let exact = self.dem_point(z, cx as f64, cy as f64);
-                            if let (Some(a), Some(e)) = (approx, exact) {
+                // the worst error in cells and in pixels over the probes
+                let error = |step: u64| -> (f64, f64) {
+                    let (mut cells, mut pixels) = (0.0f64, 0.0f64);
+                    const N: u32 = 16;
+                    for i in 0..=N {
+                        for j in 0..=N {
+                            let gx = px(x0 + (x1 - x0) * f64::from(i) / f64::from(N)).max(0.0) as u64;
+                            let gy = py(y0 + (y1 - y0) * f64::from(j) / f64::from(N)).max(0.0) as u64;
+                            let (ax, ay) = (gx / step * step, gy / step * step);
+                            let l = Lattice::new(self, z, step, (ax, ay), (1, 1));
+                            let h = step / 2;
+                            for (cx, cy) in [(ax + h, ay + h), (ax + h, ay), (ax, ay + h)] {
+                                let approx = l.at(cx, cy, (0.0, 0.0));
+                                let (cx, cy) = (cx as f64, cy as f64);
+                                let Some((a, e)) = approx.zip(self.dem_point(z, cx, cy)) else {
+                                    continue;
+                                };
                                 let d = (a - e).abs();
-                                worst = worst.max(d.x / lg.dx).max(d.y / lg.dy);
+                                cells = cells.max(d.x / lg.dx).max(d.y / lg.dy);
+                                pixels = pixels.max(self.pixel_error(z, (cx, cy), e, a).unwrap_or(f64::INFINITY));
                             }
                         }
                     }
-                    worst
+                    (cells, pixels)
                 };
+                let fits =
+                    |(cells, pixels): (f64, f64)| cells <= LATTICE_TOLERANCE_CELLS && pixels <= LATTICE_TOLERANCE_PX;
                 let mut step = MAX_LATTICE_STEP;
-                while step > 1 && error(step) > LATTICE_TOLERANCE_CELLS {
+                while step > 1 && !fits(error(step)) {
                     step /= 2;
                 }
                 step
@@ -824,6 +840,32 @@ impl TileSet {
             .unwrap_or_else(|e| e.into_inner())
             .insert(z, step);
         step
+    }
+
+    /// The error of DEM position `approx` against `exact`, the exact position of global
+    /// pixel position `at` of zoom `z`, in that zoom's pixels: the difference mapped
+    /// through the inverse of the projection's Jacobian there (one-pixel differences);
+    /// the larger of its two components. `None` where the Jacobian is singular or a
+    /// neighbour has no position.
+    pub fn pixel_error(&self, z: u8, at: (f64, f64), exact: DVec2, approx: DVec2) -> Option<f64> {
+        let ex = self.dem_point(z, at.0 + 1.0, at.1)? - exact;
+        let ey = self.dem_point(z, at.0, at.1 + 1.0)? - exact;
+        let j = glam::DMat2::from_cols(ex, ey);
+        let det = j.determinant();
+        if !det.is_finite() || det.abs() <= f64::MIN_POSITIVE {
+            return None;
+        }
+        let e = j.inverse() * (approx - exact);
+        e.is_finite().then(|| e.abs().max_element())
+    }
+
+    /// The DEM position a tile render takes for global pixel position `(px, py)` of zoom
+    /// `z`: through the zoom's projection lattice where it has one
+    /// ([`TileSet::lattice_step`]), else exact. For tests of the lattice's error.
+    #[doc(hidden)]
+    pub fn lattice_point(&self, z: u8, px: f64, py: f64) -> Option<DVec2> {
+        let mapper = self.mapper(z, (px, px), (py, py));
+        self.map_point(&mapper, z, px, py)
     }
 
     /// The DEM georeference position of global pixel position `(px, py)` of zoom `z`
