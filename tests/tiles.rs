@@ -764,3 +764,47 @@ fn the_projection_lattice_stays_within_a_hundredth_of_a_pixel() {
     }
     assert!(lattices > 0, "no zoom projects through a lattice");
 }
+
+/// A hostile neighbour (issue 33): a sigma far below the DEM's cells (40 m spots on a
+/// 300 km DEM of 1 km cells, 3.5 M spots) ran for minutes measuring each spot's data on a
+/// stencil finer than a cell, then ran out of 24 GB listing every spot as GeoJSON. It
+/// now finishes: a stencil inside a quarter of a cell reads the data once, the list
+/// stops at `MAX_LISTED_SPOTS` (the finest layers left out, with a warning naming them),
+/// and the too-small spots are warned about.
+#[test]
+fn spots_far_below_the_cells_finish_and_say_why_they_are_not_listed() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hills = |i: usize, j: usize| 200.0 + 50.0 * (i as f64 / 17.0).sin() * (j as f64 / 11.0).cos();
+    crate::reproject::write_asc(
+        &d.join("coarse.asc"),
+        (300, 300),
+        500_000.0,
+        3_900_000.0,
+        1000.0,
+        hills,
+        None,
+    );
+    std::fs::write(
+        d.join("tiny.toml"),
+        format!(
+            "[surface]\ndem = \"coarse.asc\"\ncrs = {UTM16N:?}\n[[layers]]\nname = \"tiny\"\nsource = \"northness\"\nsigma = 40.0\n[[layers]]\nname = \"wide\"\nsource = \"slope\"\nsigma = 9000.0\n"
+        ),
+    )
+    .unwrap();
+    let o = run(&["tiles", "tiny.toml", "-o", "t"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("layer \"tiny\": its") && err.contains("spots over the DEM are not listed"),
+        "no warning about the unlisted spots: {err}"
+    );
+    assert!(!tile_files(&d.join("t")).is_empty());
+    let list: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("t/spots.geojson")).unwrap()).unwrap();
+    let features = list["features"].as_array().unwrap();
+    assert!(!features.is_empty() && features.len() <= drape::tiles::MAX_LISTED_SPOTS);
+    assert!(
+        features.iter().all(|f| f["properties"]["layer"] == "wide"),
+        "the finest layer is left out whole"
+    );
+}

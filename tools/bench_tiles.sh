@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Tiles per second of `drape tiles` on one process (all cores, and one core) against
-# drape.dask on a LocalCluster of 2 worker processes (one thread each), on one synthetic
+# drape.dask on a LocalCluster of 1 and of 2 worker processes (one thread each), on one synthetic
 # UTM DEM (a tiled Deflate GeoTIFF), in the same run; medians of RUNS runs, wall and CPU
 # time and peak memory from /usr/bin/time, the CLI's stage times from --timings.
 #
@@ -51,6 +51,7 @@ for r in $(seq "$runs"); do
   results+=("$(timed cli2 "$drape" tiles "$work/scene.toml" -o "$work/cli" --overwrite --timings)")
   [ "$r" = 1 ] && grep -E "tiles of|time|peak|wrote" "$work/err" | sed 's/^/  /'
   results+=("$(RAYON_NUM_THREADS=1 timed cli1 "$drape" tiles "$work/scene.toml" -o "$work/cli1" --overwrite)")
+  results+=("$(timed dask1 "$py" -m drape.dask "$work/dask1" "$work/scene.toml" --workers 1 --overwrite)")
   results+=("$(timed dask2 "$py" -m drape.dask "$work/dask" "$work/scene.toml" --workers 2 --overwrite)")
   [ "$r" = 1 ] && sed 's/^/  /' "$work/out" | tail -1
 done
@@ -68,9 +69,10 @@ for line in sys.stdin:
 tiles = int(sys.argv[1])
 med = {k: (st.median(x[0] for x in v), st.median(x[1] for x in v), max(x[2] for x in v)) for k, v in rows.items()}
 names = {"cli2": "drape tiles, one process, 2 threads", "cli1": "drape tiles, one process, 1 thread",
+         "dask1": "drape.dask, LocalCluster 1 worker x 1 thread (incl. cluster start)",
          "dask2": "drape.dask, LocalCluster 2 workers x 1 thread (incl. cluster start)"}
 for k, (w, c, m) in med.items():
     print(f"{names[k]:<70} {w:7.2f} s wall {c:7.2f} s CPU  CPU/wall {c / w:4.2f}  {tiles / w:6.1f} tiles/s  {c / tiles * 1e3:6.1f} CPU ms/tile  peak {m / 1e3:6.0f} MB")
-d2, c2, c1 = med["dask2"][0], med["cli2"][0], med["cli1"][0]
-print(f"ratios (wall): dask2 / cli2 = {d2 / c2:.2f}, cli1 / cli2 = {c1 / c2:.2f}, cli1 / dask2 = {c1 / d2:.2f}")
+d1, d2, c2, c1 = med["dask1"][0], med["dask2"][0], med["cli2"][0], med["cli1"][0]
+print(f"ratios (wall): dask2 / cli2 = {d2 / c2:.2f}, dask1 / cli1 = {d1 / c1:.2f} (what batching costs), dask1 / dask2 = {d1 / d2:.2f} (scale-out), cli1 / cli2 = {c1 / c2:.2f}")
 ' "$tiles"

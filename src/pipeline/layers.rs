@@ -212,6 +212,13 @@ pub fn build_layers(
         let anchor = surface.spot_frame.anchor;
         let average = match &field {
             _ if l.modulation == Modulation::Point => Average::Centre,
+            // a stencil inside a quarter of a cell reads the bilinear data's centre value
+            // 289 times over (and 14 M spots of a tiny sigma took minutes)
+            _ if data_cell(&field, surface)
+                .is_some_and(|c| 2.0 * crate::spot_values::STENCIL_REACH * l.spots.sigma <= c / 4.0) =>
+            {
+                Average::Centre
+            }
             Field::Raster {
                 resample: Resample::Nearest,
                 ..
@@ -293,6 +300,18 @@ pub fn build_layers(
         });
     }
     LayerStack::new(layers).map_err(|e| Error::Internal(format!("layer stack: {e}")))
+}
+
+/// The smaller side of the data cells a DEM-derived field reads on a heightfield,
+/// surface units; `None` for other fields and surfaces.
+fn data_cell(field: &Field, surface: &Surface) -> Option<f64> {
+    let crate::surface::Source::HeightField(h) = &surface.source else {
+        return None;
+    };
+    (field.needs_heightfield() && h.width > 1 && h.height > 1).then(|| {
+        let e = surface.uv_extent.as_dvec2();
+        (e.x / (h.width - 1) as f64).min(e.y / (h.height - 1) as f64)
+    })
 }
 
 /// The data of `field` at surface point `s` (world units from the surface's corner),

@@ -24,5 +24,5 @@ mod zoom_plan;
 
 pub use pyramid::{Scheme, TileId, TileRange};
 pub use render::{LATTICE_TOLERANCE_CELLS, LATTICE_TOLERANCE_PX};
-pub use tileset::{complete_png, SchemeKind, TileOptions, TileOutcome, TileSet};
+pub use tileset::{complete_png, SchemeKind, TileOptions, TileOutcome, TileSet, MAX_LISTED_SPOTS};
 pub use zoom_plan::ZoomPlan;

@@ -392,14 +392,14 @@ impl TileSet {
             .transpose()?,
         };
         let place = crate::spot_list::MapPlace::of(&prepared.settings, &prepared.surface)?;
-        let listed = crate::spot_list::spots_on(&prepared.keys, &prepared.surface);
+        let (listed, unlisted) = listed_spots(&prepared.keys, &prepared.surface);
         notes.push(format!(
             "spots: {} listed (spots.geojson), each layer's values measured once on the whole DEM at level {}",
             listed.len(),
             hf_level(hf, &dem)
         ));
         let spot_list = crate::spot_list::feature_collection(&listed, &prepared.keys, &place);
-        let warnings = readable_zooms(
+        let mut warnings = readable_zooms(
             &prepared.settings,
             scheme,
             &dem,
@@ -408,6 +408,7 @@ impl TileSet {
             opts.tile_size,
             &mut notes,
         );
+        warnings.extend(unlisted);
         let set = TileSet {
             warnings,
             spot_list,
@@ -690,6 +691,52 @@ impl TileSet {
     pub(super) fn world(&self, x: f64, y: f64) -> DVec2 {
         DVec2::new(x * self.dem.per_unit.0, -y * self.dem.per_unit.1)
     }
+}
+
+/// Most spots `spots.geojson` (and `--spots`) lists for a pyramid: past it the finest
+/// layers' spots are left out, whole layers at a time (a list of millions is neither
+/// read nor hovered, and its JSON took gigabytes: 14 M spots of a 40 m sigma over a
+/// 600 km DEM ran out of 24 GB).
+pub const MAX_LISTED_SPOTS: usize = 500_000;
+
+/// The spots a pyramid lists (those centred on the DEM), the largest-sigma layers' first
+/// up to [`MAX_LISTED_SPOTS`] in all, in the layers' order; and a warning for each layer
+/// left out.
+fn listed_spots(
+    keys: &[LayerKey],
+    surface: &crate::surface::Surface,
+) -> (Vec<crate::spot_list::ListedSpot>, Vec<String>) {
+    let lo = surface.spot_frame.anchor;
+    let hi = lo + surface.uv_extent.as_dvec2();
+    let counts: Vec<usize> = keys.iter().map(|k| k.spot_values.shown(lo, hi).count()).collect();
+    let mut order: Vec<usize> = (0..keys.len()).collect();
+    order.sort_by(|&a, &b| keys[b].spots.sigma.total_cmp(&keys[a].spots.sigma));
+    let (mut keep, mut total) = (vec![false; keys.len()], 0usize);
+    for i in order {
+        if total + counts[i] <= MAX_LISTED_SPOTS {
+            keep[i] = true;
+            total += counts[i];
+        }
+    }
+    let listed = keys
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .flat_map(|(k, _)| crate::spot_list::spots_in(std::slice::from_ref(k), lo, hi))
+        .collect();
+    let unlisted = keys
+        .iter()
+        .zip(&keep)
+        .zip(&counts)
+        .filter(|((_, &k), _)| !k)
+        .map(|((k, _), n)| {
+            format!(
+                "layer {:?}: its {n} spots over the DEM are not listed in spots.geojson (it lists at most {MAX_LISTED_SPOTS}, the largest spots' layers first); a larger sigma lists them",
+                k.name
+            )
+        })
+        .collect();
+    (listed, unlisted)
 }
 
 /// True when `path` is a whole PNG file: its signature first and its IEND chunk last (a

@@ -33,7 +33,17 @@ impl ZoomPlan {
         let expected = self
             .quality
             .as_ref()
-            .map(|q| format!(", expected p99.9 {:.3} deg", q.expected_deg()))
+            .map(|q| {
+                if q.sigma_px < 1.0 {
+                    // the error rule's fit stops at a pixel: no figure to quote
+                    format!(
+                        ", spots under a pixel ({:.2} px): the most samples, as drape render takes",
+                        q.sigma_px
+                    )
+                } else {
+                    format!(", expected p99.9 {:.3} deg", q.expected_deg())
+                }
+            })
             .unwrap_or_default();
         let layers = if nodes.is_empty() {
             String::new()
