@@ -123,12 +123,18 @@ fn capped_maps(settings: &Settings, surface: &Surface, l: &LayerSettings, size: 
     let reached = size.0.max(size.1) as f64 * l.spots.sigma / longer;
     let bound = crate::pipeline::quality::map_error_deg(reached, l.spots.truncate);
     Some(format!(
-        "layer {:?}: its maps need {wanted} texels a side for {asked} texels per sigma, past perturbation.max_texels = {}: they reach {reached:.1} texels per sigma, an expected p99.9 map error of {} (against {:.3} deg at {asked}){}",
+        "layer {:?}: its maps need {wanted} texels a side for {asked} texels per sigma, past perturbation.max_texels = {}: they reach {reached:.1} texels per sigma, {} (against {:.3} deg at {asked}){}",
         l.name,
         maps.max_texels,
         // the error fit holds to a degree or so; past a texel per sigma the spots are
         // not drawn at all
-        if bound < 10.0 { format!("{bound:.3} deg") } else if reached >= 1.0 { "over 10 deg".to_string() } else { "beyond measure: under one texel per sigma, the spots are not resolved".to_string() },
+        if bound < 10.0 {
+            format!("an expected p99.9 map error of {bound:.3} deg")
+        } else if reached >= 1.0 {
+            "an expected p99.9 map error over 10 deg".to_string()
+        } else {
+            "too few to resolve its spots at all, past the range of the error fit".to_string()
+        },
         crate::pipeline::quality::map_error_deg(asked, l.spots.truncate),
         if settings.quality == crate::model::Quality::Exact && !settings.limits.best_effort {
             "; raise [perturbation] max_texels (up to 65536) or a layer's sigma, or pass --best-effort to render at that bound"
