@@ -531,39 +531,28 @@ impl TileSet {
                     }
                     _ => None,
                 };
-                let texels = if let Some(splat) = splat {
-                    (0..ca * cb)
-                        .into_par_iter()
-                        .map(|m| {
-                            let (i, j) = (m % ca, m / ca);
-                            let p = DVec2::new(nx[i].unwrap_or(0.0), ny[j].unwrap_or(0.0));
+                let texels = (0..ca * cb)
+                    .into_par_iter()
+                    .map(|m| {
+                        let (i, j) = (m % ca, m / ca);
+                        let p = match mapper {
+                            Mapper::Separable => nx[i].zip(ny[j]).map(|(x, y)| DVec2::new(x, y)),
+                            _ => self.map_point(&mapper, z, (a0 + i as f64) * t, (b0 + j as f64) * t),
+                        };
+                        p.map(|p| {
+                            // a node off the terrain still has its spots (samples on the
+                            // terrain within a node of its edge read it)
                             let (fx, fy) = cell(p);
                             let ground = self.ground(&block, fx - block.origin.0, fy - block.origin.1);
-                            let (f, d) = self.modulation(&block, k, p, ground, splat[m]);
+                            let (f, d) = match &splat {
+                                Some(sums) => self.modulation(&block, k, p, ground, sums[m]),
+                                None => self.layer_term(&block, k, p, ground),
+                            };
                             Vec3::new(d.x, d.y, f)
                         })
-                        .collect()
-                } else {
-                    (0..ca * cb)
-                        .into_par_iter()
-                        .map(|m| {
-                            let (i, j) = (m % ca, m / ca);
-                            let p = match mapper {
-                                Mapper::Separable => nx[i].zip(ny[j]).map(|(x, y)| DVec2::new(x, y)),
-                                _ => self.map_point(&mapper, z, (a0 + i as f64) * t, (b0 + j as f64) * t),
-                            };
-                            p.map(|p| {
-                                // a node off the terrain still has its spots (samples on the
-                                // terrain within a node of its edge read it)
-                                let (fx, fy) = cell(p);
-                                let ground = self.ground(&block, fx - block.origin.0, fy - block.origin.1);
-                                let (f, d) = self.layer_term(&block, k, p, ground);
-                                Vec3::new(d.x, d.y, f)
-                            })
-                            .unwrap_or(Vec3::ZERO)
-                        })
-                        .collect()
-                };
+                        .unwrap_or(Vec3::ZERO)
+                    })
+                    .collect();
                 Some(Nodes {
                     step: *t,
                     a0: *a0,
