@@ -229,6 +229,105 @@ pub struct SpotArray {
     pub origin: DVec2,
     /// Spot centres, one per cell, row-major, surface coordinates.
     pub centres: Vec<DVec2>,
+    /// The side of the square every evaluation averages over, world units
+    /// ([`SpotArray::seen_through`]); 0: the spots at a point.
+    pub footprint: f64,
+    /// The world corner of the domain and the anchor coordinates are relative to
+    /// (what [`SpotArray::seen_through`] covers again).
+    domain_lo: DVec2,
+    anchor: DVec2,
+}
+
+/// One spot along one axis, as a footprint of side `w` sees it at offset `d` from its
+/// centre: `(E, D)`, the Gaussian `exp(-t²/2σ²)` averaged over `[d - w/2, d + w/2]` and
+/// its derivative's average, `(exp(-(d+w/2)²/2σ²) - exp(-(d-w/2)²/2σ²)) / w`; at `w` = 0
+/// the Gaussian and its derivative at `d` (the same operations as ever, so an array seen
+/// at a point gives the bits it gave before footprints). A spot is `E(dx) E(dy)` and its
+/// gradient `A (D(dx) E(dy), E(dx) D(dy))`: separable, so the box average of the
+/// gradient over a square is exact.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct AxisFilter {
+    /// `1 / 2σ²`.
+    inv: f64,
+    /// `σ²`.
+    s2: f64,
+    /// The footprint's side, world units.
+    w: f64,
+    /// `1 / (σ √2)`, for the error function.
+    erf_scale: f64,
+    /// `σ √(π / 2) / w`: the Gaussian's integral over the footprint's width, normalised.
+    mean_scale: f64,
+}
+
+impl AxisFilter {
+    pub(crate) fn new(sigma: f64, w: f64) -> AxisFilter {
+        let w = if w.is_finite() && w > 0.0 { w } else { 0.0 };
+        AxisFilter {
+            inv: 1.0 / (2.0 * sigma * sigma),
+            s2: sigma * sigma,
+            w,
+            erf_scale: 1.0 / (sigma * std::f64::consts::SQRT_2),
+            mean_scale: if w > 0.0 {
+                sigma * (0.5 * std::f64::consts::PI).sqrt() / w
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// `(E, D)` at offset `d`.
+    #[inline(always)]
+    pub(crate) fn at(&self, d: f64) -> (f64, f64) {
+        if self.w == 0.0 {
+            let e = (-d * d * self.inv).exp();
+            return (e, -d / self.s2 * e);
+        }
+        let (a, b) = (d + 0.5 * self.w, d - 0.5 * self.w);
+        let (ea, eb) = ((-a * a * self.inv).exp(), (-b * b * self.inv).exp());
+        // erf(x) - erf(y) = erfc(y) - erfc(x): on the far side of the centre the
+        // complements keep the tail's digits
+        let diff = if b >= 0.0 {
+            libm::erfc(b * self.erf_scale) - libm::erfc(a * self.erf_scale)
+        } else if a <= 0.0 {
+            libm::erfc(-a * self.erf_scale) - libm::erfc(-b * self.erf_scale)
+        } else {
+            libm::erf(a * self.erf_scale) - libm::erf(b * self.erf_scale)
+        };
+        (self.mean_scale * diff, (ea - eb) / self.w)
+    }
+
+    /// How far past the truncation radius an offset may lie and its footprint still
+    /// reach inside it, along one axis.
+    #[inline(always)]
+    fn half(&self) -> f64 {
+        0.5 * self.w
+    }
+}
+
+/// The indices `i0..i1` of the ascending `v` within `lo..=hi`.
+#[inline]
+fn span(v: &[f64], lo: f64, hi: f64) -> (usize, usize) {
+    (v.partition_point(|&x| x < lo), v.partition_point(|&x| x <= hi))
+}
+
+/// Grid sums `(gradient / A, sum f G, sum G)` as `(gradient, blended value)`: the
+/// gradient times the amplitude `amplitude`, the value 0 where no spot reaches.
+fn resolved(sums: Vec<(DVec2, f64, f64)>, amplitude: f64) -> Vec<(DVec2, f32)> {
+    sums.into_iter()
+        .map(|(g, num, den)| (g * amplitude, if den > 0.0 { (num / den) as f32 } else { 0.0 }))
+        .collect()
+}
+
+/// The squared distance from a spot's centre to the nearest point of a square footprint
+/// at offset `d` of half side `half` (the offset's own length at a point).
+#[inline(always)]
+pub(crate) fn reach2(d: DVec2, half: f64) -> f64 {
+    if half == 0.0 {
+        return d.length_squared();
+    }
+    let x = (d.x.abs() - half).max(0.0);
+    let y = (d.y.abs() - half).max(0.0);
+    x * x + y * y
 }
 
 impl SpotArray {
@@ -249,7 +348,7 @@ impl SpotArray {
             )));
         }
         let extent = extent.as_dvec2();
-        let mut a = Self::covering(params, anchor, anchor + extent, anchor)?;
+        let mut a = Self::covering(params, anchor, anchor + extent, anchor, 0.0)?;
         a.extent = extent;
         Ok(a)
     }
@@ -265,18 +364,51 @@ impl SpotArray {
             )));
         }
         params.check()?;
-        let mut a = Self::covering(params, lo, hi, DVec2::ZERO)?;
+        let mut a = Self::covering(params, lo, hi, DVec2::ZERO, 0.0)?;
         a.extent = hi - lo;
         Ok(a)
     }
 
+    /// The same spots as this array, over the same domain, seen through a square
+    /// footprint of side `footprint` (world units: a pixel's, or a sample's, side on the
+    /// spot plane): every evaluation ([`SpotArray::gradient`], [`SpotArray::blend`], the
+    /// maps) gives the average over the square centred on the point, in closed form
+    /// (separable Gaussians: error functions and exponentials), and the array also holds
+    /// the spots whose truncated Gaussians reach into the square. One sample a pixel
+    /// then shows the pixel's mean gradient, as a pixel's many samples would: spots far
+    /// under a pixel fade to flat instead of aliasing into speckle. 0 gives the spots at
+    /// a point.
+    pub fn seen_through(&self, footprint: f64) -> Result<SpotArray, SpotError> {
+        if !(footprint.is_finite() && footprint >= 0.0) {
+            return Err(SpotError::sigma(format!(
+                "the footprint spots are seen through must be finite and not negative, got {footprint}"
+            )));
+        }
+        let mut a = Self::covering(
+            self.params,
+            self.domain_lo,
+            self.domain_lo + self.extent,
+            self.anchor,
+            footprint,
+        )?;
+        a.extent = self.extent;
+        Ok(a)
+    }
+
     /// The spots reaching world rectangle `lo..hi`, in coordinates relative to `anchor`.
-    fn covering(params: SpotParams, lo_world: DVec2, hi_world: DVec2, anchor: DVec2) -> Result<SpotArray, SpotError> {
+    fn covering(
+        params: SpotParams,
+        lo_world: DVec2,
+        hi_world: DVec2,
+        anchor: DVec2,
+        footprint: f64,
+    ) -> Result<SpotArray, SpotError> {
         let p = params;
         let extent = hi_world - lo_world;
         // cells whose spot (within its cell +- jitter/2) comes within the truncation
-        // radius of the domain: [lo - r, hi + r] in world units
-        let r = p.truncate * p.sigma;
+        // radius of the domain, or of a footprint centred in it: [lo - r, hi + r] in
+        // world units
+        let r = p.truncate * p.sigma + 0.5 * footprint;
         let lo = ((lo_world - DVec2::splat(r)) / p.spacing).floor();
         let hi = ((hi_world + DVec2::splat(r)) / p.spacing).floor();
         let (nx, ny) = (hi.x - lo.x + 1.0, hi.y - lo.y + 1.0);
@@ -318,6 +450,9 @@ impl SpotArray {
             first_cell,
             origin: lo * p.spacing - anchor,
             centres,
+            footprint,
+            domain_lo: lo_world,
+            anchor,
         })
     }
 
@@ -328,11 +463,13 @@ impl SpotArray {
         let prm = &self.params;
         let r = prm.truncate * prm.sigma;
         // cell c's centre lies within (c + 0.5 ± jitter/2) spacings of the origin: the
-        // cells whose centre can come within r of p, with a millionth of a cell to spare
-        // for rounding (the same spots as a wider scan, in the same order)
+        // cells whose centre can come within r of p (of p's footprint), with a
+        // millionth of a cell to spare for rounding (the same spots as a wider scan, in
+        // the same order)
         let half = 0.5 * prm.jitter;
         let rel = (p - self.origin) / prm.spacing;
-        let reach = r / prm.spacing;
+        let foot = 0.5 * self.footprint;
+        let reach = (r + foot) / prm.spacing;
         let lo = floor2(rel - DVec2::splat(reach + 0.5 + half + 1e-6));
         let hi = floor2(rel + DVec2::splat(reach - 0.5 + half + 1e-6));
         let (nx, ny) = (self.cells.0 as i64, self.cells.1 as i64);
@@ -348,7 +485,7 @@ impl SpotArray {
             for cx in x0..=x1 {
                 let k = (cy * nx + cx) as usize;
                 let d = p - self.centres[k];
-                if d.length_squared() <= r2 {
+                if reach2(d, foot) <= r2 {
                     f(d, k);
                 }
             }
@@ -357,6 +494,12 @@ impl SpotArray {
 
     /// Height h = A * G(p) at surface point `p`, world units.
     pub fn height(&self, p: DVec2) -> f64 {
+        if self.footprint > 0.0 {
+            let a = self.axis_filter();
+            let mut g = 0.0;
+            self.for_each_near(p, |d, _| g += a.at(d.x).0 * a.at(d.y).0);
+            return self.params.amplitude() * g;
+        }
         let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
         let mut g = 0.0;
         self.for_each_near(p, |d, _| g += (-d.length_squared() * inv).exp());
@@ -366,6 +509,9 @@ impl SpotArray {
     /// Analytic gradient of the height, (dh/dx, dh/dy) in surface coordinates
     /// (y down the image), dimensionless.
     pub fn gradient(&self, p: DVec2) -> DVec2 {
+        if self.footprint > 0.0 {
+            return self.gradient_and_blend(p, |_| 0.0).0;
+        }
         let s2 = self.params.sigma * self.params.sigma;
         let inv = 1.0 / (2.0 * s2);
         let mut grad = DVec2::ZERO;
@@ -377,6 +523,22 @@ impl SpotArray {
     /// near it (each spot's Gaussian evaluated once; the same bits as the two apart).
     #[inline]
     pub fn gradient_and_blend(&self, p: DVec2, value: impl Fn(usize) -> f32) -> (DVec2, f32) {
+        if self.footprint > 0.0 {
+            let a = self.axis_filter();
+            let mut grad = DVec2::ZERO;
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            self.for_each_near(p, |d, k| {
+                let ((ex, dx), (ey, dy)) = (a.at(d.x), a.at(d.y));
+                grad += DVec2::new(dx * ey, ex * dy);
+                let g = ex * ey;
+                num += g * f64::from(value(k));
+                den += g;
+            });
+            return (
+                grad * self.params.amplitude(),
+                if den > 0.0 { (num / den) as f32 } else { 0.0 },
+            );
+        }
         let s2 = self.params.sigma * self.params.sigma;
         let inv = 1.0 / (2.0 * s2);
         let mut grad = DVec2::ZERO;
@@ -401,6 +563,8 @@ impl SpotArray {
     /// summed in (the array's row-major order, which every array holding them keeps) are
     /// the node's own, so two arrays give the same bits at the same node; not the same
     /// bits as [`SpotArray::gradient_and_blend`] (the exponential is factored).
+    /// Through a footprint (`seen_through`), each spot's factors are its filtered
+    /// `(E, D)` (`AxisFilter`).
     pub fn gradient_and_blend_on_grid(
         &self,
         xs: &[f64],
@@ -408,21 +572,15 @@ impl SpotArray {
         value: impl Fn(usize) -> f32,
     ) -> Vec<(DVec2, f32)> {
         let prm = &self.params;
-        let s2 = prm.sigma * prm.sigma;
-        let inv = 1.0 / (2.0 * s2);
+        let a = self.axis_filter();
         let r = prm.truncate * prm.sigma;
         let r2 = r * r;
+        let foot = a.half();
         let mut sums = vec![(DVec2::ZERO, 0.0f64, 0.0f64); xs.len() * ys.len()];
-        let mut ex = Vec::new();
+        let mut ex: Vec<(f64, f64, f64)> = Vec::new();
         for (k, c) in self.centres.iter().enumerate() {
-            let (i0, i1) = (
-                xs.partition_point(|&x| x < c.x - r),
-                xs.partition_point(|&x| x <= c.x + r),
-            );
-            let (j0, j1) = (
-                ys.partition_point(|&y| y < c.y - r),
-                ys.partition_point(|&y| y <= c.y + r),
-            );
+            let (i0, i1) = span(xs, c.x - r - foot, c.x + r + foot);
+            let (j0, j1) = span(ys, c.y - r - foot, c.y + r + foot);
             if i0 >= i1 || j0 >= j1 {
                 continue;
             }
@@ -430,26 +588,30 @@ impl SpotArray {
             ex.clear();
             ex.extend(xs[i0..i1].iter().map(|&x| {
                 let dx = x - c.x;
-                (dx, (-dx * dx * inv).exp())
+                let (e, d) = a.at(dx);
+                (dx, e, d)
             }));
             for (j, &y) in ys.iter().enumerate().take(j1).skip(j0) {
                 let dy = y - c.y;
-                let ey = (-dy * dy * inv).exp();
+                let (ey, gy) = a.at(dy);
                 let row = &mut sums[j * xs.len() + i0..j * xs.len() + i1];
-                for (acc, &(dx, e)) in row.iter_mut().zip(&ex) {
-                    if dx * dx + dy * dy <= r2 {
+                for (acc, &(dx, e, gx)) in row.iter_mut().zip(&ex) {
+                    if reach2(DVec2::new(dx, dy), foot) <= r2 {
+                        acc.0 += DVec2::new(gx * ey, e * gy);
                         let g = e * ey;
-                        acc.0 -= DVec2::new(dx, dy) / s2 * g;
                         acc.1 += g * v;
                         acc.2 += g;
                     }
                 }
             }
         }
-        let a = prm.amplitude();
-        sums.into_iter()
-            .map(|(g, num, den)| (g * a, if den > 0.0 { (num / den) as f32 } else { 0.0 }))
-            .collect()
+        resolved(sums, prm.amplitude())
+    }
+
+    /// The per-axis filter of the array's spots through its footprint.
+    #[inline(always)]
+    fn axis_filter(&self) -> AxisFilter {
+        AxisFilter::new(self.params.sigma, self.footprint)
     }
 
     /// The global grid cell `(gx, gy)` of spot `k`: the placement hash's key, the same
@@ -465,6 +627,9 @@ impl SpotArray {
     /// perturbation F(p) grad G(p) there is f_m grad G_m(p): the spot shows one value.
     #[inline]
     pub fn blend(&self, p: DVec2, value: impl Fn(usize) -> f32) -> f32 {
+        if self.footprint > 0.0 {
+            return self.gradient_and_blend(p, value).1;
+        }
         let inv = 1.0 / (2.0 * self.params.sigma * self.params.sigma);
         let (mut num, mut den) = (0.0f64, 0.0f64);
         self.for_each_near(p, |d, k| {
@@ -483,6 +648,84 @@ impl SpotArray {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_footprint_gives_the_box_average_of_the_gradient_at_points() {
+        // truncation 8: the point gradients' cut edges (exp(-32)) are far below the
+        // tolerance, which is what the footprint's closed form leaves out
+        let params = SpotParams {
+            truncate: 8.0,
+            ..SpotParams::with_sigma(1.0)
+        };
+        let points = SpotArray::new(params, Vec2::new(30.0, 20.0)).unwrap();
+        let value = |k: usize| (k as f32 * 0.37).sin();
+        for footprint in [0.05, 0.3, 1.0, 2.5, 7.0] {
+            let through = points.seen_through(footprint).unwrap();
+            assert_eq!(through.footprint, footprint);
+            assert!(through.centres.len() >= points.centres.len());
+            let amplitude = params.amplitude();
+            for i in 0..60 {
+                let p = DVec2::new(5.0 + i as f64 * 0.331, 4.0 + (i * 7 % 12) as f64 * 0.97);
+                // the midpoint rule over 96 x 96 points of the square
+                let n = 96;
+                let (mut mean, mut height) = (DVec2::ZERO, 0.0);
+                for v in 0..n {
+                    for u in 0..n {
+                        let q = p + footprint * (DVec2::new(u as f64 + 0.5, v as f64 + 0.5) / n as f64 - 0.5);
+                        mean += points.gradient(q);
+                        height += points.height(q);
+                    }
+                }
+                mean /= (n * n) as f64;
+                height /= (n * n) as f64;
+                let (g, _) = through.gradient_and_blend(p, value);
+                // the midpoint rule errs by about (w/n)^2/24 of the second derivative
+                let tol = 1e-6 + 2.0 * amplitude * (footprint / n as f64).powi(2);
+                assert!(
+                    (g - mean).length() < tol && (through.gradient(p) - g).length() == 0.0,
+                    "footprint {footprint} at {p}: {g} against the points' mean {mean}"
+                );
+                assert!((through.height(p) - height).abs() < tol, "height through {footprint}");
+            }
+        }
+        // spots far under the footprint average out: a pixel of 8 sigma sees almost flat
+        let wide = points.seen_through(8.0).unwrap();
+        let steepest = (0..200)
+            .map(|i| wide.gradient(DVec2::new(5.0 + i as f64 * 0.1, 10.0)).length())
+            .fold(0.0, f64::max);
+        assert!(steepest < 0.1 * params.relief, "{steepest}");
+        // at a point: the same array, the same bits
+        let same = points.seen_through(0.0).unwrap();
+        assert_eq!(same.centres, points.centres);
+        for i in 0..50 {
+            let p = DVec2::new(i as f64 * 0.57, 3.3);
+            assert_eq!(same.gradient_and_blend(p, value), points.gradient_and_blend(p, value));
+        }
+        assert!(points.seen_through(f64::NAN).is_err() && points.seen_through(-1.0).is_err());
+    }
+
+    #[test]
+    fn a_footprint_splats_on_a_grid_as_it_gathers() {
+        let a = SpotArray::in_world(
+            SpotParams::with_sigma(2.0),
+            DVec2::new(100.0, 50.0),
+            DVec2::new(160.0, 90.0),
+        )
+        .unwrap()
+        .seen_through(1.7)
+        .unwrap();
+        let value = |k: usize| (k as f32 * 0.37).sin();
+        let xs: Vec<f64> = (0..80).map(|i| 100.0 + i as f64 * 0.77).collect();
+        let ys: Vec<f64> = (0..50).map(|j| 50.0 + j as f64 * 0.81).collect();
+        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value);
+        for (j, &y) in ys.iter().enumerate() {
+            for (i, &x) in xs.iter().enumerate() {
+                let (g, b) = a.gradient_and_blend(DVec2::new(x, y), value);
+                let (gg, gb) = grid[j * xs.len() + i];
+                assert!((g - gg).length() < 1e-12 && (b - gb).abs() < 1e-6, "({i}, {j})");
+            }
+        }
+    }
 
     #[test]
     fn one_pass_gives_the_gradient_and_blend_bits() {

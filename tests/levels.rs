@@ -134,10 +134,11 @@ fn auto_reads_the_level_the_view_needs_and_says_so() {
     let e = run("--size 96x0 --supersample 2", "b.png");
     assert!(e.contains("level 1 of the DEM"), "{e}");
     // and so do the samples a quality level picks: the default layers' spots are half a
-    // pixel at 96 px, balanced plans 16 x 16 samples and refines per pixel on a lattice
-    // of centres and corners, which reads the level of half-pixel cells (issue 30)
+    // pixel at 96 px, balanced plans 14 x 14 samples (the prefiltered rule, issue 34) and
+    // refines per pixel on a lattice of centres and corners, which reads the level of
+    // half-pixel cells (issue 30)
     let e = run("--size 96x0 --quality balanced", "b2.png");
-    assert!(e.contains("16x16 samples") && e.contains("level 1 of the DEM"), "{e}");
+    assert!(e.contains("14x14 samples") && e.contains("level 1 of the DEM"), "{e}");
     // with the samples given, the level they need: every cell
     let e = run("--size 96x0 --quality balanced --supersample 16", "b3.png");
     assert!(!e.contains("of the DEM ("), "{e}");
@@ -367,10 +368,13 @@ fn a_window_is_draped_with_the_whole_dems_spots() {
             g.west + g.dx * (c1 - 0.25),
             g.north - g.dy * (r0 + 0.25),
         ];
+        // fixed quality: a window's pixel is smaller than the whole DEM's at one image
+        // size, so the default quality would prefilter its spots less (issue 34)
         let ov = |window| Flags {
             dem: Some(path.clone()),
             dem_level: Some(level::DemLevel::Level(0)),
             window,
+            quality: Some(drape::pipeline::quality::Quality::Fixed),
             ..Flags::default()
         };
         let mut scene = LoadedScene::empty("w");

@@ -128,6 +128,15 @@ fn with_exact_maps(scene: &LoadedScene) -> LoadedScene {
     s
 }
 
+/// A temporary folder holding `flat.png`, a flat 64 x 64 DEM (grey level 9).
+fn with_flat_png() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    image::GrayImage::from_pixel(64, 64, image::Luma([9]))
+        .save(dir.path().join("flat.png"))
+        .unwrap();
+    dir
+}
+
 /// Samples shaded times map texels: what a setting costs, in proportion.
 fn cost(p: &Prepared) -> f64 {
     let ss = p.options().supersample as f64;
@@ -142,11 +151,8 @@ fn cost(p: &Prepared) -> f64 {
 
 #[test]
 fn the_picked_settings_meet_their_budget_on_new_scenes_and_cost_less_than_exact() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = with_flat_png();
     let d = dir.path();
-    image::GrayImage::from_pixel(64, 64, image::Luma([9]))
-        .save(d.join("flat.png"))
-        .unwrap();
     std::fs::write(d.join("cube.obj"), subdivided_cube(8)).unwrap();
     // a hill in whole metres, as SRTM gives it: terraces one metre high with cliffs
     // between them, under the default layers
@@ -387,5 +393,108 @@ fn sampling_fit_for_meshes_and_oblique_views() {
             let err = p999_deg(&img, &truth, 10);
             eprintln!("{name} N={n}: measured {err:.3} deg | {plan}");
         }
+    }
+}
+
+/// Spots a quarter of a pixel across, one sample a pixel: prefiltered to the pixel
+/// (what `quality` plans on a plan view) they fade to nearly flat, where bare spots alias
+/// into speckle whose normals swing tens of degrees from the pixel's mean.
+#[test]
+fn spots_under_a_pixel_fade_to_flat_instead_of_aliasing() {
+    let dir = with_flat_png();
+    let d = dir.path();
+    // 64 m across 128 px: a sigma of 0.125 m is a quarter of a pixel
+    let scene = with_exact_maps(&scene_in(
+        d,
+        "tiny.toml",
+        "[surface]\ndem = \"flat.png\"\ncell_size = 1.0\n\
+         [[layers]]\nsource = \"gradient\"\nsigma = 0.125\n[output]\nsize = [128, 0]\n",
+    ));
+    let at = |n: u32, q: Quality| Flags {
+        supersample: Some(n),
+        quality: Some(q),
+        ..Flags::default()
+    };
+    let truth = normals(&scene, &at(16, Quality::Fixed)).1;
+    let (p, img) = normals(&scene, &at(1, Quality::Balanced));
+    assert!(
+        plan_note(&p).contains("prefiltered to a sample's 0.5 footprint"),
+        "{}",
+        plan_note(&p)
+    );
+    let filtered = p999_deg(&img, &truth, 5);
+    let bare = p999_deg(&normals(&scene, &at(1, Quality::Fixed)).1, &truth, 5);
+    eprintln!("spots of 0.25 px, one sample: p99.9 {filtered:.2} deg prefiltered, {bare:.2} deg bare");
+    assert!(filtered < 6.0 && bare > 20.0, "{filtered} vs {bare}");
+}
+
+/// The prefiltered sampling rule, measured (run with `--ignored --nocapture`): a flat DEM
+/// seen straight down under one layer of spots from 0.2 to 8 px, p99.9 normal error
+/// against 16 x 16 samples at N x N samples, with the maps prefiltered to a sample's
+/// footprint (`quality balanced` with the samples given) beside the same samples of the
+/// bare spots (`quality fixed`), maps exact enough that only the sampling differs.
+#[test]
+#[ignore]
+fn prefiltered_sampling_fit() {
+    let dir = with_flat_png();
+    let d = dir.path();
+    let sigmas: Vec<f64> = std::env::var("DRAPE_FIT_SIGMA_PX")
+        .map(|v| v.split(',').map(|t| t.parse().expect("a number")).collect())
+        .unwrap_or_else(|_| vec![0.2, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0, 8.0]);
+    let source = std::env::var("DRAPE_FIT_SOURCE").unwrap_or_else(|_| "gradient".into());
+    // DRAPE_FIT_DEFAULT=512: the embedded default terrain at that size instead (its DEM
+    // at full resolution), with and without its layers
+    if let Ok(side) = std::env::var("DRAPE_FIT_DEFAULT") {
+        let side: u32 = side.parse().expect("a size");
+        let scene = with_exact_maps(&LoadedScene::embedded_default());
+        for layers in [true, false] {
+            let at = |n: u32, q: Quality| Flags {
+                supersample: Some(n),
+                quality: Some(q),
+                size: Some((side, 0)),
+                no_layers: !layers,
+                dem_level: Some(drape::raster::level::DemLevel::Level(0)),
+                ..Flags::default()
+            };
+            let truth = normals(&scene, &at(16, Quality::Fixed)).1;
+            let mut row = format!("default terrain at {side} px, layers {layers}:");
+            for n in [1u32, 2, 3, 4] {
+                let (p, img) = normals(&scene, &at(n, Quality::Balanced));
+                let filtered = p999_deg(&img, &truth, 5);
+                let bare = p999_deg(&normals(&scene, &at(n, Quality::Fixed)).1, &truth, 5);
+                row += &format!(" N={n} {filtered:.3} (bare {bare:.3});");
+                if n == 1 {
+                    eprintln!("{}", plan_note(&p));
+                }
+            }
+            eprintln!("{row}");
+        }
+        return;
+    }
+    // 64 m across 128 px: half a metre a pixel
+    for sigma_px in sigmas {
+        let scene = scene_in(
+            d,
+            "fit.toml",
+            &format!(
+                "[surface]\ndem = \"flat.png\"\ncell_size = 1.0\n\
+                 [[layers]]\nsource = \"{source}\"\nsigma = {}\n[output]\nsize = [128, 0]\n",
+                0.5 * sigma_px
+            ),
+        );
+        let sc = with_exact_maps(&scene);
+        let at = |n: u32, q: Quality| Flags {
+            supersample: Some(n),
+            quality: Some(q),
+            ..Flags::default()
+        };
+        let truth = normals(&sc, &at(16, Quality::Fixed)).1;
+        let mut row = format!("sigma {sigma_px:.2} px:");
+        for n in [1u32, 2, 3, 4, 6] {
+            let filtered = p999_deg(&normals(&sc, &at(n, Quality::Balanced)).1, &truth, 5);
+            let bare = p999_deg(&normals(&sc, &at(n, Quality::Fixed)).1, &truth, 5);
+            row += &format!(" N={n} {filtered:.3} (bare {bare:.3});");
+        }
+        eprintln!("{row}");
     }
 }

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use super::perturbation_from_gradient;
 use crate::grid::Grid;
-use crate::spots::SpotArray;
+use crate::spots::{reach2, AxisFilter, SpotArray};
 
 /// The analytic perturbation map of `spots` on a `width x height` texel grid over the
 /// extent, and, given each spot's value (`values[k]` for spot k), the values blended at
@@ -39,7 +39,10 @@ pub fn spot_maps(
     // row of the band
     let band = ((prm.spacing / step.y).ceil() as usize).clamp(1, height.max(1));
     let half = 0.5 * prm.jitter;
-    let reach = r / prm.spacing;
+    // seen through a footprint, spots reach half of it further
+    let through = (spots.footprint > 0.0).then(|| AxisFilter::new(prm.sigma, spots.footprint));
+    let foot = 0.5 * spots.footprint;
+    let reach = (r + foot) / prm.spacing;
     let cell_rows = |ya: f64, yb: f64| -> Option<(usize, usize)> {
         // for_each_near's cell range for the rows' extreme y
         let lo = ((ya - spots.origin.y) / prm.spacing - (reach + 0.5 + half + 1e-6)).floor();
@@ -62,20 +65,52 @@ pub fn spot_maps(
         };
         let mut ex: Vec<f64> = Vec::new();
         let mut dxs: Vec<f64> = Vec::new();
+        let mut filtered: Vec<(f64, f64, f64)> = Vec::new();
         if let Some((cy0, cy1)) = cell_rows(y(j0), y(j0 + rows - 1)) {
             for cy in cy0..=cy1 {
                 for cx in 0..nx {
                     let k = cy * nx + cx;
                     let c = spots.centres[k];
                     // the columns within r of the centre, and the rows
-                    let i_lo = ((c.x - r) / step.x - 0.5).ceil().max(0.0);
-                    let i_hi = ((c.x + r) / step.x - 0.5).floor().min(width as f64 - 1.0);
+                    let i_lo = ((c.x - r - foot) / step.x - 0.5).ceil().max(0.0);
+                    let i_hi = ((c.x + r + foot) / step.x - 0.5).floor().min(width as f64 - 1.0);
                     if i_hi < i_lo || !i_lo.is_finite() {
                         continue;
                     }
                     let (i_lo, i_hi) = (i_lo as usize, i_hi as usize);
-                    let reaches = (0..rows).any(|jr| (y(j0 + jr) - c.y).abs() <= r);
+                    let reaches = (0..rows).any(|jr| (y(j0 + jr) - c.y).abs() <= r + foot);
                     if !reaches {
+                        continue;
+                    }
+                    let value = values.map(|v| f64::from(v[k]));
+                    if let Some(a) = &through {
+                        // through a footprint: each column's and row's filtered factors
+                        filtered.clear();
+                        for i in i_lo..=i_hi {
+                            let dx = (i as f64 + 0.5) * step.x - c.x;
+                            let (e, d) = a.at(dx);
+                            filtered.push((dx, e, d));
+                        }
+                        for jr in 0..rows {
+                            let dy = y(j0 + jr) - c.y;
+                            if dy.abs() > r + foot {
+                                continue;
+                            }
+                            let (ey, dey) = a.at(dy);
+                            let at = jr * width + i_lo;
+                            for (q, &(dx, e, d)) in filtered.iter().enumerate() {
+                                if reach2(DVec2::new(dx, dy), foot) > r2 {
+                                    continue;
+                                }
+                                gx[at + q] += d * ey;
+                                gy[at + q] += e * dey;
+                                if let Some(f) = value {
+                                    let g = e * ey;
+                                    num[at + q] += g * f;
+                                    den[at + q] += g;
+                                }
+                            }
+                        }
                         continue;
                     }
                     dxs.clear();
@@ -85,7 +120,6 @@ pub fn spot_maps(
                         dxs.push(dx);
                         ex.push((-dx * dx * inv).exp());
                     }
-                    let value = values.map(|v| f64::from(v[k]));
                     for jr in 0..rows {
                         let dy = y(j0 + jr) - c.y;
                         let dy2 = dy * dy;
@@ -155,29 +189,34 @@ mod tests {
                 jitter,
                 ..SpotParams::with_sigma(sigma)
             };
-            let spots = SpotArray::anchored(params, glam::Vec2::new(97.0, 61.0), DVec2::new(1234.5, -77.25)).unwrap();
-            let values: Vec<f32> = (0..spots.centres.len()).map(|k| (k as f32 * 0.37).sin()).collect();
-            let (w, h) = (113, 71);
-            let (pert, blend) = spot_maps(&spots, w, h, Some(&values));
-            let blend = blend.expect("asked for");
-            let gathered = super::super::perturbation_map(&spots, w, h, super::super::Derivative::Analytic);
-            let step = DVec2::new(97.0 / w as f64, 61.0 / h as f64);
-            for j in 0..h {
-                for i in 0..w {
-                    let p = DVec2::new((i as f64 + 0.5) * step.x, (j as f64 + 0.5) * step.y);
-                    let (a, b) = (pert.data[j * w + i], gathered.data[j * w + i]);
-                    assert!(
-                        (a[0] - b[0]).abs() < 1e-6 && (a[1] - b[1]).abs() < 1e-6,
-                        "sigma {sigma}: texel ({i}, {j}) {a:?} vs {b:?}"
-                    );
-                    let want = spots.blend(p, |k| values[k]);
-                    assert!((blend.data[j * w + i] - want).abs() < 1e-5, "blend at ({i}, {j})");
+            let at_a_point =
+                SpotArray::anchored(params, glam::Vec2::new(97.0, 61.0), DVec2::new(1234.5, -77.25)).unwrap();
+            // at a point, and through footprints under, near and over the spots' size
+            for footprint in [0.0, 0.4, 2.5, 9.0] {
+                let spots = at_a_point.seen_through(footprint).unwrap();
+                let values: Vec<f32> = (0..spots.centres.len()).map(|k| (k as f32 * 0.37).sin()).collect();
+                let (w, h) = (113, 71);
+                let (pert, blend) = spot_maps(&spots, w, h, Some(&values));
+                let blend = blend.expect("asked for");
+                let gathered = super::super::perturbation_map(&spots, w, h, super::super::Derivative::Analytic);
+                let step = DVec2::new(97.0 / w as f64, 61.0 / h as f64);
+                for j in 0..h {
+                    for i in 0..w {
+                        let p = DVec2::new((i as f64 + 0.5) * step.x, (j as f64 + 0.5) * step.y);
+                        let (a, b) = (pert.data[j * w + i], gathered.data[j * w + i]);
+                        assert!(
+                            (a[0] - b[0]).abs() < 1e-6 && (a[1] - b[1]).abs() < 1e-6,
+                            "sigma {sigma}, footprint {footprint}: texel ({i}, {j}) {a:?} vs {b:?}"
+                        );
+                        let want = spots.blend(p, |k| values[k]);
+                        assert!((blend.data[j * w + i] - want).abs() < 1e-5, "blend at ({i}, {j})");
+                    }
                 }
+                // without values, the same perturbation
+                let (alone, none) = spot_maps(&spots, w, h, None);
+                assert!(none.is_none());
+                assert_eq!(alone.data, pert.data);
             }
-            // without values, the same perturbation
-            let (alone, none) = spot_maps(&spots, w, h, None);
-            assert!(none.is_none());
-            assert_eq!(alone.data, pert.data);
         }
     }
 }

@@ -252,11 +252,41 @@ pub fn build_layers(
         }
         values.map(&l.map, &stats, synthetic);
         // analytic maps: the perturbation and the spots' blended values in one pass
-        let (perturbation, blend) = if maps.derivative == Derivative::Analytic {
-            let spot_values = (l.modulation == Modulation::Spot).then_some(values.modulation.as_slice());
-            spot_maps(&spots, w, h, spot_values)
+        // the spots as a sample shows them, averaged over its footprint (the same spots,
+        // and the few more whose Gaussians reach into a footprint at the edge)
+        let shown = if maps.footprint > 0.0 {
+            Some(
+                spots
+                    .seen_through(maps.footprint)
+                    .map_err(|e| settings.error_at(&key!["layers", i, e.field.key()], e.message))?,
+            )
         } else {
-            (perturbation_map(&spots, w, h, maps.derivative), None)
+            None
+        };
+        let (perturbation, blend) = if maps.derivative == Derivative::Analytic {
+            match &shown {
+                // the widened array reaches a few more spots: each its own value, by its cell
+                Some(wide) => {
+                    let wide_values = values.for_array(wide);
+                    spot_maps(
+                        wide,
+                        w,
+                        h,
+                        (l.modulation == Modulation::Spot).then_some(wide_values.as_slice()),
+                    )
+                }
+                None => spot_maps(
+                    &spots,
+                    w,
+                    h,
+                    (l.modulation == Modulation::Spot).then_some(values.modulation.as_slice()),
+                ),
+            }
+        } else {
+            (
+                perturbation_map(shown.as_ref().unwrap_or(&spots), w, h, maps.derivative),
+                None,
+            )
         };
         let modulation = match (l.modulation, blend, &raw) {
             (Modulation::Point, _, Some(raw)) => modulation_grid(raw, &l.map, synthetic, &stats),

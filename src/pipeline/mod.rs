@@ -387,7 +387,18 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
         && settings.dem_renderer == crate::image::DemRenderer::Auto
         && surface.frames != crate::surface::tangent::FrameMethod::Mitsuba
         && matches!(surface.source, crate::surface::Source::HeightField(_));
+    // a plan view's pixel is the same square of the ground everywhere (the spots lie in
+    // the horizontal plane): the maps can be prefiltered to it
+    let footprint = match (&surface.source, camera.projection) {
+        (crate::surface::Source::HeightField(_), crate::camera::Projection::Orthographic { height, pixel_aspect })
+            if straight_down =>
+        {
+            Some(height as f64 / camera.height as f64 * (pixel_aspect as f64).max(1.0))
+        }
+        _ => None,
+    };
     quality::ViewMeasure {
+        footprint,
         plan_kernel,
         pixels_per_metre,
         edges,

@@ -35,6 +35,17 @@ const SAMPLING_DEG_1: f64 = 13.4;
 const SIGMA_PX_1: f64 = 2.8;
 const SAMPLING_EXPONENT: f64 = 2.2;
 
+/// The prefiltered rule's fit, `PREFILTERED_DEG_1PX (relief / 2) / (N^PREFILTERED_N_EXPONENT
+/// sigma_px^2)` degrees: a flat DEM seen straight down under one layer of spots of relief
+/// 2 with its maps prefiltered to a sample's footprint, p99.9 against 16 x 16 samples
+/// (`tests/quality.rs`, `prefiltered_sampling_fit`, ignored): 1.92, 0.98, 0.54, 0.11 deg at
+/// one sample for spots of 2, 2.8, 4 and 8 px (sigma^-2.0), 0.98, 0.21, 0.090, 0.049 at N
+/// = 1..4 for 2.8 px (N^-2.15); spots under a pixel stay under the fit (5.4 deg at 0.5
+/// px, one sample, where it says 31: they fade to flat instead of aliasing; without the
+/// prefilter 18 deg).
+const PREFILTERED_DEG_1PX: f64 = 7.65;
+const PREFILTERED_N_EXPONENT: f64 = 2.15;
+
 /// The shape family's walking estimator: the worst |S - S_true| on the rotated cylinder
 /// and saddle at 16 directions, forward and central walks (docs/suite/results.csv),
 /// falling as directions^-2 (8: 0.098 / 0.023, 32: 0.0056 / 0.0014 measured).
@@ -97,6 +108,10 @@ pub struct QualityPlan {
     /// kernel): the sampling's share of the budget and the most samples; `None` where
     /// the samples were given or nothing aliases.
     pub refine: Option<crate::image::Refine>,
+    /// The footprint of one sample on the spot plane that the maps are prefiltered to,
+    /// world units (the pixel over the samples a pixel axis); 0: not prefiltered (a view
+    /// whose footprint varies over the image, or no layers).
+    pub footprint: f64,
 }
 
 impl QualityPlan {
@@ -108,7 +123,7 @@ impl QualityPlan {
     /// One line for `-v`.
     pub fn describe(&self) -> String {
         format!(
-            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px: expected {:.3} deg; {}){}, DEM {}; expected p99.9 {:.3} deg{}",
+            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px{}: expected {:.3} deg; {}){}, DEM {}; expected p99.9 {:.3} deg{}",
             self.quality,
             self.quality.budget_deg(),
             self.texels_per_sigma,
@@ -117,6 +132,11 @@ impl QualityPlan {
             self.supersample,
             self.supersample,
             self.sigma_px,
+            if self.footprint > 0.0 {
+                format!(", prefiltered to a sample's {} footprint", crate::numbers::rounded(self.footprint, 4))
+            } else {
+                String::new()
+            },
             self.sampling_deg,
             match self.edge_share {
                 Some(share) => format!(
@@ -135,7 +155,7 @@ impl QualityPlan {
             },
             if self.full_resolution { "at full resolution" } else { "at the level the view needs" },
             self.expected_deg(),
-            if self.sigma_px < 1.0 {
+            if self.sigma_px < 1.0 && self.footprint == 0.0 {
                 " (spots under a pixel: the most samples, as the rule's fit stops at a pixel)"
             } else if self.over_budget() {
                 " (over budget: the maps', the samples' or the work limit is reached)"
@@ -148,7 +168,8 @@ impl QualityPlan {
     /// True when the expected error is over the level's budget (spots under a pixel,
     /// where the rule's fit stops, aside).
     pub fn over_budget(&self) -> bool {
-        (self.sigma_px >= 1.0 || self.sigma_px.is_nan()) && self.expected_deg() > self.quality.budget_deg()
+        (self.sigma_px >= 1.0 || self.sigma_px.is_nan() || self.footprint > 0.0)
+            && self.expected_deg() > self.quality.budget_deg()
     }
 
     /// What to tell a user when the picks cannot meet the budget: which error is over,
@@ -202,6 +223,7 @@ impl QualityPlan {
             settings.output.refine = self.refine;
             settings.origins.set(&crate::key!["output", "supersample"], by.clone());
         }
+        settings.maps.footprint = self.footprint;
         if let crate::settings::Layers::Given(layers) = &mut settings.layers {
             for (i, l) in layers.iter_mut().enumerate().filter(|(_, l)| !l.truncate_given) {
                 l.spots.truncate = self.truncate;
@@ -235,6 +257,14 @@ pub fn map_error_deg(texels: f64, truncate: f64) -> f64 {
 /// relief `relief` sigmas.
 pub fn sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
     SAMPLING_DEG_1 * (relief / 2.0) * (SIGMA_PX_1 / (n as f64 * sigma_px)).powf(SAMPLING_EXPONENT)
+}
+
+/// Expected sampling error at `n` x `n` samples for spots of `sigma_px` pixels and
+/// relief `relief` sigmas whose maps are prefiltered to a sample's footprint
+/// ([`crate::spots::SpotParams::prefiltered`]): what is left is the normal's
+/// nonlinearity in the gradient the samples average.
+pub fn prefiltered_sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
+    PREFILTERED_DEG_1PX * (relief / 2.0) / ((n as f64).powf(PREFILTERED_N_EXPONENT) * sigma_px * sigma_px)
 }
 
 /// The world size of one pixel where it is smallest on the surface (`bounds`): an
@@ -383,6 +413,11 @@ pub struct ViewMeasure {
     /// True where the CPU's plan kernel renders the view (a heightfield seen straight
     /// down), the one renderer that refines per pixel ([`crate::image::Refine`]).
     pub plan_kernel: bool,
+    /// The side of a pixel on the spot plane, world units, where it is the same over the
+    /// whole image (a heightfield seen straight down, a zoom of map tiles): the maps are
+    /// then prefiltered to a sample's share of it ([`crate::spots::SpotParams::prefiltered`]);
+    /// `None` elsewhere.
+    pub footprint: Option<f64>,
 }
 
 /// The plan for `quality` over `layers` in `view`: the (texels per sigma, samples a
@@ -406,9 +441,12 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
         .iter()
         .map(|l| l.spots.relief * l.gain.abs() as f64)
         .fold(0.0, f64::max);
+    let prefiltered = view.footprint.is_some_and(|f| f.is_finite() && f > 0.0) && !layers.is_empty();
     let sampling = |n: u32| {
         if layers.is_empty() {
             0.0
+        } else if prefiltered {
+            prefiltered_sampling_error_deg(n, sigma_px, relief)
         } else {
             sampling_error_deg(n, sigma_px, relief)
         }
@@ -420,7 +458,8 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
     };
     // the fit holds for spots of a pixel and more; smaller ones alias erratically (a
     // torus at 0.8 px: 4.1 deg at 6 x 6, 6.4 at 8 x 8, 2.1 at 10 x 10), so take the most
-    let sub_pixel = !layers.is_empty() && sigma_px < 1.0;
+    // (prefiltered spots under a pixel fade to flat instead: the fit covers them)
+    let sub_pixel = !layers.is_empty() && sigma_px < 1.0 && !prefiltered;
     let sample_choices: Vec<u32> = match fixed.supersample {
         Some(n) => vec![n],
         None if sub_pixel => vec![most],
@@ -484,6 +523,10 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
                 max_samples: most,
             }
         }),
+        footprint: match view.footprint {
+            Some(f) if prefiltered => f / f64::from(supersample.max(1)),
+            _ => 0.0,
+        },
     }
 }
 
@@ -560,6 +603,7 @@ mod tests {
             spot_area: 512.0 * 512.0,
             texel_cost: 4.0,
             plan_kernel: true,
+            footprint: None,
         };
         let plans: Vec<QualityPlan> = [Quality::Draft, Quality::Balanced, Quality::Exact]
             .iter()

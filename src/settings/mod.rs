@@ -447,6 +447,11 @@ pub struct MapSettings {
     pub texels_per_sigma: Chosen<f64>,
     /// Largest map side, texels.
     pub max_texels: usize,
+    /// The side of the footprint one sample covers on the spot plane, world units, that
+    /// the maps are prefiltered to ([`crate::spots::SpotParams::prefiltered`]): a plan
+    /// view's pixel over its samples a pixel axis, set by the quality plan; 0 (every
+    /// `fixed` render, and views whose footprint varies over the image): none.
+    pub footprint: f64,
 }
 
 /// Limits on what a run may use.

@@ -380,6 +380,7 @@ impl Resolver<'_> {
             derivative,
             texels_per_sigma: texels,
             max_texels,
+            footprint: 0.0,
         })
     }
 

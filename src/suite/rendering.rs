@@ -41,6 +41,24 @@ fn prepared(side: u32, ss: u32, level: u32, camera: Option<&Camera>) -> Result<P
     Ok(p)
 }
 
+/// [`prepared`] with the layers' maps prefiltered to a sample's footprint (the pixel
+/// over `ss`), as `--quality` plans a plan view.
+fn prepared_prefiltered(side: u32, ss: u32, camera: Option<&Camera>) -> Result<Prepared> {
+    let p = prepared(side, ss, 0, camera)?;
+    let mut settings = p.settings.clone();
+    settings.maps.footprint = match p.camera.projection {
+        crate::camera::Projection::Orthographic { height, pixel_aspect } => {
+            height as f64 / p.camera.height as f64 * (pixel_aspect as f64).max(1.0) / ss as f64
+        }
+        crate::camera::Projection::Perspective { .. } => 0.0,
+    };
+    let mut p = crate::pipeline::build(settings)?;
+    if let Some(c) = camera {
+        p.camera = *c;
+    }
+    Ok(p)
+}
+
 /// p99.9 angle between the normals of the pixels both images cover, degrees.
 fn normal_error(reference: &[Vec4], got: &[Vec4]) -> f64 {
     let mut e: Vec<f64> = reference
@@ -80,6 +98,19 @@ pub fn run(quick: bool) -> Result<Family> {
         });
         point(
             "plan kernel, supersampling",
+            format!("{ss}x{ss} samples"),
+            t,
+            &img?,
+            false,
+        );
+    }
+    // the cheaper variant: the maps prefiltered to a sample's footprint, fewer samples
+    for ss in 1..=4u32 {
+        let (t, img) = median_time(runs, true, || -> Result<Image> {
+            Ok(render(&prepared_prefiltered(side, ss, cam)?, Backend::Cpu)?.image)
+        });
+        point(
+            "plan kernel, maps prefiltered to the sample",
             format!("{ss}x{ss} samples"),
             t,
             &img?,

@@ -135,6 +135,14 @@ struct Block<'a> {
     spot_modulation: Vec<Vec<f32>>,
     /// Each layer's lattice nodes, where its plan filters it.
     nodes: Vec<Option<Nodes>>,
+    /// Each layer evaluated at every sample, where it is not filtered from nodes and the
+    /// samples form a separable grid: its spots' gradient and blended value at sample
+    /// `(c, r)`, index `r * columns + c`, splatted over the grid
+    /// ([`SpotArray::gradient_and_blend_on_grid`]: each spot's factors once per sample
+    /// column and row it reaches, instead of its Gaussian once per sample).
+    at_samples: Vec<Option<Vec<(Vec2, f32)>>>,
+    /// Sample columns of the block (the stride of `at_samples`).
+    columns: usize,
     /// True when a layer or the colour reads a raster or a made-up field (at the whole
     /// DEM's UV), not only the terrain.
     needs_uv: bool,
@@ -250,6 +258,7 @@ impl TileSet {
             spot_area: area,
             texel_cost: if self.separable() { SPLAT_NODE_COST } else { NODE_COST },
             plan_kernel: false,
+            footprint: Some(mpp),
         };
         let fixed = quality::Fixed {
             texels_per_sigma: self.texels_per_sigma_given,
@@ -474,12 +483,15 @@ impl TileSet {
         let gradients = hf.gradients();
         self.times.add(1, t.elapsed());
         let t = std::time::Instant::now();
-        // 3. each layer's spots that reach the samples' world positions, and its nodes
+        // 3. each layer's spots that reach the samples' world positions (seen through a
+        // sample's footprint), and its nodes
+        let footprint = plan.footprint();
         let spots = self
             .layers
             .iter()
             .map(|l| {
                 SpotArray::in_world(l.key.spots, wlo, whi)
+                    .and_then(|a| a.seen_through(footprint))
                     .map_err(|m| Error::Usage(format!("layer {:?}: {m}", l.key.name)))
             })
             .collect::<Result<Vec<_>>>()?;
@@ -499,6 +511,8 @@ impl TileSet {
             spots,
             spot_modulation,
             nodes: Vec::new(),
+            at_samples: Vec::new(),
+            columns: sx.len(),
             needs_uv: self.layers.iter().any(|l| !l.field.needs_heightfield())
                 || self.color.as_ref().is_some_and(|c| !c.field.needs_heightfield()),
         };
@@ -561,6 +575,32 @@ impl TileSet {
                     rows: *cb,
                     texels,
                 })
+            })
+            .collect();
+        // the layers read at every sample, splatted over a separable grid of them
+        block.at_samples = (0..self.layers.len())
+            .map(|k| {
+                let Positions::Separable { xs, ys } = &positions else {
+                    return None;
+                };
+                if block.nodes[k].is_some() {
+                    return None;
+                }
+                let wx: Vec<f64> = xs
+                    .iter()
+                    .map(|x| x.map(|x| self.world(x, 0.0).x))
+                    .collect::<Option<_>>()?;
+                let wy: Vec<f64> = ys
+                    .iter()
+                    .map(|y| y.map(|y| self.world(0.0, y).y))
+                    .collect::<Option<_>>()?;
+                let sorted = |v: &[f64]| v.windows(2).all(|p| p[0] <= p[1]);
+                if !(sorted(&wx) && sorted(&wy)) {
+                    return None;
+                }
+                let fs = &block.spot_modulation[k];
+                let sums = block.spots[k].gradient_and_blend_on_grid(&wx, &wy, |m| fs.get(m).copied().unwrap_or(0.0));
+                Some(sums.into_iter().map(|(g, b)| (g.as_vec2(), b)).collect())
             })
             .collect();
         self.times.add(2, t.elapsed());
@@ -646,7 +686,7 @@ impl TileSet {
                 for lane in (0..LANES).filter(|&l| hit[l]) {
                     let s = start + lane;
                     let Some(g) = ground[s] else { continue };
-                    let t = self.tangent_normal(block, pos[s], g, sx[s], row_y);
+                    let t = self.tangent_normal(block, pos[s], g, (sx[s], row_y), r * block.columns + s);
                     (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
                     if let Some(c) = self.colour(block, pos[s], g) {
                         (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
@@ -745,16 +785,21 @@ impl TileSet {
     }
 
     /// The composed tangent-space normal at DEM position `p` (global pixel position
-    /// `(x, y)`): each layer's term from its nodes or its spots.
+    /// `(x, y)`, the block's sample `sample`): each layer's term from its nodes, its
+    /// splatted samples or its spots.
     #[inline(always)]
-    fn tangent_normal(&self, block: &Block, p: DVec2, ground: Ground, x: f64, y: f64) -> Vec3 {
+    fn tangent_normal(&self, block: &Block, p: DVec2, ground: Ground, (x, y): (f64, f64), sample: usize) -> Vec3 {
         if self.layers.is_empty() {
             return Vec3::Z;
         }
         modulated_normal((0..self.layers.len()).map(|k| {
-            let (f, d) = match &block.nodes[k] {
-                Some(nodes) => nodes.sample(x, y),
-                None => self.layer_term(block, k, p, Some(ground)),
+            let (f, d) = match (&block.nodes[k], &block.at_samples[k]) {
+                (Some(nodes), _) => nodes.sample(x, y),
+                (None, Some(sums)) => {
+                    let (g, b) = sums[sample];
+                    self.modulation(block, k, p, Some(ground), (g.as_dvec2(), b))
+                }
+                (None, None) => self.layer_term(block, k, p, Some(ground)),
             };
             (self.layers[k].key.gain * f, d)
         }))

@@ -20,6 +20,14 @@ pub struct ZoomPlan {
 }
 
 impl ZoomPlan {
+    /// The footprint of one sample on the ground that the spots are prefiltered to
+    /// (ground metres, [`crate::spots::SpotParams::prefiltered`]); 0 at `--quality fixed`.
+    pub fn footprint(&self) -> f64 {
+        self.quality.as_ref().map_or(0.0, |q| q.footprint)
+    }
+}
+
+impl ZoomPlan {
     /// One line for `-v`.
     pub fn describe(&self, names: &[String]) -> String {
         let nodes: Vec<String> = names
@@ -34,7 +42,7 @@ impl ZoomPlan {
             .quality
             .as_ref()
             .map(|q| {
-                if q.sigma_px < 1.0 {
+                if q.sigma_px < 1.0 && q.footprint == 0.0 {
                     // the error rule's fit stops at a pixel: no figure to quote
                     format!(
                         ", spots under a pixel ({:.2} px): the most samples, as drape render takes",
