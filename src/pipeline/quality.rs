@@ -46,6 +46,14 @@ const SAMPLING_EXPONENT: f64 = 2.2;
 const PREFILTERED_DEG_1PX: f64 = 7.65;
 const PREFILTERED_N_EXPONENT: f64 = 2.15;
 
+/// The prefiltered rule's bound under a pixel, whatever N: `PREFILTERED_SUB_PIXEL_DEG
+/// min(1, sigma_px / PREFILTERED_SUB_PIXEL_PX)` degrees, above every point measured at
+/// N = 1..6 (the most 5.6 deg at 0.7 px; 2.6 at 0.15 px, 1.7 at 0.1, 0.6 at 0.06, 0.6
+/// at 0.03, where the 16 x 16 reference's own aliasing is what is left): the spots fade
+/// to flat as they shrink, so more samples barely matter there.
+const PREFILTERED_SUB_PIXEL_DEG: f64 = 6.0;
+const PREFILTERED_SUB_PIXEL_PX: f64 = 0.3;
+
 /// The shape family's walking estimator: the worst |S - S_true| on the rotated cylinder
 /// and saddle at 16 directions, forward and central walks (docs/suite/results.csv),
 /// falling as directions^-2 (8: 0.098 / 0.023, 32: 0.0056 / 0.0014 measured).
@@ -264,7 +272,10 @@ pub fn sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
 /// ([`crate::spots::SpotParams::prefiltered`]): what is left is the normal's
 /// nonlinearity in the gradient the samples average.
 pub fn prefiltered_sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
-    PREFILTERED_DEG_1PX * (relief / 2.0) / ((n as f64).powf(PREFILTERED_N_EXPONENT) * sigma_px * sigma_px)
+    let fit = PREFILTERED_DEG_1PX / ((n as f64).powf(PREFILTERED_N_EXPONENT) * sigma_px * sigma_px);
+    // far under a pixel the spots fade: the error is bounded whatever the samples
+    let faded = PREFILTERED_SUB_PIXEL_DEG * (sigma_px / PREFILTERED_SUB_PIXEL_PX).min(1.0);
+    (relief / 2.0) * fit.min(faded)
 }
 
 /// The world size of one pixel where it is smallest on the surface (`bounds`): an
@@ -494,7 +505,12 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
             .copied()
             .find(|&t| map_error(t) <= 0.4 * budget)
             .unwrap_or_else(|| texel_choices.last().copied().unwrap_or(64.0));
-        (t, sample_choices.last().copied().unwrap_or(most))
+        // the fewest samples within 2 % of the least error the samples can reach (the
+        // most, where more always help; one, where prefiltered spots far under a pixel
+        // have faded and more samples change nothing the rule knows)
+        let least = sampled.iter().map(|s| s.1 + s.2).fold(f64::INFINITY, f64::min);
+        let n = sampled.iter().find(|s| s.1 + s.2 <= 1.02 * least).map_or(most, |s| s.0);
+        (t, n)
     });
     let (_, sampling_deg, edge_deg) = sampled.iter().copied().find(|s| s.0 == supersample).unwrap_or((
         supersample,
