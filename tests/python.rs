@@ -1,7 +1,9 @@
 //! drape's Python package (`python/`: PyO3 + maturin) installed from the repository into
 //! `tests/python/.venv` (made on first use from tests/python/requirements.txt: maturin,
-//! numpy, Dask distributed), then `tests/python/check.py`: images from scenes and numpy
-//! arrays, the legend, errors as `drape.DrapeError` with drape's messages, one tile the
+//! numpy, Dask distributed, xarray, rioxarray), then `tests/python/check.py`: images from
+//! scenes, numpy arrays and xarray DataArrays (projected and geographic, on their own grid,
+//! `to_xarray()` written back out by rioxarray), the legend, errors as `drape.DrapeError`
+//! with drape's messages, one tile the
 //! bytes `drape tiles` writes, and `drape.dask` on a `LocalCluster` of two worker
 //! processes: the same bytes as `drape tiles`, resumable, and whole after a worker is
 //! killed mid-run. Without python3-venv or PyPI it says SKIPPED; `DRAPE_REQUIRE_PYTHON=1`
@@ -19,12 +21,12 @@ fn python_with_drape() -> Result<PathBuf, String> {
     let py = dir.join(".venv/bin/python");
     let has_deps = |py: &PathBuf| {
         Command::new(py)
-            .args(["-c", "import maturin, numpy, distributed"])
+            .args(["-c", "import maturin, numpy, distributed, xarray, rioxarray"])
             .output()
             .is_ok_and(|o| o.status.success())
     };
     if !has_deps(&py) {
-        eprintln!("setting up tests/python/.venv (maturin, numpy, dask[distributed])");
+        eprintln!("setting up tests/python/.venv (maturin, numpy, dask[distributed], xarray, rioxarray)");
         let made = Command::new("python3")
             .args(["-m", "venv"])
             .arg(dir.join(".venv"))

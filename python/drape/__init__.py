@@ -5,22 +5,28 @@ spots*, 2003): each data layer gets Gaussian spots of its own size, its data rai
 as bumps or sinks them as dimples, and the layers add up on the terrain, lit by two
 lights with Phong's model.
 
-- :func:`render` renders a scene file, a DEM file or the embedded default scene;
+- :func:`render` renders a scene file, a DEM file, an xarray DataArray (or one
+  variable of a Dataset) with its coordinates and CRS, or the embedded default scene;
 - :func:`render_array` renders a numpy elevation array placed by a geotransform;
 - :func:`legend` returns the legend panel a render shows;
 - :class:`TilePyramid` renders map tiles (Web Mercator XYZ or the DEM's own grid),
   the same bytes as ``drape tiles``;
 - :mod:`drape.dask` builds a whole pyramid on a Dask cluster.
 
-Images are ``(height, width, 4)`` uint8 sRGB RGBA arrays, row 0 at the top (north);
-alpha is the fraction of each pixel's samples that fall on the terrain. Errors are
+Images are :class:`Image`: ``(height, width, 4)`` uint8 sRGB RGBA arrays (a numpy
+``ndarray`` subclass), row 0 at the top (north); alpha is the fraction of each pixel's
+samples that fall on the terrain. A plan view of a georeferenced DEM carries its
+``transform`` (GDAL's geotransform) and ``crs``, and ``.to_xarray()`` gives it as a
+georeferenced DataArray; a notebook shows an image as a picture. Errors are
 :class:`DrapeError`, with the messages the command line prints.
 """
 
 from __future__ import annotations
 
-from typing import Optional, Sequence, Tuple, Union
+from typing import Any, Optional, Sequence, Tuple, Union
 import os
+import struct
+import zlib
 
 import numpy as np
 
@@ -29,7 +35,198 @@ from . import _drape
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["DrapeError", "TilePyramid", "render", "render_array", "legend", "render_tile", "__version__"]
+__all__ = ["DrapeError", "Image", "TilePyramid", "render", "render_array", "legend", "render_tile", "__version__"]
+
+
+class Image(np.ndarray):
+    """A rendered image: a ``(height, width, 4)`` uint8 sRGB RGBA array, with where its
+    pixels lie when it is a plan view of a georeferenced DEM.
+
+    :ivar transform: GDAL's geotransform ``(west, dx, 0, north, 0, -dy)`` of the pixel
+        corners in ``crs`` units, or ``None``.
+    :ivar crs: the CRS (``"EPSG:n"`` or a proj string), or ``None``.
+    """
+
+    transform: Optional[Tuple[float, ...]]
+    crs: Optional[str]
+
+    def __new__(cls, pixels: np.ndarray, transform: Optional[Sequence[float]] = None, crs: Optional[str] = None) -> "Image":
+        obj = np.asarray(pixels).view(cls)
+        obj.transform = None if transform is None else tuple(float(v) for v in transform)
+        obj.crs = crs
+        return obj
+
+    def __array_finalize__(self, obj: Any) -> None:
+        self.transform = getattr(obj, "transform", None)
+        self.crs = getattr(obj, "crs", None)
+
+    def __reduce__(self) -> Any:
+        # pickled (a Dask result) with its georeference
+        rebuild, args, state = super().__reduce__()[:3]
+        return rebuild, args, (state, self.transform, self.crs)
+
+    def __setstate__(self, state: Any) -> None:
+        if isinstance(state, tuple) and len(state) == 3 and isinstance(state[0], tuple):
+            state, self.transform, self.crs = state
+        super().__setstate__(state)
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        """The pixels as a plain ``ndarray``."""
+        a = self.view(np.ndarray)
+        if dtype is not None and a.dtype != dtype:
+            return a.astype(dtype)
+        return a.copy() if copy else a
+
+    def _repr_png_(self) -> Optional[bytes]:
+        """The image as PNG bytes (what Jupyter shows); ``None`` for anything but an
+        RGBA8 image."""
+        a = self.view(np.ndarray)
+        if a.ndim != 3 or a.shape[2] != 4 or a.dtype != np.uint8:
+            return None
+        return _png(a)
+
+    def to_xarray(self, name: str = "drape") -> Any:
+        """The image as an ``xarray.DataArray`` of dims ``(band, y, x)`` (bands r, g, b,
+        alpha; uint8), its ``x`` and ``y`` coordinates the pixel centres in its CRS, with
+        ``rio.write_crs`` and ``rio.write_transform`` applied when rioxarray is installed
+        (so ``.rio.to_raster(path)`` writes it back out as a GeoTIFF on the same grid), else
+        the CRS in ``attrs["crs"]``. Without a georeference (not a plan view of a
+        georeferenced DEM) the coordinates are pixel centres.
+        """
+        import xarray as xr
+
+        a = self.view(np.ndarray)
+        h, w = a.shape[:2]
+        t = self.transform or (0.0, 1.0, 0.0, 0.0, 0.0, -1.0)
+        x = t[0] + t[1] * (np.arange(w) + 0.5)
+        y = t[3] + t[5] * (np.arange(h) + 0.5)
+        da = xr.DataArray(
+            np.moveaxis(a, 2, 0),
+            dims=("band", "y", "x"),
+            coords={"band": ["r", "g", "b", "alpha"], "x": x, "y": y},
+            name=name,
+            attrs={"crs": self.crs} if self.crs else {},
+        )
+        if self.transform is not None:
+            try:
+                import rioxarray  # noqa: F401
+                from affine import Affine
+            except ImportError:
+                return da
+            da = da.rio.write_transform(Affine.from_gdal(*self.transform))
+            if self.crs:
+                da = da.rio.write_crs(self.crs)
+        return da
+
+
+def _png(rgba: np.ndarray) -> bytes:
+    """``rgba`` (``(h, w, 4)`` uint8) as PNG bytes."""
+    h, w = rgba.shape[:2]
+    raw = b"".join(b"\x00" + rgba[j].tobytes() for j in range(h))
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
+def _image(r: Tuple[np.ndarray, Optional[Sequence[float]], Optional[str]]) -> Image:
+    pixels, transform, crs = r
+    return Image(pixels, transform, crs)
+
+
+def _is_xarray(obj: Any) -> bool:
+    return type(obj).__module__.startswith("xarray.") and hasattr(obj, "dims")
+
+
+_LON_NAMES = ("lon", "longitude", "long")
+_LAT_NAMES = ("lat", "latitude")
+
+
+def _xarray_elevation(obj: Any, var: Optional[str], cell_size: Optional[float]) -> Tuple[np.ndarray, Optional[list], Optional[str]]:
+    """A DataArray's (or a Dataset's variable ``var``'s) elevations, row 0 north, with the
+    geotransform its coordinates give and the CRS it names; a DataArray without usable
+    coordinates needs ``cell_size``."""
+    da = obj
+    if hasattr(obj, "data_vars"):
+        names = list(obj.data_vars)
+        if var is None:
+            if len(names) != 1:
+                raise DrapeError(f"the Dataset holds {len(names)} variables ({', '.join(map(str, names)) or 'none'}): say which is the elevation with var=")
+            var = names[0]
+        if var not in obj.data_vars:
+            raise DrapeError(f"the Dataset has no variable {var!r} (it has {', '.join(map(str, names))})")
+        da = obj[var]
+    elif var is not None:
+        raise DrapeError("var= picks a Dataset's variable; a DataArray is the elevation itself")
+    # a single band (rioxarray opens rasters with a band dimension)
+    for d in list(da.dims):
+        if da.sizes[d] == 1 and len(da.dims) > 2:
+            da = da.isel({d: 0})
+    if da.ndim != 2:
+        raise DrapeError(f"an elevation DataArray must have 2 dimensions (y, x), got {dict(da.sizes)}")
+    ydim, xdim = da.dims
+    if str(xdim).lower() in ("y", "lat", "latitude", "northing") or str(ydim).lower() in ("x", "lon", "longitude", "easting"):
+        da = da.transpose(xdim, ydim)
+        ydim, xdim = xdim, ydim
+    z = np.asarray(da.values, dtype=np.float64)
+    nodata = None
+    try:
+        nodata = da.rio.nodata
+    except Exception:
+        nodata = da.attrs.get("_FillValue", da.encoding.get("_FillValue") if hasattr(da, "encoding") else None)
+    if nodata is not None and np.isfinite(nodata):
+        z = np.where(z == nodata, np.nan, z)
+
+    def coord(dim: Any) -> Optional[np.ndarray]:
+        if dim not in da.coords:
+            return None
+        c = np.asarray(da.coords[dim].values, dtype=np.float64)
+        if c.ndim != 1 or len(c) < 2 or not np.all(np.isfinite(c)):
+            return None
+        step = (c[-1] - c[0]) / (len(c) - 1)
+        if step == 0 or np.max(np.abs(np.diff(c) - step)) > 1e-6 * abs(step):
+            return None
+        return c
+
+    xs, ys = coord(xdim), coord(ydim)
+    crs = _xarray_crs(da)
+    if xs is None or ys is None:
+        if cell_size is None:
+            raise DrapeError(
+                f"the DataArray's dims {tuple(map(str, da.dims))} have no evenly spaced coordinates to place it by: give cell_size= (metres) to render it unplaced"
+            )
+        return z, None, None
+    dx = (xs[-1] - xs[0]) / (len(xs) - 1)
+    dy = (ys[-1] - ys[0]) / (len(ys) - 1)
+    if dx < 0:
+        z, xs, dx = z[:, ::-1], xs[::-1], -dx
+    if dy > 0:
+        z, ys, dy = z[::-1, :], ys[::-1], -dy
+    if crs is None and str(xdim).lower() in _LON_NAMES and str(ydim).lower() in _LAT_NAMES:
+        crs = "EPSG:4326"
+    gt = [float(xs[0] - 0.5 * dx), float(dx), 0.0, float(ys[0] - 0.5 * dy), 0.0, float(dy)]
+    return np.ascontiguousarray(z), gt, crs
+
+
+def _xarray_crs(da: Any) -> Optional[str]:
+    """The CRS a DataArray names: rioxarray's ``rio.crs``, a ``spatial_ref``/``crs``
+    coordinate's ``crs_wkt`` or ``spatial_ref`` attribute (CF), or ``attrs["crs"]``."""
+    try:
+        c = da.rio.crs
+        if c is not None:
+            epsg = c.to_epsg()
+            return f"EPSG:{epsg}" if epsg else c.to_wkt()
+    except Exception:
+        pass
+    for name in ("spatial_ref", "crs"):
+        if name in da.coords:
+            attrs = da.coords[name].attrs
+            for key in ("crs_wkt", "spatial_ref"):
+                if isinstance(attrs.get(key), str):
+                    return attrs[key]
+    c = da.attrs.get("crs")
+    return c if isinstance(c, str) else None
 
 
 def _path(p: Optional[PathLike]) -> Optional[str]:
@@ -49,9 +246,12 @@ def _suns(sun: Union[None, Sun, Sequence[Sun]]) -> Optional[list]:
 
 
 def render(
-    scene: Optional[PathLike] = None,
+    scene: Union[None, PathLike, Any] = None,
     *,
     dem: Optional[PathLike] = None,
+    var: Optional[str] = None,
+    cell_size: Optional[float] = None,
+    on_dem_grid: Optional[bool] = None,
     size: Optional[Tuple[int, int]] = None,
     supersample: Optional[int] = None,
     no_layers: bool = False,
@@ -61,10 +261,20 @@ def render(
     sun: Union[None, Sun, Sequence[Sun]] = None,
     view: Optional[str] = None,
     layers: Optional[Sequence[str]] = None,
-) -> np.ndarray:
+) -> Image:
     """Render a scene to an image.
 
-    :param scene: a scene file (TOML); ``None`` with no ``dem``: the embedded default scene.
+    :param scene: a scene file (TOML); an ``xarray.DataArray`` of elevations (its ``x``/``y``
+        or ``lon``/``lat`` coordinates give the cells and extent, ``rio.crs`` or a
+        ``spatial_ref`` coordinate the CRS; rendered as :func:`render_array` renders, on
+        its own grid unless ``size`` says otherwise) or an ``xarray.Dataset`` with ``var``;
+        ``None`` with no ``dem``: the embedded default scene.
+    :param var: the elevation variable of a Dataset.
+    :param cell_size: for a DataArray without evenly spaced coordinates: its cells' side,
+        metres (it is refused without, never silently given 1 m cells).
+    :param on_dem_grid: frame a plan view of a georeferenced DEM on the DEM's own grid (or
+        an integer decimation of it within ``size``), as ``drape render -o OUT.tif`` does;
+        default: for a DataArray, yes; for files, the command line's PNG framing.
     :param dem: a DEM file (GeoTIFF, ESRI ASCII grid, SRTM ``.hgt``, grayscale PNG): with no
         scene, drawn with the default layers (slope and northness).
     :param size: ``(width, height)`` pixels; a height of 0 follows the surface's aspect.
@@ -78,22 +288,21 @@ def render(
         scene's lights.
     :param view: ``"plan"``, ``"oblique"`` or ``"perspective"``, optionally ``",AZ,EL"``.
     :param layers: layers to add, each ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it.
-    :returns: ``(height, width, 4)`` uint8 sRGB RGBA.
+    :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input or a failed render, with drape's message.
     """
-    return _drape.render(
-        _path(scene),
-        dem=_path(dem),
-        size=size,
-        supersample=supersample,
-        no_layers=no_layers,
-        backend=backend,
-        quality=quality,
-        colormap=colormap,
-        sun=_suns(sun),
-        view=view,
-        layers=None if layers is None else list(layers),
-    )
+    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view)
+    if _is_xarray(scene):
+        z, gt, crs = _xarray_elevation(scene, var, cell_size)
+        if dem is not None:
+            raise DrapeError("give either an elevation DataArray or dem=, not both")
+        grid = True if on_dem_grid is None else on_dem_grid
+        unplaced = cell_size if gt is None else None
+        return render_array(z, geotransform=gt, crs=crs, cell_size=unplaced, sun=sun, layers=layers, on_dem_grid=grid, **look)  # type: ignore[arg-type]
+    if var is not None or cell_size is not None:
+        raise DrapeError("var= and cell_size= are for xarray input; a file's DEM says its own cells")
+    added = None if layers is None else list(layers)
+    return _image(_drape.render(_path(scene), dem=_path(dem), sun=_suns(sun), layers=added, on_dem_grid=bool(on_dem_grid), **look))  # type: ignore[arg-type]
 
 
 def render_array(
@@ -112,7 +321,8 @@ def render_array(
     sun: Union[None, Sun, Sequence[Sun]] = None,
     view: Optional[str] = None,
     layers: Optional[Sequence[str]] = None,
-) -> np.ndarray:
+    on_dem_grid: bool = False,
+) -> Image:
     """Render an elevation array (the look keywords as :func:`render` takes them).
 
     :param elevation: ``(rows, columns)`` elevations in metres, row 0 north; NaN where there
@@ -122,7 +332,8 @@ def render_array(
     :param crs: the geotransform's CRS: ``"EPSG:n"``, a PROJ string or WKT.
     :param scene: a scene file whose layers, colour and lights to use (its DEM is replaced
         by the array); ``None``: the default layers.
-    :returns: ``(height, width, 4)`` uint8 sRGB RGBA.
+    :param on_dem_grid: frame the plan view on the array's own grid (with a geotransform).
+    :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input, with drape's message (the array is named "the elevation array").
     """
     z = np.ascontiguousarray(elevation, dtype=np.float64)
@@ -131,28 +342,17 @@ def render_array(
     gt = None if geotransform is None else [float(v) for v in geotransform]
     if gt is not None and len(gt) != 6:
         raise DrapeError(f"a geotransform has 6 numbers, got {len(gt)}")
-    return _drape.render_array(
-        z,
-        geotransform=gt,
-        crs=crs,
-        cell_size=cell_size,
-        scene=_path(scene),
-        size=size,
-        supersample=supersample,
-        no_layers=no_layers,
-        backend=backend,
-        quality=quality,
-        colormap=colormap,
-        sun=_suns(sun),
-        view=view,
-        layers=None if layers is None else list(layers),
-    )
+    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view)
+    added = None if layers is None else list(layers)
+    placed = dict(geotransform=gt, crs=crs, cell_size=cell_size, scene=_path(scene))
+    return _image(_drape.render_array(z, sun=_suns(sun), layers=added, on_dem_grid=on_dem_grid, **placed, **look))  # type: ignore[arg-type]
 
 
-def legend(scene: Optional[PathLike] = None, *, dem: Optional[PathLike] = None, no_layers: bool = False) -> Optional[np.ndarray]:
+def legend(scene: Optional[PathLike] = None, *, dem: Optional[PathLike] = None, no_layers: bool = False) -> Optional[Image]:
     """The legend a render of the scene shows (each layer's sample spots and size, the
-    colour bar), as a ``(height, width, 4)`` uint8 array; ``None`` where it has none."""
-    return _drape.legend(_path(scene), dem=_path(dem), no_layers=no_layers)
+    colour bar), as an :class:`Image`; ``None`` where it has none."""
+    panel = _drape.legend(_path(scene), dem=_path(dem), no_layers=no_layers)
+    return None if panel is None else Image(panel)
 
 
 def render_tile(

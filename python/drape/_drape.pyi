@@ -22,7 +22,8 @@ def render(
     sun: Optional[List[Tuple[float, float]]] = None,
     view: Optional[str] = None,
     layers: Optional[List[str]] = None,
-) -> np.ndarray: ...
+    on_dem_grid: bool = False,
+) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def render_array(
     elevation: np.ndarray,
     *,
@@ -39,7 +40,8 @@ def render_array(
     sun: Optional[List[Tuple[float, float]]] = None,
     view: Optional[str] = None,
     layers: Optional[List[str]] = None,
-) -> np.ndarray: ...
+    on_dem_grid: bool = False,
+) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def legend(scene: Optional[str] = None, *, dem: Optional[str] = None, no_layers: bool = False) -> Optional[np.ndarray]: ...
 
 class TilePyramid:

@@ -52,8 +52,28 @@ fn image_array(py: Python<'_>, rgba: Vec<u8>, w: u32, h: u32) -> PyResult<Bound<
     Ok(a.into_pyarray(py))
 }
 
-/// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA.
-fn render_rgba(settings: Settings, backend: Backend) -> Result<(Vec<u8>, u32, u32), drape::Error> {
+/// Where a plan view's pixels lie: GDAL's geotransform of its pixel corners and its
+/// CRS (`EPSG:n`, else a proj string; `None` when the DEM names none).
+type Georef = ([f64; 6], Option<String>);
+
+/// An 8-bit sRGB RGBA image, its size, and its georeference where it is a plan view of a
+/// georeferenced DEM.
+type Rendered = (Vec<u8>, u32, u32, Option<Georef>);
+
+/// The georeference of `p`'s image ([`drape::plan_geotiff::geotags`]: what a GeoTIFF of
+/// it would say), `None` for any view that is not a plan view of a georeferenced DEM.
+fn georef_of(p: &drape::pipeline::Prepared) -> Option<Georef> {
+    let tags = drape::plan_geotiff::geotags(p, std::path::Path::new("the image")).ok()?;
+    let crs = tags
+        .keys
+        .as_ref()
+        .and_then(|k| drape::raster::crs::Crs::from_geokeys(k).ok().flatten())
+        .map(|c| c.epsg.map_or(c.proj4.clone(), |e| format!("EPSG:{e}")));
+    Some((tags.transform, crs))
+}
+
+/// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA with its georeference.
+fn render_rgba(settings: Settings, backend: Backend) -> Result<Rendered, drape::Error> {
     let p = build(settings)?;
     let mut r = drape::render::render(&p, backend)?;
     if let (drape::image::Aov::Shading, Some(tone)) = (p.settings.output.aov, &p.tone) {
@@ -61,7 +81,30 @@ fn render_rgba(settings: Settings, backend: Backend) -> Result<(Vec<u8>, u32, u3
     }
     let mut rgba = vec![0u8; r.image.pixels.len() * 4];
     drape::output::rgba8_into(&r.image.pixels, p.settings.output.aov, &mut rgba);
-    Ok((rgba, r.image.width, r.image.height))
+    Ok((rgba, r.image.width, r.image.height, georef_of(&p)))
+}
+
+/// A rendered image for Python: the `(h, w, 4)` array, its geotransform and its CRS.
+type PyRendered<'py> = (Bound<'py, PyArray3<u8>>, Option<[f64; 6]>, Option<String>);
+
+/// `r` as a [`PyRendered`].
+fn py_rendered(py: Python<'_>, r: Rendered) -> PyResult<PyRendered<'_>> {
+    let (rgba, w, h, georef) = r;
+    let (transform, crs) = match georef {
+        Some((t, c)) => (Some(t), c),
+        None => (None, None),
+    };
+    Ok((image_array(py, rgba, w, h)?, transform, crs))
+}
+
+/// The flags' output set to a GeoTIFF name when `on_dem_grid`, so that a plan view of a
+/// georeferenced DEM is framed on the DEM's own grid (or an integer decimation of it,
+/// within `size`), as `drape render -o OUT.tif` frames it; nothing is written there.
+fn on_grid(flags: Flags, on_dem_grid: bool) -> Flags {
+    Flags {
+        output: on_dem_grid.then(|| PathBuf::from("on-the-dem-grid.tif")),
+        ..flags
+    }
 }
 
 /// The flags the keyword arguments ask for.
@@ -126,7 +169,7 @@ impl Look {
 /// Renders a scene file (or the DEM `dem` with default layers, or the embedded default
 /// scene) to a `(height, width, 4)` uint8 sRGB RGBA array (alpha: terrain coverage).
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None))]
+#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, on_dem_grid=false))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -141,7 +184,8 @@ fn render<'py>(
     sun: Option<Vec<(f64, f64)>>,
     view: Option<String>,
     layers: Option<Vec<String>>,
-) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    on_dem_grid: bool,
+) -> PyResult<PyRendered<'py>> {
     let look = Look {
         quality,
         colormap,
@@ -149,14 +193,14 @@ fn render<'py>(
         view,
         layers,
     };
-    let (rgba, w, h) = py
+    let r = py
         .detach(|| {
             let backend = choice::<Backend>(backend)?;
-            let f = look.over(flags(dem, size, supersample, no_layers))?;
+            let f = look.over(on_grid(flags(dem, size, supersample, no_layers), on_dem_grid))?;
             render_rgba(settings(scene.as_ref(), &f)?, backend)
         })
         .map_err(py_err)?;
-    image_array(py, rgba, w, h)
+    py_rendered(py, r)
 }
 
 /// Renders an elevation array (`(rows, columns)`, row 0 north, metres; NaN for no data)
@@ -164,7 +208,7 @@ fn render<'py>(
 /// cells of `cell_size` metres and no place on the Earth), with a scene's layers or the
 /// default ones, to a `(height, width, 4)` uint8 array.
 #[pyfunction]
-#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None))]
+#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, on_dem_grid=false))]
 #[allow(clippy::too_many_arguments)]
 fn render_array<'py>(
     py: Python<'py>,
@@ -182,7 +226,8 @@ fn render_array<'py>(
     sun: Option<Vec<(f64, f64)>>,
     view: Option<String>,
     layers: Option<Vec<String>>,
-) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    on_dem_grid: bool,
+) -> PyResult<PyRendered<'py>> {
     let look = Look {
         quality,
         colormap,
@@ -193,7 +238,7 @@ fn render_array<'py>(
     let a = elevation.as_array();
     let (h, w) = a.dim();
     let values: Vec<f64> = a.iter().copied().collect();
-    let (rgba, iw, ih) = py
+    let r = py
         .detach(|| -> Result<_, String> {
             let dir = tempfile::tempdir().map_err(|e| format!("a temporary folder: {e}"))?;
             let path = dir.path().join("elevation.tif");
@@ -236,12 +281,18 @@ fn render_array<'py>(
                     Some(p) => LoadedScene::load(p)?,
                     None => LoadedScene::empty("array"),
                 };
-                let f = look.over(Flags {
-                    cell_size,
-                    crs: crs.clone(),
-                    ..flags(Some(path.clone()), size, supersample, no_layers)
-                })?;
-                render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?)
+                let f = look.over(on_grid(
+                    Flags {
+                        cell_size,
+                        crs: crs.clone(),
+                        ..flags(Some(path.clone()), size, supersample, no_layers)
+                    },
+                    on_dem_grid,
+                ))?;
+                let (rgba, w, h, georef) = render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?)?;
+                // the array's CRS is the one given (the temporary file holds no keys)
+                let georef = georef.map(|(t, c)| (t, c.or_else(|| crs.clone())));
+                Ok((rgba, w, h, georef))
             })();
             // the temporary file is the array: say so in messages
             result.map_err(|e| {
@@ -250,7 +301,7 @@ fn render_array<'py>(
             })
         })
         .map_err(DrapeError::new_err)?;
-    image_array(py, rgba, iw, ih)
+    py_rendered(py, r)
 }
 
 /// The legend panel a render of the scene (or DEM) shows, as a `(height, width, 4)`

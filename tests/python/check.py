@@ -40,6 +40,91 @@ def same_tiles(a, b, what):
     assert not bad, f"{what}: {len(bad)} tiles differ in bytes, e.g. {bad[:3]}"
 
 
+def expect_error(call, needle):
+    try:
+        call()
+    except drape.DrapeError as e:
+        assert needle in str(e), f"{needle!r} not in {e}"
+    else:
+        raise AssertionError(f"no error for {needle}")
+
+
+def xarray_checks(work, facts):
+    """DataArrays in (projected with rioxarray's CRS, geographic from lon/lat alone, a
+    Dataset's variable), Images out: on the input's own grid, their transform and CRS,
+    to_xarray() written back out by rioxarray, _repr_png_, __array__, pickling."""
+    import pickle
+    import struct
+    import zlib
+
+    import rioxarray  # noqa: F401
+    import xarray as xr
+
+    rng = np.random.default_rng(11)
+    z = 200 + rng.normal(size=(90, 120)).cumsum(0).cumsum(1)
+    # projected: UTM 16N, 30 m cells, x/y at cell centres, the CRS from rioxarray
+    x = 740015.0 + 30.0 * np.arange(120)
+    y = 3988985.0 - 30.0 * np.arange(90)
+    utm = xr.DataArray(z, dims=("y", "x"), coords={"x": x, "y": y}).rio.write_crs("EPSG:32616")
+    img = drape.render(utm, quality="fixed")
+    assert isinstance(img, drape.Image) and isinstance(img, np.ndarray), type(img)
+    assert img.shape == (90, 120, 4), f"not on the DataArray's grid: {img.shape}"
+    assert img.crs == "EPSG:32616", img.crs
+    want = (740000.0, 30.0, 0.0, 3989000.0, 0.0, -30.0)
+    assert np.allclose(img.transform, want, rtol=0, atol=1e-6), img.transform
+    # the same cells as a numpy array with its geotransform: the same pixels
+    same = drape.render_array(z, geotransform=want, crs="EPSG:32616", quality="fixed", on_dem_grid=True)
+    assert np.array_equal(np.asarray(img), np.asarray(same)), "DataArray and array renders differ"
+    # a south-up DataArray (y ascending) is the same terrain
+    flipped = drape.render(utm.isel(y=slice(None, None, -1)), quality="fixed")
+    assert np.array_equal(np.asarray(flipped), np.asarray(img)), "a south-up DataArray rendered otherwise"
+    # out: a georeferenced DataArray rioxarray writes back out on the same grid
+    out = img.to_xarray()
+    assert out.dims == ("band", "y", "x") and out.shape == (4, 90, 120), out.shape
+    assert np.allclose(out.x.values, x) and np.allclose(out.y.values, y)
+    assert out.rio.crs.to_epsg() == 32616, out.rio.crs
+    tif = os.path.join(work, "xarray_out.tif")
+    out.rio.to_raster(tif)
+    back = rioxarray.open_rasterio(tif)
+    assert back.rio.crs.to_epsg() == 32616 and np.allclose(back.rio.transform().to_gdal(), want), back.rio.transform()
+    assert np.array_equal(back.values, out.values)
+    # notebooks: a PNG of the right size; numpy: a plain array; Dask: pickled whole
+    png = img._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", png[16:24]) == (120, 90), png[:24]
+    idat = struct.unpack(">I", png[33:37])[0]
+    assert png[37:41] == b"IDAT" and len(zlib.decompress(png[41 : 41 + idat])) == 90 * (1 + 120 * 4)
+    plain = np.asarray(img)
+    assert type(plain) is np.ndarray and plain.shape == img.shape
+    again = pickle.loads(pickle.dumps(img))
+    assert isinstance(again, drape.Image) and again.transform == img.transform and again.crs == img.crs
+    assert np.array_equal(np.asarray(again), plain)
+    # geographic: lon/lat coordinates with no CRS are WGS 84 (CF); 3 arc-second cells
+    step = 1.0 / 1200
+    lon = -84.0 + step * (np.arange(120) + 0.5)
+    lat = 37.0 - step * (np.arange(90) + 0.5)
+    geo = xr.DataArray(z, dims=("lat", "lon"), coords={"lon": lon, "lat": lat})
+    gimg = drape.render(geo, quality="fixed")
+    assert gimg.shape == (90, 120, 4) and gimg.crs == "EPSG:4326", (gimg.shape, gimg.crs)
+    assert np.allclose(gimg.transform, (-84.0, step, 0.0, 37.0, 0.0, -step), rtol=0, atol=1e-9), gimg.transform
+    gout = gimg.to_xarray()
+    assert gout.rio.crs.to_epsg() == 4326 and np.allclose(gout.x.values, lon) and np.allclose(gout.y.values, lat)
+    # a smaller size: an integer decimation of the grid
+    half = drape.render(utm, size=(60, 0), quality="fixed")
+    assert half.shape[:2] == (45, 60) and np.allclose(half.transform[1], 60.0), (half.shape, half.transform)
+    # a Dataset: its one variable, or the one var= names; refused when it cannot tell
+    ds = xr.Dataset({"elevation": utm, "other": utm * 0})
+    assert drape.render(ds, var="elevation", quality="fixed").shape == (90, 120, 4)
+    assert drape.render(ds[["elevation"]], quality="fixed").shape == (90, 120, 4)
+    expect_error(lambda: drape.render(ds), "var=")
+    expect_error(lambda: drape.render(ds, var="nosuch"), "nosuch")
+    # no usable coordinates: refused unless cell_size= (never a silent 1 m)
+    bare = xr.DataArray(z, dims=("row", "col"))
+    expect_error(lambda: drape.render(bare), "cell_size=")
+    unplaced = drape.render(bare, cell_size=30.0, size=(120, 0), quality="fixed")
+    assert unplaced.shape[1] == 120 and unplaced.transform is None and unplaced.crs is None
+    facts["xarray"] = {"projected": list(img.transform), "geographic": list(gimg.transform)}
+
+
 def main():
     scene, cli_dir, work, z0, z1 = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
     facts = {}
@@ -81,12 +166,8 @@ def main():
         (lambda: drape.TilePyramid(scene, zoom=(0, 20), max_tiles=10), "--max-tiles"),
         (lambda: drape.render_array(np.full((8, 8), np.nan)), "the elevation array"),
     ]:
-        try:
-            call()
-        except drape.DrapeError as e:
-            assert needle in str(e), f"{needle!r} not in {e}"
-        else:
-            raise AssertionError(f"no error for {needle}")
+        expect_error(call, needle)
+    xarray_checks(work, facts)
     # one tile, in memory and written, the CLI's bytes
     cli = tile_files(cli_dir)
     p = drape.TilePyramid(scene, zoom=(z0, z1))
