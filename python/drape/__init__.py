@@ -348,10 +348,21 @@ def render_array(
     return _image(_drape.render_array(z, sun=_suns(sun), layers=added, on_dem_grid=on_dem_grid, **placed, **look))  # type: ignore[arg-type]
 
 
-def legend(scene: Optional[PathLike] = None, *, dem: Optional[PathLike] = None, no_layers: bool = False) -> Optional[Image]:
+def legend(
+    scene: Optional[PathLike] = None,
+    *,
+    dem: Optional[PathLike] = None,
+    no_layers: bool = False,
+    size: Optional[Tuple[int, int]] = None,
+) -> Optional[Image]:
     """The legend a render of the scene shows (each layer's sample spots and size, the
-    colour bar), as an :class:`Image`; ``None`` where it has none."""
-    panel = _drape.legend(_path(scene), dem=_path(dem), no_layers=no_layers)
+    colour bar), as an :class:`Image`; ``None`` where it has none.
+
+    :param size: the ``(width, height)`` of the render it goes with, as :func:`render`
+        takes it (a height of 0 follows the surface): the panel is laid out beside an image
+        that tall and gives the spots' sizes in its pixels; default: the scene's size.
+    """
+    panel = _drape.legend(_path(scene), dem=_path(dem), no_layers=no_layers, size=size)
     return None if panel is None else Image(panel)
 
 

@@ -42,7 +42,9 @@ def render_array(
     layers: Optional[List[str]] = None,
     on_dem_grid: bool = False,
 ) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
-def legend(scene: Optional[str] = None, *, dem: Optional[str] = None, no_layers: bool = False) -> Optional[np.ndarray]: ...
+def legend(
+    scene: Optional[str] = None, *, dem: Optional[str] = None, no_layers: bool = False, size: Optional[Tuple[int, int]] = None
+) -> Optional[np.ndarray]: ...
 
 class TilePyramid:
     """A map tile pyramid of a scene or DEM: the scene fixed once, any tile on demand."""

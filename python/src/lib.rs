@@ -307,16 +307,19 @@ fn render_array<'py>(
 /// The legend panel a render of the scene (or DEM) shows, as a `(height, width, 4)`
 /// uint8 array, or `None` where it has none.
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, dem=None, no_layers=false))]
+#[pyo3(signature = (scene=None, *, dem=None, no_layers=false, size=None))]
 fn legend<'py>(
     py: Python<'py>,
     scene: Option<PathBuf>,
     dem: Option<PathBuf>,
     no_layers: bool,
+    size: Option<(u32, u32)>,
 ) -> PyResult<Option<Bound<'py, PyArray3<u8>>>> {
     let panel = py
         .detach(|| -> Result<_, drape::Error> {
-            let p = build(settings(scene.as_ref(), &flags(dem, None, None, no_layers))?)?;
+            // the legend of a render of `size` (as `render(size=...)` takes it): laid out
+            // beside an image that tall, its spot sizes in that image's pixels
+            let p = build(settings(scene.as_ref(), &flags(dem, size, None, no_layers))?)?;
             drape::legend::legend(&p)
                 .map(|l| drape::legend::draw(&l, (p.camera.width, p.camera.height)))
                 .transpose()

@@ -159,6 +159,10 @@ def main():
             raise AssertionError(f"no error for {kw}")
     leg = drape.legend(scene)
     assert leg is not None and leg.shape[2] == 4 and leg.shape[0] > 50
+    # the legend of a render of a given size: beside an image that tall
+    tall = drape.legend(scene, size=(300, 900))
+    assert tall is not None and tall.shape[0] == 900, (tall.shape, leg.shape)
+    assert isinstance(tall, drape.Image) and tall._repr_png_()[:4] == b"\x89PNG"
     for call, needle in [
         (lambda: drape.render(os.path.join(work, "missing.toml")), "missing.toml"),
         (lambda: drape.render_array(np.zeros((4, 4)), geotransform=(0, 1, 0.5, 0, 0, -1)), "north-up"),
