@@ -25,33 +25,43 @@ use crate::Result;
 /// through `camera` when given (the reference's: a coarser level's bounds would frame
 /// the image a fraction of a pixel differently).
 fn prepared(side: u32, ss: u32, level: u32, camera: Option<&Camera>) -> Result<Prepared> {
-    let flags = Flags {
-        size: Some((side, 0)),
-        aov: Some(Aov::Normal),
-        supersample: Some(ss),
-        dem_level: Some(DemLevel::Level(level)),
-        // each setting as given, nothing picked for a budget
-        quality: Some(crate::pipeline::quality::Quality::Fixed),
-        ..Flags::default()
-    };
-    let mut p = prepare(&LoadedScene::embedded_default(), &flags)?;
+    let mut p = prepare(&LoadedScene::embedded_default(), &flags_for(side, ss, level))?;
     if let Some(c) = camera {
         p.camera = *c;
     }
     Ok(p)
 }
 
-/// [`prepared`] with the layers' maps prefiltered to a sample's footprint (the pixel
-/// over `ss`), as `--quality` plans a plan view.
-fn prepared_prefiltered(side: u32, ss: u32, camera: Option<&Camera>) -> Result<Prepared> {
-    let p = prepared(side, ss, 0, camera)?;
-    let mut settings = p.settings.clone();
-    settings.maps.footprint = match p.camera.projection {
+/// The flags of [`prepared`]: normals at `side` px, `ss`² samples, DEM level `level`,
+/// each setting as given (`fixed`: nothing picked for a budget).
+fn flags_for(side: u32, ss: u32, level: u32) -> Flags {
+    Flags {
+        size: Some((side, 0)),
+        aov: Some(Aov::Normal),
+        supersample: Some(ss),
+        dem_level: Some(DemLevel::Level(level)),
+        quality: Some(crate::pipeline::quality::Quality::Fixed),
+        ..Flags::default()
+    }
+}
+
+/// The side of one sample on the ground at `side` px and `ss`² samples, world units:
+/// the footprint `--quality` prefilters a plan view's maps to.
+fn sample_footprint(side: u32, ss: u32) -> Result<f64> {
+    let p = prepared(side, ss, 0, None)?;
+    Ok(match p.camera.projection {
         crate::camera::Projection::Orthographic { height, pixel_aspect } => {
             height as f64 / p.camera.height as f64 * (pixel_aspect as f64).max(1.0) / ss as f64
         }
         crate::camera::Projection::Perspective { .. } => 0.0,
-    };
+    })
+}
+
+/// [`prepared`] with the layers' maps prefiltered to `footprint` (world units), as
+/// `--quality` plans a plan view: resolved and built once, as a user's run is.
+fn prepared_prefiltered(side: u32, ss: u32, footprint: f64, camera: Option<&Camera>) -> Result<Prepared> {
+    let mut settings = crate::settings::Settings::resolve(&LoadedScene::embedded_default(), &flags_for(side, ss, 0))?;
+    settings.maps.footprint = footprint;
     let mut p = crate::pipeline::build(settings)?;
     if let Some(c) = camera {
         p.camera = *c;
@@ -106,8 +116,9 @@ pub fn run(quick: bool) -> Result<Family> {
     }
     // the cheaper variant: the maps prefiltered to a sample's footprint, fewer samples
     for ss in 1..=4u32 {
+        let footprint = sample_footprint(side, ss)?;
         let (t, img) = median_time(runs, true, || -> Result<Image> {
-            Ok(render(&prepared_prefiltered(side, ss, cam)?, Backend::Cpu)?.image)
+            Ok(render(&prepared_prefiltered(side, ss, footprint, cam)?, Backend::Cpu)?.image)
         });
         point(
             "plan kernel, maps prefiltered to the sample",
