@@ -476,6 +476,7 @@ fn cmd_view(_args: ViewArgs) -> Result<()> {
 fn cmd_view(args: ViewArgs) -> Result<()> {
     let settings = args.surface.settings(&Flags {
         size: args.size.or(Some((960, 0))),
+        purpose: Purpose::View,
         ..args.surface.flags()
     })?;
     let prepared = build(settings)?;

@@ -129,7 +129,7 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
     let t = Instant::now();
     check_memory(&settings, &surface, &built.camera)?;
     check_work(&settings, &built.camera)?;
-    if settings.purpose == crate::settings::Purpose::Image {
+    if settings.purpose.is_image() {
         let pixel = readability::pixel_at_centre(&built.camera, surface.bounds());
         let unit = match surface.source {
             crate::surface::Source::HeightField(_) => "m",
@@ -240,7 +240,7 @@ fn relief_tone(
     camera: &Camera,
 ) -> Option<crate::display::Tone> {
     use crate::display::Contrast;
-    if settings.output.aov != crate::image::Aov::Shading || settings.purpose != crate::settings::Purpose::Image {
+    if settings.output.aov != crate::image::Aov::Shading || !settings.purpose.is_image() {
         return None;
     }
     match settings.output.contrast {
@@ -388,10 +388,11 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
         && surface.frames != crate::surface::tangent::FrameMethod::Mitsuba
         && matches!(surface.source, crate::surface::Source::HeightField(_));
     // a plan view's pixel is the same square of the ground everywhere (the spots lie in
-    // the horizontal plane): the maps can be prefiltered to it
+    // the horizontal plane): the maps can be prefiltered to it, for an image of that view
+    // alone (an export is the surface, which any view may show; a viewer's view moves)
     let footprint = match (&surface.source, camera.projection) {
         (crate::surface::Source::HeightField(_), crate::camera::Projection::Orthographic { height, pixel_aspect })
-            if straight_down =>
+            if straight_down && settings.purpose == crate::settings::Purpose::Image =>
         {
             Some(height as f64 / camera.height as f64 * (pixel_aspect as f64).max(1.0))
         }

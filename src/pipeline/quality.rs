@@ -43,16 +43,18 @@ const SAMPLING_EXPONENT: f64 = 2.2;
 /// = 1..4 for 2.8 px (N^-2.15); spots under a pixel stay under the fit (5.4 deg at 0.5
 /// px, one sample, where it says 31: they fade to flat instead of aliasing; without the
 /// prefilter 18 deg).
-const PREFILTERED_DEG_1PX: f64 = 7.65;
+const PREFILTERED_DEG_1PX: f64 = 7.7;
 const PREFILTERED_N_EXPONENT: f64 = 2.15;
 
-/// The prefiltered rule's bound under a pixel, whatever N: `PREFILTERED_SUB_PIXEL_DEG
-/// min(1, sigma_px / PREFILTERED_SUB_PIXEL_PX)` degrees, above every point measured at
-/// N = 1..6 (the most 5.6 deg at 0.7 px; 2.6 at 0.15 px, 1.7 at 0.1, 0.6 at 0.06, 0.6
-/// at 0.03, where the 16 x 16 reference's own aliasing is what is left): the spots fade
-/// to flat as they shrink, so more samples barely matter there.
-const PREFILTERED_SUB_PIXEL_DEG: f64 = 6.0;
+/// The prefiltered rule's bound under a pixel: `PREFILTERED_SUB_PIXEL_DEG u /
+/// N^(PREFILTERED_SUB_PIXEL_N_EXPONENT u)` degrees with `u = min(1, sigma_px /
+/// PREFILTERED_SUB_PIXEL_PX)`, above every point measured at N = 1..6 (the most 5.6 deg
+/// at 0.7 px and one sample, 3.5 at 0.35 px and 2 x 2; 2.6 / 1.5 at 0.15 px and N = 1 /
+/// 4, 1.7 / 1.2 at 0.1, 0.6 at 0.06 and 0.03, where the 16 x 16 reference's own aliasing
+/// is what is left): the spots fade to flat as they shrink, and more samples help less.
+const PREFILTERED_SUB_PIXEL_DEG: f64 = 6.5;
 const PREFILTERED_SUB_PIXEL_PX: f64 = 0.3;
+const PREFILTERED_SUB_PIXEL_N_EXPONENT: f64 = 0.6;
 
 /// The shape family's walking estimator: the worst |S - S_true| on the rotated cylinder
 /// and saddle at 16 directions, forward and central walks (docs/suite/results.csv),
@@ -273,8 +275,9 @@ pub fn sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
 /// nonlinearity in the gradient the samples average.
 pub fn prefiltered_sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64 {
     let fit = PREFILTERED_DEG_1PX / ((n as f64).powf(PREFILTERED_N_EXPONENT) * sigma_px * sigma_px);
-    // far under a pixel the spots fade: the error is bounded whatever the samples
-    let faded = PREFILTERED_SUB_PIXEL_DEG * (sigma_px / PREFILTERED_SUB_PIXEL_PX).min(1.0);
+    // far under a pixel the spots fade: the error is bounded, and samples help less
+    let under = (sigma_px / PREFILTERED_SUB_PIXEL_PX).min(1.0);
+    let faded = PREFILTERED_SUB_PIXEL_DEG * under / (n as f64).powf(PREFILTERED_SUB_PIXEL_N_EXPONENT * under);
     (relief / 2.0) * fit.min(faded)
 }
 
@@ -505,11 +508,11 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
             .copied()
             .find(|&t| map_error(t) <= 0.4 * budget)
             .unwrap_or_else(|| texel_choices.last().copied().unwrap_or(64.0));
-        // the fewest samples within 2 % of the least error the samples can reach (the
-        // most, where more always help; one, where prefiltered spots far under a pixel
-        // have faded and more samples change nothing the rule knows)
+        // the fewest samples within 10 % of the least error the samples can reach (the
+        // most, where more help as the bare rule says; one, where prefiltered spots far
+        // under a pixel have faded and more samples change little)
         let least = sampled.iter().map(|s| s.1 + s.2).fold(f64::INFINITY, f64::min);
-        let n = sampled.iter().find(|s| s.1 + s.2 <= 1.02 * least).map_or(most, |s| s.0);
+        let n = sampled.iter().find(|s| s.1 + s.2 <= 1.1 * least).map_or(most, |s| s.0);
         (t, n)
     });
     let (_, sampling_deg, edge_deg) = sampled.iter().copied().find(|s| s.0 == supersample).unwrap_or((
@@ -679,6 +682,27 @@ mod tests {
             (walking_error(8, Walk::Forward) - 0.092).abs() < 0.01,
             "the suite measured 0.098"
         );
+        // the prefiltered rule lies above what was measured under a pixel (flat DEM,
+        // tests/quality.rs prefiltered_sampling_fit): (sigma px, N, deg)
+        for (sigma, n, measured) in [
+            (0.7, 1, 5.59),
+            (0.5, 1, 5.40),
+            (0.35, 2, 3.48),
+            (0.2, 2, 2.89),
+            (0.15, 2, 2.35),
+            (0.15, 4, 1.49),
+            (0.1, 2, 1.59),
+            (0.1, 6, 1.02),
+            (0.06, 3, 0.66),
+            (2.8, 1, 0.98),
+            (8.0, 1, 0.11),
+        ] {
+            let rule = prefiltered_sampling_error_deg(n, sigma, 2.0);
+            assert!(
+                rule >= measured,
+                "{sigma} px at {n}x{n}: the rule's {rule:.3} under {measured}"
+            );
+        }
         // the work limit caps the samples picked
         let capped = Fixed {
             max_supersample: 1,

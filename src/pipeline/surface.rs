@@ -179,7 +179,7 @@ pub(super) fn dem_level_choice(settings: &Settings) -> LevelChoice {
                     samples_per_px: 1,
                 }
             }
-            Purpose::Image | Purpose::Export => {
+            Purpose::Image | Purpose::View | Purpose::Export => {
                 let (w, h) = settings.output.size;
                 let perspective = c.projection == ProjectionKind::Perspective;
                 let plan = !perspective && c.elevation >= 90.0;

@@ -16,6 +16,10 @@ pub enum Purpose {
     /// An image of the view: the level the view's samples need.
     #[default]
     Image,
+    /// An interactive view (`drape view`) that starts at the framed view and moves: read
+    /// as an image of its first view, but nothing prefiltered to that view's pixels
+    /// (zoomed in, the spots would show blurred).
+    View,
     /// An export of the surface itself: full resolution.
     Export,
     /// An analysis on a grid of at most this many cells a side (`drape shape`).
@@ -23,6 +27,13 @@ pub enum Purpose {
         /// Cells a side.
         side: usize,
     },
+}
+
+impl Purpose {
+    /// True for images of a view, fixed or interactive.
+    pub fn is_image(self) -> bool {
+        matches!(self, Purpose::Image | Purpose::View)
+    }
 }
 
 /// Choices given on top of the scene (each `None` or `false`: the scene's, else the
