@@ -114,6 +114,51 @@ pub fn process_cpu_seconds() -> Option<f64> {
     }
 }
 
+/// A clock of the calling thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`): what a stage
+/// cost that thread, without the time it was not running (a busy machine's wall time
+/// counted it, and the stages summed past the process's CPU seconds). Wall time where
+/// the clock is not available.
+pub struct ThreadCpu {
+    start: Option<f64>,
+    wall: std::time::Instant,
+}
+
+impl ThreadCpu {
+    /// Starts the clock now.
+    pub fn start() -> ThreadCpu {
+        ThreadCpu {
+            start: thread_cpu_seconds(),
+            wall: std::time::Instant::now(),
+        }
+    }
+
+    /// The calling thread's CPU time since [`ThreadCpu::start`] (call it on the same
+    /// thread).
+    pub fn elapsed(&self) -> std::time::Duration {
+        match (self.start, thread_cpu_seconds()) {
+            (Some(a), Some(b)) if b >= a => std::time::Duration::from_secs_f64(b - a),
+            _ => self.wall.elapsed(),
+        }
+    }
+}
+
+/// The calling thread's CPU time, seconds; `None` where it is not available.
+fn thread_cpu_seconds() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        let mut t: libc::timespec = unsafe { std::mem::zeroed() };
+        // SAFETY: clock_gettime writes the struct it is given and nothing else
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } != 0 {
+            return None;
+        }
+        Some(t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
+}
+
 /// Gigabytes, for messages.
 pub fn gb(bytes: u64) -> f64 {
     bytes as f64 / 1e9

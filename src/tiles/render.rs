@@ -411,7 +411,7 @@ impl TileSet {
             }
         }
         // 1. every sample's DEM position
-        let t = std::time::Instant::now();
+        let t = crate::budget::ThreadCpu::start();
         let mapper = self.mapper(z, ex, ey);
         let positions = match mapper {
             Mapper::Separable => Positions::Separable {
@@ -475,14 +475,14 @@ impl TileSet {
         if cols.len() < 2 || rows.len() < 2 || lo.x > hi.x || wlo.x > whi.x {
             return Ok(rgba);
         }
-        let t = std::time::Instant::now();
+        let t = crate::budget::ThreadCpu::start();
         let hf = self.read_cells(level, cols.clone(), rows.clone())?;
         if hf.valid_cells() == 0 {
             return Ok(rgba);
         }
         let gradients = hf.gradients();
         self.times.add(1, t.elapsed());
-        let t = std::time::Instant::now();
+        let t = crate::budget::ThreadCpu::start();
         // 3. each layer's spots that reach the samples' world positions (seen through a
         // sample's footprint), and its nodes
         let footprint = plan.footprint();
@@ -606,7 +606,7 @@ impl TileSet {
         self.times.add(2, t.elapsed());
         // 4. every sample shaded by the plan kernel's lanes, image row by image row,
         // each pixel resolved in sample order
-        let t = std::time::Instant::now();
+        let t = crate::budget::ThreadCpu::start();
         let simd = crate::simd::Avx::detect();
         rgba.par_chunks_mut(w * 4).enumerate().for_each(|(y, out)| {
             #[cfg(target_arch = "x86_64")]

@@ -71,7 +71,8 @@ pub enum TileOutcome {
 }
 
 /// Time spent in each stage of the tiles rendered so far, summed over every thread
-/// (CPU seconds, not wall time): where a pyramid's time goes.
+/// (CPU seconds of the thread that ran the stage, `budget::ThreadCpu`, not wall time):
+/// where a pyramid's time goes.
 #[derive(Debug, Default)]
 pub struct StageTimes {
     nanos: [std::sync::atomic::AtomicU64; 5],
@@ -627,7 +628,7 @@ impl TileSet {
         if rgba.chunks_exact(4).all(|p| p[3] == 0) {
             return Ok(TileOutcome::Empty);
         }
-        let t = std::time::Instant::now();
+        let t = crate::budget::ThreadCpu::start();
         crate::output::write_rgba8(&path, &rgba, self.tile_size, self.tile_size, None)?;
         self.times.add(4, t.elapsed());
         Ok(TileOutcome::Written)
