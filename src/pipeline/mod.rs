@@ -390,11 +390,11 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
     // a plan view's pixel is the same square of the ground everywhere (the spots lie in
     // the horizontal plane): the maps can be prefiltered to it, for an image of that view
     // alone (an export is the surface, which any view may show; a viewer's view moves)
-    let footprint = match (&surface.source, camera.projection) {
-        (crate::surface::Source::HeightField(_), crate::camera::Projection::Orthographic { height, pixel_aspect })
+    let footprint = match &surface.source {
+        crate::surface::Source::HeightField(_)
             if straight_down && settings.purpose == crate::settings::Purpose::Image =>
         {
-            Some(height as f64 / camera.height as f64 * (pixel_aspect as f64).max(1.0))
+            quality::orthographic_pixel_side(camera)
         }
         _ => None,
     };

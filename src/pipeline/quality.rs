@@ -281,6 +281,17 @@ pub fn prefiltered_sampling_error_deg(n: u32, sigma_px: f64, relief: f64) -> f64
     (relief / 2.0) * fit.min(faded)
 }
 
+/// The larger side of an orthographic view's pixel, world units (`None` for a
+/// perspective view): the square a plan view's maps are prefiltered to.
+pub fn orthographic_pixel_side(camera: &Camera) -> Option<f64> {
+    match camera.projection {
+        Projection::Orthographic { height, pixel_aspect } => {
+            Some(height as f64 / camera.height as f64 * (pixel_aspect as f64).max(1.0))
+        }
+        Projection::Perspective { .. } => None,
+    }
+}
+
 /// The world size of one pixel where it is smallest on the surface (`bounds`): an
 /// orthographic view's pixel, a perspective view's at the farthest corner.
 pub fn pixel_world(camera: &Camera, bounds: (glam::Vec3, glam::Vec3)) -> f64 {

@@ -49,12 +49,7 @@ fn flags_for(side: u32, ss: u32, level: u32) -> Flags {
 /// the footprint `--quality` prefilters a plan view's maps to.
 fn sample_footprint(side: u32, ss: u32) -> Result<f64> {
     let p = prepared(side, ss, 0, None)?;
-    Ok(match p.camera.projection {
-        crate::camera::Projection::Orthographic { height, pixel_aspect } => {
-            height as f64 / p.camera.height as f64 * (pixel_aspect as f64).max(1.0) / ss as f64
-        }
-        crate::camera::Projection::Perspective { .. } => 0.0,
-    })
+    Ok(crate::pipeline::quality::orthographic_pixel_side(&p.camera).map_or(0.0, |side| side / ss as f64))
 }
 
 /// [`prepared`] with the layers' maps prefiltered to `footprint` (world units), as
