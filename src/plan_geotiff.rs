@@ -79,6 +79,28 @@ pub fn geotags(p: &Prepared, path: &Path) -> Result<GeoTags> {
     })
 }
 
+/// The georeference of a `width x height` grid laid over the whole of `hf` (texel
+/// centres at `(i + 0.5) / width` of its extent, as the shape analysis samples it): the
+/// DEM's CRS with its cell-edge extent split into that many pixels; `None` without a
+/// georeference.
+pub fn surface_grid_geotags(hf: &HeightField, (width, height): (usize, usize)) -> Option<GeoTags> {
+    let g = hf.georef?;
+    let unit = hf.geokeys.as_ref().map_or(1.0, |k| k.unit_m);
+    let (w, h) = (width.max(1) as f64, height.max(1) as f64);
+    Some(GeoTags {
+        transform: [
+            g.west / unit,
+            g.dx * hf.width as f64 / w / unit,
+            0.0,
+            g.north / unit,
+            0.0,
+            -(g.dy * hf.height as f64 / h / unit),
+        ],
+        keys: hf.geokeys.clone(),
+        geographic: g.geographic,
+    })
+}
+
 /// CRS coordinates of world point `p` on `hf` georeferenced by `g` (metres per CRS unit
 /// `unit`): world x = 0 at the grid centre, +x east; z = 0 at the centre, +z south.
 fn crs_of(hf: &HeightField, g: &crate::raster::GeoRef, unit: f64, p: DVec3) -> (f64, f64) {

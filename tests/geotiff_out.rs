@@ -53,11 +53,13 @@ fn validate_cog(py: &str, path: &Path) {
     );
 }
 
-#[test]
-fn plan_views_written_as_geotiff_are_their_dems_grid_as_cogs() {
+/// `Some(the COG validator's python, if there is one)` when gdalinfo runs, else `None`
+/// after saying SKIPPED (a failure under `DRAPE_REQUIRE_GDAL=1`); the validator's absence
+/// says SKIPPED too.
+fn gdal_tools(what: &str) -> Option<Option<&'static str>> {
     if Command::new("gdalinfo").arg("--version").output().is_err() {
-        skip("GDAL", "the GeoTIFF output test needs gdalinfo (Debian gdal-bin)");
-        return;
+        skip("GDAL", &format!("{what} needs gdalinfo (Debian gdal-bin)"));
+        return None;
     }
     let py = gdal_python();
     if py.is_none() {
@@ -66,18 +68,35 @@ fn plan_views_written_as_geotiff_are_their_dems_grid_as_cogs() {
             "the COG check needs GDAL's Python bindings (Debian python3-gdal) for validate_cloud_optimized_geotiff.py",
         );
     }
+    Some(py)
+}
+
+/// Georeferenced DEMs of each kind: geographic, projected (Web Mercator), PixelIsPoint.
+const DEMS: [&str; 3] = [
+    "scenes/data/jacksboro.tif",
+    "tests/data/webmercator.tif",
+    "tests/data/gdal_u16_point_deflate.tif",
+];
+
+/// A DEM's path, `gdalinfo -json`, geotransform and size.
+fn dem_facts(dem: &str) -> (std::path::PathBuf, serde_json::Value, Vec<f64>, (u64, u64)) {
+    let src = repo_file(dem);
+    let info = gdalinfo(&src).unwrap();
+    let d = geo_transform(&info);
+    let size = info["size"].as_array().unwrap();
+    let wh = (size[0].as_u64().unwrap(), size[1].as_u64().unwrap());
+    (src, info, d, wh)
+}
+
+#[test]
+fn plan_views_written_as_geotiff_are_their_dems_grid_as_cogs() {
+    let Some(py) = gdal_tools("the GeoTIFF output test") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
-    for dem in [
-        "scenes/data/jacksboro.tif",
-        "tests/data/webmercator.tif",
-        "tests/data/gdal_u16_point_deflate.tif",
-    ] {
-        let src = repo_file(dem);
+    for dem in DEMS {
+        let (src, dem_info, d, (w, h)) = dem_facts(dem);
         let s = src.to_str().unwrap();
-        let dem_info = gdalinfo(&src).unwrap();
-        let d = geo_transform(&dem_info);
-        let size = dem_info["size"].as_array().unwrap();
-        let (w, h) = (size[0].as_u64().unwrap(), size[1].as_u64().unwrap());
         // no size: the DEM's grid, shading and normals
         for (out, aov, band) in [("out.tif", "shading", "Byte"), ("normal.tif", "normal", "Float32")] {
             let o = drape(dir.path(), &["render", "--dem", s, "--aov", aov, "-o", out]);
@@ -199,6 +218,88 @@ fn plan_views_written_as_geotiff_are_their_dems_grid_as_cogs() {
         assert!(String::from_utf8_lossy(&o.stderr).contains("plan views of georeferenced DEMs"));
         assert!(!dir.path().join("x.tif").exists());
     }
+}
+
+/// `drape shape` on a georeferenced DEM writes S and C as float32 COGs in the DEM's CRS
+/// over the DEM's extent (the analysis grid's texels splitting it evenly), NaN as nodata,
+/// readable by GDAL with the EXR's values; a mesh writes none.
+#[test]
+fn shape_maps_of_a_dem_are_float_cogs_over_its_extent() {
+    let Some(py) = gdal_tools("the shape GeoTIFF test") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for dem in DEMS {
+        let (src, dem_info, d, (w, h)) = dem_facts(dem);
+        let (w, h) = (w as f64, h as f64);
+        let out = dir.path().join("shape");
+        let o = drape(
+            dir.path(),
+            &[
+                "shape",
+                "--dem",
+                src.to_str().unwrap(),
+                "--max-side",
+                "300",
+                "-o",
+                "shape",
+            ],
+        );
+        assert!(o.status.success(), "{dem}: {}", String::from_utf8_lossy(&o.stderr));
+        for name in ["shape_index.tif", "curvedness.tif"] {
+            let path = out.join(name);
+            let info = gdalinfo(&path).unwrap();
+            let t = geo_transform(&info);
+            let got = info["size"].as_array().unwrap();
+            let (gw, gh) = (got[0].as_f64().unwrap(), got[1].as_f64().unwrap());
+            assert!(gw.max(gh) <= 300.0, "{dem}: {name} within --max-side");
+            // the DEM's corner and extent, split into the grid's texels
+            assert_eq!((t[0], t[3]), (d[0], d[3]), "{dem}: {name}: the DEM's corner");
+            assert!(
+                (t[1] * gw - d[1] * w).abs() <= 1e-9 * (d[1] * w).abs(),
+                "{dem}: {name}: width {t:?} vs {d:?}"
+            );
+            assert!(
+                (t[5] * gh - d[5] * h).abs() <= 1e-9 * (d[5] * h).abs(),
+                "{dem}: {name}: height {t:?} vs {d:?}"
+            );
+            assert_eq!((t[2], t[4]), (0.0, 0.0));
+            assert_eq!(
+                info["coordinateSystem"]["wkt"], dem_info["coordinateSystem"]["wkt"],
+                "{dem}: the CRS"
+            );
+            let band = &info["bands"][0];
+            assert_eq!(band["type"], "Float32", "{dem}: {name}");
+            assert_eq!(band["noDataValue"], "NaN", "{dem}: {name}: NaN is nodata");
+            assert_eq!(info["metadata"]["IMAGE_STRUCTURE"]["LAYOUT"], "COG", "{dem}: {name}");
+            if let Some(py) = py {
+                validate_cog(py, &path);
+            }
+        }
+        // the values: S within -1..1 where GDAL reads one
+        let o = Command::new("gdalinfo")
+            .args(["-json", "-stats"])
+            .arg(out.join("shape_index.tif"))
+            .output()
+            .unwrap();
+        let stats: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let b = &stats["bands"][0];
+        let (lo, hi) = (b["minimum"].as_f64().unwrap(), b["maximum"].as_f64().unwrap());
+        assert!(
+            (-1.0..=1.0).contains(&lo) && (-1.0..=1.0).contains(&hi) && lo < hi,
+            "{dem}: S {lo}..{hi}"
+        );
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    // a mesh has no place on the Earth: PNG and EXR only
+    let sphere = repo_file("scenes/sphere.toml");
+    let o = drape(
+        dir.path(),
+        &["shape", "--max-side", "64", "-o", "mesh", sphere.to_str().unwrap()],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.path().join("mesh/shape_index.exr").exists());
+    assert!(!dir.path().join("mesh/shape_index.tif").exists());
 }
 
 /// The six numbers of a `gdalinfo -json` geotransform.

@@ -108,5 +108,9 @@ fn the_python_package_renders_and_runs_tiles_on_a_local_dask_cluster() {
     );
     let facts: serde_json::Value = serde_json::from_str(out.lines().last().unwrap_or("{}")).unwrap();
     eprintln!("python package: {facts}");
+    // nothing from EGL or Wayland about the session's runtime folder (the package gives
+    // itself one, as the command line does)
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "the package let EGL complain:\n{err}");
     assert!(facts["tiles"].as_u64().unwrap() >= 4, "{facts}");
 }

@@ -8,6 +8,8 @@ lights with Phong's model.
 - :func:`render` renders a scene file, a DEM file, an xarray DataArray (or one
   variable of a Dataset) with its coordinates and CRS, or the embedded default scene;
 - :func:`render_array` renders a numpy elevation array placed by a geotransform;
+- :func:`shape` analyses the shading normals' shape (shape index S and curvedness C,
+  georeferenced on a georeferenced DEM: :class:`ShapeMaps`, ``.to_xarray()``);
 - :func:`legend` returns the legend panel a render shows;
 - :class:`TilePyramid` renders map tiles (Web Mercator XYZ or the DEM's own grid),
   the same bytes as ``drape tiles``;
@@ -23,19 +25,42 @@ georeferenced DataArray; a notebook shows an image as a picture. Errors are
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import os
 import struct
 import zlib
 
 import numpy as np
 
-from ._drape import DrapeError, TilePyramid, __version__
-from . import _drape
+
+def _quiet_runtime_dir() -> None:
+    """A private ``XDG_RUNTIME_DIR`` where the session has none (a container, a batch job,
+    a Dask worker): Mesa's EGL prints "XDG_RUNTIME_DIR is invalid or not set" on every
+    GPU probe otherwise. What the command line does; set before the native module
+    starts any thread, removed at exit."""
+    here = os.environ.get("XDG_RUNTIME_DIR")
+    if here and os.path.isdir(here):
+        return
+    import atexit
+    import shutil
+    import tempfile
+
+    try:
+        made = tempfile.mkdtemp(prefix="drape-runtime-")  # mode 0700
+    except OSError:
+        return
+    os.environ["XDG_RUNTIME_DIR"] = made
+    atexit.register(shutil.rmtree, made, True)
+
+
+_quiet_runtime_dir()
+
+from ._drape import DrapeError, TilePyramid, __version__  # noqa: E402
+from . import _drape  # noqa: E402
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["DrapeError", "Image", "TilePyramid", "render", "render_array", "legend", "render_tile", "__version__"]
+__all__ = ["DrapeError", "Image", "LayerArg", "ShapeMaps", "TilePyramid", "render", "render_array", "shape", "legend", "render_tile", "__version__"]
 
 
 class Image(np.ndarray):
@@ -96,10 +121,7 @@ class Image(np.ndarray):
         import xarray as xr
 
         a = self.view(np.ndarray)
-        h, w = a.shape[:2]
-        t = self.transform or (0.0, 1.0, 0.0, 0.0, 0.0, -1.0)
-        x = t[0] + t[1] * (np.arange(w) + 0.5)
-        y = t[3] + t[5] * (np.arange(h) + 0.5)
+        x, y = _centres(self.transform, a.shape[:2])
         da = xr.DataArray(
             np.moveaxis(a, 2, 0),
             dims=("band", "y", "x"),
@@ -107,16 +129,29 @@ class Image(np.ndarray):
             name=name,
             attrs={"crs": self.crs} if self.crs else {},
         )
-        if self.transform is not None:
-            try:
-                import rioxarray  # noqa: F401
-                from affine import Affine
-            except ImportError:
-                return da
-            da = da.rio.write_transform(Affine.from_gdal(*self.transform))
-            if self.crs:
-                da = da.rio.write_crs(self.crs)
-        return da
+        return _georeferenced(da, self.transform, self.crs)
+
+
+def _centres(transform: Optional[Tuple[float, ...]], shape: Tuple[int, ...]) -> Tuple[np.ndarray, np.ndarray]:
+    """The x and y of a grid's pixel centres under GDAL's ``transform`` (pixel indices
+    without one)."""
+    h, w = shape[0], shape[1]
+    t = transform or (0.0, 1.0, 0.0, 0.0, 0.0, -1.0)
+    return t[0] + t[1] * (np.arange(w) + 0.5), t[3] + t[5] * (np.arange(h) + 0.5)
+
+
+def _georeferenced(obj: Any, transform: Optional[Tuple[float, ...]], crs: Optional[str]) -> Any:
+    """An xarray object with ``rio.write_transform`` and ``rio.write_crs`` applied when
+    rioxarray is installed and there is a transform (else as it is)."""
+    if transform is None:
+        return obj
+    try:
+        import rioxarray  # noqa: F401
+        from affine import Affine
+    except ImportError:
+        return obj
+    obj = obj.rio.write_transform(Affine.from_gdal(*transform))
+    return obj.rio.write_crs(crs) if crs else obj
 
 
 def _png(rgba: np.ndarray) -> bytes:
@@ -143,10 +178,12 @@ _LON_NAMES = ("lon", "longitude", "long")
 _LAT_NAMES = ("lat", "latitude")
 
 
-def _xarray_elevation(obj: Any, var: Optional[str], cell_size: Optional[float]) -> Tuple[np.ndarray, Optional[list], Optional[str]]:
-    """A DataArray's (or a Dataset's variable ``var``'s) elevations, row 0 north, with the
+def _xarray_elevation(
+    obj: Any, var: Optional[str], cell_size: Optional[float], what: str = "an elevation DataArray"
+) -> Tuple[np.ndarray, Optional[list], Optional[str]]:
+    """A DataArray's (or a Dataset's variable ``var``'s) values, row 0 north, with the
     geotransform its coordinates give and the CRS it names; a DataArray without usable
-    coordinates needs ``cell_size``."""
+    coordinates needs ``cell_size``. ``what`` names it in errors."""
     da = obj
     if hasattr(obj, "data_vars"):
         names = list(obj.data_vars)
@@ -164,7 +201,7 @@ def _xarray_elevation(obj: Any, var: Optional[str], cell_size: Optional[float]) 
         if da.sizes[d] == 1 and len(da.dims) > 2:
             da = da.isel({d: 0})
     if da.ndim != 2:
-        raise DrapeError(f"an elevation DataArray must have 2 dimensions (y, x), got {dict(da.sizes)}")
+        raise DrapeError(f"{what} must have 2 dimensions (y, x), got {dict(da.sizes)}")
     ydim, xdim = da.dims
     if str(xdim).lower() in ("y", "lat", "latitude", "northing") or str(ydim).lower() in ("x", "lon", "longitude", "easting"):
         da = da.transpose(xdim, ydim)
@@ -194,7 +231,7 @@ def _xarray_elevation(obj: Any, var: Optional[str], cell_size: Optional[float]) 
     if xs is None or ys is None:
         if cell_size is None:
             raise DrapeError(
-                f"the DataArray's dims {tuple(map(str, da.dims))} have no evenly spaced coordinates to place it by: give cell_size= (metres) to render it unplaced"
+                f"{what}: its dims {tuple(map(str, da.dims))} have no evenly spaced coordinates to place it by: give cell_size= (metres) to render it unplaced"
             )
         return z, None, None
     dx = (xs[-1] - xs[0]) / (len(xs) - 1)
@@ -245,6 +282,43 @@ def _suns(sun: Union[None, Sun, Sequence[Sun]]) -> Optional[list]:
     return [tuple(float(v) for v in s) for s in sun]  # type: ignore[union-attr]
 
 
+LayerArg = Union[str, Tuple[str, Any], Tuple[str, Any, float]]
+"""A layer to add: ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it (SOURCE a DEM field
+or a raster file), or ``(name, data)`` / ``(name, data, sigma)`` with ``data`` an
+``xarray.DataArray`` placed by its coordinates and CRS (reprojected onto the DEM as a
+raster file is; no CRS: the DEM's) and ``sigma`` its spots' size in metres."""
+
+
+def _layers(layers: Union[None, Sequence[LayerArg], Dict[str, Any]]) -> Tuple[Optional[list], Optional[list]]:
+    """``layers`` as ``--layer`` texts and array layers ``(name, values, geotransform, crs,
+    sigma)`` for the native module."""
+    if layers is None:
+        return None, None
+    items: List[Any] = list(layers.items()) if isinstance(layers, dict) else list(layers)
+    texts: List[str] = []
+    arrays: List[tuple] = []
+    for item in items:
+        if isinstance(item, str):
+            texts.append(item)
+            continue
+        if isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], tuple):
+            item = (item[0], *item[1])  # a dict's name: (data, sigma)
+        if not (isinstance(item, tuple) and len(item) in (2, 3) and isinstance(item[0], str)):
+            raise DrapeError(f"a layer is \"NAME=SOURCE[:SIGMA]\", (name, DataArray) or (name, DataArray, sigma), got {item!r:.80}")
+        name, data = item[0], item[1]
+        sigma = None if len(item) == 2 or item[2] is None else float(item[2])
+        if isinstance(data, str):
+            texts.append(f"{name}={data}" + ("" if sigma is None else f":{sigma}"))
+            continue
+        if not _is_xarray(data):
+            raise DrapeError(f"layer {name!r}: give an xarray.DataArray (its coordinates place it), got {type(data).__name__}")
+        z, gt, crs = _xarray_elevation(data, None, None, what=f"layer {name!r}")
+        if gt is None:
+            raise DrapeError(f"layer {name!r}: a layer DataArray needs evenly spaced coordinates to place it by")
+        arrays.append((name, z, gt, crs, sigma))
+    return (texts or None), (arrays or None)
+
+
 def render(
     scene: Union[None, PathLike, Any] = None,
     *,
@@ -260,7 +334,7 @@ def render(
     colormap: Optional[str] = None,
     sun: Union[None, Sun, Sequence[Sun]] = None,
     view: Optional[str] = None,
-    layers: Optional[Sequence[str]] = None,
+    layers: Union[None, Sequence[LayerArg], Dict[str, Any]] = None,
 ) -> Image:
     """Render a scene to an image.
 
@@ -287,7 +361,9 @@ def render(
     :param sun: ``(azimuth, altitude)`` degrees, or a list of them: suns instead of the
         scene's lights.
     :param view: ``"plan"``, ``"oblique"`` or ``"perspective"``, optionally ``",AZ,EL"``.
-    :param layers: layers to add, each ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it.
+    :param layers: layers to add: each ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it,
+        or ``(name, DataArray[, sigma])`` (:data:`LayerArg`); or a dict of name to a
+        DataArray, ``(DataArray, sigma)`` or a source text.
     :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input or a failed render, with drape's message.
     """
@@ -301,8 +377,8 @@ def render(
         return render_array(z, geotransform=gt, crs=crs, cell_size=unplaced, sun=sun, layers=layers, on_dem_grid=grid, **look)  # type: ignore[arg-type]
     if var is not None or cell_size is not None:
         raise DrapeError("var= and cell_size= are for xarray input; a file's DEM says its own cells")
-    added = None if layers is None else list(layers)
-    return _image(_drape.render(_path(scene), dem=_path(dem), sun=_suns(sun), layers=added, on_dem_grid=bool(on_dem_grid), **look))  # type: ignore[arg-type]
+    texts, arrays = _layers(layers)
+    return _image(_drape.render(_path(scene), dem=_path(dem), sun=_suns(sun), layers=texts, array_layers=arrays, on_dem_grid=bool(on_dem_grid), **look))  # type: ignore[arg-type]
 
 
 def render_array(
@@ -320,7 +396,7 @@ def render_array(
     colormap: Optional[str] = None,
     sun: Union[None, Sun, Sequence[Sun]] = None,
     view: Optional[str] = None,
-    layers: Optional[Sequence[str]] = None,
+    layers: Union[None, Sequence[LayerArg], Dict[str, Any]] = None,
     on_dem_grid: bool = False,
 ) -> Image:
     """Render an elevation array (the look keywords as :func:`render` takes them).
@@ -343,9 +419,110 @@ def render_array(
     if gt is not None and len(gt) != 6:
         raise DrapeError(f"a geotransform has 6 numbers, got {len(gt)}")
     look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view)
-    added = None if layers is None else list(layers)
+    texts, arrays = _layers(layers)
     placed = dict(geotransform=gt, crs=crs, cell_size=cell_size, scene=_path(scene))
-    return _image(_drape.render_array(z, sun=_suns(sun), layers=added, on_dem_grid=on_dem_grid, **placed, **look))  # type: ignore[arg-type]
+    return _image(_drape.render_array(z, sun=_suns(sun), layers=texts, array_layers=arrays, on_dem_grid=on_dem_grid, **placed, **look))  # type: ignore[arg-type]
+
+
+class ShapeMaps:
+    """The shape analysis of a surface's final shading normals (``drape shape``): shape
+    index S (-1 cup .. +1 cap) and curvedness C ((2/π) ln of the rms principal
+    curvature in 1/m) on the analysis grid, ``(rows, columns)`` float32, row 0 north.
+    Off the surface both are NaN; on flat points S is NaN and C is -inf.
+
+    :ivar shape_index: S.
+    :ivar curvedness: C.
+    :ivar transform: GDAL's geotransform of the grid's pixel corners in ``crs`` units
+        (a georeferenced DEM), else ``None``.
+    :ivar crs: the CRS (``"EPSG:n"`` or a proj string), or ``None``.
+    """
+
+    def __init__(self, shape_index: np.ndarray, curvedness: np.ndarray, transform: Optional[Sequence[float]], crs: Optional[str]) -> None:
+        self.shape_index = shape_index
+        self.curvedness = curvedness
+        self.transform: Optional[Tuple[float, ...]] = None if transform is None else tuple(float(v) for v in transform)
+        self.crs = crs
+
+    def __repr__(self) -> str:
+        h, w = self.shape_index.shape
+        return f"ShapeMaps({w} x {h} texels, crs={self.crs!r})"
+
+    def to_xarray(self) -> Any:
+        """S and C as an ``xarray.Dataset`` (variables ``shape_index`` and ``curvedness``,
+        dims ``(y, x)``, coordinates the texel centres in the CRS; flats' C as NaN there,
+        as GIS tools expect), with ``rio.write_crs`` and ``rio.write_transform`` applied
+        when rioxarray is installed, so ``ds.shape_index.rio.to_raster(path)`` writes a
+        GeoTIFF on the same grid."""
+        import xarray as xr
+
+        x, y = _centres(self.transform, self.shape_index.shape)
+        c = np.where(np.isfinite(self.curvedness), self.curvedness, np.nan).astype(np.float32)
+        ds = xr.Dataset(
+            {"shape_index": (("y", "x"), self.shape_index), "curvedness": (("y", "x"), c)},
+            coords={"x": x, "y": y},
+            attrs={"crs": self.crs} if self.crs else {},
+        )
+        return _georeferenced(ds, self.transform, self.crs)
+
+
+def shape(
+    scene: Union[None, PathLike, Any] = None,
+    *,
+    dem: Optional[PathLike] = None,
+    var: Optional[str] = None,
+    geotransform: Optional[Sequence[float]] = None,
+    crs: Optional[str] = None,
+    cell_size: Optional[float] = None,
+    no_layers: bool = False,
+    quality: Optional[str] = None,
+    layers: Union[None, Sequence[LayerArg], Dict[str, Any]] = None,
+    estimator: str = "walking",
+    walk: str = "forward",
+    directions: Optional[int] = None,
+    step: float = 1.0,
+    flat_epsilon: float = 1e-4,
+    max_side: int = 4096,
+) -> ShapeMaps:
+    """Shape analysis (``drape shape``): S and C of the final shading normals.
+
+    :param scene: a scene file; an ``xarray.DataArray`` of elevations (or a Dataset with
+        ``var``) placed by its coordinates and CRS, as :func:`render` takes it; a numpy
+        elevation array placed by ``geotransform`` and ``crs`` (or ``cell_size``), as
+        :func:`render_array` takes it; ``None`` with no ``dem``: the embedded default scene.
+    :param dem: a DEM file, with the default layers unless ``no_layers``.
+    :param layers: layers to add, as :func:`render` takes them.
+    :param estimator: ``"walking"`` (the seed's) or ``"shape-operator"``.
+    :param walk: ``"forward"`` or ``"central"`` (the walking estimator's walk).
+    :param directions: walking directions (4..360; default: what ``quality`` picks).
+    :param step: the step, texels (0 < step <= 64).
+    :param flat_epsilon: flat where the normal turns less than this many radians a step.
+    :param max_side: the analysis grid's longest side, texels (8..16384).
+    :returns: a :class:`ShapeMaps`.
+    :raises DrapeError: bad input, with drape's message.
+    """
+    texts, arrays = _layers(layers)
+    kw = dict(no_layers=no_layers, quality=quality, layers=texts, array_layers=arrays, estimator=estimator, walk=walk, directions=directions, step=float(step), flat_epsilon=float(flat_epsilon), max_side=int(max_side))
+    if _is_xarray(scene) or isinstance(scene, np.ndarray):
+        if dem is not None:
+            raise DrapeError("give either an elevation array or dem=, not both")
+        if _is_xarray(scene):
+            z, gt, found = _xarray_elevation(scene, var, cell_size)
+            crs = crs or found
+            unplaced = cell_size if gt is None else None
+        else:
+            if var is not None:
+                raise DrapeError("var= picks a Dataset's variable")
+            z = np.ascontiguousarray(scene, dtype=np.float64)
+            if z.ndim != 2:
+                raise DrapeError(f"an elevation array must have 2 dimensions (rows, columns), got shape {z.shape}")
+            gt = None if geotransform is None else [float(v) for v in geotransform]
+            unplaced = cell_size
+        r = _drape.shape(None, elevation=np.ascontiguousarray(z, dtype=np.float64), geotransform=gt, crs=crs, cell_size=unplaced, **kw)  # type: ignore[arg-type]
+    else:
+        if var is not None or cell_size is not None or geotransform is not None:
+            raise DrapeError("var=, cell_size= and geotransform= are for array input; a file's DEM says its own cells")
+        r = _drape.shape(_path(scene), dem=_path(dem), **kw)  # type: ignore[arg-type]
+    return ShapeMaps(*r)
 
 
 def legend(

@@ -6,6 +6,10 @@ import numpy as np
 
 __version__: str
 
+ArrayLayer = Tuple[str, np.ndarray, List[float], Optional[str], Optional[float]]
+"""A layer given as an array: name, values (rows, columns; float64), GDAL geotransform,
+CRS (None: the DEM's), sigma in metres (None: picked)."""
+
 class DrapeError(Exception):
     """An error from drape, with the message the command line prints."""
 
@@ -22,6 +26,7 @@ def render(
     sun: Optional[List[Tuple[float, float]]] = None,
     view: Optional[str] = None,
     layers: Optional[List[str]] = None,
+    array_layers: Optional[List[ArrayLayer]] = None,
     on_dem_grid: bool = False,
 ) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def render_array(
@@ -40,8 +45,28 @@ def render_array(
     sun: Optional[List[Tuple[float, float]]] = None,
     view: Optional[str] = None,
     layers: Optional[List[str]] = None,
+    array_layers: Optional[List[ArrayLayer]] = None,
     on_dem_grid: bool = False,
 ) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
+def shape(
+    scene: Optional[str] = None,
+    *,
+    dem: Optional[str] = None,
+    elevation: Optional[np.ndarray] = None,
+    geotransform: Optional[List[float]] = None,
+    crs: Optional[str] = None,
+    cell_size: Optional[float] = None,
+    no_layers: bool = False,
+    quality: Optional[str] = None,
+    layers: Optional[List[str]] = None,
+    array_layers: Optional[List[ArrayLayer]] = None,
+    estimator: str = "walking",
+    walk: str = "forward",
+    directions: Optional[int] = None,
+    step: float = 1.0,
+    flat_epsilon: float = 1e-4,
+    max_side: int = 4096,
+) -> Tuple[np.ndarray, np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def legend(
     scene: Optional[str] = None, *, dem: Optional[str] = None, no_layers: bool = False, size: Optional[Tuple[int, int]] = None
 ) -> Optional[np.ndarray]: ...

@@ -7,7 +7,8 @@ reach (a shared or network file system, or the local disk for a ``LocalCluster``
 tile is written under a temporary name and renamed, so a reader never sees half a tile;
 a worker that dies mid-block loses nothing but its block, which Dask runs again on
 another worker, and a rerun skips the tiles already written (``resume``). Progress shows
-on Dask's dashboard (the task stream of ``drape-tiles``) and as a progress bar.
+on Dask's dashboard (the task stream of ``drape-tiles``) and as Dask's progress bar on a
+terminal or in a notebook; in logs, one line per tenth of the tasks.
 
 Works with any scheduler: pass a ``distributed.Client``, a scheduler ``address``
 (``"tcp://host:8786"``, e.g. from dask-jobqueue or the Dask Kubernetes operator), or
@@ -17,8 +18,9 @@ neither for a ``LocalCluster`` on this machine.
 from __future__ import annotations
 
 import os
+import sys
 import time
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 from . import TilePyramid
 
@@ -64,6 +66,36 @@ def blocks_of(tiles: List[Tile], block: int) -> List[List[Tile]]:
     return [groups[k] for k in sorted(groups)]
 
 
+def _interactive(stream: Any) -> bool:
+    """True on a terminal or in a Jupyter kernel, where a progress bar redraws in place."""
+    shell = sys.modules.get("IPython")
+    if shell is not None:
+        ip = getattr(shell, "get_ipython", lambda: None)()
+        if ip is not None and type(ip).__name__ == "ZMQInteractiveShell":
+            return True
+    isatty = getattr(stream, "isatty", None)
+    return bool(isatty and isatty())
+
+
+def _show_progress(futures: list, bar: Any, stream: Any = None) -> None:
+    """Waits for `futures`, showing Dask's own bar (`bar`) on a terminal or in a notebook;
+    elsewhere (logs, CI) one line each time another tenth of the tasks is done."""
+    from dask.distributed import as_completed
+
+    stream = sys.stdout if stream is None else stream
+    if _interactive(stream):
+        bar(futures)
+        print(file=stream)
+        return
+    started = time.perf_counter()
+    total, done, next_tenth = len(futures), 0, 1
+    for _ in as_completed(futures):
+        done += 1
+        if done * 10 >= next_tenth * total:
+            print(f"drape tiles: {100 * done // total} % ({done} of {total} tasks, {time.perf_counter() - started:.1f} s)", file=stream, flush=True)
+            next_tenth = done * 10 // total + 1
+
+
 def render_pyramid(
     directory: Union[str, "os.PathLike[str]"],
     scene: Optional[Union[str, "os.PathLike[str]"]] = None,
@@ -89,7 +121,8 @@ def render_pyramid(
     :param client: a ``distributed.Client``; else one for ``address``; else a ``LocalCluster``.
     :param block: tiles per task along each axis (1: one task per tile).
     :param resume: keep tiles already written (a rerun finishes an interrupted pyramid).
-    :param progress: show a progress bar (Dask's own).
+    :param progress: show progress: Dask's own bar on a terminal or in a notebook, else
+        (logs, CI) a line each time another tenth of the tasks is done.
     :returns: counts of tiles ``written``, ``kept`` and ``empty``, ``tasks``, ``seconds``.
     :raises DrapeError: bad input, before any task runs.
     """
@@ -126,8 +159,7 @@ def render_pyramid(
             pure=False,
         )
         if progress and futures:
-            dask_progress(futures)
-            print()
+            _show_progress(futures, dask_progress)
         results = client.gather(futures)
     finally:
         if own is not None:

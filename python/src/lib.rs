@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use numpy::ndarray::Array3;
-use numpy::{IntoPyArray, PyArray3, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
@@ -169,7 +169,7 @@ impl Look {
 /// Renders a scene file (or the DEM `dem` with default layers, or the embedded default
 /// scene) to a `(height, width, 4)` uint8 sRGB RGBA array (alpha: terrain coverage).
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, on_dem_grid=false))]
+#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -184,6 +184,7 @@ fn render<'py>(
     sun: Option<Vec<(f64, f64)>>,
     view: Option<String>,
     layers: Option<Vec<String>>,
+    array_layers: Option<Vec<PyArrayLayer<'py>>>,
     on_dem_grid: bool,
 ) -> PyResult<PyRendered<'py>> {
     let look = Look {
@@ -193,14 +194,178 @@ fn render<'py>(
         view,
         layers,
     };
+    let extra = owned_layers(array_layers);
     let r = py
         .detach(|| {
-            let backend = choice::<Backend>(backend)?;
-            let f = look.over(on_grid(flags(dem, size, supersample, no_layers), on_dem_grid))?;
-            render_rgba(settings(scene.as_ref(), &f)?, backend)
+            with_arrays(None, &extra, |_, added| {
+                let backend = choice::<Backend>(backend)?;
+                let mut f = look.over(on_grid(flags(dem, size, supersample, no_layers), on_dem_grid))?;
+                f.layers.extend(added);
+                render_rgba(settings(scene.as_ref(), &f)?, backend)
+            })
         })
-        .map_err(py_err)?;
+        .map_err(DrapeError::new_err)?;
     py_rendered(py, r)
+}
+
+/// An elevation or data array handed over from Python: `(rows, columns)` values, row 0
+/// north, NaN for no data, owned so it can cross into the threads that render it.
+struct OwnedArray {
+    values: Vec<f64>,
+    width: usize,
+    height: usize,
+}
+
+impl OwnedArray {
+    fn of(a: &PyReadonlyArray2<'_, f64>) -> OwnedArray {
+        let a = a.as_array();
+        let (height, width) = a.dim();
+        OwnedArray {
+            values: a.iter().copied().collect(),
+            width,
+            height,
+        }
+    }
+}
+
+/// A layer given as an array (a DataArray on the Python side): its name, values,
+/// GDAL geotransform, CRS (`None`: the DEM's) and spot sigma in metres (`None`: picked).
+type PyArrayLayer<'py> = (
+    String,
+    PyReadonlyArray2<'py, f64>,
+    [f64; 6],
+    Option<String>,
+    Option<f64>,
+);
+
+/// [`PyArrayLayer`], owned.
+struct ArrayLayer {
+    name: String,
+    data: OwnedArray,
+    geotransform: [f64; 6],
+    crs: Option<String>,
+    sigma: Option<f64>,
+}
+
+fn owned_layers(layers: Option<Vec<PyArrayLayer<'_>>>) -> Vec<ArrayLayer> {
+    layers
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(name, a, geotransform, crs, sigma)| ArrayLayer {
+            name,
+            data: OwnedArray::of(&a),
+            geotransform,
+            crs,
+            sigma,
+        })
+        .collect()
+}
+
+/// The cell-edge georeference `(west, north, dx, dy, geographic)` of a north-up GDAL
+/// geotransform in `crs`, or a usage error naming `what`.
+fn north_up(
+    what: &str,
+    [west, dx, rx, north, ry, dy]: [f64; 6],
+    crs: Option<&str>,
+) -> Result<(f64, f64, f64, f64, bool), drape::Error> {
+    let ok = [west, dx, north, dy].iter().all(|v| v.is_finite()) && rx == 0.0 && ry == 0.0 && dx > 0.0 && dy < 0.0;
+    if !ok {
+        return Err(drape::Error::Usage(format!(
+            "{what}: geotransform {:?}: drape takes north-up rasters, finite (west, dx > 0, 0, north, 0, dy < 0)",
+            [west, dx, rx, north, ry, dy]
+        )));
+    }
+    let geographic = match crs {
+        Some(c) => drape::raster::crs::Crs::from_user(c)
+            .map_err(|m| drape::Error::Usage(format!("{what}: crs {c:?}: {m}")))?
+            .is_geographic(),
+        None => false,
+    };
+    Ok((west, north, dx, -dy, geographic))
+}
+
+/// Writes `a` as a GeoTIFF at `path` (`sample` precision, placed by `georef`).
+fn write_array(
+    what: &str,
+    path: &std::path::Path,
+    a: &OwnedArray,
+    georef: Option<(f64, f64, f64, f64, bool)>,
+    sample: drape::raster::tiff_writer::TiffSample,
+) -> Result<(), drape::Error> {
+    if a.width < 2 || a.height < 2 {
+        return Err(drape::Error::Usage(format!(
+            "{what} of {} x {} cells: needs at least 2 x 2",
+            a.height, a.width
+        )));
+    }
+    let spec = drape::raster::tiff_writer::TiffSpec {
+        georef,
+        sample,
+        ..Default::default()
+    };
+    let bytes = drape::raster::tiff_writer::encode(a.width, a.height, &a.values, &spec);
+    std::fs::write(path, bytes).map_err(|e| drape::Error::io(path, e))
+}
+
+/// An elevation array with its geotransform and CRS, as the caller gave them.
+type PlacedArray<'a> = (&'a OwnedArray, Option<[f64; 6]>, Option<&'a str>);
+
+/// Runs `work` with the arrays written to GeoTIFFs in a temporary folder: the elevation
+/// array's path (if one is given) and a `--layer` for each array layer (its own CRS,
+/// values kept in float64). In messages the temporary names become what they hold
+/// ("the elevation array", "the layer array \"rain\"").
+fn with_arrays<T>(
+    elevation: Option<PlacedArray<'_>>,
+    layers: &[ArrayLayer],
+    work: impl FnOnce(Option<PathBuf>, Vec<drape::settings::flags::LayerFlag>) -> Result<T, drape::Error>,
+) -> Result<T, String> {
+    use drape::raster::tiff_writer::TiffSample;
+    use drape::settings::flags::{LayerFlag, LayerFlagSource};
+    let dir = tempfile::tempdir().map_err(|e| format!("a temporary folder: {e}"))?;
+    let mut names: Vec<(PathBuf, String)> = Vec::new();
+    let result = (|| -> Result<T, drape::Error> {
+        let dem = match elevation {
+            Some((a, gt, crs)) => {
+                let path = dir.path().join("elevation.tif");
+                names.push((path.clone(), "the elevation array".into()));
+                let georef = gt.map(|t| north_up("the elevation array", t, crs)).transpose()?;
+                write_array("an elevation array", &path, a, georef, TiffSample::F32)?;
+                Some(path)
+            }
+            None => None,
+        };
+        let mut flags = Vec::new();
+        for (k, l) in layers.iter().enumerate() {
+            let what = format!("the layer array {:?}", l.name);
+            if l.name.is_empty() {
+                return Err(drape::Error::Usage("a layer array needs a name".into()));
+            }
+            if let Some(s) = l.sigma.filter(|s| !(s.is_finite() && *s > 0.0)) {
+                return Err(drape::Error::Usage(format!(
+                    "{what}: sigma {s}: must be a positive number of metres"
+                )));
+            }
+            let path = dir.path().join(format!("layer{k}.tif"));
+            names.push((path.clone(), what.clone()));
+            let georef = north_up(&what, l.geotransform, l.crs.as_deref())?;
+            write_array(&what, &path, &l.data, Some(georef), TiffSample::F64)?;
+            flags.push(LayerFlag {
+                name: l.name.clone(),
+                source: LayerFlagSource::Raster(path),
+                sigma: l.sigma,
+                crs: l.crs.clone(),
+                text: format!("{}=<array>", l.name),
+            });
+        }
+        work(dem, flags)
+    })();
+    result.map_err(|e| {
+        let mut m = e.to_string();
+        for (path, name) in &names {
+            m = m.replace(&path.display().to_string(), name);
+        }
+        m
+    })
 }
 
 /// Renders an elevation array (`(rows, columns)`, row 0 north, metres; NaN for no data)
@@ -208,7 +373,7 @@ fn render<'py>(
 /// cells of `cell_size` metres and no place on the Earth), with a scene's layers or the
 /// default ones, to a `(height, width, 4)` uint8 array.
 #[pyfunction]
-#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, on_dem_grid=false))]
+#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false))]
 #[allow(clippy::too_many_arguments)]
 fn render_array<'py>(
     py: Python<'py>,
@@ -226,6 +391,7 @@ fn render_array<'py>(
     sun: Option<Vec<(f64, f64)>>,
     view: Option<String>,
     layers: Option<Vec<String>>,
+    array_layers: Option<Vec<PyArrayLayer<'py>>>,
     on_dem_grid: bool,
 ) -> PyResult<PyRendered<'py>> {
     let look = Look {
@@ -235,73 +401,152 @@ fn render_array<'py>(
         view,
         layers,
     };
-    let a = elevation.as_array();
-    let (h, w) = a.dim();
-    let values: Vec<f64> = a.iter().copied().collect();
+    let dem = OwnedArray::of(&elevation);
+    let extra = owned_layers(array_layers);
     let r = py
-        .detach(|| -> Result<_, String> {
-            let dir = tempfile::tempdir().map_err(|e| format!("a temporary folder: {e}"))?;
-            let path = dir.path().join("elevation.tif");
-            let result = (|| -> Result<_, drape::Error> {
-                let georef = match geotransform {
-                    None => None,
-                    Some([west, dx, rx, north, ry, dy]) => {
-                        let north_up = [west, dx, north, dy].iter().all(|v| v.is_finite())
-                            && rx == 0.0
-                            && ry == 0.0
-                            && dx > 0.0
-                            && dy < 0.0;
-                        if !north_up {
-                            return Err(drape::Error::Usage(format!(
-                                "geotransform {:?}: drape takes north-up rasters, finite (west, dx > 0, 0, north, 0, dy < 0)",
-                                [west, dx, rx, north, ry, dy]
-                            )));
-                        }
-                        let geographic = match &crs {
-                            Some(c) => drape::raster::crs::Crs::from_user(c)
-                                .map_err(|m| drape::Error::Usage(format!("crs {c:?}: {m}")))?
-                                .is_geographic(),
-                            None => false,
-                        };
-                        Some((west, north, dx, -dy, geographic))
-                    }
-                };
-                if w < 2 || h < 2 {
-                    return Err(drape::Error::Usage(format!(
-                        "an elevation array of {h} x {w} cells: needs at least 2 x 2"
-                    )));
-                }
-                let spec = drape::raster::tiff_writer::TiffSpec {
-                    georef,
-                    ..Default::default()
-                };
-                let bytes = drape::raster::tiff_writer::encode(w, h, &values, &spec);
-                std::fs::write(&path, bytes).map_err(|e| drape::Error::io(&path, e))?;
+        .detach(|| {
+            with_arrays(Some((&dem, geotransform, crs.as_deref())), &extra, |path, added| {
                 let s = match &scene {
                     Some(p) => LoadedScene::load(p)?,
                     None => LoadedScene::empty("array"),
                 };
-                let f = look.over(on_grid(
+                let mut f = look.over(on_grid(
                     Flags {
                         cell_size,
                         crs: crs.clone(),
-                        ..flags(Some(path.clone()), size, supersample, no_layers)
+                        ..flags(path, size, supersample, no_layers)
                     },
                     on_dem_grid,
                 ))?;
+                f.layers.extend(added);
                 let (rgba, w, h, georef) = render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?)?;
                 // the array's CRS is the one given (the temporary file holds no keys)
                 let georef = georef.map(|(t, c)| (t, c.or_else(|| crs.clone())));
                 Ok((rgba, w, h, georef))
-            })();
-            // the temporary file is the array: say so in messages
-            result.map_err(|e| {
-                e.to_string()
-                    .replace(&path.display().to_string(), "the elevation array")
             })
         })
         .map_err(DrapeError::new_err)?;
     py_rendered(py, r)
+}
+
+/// Shape index S and curvedness C of the final shading normals (`drape shape`): two
+/// `(rows, columns)` float32 arrays on the analysis grid (NaN off the surface; S NaN and
+/// C -inf on flat points), with that grid's geotransform and CRS on a georeferenced DEM.
+type PyShape<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f32>>,
+    Option<[f64; 6]>,
+    Option<String>,
+);
+
+/// The shape analysis of a scene file, a DEM file or an elevation array (the inputs
+/// [`render`] and [`render_array`] take), with `drape shape`'s settings.
+#[pyfunction]
+#[pyo3(signature = (scene=None, *, dem=None, elevation=None, geotransform=None, crs=None, cell_size=None, no_layers=false, quality=None, layers=None, array_layers=None, estimator="walking", walk="forward", directions=None, step=1.0, flat_epsilon=1e-4, max_side=4096))]
+#[allow(clippy::too_many_arguments)]
+fn shape<'py>(
+    py: Python<'py>,
+    scene: Option<PathBuf>,
+    dem: Option<PathBuf>,
+    elevation: Option<PyReadonlyArray2<'py, f64>>,
+    geotransform: Option<[f64; 6]>,
+    crs: Option<String>,
+    cell_size: Option<f64>,
+    no_layers: bool,
+    quality: Option<String>,
+    layers: Option<Vec<String>>,
+    array_layers: Option<Vec<PyArrayLayer<'py>>>,
+    estimator: &str,
+    walk: &str,
+    directions: Option<u32>,
+    step: f32,
+    flat_epsilon: f32,
+    max_side: u64,
+) -> PyResult<PyShape<'py>> {
+    let look = Look {
+        quality,
+        layers,
+        ..Look::default()
+    };
+    let array = elevation.as_ref().map(OwnedArray::of);
+    let extra = owned_layers(array_layers);
+    if array.is_some() && dem.is_some() {
+        return Err(DrapeError::new_err("give either an elevation array or dem=, not both"));
+    }
+    let analysed = py
+        .detach(|| {
+            let elevation = array.as_ref().map(|a| (a, geotransform, crs.as_deref()));
+            with_arrays(elevation, &extra, |path, added| {
+                let args = drape::cli::ShapeArgs {
+                    estimator: choice(estimator)?,
+                    walk: choice(walk)?,
+                    directions,
+                    step,
+                    flat_epsilon,
+                    c_range: None,
+                    max_side,
+                };
+                let base = Flags {
+                    purpose: drape::settings::Purpose::Analysis { side: args.max_side() },
+                    ..flags(path.or(dem), None, None, no_layers)
+                };
+                let placed = array.is_some();
+                let base = if placed {
+                    Flags {
+                        cell_size,
+                        crs: crs.clone(),
+                        ..base
+                    }
+                } else {
+                    base
+                };
+                let mut f = look.over(base)?;
+                f.layers.extend(added);
+                let settings = if placed {
+                    let s = match &scene {
+                        Some(p) => LoadedScene::load(p)?,
+                        None => LoadedScene::empty("array"),
+                    };
+                    Settings::resolve(&s, &f)?
+                } else {
+                    settings(scene.as_ref(), &f)?
+                };
+                let params = args.checked_params(settings.quality)?;
+                let p = build(settings)?;
+                let maps = drape::shape::analyse_surface(&p.surface, &p.stack, &params, args.max_side());
+                let georef = match &p.surface.source {
+                    drape::surface::Source::HeightField(hf) => {
+                        drape::plan_geotiff::surface_grid_geotags(hf, (maps.width, maps.height)).map(|tags| {
+                            let named = tags
+                                .keys
+                                .as_ref()
+                                .and_then(|k| drape::raster::crs::Crs::from_geokeys(k).ok().flatten())
+                                .map(|c| c.epsg.map_or(c.proj4.clone(), |e| format!("EPSG:{e}")));
+                            (tags.transform, named.or_else(|| crs.clone()))
+                        })
+                    }
+                    drape::surface::Source::Mesh(_) => None,
+                };
+                Ok((maps, georef))
+            })
+        })
+        .map_err(DrapeError::new_err)?;
+    let (maps, georef) = analysed;
+    let grid = |v: Vec<f32>| -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let a = numpy::ndarray::Array2::from_shape_vec((maps.height, maps.width), v)
+            .map_err(|e| DrapeError::new_err(format!("internal: shape map: {e}")))?;
+        Ok(a.into_pyarray(py))
+    };
+    let (transform, crs) = match georef {
+        Some((t, c)) => (Some(t), c),
+        None => (None, None),
+    };
+    Ok((
+        grid(maps.shape_index.clone())?,
+        grid(maps.curvedness.clone())?,
+        transform,
+        crs,
+    ))
 }
 
 /// The legend panel a render of the scene (or DEM) shows, as a `(height, width, 4)`
@@ -468,6 +713,7 @@ fn _drape(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(render_array, m)?)?;
     m.add_function(wrap_pyfunction!(legend, m)?)?;
+    m.add_function(wrap_pyfunction!(shape, m)?)?;
     m.add_class::<TilePyramid>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -516,9 +516,17 @@ fn cmd_shape(args: ShapeCmdArgs) -> Result<()> {
     });
     let t_analyse = t.elapsed();
     let t = Instant::now();
-    // the four maps appear together or not at all
+    // the maps appear together or not at all
     let staged = drape::output::stage_outputs();
-    let written = drape::shape::write_outputs(&maps, &args.output, args.shape.c_range)?;
+    let mut written = drape::shape::write_outputs(&maps, &args.output, args.shape.c_range)?;
+    // on a georeferenced DEM, S and C as float COGs in its CRS too
+    if let drape::surface::Source::HeightField(hf) = &prepared.surface.source {
+        if let Some(tags) = drape::plan_geotiff::surface_grid_geotags(hf, (maps.width, maps.height)) {
+            written
+                .files
+                .extend(drape::shape::write_geotiffs(&maps, &tags, &args.output)?);
+        }
+    }
     staged.commit()?;
     let t_write = t.elapsed();
     let classes = drape::shape::ShapeClasses::of(&maps);

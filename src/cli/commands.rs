@@ -299,7 +299,8 @@ pub struct ShapeCmdArgs {
     /// Surface and overrides.
     #[command(flatten)]
     pub surface: SurfaceArgs,
-    /// Output folder for shape_index.png/.exr and curvedness.png/.exr.
+    /// Output folder for shape_index.png/.exr and curvedness.png/.exr (and .tif, float
+    /// Cloud-Optimized GeoTIFFs in the DEM's CRS, for a georeferenced DEM).
     #[arg(short, long, value_name = "DIR", default_value = "out/shape")]
     pub output: PathBuf,
     /// Analysis settings.
@@ -338,13 +339,23 @@ pub struct ShapeArgs {
 }
 
 impl ShapeArgs {
-    /// The analysis parameters, checked (a step in (0, 64] texels, a flat epsilon >= 0;
-    /// bad usage otherwise); walking directions as given or as `quality` picks them
+    /// The analysis parameters, checked (a step in (0, 64] texels, 4..=360 directions, a
+    /// largest side of 8..=16384 texels, a flat epsilon >= 0; bad usage otherwise, for
+    /// callers that do not parse flags, like the Python package); walking directions as given or as `quality` picks them
     /// ([`crate::pipeline::quality::walking_directions`]).
     pub fn checked_params(&self, quality: Quality) -> crate::Result<crate::shape::ShapeParams> {
         use crate::Error;
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
             return Err(Error::Usage(format!("--step {}: must be in (0, 64] texels", self.step)));
+        }
+        if let Some(d) = self.directions.filter(|d| !(4..=360).contains(d)) {
+            return Err(Error::Usage(format!("--directions {d}: must be 4..=360")));
+        }
+        if !(8..=16384).contains(&self.max_side) {
+            return Err(Error::Usage(format!(
+                "--max-side {}: must be 8..=16384 texels",
+                self.max_side
+            )));
         }
         if !(self.flat_epsilon.is_finite() && self.flat_epsilon >= 0.0) {
             return Err(Error::Usage(format!(

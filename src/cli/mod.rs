@@ -55,7 +55,7 @@ pub enum Command {
         after_help = "Examples:\n  drape view\n  drape view scenes/suzanne.toml\n  drape view --dem dem.tif --frames 5 --screenshot shot.png"
     )]
     View(ViewArgs),
-    /// Shape analysis: shape index S and curvedness C of the shading normals (PNG + EXR).
+    /// Shape analysis: shape index S and curvedness C of the shading normals (PNG + EXR, and GeoTIFF for a georeferenced DEM).
     #[command(after_help = commands::SHAPE_EXAMPLES)]
     Shape(ShapeCmdArgs),
     /// Export the bumped surface for other tools (glTF 2.0).

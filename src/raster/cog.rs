@@ -18,7 +18,7 @@ use std::io::{Read, Seek, Write};
 
 use rayon::prelude::*;
 
-use super::tiff_writer::{ifd_bytes, longs, pixel_entries, GeoTags, SampleType};
+use super::tiff_writer::{ascii, ifd_bytes, longs, pixel_entries, GeoTags, SampleType};
 
 /// Tile side, pixels (GDAL's COG default).
 pub const TILE: usize = 512;
@@ -53,6 +53,8 @@ pub struct CogWriter {
     /// Where the full resolution's compressed tiles wait, one after another, for
     /// [`CogWriter::finish`] (`None`: held in memory).
     spill: Option<std::io::BufWriter<std::fs::File>>,
+    /// GDAL's nodata value (`GDAL_NODATA`, e.g. `"nan"`), written in every IFD.
+    nodata: Option<String>,
 }
 
 impl CogWriter {
@@ -89,7 +91,15 @@ impl CogWriter {
             geo: geo.cloned(),
             levels,
             spill: None,
+            nodata: None,
         }
+    }
+
+    /// Declares GDAL's nodata value (`GDAL_NODATA`: `"nan"` for float maps whose NaN
+    /// means no value), which GDAL, QGIS and rasterio then mask.
+    pub fn with_nodata(mut self, value: &str) -> CogWriter {
+        self.nodata = Some(value.to_string());
+        self
     }
 
     /// Keeps the full resolution's compressed tiles in an anonymous temporary file in
@@ -216,6 +226,9 @@ impl CogWriter {
             );
             e.push(longs(322, &[TILE as u32]));
             e.push(longs(323, &[TILE as u32]));
+            if let Some(nd) = &self.nodata {
+                e.push(ascii(42113, nd));
+            }
             if k > 0 {
                 // NewSubfileType: a reduced-resolution image
                 e.push(longs(254, &[1]));
@@ -352,18 +365,28 @@ fn halve(above: &[u8], below: Option<&[u8]>, samples: usize, t: SampleType, weig
                 }
             }
         }
-        let n = block.len() as f64;
         let last = samples - 1;
-        let weight: f64 = if weighted {
-            block.iter().map(|&(r, i)| get(r, i, last)).sum()
-        } else {
-            0.0
-        };
         for s in 0..samples {
-            let v = if weighted && s < last && weight > 0.0 {
-                block.iter().map(|&(r, i)| get(r, i, s) * get(r, i, last)).sum::<f64>() / weight
+            // a float sample that is not finite (NaN: no value) is left out of its mean;
+            // a block with none finite stays NaN
+            let finite = |&&(r, i): &&(&[u8], usize)| get(r, i, s).is_finite();
+            let n = block.iter().filter(finite).count() as f64;
+            let weight: f64 = if weighted && s < last {
+                block.iter().filter(finite).map(|&(r, i)| get(r, i, last)).sum()
             } else {
-                block.iter().map(|&(r, i)| get(r, i, s)).sum::<f64>() / n
+                0.0
+            };
+            let v = if weight > 0.0 {
+                block
+                    .iter()
+                    .filter(finite)
+                    .map(|&(r, i)| get(r, i, s) * get(r, i, last))
+                    .sum::<f64>()
+                    / weight
+            } else if n > 0.0 {
+                block.iter().filter(finite).map(|&(r, i)| get(r, i, s)).sum::<f64>() / n
+            } else {
+                f64::NAN
             };
             let at = o * px + s * bytes;
             match t {
@@ -552,5 +575,37 @@ mod tests {
         assert_eq!((half.width, half.height), (300, 2));
         // pixel 0 of the overview: pixels 0, 1, 600, 601, coverage 0, 1, 0, 1
         assert_eq!(half.values[0], (0.5 + 300.5) / 2.0);
+    }
+
+    /// A one-sample float map with NaN for no value: overviews average the finite values
+    /// only (a block with none stays NaN), and GDAL_NODATA says so in every IFD.
+    #[test]
+    fn float_maps_leave_nan_out_of_their_overviews() {
+        let (w, h) = (1030usize, 2usize);
+        let mut px: Vec<f32> = (0..w * h).map(|i| (i % w) as f32).collect();
+        // block 0: one NaN of four; block 1: all NaN
+        px[0] = f32::NAN;
+        for k in [2, 3, w + 2, w + 3] {
+            px[k] = f32::NAN;
+        }
+        let mut cog = CogWriter::new((w, h), (1, SampleType::F32), false, None).with_nodata("nan");
+        cog.write_rows(bytemuck::cast_slice(&px)).unwrap();
+        let bytes = cog.finish(Vec::new()).unwrap();
+        let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(&bytes)).unwrap();
+        let nodata = dec.get_tag_ascii_string(tiff::tags::Tag::Unknown(42113)).unwrap();
+        assert_eq!(nodata, "nan");
+        dec.next_image().unwrap();
+        assert_eq!(dec.dimensions().unwrap(), (515, 1));
+        let ov = match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::F32(v) => v,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(ov[0], (1.0 + 0.0 + 1.0) / 3.0, "the three finite values of block 0");
+        assert!(ov[1].is_nan(), "no finite value in block 1");
+        assert_eq!(ov[2], 4.5);
+        assert_eq!(
+            dec.get_tag_ascii_string(tiff::tags::Tag::Unknown(42113)).unwrap(),
+            "nan"
+        );
     }
 }

@@ -96,7 +96,7 @@ fn doubles(tag: u16, v: &[f64]) -> Entry {
         data: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
     }
 }
-fn ascii(tag: u16, s: &str) -> Entry {
+pub(super) fn ascii(tag: u16, s: &str) -> Entry {
     let mut data = s.as_bytes().to_vec();
     data.push(0);
     Entry {

@@ -185,6 +185,9 @@ pub struct LayerFlag {
     /// Spot sigma, metres (world units); `None`: one the other layers' sizes leave
     /// distinct, picked once the surface is loaded.
     pub sigma: Option<f64>,
+    /// The raster's CRS where its file names none (a scene layer's `crs`); `None` from
+    /// the command line, whose rasters name their own or share the DEM's.
+    pub crs: Option<String>,
     /// The flag as given, for messages.
     pub text: String,
 }
@@ -250,6 +253,7 @@ impl LayerFlag {
             name: name.to_string(),
             source,
             sigma,
+            crs: None,
             text: s.to_string(),
         })
     }

@@ -113,7 +113,7 @@ impl Resolver<'_> {
                 name: Some(f.name.clone()),
                 source,
                 path,
-                crs: None,
+                crs: f.crs.clone(),
                 classes: None,
                 resample: None,
                 warp: None,

@@ -23,6 +23,8 @@ pub use analysis::{analyse, analyse_surface};
 pub use estimators::{direction_table, shape_operator, walking, walking_with};
 pub use field::NormalField;
 pub use maps::{curvedness, is_flat, rms_curvature, shape_index, ShapeClasses, ShapeMaps};
-pub use output::{curvedness_position, curvedness_range, shape_index_position, write_outputs, ShapeImages};
+pub use output::{
+    curvedness_position, curvedness_range, shape_index_position, write_geotiffs, write_outputs, ShapeImages,
+};
 pub use overlay::{overlay_shading, OverlayKind};
 pub use params::{Estimator, ShapeParams, Walk};

@@ -1,5 +1,6 @@
 //! Shape-analysis files: S and C as colour-mapped PNGs with a colour bar (the seed's maps,
-//! docs/design.md §6) and as raw single-channel float EXRs (NaN / -inf kept).
+//! docs/design.md §6), as raw single-channel float EXRs (NaN / -inf kept), and on a
+//! georeferenced DEM as float Cloud-Optimized GeoTIFFs in its CRS.
 
 use std::path::{Path, PathBuf};
 
@@ -10,7 +11,9 @@ use glam::Vec3;
 use super::maps::ShapeMaps;
 use crate::canvas::color_bar;
 use crate::colormap::ColorMap;
-use crate::Result;
+use crate::raster::cog::CogWriter;
+use crate::raster::tiff_writer::{GeoTags, SampleType};
+use crate::{Error, Result};
 
 /// What [`write_outputs`] wrote.
 #[derive(Clone, Debug)]
@@ -291,6 +294,39 @@ pub fn write_outputs(maps: &ShapeMaps, dir: &Path, c_range: Option<(f32, f32)>) 
     pngs?;
     exrs?;
     Ok(ShapeImages { c_range, files })
+}
+
+/// Writes `shape_index.tif` and `curvedness.tif` into `dir`: float32 Cloud-Optimized
+/// GeoTIFFs of S (-1..1) and C (dimensionless, (2/π) ln of the rms curvature in 1/m) on
+/// the analysis grid, georeferenced by `tags` (the DEM's CRS), NaN (GDAL_NODATA `nan`)
+/// on flat points and off the surface, as GIS tools expect of one variable a band; the
+/// EXRs keep C's -inf on flats. Returns the files written.
+pub fn write_geotiffs(maps: &ShapeMaps, tags: &GeoTags, dir: &Path) -> Result<Vec<PathBuf>> {
+    let finite = |v: &[f32]| -> Vec<f32> {
+        v.par_iter()
+            .map(|&x| if x.is_finite() { x } else { f32::NAN })
+            .collect()
+    };
+    let bands = [
+        (dir.join("shape_index.tif"), finite(&maps.shape_index)),
+        (dir.join("curvedness.tif"), finite(&maps.curvedness)),
+    ];
+    let size = (maps.width, maps.height);
+    for (path, values) in &bands {
+        crate::output::write_atomic(path, |tmp| {
+            let tiff_err = |e: String| Error::input(path, format!("cannot write GeoTIFF: {e}"));
+            let file = std::io::BufWriter::new(std::fs::File::create(tmp).map_err(|e| Error::io(path, e))?);
+            let mut tif = CogWriter::new(size, (1, SampleType::F32), false, Some(tags))
+                .with_nodata("nan")
+                .spill_to(crate::output::folder_of(tmp))
+                .map_err(|e| Error::io(path, e))?;
+            // little-endian on every target drape builds for
+            tif.write_rows(bytemuck::cast_slice(values)).map_err(tiff_err)?;
+            tif.finish(file).map_err(tiff_err)?;
+            Ok(())
+        })?;
+    }
+    Ok(bands.into_iter().map(|(p, _)| p).collect())
 }
 
 #[cfg(test)]

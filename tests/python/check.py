@@ -125,6 +125,92 @@ def xarray_checks(work, facts):
     facts["xarray"] = {"projected": list(img.transform), "geographic": list(gimg.transform)}
 
 
+def layer_and_shape_checks(work, facts):
+    """Layers given as DataArrays (placed by their coordinates and CRS, reprojected like a
+    raster file, the same pixels as that file gives), and drape.shape on DataArrays and
+    files: georeferenced S and C, to_xarray() written back out by rioxarray."""
+    import rioxarray
+    import xarray as xr
+
+    rng = np.random.default_rng(5)
+    z = 300 + rng.normal(size=(90, 120)).cumsum(0).cumsum(1)
+    x = 740015.0 + 30.0 * np.arange(120)
+    y = 3988985.0 - 30.0 * np.arange(90)
+    utm = xr.DataArray(z, dims=("y", "x"), coords={"x": x, "y": y}).rio.write_crs("EPSG:32616")
+    want = (740000.0, 30.0, 0.0, 3989000.0, 0.0, -30.0)
+    # a data layer on its own coarser grid (UTM too), and the same raster as a file
+    rain = xr.DataArray(
+        rng.uniform(0, 50, size=(30, 40)),
+        dims=("y", "x"),
+        coords={"x": 740045.0 + 90.0 * np.arange(40), "y": 3988955.0 - 90.0 * np.arange(30)},
+    ).rio.write_crs("EPSG:32616")
+    rain_tif = os.path.join(work, "rain.tif")
+    rain.rio.to_raster(rain_tif)
+    by_array = drape.render(utm, layers=[("rain", rain, 240.0)], quality="fixed")
+    by_file = drape.render(utm, layers=[f"rain={rain_tif}:240"], quality="fixed")
+    assert np.array_equal(np.asarray(by_array), np.asarray(by_file)), "a DataArray layer differs from its file"
+    assert not np.array_equal(np.asarray(by_array), np.asarray(drape.render(utm, quality="fixed"))), "the layer changed nothing"
+    as_dict = drape.render(utm, layers={"rain": (rain, 240.0)}, quality="fixed")
+    assert np.array_equal(np.asarray(as_dict), np.asarray(by_array)), "the dict form differs"
+    # in another CRS (lon/lat, WGS 84): reprojected onto the DEM, as a file would be
+    lon = np.linspace(-84.345, -84.290, 40)
+    lat = np.linspace(36.022, 35.985, 30)
+    geo_rain = xr.DataArray(rng.uniform(0, 1, size=(30, 40)), dims=("lat", "lon"), coords={"lon": lon, "lat": lat})
+    geo_tif = os.path.join(work, "geo_rain.tif")
+    geo_rain.rio.set_spatial_dims("lon", "lat").rio.write_crs("EPSG:4326").rio.to_raster(geo_tif)
+    g_array = drape.render(utm, layers=[("wet", geo_rain, 240.0)], quality="fixed")
+    g_file = drape.render(utm, layers=[f"wet={geo_tif}:240"], quality="fixed")
+    assert np.array_equal(np.asarray(g_array), np.asarray(g_file)), "a lon/lat DataArray layer differs from its file"
+    # refused, naming the layer
+    expect_error(lambda: drape.render(utm, layers=[("bare", xr.DataArray(z, dims=("r", "c")))]), "layer 'bare'")
+    expect_error(lambda: drape.render(utm, layers=[("np", z)]), "layer 'np'")
+    expect_error(lambda: drape.render(utm, layers=[("neg", rain, -5.0)]), "sigma")
+    # shape: S and C over the DEM's extent, georeferenced (finer than its cells where the
+    # layers' maps are, as drape shape analyses them), the bare terrain on its own grid
+    lay = drape.shape(utm, max_side=600)
+    h, w = lay.shape_index.shape
+    t = lay.transform
+    assert max(h, w) <= 600 and lay.crs == "EPSG:32616", (lay.shape_index.shape, lay.crs)
+    assert np.allclose([t[0], t[3], t[1] * w, t[5] * h], [740000.0, 3989000.0, 3600.0, -2700.0], rtol=1e-9), t
+    sm = drape.shape(utm, no_layers=True)
+    assert isinstance(sm, drape.ShapeMaps), type(sm)
+    assert sm.shape_index.shape == (90, 120) and sm.shape_index.dtype == np.float32, sm.shape_index.shape
+    assert sm.crs == "EPSG:32616" and np.allclose(sm.transform, want, rtol=0, atol=1e-6), (sm.crs, sm.transform)
+    s = sm.shape_index[np.isfinite(sm.shape_index)]
+    assert s.size > 0.9 * sm.shape_index.size and s.min() >= -1 and s.max() <= 1, (s.size, s.min(), s.max())
+    # the same DEM as a file: the same maps
+    dem_tif = os.path.join(work, "utm_dem.tif")
+    utm.rio.to_raster(dem_tif)
+    from_file = drape.shape(dem=dem_tif, no_layers=True)
+    assert np.array_equal(from_file.shape_index, sm.shape_index, equal_nan=True), "shape of the file differs"
+    assert np.array_equal(from_file.curvedness, sm.curvedness, equal_nan=True)
+    assert from_file.crs == "EPSG:32616" and np.allclose(from_file.transform, want, rtol=0, atol=1e-6)
+    # the estimator and its settings, a layer given as a DataArray
+    op = drape.shape(utm, no_layers=True, estimator="shape-operator")
+    assert op.shape_index.shape == (90, 120) and not np.array_equal(op.shape_index, sm.shape_index, equal_nan=True)
+    rained = drape.shape(utm, layers=[("rain", rain, 240.0)], max_side=600)
+    assert rained.shape_index.shape == lay.shape_index.shape and not np.array_equal(rained.shape_index, lay.shape_index, equal_nan=True)
+    expect_error(lambda: drape.shape(utm, directions=2), "--directions")
+    expect_error(lambda: drape.shape(utm, estimator="guess"), "guess")
+    # out: a Dataset rioxarray writes back out on the same grid
+    ds = sm.to_xarray()
+    assert set(ds.data_vars) == {"shape_index", "curvedness"} and ds.rio.crs.to_epsg() == 32616
+    out = os.path.join(work, "shape_index_out.tif")
+    ds.shape_index.rio.to_raster(out)
+    back = rioxarray.open_rasterio(out)
+    assert np.allclose(back.rio.transform().to_gdal(), want) and np.array_equal(back.values[0], sm.shape_index, equal_nan=True)
+    # a geographic DataArray: its lon/lat grid
+    step = 1.0 / 1200
+    geo = xr.DataArray(z, dims=("lat", "lon"), coords={"lon": -84.0 + step * (np.arange(120) + 0.5), "lat": 37.0 - step * (np.arange(90) + 0.5)})
+    gs = drape.shape(geo, no_layers=True)
+    assert gs.crs == "EPSG:4326" and np.allclose(gs.transform, (-84.0, step, 0.0, 37.0, 0.0, -step), rtol=0, atol=1e-9), gs.transform
+    # a numpy array with a geotransform, and unplaced with cell_size
+    ns = drape.shape(z, geotransform=want, crs="EPSG:32616", no_layers=True)
+    assert np.array_equal(ns.shape_index, sm.shape_index, equal_nan=True)
+    assert drape.shape(z, cell_size=30.0, no_layers=True).transform is None
+    facts["shape"] = {"texels": list(sm.shape_index.shape), "finite": int(s.size)}
+
+
 def main():
     scene, cli_dir, work, z0, z1 = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
     facts = {}
@@ -172,6 +258,7 @@ def main():
     ]:
         expect_error(call, needle)
     xarray_checks(work, facts)
+    layer_and_shape_checks(work, facts)
     # one tile, in memory and written, the CLI's bytes
     cli = tile_files(cli_dir)
     p = drape.TilePyramid(scene, zoom=(z0, z1))
@@ -209,6 +296,17 @@ def main():
             assert type(e).__module__ == "drape" and "missing_on_worker.toml" in str(e), (type(e), e)
         else:
             raise AssertionError("no error from the worker")
+        # progress off a terminal (a log): at most a line per tenth of the tasks
+        import contextlib
+        import io
+
+        log = io.StringIO()
+        with contextlib.redirect_stdout(log):
+            logged = drape.dask.render_pyramid(os.path.join(work, "logged"), scene, zoom=(z0, z1), client=client, block=1)
+        lines = [l for l in log.getvalue().splitlines() if l.strip()]
+        assert 1 <= len(lines) <= 10 and "\r" not in log.getvalue(), lines
+        assert lines[-1].startswith("drape tiles: 100 %") and f"of {logged['tasks']} tasks" in lines[-1], lines
+        facts["progress_lines"] = len(lines)
         # resumable: a rerun writes nothing
         r2 = drape.dask.render_pyramid(out, scene, zoom=(z0, z1), client=client, progress=False)
         assert r2["written"] == 0 and r2["kept"] == len(cli), r2
