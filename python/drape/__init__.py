@@ -335,6 +335,7 @@ def render(
     sun: Union[None, Sun, Sequence[Sun]] = None,
     view: Optional[str] = None,
     layers: Union[None, Sequence[LayerArg], Dict[str, Any]] = None,
+    legend: bool = False,
 ) -> Image:
     """Render a scene to an image.
 
@@ -364,10 +365,13 @@ def render(
     :param layers: layers to add: each ``"NAME=SOURCE[:SIGMA]"`` as ``--layer`` takes it,
         or ``(name, DataArray[, sigma])`` (:data:`LayerArg`); or a dict of name to a
         DataArray, ``(DataArray, sigma)`` or a source text.
+    :param legend: the legend panel beside the image, as the command line's PNG has it
+        (a picture, then: no ``transform``); default: the map alone, whose pixels are
+        the terrain's (:func:`legend` gives the panel on its own).
     :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input or a failed render, with drape's message.
     """
-    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view)
+    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view, legend=legend)
     if _is_xarray(scene):
         z, gt, crs = _xarray_elevation(scene, var, cell_size)
         if dem is not None:
@@ -398,6 +402,7 @@ def render_array(
     view: Optional[str] = None,
     layers: Union[None, Sequence[LayerArg], Dict[str, Any]] = None,
     on_dem_grid: bool = False,
+    legend: bool = False,
 ) -> Image:
     """Render an elevation array (the look keywords as :func:`render` takes them).
 
@@ -409,6 +414,7 @@ def render_array(
     :param scene: a scene file whose layers, colour and lights to use (its DEM is replaced
         by the array); ``None``: the default layers.
     :param on_dem_grid: frame the plan view on the array's own grid (with a geotransform).
+    :param legend: the legend panel beside the image, as :func:`render` takes it.
     :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input, with drape's message (the array is named "the elevation array").
     """
@@ -418,7 +424,7 @@ def render_array(
     gt = None if geotransform is None else [float(v) for v in geotransform]
     if gt is not None and len(gt) != 6:
         raise DrapeError(f"a geotransform has 6 numbers, got {len(gt)}")
-    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view)
+    look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view, legend=legend)
     texts, arrays = _layers(layers)
     placed = dict(geotransform=gt, crs=crs, cell_size=cell_size, scene=_path(scene))
     return _image(_drape.render_array(z, sun=_suns(sun), layers=texts, array_layers=arrays, on_dem_grid=on_dem_grid, **placed, **look))  # type: ignore[arg-type]

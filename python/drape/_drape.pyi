@@ -28,6 +28,7 @@ def render(
     layers: Optional[List[str]] = None,
     array_layers: Optional[List[ArrayLayer]] = None,
     on_dem_grid: bool = False,
+    legend: bool = False,
 ) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def render_array(
     elevation: np.ndarray,
@@ -47,6 +48,7 @@ def render_array(
     layers: Optional[List[str]] = None,
     array_layers: Optional[List[ArrayLayer]] = None,
     on_dem_grid: bool = False,
+    legend: bool = False,
 ) -> Tuple[np.ndarray, Optional[Tuple[float, float, float, float, float, float]], Optional[str]]: ...
 def shape(
     scene: Optional[str] = None,

@@ -72,16 +72,31 @@ fn georef_of(p: &drape::pipeline::Prepared) -> Option<Georef> {
     Some((tags.transform, crs))
 }
 
-/// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA with its georeference.
-fn render_rgba(settings: Settings, backend: Backend) -> Result<Rendered, drape::Error> {
+/// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA with its georeference;
+/// `with_legend`: with the legend panel beside it, as the command line's PNG has it (a
+/// picture, then, not a map: no georeference).
+fn render_rgba(settings: Settings, backend: Backend, with_legend: bool) -> Result<Rendered, drape::Error> {
     let p = build(settings)?;
     let mut r = drape::render::render(&p, backend)?;
     if let (drape::image::Aov::Shading, Some(tone)) = (p.settings.output.aov, &p.tone) {
         tone.apply_pixels(&mut r.image.pixels);
     }
+    let (w, h) = (r.image.width, r.image.height);
     let mut rgba = vec![0u8; r.image.pixels.len() * 4];
     drape::output::rgba8_into(&r.image.pixels, p.settings.output.aov, &mut rgba);
-    Ok((rgba, r.image.width, r.image.height, georef_of(&p)))
+    let legend = match drape::legend::legend(&p) {
+        Some(l) if with_legend && p.settings.output.aov == drape::image::Aov::Shading => Some(l),
+        _ => None,
+    };
+    if let Some(l) = legend {
+        let panel = drape::legend::draw(&l, (w, h))?;
+        let mut composer = drape::legend::Composer::new((w, h), &panel, l.place);
+        let (cw, ch) = composer.size();
+        let mut all = composer.rows(&rgba);
+        all.extend(composer.rest());
+        return Ok((all, cw, ch, None));
+    }
+    Ok((rgba, w, h, georef_of(&p)))
 }
 
 /// A rendered image for Python: the `(h, w, 4)` array, its geotransform and its CRS.
@@ -169,7 +184,7 @@ impl Look {
 /// Renders a scene file (or the DEM `dem` with default layers, or the embedded default
 /// scene) to a `(height, width, 4)` uint8 sRGB RGBA array (alpha: terrain coverage).
 #[pyfunction]
-#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false))]
+#[pyo3(signature = (scene=None, *, dem=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false, legend=false))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -186,6 +201,7 @@ fn render<'py>(
     layers: Option<Vec<String>>,
     array_layers: Option<Vec<PyArrayLayer<'py>>>,
     on_dem_grid: bool,
+    legend: bool,
 ) -> PyResult<PyRendered<'py>> {
     let look = Look {
         quality,
@@ -201,7 +217,7 @@ fn render<'py>(
                 let backend = choice::<Backend>(backend)?;
                 let mut f = look.over(on_grid(flags(dem, size, supersample, no_layers), on_dem_grid))?;
                 f.layers.extend(added);
-                render_rgba(settings(scene.as_ref(), &f)?, backend)
+                render_rgba(settings(scene.as_ref(), &f)?, backend, legend)
             })
         })
         .map_err(DrapeError::new_err)?;
@@ -373,7 +389,7 @@ fn with_arrays<T>(
 /// cells of `cell_size` metres and no place on the Earth), with a scene's layers or the
 /// default ones, to a `(height, width, 4)` uint8 array.
 #[pyfunction]
-#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false))]
+#[pyo3(signature = (elevation, *, geotransform=None, crs=None, cell_size=None, scene=None, size=None, supersample=None, no_layers=false, backend="auto", quality=None, colormap=None, sun=None, view=None, layers=None, array_layers=None, on_dem_grid=false, legend=false))]
 #[allow(clippy::too_many_arguments)]
 fn render_array<'py>(
     py: Python<'py>,
@@ -393,6 +409,7 @@ fn render_array<'py>(
     layers: Option<Vec<String>>,
     array_layers: Option<Vec<PyArrayLayer<'py>>>,
     on_dem_grid: bool,
+    legend: bool,
 ) -> PyResult<PyRendered<'py>> {
     let look = Look {
         quality,
@@ -419,7 +436,8 @@ fn render_array<'py>(
                     on_dem_grid,
                 ))?;
                 f.layers.extend(added);
-                let (rgba, w, h, georef) = render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?)?;
+                let (rgba, w, h, georef) =
+                    render_rgba(Settings::resolve(&s, &f)?, choice::<Backend>(backend)?, legend)?;
                 // the array's CRS is the one given (the temporary file holds no keys)
                 let georef = georef.map(|(t, c)| (t, c.or_else(|| crs.clone())));
                 Ok((rgba, w, h, georef))

@@ -243,6 +243,11 @@ def main():
             assert needle in str(e), f"{needle!r} not in {e}"
         else:
             raise AssertionError(f"no error for {kw}")
+    # the CLI's PNG composition: the map, its legend panel beside it
+    framed = drape.render(scene, size=(200, 0), legend=True)
+    h0 = img.shape[0]
+    assert framed.shape[1] > 200 and framed.shape[0] >= h0 and framed.transform is None, framed.shape
+    assert np.array_equal(np.asarray(framed)[:h0, :200], np.asarray(img)), "the map beside the legend differs"
     leg = drape.legend(scene)
     assert leg is not None and leg.shape[2] == 4 and leg.shape[0] > 50
     # the legend of a render of a given size: beside an image that tall
