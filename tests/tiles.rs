@@ -393,6 +393,17 @@ fn bad_tile_requests_are_refused_with_reasons() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("zoom"));
     let o = run(&["tiles", "scene.toml", "-o", "t", "--tile-size", "300"], d);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("256 or 512"));
+    // flags tiles would ignore are refused by name (and not offered in the help)
+    for (flag, value) in [("--dem-renderer", "tracer"), ("--tangent-frames", "mitsuba")] {
+        let o = run(&["tiles", "scene.toml", "-o", "t", flag, value], d);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(2) && err.contains(flag), "{flag}: {err}");
+        assert!(!d.join("t").exists(), "{flag}: nothing written");
+    }
+    let help = String::from_utf8_lossy(&run(&["tiles", "--help"], d).stdout).to_string();
+    for flag in ["--mesh", "--dem-renderer", "--tangent-frames"] {
+        assert!(!help.contains(flag), "tiles --help offers {flag}");
+    }
 }
 
 #[test]

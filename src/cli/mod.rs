@@ -65,8 +65,11 @@ pub enum Command {
     /// tiles.json (TileJSON) and index.html (a Leaflet map with the legend).
     #[command(
         after_help = commands::TILES_EXAMPLES,
-        // tiles are of DEMs only: --mesh is refused, so not offered
-        mut_arg("mesh", |a| a.hide(true))
+        // tiles are of DEMs only: --mesh is refused, so not offered (nor named)
+        mut_arg("mesh", |a| a.hide(true)),
+        mut_arg("tangent_frames", |a| a.hide(true)),
+        mut_arg("dem_renderer", |a| a.hide(true)),
+        mut_arg("scene", |a| a.help("Scene file (TOML) of a DEM. Without it and without --dem: the embedded default scene"))
     )]
     Tiles(TilesArgs),
     /// Time the GPU and CPU renderers on one scene in the same run (medians, ratio).

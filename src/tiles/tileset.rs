@@ -11,7 +11,7 @@ use super::pyramid::{self, Scheme, TileId, TileRange};
 use crate::colormap::ColorMap;
 use crate::data::Field;
 use crate::error::{Error, Result};
-use crate::model::LegendPlace;
+use crate::model::{LegendPlace, Named};
 use crate::pipeline::LayerKey;
 use crate::raster::level::{LevelChoice, MAX_LEVEL};
 use crate::raster::{Raster, ReadOptions};
@@ -264,6 +264,20 @@ impl TileSet {
                 &crate::key!["surface", "window"],
                 "a tile pyramid covers the whole DEM (its zooms pick the cells each tile reads)",
             ));
+        }
+        // the plan kernel shades every tile, in the heightfield's own frames
+        if settings.dem_renderer != crate::image::DemRenderer::Auto {
+            return Err(Error::Usage(format!(
+                "--dem-renderer {}: map tiles are shaded by the plan kernel alone (the other renderers are for comparing plan views: drape render)",
+                settings.dem_renderer.name()
+            )));
+        }
+        let frames = settings.surface.frames;
+        if frames.given && frames.value != crate::surface::tangent::FrameMethod::Analytic {
+            return Err(Error::Usage(format!(
+                "--tangent-frames {}: map tiles are of a DEM, shaded in its analytic frames (the others are for meshes)",
+                frames.value.name()
+            )));
         }
         let (path, embedded) = match &settings.surface.kind {
             SurfaceKind::Dem(d) => (d.path.clone(), d.embedded),
