@@ -27,6 +27,7 @@ fn layer(sigma: f64, extent: f32, seed: u64) -> LayerMaps {
         gain: 1.0,
         perturbation: perturbation_map(&spots, n, n, Derivative::Analytic),
         modulation: Grid::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f32 / 5.0 - 1.0),
+        spread: None,
     }
 }
 
@@ -64,7 +65,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("lanes_of_8", |b| {
         b.iter(|| {
             black_box(sweep_lanes(side, |u, v| {
-                stack.tangent_normal_lanes(u, v).unwrap()[0][0]
+                stack.tangent_normal_lanes(u, v).unwrap().0[0][0]
             }))
         })
     });
@@ -72,7 +73,7 @@ fn bench(c: &mut Criterion) {
         let mut rows = RowFilter::default();
         b.iter(|| {
             black_box(sweep_lanes(side, |u, v| {
-                stack.tangent_normal_lanes_along_row(u, v, &mut rows).unwrap()[0][0]
+                stack.tangent_normal_lanes_along_row(u, v, &mut rows).unwrap().0[0][0]
             }))
         })
     });

@@ -59,6 +59,7 @@ fn bumps(noise: f32) -> NormalField {
         gain: 1.0,
         perturbation: perturbation_map(&spots, n, n, Derivative::Analytic),
         modulation: Grid::from_fn(n, n, |i, j| 1.0 + noise * gauss(i, j)),
+        spread: None,
     }])
     .unwrap();
     NormalField::of_layers(&stack, n, n, Vec2::splat(extent))

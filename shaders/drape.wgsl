@@ -70,7 +70,7 @@ struct Params {
 @group(0) @binding(2) var color_t: texture_2d<f32>;     // r: Od's t, g: Os's t, 0..1 (HOLE: no data)
 @group(0) @binding(3) var<storage, read> lut: array<vec4<f32>>;  // Od's table, then Os's
 @group(0) @binding(12) var material_t: texture_2d<f32>; // ka, kd, ks, n t, 0..1 (HOLE: constant)
-// one texture per layer: r, g = (dx, dy), b = F
+// one texture per layer: r, g = (dx, dy), b = F, a = spread (0 unless filtered)
 @group(0) @binding(4) var layer0: texture_2d<f32>;
 @group(0) @binding(5) var layer1: texture_2d<f32>;
 @group(0) @binding(6) var layer2: texture_2d<f32>;
@@ -259,7 +259,10 @@ fn shading_frame(v: VertexOut) -> Frame {
 
 // ---- layers (src/perturb.rs) ----
 
-fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
+// LayerStack::tangent_normal_spread: the composed tangent-space normal (xyz) and the
+// spread of the normals within the sample (w: sum (g F)^2 spread, each layer's texel w;
+// 0 unless the maps are filtered to a footprint)
+fn tangent_normal(uv: vec2<f32>) -> vec4<f32> {
     if (P.layer_count == 1u && P.layers[0].kind == LAYER_BAKED) {
         // LayerStack::baked: normalize(bilinear(map))
         let fp = footprint(P.layers[0].width, P.layers[0].height, uv);
@@ -267,22 +270,27 @@ fn tangent_normal(uv: vec2<f32>) -> vec3<f32> {
         for (var k = 0u; k < 4u; k = k + 1u) {
             n = n + layer_texel(0u, corner(fp, k)).xyz * fp.weight[k];
         }
-        return normalize_or(n, vec3<f32>(0.0, 0.0, 1.0));
+        return vec4<f32>(normalize_or(n, vec3<f32>(0.0, 0.0, 1.0)), 0.0);
     }
     var s = vec2<f32>(0.0, 0.0);
+    var spread = 0.0;
     for (var l = 0u; l < P.layer_count; l = l + 1u) {
         let info = P.layers[l];
         let fp = footprint(info.width, info.height, uv);
         var f = 0.0;
         var d = vec2<f32>(0.0, 0.0);
+        var sp = 0.0;
         for (var k = 0u; k < 4u; k = k + 1u) {
             let texel = layer_texel(l, corner(fp, k));
             d = d + texel.xy * fp.weight[k];
             f = f + texel.z * fp.weight[k];
+            sp = sp + texel.w * fp.weight[k];
         }
-        s = s + (info.gain * f) * d;
+        let g = info.gain * f;
+        s = s + g * d;
+        spread = spread + (g * g) * sp;
     }
-    return normalize(vec3<f32>(s.x, s.y, 1.0));
+    return vec4<f32>(normalize(vec3<f32>(s.x, s.y, 1.0)), spread);
 }
 
 // ---- colour (src/shade/mod.rs, src/colormap.rs) ----
@@ -399,6 +407,24 @@ fn cook_torrance(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>, m: PointMaterial) ->
     return c;
 }
 
+// lanes::shade_brdf_filtered's material: a sample whose normals spread by `spread`
+// (slope variance) lights Phong's lobe by Toksvig (lanes::toksvig: n' = n / (1 + 2 n
+// spread), its peak ks n'/n) and widens Cook-Torrance's roughness to sqrt(m^2 + spread)
+fn filtered_material(m: PointMaterial, spread: f32) -> PointMaterial {
+    var f = m;
+    if (spread <= 0.0) {
+        return f;
+    }
+    if (P.brdf.x == BRDF_COOK_TORRANCE) {
+        f.coeffs.w = sqrt(m.coeffs.w * m.coeffs.w + spread);
+    } else {
+        let k = 1.0 / (1.0 + 2.0 * m.coeffs.w * spread);
+        f.coeffs.w = m.coeffs.w * k;
+        f.coeffs.z = m.coeffs.z * k;
+    }
+    return f;
+}
+
 // lanes::shade_brdf
 fn shade_brdf(n: vec3<f32>, v: vec3<f32>, od: vec3<f32>, m: PointMaterial) -> vec3<f32> {
     if (P.brdf.x == BRDF_COOK_TORRANCE) {
@@ -413,8 +439,8 @@ fn world_shading_normal(frame: Frame, ts: vec3<f32>) -> vec3<f32> {
 }
 
 // shade::shade_point: the shading normal (mirrored when seen from behind) at a point.
-fn shade_point_normal(frame: Frame, uv: vec2<f32>, view: vec3<f32>) -> vec3<f32> {
-    var n = world_shading_normal(frame, tangent_normal(uv));
+fn shade_point_normal(frame: Frame, ts: vec3<f32>, view: vec3<f32>) -> vec3<f32> {
+    var n = world_shading_normal(frame, ts);
     if (dot(frame.n, view) < 0.0) {
         n = n - 2.0 * dot(n, frame.n) * frame.n;
     }
@@ -431,11 +457,12 @@ fn fragment(v: VertexOut) -> vec4<f32> {
         view = normalize(P.eye.xyz - v.world);
     }
     // shade::shade_point: normal, then Phong with the diffuse colour at uv
-    let n = shade_point_normal(frame, v.uv, view);
+    let ts = tangent_normal(v.uv);
+    let n = shade_point_normal(frame, ts.xyz, view);
     if (P.aov == AOV_NORMAL) {
         return vec4<f32>(n, 1.0);
     }
-    return vec4<f32>(shade_brdf(n, view, od_at(v.uv), material_at(v.uv)), 1.0);
+    return vec4<f32>(shade_brdf(n, view, od_at(v.uv), filtered_material(material_at(v.uv), ts.w)), 1.0);
 }
 
 @fragment

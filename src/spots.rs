@@ -133,6 +133,15 @@ impl SpotParams {
         self.relief * self.sigma
     }
 
+    /// An upper estimate of one spot's perturbation spread through a footprint of side
+    /// `w` (world units), per unit modulation: its gradient's variance over the square,
+    /// `relief² min((w/σ)²/6, 1/e)` (the Taylor bound `w²/12 |H|²` at the centre, where
+    /// the curvature is greatest, capped by the steepest slope's square).
+    pub fn spread_bound(&self, w: f64) -> f64 {
+        let r = w / self.sigma;
+        self.relief * self.relief * (r * r / 6.0).min((-1.0f64).exp())
+    }
+
     /// The height gradient (dh/dx, dh/dy, surface coordinates, dimensionless) of one spot
     /// at offset `d` (world units) from its centre; zero past the truncation radius. The
     /// same operations as [`SpotArray::gradient`] over an array whose only near spot it is.
@@ -278,9 +287,17 @@ impl AxisFilter {
     /// `(E, D)` at offset `d`.
     #[inline(always)]
     pub(crate) fn at(&self, d: f64) -> (f64, f64) {
+        let (e, dd, _, _) = self.at_edges(d);
+        (e, dd)
+    }
+
+    /// [`AxisFilter::at`] with the Gaussian at the footprint's two edges,
+    /// `exp(-(d ± w/2)²/2σ²)` (what [`AxisFilter::moments`] reuses; 0 at a point).
+    #[inline(always)]
+    fn at_edges(&self, d: f64) -> (f64, f64, f64, f64) {
         if self.w == 0.0 {
             let e = (-d * d * self.inv).exp();
-            return (e, -d / self.s2 * e);
+            return (e, -d / self.s2 * e, 0.0, 0.0);
         }
         let (a, b) = (d + 0.5 * self.w, d - 0.5 * self.w);
         let (ea, eb) = ((-a * a * self.inv).exp(), (-b * b * self.inv).exp());
@@ -293,7 +310,49 @@ impl AxisFilter {
         } else {
             libm::erf(a * self.erf_scale) - libm::erf(b * self.erf_scale)
         };
-        (self.mean_scale * diff, (ea - eb) / self.w)
+        (self.mean_scale * diff, (ea - eb) / self.w, ea, eb)
+    }
+
+    /// [`AxisFilter::moments`] when `spread` asks for the second moments, else
+    /// [`AxisFilter::at`]'s two with zeros (no error functions spent on them).
+    #[inline(always)]
+    pub(crate) fn factors(&self, d: f64, spread: bool) -> (f64, f64, f64, f64) {
+        if spread {
+            self.moments(d)
+        } else {
+            let (e, dd) = self.at(d);
+            (e, dd, 0.0, 0.0)
+        }
+    }
+
+    /// The factors of a spot's gradient *variance* over the footprint at offset `d`:
+    /// `(E, D, P, Q)`, [`AxisFilter::at`]'s two and the box averages of the squared
+    /// Gaussian, `P = mean exp(-t²/σ²)`, and of its squared derivative,
+    /// `Q = mean (t/σ²)² exp(-t²/σ²)`, in closed form (`exp(-t²/σ²)` is a Gaussian of
+    /// σ/√2: `P = σ√π/2/w (erf(a/σ) - erf(b/σ))`, `Q = (P - (a e_a² - b e_b²)/w) / 2σ²`
+    /// with `a, b = d ± w/2`). A spot's gradient over the square then has mean
+    /// `A (D(dx) E(dy), E(dx) D(dy))` and second moment `A² (Q(dx) P(dy) + P(dx) Q(dy))`.
+    /// At a point (w = 0): `P = E²`, `Q = D²`.
+    #[inline(always)]
+    pub(crate) fn moments(&self, d: f64) -> (f64, f64, f64, f64) {
+        let (e, dd, ea, eb) = self.at_edges(d);
+        if self.w == 0.0 {
+            return (e, dd, e * e, dd * dd);
+        }
+        let (a, b) = (d + 0.5 * self.w, d - 0.5 * self.w);
+        let (ea2, eb2) = (ea * ea, eb * eb);
+        let scale = std::f64::consts::SQRT_2 * self.erf_scale;
+        // erf differences at 1/σ, the far side by their complements (as `at`)
+        let diff = if b >= 0.0 {
+            libm::erfc(b * scale) - libm::erfc(a * scale)
+        } else if a <= 0.0 {
+            libm::erfc(-a * scale) - libm::erfc(-b * scale)
+        } else {
+            libm::erf(a * scale) - libm::erf(b * scale)
+        };
+        let p = self.mean_scale / std::f64::consts::SQRT_2 * diff;
+        let q = (p - (a * ea2 - b * eb2) / self.w) * self.inv;
+        (e, dd, p, q.max(0.0))
     }
 
     /// How far past the truncation radius an offset may lie and its footprint still
@@ -310,12 +369,45 @@ fn span(v: &[f64], lo: f64, hi: f64) -> (usize, usize) {
     (v.partition_point(|&x| x < lo), v.partition_point(|&x| x <= hi))
 }
 
-/// Grid sums `(gradient / A, sum f G, sum G)` as `(gradient, blended value)`: the
-/// gradient times the amplitude `amplitude`, the value 0 where no spot reaches.
-fn resolved(sums: Vec<(DVec2, f64, f64)>, amplitude: f64) -> Vec<(DVec2, f32)> {
+/// Grid sums `(gradient / A, sum f G, sum G, variance / A²)` as `(gradient, blended
+/// value, perturbation spread)`: the gradient times the amplitude `amplitude`, the value 0
+/// where no spot reaches, the spread [`perturbation_spread`]'s.
+fn resolved(sums: Vec<(DVec2, f64, f64, f64)>, amplitude: f64) -> Vec<(DVec2, f32, f32)> {
     sums.into_iter()
-        .map(|(g, num, den)| (g * amplitude, if den > 0.0 { (num / den) as f32 } else { 0.0 }))
+        .map(|(g, num, den, var)| {
+            let g = g * amplitude;
+            let value = if den > 0.0 { (num / den) as f32 } else { 0.0 };
+            (
+                g,
+                value,
+                if var > 0.0 {
+                    perturbation_spread(var, amplitude, g)
+                } else {
+                    0.0
+                },
+            )
+        })
         .collect()
+}
+
+/// One spot's gradient variance over a square footprint (trace of the covariance, both
+/// axes, per unit amplitude²) from its column and row factors `(E, D, P, Q)`
+/// ([`AxisFilter::moments`]): the second moment `Q(dx) P(dy) + P(dx) Q(dy)` less the
+/// squared mean `(D(dx) E(dy))² + (E(dx) D(dy))²`, never negative.
+#[inline(always)]
+pub(crate) fn spot_variance((ex, dx, px, qx): (f64, f64, f64, f64), (ey, dy, py, qy): (f64, f64, f64, f64)) -> f64 {
+    let (mx, my) = (dx * ey, ex * dy);
+    ((qx * py + px * qy) - (mx * mx + my * my)).max(0.0)
+}
+
+/// The slope variance of a layer's perturbation `(dx, dy)` within a footprint (the
+/// trace: both axes, per unit modulation) from its height gradient's: `A² var` with the
+/// perturbation's contraction `1 / (1 + |g|²)²` at the mean gradient `g`
+/// ([`crate::perturb::perturbation_from_gradient`] linearised).
+#[inline(always)]
+pub fn perturbation_spread(gradient_variance: f64, amplitude: f64, mean_gradient: DVec2) -> f32 {
+    let c = 1.0 + mean_gradient.length_squared();
+    (amplitude * amplitude * gradient_variance / (c * c)) as f32
 }
 
 /// The squared distance from a spot's centre to the nearest point of a square footprint
@@ -524,20 +616,8 @@ impl SpotArray {
     #[inline]
     pub fn gradient_and_blend(&self, p: DVec2, value: impl Fn(usize) -> f32) -> (DVec2, f32) {
         if self.footprint > 0.0 {
-            let a = self.axis_filter();
-            let mut grad = DVec2::ZERO;
-            let (mut num, mut den) = (0.0f64, 0.0f64);
-            self.for_each_near(p, |d, k| {
-                let ((ex, dx), (ey, dy)) = (a.at(d.x), a.at(d.y));
-                grad += DVec2::new(dx * ey, ex * dy);
-                let g = ex * ey;
-                num += g * f64::from(value(k));
-                den += g;
-            });
-            return (
-                grad * self.params.amplitude(),
-                if den > 0.0 { (num / den) as f32 } else { 0.0 },
-            );
+            let (g, v, _) = self.filtered_sums(p, value, false);
+            return (g, v);
         }
         let s2 = self.params.sigma * self.params.sigma;
         let inv = 1.0 / (2.0 * s2);
@@ -555,6 +635,39 @@ impl SpotArray {
         )
     }
 
+    /// [`SpotArray::gradient_and_blend`] with the perturbation's spread over the
+    /// footprint ([`perturbation_spread`] of the spots' summed variances,
+    /// [`spot_variance`]): what a sample needs to light its filtered normal (Toksvig).
+    /// At a point the spread is 0.
+    #[inline]
+    pub fn gradient_blend_spread(&self, p: DVec2, value: impl Fn(usize) -> f32) -> (DVec2, f32, f32) {
+        if self.footprint == 0.0 {
+            let (g, v) = self.gradient_and_blend(p, value);
+            return (g, v, 0.0);
+        }
+        self.filtered_sums(p, value, true)
+    }
+
+    /// The footprint's sums at `p`, spot by spot: `(gradient, value, spread)`, the
+    /// spread only when `spread` asks (else 0, and no second moments computed).
+    #[inline(always)]
+    fn filtered_sums(&self, p: DVec2, value: impl Fn(usize) -> f32, spread: bool) -> (DVec2, f32, f32) {
+        let a = self.axis_filter();
+        let mut grad = DVec2::ZERO;
+        let (mut num, mut den, mut var) = (0.0f64, 0.0f64, 0.0f64);
+        self.for_each_near(p, |d, k| {
+            let (mx, my) = (a.factors(d.x, spread), a.factors(d.y, spread));
+            grad += DVec2::new(mx.1 * my.0, mx.0 * my.1);
+            let g = mx.0 * my.0;
+            num += g * f64::from(value(k));
+            den += g;
+            if spread {
+                var += spot_variance(mx, my);
+            }
+        });
+        resolved(vec![(grad, num, den, var)], self.params.amplitude())[0]
+    }
+
     /// [`SpotArray::gradient_and_blend`]'s sums at every node of the separable grid
     /// `xs x ys` (world coordinates, each ascending; node `(i, j)` at `j * xs.len() + i`),
     /// splatted spot by spot: a spot's Gaussian is `exp(-dx²/2σ²) exp(-dy²/2σ²)`, one
@@ -564,20 +677,25 @@ impl SpotArray {
     /// the node's own, so two arrays give the same bits at the same node; not the same
     /// bits as [`SpotArray::gradient_and_blend`] (the exponential is factored).
     /// Through a footprint (`seen_through`), each spot's factors are its filtered
-    /// `(E, D)` (`AxisFilter`).
+    /// `(E, D)` (`AxisFilter`), and, with `spread`, each node gets the perturbation's
+    /// spread over it ([`SpotArray::gradient_blend_spread`]; 0 at a point, or not asked):
+    /// `(gradient, value, spread)`.
     pub fn gradient_and_blend_on_grid(
         &self,
         xs: &[f64],
         ys: &[f64],
         value: impl Fn(usize) -> f32,
-    ) -> Vec<(DVec2, f32)> {
+        spread: bool,
+    ) -> Vec<(DVec2, f32, f32)> {
         let prm = &self.params;
         let a = self.axis_filter();
+        let spread = spread && self.footprint > 0.0;
         let r = prm.truncate * prm.sigma;
         let r2 = r * r;
         let foot = a.half();
-        let mut sums = vec![(DVec2::ZERO, 0.0f64, 0.0f64); xs.len() * ys.len()];
-        let mut ex: Vec<(f64, f64, f64)> = Vec::new();
+        let mut sums = vec![(DVec2::ZERO, 0.0f64, 0.0f64, 0.0f64); xs.len() * ys.len()];
+        let mut ex: Vec<(f64, (f64, f64, f64, f64))> = Vec::new();
+        let factors = |t: f64| a.factors(t, spread);
         for (k, c) in self.centres.iter().enumerate() {
             let (i0, i1) = span(xs, c.x - r - foot, c.x + r + foot);
             let (j0, j1) = span(ys, c.y - r - foot, c.y + r + foot);
@@ -586,21 +704,22 @@ impl SpotArray {
             }
             let v = f64::from(value(k));
             ex.clear();
-            ex.extend(xs[i0..i1].iter().map(|&x| {
-                let dx = x - c.x;
-                let (e, d) = a.at(dx);
-                (dx, e, d)
-            }));
+            ex.extend(xs[i0..i1].iter().map(|&x| (x - c.x, factors(x - c.x))));
             for (j, &y) in ys.iter().enumerate().take(j1).skip(j0) {
                 let dy = y - c.y;
-                let (ey, gy) = a.at(dy);
+                let fy = factors(dy);
+                let (ey, gy) = (fy.0, fy.1);
                 let row = &mut sums[j * xs.len() + i0..j * xs.len() + i1];
-                for (acc, &(dx, e, gx)) in row.iter_mut().zip(&ex) {
+                for (acc, &(dx, fx)) in row.iter_mut().zip(&ex) {
                     if reach2(DVec2::new(dx, dy), foot) <= r2 {
+                        let (e, gx) = (fx.0, fx.1);
                         acc.0 += DVec2::new(gx * ey, e * gy);
                         let g = e * ey;
                         acc.1 += g * v;
                         acc.2 += g;
+                        if spread {
+                            acc.3 += spot_variance(fx, fy);
+                        }
                     }
                 }
             }
@@ -704,6 +823,68 @@ mod tests {
         assert!(points.seen_through(f64::NAN).is_err() && points.seen_through(-1.0).is_err());
     }
 
+    /// The second moments behind a footprint's spread: P and Q are the box means of the
+    /// squared Gaussian and its squared derivative (midpoint rule), and one spot's
+    /// variance over a square is the variance of its point gradients there.
+    #[test]
+    fn a_footprint_gives_the_variance_of_the_gradient_at_points() {
+        let sigma = 1.3;
+        for w in [0.05, 0.4, 1.3, 4.0, 11.0] {
+            let a = AxisFilter::new(sigma, w);
+            for d in [-6.0, -2.1, -0.5, 0.0, 0.3, 1.7, 4.4] {
+                let (e, dd, p, q) = a.moments(d);
+                let n = 4000;
+                let (mut mp, mut mq) = (0.0, 0.0);
+                for k in 0..n {
+                    let t = d + w * ((k as f64 + 0.5) / n as f64 - 0.5);
+                    let g = (-t * t / (2.0 * sigma * sigma)).exp();
+                    mp += g * g;
+                    mq += (t / (sigma * sigma) * g).powi(2);
+                }
+                let (mp, mq) = (mp / n as f64, mq / n as f64);
+                assert!((p - mp).abs() < 1e-7 + 1e-6 * mp, "w {w}, d {d}: P {p} vs {mp}");
+                assert!((q - mq).abs() < 1e-7 + 1e-6 * mq, "w {w}, d {d}: Q {q} vs {mq}");
+                assert_eq!((e, dd), a.at(d), "E and D are at()'s");
+            }
+        }
+        // one spot over a square: the variance of its point gradients
+        let params = SpotParams {
+            truncate: 9.0,
+            ..SpotParams::with_sigma(sigma)
+        };
+        let amp = params.amplitude();
+        for w in [0.1, 0.8, 2.6, 6.0] {
+            let a = AxisFilter::new(sigma, w);
+            for off in [
+                DVec2::new(0.0, 0.0),
+                DVec2::new(0.9, -0.2),
+                DVec2::new(-2.5, 1.4),
+                DVec2::new(3.5, 3.0),
+            ] {
+                let n = 160;
+                let (mut m1, mut m2) = (DVec2::ZERO, 0.0);
+                for v in 0..n {
+                    for u in 0..n {
+                        let q = off + w * (DVec2::new(u as f64 + 0.5, v as f64 + 0.5) / n as f64 - 0.5);
+                        let g = params.one_spot_gradient(q);
+                        m1 += g;
+                        m2 += g.length_squared();
+                    }
+                }
+                let m1 = m1 / (n * n) as f64;
+                let want = m2 / (n * n) as f64 - m1.length_squared();
+                let got = amp * amp * spot_variance(a.moments(off.x), a.moments(off.y));
+                assert!(
+                    (got - want).abs() < 1e-4 * amp * amp / (sigma * sigma) + 2e-3 * want,
+                    "w {w}, offset {off}: {got} vs {want}"
+                );
+            }
+        }
+        // at a point there is none (to rounding)
+        let a = AxisFilter::new(sigma, 0.0);
+        assert!(spot_variance(a.moments(0.7), a.moments(-0.2)) < 1e-15);
+    }
+
     #[test]
     fn a_footprint_splats_on_a_grid_as_it_gathers() {
         let a = SpotArray::in_world(
@@ -717,12 +898,17 @@ mod tests {
         let value = |k: usize| (k as f32 * 0.37).sin();
         let xs: Vec<f64> = (0..80).map(|i| 100.0 + i as f64 * 0.77).collect();
         let ys: Vec<f64> = (0..50).map(|j| 50.0 + j as f64 * 0.81).collect();
-        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value);
+        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value, true);
         for (j, &y) in ys.iter().enumerate() {
             for (i, &x) in xs.iter().enumerate() {
-                let (g, b) = a.gradient_and_blend(DVec2::new(x, y), value);
-                let (gg, gb) = grid[j * xs.len() + i];
+                let (g, b, s) = a.gradient_blend_spread(DVec2::new(x, y), value);
+                let (gg, gb, gs) = grid[j * xs.len() + i];
                 assert!((g - gg).length() < 1e-12 && (b - gb).abs() < 1e-6, "({i}, {j})");
+                assert!(
+                    (s - gs).abs() <= 1e-6 * s + 1e-15 && s >= 0.0,
+                    "spread at ({i}, {j}): {s} vs {gs}"
+                );
+                assert_eq!(a.gradient_and_blend(DVec2::new(x, y), value), (g, b));
             }
         }
     }
@@ -748,13 +934,14 @@ mod tests {
             .collect();
         let mut ys: Vec<f64> = (0..45).map(|j| -2.0 + j as f64 * 0.97).collect();
         ys.insert(10, ys[10]);
-        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value);
+        let grid = a.gradient_and_blend_on_grid(&xs, &ys, value, true);
         assert_eq!(grid.len(), xs.len() * ys.len());
         let mut reached = 0;
         for (j, &y) in ys.iter().enumerate() {
             for (i, &x) in xs.iter().enumerate() {
                 let (g, b) = a.gradient_and_blend(DVec2::new(x, y), value);
-                let (gg, gb) = grid[j * xs.len() + i];
+                let (gg, gb, gs) = grid[j * xs.len() + i];
+                assert_eq!(gs, 0.0, "no spread at a point");
                 assert!(
                     (g - gg).length() <= 1e-12 * (1.0 + g.length()),
                     "gradient at ({x}, {y})"

@@ -132,6 +132,7 @@ fn layer(name: &str, sigma: f64, f: f32, seed: u64) -> LayerMaps {
         gain: 1.0,
         perturbation: perturbation_map(&spots, n, n, Derivative::Analytic),
         modulation: Grid::filled(n, n, f),
+        spread: None,
     }
 }
 
@@ -151,6 +152,7 @@ fn negative_data_dimples_positive_data_bumps() {
             gain: 1.0,
             perturbation: map.clone(),
             modulation: Grid::filled(n, n, f),
+            spread: None,
         }])
         .unwrap()
     };

@@ -428,6 +428,74 @@ fn spots_under_a_pixel_fade_to_flat_instead_of_aliasing() {
     assert!(filtered < 6.0 && bare > 20.0, "{filtered} vs {bare}");
 }
 
+/// Filtered normals lit as the bumps they stand for (Toksvig): spots of 0.35 to 2 px on a
+/// flat DEM, one sample a pixel with the maps prefiltered to it, radiance against 16 x 16
+/// samples of the bare spots. Lit at the filtered normal alone, a pixel's highlight is
+/// that of the smoothed bumps: too sharp and too bright where spots are under a few
+/// pixels. With the normals' spread (the maps' spread channel, `MapSettings::spread`),
+/// the highlight widens and dims as the supersampled pixel's does, and the radiance
+/// error halves from spots of half a pixel up to four, past which (a footprint under a
+/// quarter sigma) the spread is not carried.
+#[test]
+fn filtered_normals_light_their_highlights_as_the_bumps_do() {
+    let dir = with_flat_png();
+    let d = dir.path();
+    let mut rows = Vec::new();
+    for sigma_px in [0.35f64, 0.5, 0.7, 1.0, 1.4, 2.0, 4.0, 6.0] {
+        // 64 m across 128 px: a pixel is 0.5 m
+        let toml = format!(
+            "[surface]\ndem = \"flat.png\"\ncell_size = 1.0\n\
+             [[layers]]\nsource = \"gradient\"\nsigma = {}\n[output]\nsize = [128, 0]\n",
+            sigma_px * 0.5
+        );
+        let scene = with_exact_maps(&scene_in(d, "hl.toml", &toml));
+        let at = |n: u32, q: Quality| Flags {
+            supersample: Some(n),
+            quality: Some(q),
+            aov: Some(Aov::Shading),
+            ..Flags::default()
+        };
+        let radiance = |flags: &Flags, spread: bool| {
+            let mut settings = drape::settings::Settings::resolve(&scene, flags).unwrap();
+            settings.maps.spread = spread;
+            let p = drape::pipeline::build(settings).unwrap();
+            crate::util::render(&p, drape::render::Backend::Cpu)
+        };
+        let truth = radiance(&at(16, Quality::Fixed), false);
+        let rmse = |img: &drape::image::Image| {
+            let (mut sum, mut n) = (0.0f64, 0usize);
+            for (a, b) in img.pixels.iter().zip(&truth.pixels) {
+                if a.w >= 1.0 && b.w >= 1.0 {
+                    sum += (a.truncate() - b.truncate()).length_squared() as f64 / 3.0;
+                    n += 1;
+                }
+            }
+            (sum / n.max(1) as f64).sqrt()
+        };
+        let toksvig = rmse(&radiance(&at(1, Quality::Balanced), true));
+        let plain = rmse(&radiance(&at(1, Quality::Balanced), false));
+        rows.push((sigma_px, toksvig, plain));
+    }
+    for (sigma_px, toksvig, plain) in &rows {
+        eprintln!("spots of {sigma_px} px, one sample: radiance RMSE {toksvig:.5} with the spread, {plain:.5} without");
+    }
+    // measured: 0.0158 vs 0.0191 at 0.35 px, then about half from 0.5 px up to 4 px
+    // (a quarter sigma, SPREAD_MIN_FOOTPRINT); at 6 px it is not carried (the same
+    // image), the error without it already a third of an 8-bit level
+    for &(sigma_px, toksvig, plain) in &rows {
+        if sigma_px > 4.0 {
+            assert_eq!(toksvig, plain, "{sigma_px} px: spots of 6 samples carry no spread");
+            assert!(plain < 0.0015, "{sigma_px} px: {plain}");
+            continue;
+        }
+        let gain = if sigma_px < 0.5 { 0.95 } else { 0.6 };
+        assert!(
+            toksvig < gain * plain,
+            "{sigma_px} px: {toksvig} with the spread vs {plain}"
+        );
+    }
+}
+
 /// The prefiltered sampling rule, measured (run with `--ignored --nocapture`): a flat DEM
 /// seen straight down under one layer of spots from 0.2 to 8 px, p99.9 normal error
 /// against 16 x 16 samples at N x N samples, with the maps prefiltered to a sample's

@@ -124,6 +124,7 @@ fn seeded_layer(
         gain: 1.0,
         perturbation,
         modulation,
+        spread: None,
     }])
     .unwrap()
 }

@@ -30,72 +30,77 @@ pub(super) fn column_taps(a: Avx, u: &[f32; 8], w: usize) -> ([i32; 8], [i32; 8]
     (i0, i1, fx)
 }
 
-/// One layer's term added to the sums: each point's `[dx, dy, F]` lerped across from
-/// `filtered` (a row of texels `[dx, dy, F, 0]`, four f32 each) at columns `i0`, `i1` by
-/// `fx` ([`super::lerp_down`]), then `sx += (g F) dx`, `sy += (g F) dy`
-/// ([`super::compose`]).
+/// The sums a layer's terms go into: `sx`, `sy` and, where asked, the spread `sv`.
+pub(super) type Sums<'a> = (&'a mut F8, &'a mut F8, Option<&'a mut F8>);
+
+/// One layer's term added to the sums: each point's `[dx, dy, F, spread]` lerped across
+/// from `filtered` (a row of texels, four f32 each) at columns `i0`, `i1` by `fx`
+/// ([`super::lerp_down`]), then `sx += (g F) dx`, `sy += (g F) dy` and, where `sv` is
+/// asked for, `sv += (g F)² spread` ([`super::compose`]).
 #[inline(always)]
-pub(super) fn add_layer(
-    a: Avx,
-    filtered: &[f32],
-    (i0, i1, fx): &([i32; 8], [i32; 8], F8),
-    gain: f32,
-    sx: &mut F8,
-    sy: &mut F8,
-) {
+pub(super) fn add_layer(a: Avx, filtered: &[f32], (i0, i1, fx): &([i32; 8], [i32; 8], F8), gain: f32, sums: Sums) {
     let (mut left, mut right) = ([0i32; 8], [0i32; 8]);
     for i in 0..8 {
         (left[i], right[i]) = (4 * i0[i], 4 * i1[i]);
     }
     let (keep, fx) = (a.splat(1.0) - *fx, *fx);
-    let mut s = [a.splat(0.0); 3];
-    for (c, s) in s.iter_mut().enumerate() {
+    let channels = if sums.2.is_some() { 4 } else { 3 };
+    let mut s = [a.splat(0.0); 4];
+    for (c, s) in s.iter_mut().enumerate().take(channels) {
         let (mut l, mut r) = (left, right);
         for i in 0..8 {
             (l[i], r[i]) = (l[i] + c as i32, r[i] + c as i32);
         }
         *s = a.gather(filtered, &l) * keep + a.gather(filtered, &r) * fx;
     }
+    add_terms(a, gain, &s, sums);
+}
+
+/// `sx += g dx`, `sy += g dy` with `g = gain F`, and `sv += (g g) spread` where asked
+/// (`s` is `[dx, dy, F, spread]` lerped).
+#[inline(always)]
+fn add_terms(a: Avx, gain: f32, s: &[F8; 4], (sx, sy, sv): Sums) {
     let g = a.splat(gain) * s[2];
     *sx = *sx + g * s[0];
     *sy = *sy + g * s[1];
+    if let Some(sv) = sv {
+        *sv = *sv + (g * g) * s[3];
+    }
 }
 
 /// [`add_layer`] when the eight points' columns span fewer than eight texels (a row
 /// magnified onto more pixels than it has texels, the usual case): one load of eight
 /// consecutive texels per channel from the row's channel planes (`planes[c][i]`, each
 /// padded by eight past its last texel) and a lane permute per tap instead of gathers.
-/// `false`, and nothing added, when the columns span eight or more.
+/// `Err(sums)`, and nothing added, when the columns span eight or more.
 #[inline(always)]
-pub(super) fn add_layer_window(
+pub(super) fn add_layer_window<'a>(
     a: Avx,
-    planes: &[Vec<f32>; 3],
+    planes: &[Vec<f32>; 4],
     (i0, i1, fx): &([i32; 8], [i32; 8], F8),
     gain: f32,
-    sx: &mut F8,
-    sy: &mut F8,
-) -> bool {
+    sums: Sums<'a>,
+) -> Result<(), Sums<'a>> {
     let (mut first, mut end) = (i0[0], i1[0]);
     for i in 1..8 {
         (first, end) = (first.min(i0[i]), end.max(i1[i]));
     }
     if end - first >= 8 {
-        return false;
+        return Err(sums);
     }
     let (mut left, mut right) = ([0i32; 8], [0i32; 8]);
     for i in 0..8 {
         (left[i], right[i]) = (i0[i] - first, i1[i] - first);
     }
     let (keep, fx) = (a.splat(1.0) - *fx, *fx);
-    let mut s = [a.splat(0.0); 3];
-    for (s, plane) in s.iter_mut().zip(planes) {
+    let channels = if sums.2.is_some() { 4 } else { 3 };
+    let mut s = [a.splat(0.0); 4];
+    for (s, plane) in s.iter_mut().zip(planes).take(channels) {
         let window = a.load_at(plane, first as usize);
         *s = window.permute(&left) * keep + window.permute(&right) * fx;
     }
-    let g = a.splat(gain) * s[2];
-    *sx = *sx + g * s[0];
-    *sy = *sy + g * s[1];
-    true
+    add_terms(a, gain, &s, sums);
+    Ok(())
 }
 
 /// [`super::normalized`] on AVX: `(sx, sy, 1) * (1 / sqrt((sx sx + sy sy) + 1 1))`.

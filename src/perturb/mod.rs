@@ -112,6 +112,11 @@ pub struct LayerMaps {
     pub perturbation: Grid<[f32; 2]>,
     /// Modulation F, same grid as `perturbation`; 0 where the data has no value.
     pub modulation: Grid<f32>,
+    /// Where the maps are filtered to a sample's footprint: the perturbation's spread
+    /// over each texel's footprint (slope variance of `(dx, dy)`, both axes, per unit
+    /// modulation; [`crate::spots::SpotArray::gradient_blend_spread`]), same grid, for
+    /// lighting the filtered normal (Toksvig); `None`: unfiltered maps, no spread.
+    pub spread: Option<Grid<f32>>,
 }
 
 /// [`crate::grid::axis_taps`] for `L` lanes at once, as arrays the compiler vectorises:
@@ -154,6 +159,24 @@ impl LayerMaps {
         let s = lerp_down(left, right, fx);
         (self.gain * s.z, Vec2::new(s.x, s.y))
     }
+
+    /// The spread at `uv` (bilinear, the separable order of [`LayerMaps::sample`]); 0
+    /// without a spread map.
+    #[inline]
+    pub fn spread_at(&self, uv: Vec2) -> f32 {
+        let Some(g) = &self.spread else {
+            return 0.0;
+        };
+        let (w, h) = (g.width, g.height);
+        let (i0, i1, fx) = axis_taps(uv.x, w);
+        let (j0, j1, fy) = axis_taps(uv.y, h);
+        let t = |i: usize, j: usize| g.data[j * w + i];
+        lerp_down(
+            lerp_down(t(i0, j0), t(i0, j1), fy),
+            lerp_down(t(i1, j0), t(i1, j1), fy),
+            fx,
+        )
+    }
 }
 
 /// Per layer, its texels filtered down to one `v` (rows `j0, j1` lerped by `fy`) over the
@@ -165,15 +188,32 @@ pub struct RowFilter {
     layers: Vec<FilteredRow>,
 }
 
-/// Adds layer terms `g F (dx, dy)` to the sums, lane by lane (`s[i]` is `[dx, dy, F, _]`).
+/// Adds layer terms `g F (dx, dy)` to the sums, lane by lane (`s[i]` is `[dx, dy, F,
+/// spread]`), and `(g F)² spread` to `sv` where it is asked for.
 #[inline(always)]
-fn compose<const L: usize>(gain: f32, s: &[glam::Vec4; L], sx: &mut [f32; L], sy: &mut [f32; L]) {
+fn compose<const L: usize>(
+    gain: f32,
+    s: &[glam::Vec4; L],
+    sx: &mut [f32; L],
+    sy: &mut [f32; L],
+    sv: Option<&mut [f32; L]>,
+) {
     for i in 0..L {
         let g = gain * s[i].z;
         sx[i] += g * s[i].x;
         sy[i] += g * s[i].y;
     }
+    if let Some(sv) = sv {
+        for i in 0..L {
+            let g = gain * s[i].z;
+            sv[i] += (g * g) * s[i].w;
+        }
+    }
 }
+
+/// Tangent-space normals of `L` samples and the spread of their normals within each
+/// (slope variance, both axes; 0 where the maps are not filtered to a footprint).
+pub type LaneNormals<const L: usize> = ([[f32; L]; 3], [f32; L]);
 
 /// [`modulated_normal`] lane by lane: `(sx, sy, 1)` times `1 / |.|` (glam's normalize, its
 /// dot's order).
@@ -211,7 +251,12 @@ impl FilteredRow {
             for i in range {
                 let t = lerp_down(glam::Vec4::from_array(top[i]), glam::Vec4::from_array(bottom[i]), fy);
                 self.texels[i] = t;
-                (self.planes[0][i], self.planes[1][i], self.planes[2][i]) = (t.x, t.y, t.z);
+                (
+                    self.planes[0][i],
+                    self.planes[1][i],
+                    self.planes[2][i],
+                    self.planes[3][i],
+                ) = (t.x, t.y, t.z, t.w);
             }
         };
         let (a, b) = self.filled;
@@ -232,12 +277,12 @@ impl FilteredRow {
 struct FilteredRow {
     /// The `v` it is filtered to (`None`: nothing yet).
     v: Option<f32>,
-    /// Columns `filled.0..filled.1` hold `[dx, dy, F, 0]` filtered to `v`.
+    /// Columns `filled.0..filled.1` hold `[dx, dy, F, spread]` filtered to `v`.
     filled: (usize, usize),
     texels: Vec<glam::Vec4>,
     /// The same per channel (`planes[c][i]` is `texels[i][c]`), each padded by eight
     /// past the last column so eight lanes can be loaded from any column.
-    planes: [Vec<f32>; 3],
+    planes: [Vec<f32>; 4],
 }
 
 /// Most layers drape composes, on the CPU and the GPU alike (the shader holds this many
@@ -255,13 +300,16 @@ pub struct LayerStack {
     packed: Vec<Vec<[f32; 4]>>,
 }
 
-/// A layer's perturbation and modulation texels side by side, `[dx, dy, F, 0]`.
+/// A layer's perturbation, modulation and spread texels side by side, `[dx, dy, F,
+/// spread]` (spread 0 without a spread map).
 fn packed_texels(l: &LayerMaps) -> Vec<[f32; 4]> {
+    let spread = |k: usize| l.spread.as_ref().map_or(0.0, |s| s.data[k]);
     l.perturbation
         .data
         .par_iter()
         .zip(&l.modulation.data)
-        .map(|(d, &f)| [d[0], d[1], f, 0.0])
+        .enumerate()
+        .map(|(k, (d, &f))| [d[0], d[1], f, spread(k)])
         .collect()
 }
 
@@ -279,12 +327,17 @@ impl LayerStack {
         }
         for l in &layers {
             let (p, m) = (&l.perturbation, &l.modulation);
+            let spread_fits = l
+                .spread
+                .as_ref()
+                .is_none_or(|s| (s.width, s.height) == (p.width, p.height) && s.data.len() == p.data.len());
             if (p.width, p.height) != (m.width, m.height)
                 || p.data.len() != p.width * p.height
                 || m.data.len() != p.data.len()
+                || !spread_fits
             {
                 return Err(format!(
-                    "layer {:?}: its perturbation map ({} x {}) and modulation map ({} x {}) differ",
+                    "layer {:?}: its perturbation map ({} x {}) and modulation or spread map ({} x {}) differ",
                     l.name, p.width, p.height, m.width, m.height
                 ));
             }
@@ -340,6 +393,27 @@ impl LayerStack {
         self.layers.is_empty() && self.baked.is_none()
     }
 
+    /// True when some layer's maps carry a spread ([`LayerMaps::spread`]).
+    pub fn has_spread(&self) -> bool {
+        self.layers.iter().any(|l| l.spread.is_some())
+    }
+
+    /// [`LayerStack::tangent_normal`] and the spread of the normals within the sample,
+    /// `sum (g F)² spread` over the layers (0 without spread maps).
+    #[inline]
+    pub fn tangent_normal_spread(&self, uv: Vec2) -> (Vec3, f32) {
+        let n = self.tangent_normal(uv);
+        if !self.has_spread() || self.baked.is_some() {
+            return (n, 0.0);
+        }
+        let mut sv = 0.0f32;
+        for l in &self.layers {
+            let g = l.sample(uv).0;
+            sv += (g * g) * l.spread_at(uv);
+        }
+        (n, sv)
+    }
+
     /// The composed tangent-space normal at `uv` (unit; +z when there are no layers).
     #[inline]
     pub fn tangent_normal(&self, uv: Vec2) -> Vec3 {
@@ -358,12 +432,14 @@ impl LayerStack {
     /// the same operations in the same order (the same bits), the footprints and sums in
     /// straight-line loops over lanes that the compiler vectorises. `None` for a baked
     /// stack or one without layers (sample those per point).
+    /// With the normals, their spread (`tangent_normal_spread`'s, lane by lane).
     #[inline(always)]
-    pub fn tangent_normal_lanes<const L: usize>(&self, u: &[f32; L], v: &[f32; L]) -> Option<[[f32; L]; 3]> {
+    pub fn tangent_normal_lanes<const L: usize>(&self, u: &[f32; L], v: &[f32; L]) -> Option<LaneNormals<L>> {
         if self.layers.is_empty() || self.baked.is_some() {
             return None;
         }
-        let (mut sx, mut sy) = ([0.0f32; L], [0.0f32; L]);
+        let spread = self.has_spread();
+        let (mut sx, mut sy, mut sv) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
         for (layer, texels) in self.layers.iter().zip(&self.packed) {
             let (w, h) = (layer.perturbation.width, layer.perturbation.height);
             let (i0, i1, fx) = column_taps_lanes(u, w);
@@ -377,9 +453,9 @@ impl LayerStack {
                 let right = lerp_down(texel(i1[i], j0[i]), texel(i1[i], j1[i]), fy[i]);
                 s[i] = lerp_down(left, right, fx[i]);
             }
-            compose(layer.gain, &s, &mut sx, &mut sy);
+            compose(layer.gain, &s, &mut sx, &mut sy, spread.then_some(&mut sv));
         }
-        Some(normalized(&sx, &sy))
+        Some((normalized(&sx, &sy), sv))
     }
 
     /// [`LayerStack::tangent_normal_lanes`] for points that share one `v` (all `v[i]`
@@ -392,7 +468,7 @@ impl LayerStack {
         u: &[f32; L],
         v: &[f32; L],
         rows: &mut RowFilter,
-    ) -> Option<[[f32; L]; 3]> {
+    ) -> Option<LaneNormals<L>> {
         if self.layers.is_empty() || self.baked.is_some() {
             return None;
         }
@@ -400,7 +476,8 @@ impl LayerStack {
             return self.tangent_normal_lanes(u, v);
         }
         rows.layers.resize_with(self.layers.len(), FilteredRow::default);
-        let (mut sx, mut sy) = ([0.0f32; L], [0.0f32; L]);
+        let spread = self.has_spread();
+        let (mut sx, mut sy, mut sv) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
         for ((layer, texels), row) in self.layers.iter().zip(&self.packed).zip(&mut rows.layers) {
             let (w, h) = (layer.perturbation.width, layer.perturbation.height);
             let (i0, i1, fx) = column_taps_lanes(u, w);
@@ -411,9 +488,9 @@ impl LayerStack {
             for i in 0..L {
                 s[i] = lerp_down(row.texels[i0[i]], row.texels[i1[i]], fx[i]);
             }
-            compose(layer.gain, &s, &mut sx, &mut sy);
+            compose(layer.gain, &s, &mut sx, &mut sy, spread.then_some(&mut sv));
         }
-        Some(normalized(&sx, &sy))
+        Some((normalized(&sx, &sy), sv))
     }
 
     /// [`LayerStack::tangent_normal_lanes_along_row`] for eight points, in AVX registers
@@ -426,7 +503,7 @@ impl LayerStack {
         u: &[f32; 8],
         v: &[f32; 8],
         rows: &mut RowFilter,
-    ) -> Option<[[f32; 8]; 3]> {
+    ) -> Option<LaneNormals<8>> {
         #[cfg(target_arch = "x86_64")]
         if let Some(a) = simd {
             if self.layers.is_empty() || self.baked.is_some() {
@@ -436,7 +513,8 @@ impl LayerStack {
                 return self.tangent_normal_lanes(u, v);
             }
             rows.layers.resize_with(self.layers.len(), FilteredRow::default);
-            let (mut sx, mut sy) = (a.splat(0.0), a.splat(0.0));
+            let spread = self.has_spread();
+            let (mut sx, mut sy, mut sv) = (a.splat(0.0), a.splat(0.0), a.splat(0.0));
             for ((layer, texels), row) in self.layers.iter().zip(&self.packed).zip(&mut rows.layers) {
                 let (w, h) = (layer.perturbation.width, layer.perturbation.height);
                 let taps = avx::column_taps(a, u, w);
@@ -444,12 +522,13 @@ impl LayerStack {
                 let lo = taps.0.iter().copied().min().unwrap_or(0) as usize;
                 let hi = taps.1.iter().copied().max().unwrap_or(0) as usize + 1;
                 row.filter(texels, w, h, v[0], lo..hi);
-                if !avx::add_layer_window(a, &row.planes, &taps, layer.gain, &mut sx, &mut sy) {
+                let sums = (&mut sx, &mut sy, spread.then_some(&mut sv));
+                if let Err(sums) = avx::add_layer_window(a, &row.planes, &taps, layer.gain, sums) {
                     let filtered: &[f32] = bytemuck::cast_slice(&row.texels);
-                    avx::add_layer(a, filtered, &taps, layer.gain, &mut sx, &mut sy);
+                    avx::add_layer(a, filtered, &taps, layer.gain, sums);
                 }
             }
-            return Some(avx::normalized(a, sx, sy));
+            return Some((avx::normalized(a, sx, sy), sv.to_array()));
         }
         let _ = simd;
         self.tangent_normal_lanes_along_row(u, v, rows)
@@ -500,6 +579,11 @@ mod tests {
                 height: h,
                 data: (0..w * h).map(|_| 2.0 * rng() - 1.0).collect(),
             },
+            spread: Some(Grid {
+                width: w,
+                height: h,
+                data: (0..w * h).map(|_| 0.01 * rng()).collect(),
+            }),
         };
         let stack = LayerStack::new(vec![
             layer("a", 2.0, 7, 5),
@@ -514,13 +598,17 @@ mod tests {
             if round % 7 == 0 {
                 (u[0], u[3]) = (f32::NAN, 1.0);
             }
-            let lanes = stack.tangent_normal_lanes(&u, &v).unwrap();
+            let (lanes, spread) = stack.tangent_normal_lanes(&u, &v).unwrap();
             for i in 0..8 {
-                let want = stack.tangent_normal(Vec2::new(u[i], v[i]));
+                let (want, want_spread) = stack.tangent_normal_spread(Vec2::new(u[i], v[i]));
                 let got = Vec3::new(lanes[0][i], lanes[1][i], lanes[2][i]);
                 let same = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
-                let all = (0..3).all(|k| same(got[k], want[k]));
-                assert!(all, "lane {i} at ({}, {}): {got} vs {want}", u[i], v[i]);
+                let all = (0..3).all(|k| same(got[k], want[k])) && same(spread[i], want_spread);
+                assert!(
+                    all,
+                    "lane {i} at ({}, {}): {got} vs {want}, spread {} vs {want_spread}",
+                    u[i], v[i], spread[i]
+                );
             }
         }
         assert!(LayerStack::default().tangent_normal_lanes(&[0.5], &[0.5]).is_none());
@@ -539,23 +627,23 @@ mod tests {
                 if (round + k) % 13 == 0 {
                     (u[2], u[5]) = (f32::NAN, 1.0);
                 }
-                let lanes = stack.tangent_normal_lanes_along_row(&u, &[v; 8], &mut rows).unwrap();
+                let (lanes, spread) = stack.tangent_normal_lanes_along_row(&u, &[v; 8], &mut rows).unwrap();
                 // and in AVX registers, where the CPU has them
                 let simd = crate::simd::Avx::detect();
-                let fast = stack.tangent_normal_along_row8(simd, &u, &[v; 8], &mut rows).unwrap();
+                let (fast, fast_spread) = stack.tangent_normal_along_row8(simd, &u, &[v; 8], &mut rows).unwrap();
                 let bits = |l: &[[f32; 8]; 3]| l.map(|c| c.map(f32::to_bits));
                 assert_eq!(
-                    bits(&fast),
-                    bits(&lanes),
+                    (bits(&fast), fast_spread.map(f32::to_bits)),
+                    (bits(&lanes), spread.map(f32::to_bits)),
                     "row lanes at v = {v}, AVX: {}",
                     simd.is_some()
                 );
                 for i in 0..8 {
-                    let want = stack.tangent_normal(Vec2::new(u[i], v));
+                    let (want, want_spread) = stack.tangent_normal_spread(Vec2::new(u[i], v));
                     let got = Vec3::new(lanes[0][i], lanes[1][i], lanes[2][i]);
                     let same = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
                     assert!(
-                        (0..3).all(|k| same(got[k], want[k])),
+                        (0..3).all(|k| same(got[k], want[k])) && same(spread[i], want_spread),
                         "row lane {i} at ({}, {v}): {got} vs {want}",
                         u[i]
                     );

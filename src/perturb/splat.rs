@@ -12,18 +12,20 @@ use rayon::prelude::*;
 
 use super::perturbation_from_gradient;
 use crate::grid::Grid;
-use crate::spots::{reach2, AxisFilter, SpotArray};
+use crate::spots::{perturbation_spread, reach2, spot_variance, AxisFilter, SpotArray};
+
+/// What [`spot_maps`] makes: the perturbation map, the spots' blended values (given
+/// their values), and the perturbation's spread over each texel's footprint (asked for
+/// through a footprint: [`SpotArray::gradient_blend_spread`]'s, for lighting filtered
+/// normals).
+pub type SpotMaps = (Grid<[f32; 2]>, Option<Grid<f32>>, Option<Grid<f32>>);
 
 /// The analytic perturbation map of `spots` on a `width x height` texel grid over the
 /// extent, and, given each spot's value (`values[k]` for spot k), the values blended at
 /// every texel centre: the two [`super::perturbation_map`] (analytic) and
-/// [`SpotArray::blend`] give, from one pass.
-pub fn spot_maps(
-    spots: &SpotArray,
-    width: usize,
-    height: usize,
-    values: Option<&[f32]>,
-) -> (Grid<[f32; 2]>, Option<Grid<f32>>) {
+/// [`SpotArray::blend`] give, from one pass; with `spread` and a footprint, the spread
+/// map too ([`SpotMaps`]).
+pub fn spot_maps(spots: &SpotArray, width: usize, height: usize, values: Option<&[f32]>, spread: bool) -> SpotMaps {
     let prm = &spots.params;
     let ext = spots.extent;
     let step = DVec2::new(ext.x / width as f64, ext.y / height as f64);
@@ -36,11 +38,14 @@ pub fn spot_maps(
     let mut perturbation = vec![[0.0f32; 2]; width * height];
     let mut blended = values.map(|_| vec![0.0f32; width * height]);
     // bands of about one spot cell's height: each spot's column factors serve every
-    // row of the band
+    // row of the band (taller bands recompute fewer factors but spill the band's sums
+    // out of the cache: three cells measured 30 % slower)
     let band = ((prm.spacing / step.y).ceil() as usize).clamp(1, height.max(1));
     let half = 0.5 * prm.jitter;
     // seen through a footprint, spots reach half of it further
     let through = (spots.footprint > 0.0).then(|| AxisFilter::new(prm.sigma, spots.footprint));
+    let spread = spread && through.is_some();
+    let mut spreads = spread.then(|| vec![0.0f32; width * height]);
     let foot = 0.5 * spots.footprint;
     let reach = (r + foot) / prm.spacing;
     let cell_rows = |ya: f64, yb: f64| -> Option<(usize, usize)> {
@@ -52,7 +57,7 @@ pub fn spot_maps(
         }
         Some(((lo.max(0.0) as usize).min(ny - 1), (hi as usize).min(ny - 1)))
     };
-    let work = |b: usize, pert: &mut [[f32; 2]], blend: Option<&mut [f32]>| {
+    let work = |b: usize, pert: &mut [[f32; 2]], blend: Option<&mut [f32]>, spread_out: Option<&mut [f32]>| {
         let j0 = b * band;
         let rows = pert.len() / width.max(1);
         let y = |j: usize| (j as f64 + 0.5) * step.y;
@@ -63,9 +68,10 @@ pub fn spot_maps(
         } else {
             (Vec::new(), Vec::new())
         };
+        let mut var = if spread { vec![0.0f64; n] } else { Vec::new() };
         let mut ex: Vec<f64> = Vec::new();
         let mut dxs: Vec<f64> = Vec::new();
-        let mut filtered: Vec<(f64, f64, f64)> = Vec::new();
+        let mut filtered: Vec<(f64, (f64, f64, f64, f64))> = Vec::new();
         if let Some((cy0, cy1)) = cell_rows(y(j0), y(j0 + rows - 1)) {
             for cy in cy0..=cy1 {
                 for cx in 0..nx {
@@ -85,29 +91,35 @@ pub fn spot_maps(
                     let value = values.map(|v| f64::from(v[k]));
                     if let Some(a) = &through {
                         // through a footprint: each column's and row's filtered factors
+                        // (and, for the spread, their second moments)
+                        let factors = |t: f64| a.factors(t, spread);
                         filtered.clear();
                         for i in i_lo..=i_hi {
                             let dx = (i as f64 + 0.5) * step.x - c.x;
-                            let (e, d) = a.at(dx);
-                            filtered.push((dx, e, d));
+                            filtered.push((dx, factors(dx)));
                         }
                         for jr in 0..rows {
                             let dy = y(j0 + jr) - c.y;
                             if dy.abs() > r + foot {
                                 continue;
                             }
-                            let (ey, dey) = a.at(dy);
+                            let fy = factors(dy);
+                            let (ey, dey) = (fy.0, fy.1);
                             let at = jr * width + i_lo;
-                            for (q, &(dx, e, d)) in filtered.iter().enumerate() {
+                            for (q, &(dx, fx)) in filtered.iter().enumerate() {
                                 if reach2(DVec2::new(dx, dy), foot) > r2 {
                                     continue;
                                 }
+                                let (e, d) = (fx.0, fx.1);
                                 gx[at + q] += d * ey;
                                 gy[at + q] += e * dey;
                                 if let Some(f) = value {
                                     let g = e * ey;
                                     num[at + q] += g * f;
                                     den[at + q] += g;
+                                }
+                                if spread {
+                                    var[at + q] += spot_variance(fx, fy);
                                 }
                             }
                         }
@@ -148,6 +160,11 @@ pub fn spot_maps(
         for (t, out) in pert.iter_mut().enumerate() {
             *out = perturbation_from_gradient(DVec2::new(gx[t], gy[t]) * amplitude);
         }
+        if let Some(out) = spread_out {
+            for (t, o) in out.iter_mut().enumerate() {
+                *o = perturbation_spread(var[t], amplitude, DVec2::new(gx[t], gy[t]) * amplitude);
+            }
+        }
         if let Some(blend) = blend {
             for (t, out) in blend.iter_mut().enumerate() {
                 *out = if den[t] > 0.0 { (num[t] / den[t]) as f32 } else { 0.0 };
@@ -155,25 +172,37 @@ pub fn spot_maps(
         }
     };
     let chunk = (band * width).max(1);
-    match &mut blended {
-        Some(b) => perturbation
-            .par_chunks_mut(chunk)
-            .zip(b.par_chunks_mut(chunk))
-            .enumerate()
-            .for_each(|(k, (p, v))| work(k, p, Some(v))),
-        None => perturbation
-            .par_chunks_mut(chunk)
-            .enumerate()
-            .for_each(|(k, p)| work(k, p, None)),
-    }
+    // each band's rows of the maps asked for (`None` for a map not asked)
+    let bands = perturbation.len().div_ceil(chunk);
+    let (blend_bands, spread_bands) = (
+        bands_of(blended.as_mut(), chunk, bands),
+        bands_of(spreads.as_mut(), chunk, bands),
+    );
+    perturbation
+        .par_chunks_mut(chunk)
+        .zip(blend_bands)
+        .zip(spread_bands)
+        .enumerate()
+        .for_each(|(k, ((p, b), s))| work(k, p, b, s));
+    let grid = |data: Vec<f32>| Grid { width, height, data };
     (
         Grid {
             width,
             height,
             data: perturbation,
         },
-        blended.map(|data| Grid { width, height, data }),
+        blended.map(grid),
+        spreads.map(grid),
     )
+}
+
+/// `map`'s bands of `chunk` values (`bands` of them), or `None` for each where there is
+/// no map.
+fn bands_of(map: Option<&mut Vec<f32>>, chunk: usize, bands: usize) -> Vec<Option<&mut [f32]>> {
+    match map {
+        Some(m) => m.chunks_mut(chunk).map(Some).collect(),
+        None => (0..bands).map(|_| None).collect(),
+    }
 }
 
 #[cfg(test)]
@@ -196,8 +225,9 @@ mod tests {
                 let spots = at_a_point.seen_through(footprint).unwrap();
                 let values: Vec<f32> = (0..spots.centres.len()).map(|k| (k as f32 * 0.37).sin()).collect();
                 let (w, h) = (113, 71);
-                let (pert, blend) = spot_maps(&spots, w, h, Some(&values));
+                let (pert, blend, spread) = spot_maps(&spots, w, h, Some(&values), true);
                 let blend = blend.expect("asked for");
+                assert_eq!(spread.is_some(), footprint > 0.0, "a spread only through a footprint");
                 let gathered = super::super::perturbation_map(&spots, w, h, super::super::Derivative::Analytic);
                 let step = DVec2::new(97.0 / w as f64, 61.0 / h as f64);
                 for j in 0..h {
@@ -210,11 +240,19 @@ mod tests {
                         );
                         let want = spots.blend(p, |k| values[k]);
                         assert!((blend.data[j * w + i] - want).abs() < 1e-5, "blend at ({i}, {j})");
+                        if let Some(spread) = &spread {
+                            let (_, _, want) = spots.gradient_blend_spread(p, |k| values[k]);
+                            let got = spread.data[j * w + i];
+                            assert!(
+                                (got - want).abs() <= 1e-5 * want.abs() + 1e-12,
+                                "spread at ({i}, {j}): {got} vs {want}"
+                            );
+                        }
                     }
                 }
-                // without values, the same perturbation
-                let (alone, none) = spot_maps(&spots, w, h, None);
-                assert!(none.is_none());
+                // without values, the same perturbation; without the spread, no spread
+                let (alone, none, no_spread) = spot_maps(&spots, w, h, None, false);
+                assert!(none.is_none() && no_spread.is_none());
                 assert_eq!(alone.data, pert.data);
             }
         }

@@ -263,7 +263,7 @@ pub fn build_layers(
         } else {
             None
         };
-        let (perturbation, blend) = if maps.derivative == Derivative::Analytic {
+        let (perturbation, blend, spread) = if maps.derivative == Derivative::Analytic {
             match &shown {
                 // the widened array reaches a few more spots: each its own value, by its cell
                 Some(wide) => {
@@ -273,6 +273,14 @@ pub fn build_layers(
                         w,
                         h,
                         (l.modulation == Modulation::Spot).then_some(wide_values.as_slice()),
+                        maps.spread
+                            && crate::shade::spread_shows(
+                                &settings.material,
+                                settings.vary.params.iter().any(Option::is_some),
+                                &l.spots,
+                                l.gain,
+                                maps.footprint,
+                            ),
                     )
                 }
                 None => spot_maps(
@@ -280,11 +288,13 @@ pub fn build_layers(
                     w,
                     h,
                     (l.modulation == Modulation::Spot).then_some(values.modulation.as_slice()),
+                    false,
                 ),
             }
         } else {
             (
                 perturbation_map(shown.as_ref().unwrap_or(&spots), w, h, maps.derivative),
+                None,
                 None,
             )
         };
@@ -302,7 +312,7 @@ pub fn build_layers(
             crate::surface::Source::Mesh(_) => "world units",
         };
         notes.push(format!(
-            "layer {:?}: {:?}, sigma {} {length_unit} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma), data {} .. {}{} -> modulation, {:.1}% of texels with data",
+            "layer {:?}: {:?}, sigma {} {length_unit} ({} spots, each showing {}), maps {w} x {h} texels ({:.1} per sigma{}), data {} .. {}{} -> modulation, {:.1}% of texels with data",
             l.name,
             l.source.kind(),
             rounded(l.spots.sigma),
@@ -312,6 +322,11 @@ pub fn build_layers(
                 Modulation::Point => "the data texel by texel",
             },
             l.spots.sigma * w as f64 / surface.uv_extent.x as f64,
+            if spread.is_some() {
+                ", with the normals' spread for the highlights"
+            } else {
+                ""
+            },
             rounded(stats.lo),
             rounded(stats.hi),
             if units.is_empty() { String::new() } else { format!(" {units}") },
@@ -336,6 +351,7 @@ pub fn build_layers(
             gain: l.gain,
             perturbation,
             modulation,
+            spread,
         });
     }
     LayerStack::new(layers).map_err(|e| Error::Internal(format!("layer stack: {e}")))

@@ -452,6 +452,10 @@ pub struct MapSettings {
     /// view's pixel over its samples a pixel axis, set by the quality plan; 0 (every
     /// `fixed` render, and views whose footprint varies over the image): none.
     pub footprint: f64,
+    /// Maps filtered to a footprint carry the spread of the normals within it, and the
+    /// shading widens and dims each highlight by it (Toksvig's filtered normals,
+    /// [`crate::shade::toksvig`]); off only to measure what it does (the suite).
+    pub spread: bool,
 }
 
 /// Limits on what a run may use.

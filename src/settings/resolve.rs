@@ -381,6 +381,7 @@ impl Resolver<'_> {
             texels_per_sigma: texels,
             max_texels,
             footprint: 0.0,
+            spread: true,
         })
     }
 

@@ -17,6 +17,7 @@ pub fn heightfield_point(
     gy: &[f32; 8],
     e: f32,
     tn: &Lanes3<8>,
+    spread: &[f32; 8],
     v: &Lanes3<8>,
     od: &Lanes3<8>,
     m: &Material,
@@ -40,7 +41,7 @@ pub fn heightfield_point(
         let twice = a.splat(2.0) * w.dot(n);
         w = V3::select(behind, w - n.scale(twice), w);
     }
-    let c = phong(a, w, v, V3::load(a, od), m, lighting);
+    let c = phong(a, w, v, V3::load(a, od), m, lighting, spread);
     (w.to_lanes(), c)
 }
 
@@ -93,7 +94,7 @@ fn specular_power(a: Avx, x: F8, n: f32) -> F8 {
 /// [`super::lanes::phong_lanes`] with `L = 8`, every channel computed (a grey light's
 /// channels are alike there, so the bits are the same).
 #[inline(always)]
-fn phong(a: Avx, n: V3, v: V3, od: V3, m: &Material, lighting: &Lighting) -> Lanes3<8> {
+fn phong(a: Avx, n: V3, v: V3, od: V3, m: &Material, lighting: &Lighting, spread: &[f32; 8]) -> Lanes3<8> {
     let amb = lighting.ambient * m.ka;
     let ks_os = m.ks * m.os;
     let zero = a.splat(0.0);
@@ -108,6 +109,15 @@ fn phong(a: Avx, n: V3, v: V3, od: V3, m: &Material, lighting: &Lighting) -> Lan
     let kd = a.splat(m.kd);
     let kd_od = [kd * od[0], kd * od[1], kd * od[2]];
     let spec0 = a.splat(super::lanes::specular_power(0.0, m.n));
+    // Toksvig's lobes where the normals spread (lanes::phong_lanes's rule and operations)
+    let filtered = spread.iter().any(|&s| s > 0.0);
+    let lobes: [(f32, f32); 8] = if filtered {
+        std::array::from_fn(|i| super::lanes::toksvig(m.n, spread[i]))
+    } else {
+        [(m.n, 1.0); 8]
+    };
+    let wide_n = lobes.map(|l| l.0);
+    let (peak, spreads) = (a.load(&lobes.map(|l| l.1)), a.load(spread));
     let nn = [n.x, n.y, n.z];
     for l in &lighting.lights {
         let dir = V3 {
@@ -124,7 +134,12 @@ fn phong(a: Avx, n: V3, v: V3, od: V3, m: &Material, lighting: &Lighting) -> Lan
             z: twice * nn[2] - d[2],
         };
         let rdv = r.dot(v);
-        let pow = specular_power(a, rdv.max(zero), m.n);
+        let x = rdv.max(zero);
+        let mut pow = specular_power(a, x, m.n);
+        if filtered {
+            let wide = a.load(&super::lanes::pow_lanes(x.to_array(), wide_n));
+            pow = spreads.gt(zero).select(peak * wide, pow);
+        }
         let spec = rdv.gt(zero).select(pow, spec0);
         let lit = ndl.gt(zero);
         for k in 0..3 {
@@ -180,8 +195,16 @@ mod tests {
                         (od[0][i], od[1][i]) = (rng(&mut seed).abs(), rng(&mut seed).abs());
                     }
                 }
-                let want = lanes::heightfield_point(&gx, &gy, e, &tn, &v, &od, &m, &lighting);
-                let got = heightfield_point(a, &gx, &gy, e, &tn, &v, &od, &m, &lighting);
+                // filtered normals in some rounds, some lanes
+                let spread: [f32; 8] = std::array::from_fn(|i| {
+                    if round % 3 == 0 && i % 2 == 0 {
+                        0.02 * rng(&mut seed).abs()
+                    } else {
+                        0.0
+                    }
+                });
+                let want = lanes::heightfield_point(&gx, &gy, e, &tn, &spread, &v, &od, &m, &lighting);
+                let got = heightfield_point(a, &gx, &gy, e, &tn, &spread, &v, &od, &m, &lighting);
                 let bits = |l: &Lanes3<8>| l.map(|c| c.map(f32::to_bits));
                 assert_eq!(bits(&got.0), bits(&want.0), "normals, n = {n_exp}, round {round}");
                 assert_eq!(bits(&got.1), bits(&want.1), "radiance, n = {n_exp}, round {round}");

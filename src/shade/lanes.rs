@@ -74,9 +74,107 @@ pub fn specular_cut(n: f32) -> f32 {
     })
 }
 
+/// Toksvig's highlight of a filtered normal (1994; "Mipmapping normal maps", 2005): a
+/// sample whose normals spread with slope variance `spread` (both axes) within it
+/// reflects each light into a lobe widened by it. Phong's `cos^n` is a Gaussian of
+/// variance `1/n` per axis about R, and R turns twice as far as N, so the lobe's becomes
+/// `1/n + 2 spread`: the exponent `n' = n / (1 + 2 n spread)`, its peak lowered by
+/// `n'/n` so that it reflects the same energy. Returns `(n', n'/n)`; `(n, 1)` at 0.
+#[inline(always)]
+pub fn toksvig(n: f32, spread: f32) -> (f32, f32) {
+    let k = 1.0 / (1.0 + (2.0 * n) * spread.max(0.0));
+    (n * k, k)
+}
+
+/// The least change [`spread_matters`] counts: 5 % of a lobe's exponent (Phong) or of
+/// its squared roughness (Cook–Torrance), at the spot tops where the spread is largest.
+pub const SPREAD_VISIBLE: f32 = 0.05;
+
+/// The smallest footprint, in spot sigmas, whose spread [`spread_shows`] carries.
+/// Measured on a flat DEM at one sample a pixel (tests/quality.rs,
+/// `filtered_normals_light_their_highlights_as_the_bumps_do`), the highlight's radiance
+/// RMSE against 16 x 16 samples without the spread is 0.0031 at a quarter sigma (spots
+/// of 4 samples) and the spread halves it (0.0014); at a sixth it is 0.0014 (0.0008 with
+/// it), a third of an 8-bit level, and on the default scene (a tenth and under) carrying
+/// it moves the 8-bit RMSE from 0.342 to 0.339 levels for 20 % more time.
+pub const SPREAD_MIN_FOOTPRINT: f64 = 0.25;
+
+/// True when normals spread by up to `spread` (slope variance) within a sample change
+/// the highlight of material `m` by [`SPREAD_VISIBLE`] or more; below it the maps need
+/// not carry the spread at all.
+pub fn spread_matters(m: &Material, spread: f32) -> bool {
+    match m.brdf {
+        super::phong::Brdf::Phong => 1.0 - toksvig(m.n, spread).1 >= SPREAD_VISIBLE,
+        super::phong::Brdf::CookTorrance => spread >= SPREAD_VISIBLE * m.roughness * m.roughness,
+    }
+}
+
+/// True when a layer of spots `spots` under gain `gain`, seen through a footprint of
+/// side `footprint` (world units), can spread its normals enough to change a highlight of
+/// `m` visibly: a footprint of [`SPREAD_MIN_FOOTPRINT`] sigmas or more, and
+/// [`spread_matters`] of [`crate::spots::SpotParams::spread_bound`] (always where the
+/// material `varies` with data). Else a renderer need not carry the spread, which costs a
+/// second moment per spot factor and a power per sample.
+pub fn spread_shows(m: &Material, varies: bool, spots: &crate::spots::SpotParams, gain: f32, footprint: f64) -> bool {
+    // NaN footprints carry none
+    if footprint.is_nan() || footprint < SPREAD_MIN_FOOTPRINT * spots.sigma {
+        return false;
+    }
+    let bound = f64::from(gain).powi(2) * spots.spread_bound(footprint);
+    varies || spread_matters(m, bound as f32)
+}
+
+/// `x^p` lane by lane for `x` in 0..1 and `p` > 0, as `2^(p log2 x)` with a polynomial
+/// log2 (the mantissa in [√½, √2), its atanh series to t⁹) and exp2 (a degree-6 series
+/// about the nearest integer), within 3e-5 relative of `powf` (f32's rounding of
+/// `p log2 x`, up to 100 in size, is most of it; far under 1/255); 0 where the power is
+/// below 2^-100 (as [`specular_power_lanes`]) or `x <= 0`. Straight-line code the
+/// compiler vectorises, the same operations in every lane.
+#[inline(always)]
+pub fn pow_lanes<const L: usize>(x: [f32; L], p: [f32; L]) -> [f32; L] {
+    // one step at a time over the lanes: loops the compiler turns into SIMD
+    let mut e = [0.0f32; L];
+    let mut m = [0.0f32; L];
+    for i in 0..L {
+        let bits = x[i].to_bits();
+        let big = (bits & 0x007f_ffff) > 0x0035_04f3; // the mantissa past √2
+        e[i] = ((bits >> 23) & 0xff) as i32 as f32 - if big { 126.0 } else { 127.0 };
+        let mantissa = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+        m[i] = if big { 0.5 * mantissa } else { mantissa };
+    }
+    let mut y = [0.0f32; L];
+    for i in 0..L {
+        let t = (m[i] - 1.0) / (m[i] + 1.0);
+        let t2 = t * t;
+        let series = t * (1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0)))));
+        y[i] = p[i] * (e[i] + series * (2.0 / std::f32::consts::LN_2));
+    }
+    let mut out = [0.0f32; L];
+    for i in 0..L {
+        // 2^y = 2^k 2^f, k the nearest integer (y <= 0 here, clamped to -126), |f| <= 1/2
+        let yc = y[i].max(-126.0);
+        // floor(yc + 1/2) by truncation (toward zero: one too high below zero)
+        let a = yc + 0.5;
+        let t = a as i32;
+        let k = if (t as f32) > a { t - 1 } else { t };
+        let f = (yc - k as f32) * std::f32::consts::LN_2;
+        let poly =
+            1.0 + f * (1.0 + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0))))));
+        let scale = f32::from_bits(((k + 127).max(1) as u32) << 23);
+        out[i] = if x[i] > 0.0 && y[i] >= -100.0 {
+            poly * scale
+        } else {
+            0.0
+        };
+    }
+    out
+}
+
 /// `I = Ia ka Od + sum_l Ip_l [kd Od max(N.L,0) + ks Os max(R.V,0)^n]` for `L` points:
 /// unit shading normals `n`, unit directions to the eye `v`, diffuse colours `od`; the
-/// specular term only where N.L > 0, `R = 2(N.L)N - L`. Lights in world space.
+/// specular term only where N.L > 0, `R = 2(N.L)N - L`. Lights in world space. Where a
+/// lane's normals spread within its sample (`spread`, [`toksvig`]), its highlight is
+/// Toksvig's, `(n'/n) max(R.V,0)^n'`; lanes of spread 0 are unchanged (the same bits).
 #[inline(always)]
 pub fn phong_lanes<const L: usize>(
     n: &Lanes3<L>,
@@ -84,6 +182,7 @@ pub fn phong_lanes<const L: usize>(
     od: &Lanes3<L>,
     m: &Material,
     lighting: &Lighting,
+    spread: &[f32; L],
 ) -> Lanes3<L> {
     let amb = lighting.ambient * m.ka;
     let ks_os = m.ks * m.os;
@@ -102,12 +201,28 @@ pub fn phong_lanes<const L: usize>(
         }
     }
     let spec0 = specular_power_lanes([0.0f32; 1], m.n)[0];
+    // Toksvig's exponents and peaks where the normals spread
+    let filtered = spread.iter().any(|&s| s > 0.0);
+    let lobes: [(f32, f32); L] = if filtered {
+        std::array::from_fn(|i| toksvig(m.n, spread[i]))
+    } else {
+        [(m.n, 1.0); L]
+    };
     for l in &lighting.lights {
         let dir = [[l.dir.x; L], [l.dir.y; L], [l.dir.z; L]];
         let ndl = dot(n, &dir);
         let r: Lanes3<L> = std::array::from_fn(|k| std::array::from_fn(|i| (2.0 * ndl[i]) * n[k][i] - l.dir[k]));
         let rdv = dot(&r, v);
-        let pow = specular_power_lanes::<L>(std::array::from_fn(|i| rdv[i].max(0.0)), m.n);
+        let x: [f32; L] = std::array::from_fn(|i| rdv[i].max(0.0));
+        let mut pow = specular_power_lanes::<L>(x, m.n);
+        if filtered {
+            let wide = pow_lanes(x, lobes.map(|l| l.0));
+            for i in 0..L {
+                if spread[i] > 0.0 {
+                    pow[i] = lobes[i].1 * wide[i];
+                }
+            }
+        }
         let spec: [f32; L] = std::array::from_fn(|i| if rdv[i] > 0.0 { pow[i] } else { spec0 });
         for k in 0..channels {
             for i in 0..L {
@@ -128,16 +243,38 @@ pub fn phong_lanes<const L: usize>(
 /// the eye, `od` the diffuse colour at this point.
 #[inline]
 pub fn phong(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> Vec3 {
+    phong_filtered(n, v, od, m, lighting, 0.0)
+}
+
+/// [`phong`] of a sample whose normals spread by `spread` within it ([`toksvig`]).
+#[inline]
+pub fn phong_filtered(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting, spread: f32) -> Vec3 {
     let one = |v: Vec3| [[v.x], [v.y], [v.z]];
-    let c = phong_lanes::<1>(&one(n), &one(v), &one(od), m, lighting);
+    let c = phong_lanes::<1>(&one(n), &one(v), &one(od), m, lighting, &[spread]);
     Vec3::new(c[0][0], c[1][0], c[2][0])
 }
 
 /// The material's reflection model at one point: [`phong`] or [`cook_torrance`].
 #[inline]
 pub fn shade_brdf(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting) -> Vec3 {
+    shade_brdf_filtered(n, v, od, m, lighting, 0.0)
+}
+
+/// [`shade_brdf`] of a sample whose normals spread by `spread` (slope variance, both
+/// axes) within it: Phong's lobe by [`toksvig`], Cook–Torrance's Beckmann roughness
+/// widened to `sqrt(m² + spread)` (its m² is the facets' mean squared slope, to which
+/// the normals' own spread adds).
+#[inline]
+pub fn shade_brdf_filtered(n: Vec3, v: Vec3, od: Vec3, m: &Material, lighting: &Lighting, spread: f32) -> Vec3 {
     match m.brdf {
-        super::phong::Brdf::Phong => phong(n, v, od, m, lighting),
+        super::phong::Brdf::Phong => phong_filtered(n, v, od, m, lighting, spread),
+        super::phong::Brdf::CookTorrance if spread > 0.0 => {
+            let wide = Material {
+                roughness: (m.roughness * m.roughness + spread).sqrt(),
+                ..*m
+            };
+            cook_torrance(n, v, od, &wide, lighting)
+        }
         super::phong::Brdf::CookTorrance => cook_torrance(n, v, od, m, lighting),
     }
 }
@@ -199,6 +336,7 @@ pub fn heightfield_point<const L: usize>(
     gy: &[f32; L],
     e: f32,
     tn: &Lanes3<L>,
+    spread: &[f32; L],
     v: &Lanes3<L>,
     od: &Lanes3<L>,
     m: &Material,
@@ -228,7 +366,7 @@ pub fn heightfield_point<const L: usize>(
             }
         }
     }
-    let c = phong_lanes(&w, v, od, m, lighting);
+    let c = phong_lanes(&w, v, od, m, lighting, spread);
     (w, c)
 }
 
@@ -357,6 +495,8 @@ pub(crate) mod tests {
                 let (mut gx, mut gy) = ([0.0; 8], [0.0; 8]);
                 let (mut tn, mut v, mut od) = ([[0.0; 8]; 3], [[0.0; 8]; 3], [[0.0; 8]; 3]);
                 let mut want = Vec::new();
+                // filtered normals in some lanes: Toksvig's highlight, lane by lane
+                let spread: [f32; 8] = std::array::from_fn(|i| if i % 4 == 1 { 0.003 * i as f32 } else { 0.0 });
                 for i in 0..8 {
                     let scale = if i == 0 { 0.0 } else { 4.0 };
                     gx[i] = scale * rng(&mut seed);
@@ -390,13 +530,14 @@ pub(crate) mod tests {
                         }
                         w
                     };
-                    want.push((world, crate::shade::phong(world, vi, o, &shading.material, &lighting)));
+                    let c = crate::shade::phong_filtered(world, vi, o, &shading.material, &lighting, spread[i]);
+                    want.push((world, c));
                 }
-                let plain = heightfield_point(&gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
+                let m = &shading.material;
+                let plain = heightfield_point(&gx, &gy, e, &tn, &spread, &v, &od, m, &lighting);
                 // and what the plan kernel runs: in AVX registers where the CPU has them
                 let simd = crate::simd::Avx::detect();
-                let fast =
-                    crate::shade::heightfield_point8(simd, &gx, &gy, e, &tn, &v, &od, &shading.material, &lighting);
+                let fast = crate::shade::heightfield_point8(simd, &gx, &gy, e, &tn, &spread, &v, &od, m, &lighting);
                 let kinds = [("lanes", plain), (if simd.is_some() { "avx" } else { "lanes8" }, fast)];
                 for (kind, (n, c)) in kinds {
                     for (i, (wn, wc)) in want.iter().enumerate() {
@@ -407,6 +548,79 @@ pub(crate) mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn pow_lanes_is_powf_within_3e_5() {
+        let mut worst = 0.0f64;
+        for i in 0..20_000 {
+            let x = ((i as f32 + 0.5) / 20_000.0).powf(0.25);
+            for p in [1.0f32, 3.7, 12.5, 25.0, 49.9, 50.0, 300.0] {
+                let got = pow_lanes([x], [p])[0] as f64;
+                let want = (x as f64).powf(p as f64);
+                if want > 2f64.powi(-90) {
+                    worst = worst.max((got - want).abs() / want);
+                } else {
+                    assert!(got <= 2f64.powi(-89), "{x}^{p}: {got} for {want}");
+                }
+            }
+        }
+        assert!(worst < 3e-5, "worst relative error {worst}");
+        assert_eq!(pow_lanes([0.0, -0.5, 1.0], [3.0, 2.0, 50.0]), [0.0, 0.0, 1.0]);
+    }
+
+    /// Toksvig's lobe is the average of the lobes of normals spread with that variance:
+    /// a sample whose normal tilts by a Gaussian of slope variance `spread/2` per axis
+    /// reflects, on average, what `(n'/n) cos^n'` gives at its mean normal (checked
+    /// where the highlight matters, near its peak, by Monte Carlo over the tilts).
+    #[test]
+    fn toksvig_is_the_mean_lobe_of_spread_normals() {
+        let (n, spread) = (50.0f32, 0.004f32);
+        let (np, k) = toksvig(n, spread);
+        assert!(
+            (np - 50.0 / 1.4).abs() < 1e-4 && (k - 1.0 / 1.4).abs() < 1e-6,
+            "{np} {k}"
+        );
+        assert_eq!(toksvig(n, 0.0), (n, 1.0));
+        let m = Material {
+            n,
+            ka: 0.0,
+            kd: 0.0,
+            ks: 1.0,
+            os: Vec3::ONE,
+            ..Material::default()
+        };
+        let light = Vec3::new(0.0, 0.0, 1.0);
+        let l = Lighting {
+            ambient: Vec3::ZERO,
+            lights: vec![Light {
+                dir: light,
+                intensity: Vec3::ONE,
+            }],
+        };
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let gauss = |s: &mut u64| {
+            let (a, b) = (rng(s).abs().max(1e-9) as f64, rng(s) as f64);
+            ((-2.0 * a.ln()).sqrt() * (std::f64::consts::PI * b).cos()) as f32
+        };
+        let sd = (spread / 2.0).sqrt();
+        for view_deg in [0.0f32, 4.0, 8.0, 12.0] {
+            let t = view_deg.to_radians();
+            let v = Vec3::new(t.sin(), 0.0, t.cos());
+            let trials = 200_000;
+            let mut mean = 0.0f64;
+            for _ in 0..trials {
+                let nrm = Vec3::new(sd * gauss(&mut seed), sd * gauss(&mut seed), 1.0).normalize();
+                mean += phong(nrm, v, Vec3::ZERO, &m, &l).x as f64;
+            }
+            let mean = mean / trials as f64;
+            let got = phong_filtered(Vec3::Z, v, Vec3::ZERO, &m, &l, spread).x as f64;
+            let plain = phong(Vec3::Z, v, Vec3::ZERO, &m, &l).x as f64;
+            assert!(
+                (got - mean).abs() < 0.02 + 0.08 * mean,
+                "view {view_deg} deg: Toksvig {got}, the spread normals' mean {mean}, the mean normal's {plain}"
+            );
         }
     }
 

@@ -11,7 +11,10 @@ mod phong;
 
 use glam::{Vec2, Vec3};
 
-pub use lanes::{cook_torrance, phong, shade_brdf, specular_power};
+pub use lanes::{
+    cook_torrance, phong, phong_filtered, shade_brdf, shade_brdf_filtered, specular_power, spread_matters,
+    spread_shows, toksvig, SPREAD_MIN_FOOTPRINT, SPREAD_VISIBLE,
+};
 pub use phong::{sun_direction, Brdf, Light, Lighting, Material, DEFAULT_LIGHTS_VIEW, DEFAULT_LIGHT_INTENSITY};
 
 use crate::camera::Camera;
@@ -214,6 +217,7 @@ pub fn heightfield_point8(
     gy: &[f32; 8],
     e: f32,
     tn: &lanes::Lanes3<8>,
+    spread: &[f32; 8],
     v: &lanes::Lanes3<8>,
     od: &lanes::Lanes3<8>,
     m: &Material,
@@ -221,10 +225,10 @@ pub fn heightfield_point8(
 ) -> (lanes::Lanes3<8>, lanes::Lanes3<8>) {
     #[cfg(target_arch = "x86_64")]
     if let Some(a) = simd {
-        return avx::heightfield_point(a, gx, gy, e, tn, v, od, m, lighting);
+        return avx::heightfield_point(a, gx, gy, e, tn, spread, v, od, m, lighting);
     }
     let _ = simd;
-    lanes::heightfield_point(gx, gy, e, tn, v, od, m, lighting)
+    lanes::heightfield_point(gx, gy, e, tn, spread, v, od, m, lighting)
 }
 
 /// The shading normal and linear Phong colour at a surface point: `frame` and `uv` of the
@@ -240,7 +244,7 @@ pub fn shade_point(
     shading: &Shading,
     lighting: &Lighting,
 ) -> (Vec3, Vec3) {
-    let tn = stack.tangent_normal(uv);
+    let (tn, spread) = stack.tangent_normal_spread(uv);
     // an unperturbed normal is the frame's own (unit already)
     let mut n = if tn == Vec3::Z {
         frame.n
@@ -256,5 +260,5 @@ pub fn shade_point(
     } else {
         shading.material
     };
-    (n, shade_brdf(n, v, od, &material, lighting))
+    (n, shade_brdf_filtered(n, v, od, &material, lighting, spread))
 }

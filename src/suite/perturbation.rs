@@ -67,6 +67,7 @@ pub fn run(quick: bool) -> Result<Family> {
                     gain: 1.0,
                     perturbation: map,
                     modulation: Grid::filled(side, side, 1.0),
+                    spread: None,
                 }])
                 .map_err(crate::Error::msg)?;
                 let mut err: Vec<f64> = points

@@ -48,6 +48,7 @@ fn bumps(n: usize) -> Result<NormalField> {
         gain: 1.0,
         perturbation: perturbation_map(&spots, n, n, Derivative::Analytic),
         modulation: Grid::filled(n, n, 1.0),
+        spread: None,
     }])
     .map_err(crate::Error::msg)?;
     Ok(NormalField::of_layers(&stack, n, n, Vec2::splat(extent)))

@@ -175,11 +175,11 @@ pub(crate) struct LaneLight<'a> {
 /// The plan kernel's shading, [`LANES`] samples at a time, shared by plan views and map
 /// tiles: samples `0..total` with true-elevation gradients `gx, gy` and `hit` true on the
 /// terrain (each slice padded to whole chunks, the padding a miss). For each chunk with a
-/// hit, `looks(start, hit, tn, od)` fills the lanes' tangent-space normals and diffuse
-/// colours (left flat and the material's Od where it sets nothing); then
-/// [`heightfield_point8`] shades them. Where `varies`, `relight(sample, normal, eye, od)`
-/// gives each hit lane's radiance in its own material. `sink(sample, world normal,
-/// radiance)` receives every hit.
+/// hit, `looks(start, hit, tn, od, spread)` fills the lanes' tangent-space normals,
+/// diffuse colours and normals' spread (left flat, the material's Od and 0 where it sets
+/// nothing); then [`heightfield_point8`] shades them. Where `varies`, `relight(sample,
+/// normal, eye, od, spread)` gives each hit lane's radiance in its own material.
+/// `sink(sample, world normal, radiance)` receives every hit.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn shade_lanes(
@@ -187,9 +187,9 @@ pub(crate) fn shade_lanes(
     light: &LaneLight,
     total: usize,
     (gx, gy, hit): (&[f32], &[f32], &[bool]),
-    mut looks: impl FnMut(usize, &[bool; LANES], &mut Lanes3<LANES>, &mut Lanes3<LANES>),
+    mut looks: impl FnMut(usize, &[bool; LANES], &mut Lanes3<LANES>, &mut Lanes3<LANES>, &mut [f32; LANES]),
     varies: bool,
-    relight: impl Fn(usize, Vec3, Vec3, Vec3) -> Vec3,
+    relight: impl Fn(usize, Vec3, Vec3, Vec3, f32) -> Vec3,
     mut sink: impl FnMut(usize, Vec3, Vec3),
 ) {
     let e = light.eye;
@@ -205,13 +205,15 @@ pub(crate) fn shade_lanes(
         let gy: [f32; LANES] = gy[lanes].try_into().expect("a chunk");
         let mut tn = [[0.0f32; LANES], [0.0; LANES], [1.0; LANES]];
         let mut od = [[od0.x; LANES], [od0.y; LANES], [od0.z; LANES]];
-        looks(start, &hit, &mut tn, &mut od);
+        let mut spread = [0.0f32; LANES];
+        looks(start, &hit, &mut tn, &mut od, &mut spread);
         let (n, mut c) = heightfield_point8(
             simd,
             &gx,
             &gy,
             light.exaggeration,
             &tn,
+            &spread,
             &v,
             &od,
             light.material,
@@ -220,7 +222,7 @@ pub(crate) fn shade_lanes(
         let at = |a: &Lanes3<LANES>, lane: usize| Vec3::new(a[0][lane], a[1][lane], a[2][lane]);
         if varies {
             for lane in (0..LANES).filter(|&l| hit[l] && start + l < total) {
-                let p = relight(start + lane, at(&n, lane), at(&v, lane), at(&od, lane));
+                let p = relight(start + lane, at(&n, lane), at(&v, lane), at(&od, lane), spread[lane]);
                 (c[0][lane], c[1][lane], c[2][lane]) = (p.x, p.y, p.z);
             }
         }
@@ -756,7 +758,11 @@ impl PlanView<'_> {
             material,
             lighting: &view.lighting,
         };
-        let looks = |start: usize, hit: &[bool; LANES], tn: &mut Lanes3<LANES>, od: &mut Lanes3<LANES>| {
+        let looks = |start: usize,
+                     hit: &[bool; LANES],
+                     tn: &mut Lanes3<LANES>,
+                     od: &mut Lanes3<LANES>,
+                     spread: &mut [f32; LANES]| {
             if !needs_uv {
                 return;
             }
@@ -769,13 +775,13 @@ impl PlanView<'_> {
             } else {
                 None
             };
-            if let Some(t) = lane_normals {
-                *tn = t;
+            if let Some((t, s)) = lane_normals {
+                (*tn, *spread) = (t, s);
             }
             for lane in (0..LANES).filter(|&l| hit[l]) {
                 if perturbed && lane_normals.is_none() {
-                    let t = view.stack.tangent_normal(uvs[lane]);
-                    (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
+                    let (t, s) = view.stack.tangent_normal_spread(uvs[lane]);
+                    (tn[0][lane], tn[1][lane], tn[2][lane], spread[lane]) = (t.x, t.y, t.z, s);
                 }
                 if coloured {
                     let c = view.shading.od_at(uvs[lane]);
@@ -783,9 +789,9 @@ impl PlanView<'_> {
                 }
             }
         };
-        let relight = |s: usize, n: Vec3, v: Vec3, od: Vec3| {
+        let relight = |s: usize, n: Vec3, v: Vec3, od: Vec3, spread: f32| {
             let m = view.shading.material_at(uv(s));
-            crate::shade::shade_brdf(n, v, od, &m, &view.lighting)
+            crate::shade::shade_brdf_filtered(n, v, od, &m, &view.lighting, spread)
         };
         shade_lanes(
             simd,

@@ -22,7 +22,7 @@
 //! reads its cells plus a halo, cut from the same level), so the result does not depend
 //! on the tile: the bit-identical seam test in `tests/tiles.rs` holds it to that.
 
-use glam::{DVec2, Vec2, Vec3};
+use glam::{DVec2, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::pyramid::{self, Scheme};
@@ -83,7 +83,7 @@ enum Mapper {
 /// the step) and how many.
 type NodeSpan = (f64, usize);
 
-/// One layer's lattice nodes over a block: `[dx, dy, F]` at global pixels
+/// One layer's lattice nodes over a block: `[dx, dy, F, spread]` at global pixels
 /// `((a0 + i) step, (b0 + j) step)`.
 struct Nodes {
     step: f64,
@@ -91,15 +91,20 @@ struct Nodes {
     b0: f64,
     cols: usize,
     rows: usize,
-    /// `[dx, dy, F]` (F 0 where the node has no data or is off the terrain).
-    texels: Vec<Vec3>,
+    /// `[dx, dy, F, spread]` (F 0 where the node has no data or is off the terrain;
+    /// spread 0 at a point).
+    texels: Vec<Vec4>,
 }
 
+/// A layer's term at a sample: `(F, (dx, dy), spread)` (F without its gain; the spread
+/// of its normals over the sample's footprint, 0 at a point).
+type LayerTerm = (f32, Vec2, f32);
+
 impl Nodes {
-    /// `(F, (dx, dy))` at global pixel position `(x, y)`, bilinear between the four nodes
-    /// around it in the layers' separable order ([`crate::perturb::lerp_down`]).
+    /// `(F, (dx, dy), spread)` at global pixel position `(x, y)`, bilinear between the
+    /// four nodes around it in the layers' separable order ([`crate::perturb::lerp_down`]).
     #[inline(always)]
-    fn sample(&self, x: f64, y: f64) -> (f32, Vec2) {
+    fn sample(&self, x: f64, y: f64) -> LayerTerm {
         // the step is a power of two: its reciprocal is exact
         let r = 1.0 / self.step;
         let (gx, gy) = (x * r - self.a0, y * r - self.b0);
@@ -111,11 +116,11 @@ impl Nodes {
         );
         let (fx, fy) = ((gx - i as f64) as f32, (gy - j as f64) as f32);
         let t = |i: usize, j: usize| self.texels[j * self.cols + i];
-        let lerp = crate::perturb::lerp_down::<Vec3>;
+        let lerp = crate::perturb::lerp_down::<Vec4>;
         let left = lerp(t(i, j), t(i, j + 1), fy);
         let right = lerp(t(i + 1, j), t(i + 1, j + 1), fy);
         let s = lerp(left, right, fx);
-        (s.z, Vec2::new(s.x, s.y))
+        (s.z, Vec2::new(s.x, s.y), s.w)
     }
 }
 
@@ -136,11 +141,11 @@ struct Block<'a> {
     /// Each layer's lattice nodes, where its plan filters it.
     nodes: Vec<Option<Nodes>>,
     /// Each layer evaluated at every sample, where it is not filtered from nodes and the
-    /// samples form a separable grid: its spots' gradient and blended value at sample
+    /// samples form a separable grid: its spots' gradient, blended value and spread at sample
     /// `(c, r)`, index `r * columns + c`, splatted over the grid
     /// ([`SpotArray::gradient_and_blend_on_grid`]: each spot's factors once per sample
     /// column and row it reaches, instead of its Gaussian once per sample).
-    at_samples: Vec<Option<Vec<(Vec2, f32)>>>,
+    at_samples: Vec<Option<Vec<(Vec2, f32, f32)>>>,
     /// Sample columns of the block (the stride of `at_samples`).
     columns: usize,
     /// True when a layer or the colour reads a raster or a made-up field (at the whole
@@ -540,7 +545,12 @@ impl TileSet {
                         let fs = &block.spot_modulation[k];
                         let sorted = |v: &[f64]| v.windows(2).all(|p| p[0] <= p[1]);
                         (sorted(&wx) && sorted(&wy)).then(|| {
-                            block.spots[k].gradient_and_blend_on_grid(&wx, &wy, |m| fs.get(m).copied().unwrap_or(0.0))
+                            block.spots[k].gradient_and_blend_on_grid(
+                                &wx,
+                                &wy,
+                                |m| fs.get(m).copied().unwrap_or(0.0),
+                                self.spreads(k, &block),
+                            )
                         })
                     }
                     _ => None,
@@ -558,13 +568,17 @@ impl TileSet {
                             // terrain within a node of its edge read it)
                             let (fx, fy) = cell(p);
                             let ground = self.ground(&block, fx - block.origin.0, fy - block.origin.1);
-                            let (f, d) = match &splat {
-                                Some(sums) => self.modulation(&block, k, p, ground, sums[m]),
+                            let (f, d, spread) = match &splat {
+                                Some(sums) => {
+                                    let (g, b, spread) = sums[m];
+                                    let (f, d) = self.modulation(&block, k, p, ground, (g, b));
+                                    (f, d, spread)
+                                }
                                 None => self.layer_term(&block, k, p, ground),
                             };
-                            Vec3::new(d.x, d.y, f)
+                            Vec4::new(d.x, d.y, f, spread)
                         })
-                        .unwrap_or(Vec3::ZERO)
+                        .unwrap_or(Vec4::ZERO)
                     })
                     .collect();
                 Some(Nodes {
@@ -599,8 +613,17 @@ impl TileSet {
                     return None;
                 }
                 let fs = &block.spot_modulation[k];
-                let sums = block.spots[k].gradient_and_blend_on_grid(&wx, &wy, |m| fs.get(m).copied().unwrap_or(0.0));
-                Some(sums.into_iter().map(|(g, b)| (g.as_vec2(), b)).collect())
+                let sums = block.spots[k].gradient_and_blend_on_grid(
+                    &wx,
+                    &wy,
+                    |m| fs.get(m).copied().unwrap_or(0.0),
+                    self.spreads(k, &block),
+                );
+                Some(
+                    sums.into_iter()
+                        .map(|(g, b, spread)| (g.as_vec2(), b, spread))
+                        .collect(),
+                )
             })
             .collect();
         self.times.add(2, t.elapsed());
@@ -682,12 +705,16 @@ impl TileSet {
                     None => (0.0, 0.0, false),
                 };
             }
-            let looks = |start: usize, hit: &[bool; LANES], tn: &mut [[f32; LANES]; 3], od: &mut [[f32; LANES]; 3]| {
+            let looks = |start: usize,
+                         hit: &[bool; LANES],
+                         tn: &mut [[f32; LANES]; 3],
+                         od: &mut [[f32; LANES]; 3],
+                         spread: &mut [f32; LANES]| {
                 for lane in (0..LANES).filter(|&l| hit[l]) {
                     let s = start + lane;
                     let Some(g) = ground[s] else { continue };
-                    let t = self.tangent_normal(block, pos[s], g, (sx[s], row_y), r * block.columns + s);
-                    (tn[0][lane], tn[1][lane], tn[2][lane]) = (t.x, t.y, t.z);
+                    let (t, v) = self.tangent_normal(block, pos[s], g, (sx[s], row_y), r * block.columns + s);
+                    (tn[0][lane], tn[1][lane], tn[2][lane], spread[lane]) = (t.x, t.y, t.z, v);
                     if let Some(c) = self.colour(block, pos[s], g) {
                         (od[0][lane], od[1][lane], od[2][lane]) = (c.x, c.y, c.z);
                     }
@@ -700,7 +727,7 @@ impl TileSet {
                 (&gx, &gy, &hit),
                 looks,
                 false,
-                |_, _, _, _| Vec3::ZERO,
+                |_, _, _, _, _| Vec3::ZERO,
                 |s, _, radiance| sums[s / n].add(radiance),
             );
         }
@@ -746,19 +773,34 @@ impl TileSet {
         }
     }
 
-    /// Layer `k`'s modulation F (without its gain) and perturbation `(dx, dy)` at DEM
-    /// position `p`, from its spots.
+    /// True when layer `k`'s spots, seen through `block`'s footprint, spread its normals
+    /// enough to show in a highlight ([`crate::shade::spread_shows`]).
     #[inline(always)]
-    fn layer_term(&self, block: &Block, k: usize, p: DVec2, ground: Option<Ground>) -> (f32, Vec2) {
+    fn spreads(&self, k: usize, block: &Block) -> bool {
+        let key = &self.layers[k].key;
+        crate::shade::spread_shows(&self.material, false, &key.spots, key.gain, block.spots[k].footprint)
+    }
+
+    /// Layer `k`'s modulation F (without its gain), perturbation `(dx, dy)` and spread
+    /// at DEM position `p`, from its spots.
+    #[inline(always)]
+    fn layer_term(&self, block: &Block, k: usize, p: DVec2, ground: Option<Ground>) -> LayerTerm {
         let fs = &block.spot_modulation[k];
         let world = self.world(p.x, p.y);
         let spots = &block.spots[k];
-        let sums = match self.layers[k].key.modulation {
-            Modulation::Point => (spots.gradient(world), 0.0),
-            // the spots' values blended in one pass with the gradient
-            Modulation::Spot => spots.gradient_and_blend(world, |m| fs[m]),
+        // the spots' values blended in one pass with the gradient (and, through a
+        // footprint, the spread)
+        let (g, b, spread) = match (self.layers[k].key.modulation, self.spreads(k, block)) {
+            (Modulation::Point, false) => (spots.gradient(world), 0.0, 0.0),
+            (Modulation::Point, true) => spots.gradient_blend_spread(world, |_| 0.0),
+            (Modulation::Spot, false) => {
+                let (g, b) = spots.gradient_and_blend(world, |m| fs[m]);
+                (g, b, 0.0)
+            }
+            (Modulation::Spot, true) => spots.gradient_blend_spread(world, |m| fs[m]),
         };
-        self.modulation(block, k, p, ground, sums)
+        let (f, d) = self.modulation(block, k, p, ground, (g, b));
+        (f, d, spread)
     }
 
     /// Layer `k`'s `(F, (dx, dy))` at DEM position `p` from its spots' gradient and
@@ -788,21 +830,34 @@ impl TileSet {
     /// `(x, y)`, the block's sample `sample`): each layer's term from its nodes, its
     /// splatted samples or its spots.
     #[inline(always)]
-    fn tangent_normal(&self, block: &Block, p: DVec2, ground: Ground, (x, y): (f64, f64), sample: usize) -> Vec3 {
+    /// With it, the spread of the normals over the sample, `sum (g F)² spread`.
+    fn tangent_normal(
+        &self,
+        block: &Block,
+        p: DVec2,
+        ground: Ground,
+        (x, y): (f64, f64),
+        sample: usize,
+    ) -> (Vec3, f32) {
         if self.layers.is_empty() {
-            return Vec3::Z;
+            return (Vec3::Z, 0.0);
         }
-        modulated_normal((0..self.layers.len()).map(|k| {
-            let (f, d) = match (&block.nodes[k], &block.at_samples[k]) {
+        let mut spread = 0.0f32;
+        let n = modulated_normal((0..self.layers.len()).map(|k| {
+            let (f, d, s) = match (&block.nodes[k], &block.at_samples[k]) {
                 (Some(nodes), _) => nodes.sample(x, y),
                 (None, Some(sums)) => {
-                    let (g, b) = sums[sample];
-                    self.modulation(block, k, p, Some(ground), (g.as_dvec2(), b))
+                    let (g, b, s) = sums[sample];
+                    let (f, d) = self.modulation(block, k, p, Some(ground), (g.as_dvec2(), b));
+                    (f, d, s)
                 }
                 (None, None) => self.layer_term(block, k, p, Some(ground)),
             };
-            (self.layers[k].key.gain * f, d)
-        }))
+            let g = self.layers[k].key.gain * f;
+            spread += (g * g) * s;
+            (g, d)
+        }));
+        (n, spread)
     }
 
     /// The data-driven diffuse colour at DEM position `p`, `None` where the scene has
