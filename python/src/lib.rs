@@ -591,6 +591,9 @@ fn legend<'py>(
     panel.map(|p| image_array(py, p.rgba, p.width, p.height)).transpose()
 }
 
+// the Python default of `TilePyramid(max_tiles=...)` is `drape tiles --max-tiles`'s
+const _: () = assert!(drape::tiles::pyramid::DEFAULT_MAX_TILES == 50_000);
+
 /// A map tile pyramid of a scene or DEM (`drape tiles`): the scene fixed once, then any
 /// tile rendered or written on demand, the same bytes as the command line's.
 #[pyclass(frozen, module = "drape._drape")]
@@ -601,7 +604,9 @@ struct TilePyramid {
 #[pymethods]
 impl TilePyramid {
     #[new]
-    #[pyo3(signature = (scene=None, *, dem=None, zoom=None, tile_size=256, supersample=None, scheme=None, max_tiles=drape::tiles::pyramid::DEFAULT_MAX_TILES, no_layers=false))]
+    // max_tiles as a literal, so that Python's signature shows the number (a path there
+    // shows as `Ellipsis`); the assertion below keeps it the command line's default
+    #[pyo3(signature = (scene=None, *, dem=None, zoom=None, tile_size=256, supersample=None, scheme=None, max_tiles=50_000, no_layers=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,

@@ -248,6 +248,13 @@ def main():
     h0 = img.shape[0]
     assert framed.shape[1] > 200 and framed.shape[0] >= h0 and framed.transform is None, framed.shape
     assert np.array_equal(np.asarray(framed)[:h0, :200], np.asarray(img)), "the map beside the legend differs"
+    # typed, readable signatures: no default shows as Ellipsis
+    import inspect
+
+    for f in (drape.render, drape.render_array, drape.shape, drape.legend, drape.TilePyramid):
+        sig = str(inspect.signature(f))
+        assert "Ellipsis" not in sig, f"{f.__name__}{sig}"
+    assert "max_tiles=50000" in str(inspect.signature(drape.TilePyramid)), inspect.signature(drape.TilePyramid)
     leg = drape.legend(scene)
     assert leg is not None and leg.shape[2] == 4 and leg.shape[0] > 50
     # the legend of a render of a given size: beside an image that tall
