@@ -369,25 +369,19 @@ fn span(v: &[f64], lo: f64, hi: f64) -> (usize, usize) {
     (v.partition_point(|&x| x < lo), v.partition_point(|&x| x <= hi))
 }
 
-/// Grid sums `(gradient / A, sum f G, sum G, variance / A²)` as `(gradient, blended
-/// value, perturbation spread)`: the gradient times the amplitude `amplitude`, the value 0
+/// A sum `(gradient / A, sum f G, sum G, variance / A²)` as `(gradient, blended value,
+/// perturbation spread)`: the gradient times the amplitude `amplitude`, the value 0
 /// where no spot reaches, the spread [`perturbation_spread`]'s.
-fn resolved(sums: Vec<(DVec2, f64, f64, f64)>, amplitude: f64) -> Vec<(DVec2, f32, f32)> {
-    sums.into_iter()
-        .map(|(g, num, den, var)| {
-            let g = g * amplitude;
-            let value = if den > 0.0 { (num / den) as f32 } else { 0.0 };
-            (
-                g,
-                value,
-                if var > 0.0 {
-                    perturbation_spread(var, amplitude, g)
-                } else {
-                    0.0
-                },
-            )
-        })
-        .collect()
+#[inline(always)]
+fn resolved((g, num, den, var): (DVec2, f64, f64, f64), amplitude: f64) -> (DVec2, f32, f32) {
+    let g = g * amplitude;
+    let value = if den > 0.0 { (num / den) as f32 } else { 0.0 };
+    let spread = if var > 0.0 {
+        perturbation_spread(var, amplitude, g)
+    } else {
+        0.0
+    };
+    (g, value, spread)
 }
 
 /// One spot's gradient variance over a square footprint (trace of the covariance, both
@@ -665,7 +659,7 @@ impl SpotArray {
                 var += spot_variance(mx, my);
             }
         });
-        resolved(vec![(grad, num, den, var)], self.params.amplitude())[0]
+        resolved((grad, num, den, var), self.params.amplitude())
     }
 
     /// [`SpotArray::gradient_and_blend`]'s sums at every node of the separable grid
@@ -724,7 +718,8 @@ impl SpotArray {
                 }
             }
         }
-        resolved(sums, prm.amplitude())
+        let amplitude = prm.amplitude();
+        sums.into_iter().map(|sum| resolved(sum, amplitude)).collect()
     }
 
     /// The per-axis filter of the array's spots through its footprint.

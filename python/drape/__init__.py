@@ -385,6 +385,18 @@ def render(
     return _image(_drape.render(_path(scene), dem=_path(dem), sun=_suns(sun), layers=texts, array_layers=arrays, on_dem_grid=bool(on_dem_grid), **look))  # type: ignore[arg-type]
 
 
+def _placed_array(elevation: "np.typing.ArrayLike", geotransform: Optional[Sequence[float]]) -> Tuple[np.ndarray, Optional[List[float]]]:
+    """An elevation array as float64 ``(rows, columns)`` and its geotransform as six
+    numbers, each checked."""
+    z = np.ascontiguousarray(elevation, dtype=np.float64)
+    if z.ndim != 2:
+        raise DrapeError(f"an elevation array must have 2 dimensions (rows, columns), got shape {z.shape}")
+    gt = None if geotransform is None else [float(v) for v in geotransform]
+    if gt is not None and len(gt) != 6:
+        raise DrapeError(f"a geotransform has 6 numbers, got {len(gt)}")
+    return z, gt
+
+
 def render_array(
     elevation: "np.typing.ArrayLike",
     *,
@@ -418,12 +430,7 @@ def render_array(
     :returns: an :class:`Image`, ``(height, width, 4)`` uint8 sRGB RGBA.
     :raises DrapeError: bad input, with drape's message (the array is named "the elevation array").
     """
-    z = np.ascontiguousarray(elevation, dtype=np.float64)
-    if z.ndim != 2:
-        raise DrapeError(f"an elevation array must have 2 dimensions (rows, columns), got shape {z.shape}")
-    gt = None if geotransform is None else [float(v) for v in geotransform]
-    if gt is not None and len(gt) != 6:
-        raise DrapeError(f"a geotransform has 6 numbers, got {len(gt)}")
+    z, gt = _placed_array(elevation, geotransform)
     look = dict(size=size, supersample=supersample, no_layers=no_layers, backend=backend, quality=quality, colormap=colormap, view=view, legend=legend)
     texts, arrays = _layers(layers)
     placed = dict(geotransform=gt, crs=crs, cell_size=cell_size, scene=_path(scene))
@@ -518,10 +525,7 @@ def shape(
         else:
             if var is not None:
                 raise DrapeError("var= picks a Dataset's variable")
-            z = np.ascontiguousarray(scene, dtype=np.float64)
-            if z.ndim != 2:
-                raise DrapeError(f"an elevation array must have 2 dimensions (rows, columns), got shape {z.shape}")
-            gt = None if geotransform is None else [float(v) for v in geotransform]
+            z, gt = _placed_array(scene, geotransform)
             unplaced = cell_size
         r = _drape.shape(None, elevation=np.ascontiguousarray(z, dtype=np.float64), geotransform=gt, crs=crs, cell_size=unplaced, **kw)  # type: ignore[arg-type]
     else:

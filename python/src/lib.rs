@@ -64,12 +64,26 @@ type Rendered = (Vec<u8>, u32, u32, Option<Georef>);
 /// it would say), `None` for any view that is not a plan view of a georeferenced DEM.
 fn georef_of(p: &drape::pipeline::Prepared) -> Option<Georef> {
     let tags = drape::plan_geotiff::geotags(p, std::path::Path::new("the image")).ok()?;
+    Some(georef_of_tags(&tags))
+}
+
+/// What GeoTIFF tags say of where a grid lies, as a [`Georef`].
+fn georef_of_tags(tags: &drape::raster::tiff_writer::GeoTags) -> Georef {
     let crs = tags
         .keys
         .as_ref()
         .and_then(|k| drape::raster::crs::Crs::from_geokeys(k).ok().flatten())
         .map(|c| c.epsg.map_or(c.proj4.clone(), |e| format!("EPSG:{e}")));
-    Some((tags.transform, crs))
+    (tags.transform, crs)
+}
+
+/// The scene an array is rendered or analysed with: `scene`'s layers, colour and lights
+/// (its DEM replaced by the array), or none.
+fn array_scene(scene: Option<&PathBuf>) -> Result<LoadedScene, drape::Error> {
+    match scene {
+        Some(p) => LoadedScene::load(p),
+        None => Ok(LoadedScene::empty("array")),
+    }
 }
 
 /// Builds and renders `settings` on `backend`, to 8-bit sRGB RGBA with its georeference;
@@ -423,10 +437,7 @@ fn render_array<'py>(
     let r = py
         .detach(|| {
             with_arrays(Some((&dem, geotransform, crs.as_deref())), &extra, |path, added| {
-                let s = match &scene {
-                    Some(p) => LoadedScene::load(p)?,
-                    None => LoadedScene::empty("array"),
-                };
+                let s = array_scene(scene.as_ref())?;
                 let mut f = look.over(on_grid(
                     Flags {
                         cell_size,
@@ -521,11 +532,7 @@ fn shape<'py>(
                 let mut f = look.over(base)?;
                 f.layers.extend(added);
                 let settings = if placed {
-                    let s = match &scene {
-                        Some(p) => LoadedScene::load(p)?,
-                        None => LoadedScene::empty("array"),
-                    };
-                    Settings::resolve(&s, &f)?
+                    Settings::resolve(&array_scene(scene.as_ref())?, &f)?
                 } else {
                     settings(scene.as_ref(), &f)?
                 };
@@ -535,12 +542,9 @@ fn shape<'py>(
                 let georef = match &p.surface.source {
                     drape::surface::Source::HeightField(hf) => {
                         drape::plan_geotiff::surface_grid_geotags(hf, (maps.width, maps.height)).map(|tags| {
-                            let named = tags
-                                .keys
-                                .as_ref()
-                                .and_then(|k| drape::raster::crs::Crs::from_geokeys(k).ok().flatten())
-                                .map(|c| c.epsg.map_or(c.proj4.clone(), |e| format!("EPSG:{e}")));
-                            (tags.transform, named.or_else(|| crs.clone()))
+                            // an array's CRS is the one given (its temporary file holds no keys)
+                            let (t, named) = georef_of_tags(&tags);
+                            (t, named.or_else(|| crs.clone()))
                         })
                     }
                     drape::surface::Source::Mesh(_) => None,
@@ -549,9 +553,10 @@ fn shape<'py>(
             })
         })
         .map_err(DrapeError::new_err)?;
-    let (maps, georef) = analysed;
+    let (mut maps, georef) = analysed;
+    let dims = (maps.height, maps.width);
     let grid = |v: Vec<f32>| -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let a = numpy::ndarray::Array2::from_shape_vec((maps.height, maps.width), v)
+        let a = numpy::ndarray::Array2::from_shape_vec(dims, v)
             .map_err(|e| DrapeError::new_err(format!("internal: shape map: {e}")))?;
         Ok(a.into_pyarray(py))
     };
@@ -560,8 +565,8 @@ fn shape<'py>(
         None => (None, None),
     };
     Ok((
-        grid(maps.shape_index.clone())?,
-        grid(maps.curvedness.clone())?,
+        grid(std::mem::take(&mut maps.shape_index))?,
+        grid(std::mem::take(&mut maps.curvedness))?,
         transform,
         crs,
     ))

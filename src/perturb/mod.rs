@@ -402,15 +402,16 @@ impl LayerStack {
     /// `sum (g F)² spread` over the layers (0 without spread maps).
     #[inline]
     pub fn tangent_normal_spread(&self, uv: Vec2) -> (Vec3, f32) {
-        let n = self.tangent_normal(uv);
         if !self.has_spread() || self.baked.is_some() {
-            return (n, 0.0);
+            return (self.tangent_normal(uv), 0.0);
         }
+        // tangent_normal's terms, each layer sampled once for both
         let mut sv = 0.0f32;
-        for l in &self.layers {
-            let g = l.sample(uv).0;
+        let n = modulated_normal(self.layers.iter().map(|l| {
+            let (g, d) = l.sample(uv);
             sv += (g * g) * l.spread_at(uv);
-        }
+            (g, d)
+        }));
         (n, sv)
     }
 

@@ -138,6 +138,9 @@ struct Block<'a> {
     /// DEM's [`crate::spot_values::SpotValues`]), in the order of `spots`; empty for a
     /// point-modulated one.
     spot_modulation: Vec<Vec<f32>>,
+    /// Per layer, whether its spots seen through the block's footprint carry the spread
+    /// of their normals ([`crate::shade::spread_shows`], decided once a block).
+    spreads: Vec<bool>,
     /// Each layer's lattice nodes, where its plan filters it.
     nodes: Vec<Option<Nodes>>,
     /// Each layer evaluated at every sample, where it is not filtered from nodes and the
@@ -509,12 +512,19 @@ impl TileSet {
                 Modulation::Point => Vec::new(),
             })
             .collect();
+        let spreads = self
+            .layers
+            .iter()
+            .zip(&spots)
+            .map(|(l, s)| crate::shade::spread_shows(&self.material, false, &l.key.spots, l.key.gain, s.footprint))
+            .collect();
         let mut block = Block {
             hf: &hf,
             gradients,
             origin: (cols.start as f64, rows.start as f64),
             spots,
             spot_modulation,
+            spreads,
             nodes: Vec::new(),
             at_samples: Vec::new(),
             columns: sx.len(),
@@ -549,7 +559,7 @@ impl TileSet {
                                 &wx,
                                 &wy,
                                 |m| fs.get(m).copied().unwrap_or(0.0),
-                                self.spreads(k, &block),
+                                block.spreads[k],
                             )
                         })
                     }
@@ -617,7 +627,7 @@ impl TileSet {
                     &wx,
                     &wy,
                     |m| fs.get(m).copied().unwrap_or(0.0),
-                    self.spreads(k, &block),
+                    block.spreads[k],
                 );
                 Some(
                     sums.into_iter()
@@ -773,14 +783,6 @@ impl TileSet {
         }
     }
 
-    /// True when layer `k`'s spots, seen through `block`'s footprint, spread its normals
-    /// enough to show in a highlight ([`crate::shade::spread_shows`]).
-    #[inline(always)]
-    fn spreads(&self, k: usize, block: &Block) -> bool {
-        let key = &self.layers[k].key;
-        crate::shade::spread_shows(&self.material, false, &key.spots, key.gain, block.spots[k].footprint)
-    }
-
     /// Layer `k`'s modulation F (without its gain), perturbation `(dx, dy)` and spread
     /// at DEM position `p`, from its spots.
     #[inline(always)]
@@ -790,7 +792,7 @@ impl TileSet {
         let spots = &block.spots[k];
         // the spots' values blended in one pass with the gradient (and, through a
         // footprint, the spread)
-        let (g, b, spread) = match (self.layers[k].key.modulation, self.spreads(k, block)) {
+        let (g, b, spread) = match (self.layers[k].key.modulation, block.spreads[k]) {
             (Modulation::Point, false) => (spots.gradient(world), 0.0, 0.0),
             (Modulation::Point, true) => spots.gradient_blend_spread(world, |_| 0.0),
             (Modulation::Spot, false) => {
