@@ -79,6 +79,13 @@ impl Crs {
     /// else its parameters converted by `proj4wkt`.
     pub fn from_wkt(wkt: &str) -> Result<Crs, String> {
         let wkt = wkt.trim().trim_start_matches('\u{feff}');
+        // proj4wkt parses by recursion: a hostile nesting would overflow the stack
+        let depth = wkt_depth(wkt);
+        if depth > MAX_WKT_DEPTH {
+            return Err(format!(
+                "WKT nested {depth} brackets deep: a CRS's WKT nests at most about 10 (the limit is {MAX_WKT_DEPTH})"
+            ));
+        }
         if let Some(code) = top_level_epsg(wkt) {
             if let Ok(c) = Crs::from_epsg(code) {
                 return Ok(c);
@@ -248,6 +255,26 @@ impl CrsTransform {
     }
 }
 
+/// The deepest WKT nesting [`Crs::from_wkt`] reads (real CRSs nest about 10 deep).
+pub const MAX_WKT_DEPTH: usize = 64;
+
+/// The deepest nesting of `[ ]` and `( )` in WKT `s`, outside quoted text.
+fn wkt_depth(s: &str) -> usize {
+    let (mut depth, mut deepest, mut quoted) = (0usize, 0usize, false);
+    for c in s.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            '[' | '(' if !quoted => {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            ']' | ')' if !quoted => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    deepest
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -328,5 +355,16 @@ mod tests {
         assert!(Crs::from_user("EPSG:1").unwrap_err().contains("EPSG:1"));
         assert!(Crs::from_user("UTM 33").unwrap_err().contains("not a CRS"));
         assert!(Crs::from_user("+proj=nonsense").is_err());
+    }
+
+    #[test]
+    fn wkt_nested_past_any_crs_is_refused_not_a_stack_overflow() {
+        // found by fuzzing (tools/fuzz.sh crs, 150 s): nested PROJCS[ overflowed the stack (fuzz/seeds/crs/regression_nested_8500_deep)
+        let deep = "PROJCS[".repeat(50_000);
+        let e = Crs::from_user(&deep).unwrap_err();
+        assert!(e.contains("nested 50000 brackets deep"), "{e}");
+        let quoted = format!("GEOGCS[\"{}\",DATUM[\"WGS_1984\"]]", "[".repeat(200));
+        assert_eq!(wkt_depth(&quoted), 2);
+        assert!(Crs::from_wkt(&"PROJCS(".repeat(65)).unwrap_err().contains("nested 65"));
     }
 }
