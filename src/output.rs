@@ -116,10 +116,42 @@ fn temp_path(dir: &Path, name: &str) -> PathBuf {
     }
 }
 
+/// True when process `pid` is running (Linux: `/proc/PID` exists); elsewhere always
+/// true, so nothing of another process is ever taken for stale.
+fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.join("self").exists() || proc.join(pid.to_string()).exists()
+}
+
+/// Removes the temporary files in `dir` that a writer killed outright (SIGKILL, power
+/// loss) left beside `name`: `.NAME.tmp-PID` and `.drape-PID-N.tmp`, where PID is no
+/// longer a running process. A write to the same output so leaves nothing of an earlier,
+/// interrupted one; failures to remove are ignored (the next run tries again).
+fn sweep_stale(dir: &Path, name: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let beside = format!(".{name}.tmp-");
+    for e in entries.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        let pid = if let Some(pid) = file.strip_prefix(&beside) {
+            pid.parse::<u32>().ok()
+        } else if let Some(rest) = file.strip_prefix(".drape-").and_then(|r| r.strip_suffix(".tmp")) {
+            rest.split('-').next().and_then(|p| p.parse::<u32>().ok())
+        } else {
+            None
+        };
+        if pid.is_some_and(|p| p != std::process::id() && !process_alive(p)) {
+            let _ = std::fs::remove_file(dir.join(&file));
+        }
+    }
+}
+
 /// Writes `path` atomically: `write` makes a temporary file in the same folder, then it
 /// is renamed into place (deferred while outputs are [`Staged`]). Creates the folder if
 /// needed; refuses a path that is a directory before writing anything; on an error or an
-/// interrupt the temporary file is removed.
+/// interrupt the temporary file is removed, and the temporaries a killed writer of the
+/// same output left are swept first ([`sweep_stale`]).
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     if path.is_dir() {
         return Err(Error::input(path, "is a directory: give a file name to write"));
@@ -133,6 +165,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
+    sweep_stale(&dir, &name);
     let tmp = temp_path(&dir, &name);
     lock(&PENDING).push(tmp.clone());
     let result = write(&tmp).and_then(|_| {

@@ -774,6 +774,106 @@ fn outputs_appear_together_or_not_at_all() {
     }
 }
 
+/// `drape ARGS` in `dir`, killed with SIGKILL after `delay`.
+fn killed_after(dir: &Path, args: &[&str], delay: std::time::Duration) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_drape"))
+        .args(args)
+        .current_dir(dir)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+#[test]
+fn a_killed_run_leaves_the_previous_outputs_whole_and_the_next_sweeps_its_temporaries() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let whole = |name: &str, bytes: &[u8]| -> Result<(), String> {
+        if name.ends_with(".png") {
+            image::load_from_memory(bytes).map(|_| ()).map_err(|e| e.to_string())
+        } else {
+            gltf::Gltf::from_slice(bytes).map(|_| ()).map_err(|e| e.to_string())
+        }
+    };
+    let small: [&[&str]; 2] = [
+        &["render", "--size", "48x0", "-o", "out.png"],
+        &["export", "gltf", "--max-texture-side", "64", "-o", "out.glb"],
+    ];
+    let large: [&[&str]; 2] = [
+        &["render", "--size", "3000x0", "-o", "out.png"],
+        &["export", "gltf", "--max-texture-side", "2048", "-o", "out.glb"],
+    ];
+    for (small, large) in small.iter().zip(large) {
+        let name = small[small.len() - 1];
+        let o = drape(d, small);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let previous = std::fs::read(d.join(name)).unwrap();
+        // SIGKILL while loading, rendering and writing: the output is the previous one
+        // or a whole new one, never a part
+        for ms in [100u64, 300, 700, 1200, 2000, 3500] {
+            killed_after(d, large, std::time::Duration::from_millis(ms));
+            let now = std::fs::read(d.join(name)).unwrap();
+            if now != previous {
+                whole(name, &now).unwrap_or_else(|e| panic!("{name} after SIGKILL at {ms} ms is not whole: {e}"));
+            }
+        }
+    }
+    // a writer killed mid-write leaves its temporary (it cannot remove it): the next write
+    // of that output removes it, and leaves a live writer's alone
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead = gone.id();
+    gone.wait().unwrap();
+    for name in ["out.png", "out.glb"] {
+        std::fs::write(d.join(format!(".{name}.tmp-{dead}")), b"partial").unwrap();
+    }
+    let live = d.join(format!(".out.png.tmp-{}", std::process::id()));
+    std::fs::write(&live, b"being written").unwrap();
+    for args in small {
+        let o = drape(d, args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let left: Vec<PathBuf> = files(d)
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp")))
+        .collect();
+    assert_eq!(left, vec![live], "only the live writer's temporary stays");
+}
+
+#[test]
+fn a_full_disk_fails_naming_the_output_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 64 KiB: no 1024 px image or 512-texel glTF fits
+    let Some(small) = crate::util::small_tmpfs(d, "small", "64k", "the full-disk cases of render and export") else {
+        return;
+    };
+    let runs: [&[&str]; 3] = [
+        &["render", "--size", "1024x0", "-o", "small/out.png"],
+        &["render", "--size", "1024x0", "-o", "small/out.exr"],
+        &["export", "gltf", "--max-texture-side", "512", "-o", "small/out.glb"],
+    ];
+    let mut outcomes = Vec::new();
+    for args in runs {
+        let o = drape(d, args);
+        outcomes.push((args, o.status.code(), stderr(&o), files(&small)));
+    }
+    let _ = Command::new("umount").arg(&small).status();
+    for (args, code, err, left) in outcomes {
+        let name = args[args.len() - 1];
+        assert_eq!(code, Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains(name.trim_start_matches("small/")) && err.to_lowercase().contains("no space"),
+            "{args:?}: {err}"
+        );
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+}
+
 #[test]
 fn meshes_without_a_drapeable_surface_are_refused_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();

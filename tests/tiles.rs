@@ -413,21 +413,10 @@ fn a_full_disk_fails_naming_the_tile_and_leaves_no_partial_tile() {
     let asc = d.join("utm.asc");
     write_asc(&asc, (420, 300), 740_000.0, 3_980_000.0, 30.0);
     scene(d, &asc, Some(UTM16N));
-    let small = d.join("small");
-    std::fs::create_dir(&small).unwrap();
     // 256 KiB: the page and a few tiles fit, the pyramid does not
-    let mounted = Command::new("mount")
-        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
-        .arg(&small)
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !mounted {
-        skip(
-            "TMPFS",
-            "cannot mount a small tmpfs (needs root): the full-disk case of drape tiles did not run",
-        );
+    let Some(small) = crate::util::small_tmpfs(d, "small", "256k", "the full-disk case of drape tiles") else {
         return;
-    }
+    };
     let o = run(&["tiles", "scene.toml", "-o", "small", "--zoom", "10..15"], d);
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     let files = walk(&small);

@@ -62,6 +62,27 @@ pub fn skip(tool: &str, why: &str) {
     eprintln!("SKIPPED: {why}");
 }
 
+/// A fresh folder `name` in `dir` with a tmpfs of `size` (mount's `size=`, e.g. `64k`)
+/// mounted on it, for full-disk cases (unmount it with `umount`); `None` after [`skip`]
+/// (tool `TMPFS`) where it cannot be mounted (not root), `what` naming the cases skipped.
+pub fn small_tmpfs(dir: &std::path::Path, name: &str, size: &str, what: &str) -> Option<std::path::PathBuf> {
+    let small = dir.join(name);
+    std::fs::create_dir(&small).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+        .arg(&small)
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !mounted {
+        skip(
+            "TMPFS",
+            &format!("cannot mount a small tmpfs (needs root): {what} did not run"),
+        );
+        return None;
+    }
+    Some(small)
+}
+
 /// A GPU device for `what`, or `None` after [`skip`] (tool `GPU`).
 pub fn gpu_context(what: &str) -> Option<drape::gpu::GpuContext> {
     match drape::gpu::GpuContext::new() {
