@@ -182,7 +182,12 @@ pub fn render_with(p: &Prepared, selection: &Selection, rows: Option<&indicatif:
         });
     }
     let t = Instant::now();
-    let tracer = crate::cpu::Tracer::new(p.surface.mesh());
+    // the planner's, where it measured a mesh of slivers on one
+    let tracer = p
+        .view
+        .as_ref()
+        .and_then(|v| v.tracer.clone())
+        .unwrap_or_else(|| std::sync::Arc::new(crate::cpu::Tracer::new(p.surface.mesh())));
     timings.push(("bvh", t.elapsed()));
     let t = Instant::now();
     let image = crate::cpu::render(&cpu_scene(p, &tracer), p.options(), rows);

@@ -534,3 +534,44 @@ fn hostile_gltf_accessors_and_node_graphs_are_refused_naming_the_file() {
     let m = read_mesh(&d.join("chain.gltf")).unwrap();
     assert_eq!(m.triangles.len(), 2);
 }
+
+/// A fan of `n` slivers around one vertex whose rim waves up and down, with UVs, as OBJ.
+fn wavy_fan_obj(n: usize) -> String {
+    use std::fmt::Write;
+    let mut obj = String::with_capacity(n * 100);
+    obj.push_str("v 0 0 0\nvt 0.5 0.5\n");
+    for i in 0..=n {
+        let a = std::f64::consts::TAU * i as f64 / n as f64;
+        let _ = writeln!(obj, "v {:.6} {:.6} {:.6}", a.cos(), 0.1 * (7.0 * a).sin(), a.sin());
+        let _ = writeln!(obj, "vt {:.6} {:.6}", 0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
+    }
+    for i in 0..n {
+        let _ = writeln!(obj, "f 1/1 {}/{} {}/{}", i + 2, i + 2, i + 3, i + 3);
+    }
+    obj
+}
+
+#[test]
+fn a_fan_of_300k_slivers_renders_at_the_default_quality_within_a_minute() {
+    // every ray near the shared vertex meets thousands of sliver boxes: the planner
+    // measures what a ray costs on the BVH and caps the samples to fit its work budget
+    // (16 x 16 samples at 1024 px ran past ten minutes)
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("fan.obj"), wavy_fan_obj(300_000)).unwrap();
+    let t = std::time::Instant::now();
+    let o = cli(
+        d,
+        &["render", "-v", "--backend", "cpu", "--mesh", "fan.obj", "-o", "fan.png"],
+    );
+    let took = t.elapsed();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("triangle tests a ray (measured)"), "{e}");
+    assert!(took.as_secs_f64() < 60.0, "{took:?}: {e}");
+    let img = image::open(d.join("fan.png")).unwrap().to_rgba8();
+    assert!(
+        img.pixels().filter(|p| p[3] == 255).count() > 10_000,
+        "the fan is in view"
+    );
+}

@@ -75,6 +75,14 @@ fn build_split(tris: &[PaddedTriangle]) -> Bvh2 {
     bvh
 }
 
+/// True when `mesh`'s triangles are slivers whose boxes overlap far more than the
+/// triangles do (a fan of long thin triangles around one vertex): [`Tracer::new`] then
+/// splits their boxes, and a ray may still test many of them ([`Tracer::tests_per_ray`]).
+pub fn sliver_heavy_mesh(mesh: &Mesh) -> bool {
+    let padded = padded_triangles(mesh);
+    !padded.is_empty() && sliver_heavy(&padded)
+}
+
 /// A BVH over a mesh's triangles.
 pub struct Tracer {
     bvh: Bvh2,
@@ -82,6 +90,17 @@ pub struct Tracer {
     tris: Vec<RtTriangle>,
     /// Mesh triangle index of each BVH-ordered triangle.
     original: Vec<u32>,
+}
+
+impl std::fmt::Debug for Tracer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Tracer({} triangles, {} nodes)",
+            self.tris.len(),
+            self.bvh.nodes.len()
+        )
+    }
 }
 
 impl Tracer {
@@ -112,6 +131,27 @@ impl Tracer {
             tris: rt,
             original,
         }
+    }
+
+    /// The mean number of triangles a ray of `rays` (origin, unit direction) is tested
+    /// against before its closest hit is known: what one sample costs on this mesh,
+    /// measured by tracing them (a few tens for an ordinary mesh, thousands through a
+    /// fan of slivers).
+    pub fn tests_per_ray(&self, rays: impl IntoIterator<Item = (Vec3, Vec3)>) -> f64 {
+        let (mut tests, mut count) = (0u64, 0u64);
+        for (origin, dir) in rays {
+            count += 1;
+            if self.tris.is_empty() {
+                continue;
+            }
+            let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
+            let mut hit = RayHit::none();
+            self.bvh.ray_traverse(ray, &mut hit, |r, id| {
+                tests += 1;
+                intersect(&self.tris[id], r).0
+            });
+        }
+        tests as f64 / count.max(1) as f64
     }
 
     /// The closest hit of the ray from `origin` along unit `dir`, if any.

@@ -97,8 +97,11 @@ pub fn build(mut settings: Settings) -> Result<Prepared> {
     let (plan, view) = match settings.quality {
         Quality::Fixed => (None, None),
         q => {
+            let t = Instant::now();
             let view = view_measure(&settings, &built.surface, &built.camera);
             let p = quality::plan(q, settings.layer_list(), &view, fixed_picks(&settings, &built.camera));
+            // a mesh of slivers' BVH is built here, to measure its rays' cost
+            timings.push(("plan", t.elapsed()));
             let before = (settings.output.supersample.value, settings.output.refine);
             p.apply_to(&mut settings);
             if (settings.output.supersample.value, settings.output.refine) != before {
@@ -398,8 +401,28 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
         }
         _ => None,
     };
+    // a mesh of slivers: what one of its rays costs, measured on its BVH (kept for the
+    // render) with rays over the image
+    let (ray_tests, tracer) = match &surface.source {
+        crate::surface::Source::Mesh(_) if crate::cpu::sliver_heavy_mesh(surface.mesh()) => {
+            let tracer = crate::cpu::Tracer::new(surface.mesh());
+            let n = 48u32;
+            let rays = (0..n * n).map(|k| {
+                let p = glam::Vec2::new(
+                    ((k % n) as f32 + 0.5) / n as f32 * camera.width as f32,
+                    ((k / n) as f32 + 0.5) / n as f32 * camera.height as f32,
+                );
+                let r = camera.ray(p);
+                (r.origin, r.dir)
+            });
+            (Some(tracer.tests_per_ray(rays)), Some(std::sync::Arc::new(tracer)))
+        }
+        _ => (None, None),
+    };
     quality::ViewMeasure {
         footprint,
+        ray_tests,
+        tracer,
         plan_kernel,
         pixels_per_metre,
         edges,

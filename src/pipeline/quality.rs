@@ -122,6 +122,9 @@ pub struct QualityPlan {
     /// world units (the pixel over the samples a pixel axis); 0: not prefiltered (a view
     /// whose footprint varies over the image, or no layers).
     pub footprint: f64,
+    /// A mesh of slivers' measured triangle tests a ray and the samples a pixel axis they
+    /// allow within [`RAY_TEST_BUDGET`].
+    pub ray_cap: Option<(f64, u32)>,
 }
 
 impl QualityPlan {
@@ -133,7 +136,7 @@ impl QualityPlan {
     /// One line for `-v`.
     pub fn describe(&self) -> String {
         format!(
-            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px{}: expected {:.3} deg; {}){}, DEM {}; expected p99.9 {:.3} deg{}",
+            "quality {:?} (p99.9 normal error budget {} deg): maps {} texels/sigma, truncation {} (expected {:.3} deg), {}x{} samples a pixel (smallest spots {:.1} px{}: expected {:.3} deg; {}{}){}, DEM {}; expected p99.9 {:.3} deg{}",
             self.quality,
             self.quality.budget_deg(),
             self.texels_per_sigma,
@@ -155,6 +158,12 @@ impl QualityPlan {
                     self.edge_deg
                 ),
                 None => "no creases or contours measured".to_string(),
+            },
+            match self.ray_cap {
+                Some((tests, cap)) => format!(
+                    "; its slivers cost {tests:.0} triangle tests a ray (measured): at most {cap}x{cap} samples"
+                ),
+                None => String::new(),
             },
             match self.refine {
                 Some(r) => format!(
@@ -443,6 +452,28 @@ pub struct ViewMeasure {
     /// then prefiltered to a sample's share of it ([`crate::spots::SpotParams::prefiltered`]);
     /// `None` elsewhere.
     pub footprint: Option<f64>,
+    /// A mesh of slivers' measured cost of one sample: triangles tested a ray
+    /// ([`crate::cpu::Tracer::tests_per_ray`]); `None` where not measured (an ordinary
+    /// mesh, a heightfield).
+    pub ray_tests: Option<f64>,
+    /// The BVH the cost was measured on, kept for the render.
+    pub tracer: Option<std::sync::Arc<crate::cpu::Tracer>>,
+}
+
+/// Triangle tests a render of a mesh of slivers may spend on its samples: about 10 s of
+/// two cores at 5 ns a test. Where a ray costs thousands of tests (a fan of 300 000
+/// slivers around one vertex: 1 400), the samples a pixel are capped to stay within it.
+pub const RAY_TEST_BUDGET: f64 = 2e9;
+
+impl ViewMeasure {
+    /// The most samples a pixel axis the measured ray cost allows within
+    /// [`RAY_TEST_BUDGET`] (16, the most any plan takes, where not measured).
+    pub fn ray_sample_cap(&self) -> u32 {
+        match self.ray_tests {
+            Some(t) if t > 0.0 => ((RAY_TEST_BUDGET / (self.pixels * t)).sqrt().floor() as u32).clamp(1, 16),
+            _ => 16,
+        }
+    }
 }
 
 /// The plan for `quality` over `layers` in `view`: the (texels per sigma, samples a
@@ -480,7 +511,8 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
     let most = match fixed.max_supersample {
         0 => 16,
         n => n.min(16),
-    };
+    }
+    .min(view.ray_sample_cap());
     // the fit holds for spots of a pixel and more; smaller ones alias erratically (a
     // torus at 0.8 px: 4.1 deg at 6 x 6, 6.4 at 8 x 8, 2.1 at 10 x 10), so take the most
     // (prefiltered spots under a pixel fade to flat instead: the fit covers them)
@@ -557,6 +589,7 @@ pub fn plan(quality: Quality, layers: &[LayerSettings], view: &ViewMeasure, fixe
             Some(f) if prefiltered => f / f64::from(supersample.max(1)),
             _ => 0.0,
         },
+        ray_cap: view.ray_tests.map(|t| (t, view.ray_sample_cap())),
     }
 }
 
@@ -634,6 +667,8 @@ mod tests {
             texel_cost: 4.0,
             plan_kernel: true,
             footprint: None,
+            ray_tests: None,
+            tracer: None,
         };
         let plans: Vec<QualityPlan> = [Quality::Draft, Quality::Balanced, Quality::Exact]
             .iter()

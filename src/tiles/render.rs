@@ -267,6 +267,8 @@ impl TileSet {
             texel_cost: if self.separable() { SPLAT_NODE_COST } else { NODE_COST },
             plan_kernel: false,
             footprint: Some(mpp),
+            ray_tests: None,
+            tracer: None,
         };
         let fixed = quality::Fixed {
             texels_per_sigma: self.texels_per_sigma_given,
