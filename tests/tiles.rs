@@ -328,6 +328,15 @@ fn the_cli_writes_the_pyramid_tilejson_and_page_and_resumes() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// The tile columns (folder names) a pyramid in `dir` wrote, sorted.
+fn tile_columns(dir: &Path) -> Vec<String> {
+    let columns: std::collections::BTreeSet<String> = tile_files(dir)
+        .iter()
+        .filter_map(|p| p.parent()?.file_name().map(|c| c.to_string_lossy().into_owned()))
+        .collect();
+    columns.into_iter().collect()
+}
+
 fn walk(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for e in std::fs::read_dir(dir).unwrap() {
@@ -592,11 +601,8 @@ fn a_dem_across_the_antimeridian_keeps_both_halves() {
     assert_seamless(&set, 8, "across the antimeridian");
     let o = run(&["tiles", "--dem", "across.asc", "--zoom", "8", "-o", "t"], d);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let columns: std::collections::BTreeSet<String> = tile_files(&d.join("t"))
-        .iter()
-        .filter_map(|p| p.parent()?.file_name().map(|c| c.to_string_lossy().into_owned()))
-        .collect();
-    assert_eq!(columns.iter().cloned().collect::<Vec<_>>(), ["0", "255"], "{columns:?}");
+    let columns = tile_columns(&d.join("t"));
+    assert_eq!(columns, ["0", "255"], "{columns:?}");
     // wholly past 180: the columns from 0
     let set = open(&scene_of("past.asc"), Flags::default(), opts);
     let r = set.range(8);
@@ -608,6 +614,42 @@ fn a_dem_across_the_antimeridian_keeps_both_halves() {
             .any(|p| p[3] > 0)
     });
     assert!(shown, "no terrain in the western columns");
+    // a projected DEM across it (UTM zone 60 south, 700 .. 940 km east at 17 S): the
+    // same two columns, not the whole row of the world's (its edges come back from the
+    // CRS at 179 and -179 degrees)
+    crate::reproject::write_asc(
+        &d.join("utm.asc"),
+        (120, 80),
+        700_000.0,
+        8_040_000.0,
+        2000.0,
+        hills,
+        None,
+    );
+    let p = d.join("utm.toml");
+    std::fs::write(
+        &p,
+        "[surface]\ndem = \"utm.asc\"\ncrs = \"EPSG:32760\"\n[[layers]]\nsource = \"slope\"\nsigma = 9000.0\n\
+         [[layers]]\nsource = \"elevation\"\nsigma = 4000.0\n",
+    )
+    .unwrap();
+    let utm = LoadedScene::load(&p).unwrap();
+    let set = open(
+        &utm,
+        Flags::default(),
+        TileOptions {
+            zoom: Some((8, 8)),
+            ..TileOptions::default()
+        },
+    );
+    let r = set.range(8);
+    assert_eq!((r.x0, r.x1), (255, 257), "{r:?}");
+    assert_seamless(&set, 8, "a UTM DEM across the antimeridian");
+    let o = run(&["tiles", "utm.toml", "--zoom", "8", "-o", "u"], d);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("0 with no terrain"), "{err}");
+    let columns = tile_columns(&d.join("u"));
+    assert_eq!(columns, ["0", "255"], "{columns:?}");
 }
 
 /// One renderer: a DEM-grid tile at the native zoom (a pixel a cell) is, pixel for pixel,

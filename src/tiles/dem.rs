@@ -167,7 +167,7 @@ pub(super) fn lonlat_bounds(
     ));
     let g = &dem.georef;
     let (w, h) = (dem.cells.0 as f64, dem.cells.1 as f64);
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut points = Vec::with_capacity(4 * 65);
     const N: usize = 64;
     for k in 0..=N {
         let t = k as f64 / N as f64;
@@ -183,9 +183,27 @@ pub(super) fn lonlat_bounds(
                 })?,
                 None => (x, y),
             };
-            b = [b[0].min(lon), b[1].min(lat), b[2].max(lon), b[3].max(lat)];
+            points.push((lon, lat));
         }
     }
+    // a projected DEM across the antimeridian comes back with longitudes wrapped into
+    // -180..180 (edges at 179 and -179): where taking the western ones past 180 spans
+    // less, that is the DEM's extent (from 179 to 181, not -179 to 179)
+    let span = |shift: f64| {
+        points.iter().fold(
+            [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            |b, &(lon, lat)| {
+                let lon = if lon < 0.0 { lon + shift } else { lon };
+                [b[0].min(lon), b[1].min(lat), b[2].max(lon), b[3].max(lat)]
+            },
+        )
+    };
+    let (plain, wrapped) = (span(0.0), span(360.0));
+    let b = if wrapped[2] - wrapped[0] < plain[2] - plain[0] && plain[2] - plain[0] > 180.0 {
+        wrapped
+    } else {
+        plain
+    };
     let m = pyramid::MERCATOR_MAX_LAT;
     if b[1] >= m || b[3] <= -m || !b.iter().all(|v| v.is_finite()) {
         return Err(Error::input(
