@@ -462,7 +462,7 @@ pub struct ViewMeasure {
 
 /// Triangle tests a render of a mesh of slivers may spend on its samples: about 10 s of
 /// two cores at 5 ns a test. Where a ray costs thousands of tests (a fan of 300 000
-/// slivers around one vertex: 1 400), the samples a pixel are capped to stay within it.
+/// slivers around one vertex: 1 035), the samples a pixel are capped to stay within it.
 pub const RAY_TEST_BUDGET: f64 = 2e9;
 
 impl ViewMeasure {
