@@ -568,6 +568,8 @@ fn a_fan_of_300k_slivers_renders_at_the_default_quality_within_a_minute() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{e}");
     assert!(e.contains("triangle tests a ray (measured)"), "{e}");
+    // and, without -v too, a warning that the samples were capped
+    assert!(e.contains("warning: the mesh's slivers cost"), "{e}");
     assert!(took.as_secs_f64() < 60.0, "{took:?}: {e}");
     let img = image::open(d.join("fan.png")).unwrap().to_rgba8();
     assert!(

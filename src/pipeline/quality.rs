@@ -194,6 +194,16 @@ impl QualityPlan {
     /// What to tell a user when the picks cannot meet the budget: which error is over,
     /// and what would lower it.
     pub fn warning(&self) -> Option<String> {
+        // the measured ray cost, not the error, bounded the samples: said whatever the
+        // spots' size
+        if let Some((tests, cap)) = self.ray_cap.filter(|&(_, cap)| self.supersample == cap && cap < 16) {
+            return Some(format!(
+                "the mesh's slivers cost {tests:.0} triangle tests a ray (measured on its BVH), so quality {} takes at most {cap}x{cap} samples a pixel to finish within {RAY_TEST_BUDGET:.0e} tests, and may not meet its {} deg budget (spots of {:.1} px alias); --supersample N takes more, at N x N times the render time",
+                format!("{:?}", self.quality).to_lowercase(),
+                self.quality.budget_deg(),
+                self.sigma_px
+            ));
+        }
         if !self.over_budget() {
             return None;
         }
