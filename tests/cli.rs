@@ -752,30 +752,27 @@ fn outputs_appear_together_or_not_at_all() {
     assert!(d.join(&long).exists());
     // interrupted mid-render (SIGINT): exit 130 and no temporary left; or, if it was
     // done first, the whole image
-    let child = Command::new(env!("CARGO_BIN_EXE_drape"))
-        .args(["render", "--size", "6000x0", "--supersample", "2", "-o", "big.png"])
-        .current_dir(d)
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
-    let out = child.wait_with_output().unwrap();
+    let status = signalled_after(
+        d,
+        &["render", "--size", "6000x0", "--supersample", "2", "-o", "big.png"],
+        std::time::Duration::from_millis(700),
+        "INT",
+    );
     let temps: Vec<PathBuf> = files(d)
         .into_iter()
         .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp")))
         .collect();
     assert!(temps.is_empty(), "left behind: {temps:?}");
-    match out.status.code() {
+    match status.code() {
         Some(130) => assert!(!d.join("big.png").exists(), "an interrupted render wrote its image"),
         Some(0) => assert!(image::open(d.join("big.png")).is_ok()),
         other => panic!("interrupted render exited {other:?}"),
     }
 }
 
-/// `drape ARGS` in `dir`, killed with SIGKILL after `delay`.
-fn killed_after(dir: &Path, args: &[&str], delay: std::time::Duration) {
+/// `drape ARGS` in `dir`, sent `signal` (`kill -SIGNAL`: INT, KILL) after `delay`; how
+/// it ended.
+fn signalled_after(dir: &Path, args: &[&str], delay: std::time::Duration, signal: &str) -> std::process::ExitStatus {
     let mut child = Command::new(env!("CARGO_BIN_EXE_drape"))
         .args(args)
         .current_dir(dir)
@@ -785,8 +782,10 @@ fn killed_after(dir: &Path, args: &[&str], delay: std::time::Duration) {
         .spawn()
         .unwrap();
     std::thread::sleep(delay);
-    let _ = child.kill();
-    let _ = child.wait();
+    let _ = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status();
+    child.wait().unwrap()
 }
 
 #[test]
@@ -816,7 +815,7 @@ fn a_killed_run_leaves_the_previous_outputs_whole_and_the_next_sweeps_its_tempor
         // SIGKILL while loading, rendering and writing: the output is the previous one
         // or a whole new one, never a part
         for ms in [100u64, 300, 700, 1200, 2000, 3500] {
-            killed_after(d, large, std::time::Duration::from_millis(ms));
+            signalled_after(d, large, std::time::Duration::from_millis(ms), "KILL");
             let now = std::fs::read(d.join(name)).unwrap();
             if now != previous {
                 whole(name, &now).unwrap_or_else(|e| panic!("{name} after SIGKILL at {ms} ms is not whole: {e}"));

@@ -8,7 +8,7 @@ mod tracer;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
-pub use tracer::{sliver_heavy_mesh, Hit, Tracer};
+pub use tracer::{Hit, Tracer};
 
 use crate::camera::{Camera, CameraRay};
 use crate::image::{sample_position, Aov, Image, RenderOptions, SampleSum};

@@ -75,14 +75,6 @@ fn build_split(tris: &[PaddedTriangle]) -> Bvh2 {
     bvh
 }
 
-/// True when `mesh`'s triangles are slivers whose boxes overlap far more than the
-/// triangles do (a fan of long thin triangles around one vertex): [`Tracer::new`] then
-/// splits their boxes, and a ray may still test many of them ([`Tracer::tests_per_ray`]).
-pub fn sliver_heavy_mesh(mesh: &Mesh) -> bool {
-    let padded = padded_triangles(mesh);
-    !padded.is_empty() && sliver_heavy(&padded)
-}
-
 /// A BVH over a mesh's triangles.
 pub struct Tracer {
     bvh: Bvh2,
@@ -108,6 +100,20 @@ impl Tracer {
     /// empty mesh gives a tracer that never hits.
     pub fn new(mesh: &Mesh) -> Tracer {
         let padded = padded_triangles(mesh);
+        Self::over(&padded, sliver_heavy(&padded))
+    }
+
+    /// The tracer of a mesh whose triangles are slivers, their boxes overlapping far more
+    /// than the triangles do (a fan of long thin triangles around one vertex), where a ray
+    /// may test many of them ([`Tracer::tests_per_ray`]); `None` for any other mesh, whose
+    /// BVH is then not built.
+    pub fn of_slivers(mesh: &Mesh) -> Option<Tracer> {
+        let padded = padded_triangles(mesh);
+        sliver_heavy(&padded).then(|| Self::over(&padded, true))
+    }
+
+    /// The BVH over `padded`, its boxes split first where they are `slivers`.
+    fn over(padded: &[PaddedTriangle], slivers: bool) -> Tracer {
         if padded.is_empty() {
             return Tracer {
                 bvh: Bvh2::default(),
@@ -115,10 +121,10 @@ impl Tracer {
                 original: Vec::new(),
             };
         }
-        let bvh = if sliver_heavy(&padded) {
-            build_split(&padded)
+        let bvh = if slivers {
+            build_split(padded)
         } else {
-            build_bvh2(&padded, BvhBuildParams::fast_build(), &mut Duration::default())
+            build_bvh2(padded, BvhBuildParams::fast_build(), &mut Duration::default())
         };
         let rt = bvh
             .primitive_indices

@@ -403,9 +403,12 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
     };
     // a mesh of slivers: what one of its rays costs, measured on its BVH (kept for the
     // render) with rays over the image
-    let (ray_tests, tracer) = match &surface.source {
-        crate::surface::Source::Mesh(_) if crate::cpu::sliver_heavy_mesh(surface.mesh()) => {
-            let tracer = crate::cpu::Tracer::new(surface.mesh());
+    let slivers = match &surface.source {
+        crate::surface::Source::Mesh(_) => crate::cpu::Tracer::of_slivers(surface.mesh()),
+        crate::surface::Source::HeightField(_) => None,
+    };
+    let (ray_tests, tracer) = match slivers {
+        Some(tracer) => {
             let n = 48u32;
             let rays = (0..n * n).map(|k| {
                 let p = glam::Vec2::new(
@@ -417,7 +420,7 @@ fn view_measure(settings: &Settings, surface: &Surface, camera: &Camera) -> qual
             });
             (Some(tracer.tests_per_ray(rays)), Some(std::sync::Arc::new(tracer)))
         }
-        _ => (None, None),
+        None => (None, None),
     };
     quality::ViewMeasure {
         footprint,
